@@ -32,6 +32,7 @@ def _register() -> None:
     from structuregs.mesh import cli as mesh_cli
 
     app.command("render")(capture_cli.render)
+    app.command("init")(train_cli.init_cmd)
     app.command("fit")(train_cli.fit)
     app.command("articulate")(articulate_cli.articulate_cmd)
     app.command("mesh")(mesh_cli.mesh_cmd)

@@ -18,6 +18,7 @@ def fit(
     seed: Optional[int] = typer.Option(None, help="random seed (default: the preset's, 0)"),
     device: str = typer.Option("auto", help="auto (CUDA if available), cpu or cuda"),
     image_size: Optional[int] = typer.Option(None, "--image-size", help="longest image side used for training (default: the preset's)"),
+    init: Optional[str] = typer.Option(None, "--init", help="start from the boxes of an init.json (from `structuregs init`) instead of initializing"),
     resume: bool = typer.Option(False, "--resume", help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing FIT_DIR"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar with the losses"),
@@ -45,9 +46,17 @@ def fit(
     out_p = Path(out)
     if out_p.exists() and not (overwrite or resume):
         raise StructureGSError(f"output folder {out_p} exists; pass --overwrite, --resume, or choose another --out")
+    boxes = None
+    if init is not None:
+        from structuregs.model.init_io import load_init
+
+        boxes, init_state = load_init(init)
+        if cfg.num_parts is not None and cfg.num_parts > len(boxes):
+            raise StructureGSError(f"--num-parts {cfg.num_parts} asked for, but {init} holds {len(boxes)} boxes")
+        cfg = replace(cfg, reference_state=cfg.reference_state if cfg.reference_state is not None else init_state)
     cap = read_capture(capture)
     try:
-        fit_res = fit_capture(cap, cfg, out_p, resume=resume, overwrite=overwrite, progress=progress)
+        fit_res = fit_capture(cap, cfg, out_p, boxes=boxes, resume=resume, overwrite=overwrite, progress=progress)
     except KeyboardInterrupt:
         typer.secho(f"interrupted; resume with: structuregs fit {capture} --out {out} --resume", err=True)
         raise typer.Exit(130)
@@ -55,3 +64,32 @@ def fit(
         f"{p.name}: |t1|={float((p.motion.t ** 2).sum() ** 0.5):.3f} m" for p in fit_res.movable
     )
     typer.echo(f"wrote {out_p} ({len(fit_res.parts)} parts; {moved})")
+
+
+def init_cmd(
+    capture: str = typer.Argument(..., help="capture folder (our format, PARIS or NeRF-synthetic layout)"),
+    out: str = typer.Option(..., "--out", "-o", help="init file to write (init.json)"),
+    num_parts: Optional[int] = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
+    point_source: str = typer.Option("auto", "--point-source", help="auto, hull, depth or hull+depth (auto: hull+depth when every view has depth)"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing file"),
+) -> None:
+    """Initial part boxes (visual hull / depth, motion cue, DBSCAN, oriented boxes) -> init.json for `fit --init`."""
+    from pathlib import Path
+
+    from structuregs.capture.io import read_capture
+    from structuregs.model.init import InitConfig, initialize_parts
+    from structuregs.model.init_io import save_init
+
+    if point_source not in ("auto", "hull", "depth", "hull+depth"):
+        raise StructureGSError(f"--point-source must be auto, hull, depth or hull+depth, got {point_source!r}")
+    out_p = Path(out)
+    if out_p.exists() and not overwrite:
+        raise StructureGSError(f"{out_p} exists; pass --overwrite or choose another --out")
+    cap = read_capture(capture)
+    res = initialize_parts(cap, InitConfig(num_parts=num_parts, point_source=point_source))
+    d = res.diagnostics
+    state = d.get("moving_state", 0)
+    save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d)
+    sizes = ", ".join(str(n) for n in d.get("cluster_sizes", []))
+    typer.echo(f"wrote {out_p}: base + {len(res.boxes) - 1} movable box(es) at state {state} "
+               f"(points: {d.get('point_source')}; cluster sizes {sizes}; {d.get('seconds', 0):.1f} s)")

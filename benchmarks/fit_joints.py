@@ -1,0 +1,109 @@
+"""Fit one capture and score its joints: the kinematics-only benchmark (fit + articulate + eval).
+
+No mesh, export or sim-check stage, so it runs where open3d/CoACD are not installed (a bare GPU
+machine). Prints the device, the fit's wall time and step rate, and the per-joint errors; writes
+everything to ``--json``.
+
+    python benchmarks/fit_joints.py CAPTURE --preset paper --device cuda --num-parts 3 \\
+        --init init.json --out out/fit_paper --json out/fit_paper.json
+    python benchmarks/fit_joints.py CAPTURE --preset quick --device cpu --steps 50     # smoke run
+
+``--init`` takes an ``init.json`` from ``structuregs init`` (e.g. computed from a depth capture
+of the same object, when the capture being fitted has no depth maps). ``--resume`` continues an
+interrupted fit from its checkpoint (``OUT.partial/checkpoint.pt``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def device_name(device: str) -> str:
+    import torch
+
+    if device.startswith("cuda") or (device == "auto" and torch.cuda.is_available()):
+        return torch.cuda.get_device_name(0)
+    return f"CPU ({platform.processor() or platform.machine()}, {os.cpu_count()} cores, {torch.get_num_threads()} threads)"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("capture")
+    ap.add_argument("--out", required=True, help="fit folder to write")
+    ap.add_argument("--json", default=None, help="results file (default OUT.json)")
+    ap.add_argument("--preset", default="quick")
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--num-parts", type=int, default=None)
+    ap.add_argument("--steps", type=int, default=None)
+    ap.add_argument("--image-size", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--init", default=None, help="init.json from `structuregs init`")
+    ap.add_argument("--resume", action="store_true")
+    ap.add_argument("--progress", action="store_true")
+    a = ap.parse_args(argv)
+
+    from structuregs.articulate import estimate_joints
+    from structuregs.capture.io import read_capture
+    from structuregs.eval.evaluate import evaluate
+    from structuregs.train.config import preset, with_steps
+    from structuregs.train.trainer import fit_capture
+
+    cfg = preset(a.preset)
+    if a.steps is not None and a.steps != cfg.steps:
+        cfg = with_steps(cfg, a.steps)
+    kw = {"device": a.device, "num_parts": a.num_parts}
+    if a.image_size is not None:
+        kw["image_size"] = a.image_size
+    if a.seed is not None:
+        kw["seed"] = a.seed
+    cfg = replace(cfg, **kw)
+    boxes = None
+    if a.init:
+        from structuregs.model.init_io import load_init
+
+        boxes, state = load_init(a.init)
+        cfg = replace(cfg, reference_state=state)
+    t_read = time.time()
+    cap = read_capture(a.capture)
+    t_fit = time.time()
+    fit = fit_capture(cap, cfg, a.out, boxes=boxes, resume=a.resume, overwrite=not a.resume, progress=a.progress)
+    fit_s = time.time() - t_fit
+    info = json.loads((Path(a.out) / "train_info.json").read_text())
+    joints = estimate_joints(fit)
+    report = evaluate(joints, {}, cap.gt) if cap.gt is not None else None
+    res = {
+        "capture": str(Path(a.capture).resolve()), "preset": a.preset, "device": device_name(a.device),
+        "views": [len(s.views) for s in cap.states],
+        "image_size": [cap.states[0].views[0].camera.width, cap.states[0].views[0].camera.height],
+        "train_image_size": cfg.image_size, "steps": info["steps"], "read_seconds": round(t_fit - t_read, 1),
+        "fit_seconds": round(fit_s, 1), "train_loop_seconds": info["wall_seconds"],
+        "steps_per_second": round(info["steps"] / max(info["wall_seconds"], 1e-9), 2),
+        "num_gaussians": info["num_gaussians"], "init": a.init,
+        "joints": [{"child": j.child, "type": j.type, "axis": list(map(float, j.axis)),
+                    "pivot": list(map(float, j.pivot)), "amount": float(j.amount)} for j in joints],
+        "eval": report.to_dict() if report is not None else None,
+    }
+    out_json = Path(a.json) if a.json else Path(str(a.out).rstrip("/") + ".json")
+    out_json.write_text(json.dumps(res, indent=2) + "\n")
+    print(f"device: {res['device']}")
+    print(f"capture: {res['views']} views at {res['image_size']}, trained at {cfg.image_size or 'full size'}")
+    print(f"fit: {info['steps']} steps in {info['wall_seconds']:.1f} s loop ({res['steps_per_second']} steps/s), "
+          f"{fit_s:.1f} s with data loading; gaussians {info['num_gaussians']}")
+    if report is not None:
+        print(report.table())
+    print(f"wrote {out_json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

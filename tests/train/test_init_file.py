@@ -1,0 +1,92 @@
+"""`structuregs init` writes init.json; `structuregs fit --init` starts from its boxes."""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from synth import drawer_capture  # noqa: E402
+
+from structuregs.errors import FitError  # noqa: E402
+from structuregs.model.init import InitConfig, initialize_parts  # noqa: E402
+from structuregs.model.init_io import load_init, save_init  # noqa: E402
+from structuregs.model.types import OrientedBox  # noqa: E402
+
+
+def _box(c, h=(0.1, 0.2, 0.3), angle=0.3):
+    ca, sa = np.cos(angle), np.sin(angle)
+    R = np.array([[ca, -sa, 0], [sa, ca, 0], [0, 0, 1.0]])
+    return OrientedBox(center=np.asarray(c, float), rotation=R, half_extents=np.asarray(h, float))
+
+
+def test_round_trip_keeps_boxes_and_state(tmp_path):
+    boxes = [_box([0, 0, 0]), _box([0.5, -0.2, 0.1], angle=-1.0)]
+    p = save_init(tmp_path / "init.json", boxes, 1, diagnostics={"note": np.float32(1.5)})
+    back, state = load_init(p)
+    assert state == 1 and len(back) == 2
+    for a, b in zip(boxes, back):
+        np.testing.assert_allclose(a.center, b.center, atol=1e-8)
+        np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-8)
+        np.testing.assert_allclose(a.half_extents, b.half_extents, atol=1e-8)
+    assert [f.name for f in tmp_path.iterdir()] == ["init.json"]  # no temporary file left
+
+
+@pytest.mark.parametrize("edit,match", [
+    (lambda d: d.update(format="other"), "not a structuregs init file"),
+    (lambda d: d.update(moving_state=2), "moving_state"),
+    (lambda d: d["parts"].pop(), "at least one movable box"),
+    (lambda d: d["parts"][1].update(half_extents=[0.1, 0.0, 0.1]), "'part_1' has half_extents"),
+    (lambda d: d["parts"][0].update(rotation=[[2, 0, 0], [0, 1, 0], [0, 0, 1]]), "'base' rotation"),
+    (lambda d: d["parts"][1].pop("center"), "'part_1' needs center"),
+])
+def test_bad_init_files_name_the_file_and_part(tmp_path, edit, match):
+    p = save_init(tmp_path / "init.json", [_box([0, 0, 0]), _box([1, 0, 0])], 0)
+    d = json.loads(p.read_text())
+    edit(d)
+    p.write_text(json.dumps(d))
+    with pytest.raises(FitError, match=match) as e:
+        load_init(p)
+    assert str(p) in str(e.value)
+
+
+def test_cli_init_then_fit_from_an_edited_init(tmp_path):
+    from typer.testing import CliRunner
+
+    from structuregs.capture.io import read_capture, write_capture
+    from structuregs.cli import app
+
+    cap, _ = drawer_capture(n_views=10, size=32, n_gauss=1000)
+    cap.meta = {}
+    cdir = write_capture(cap, tmp_path / "cap")
+    init = tmp_path / "init.json"
+    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
+    assert r.exit_code == 0, r.output + repr(r.exception)
+    boxes, state = load_init(init)
+    ref = initialize_parts(read_capture(cdir), InitConfig())
+    assert len(boxes) == len(ref.boxes) == 2 and state == ref.diagnostics["moving_state"]
+    np.testing.assert_allclose(boxes[1].center, ref.boxes[1].center, atol=1e-8)
+    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
+    assert r.exit_code != 0 and "exists" in str(r.exception)
+
+    # move the drawer's box 0.3 m sideways: a 1-step fit must start (and stay) there
+    d = json.loads(init.read_text())
+    d["parts"][1]["center"][0] += 0.3
+    d["moving_state"] = 0
+    init.write_text(json.dumps(d))
+    out = tmp_path / "fit"
+    r = CliRunner().invoke(app, ["fit", str(cdir), "--out", str(out), "--init", str(init), "--steps", "1",
+                                 "--device", "cpu", "--no-progress", "--image-size", "24"])
+    assert r.exit_code == 0, r.output + repr(r.exception)
+    parts = json.loads((out / "parts.json").read_text())["parts"]
+    assert len(parts) == 2
+    assert np.linalg.norm(np.asarray(parts[1]["box"]["center"]) - np.asarray(d["parts"][1]["center"])) < 0.03
+    assert json.loads((out / "config.json").read_text())["reference_state"] == 0
+
+    bad = tmp_path / "missing.json"
+    out2 = tmp_path / "fit2"
+    r = CliRunner().invoke(app, ["fit", str(cdir), "--out", str(out2), "--init", str(bad), "--device", "cpu"])
+    assert r.exit_code != 0 and "initialization file not found" in str(r.exception)
+    assert not out2.exists()
