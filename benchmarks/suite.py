@@ -372,8 +372,10 @@ def run_one(obj: str, setting: str, args) -> dict:
     root.mkdir(parents=True, exist_ok=True)
     (root / "error.txt").unlink(missing_ok=True)
     rcfg = RenderConfig(views=n_views, width=args.size, height=args.size, seed=args.seed,
-                        progress=args.progress)
+                        progress=args.progress, depth=args.depth)
     render_key = {"asset": asset_spec(obj), "views": n_views, "size": args.size, "seed": args.seed}
+    if args.depth:
+        render_key["depth"] = True
     log = _StageLog(sys.stdout)
     try:
         # ---- render
@@ -390,7 +392,13 @@ def run_one(obj: str, setting: str, args) -> dict:
             prev = None  # a new capture invalidates any earlier fit
             rec["failed_stage"] = None
         # ---- pipeline
-        pcfg = PipelineConfig(preset=args.preset, steps=args.steps, seed=args.seed,
+        num_parts = None
+        if args.num_parts == "gt":
+            num_parts = len(json.loads((cap_dir / "gt.json").read_text())["parts"])
+        elif args.num_parts != "auto":
+            num_parts = int(args.num_parts)
+        rec["num_parts"] = num_parts
+        pcfg = PipelineConfig(preset=args.preset, steps=args.steps, seed=args.seed, num_parts=num_parts,
                               device=args.device, holdout_every=args.holdout_every,
                               check_duration=args.check_duration, progress=args.progress)
         done = _read_json(run_dir / "pipeline.json")
@@ -435,7 +443,8 @@ def run_one(obj: str, setting: str, args) -> dict:
 
 def _config_key(args) -> str:
     """What a reused fit must have been made with."""
-    return f"{args.preset}|{args.steps}|{args.seed}|{args.holdout_every}|{args.device}"
+    return (f"{args.preset}|{args.steps}|{args.seed}|{args.holdout_every}|{args.device}"
+            f"|{args.num_parts}|{int(args.depth)}")
 
 
 def _read_json(path: Path) -> dict | None:
@@ -462,7 +471,8 @@ def machine_info(args) -> dict:
         info["torch"] = f"unavailable ({e})"
     info["settings"] = (f"preset {args.preset}, steps {args.steps or 'preset default'}, "
                         f"{args.size}x{args.size} px, holdout every {args.holdout_every}, "
-                        f"seed {args.seed}")
+                        f"seed {args.seed}, depth {'yes' if args.depth else 'no'}, "
+                        f"num_parts {args.num_parts}")
     info["date"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     return info
 
@@ -480,6 +490,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--holdout-every", type=int, default=8,
                     help="hold out every k-th view for PSNR/SSIM (0: none, no PSNR/SSIM)")
     ap.add_argument("--device", default="auto", help="auto, cpu or cuda")
+    ap.add_argument("--depth", action="store_true",
+                    help="render depth maps too (the initialization then uses hull + depth points)")
+    ap.add_argument("--num-parts", default="auto",
+                    help="'auto' (from the initialization's clusters), 'gt' (the ground truth's part "
+                         "count, as PARIS-style benchmarks assume) or a number")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--check-duration", type=float, default=2.0,
                     help="seconds of the MuJoCo stability run in the sim check")

@@ -166,7 +166,7 @@ def test_stage_log_records_current_and_done(suite):
 def _args(suite, tmp_path, **kw):
     ns = suite.argparse.Namespace(out=str(tmp_path), size=16, seed=0, holdout_every=8,
                                   preset="quick", steps=5, device="cpu", check_duration=0.1,
-                                  progress=False, reuse=False)
+                                  progress=False, reuse=False, depth=False, num_parts="auto")
     for k, v in kw.items():
         setattr(ns, k, v)
     return ns

@@ -348,6 +348,27 @@ def test_diverging_mjcf_fails_stability(good_asset):
     )
 
 
+def test_self_exciting_actuator_fails_the_energy_rule(good_asset):
+    """Negative damping (an actuator force +1.2 x velocity against 0.5 joint damping) on a
+    sprung slide: no warning, no runaway speed, but energy grows after the forcing stops."""
+    (good_asset / "model.urdf").unlink()
+
+    def pump(root):
+        find(root, ".//joint[@name='slide']").set("stiffness", "20")
+        act = etree.SubElement(root, "actuator")
+        etree.SubElement(act, "general", name="pump", joint="slide", gaintype="fixed", gainprm="1",
+                         biastype="affine", biasprm="0 0 1.2")
+
+    edit_xml(good_asset / "model.xml", pump)
+    report = run_checks(good_asset, CheckConfig(duration=1.0, skip=("pybullet",)))
+    stab = [r for r in report.by_name("mujoco.stability") if r.status == "fail"]
+    assert [r.message for r in stab if "energy grew" in r.message], [r.message for r in stab]
+    det = stab[0].details
+    assert not det["warnings"] and det["max_speed"] < 50
+    growth = det["energy_end"] - det["energy_passive_start"]
+    assert growth > 0.02 * det["energy_scale"] + det["energy_settle_allowance"]
+
+
 def test_fk_disagreement_is_reported_with_the_link():
     import numpy as np
 
