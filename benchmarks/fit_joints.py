@@ -48,6 +48,8 @@ def main(argv=None) -> int:
     ap.add_argument("--image-size", type=int, default=None)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--init", default=None, help="init.json from `structuregs init`")
+    ap.add_argument("--motion-search-step", type=int, default=None,
+                    help="step of the coarse motion search (0 = off; default: the preset's, paper 0, quick 250)")
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
@@ -67,6 +69,8 @@ def main(argv=None) -> int:
     if a.seed is not None:
         kw["seed"] = a.seed
     cfg = replace(cfg, **kw)
+    if a.motion_search_step is not None:
+        cfg = replace(cfg, schedule=replace(cfg.schedule, motion_search_step=a.motion_search_step))
     boxes = None
     if a.init:
         from structuregs.model.init_io import load_init
@@ -89,6 +93,7 @@ def main(argv=None) -> int:
         "fit_seconds": round(fit_s, 1), "train_loop_seconds": info["wall_seconds"],
         "steps_per_second": round(info["steps"] / max(info["wall_seconds"], 1e-9), 2),
         "num_gaussians": info["num_gaussians"], "init": a.init,
+        "motion_search_step": cfg.schedule.motion_search_step, "motion_search": info.get("motion_search"),
         "joints": [{"child": j.child, "type": j.type, "axis": list(map(float, j.axis)),
                     "pivot": list(map(float, j.pivot)), "amount": float(j.amount)} for j in joints],
         "eval": report.to_dict() if report is not None else None,

@@ -2,7 +2,8 @@
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
 #   bash benchmarks/gpu_run.sh [tests] [fit] [resume]
 # tests: build gsplat's CUDA code, run the `gpu` tests (gsplat parity) and the rasterizer benchmark.
-# fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes, then
+# fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes and our
+#        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
 #        the joint errors (benchmarks/fit_joints.py); stopped at $DEADLINE seconds after the start
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
 # Wheels for what the machine lacks are installed from .whl/ into /tmp/site; results go to $OUT.
@@ -35,7 +36,8 @@ for a in "$@"; do
       echo "fit: $left s left"
       extra=""; [ "$a" = resume ] && extra="--resume"
       timeout --signal=INT "$left" python3 benchmarks/fit_joints.py "$CAPTURE" --preset paper --device cuda \
-        --num-parts 3 --init "$INIT" --out "$FIT_DIR" --json "$OUT/fit_paper.json" --progress $extra 2>&1 \
+        --num-parts 3 --init "$INIT" --motion-search-step "${MOTION_SEARCH_STEP:-1000}" \
+        --out "$FIT_DIR" --json "$OUT/fit_paper.json" --progress $extra 2>&1 \
         | tr '\r' '\n' | grep -v '^\s*$' | tee "$OUT/fit.log" | tail -40
       cp "$FIT_DIR/train_info.json" "$FIT_DIR/losses.csv" "$OUT/" 2>/dev/null
       tail -2 "$FIT_DIR.partial/losses.csv" 2>/dev/null

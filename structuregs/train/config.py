@@ -84,6 +84,10 @@ class TrainConfig:
     gaussians_per_part: int = 10_000
     sh_degree: int = 3
     init_opacity: float = 0.1
+    init_colors: bool = True
+    """Start each Gaussian's base color at the median color of the reference-state pixels its
+    center projects to inside the object masks (3DGS takes SfM point colors; our Gaussians are
+    random in their boxes). False: gray."""
     init_scale_factor: float = 0.6
     """Initial canonical std-dev of the Gaussians, in units of their mean spacing in the cube
     (2 / gaussians_per_part^(1/3)); 3DGS's k-NN rule gives about 0.6."""

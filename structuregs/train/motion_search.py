@@ -9,9 +9,13 @@ tries a fixed set of rigid motions and keeps the one whose render of the other s
 matches its photos (L1 of colors + L1 of alpha against the masks):
 
 - the identity;
-- prismatic: +-each box axis, by 1/4, 1/2, 3/4 and 1 x the box's full extent along it;
+- prismatic: +-each box axis, by 1/8, 2/8, ..., 8/8 x the box's full extent along it;
 - revolute: about each box axis (both senses) through each of the 4 box edges parallel to it,
-  by 30, 60, 90 and 120 degrees.
+  and through lines beyond those edges, moved outward along the longer of the two other box
+  axes by 1/4 and 1/2 of the box's extent there, by 15, 30, ..., 150 degrees. The box of a
+  hinged part covers only what moved more than the initialization's motion threshold, so it
+  stops short of the hinge (PartNet 40147: the door's box edge is 12 cm from the hinge line);
+  15-degree steps because a thin door's render differs little between neighbouring angles.
 
 The ``top_k`` best are refined briefly (Adam on that part's T1 alone) and re-scored; the best
 refined one wins. Parts are searched one after the other (greedy, others at their current
@@ -35,8 +39,9 @@ def _axis_angle(axis: torch.Tensor, angle: float) -> torch.Tensor:  # [3] -> [3,
 
 
 def candidate_motions(center: torch.Tensor, rotation: torch.Tensor, half: torch.Tensor,
-                      angles_deg=(30.0, 60.0, 90.0, 120.0), fractions=(0.25, 0.5, 0.75, 1.0)
-                      ) -> list[tuple[torch.Tensor, torch.Tensor]]:
+                      angles_deg=tuple(15.0 * i for i in range(1, 11)),
+                      fractions=tuple(i / 8 for i in range(1, 9)),
+                      hinge_offsets=(0.0, 0.25, 0.5)) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """Rigid motions (R [3, 3], t [3]) to try for a part whose box is (center, rotation, half)."""
     c, Rb, h = center.double().cpu(), rotation.double().cpu(), half.double().cpu()
     out = [(torch.eye(3, dtype=torch.float64), torch.zeros(3, dtype=torch.float64))]
@@ -46,13 +51,17 @@ def candidate_motions(center: torch.Tensor, rotation: torch.Tensor, half: torch.
                 out.append((torch.eye(3, dtype=torch.float64), sign * Rb[:, i] * 2 * h[i] * f))
     for i in range(3):
         j, k = [a for a in range(3) if a != i]
+        long_ = j if h[j] >= h[k] else k  # offsets move the hinge line along the longer axis
         for sj in (1.0, -1.0):
             for sk in (1.0, -1.0):
-                p = c + Rb[:, j] * sj * h[j] + Rb[:, k] * sk * h[k]  # a point of an edge along axis i
-                for sign in (1.0, -1.0):
-                    for ang in angles_deg:
-                        R = _axis_angle(sign * Rb[:, i], math.radians(ang))
-                        out.append((R, p - R @ p))
+                edge = c + Rb[:, j] * sj * h[j] + Rb[:, k] * sk * h[k]  # a point of an edge along axis i
+                s_long = sj if long_ == j else sk
+                for off in hinge_offsets:
+                    p = edge + Rb[:, long_] * s_long * 2 * h[long_] * off
+                    for sign in (1.0, -1.0):
+                        for ang in angles_deg:
+                            R = _axis_angle(sign * Rb[:, i], math.radians(ang))
+                            out.append((R, p - R @ p))
     return out
 
 
@@ -103,6 +112,8 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
         colors, alphas = render_fn(model, 1, vm, Ks, data.width, data.height)
         return (colors[..., :3] - gt).abs().mean() + (alphas[..., 0] - masks).abs().mean()
 
+    import time
+
     report = []
     st = model.structure
     frozen = {k: v.requires_grad for k, v in list(model.gaussians.items()) + list(st.items())}
@@ -110,6 +121,7 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
         v.requires_grad_(False)
     try:
         for k in range(1, model.num_parts):
+            t_start = time.perf_counter()
             c, R0, h = (x[k].detach() for x in model.boxes(0))
             with torch.no_grad():
                 start = float(loss_fn())
@@ -130,7 +142,8 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
             with torch.no_grad():
                 st["motion_quat"][k - 1], st["motion_trans"][k - 1] = best[1], best[2]
             report.append({"part": k, "score_before": start, "score": best[0], "candidate": best[3],
-                           "candidate_score": best[4],
+                           "candidate_score": best[4], "candidates": len(cands) - 1,
+                           "seconds": round(time.perf_counter() - t_start, 2),
                            "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]]})
     finally:
         for key, v in list(model.gaussians.items()) + list(st.items()):

@@ -72,6 +72,35 @@ def initial_boxes(capture: Capture, cfg: TrainConfig) -> tuple[list[OrientedBox]
     return boxes, state if state in (0, 1) else 0
 
 
+@torch.no_grad()
+def init_colors_from_views(model: PartModel, data: StateData, max_views: int = 16) -> int:
+    """Set sh0 of every Gaussian to the median color of the pixels its state-0 center projects
+    to, over up to ``max_views`` views of ``data`` where that pixel is inside the mask. Returns
+    how many Gaussians got a color (the others stay as they are)."""
+    from structuregs.render.sh import rgb_to_sh
+
+    means = model.world(0)[0].detach()
+    V = len(data)
+    idx = torch.linspace(0, V - 1, min(max_views, V)).round().long().unique()
+    samples = torch.full((len(idx), means.shape[0], 3), float("nan"), device=means.device)
+    for i, v in enumerate(idx.tolist()):
+        W = data.viewmats[v]
+        cam = means @ W[:3, :3].T + W[:3, 3]
+        z = cam[:, 2]
+        uvw = cam @ data.Ks[v].T
+        u = torch.floor(uvw[:, 0] / z.clamp_min(1e-9)).long()
+        w_ = torch.floor(uvw[:, 1] / z.clamp_min(1e-9)).long()
+        ok = (z > 1e-6) & (u >= 0) & (u < data.width) & (w_ >= 0) & (w_ < data.height)
+        uu, vv = u[ok], w_[ok]
+        inside = data.masks[v, vv, uu] > 0.5
+        sel = ok.nonzero().squeeze(-1)[inside]
+        samples[i, sel] = data.images[v, vv[inside], uu[inside]]
+    colored = ~torch.isnan(samples[..., 0]).all(0)
+    med = torch.nanmedian(samples[:, colored], dim=0).values
+    model.gaussians["sh0"][colored, 0] = rgb_to_sh(med.clamp(0, 1)).to(model.gaussians["sh0"].dtype)
+    return int(colored.sum())
+
+
 class Trainer:
     """Owns the model, its optimizers, the densification state and the loop state."""
 
@@ -344,6 +373,8 @@ def fit_capture(
             boxes, cfg.gaussians_per_part, cfg.sh_degree, generator=gen, device=device,
             init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor,
         )
+        if cfg.init_colors:
+            init_colors_from_views(model, data[0])
         tr = Trainer(model, data, cfg, scene_scale(capture), device)
     tr.reference_state = ref
     t0 = time.time()

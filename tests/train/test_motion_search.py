@@ -40,14 +40,14 @@ def _model_from_scene(cap, boxes):
 def test_candidates_include_identity_slides_and_edge_hinges():
     c, R, h = torch.zeros(3), torch.eye(3), torch.tensor([0.1, 0.2, 0.3])
     cands = candidate_motions(c, R, h)
-    assert len(cands) == 1 + 24 + 96
+    assert len(cands) == 1 + 6 * 8 + 3 * 4 * 3 * 2 * 10
     for Rc, t in cands:
         assert torch.allclose(Rc @ Rc.T, torch.eye(3, dtype=Rc.dtype), atol=1e-9)
     # a hinge about +z through the edge (0.1, 0.2, *) leaves that edge in place
     p = torch.tensor([0.1, 0.2, 0.0], dtype=torch.float64)
     hinges = [(Rc, t) for Rc, t in cands if not torch.allclose(Rc, torch.eye(3, dtype=Rc.dtype))
               and torch.allclose(Rc @ p + t, p) and abs(float(Rc[2, 2]) - 1) < 1e-9]
-    assert len(hinges) == 8  # +-z, 4 angles
+    assert len(hinges) == 20  # +-z, 10 angles
 
 
 def test_search_finds_the_drawer_slide():
@@ -64,6 +64,6 @@ def test_search_finds_the_drawer_slide():
     R1, t1 = m.motion()
     assert report[0]["score"] < report[0]["score_before"]
     # the slide candidate wins; its short refinement may move it slightly (about a degree)
-    assert report[0]["candidate"] == 1 + 0 * 8 + 0 * 4 + 3  # +x by the full depth
+    assert report[0]["candidate"] in (1 + 6, 1 + 7)  # +x by 7/8 or 8/8 of the depth, refined below
     assert torch.allclose(R1[1], torch.eye(3), atol=0.03)
     assert torch.allclose(t1[1], torch.tensor([travel, 0.0, 0.0]), atol=0.015)
