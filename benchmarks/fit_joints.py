@@ -71,16 +71,17 @@ def main(argv=None) -> int:
     cfg = replace(cfg, **kw)
     if a.motion_search_step is not None:
         cfg = replace(cfg, schedule=replace(cfg.schedule, motion_search_step=a.motion_search_step))
-    boxes = None
+    boxes = motions = None
     if a.init:
         from structuregs.model.init_io import load_init
 
-        boxes, state = load_init(a.init)
-        cfg = replace(cfg, reference_state=state)
+        f = load_init(a.init)
+        boxes, motions = f.boxes, f.motions
+        cfg = replace(cfg, reference_state=f.moving_state)
     t_read = time.time()
     cap = read_capture(a.capture)
     t_fit = time.time()
-    fit = fit_capture(cap, cfg, a.out, boxes=boxes, resume=a.resume, overwrite=not a.resume, progress=a.progress)
+    fit = fit_capture(cap, cfg, a.out, boxes=boxes, motions=motions, resume=a.resume, overwrite=not a.resume, progress=a.progress)
     fit_s = time.time() - t_fit
     info = json.loads((Path(a.out) / "train_info.json").read_text())
     joints = estimate_joints(fit)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
-#   bash benchmarks/gpu_run.sh [tests] [fit] [resume]
-# tests: build gsplat's CUDA code, run the `gpu` tests (gsplat parity) and the rasterizer benchmark.
+#   bash benchmarks/gpu_run.sh [tests] [fit] [resume] [bench]   (in the order given)
+# gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity); bench: the
+# rasterizer benchmark on CUDA.
 # fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes and our
 #        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
 #        the joint errors (benchmarks/fit_joints.py); stopped at $DEADLINE seconds after the start
@@ -29,6 +30,8 @@ for a in "$@"; do
   case $a in
     tests)
       python3 -m pytest tests/render -m gpu -q -s -p no:cacheprovider 2>&1 | tee "$OUT/parity.log" | tail -60
+      ;;
+    bench)
       python3 benchmarks/rasterizer.py --devices cuda --sizes 64 256 --ns 5000 50000 --repeats 3 2>&1 | tee "$OUT/rasterizer.md"
       ;;
     fit|resume)

@@ -110,6 +110,9 @@ class InitConfig:
     """Which state's moving points define the movable boxes: "auto", 0, 1 or "both" (see module doc)."""
     box_fit: Literal["auto", "obb", "upright", "pca"] = "auto"
     """Box fit per cluster, see :func:`fit_box` ("auto": gravity-aligned unless a tilted box is much tighter)."""
+    motion_estimate: Literal["auto", "on", "off"] = "auto"
+    """Estimate each part's motion T1 from the two point clouds (structuregs.model.motion_init):
+    "auto" = when the points are depth surfaces (hull points fill concavities and blur it)."""
 
 
 @dataclass
@@ -119,6 +122,9 @@ class InitResult:
     points[s]: [N_s, 3] the point cloud of state s; labels[s]: [N_s] int, 0 = static (base),
     k >= 1 = in the cluster that made part k's box, -1 = moving but in no kept cluster;
     motion_cue[s]: [N_s] nearest-neighbour distance to the other state's cloud (m).
+    motions[k]: part k's rigid motion from the boxes' state (``diagnostics["moving_state"]``) to
+    the other one, measured on the point clouds (structuregs.model.motion_init) where
+    ``diagnostics["motion_estimate"]`` marks it accepted; the identity otherwise.
     """
 
     boxes: list[OrientedBox]
@@ -131,6 +137,11 @@ class InitResult:
     @property
     def num_parts(self) -> int:
         return len(self.boxes)
+
+    @property
+    def estimated_parts(self) -> list[int]:
+        """Movable parts (1-based) whose motion was measured on the point clouds."""
+        return [int(r["part"]) for r in self.diagnostics.get("motion_estimate", []) if r.get("accepted")]
 
 
 # --------------------------------------------------------------------------------------------
@@ -528,7 +539,19 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         states_in = sorted({int(s) for s in src[g][:, 0]})
         part_states.append(states_in[0] if len(states_in) == 1 else "both")
 
+    motions = [RigidMotion.identity() for _ in boxes]
+    motion_report: list = []
+    use_motion = config.motion_estimate == "on" or (config.motion_estimate == "auto" and "depth" in source)
+    if config.motion_estimate not in ("auto", "on", "off"):
+        raise ValueError(f"motion_estimate must be auto, on or off, got {config.motion_estimate!r}")
+    if use_motion and chosen in (0, 1):
+        from structuregs.model.motion_init import estimate_motions
+
+        motions, motion_report = estimate_motions((clouds[0], clouds[1]), (labels[0], labels[1]), boxes,
+                                                  chosen, unit)
+
     diagnostics = {
+        "motion_estimate": motion_report,
         "point_source": source,
         "bounds": [lo.tolist(), hi.tolist()],
         "voxel_size": voxel,
@@ -551,7 +574,7 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     }
     return InitResult(
         boxes=boxes,
-        motions=[RigidMotion.identity() for _ in boxes],
+        motions=motions,
         points=(clouds[0], clouds[1]),
         labels=(labels[0], labels[1]),
         motion_cue=(cue0, cue1),

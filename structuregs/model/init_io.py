@@ -11,7 +11,9 @@ Layout::
     {"format": "structuregs-init", "version": 1,
      "moving_state": 1,              # capture state the boxes describe (0 or 1)
      "parts": [{"name": "base", "center": [3], "rotation": [[3x3]] (columns = box axes),
-                "half_extents": [3]}, ...],   # base first, then one box per movable part
+                "half_extents": [3],
+                "motion": {"R": [[3x3]], "t": [3]}},   # optional: T1 from moving_state to the
+               ...],                                   # other state (the base has none)
      "diagnostics": {...}}           # what the initialization reported (informative only)
 """
 
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
 
@@ -26,13 +29,23 @@ import numpy as np
 
 from structuregs.errors import FitError
 from structuregs.io_utils import read_json, write_json
-from structuregs.model.types import OrientedBox
+from structuregs.model.types import OrientedBox, RigidMotion
 
 INIT_FORMAT = "structuregs-init"
 
 
+@dataclass
+class InitFile:
+    boxes: list[OrientedBox]
+    """base first"""
+    moving_state: int
+    motions: dict[int, RigidMotion] = field(default_factory=dict)
+    """{movable part k >= 1: T1 from moving_state to the other state}, where the file has one"""
+
+
 def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
-              diagnostics: Optional[dict] = None, names: Optional[Sequence[str]] = None) -> Path:
+              diagnostics: Optional[dict] = None, names: Optional[Sequence[str]] = None,
+              motions: Optional[dict[int, RigidMotion]] = None) -> Path:
     """Write ``init.json`` atomically (a temporary file beside it, then a rename)."""
     path = Path(path)
     if moving_state not in (0, 1):
@@ -48,6 +61,8 @@ def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
         ],
         "diagnostics": diagnostics or {},
     }
+    for k, m in (motions or {}).items():
+        data["parts"][k]["motion"] = {"R": np.round(np.asarray(m.R, float), 9), "t": np.round(np.asarray(m.t, float), 9)}
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
@@ -60,8 +75,15 @@ def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
     return path
 
 
-def load_init(path: Path | str) -> tuple[list[OrientedBox], int]:
-    """Read ``init.json`` -> (boxes, base first; moving_state). Errors name the file and the part."""
+def _rotation(path: Path, name: str, what: str, R: np.ndarray) -> np.ndarray:
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0:
+        raise FitError(f"{path}: part {name!r} {what} is not a proper rotation matrix")
+    U, _, Vt = np.linalg.svd(R)
+    return U @ Vt
+
+
+def load_init(path: Path | str) -> InitFile:
+    """Read ``init.json``. Errors name the file and the part."""
     path = Path(path)
     d = read_json(path, "initialization file")
     if not isinstance(d, dict) or d.get("format") != INIT_FORMAT:
@@ -74,7 +96,8 @@ def load_init(path: Path | str) -> tuple[list[OrientedBox], int]:
     if not isinstance(parts, list) or len(parts) < 2:
         raise FitError(f"{path}: needs a base box and at least one movable box under \"parts\", "
                        f"got {0 if not isinstance(parts, list) else len(parts)}")
-    boxes = []
+    boxes: list[OrientedBox] = []
+    motions: dict[int, RigidMotion] = {}
     for i, p in enumerate(parts):
         name = p.get("name", f"#{i}") if isinstance(p, dict) else f"#{i}"
         try:
@@ -87,11 +110,18 @@ def load_init(path: Path | str) -> tuple[list[OrientedBox], int]:
             raise FitError(f"{path}: part {name!r} has a non-finite number")
         if (h <= 0).any():
             raise FitError(f"{path}: part {name!r} has half_extents {h.tolist()}; all must be > 0")
-        if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0:
-            raise FitError(f"{path}: part {name!r} rotation is not a proper rotation matrix (columns = box axes)")
-        U, _, Vt = np.linalg.svd(R)
-        boxes.append(OrientedBox(center=c, rotation=U @ Vt, half_extents=h))
-    return boxes, int(state)
+        boxes.append(OrientedBox(center=c, rotation=_rotation(path, name, "rotation (columns = box axes)", R),
+                                 half_extents=h))
+        if "motion" in p and i > 0:
+            try:
+                Rm = np.asarray(p["motion"]["R"], float).reshape(3, 3)
+                tm = np.asarray(p["motion"]["t"], float).reshape(3)
+            except (KeyError, TypeError, ValueError) as e:
+                raise FitError(f"{path}: part {name!r} motion needs R [3x3] and t [3] ({e})") from e
+            if not (np.isfinite(Rm).all() and np.isfinite(tm).all()):
+                raise FitError(f"{path}: part {name!r} motion has a non-finite number")
+            motions[i] = RigidMotion(R=_rotation(path, name, "motion R", Rm), t=tm)
+    return InitFile(boxes=boxes, moving_state=int(state), motions=motions)
 
 
-__all__ = ["INIT_FORMAT", "save_init", "load_init"]
+__all__ = ["INIT_FORMAT", "InitFile", "save_init", "load_init"]

@@ -176,6 +176,17 @@ class PartModel:
         t1 = torch.cat([torch.zeros(1, 3, device=self.device), st["motion_trans"]], dim=0)
         return R1, t1
 
+    @torch.no_grad()
+    def set_motion(self, k: int, R, t) -> None:
+        """Set movable part k's T1 (world frame, state 0 -> 1: x1 = R x0 + t)."""
+        if not 1 <= k < self.num_parts:
+            raise ValueError(f"part {k} is not a movable part (1..{self.num_parts - 1})")
+        st = self.structure
+        q = rotmat_to_quat_np(proper_rotation_np(np.asarray(R, float)))
+        st["motion_quat"][k - 1] = torch.as_tensor(q, dtype=st["motion_quat"].dtype, device=st["motion_quat"].device)
+        st["motion_trans"][k - 1] = torch.as_tensor(np.asarray(t, float), dtype=st["motion_trans"].dtype,
+                                                    device=st["motion_trans"].device)
+
     def part_affine(self, state: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Canonical -> world affine map per part at ``state``: A [K, 3, 3], b [K, 3]."""
         if state not in (0, 1):

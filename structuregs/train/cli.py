@@ -46,17 +46,18 @@ def fit(
     out_p = Path(out)
     if out_p.exists() and not (overwrite or resume):
         raise StructureGSError(f"output folder {out_p} exists; pass --overwrite, --resume, or choose another --out")
-    boxes = None
+    boxes = motions = None
     if init is not None:
         from structuregs.model.init_io import load_init
 
-        boxes, init_state = load_init(init)
+        f = load_init(init)
+        boxes, motions = f.boxes, f.motions
         if cfg.num_parts is not None and cfg.num_parts > len(boxes):
             raise StructureGSError(f"--num-parts {cfg.num_parts} asked for, but {init} holds {len(boxes)} boxes")
-        cfg = replace(cfg, reference_state=cfg.reference_state if cfg.reference_state is not None else init_state)
+        cfg = replace(cfg, reference_state=f.moving_state)
     cap = read_capture(capture)
     try:
-        fit_res = fit_capture(cap, cfg, out_p, boxes=boxes, resume=resume, overwrite=overwrite, progress=progress)
+        fit_res = fit_capture(cap, cfg, out_p, boxes=boxes, motions=motions, resume=resume, overwrite=overwrite, progress=progress)
     except KeyboardInterrupt:
         typer.secho(f"interrupted; resume with: structuregs fit {capture} --out {out} --resume", err=True)
         raise typer.Exit(130)
@@ -89,7 +90,12 @@ def init_cmd(
     res = initialize_parts(cap, InitConfig(num_parts=num_parts, point_source=point_source))
     d = res.diagnostics
     state = d.get("moving_state", 0)
-    save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d)
+    save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d,
+              motions={k: res.motions[k] for k in res.estimated_parts})
     sizes = ", ".join(str(n) for n in d.get("cluster_sizes", []))
+    est = ", ".join(f"part {r['part']}: {r['rotation_deg']:.1f} deg, |t| {sum(x * x for x in r['translation']) ** 0.5:.3f} m "
+                    f"(score {r['score']:.2f}{'' if r['accepted'] else ', not used'})"
+                    for r in d.get("motion_estimate", []) if "score" in r)
     typer.echo(f"wrote {out_p}: base + {len(res.boxes) - 1} movable box(es) at state {state} "
-               f"(points: {d.get('point_source')}; cluster sizes {sizes}; {d.get('seconds', 0):.1f} s)")
+               f"(points: {d.get('point_source')}; cluster sizes {sizes}; {d.get('seconds', 0):.1f} s)"
+               + (f"; motions from the points: {est}" if est else ""))

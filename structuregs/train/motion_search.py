@@ -9,7 +9,8 @@ tries a fixed set of rigid motions and keeps the one whose render of the other s
 matches its photos (L1 of colors + L1 of alpha against the masks):
 
 - the identity;
-- prismatic: +-each box axis, by 1/8, 2/8, ..., 8/8 x the box's full extent along it;
+- prismatic: +-each box axis, by 1/8, 2/8, ..., 8/8 x the box's full extent along it, and
+  along an axis shorter than half the longest one also by 1/8 ... 8/8 x the longest extent;
 - revolute: about each box axis (both senses) through each of the 4 box edges parallel to it,
   and through lines beyond those edges, moved outward along the longer of the two other box
   axes by 1/4 and 1/2 of the box's extent there, by 15, 30, ..., 150 degrees. The box of a
@@ -49,6 +50,11 @@ def candidate_motions(center: torch.Tensor, rotation: torch.Tensor, half: torch.
         for sign in (1.0, -1.0):
             for f in fractions:
                 out.append((torch.eye(3, dtype=torch.float64), sign * Rb[:, i] * 2 * h[i] * f))
+    for i in range(3):  # thin parts (a drawer front seen alone) slide far along their short axis
+        if float(h[i]) < 0.5 * float(h.max()):
+            for sign in (1.0, -1.0):
+                for f in fractions:
+                    out.append((torch.eye(3, dtype=torch.float64), sign * Rb[:, i] * 2 * h.max() * f))
     for i in range(3):
         j, k = [a for a in range(3) if a != i]
         long_ = j if h[j] >= h[k] else k  # offsets move the hinge line along the longer axis
@@ -95,13 +101,13 @@ def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
 
 
 def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: int = 4,
-                   refine_steps: int = 20, refine_lr: float = 5e-3) -> list[dict]:
+                   refine_steps: int = 20, refine_lr: float = 5e-3, parts=None) -> list[dict]:
     """Set each movable part's T1 to the best candidate for the other state; returns a report.
 
     Every candidate is scored once; the ``top_k`` best are then refined by ``refine_steps``
     Adam steps on that part's T1 alone and re-scored, and the best refined one is kept (a
     90-degree flip of a box-like part can outscore the right slide before refinement, not after).
-    data: the other state's StateData (images, masks, cameras). render_fn(model, state, viewmats,
+    parts: the movable parts to search (default all). data: the other state's StateData (images, masks, cameras). render_fn(model, state, viewmats,
     Ks, width, height) -> (colors [C, H, W, 3], alphas [C, H, W, 1]).
     """
     V = len(data)
@@ -120,7 +126,7 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
     for v in list(model.gaussians.values()) + list(st.values()):
         v.requires_grad_(False)
     try:
-        for k in range(1, model.num_parts):
+        for k in (range(1, model.num_parts) if parts is None else parts):
             t_start = time.perf_counter()
             c, R0, h = (x[k].detach() for x in model.boxes(0))
             with torch.no_grad():

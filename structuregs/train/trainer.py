@@ -30,7 +30,7 @@ from structuregs.capture.types import Capture
 from structuregs.errors import FitError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
-from structuregs.model.types import FitResult, OrientedBox
+from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.train.config import TrainConfig
 from structuregs.train.data import StateData, prepare_state, scene_scale, validate_capture
 from structuregs.train.objective import canonical_structure_points, render_rgb, structure_terms
@@ -55,9 +55,10 @@ def partial_dir(out: Path | str) -> Path:
     return out.parent / f"{out.name}.partial"
 
 
-def initial_boxes(capture: Capture, cfg: TrainConfig) -> tuple[list[OrientedBox], int]:
+def initial_boxes(capture: Capture, cfg: TrainConfig) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
-    OBB) and the capture state they describe (the init's ``moving_state``; 0 for "both").
+    OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
+    motions measured on the point clouds ({part: T1}, only where accepted).
     Raises FitError when ``cfg.num_parts`` exceeds the clusters found."""
     from structuregs.model.init import InitConfig, initialize_parts
 
@@ -69,7 +70,7 @@ def initial_boxes(capture: Capture, cfg: TrainConfig) -> tuple[list[OrientedBox]
             f"(base + {len(boxes) - 1} moving clusters); pass a smaller --num-parts"
         )
     state = res.diagnostics.get("moving_state", 0)
-    return boxes, state if state in (0, 1) else 0
+    return boxes, state if state in (0, 1) else 0, {k: res.motions[k] for k in res.estimated_parts}
 
 
 @torch.no_grad()
@@ -114,6 +115,8 @@ class Trainer:
         self.step = 0
         self.reference_state = 0
         self.search_report: list[dict] = []
+        self.search_parts: list[int] = list(range(1, model.num_parts))
+        """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
         self.losses: list[dict] = []
         self.optimizers = self._make_optimizers()
 
@@ -162,8 +165,9 @@ class Trainer:
         use_contact = step < sch.contact_stop and w.contact > 0 and model.num_parts > 1
         use_extent = step < sch.extent_stop and w.extent > 0
         sh_degree = min(cfg.sh_degree, step // max(1, sch.sh_degree_interval))
-        warmup = sch.motion_search_step > 0 and step < sch.motion_search_step and model.num_parts > 1
-        if sch.motion_search_step > 0 and step == sch.motion_search_step and model.num_parts > 1:
+        search = sch.motion_search_step > 0 and bool(self.search_parts)
+        warmup = search and step < sch.motion_search_step
+        if search and step == sch.motion_search_step:
             self._motion_search(sh_degree)
         terms = {k: torch.zeros((), device=self.device) for k in ("image", "coverage", "margin", "contact", "extent")}
         infos = []
@@ -228,7 +232,7 @@ class Trainer:
             colors, alphas, _ = render_rgb(model, state, vm, Ks, W, H, sh_degree, self.background, self.cfg.backend)
             return colors, alphas
 
-        self.search_report = search_motions(self.model, self.data[1], render)
+        self.search_report = search_motions(self.model, self.data[1], render, parts=self.search_parts)
         for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
             opt = self.optimizers[k]
             opt.state.clear()
@@ -246,6 +250,7 @@ class Trainer:
             "losses": list(self.losses),
             "reference_state": self.reference_state,
             "search_report": self.search_report,
+            "search_parts": list(self.search_parts),
         }
 
     def save_checkpoint(self, path: Path) -> None:
@@ -269,6 +274,7 @@ class Trainer:
         tr.losses = list(ckpt.get("losses", []))
         tr.reference_state = int(ckpt.get("reference_state", 0))
         tr.search_report = list(ckpt.get("search_report", []))
+        tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
         return tr
 
 
@@ -320,6 +326,7 @@ def fit_capture(
     out: Optional[Path | str] = None,
     *,
     boxes: Optional[Sequence[OrientedBox]] = None,
+    motions: Optional[dict[int, RigidMotion]] = None,
     resume: bool = False,
     overwrite: bool = False,
     progress: bool = False,
@@ -327,6 +334,8 @@ def fit_capture(
     """Fit StructureGS parts to a two-state capture and return the FitResult (world, state 0).
 
     boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
+    motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
+    init); those parts skip the render-based motion search. Default: the init's, when it ran.
     out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints.
     resume: continue from the checkpoint in ``out.partial`` (or ``out``) when there is one.
     """
@@ -350,8 +359,10 @@ def fit_capture(
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state = initial_boxes(capture, cfg)
+        boxes, init_state, init_motions = initial_boxes(capture, cfg)
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
+        if motions is None and ref == init_state:
+            motions = init_motions
     else:
         ref = cfg.reference_state if cfg.reference_state is not None else 0
     if ref not in (0, 1):
@@ -373,9 +384,13 @@ def fit_capture(
             boxes, cfg.gaussians_per_part, cfg.sh_degree, generator=gen, device=device,
             init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor,
         )
+        motions = {k: m for k, m in (motions or {}).items() if 1 <= k < len(boxes)}
+        for k, m in motions.items():
+            model.set_motion(k, m.R, m.t)
         if cfg.init_colors:
             init_colors_from_views(model, data[0])
         tr = Trainer(model, data, cfg, scene_scale(capture), device)
+        tr.search_parts = [k for k in range(1, len(boxes)) if k not in motions]
     tr.reference_state = ref
     t0 = time.time()
     _run_loop(tr, progress, work / CHECKPOINT if work is not None else None)

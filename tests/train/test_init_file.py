@@ -13,7 +13,7 @@ from synth import drawer_capture  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
 from structuregs.model.init import InitConfig, initialize_parts  # noqa: E402
 from structuregs.model.init_io import load_init, save_init  # noqa: E402
-from structuregs.model.types import OrientedBox  # noqa: E402
+from structuregs.model.types import OrientedBox, RigidMotion  # noqa: E402
 
 
 def _box(c, h=(0.1, 0.2, 0.3), angle=0.3):
@@ -24,9 +24,14 @@ def _box(c, h=(0.1, 0.2, 0.3), angle=0.3):
 
 def test_round_trip_keeps_boxes_and_state(tmp_path):
     boxes = [_box([0, 0, 0]), _box([0.5, -0.2, 0.1], angle=-1.0)]
-    p = save_init(tmp_path / "init.json", boxes, 1, diagnostics={"note": np.float32(1.5)})
-    back, state = load_init(p)
-    assert state == 1 and len(back) == 2
+    R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
+    p = save_init(tmp_path / "init.json", boxes, 1, diagnostics={"note": np.float32(1.5)},
+                  motions={1: RigidMotion(R=R, t=np.array([0.1, 0.2, 0.3]))})
+    f = load_init(p)
+    back, state = f.boxes, f.moving_state
+    assert state == 1 and len(back) == 2 and set(f.motions) == {1}
+    np.testing.assert_allclose(f.motions[1].R, R, atol=1e-9)
+    np.testing.assert_allclose(f.motions[1].t, [0.1, 0.2, 0.3], atol=1e-9)
     for a, b in zip(boxes, back):
         np.testing.assert_allclose(a.center, b.center, atol=1e-8)
         np.testing.assert_allclose(a.rotation, b.rotation, atol=1e-8)
@@ -41,6 +46,8 @@ def test_round_trip_keeps_boxes_and_state(tmp_path):
     (lambda d: d["parts"][1].update(half_extents=[0.1, 0.0, 0.1]), "'part_1' has half_extents"),
     (lambda d: d["parts"][0].update(rotation=[[2, 0, 0], [0, 1, 0], [0, 0, 1]]), "'base' rotation"),
     (lambda d: d["parts"][1].pop("center"), "'part_1' needs center"),
+    (lambda d: d["parts"][1].update(motion={"R": [[1, 0, 0], [0, 1, 0], [0, 0, -1]], "t": [0, 0, 0]}),
+     "'part_1' motion R"),
 ])
 def test_bad_init_files_name_the_file_and_part(tmp_path, edit, match):
     p = save_init(tmp_path / "init.json", [_box([0, 0, 0]), _box([1, 0, 0])], 0)
@@ -64,7 +71,8 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     init = tmp_path / "init.json"
     r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
     assert r.exit_code == 0, r.output + repr(r.exception)
-    boxes, state = load_init(init)
+    f = load_init(init)
+    boxes, state = f.boxes, f.moving_state
     ref = initialize_parts(read_capture(cdir), InitConfig())
     assert len(boxes) == len(ref.boxes) == 2 and state == ref.diagnostics["moving_state"]
     np.testing.assert_allclose(boxes[1].center, ref.boxes[1].center, atol=1e-8)

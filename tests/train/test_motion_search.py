@@ -40,7 +40,7 @@ def _model_from_scene(cap, boxes):
 def test_candidates_include_identity_slides_and_edge_hinges():
     c, R, h = torch.zeros(3), torch.eye(3), torch.tensor([0.1, 0.2, 0.3])
     cands = candidate_motions(c, R, h)
-    assert len(cands) == 1 + 6 * 8 + 3 * 4 * 3 * 2 * 10
+    assert len(cands) == 1 + 6 * 8 + 2 * 8 + 3 * 4 * 3 * 2 * 10  # x is thin: long slides too
     for Rc, t in cands:
         assert torch.allclose(Rc @ Rc.T, torch.eye(3, dtype=Rc.dtype), atol=1e-9)
     # a hinge about +z through the edge (0.1, 0.2, *) leaves that edge in place

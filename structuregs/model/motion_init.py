@@ -1,0 +1,155 @@
+"""Initial part motions T1 from the initialization's two point clouds (our addition to the paper).
+
+The paper starts every T1 at the identity. A part whose motion is large (a door opened 45 deg,
+a drawer pulled out 30 cm) then has to find it by gradient descent on renders, which fails when
+the part is thin or its renders are still poor (see structuregs.train.motion_search). When the
+initialization has surface points of both states (depth maps), the motion can instead be
+measured on the points: part k's cluster X (in the state its box was fitted in) must, moved by
+T, land on the other state's surface Y and explain the points of Y that moved (U: the other
+state's points with a motion cue above the threshold).
+
+    score(T) = 1 - 1/2 [ mean min(|T X - Y|, d) + mean min(|U - T X|, d) ] / d
+
+(1: every point lands on the other surface and every moved point of it is explained; 0: none
+within d; nearest-neighbour distances, truncated at d so that outliers do not dominate).
+
+Candidates: the fixed set of slides and hinges of ``candidate_motions`` (box axes, box edges and
+lines beyond them, 15-degree steps), each scored; the best ``top_k`` are refined by ICP
+(point-to-point, correspondences both ways: T X -> Y and U -> T X, within a radius that shrinks
+from 4d to d) and re-scored. Parts are estimated one after the other; the points of U a part
+explains are removed before the next part. d = 2 x the point spacing.
+
+The estimate is kept only where it explains the part clearly (score >= ``min_score``); otherwise
+T1 stays the identity and the trainer's render-based search (when on) handles that part.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from structuregs.model.types import OrientedBox, RigidMotion
+
+
+@dataclass(frozen=True)
+class MotionInitConfig:
+    top_k: int = 8
+    icp_iters: int = 30
+    inlier_units: float = 2.0
+    """d = inlier_units x the point spacing"""
+    min_score: float = 0.5
+    max_points: int = 4000
+    """Subsample X, Y and U to at most this many points (seeded)."""
+    seed: int = 0
+
+
+def _kabsch(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """R, t minimizing sum |R a + t - b|^2 (a, b [N, 3] paired)."""
+    ca, cb = a.mean(0), b.mean(0)
+    H = (a - ca).T @ (b - cb)
+    U, _, Vt = np.linalg.svd(H)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    return R, cb - R @ ca
+
+
+def _subsample(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    return p if len(p) <= n else p[rng.choice(len(p), n, replace=False)]
+
+
+class _Scorer:
+    def __init__(self, X: np.ndarray, Y: np.ndarray, U: np.ndarray, d: float) -> None:
+        from scipy.spatial import cKDTree
+
+        self.X, self.Y, self.U, self.d = X, Y, U, d
+        self.treeY = cKDTree(Y)
+
+    def score(self, R: np.ndarray, t: np.ndarray) -> float:
+        from scipy.spatial import cKDTree
+
+        moved = self.X @ R.T + t
+        a = 1.0 - float(np.minimum(self.treeY.query(moved, distance_upper_bound=self.d)[0], self.d).mean()) / self.d
+        if len(self.U) == 0:
+            return a
+        b = 1.0 - float(np.minimum(cKDTree(moved).query(self.U, distance_upper_bound=self.d)[0], self.d).mean()) / self.d
+        return 0.5 * (a + b)
+
+    def icp(self, R: np.ndarray, t: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray]:
+        from scipy.spatial import cKDTree
+
+        for it in range(iters):
+            r = self.d * (4.0 - 3.0 * it / max(1, iters - 1))
+            moved = self.X @ R.T + t
+            dist, j = self.treeY.query(moved, distance_upper_bound=r)
+            ok = dist < r
+            src, dst = [self.X[ok]], [self.Y[j[ok]]]
+            if len(self.U):
+                dist2, i2 = cKDTree(moved).query(self.U, distance_upper_bound=r)
+                ok2 = dist2 < r
+                src.append(self.X[i2[ok2]])
+                dst.append(self.U[ok2])
+            a, b = np.concatenate(src), np.concatenate(dst)
+            if len(a) < 6:
+                break
+            R, t = _kabsch(a, b)
+        return R, t
+
+
+def estimate_motions(
+    clouds: tuple[np.ndarray, np.ndarray],
+    labels: tuple[np.ndarray, np.ndarray],
+    boxes: list[OrientedBox],
+    moving_state: int,
+    spacing: float,
+    cfg: MotionInitConfig = MotionInitConfig(),
+) -> tuple[list[RigidMotion], list[dict]]:
+    """One motion per box (identity for the base): from the state the boxes were fitted in
+    (``moving_state``) to the other state. Returns (motions, per-part report)."""
+    import torch
+
+    from structuregs.train.motion_search import candidate_motions
+
+    rng = np.random.default_rng(cfg.seed)
+    m, o = int(moving_state), 1 - int(moving_state)
+    d = cfg.inlier_units * spacing
+    Y = _subsample(clouds[o], cfg.max_points * 4, rng)
+    U_all = clouds[o][labels[o] != 0]
+    U = _subsample(U_all, cfg.max_points, rng)
+    motions = [RigidMotion.identity()]
+    report: list[dict] = []
+    for k, box in enumerate(boxes[1:], start=1):
+        X = _subsample(clouds[m][labels[m] == k], cfg.max_points, rng)
+        if len(X) < 10:
+            motions.append(RigidMotion.identity())
+            report.append({"part": k, "accepted": False, "reason": f"{len(X)} points"})
+            continue
+        sc = _Scorer(X, Y, U, d)
+        cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
+                                  torch.tensor(box.half_extents))
+        scored = sorted(((sc.score(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
+        scored = [(s_, -n) for s_, n in scored]  # best first; ties: the earlier (simpler) candidate
+        best = None
+        for s0, n in scored[: cfg.top_k]:
+            R, t = sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters)
+            s = sc.score(R, t)
+            if best is None or s > best[0]:
+                best = (s, R, t, n, s0)
+        s, R, t, n, s0 = best
+        accepted = s >= cfg.min_score
+        motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
+        angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+        report.append({"part": k, "accepted": bool(accepted), "score": round(s, 4), "candidate": int(n),
+                       "candidate_score": round(s0, 4), "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
+                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist(),
+                       "points": int(len(X))})
+        if accepted and len(U_all):  # the other parts need not explain what this one did
+            from scipy.spatial import cKDTree
+
+            moved = X @ R.T + t
+            keep = cKDTree(moved).query(U, distance_upper_bound=d)[0] >= d
+            U = U[keep]
+    return motions, report
+
+
+__all__ = ["MotionInitConfig", "estimate_motions"]

@@ -1,0 +1,92 @@
+"""Motions measured on two point clouds (structuregs.model.motion_init) on synthetic surfaces."""
+
+import math
+
+import numpy as np
+import pytest
+
+from structuregs.model.init import fit_box
+from structuregs.model.motion_init import estimate_motions
+
+
+def _plate(rng, n, x=(0.0, 1.0), z=(0.0, 1.0), y=0.0):
+    return np.stack([rng.uniform(*x, n), np.full(n, y), rng.uniform(*z, n)], 1)
+
+
+def _box_surface(rng, n, lo, hi, skip_face=None):
+    """Points on the faces of an axis-aligned box, without face ``skip_face`` = (axis, side)."""
+    pts = []
+    for axis in range(3):
+        for side in (0, 1):
+            if skip_face == (axis, side):
+                continue
+            p = rng.uniform(lo, hi, (n, 3))
+            p[:, axis] = (lo, hi)[side][axis]
+            pts.append(p)
+    return np.concatenate(pts)
+
+
+def _rot_z(angle):
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+def _scene(motion, rng):
+    """Cabinet [0,1]^2 x [0,1] open at y = 0, a door/drawer front there; state 1 = opened."""
+    lo, hi = np.array([0.0, 0.0, 0.0]), np.array([1.0, 1.0, 1.0])
+    base = _box_surface(rng, 1500, lo, hi, skip_face=(1, 0))
+    front = _plate(rng, 1500)
+    front1 = motion(front)
+    clouds = (np.concatenate([base, front]), np.concatenate([base, front1]))
+    labels = (np.r_[np.zeros(len(base), int), -np.ones(len(front), int)],
+              np.r_[np.zeros(len(base), int), np.ones(len(front), int)])
+    boxes = [fit_box(base), fit_box(front1, pad=0.01)]
+    return clouds, labels, boxes
+
+
+def _line_distance(p, a, q, b):
+    n = np.cross(a, b)
+    if np.linalg.norm(n) < 1e-6:
+        d = q - p
+        return float(np.linalg.norm(d - (d @ a) * a))
+    return float(abs((q - p) @ n) / np.linalg.norm(n))
+
+
+@pytest.mark.parametrize("angle_deg", [40.0, 72.0])
+def test_door_angle_and_hinge_are_recovered(angle_deg):
+    rng = np.random.default_rng(0)
+    hinge = np.array([0.0, 0.0, 0.0])
+    R = _rot_z(-math.radians(angle_deg))  # swings outward (towards -y)
+    clouds, labels, boxes = _scene(lambda p: (p - hinge) @ R.T + hinge, rng)
+    motions, report = estimate_motions(clouds, labels, boxes, moving_state=1, spacing=0.02)
+    assert report[0]["accepted"], report
+    M = motions[1]  # state 1 -> 0: closes the door
+    R10 = M.R
+    angle = math.degrees(math.acos(np.clip((np.trace(R10) - 1) / 2, -1, 1)))
+    assert abs(angle - angle_deg) < 1.5, report
+    w, V = np.linalg.eig(R10)
+    axis = np.real(V[:, np.argmin(np.abs(w - 1))])
+    assert abs(abs(axis[2]) - 1) < 1e-3
+    pivot = np.linalg.lstsq(R10 - np.eye(3), -M.t, rcond=None)[0]
+    assert _line_distance(pivot, axis, hinge, np.array([0, 0, 1.0])) < 0.01
+
+
+def test_drawer_travel_is_recovered():
+    rng = np.random.default_rng(1)
+    travel = np.array([0.0, -0.35, 0.0])
+    clouds, labels, boxes = _scene(lambda p: p + travel, rng)
+    motions, report = estimate_motions(clouds, labels, boxes, moving_state=1, spacing=0.02)
+    assert report[0]["accepted"], report
+    assert np.allclose(motions[1].R, np.eye(3), atol=0.01)
+    assert np.linalg.norm(motions[1].t + travel) < 0.01
+
+
+def test_unexplained_motion_is_not_accepted():
+    """Moving points with nothing like them in the other state: T1 stays the identity."""
+    rng = np.random.default_rng(2)
+    clouds, labels, boxes = _scene(lambda p: p + [0.0, -0.35, 0.0], rng)
+    far = rng.uniform(3, 4, (1500, 3))  # the other state's moved points are elsewhere, shapeless
+    c0 = np.concatenate([clouds[0][labels[0] == 0], far])
+    motions, report = estimate_motions((c0, clouds[1]), (labels[0], labels[1]), boxes, 1, spacing=0.02)
+    assert not report[0]["accepted"] and report[0]["score"] < 0.5
+    assert np.allclose(motions[1].R, np.eye(3)) and np.allclose(motions[1].t, 0)
