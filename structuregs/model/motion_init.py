@@ -14,18 +14,23 @@ state's points with a motion cue above the threshold).
 within d; nearest-neighbour distances, truncated at d so that outliers do not dominate).
 
 Candidates: the fixed set of slides and hinges of ``candidate_motions`` (box axes, box edges and
-lines beyond them, 15-degree steps), each scored; the best ``top_k`` are refined by ICP
-(point-to-point, correspondences both ways: T X -> Y and U -> T X, within a radius that shrinks
-from 4d to d) and re-scored. Parts are estimated one after the other; the points of U a part
-explains are removed before the next part. d = 2 x the point spacing.
+lines beyond them, 15-degree steps), each scored; the best ``top_k`` of each part are refined by
+ICP (point-to-point, correspondences both ways: T X -> Y and U -> T X, within a radius that
+shrinks from 4d to d). Then one refined motion per part is chosen *jointly*: the combination
+maximizing the mean of the parts' landing terms plus how well the moved parts together explain
+U (each point of U by its nearest moved part), so that two doors do not both claim the same
+closed door (a double-door cabinet). d = 2 x the point spacing.
 
-The estimate is kept only where it explains the part clearly (score >= ``min_score``); otherwise
-T1 stays the identity and the trainer's render-based search (when on) handles that part.
+A part's estimate is kept only where it lands on the other surface (its landing term >=
+``min_score``) and the combination explains the motion (joint score >= ``min_score``);
+otherwise T1 stays the identity and the trainer's render-based search (when on) handles that
+part.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -96,6 +101,10 @@ class _Scorer:
         return R, t
 
 
+def _truncated(dist: np.ndarray, d: float) -> np.ndarray:
+    return np.minimum(dist, d) / d
+
+
 def estimate_motions(
     clouds: tuple[np.ndarray, np.ndarray],
     labels: tuple[np.ndarray, np.ndarray],
@@ -106,7 +115,10 @@ def estimate_motions(
 ) -> tuple[list[RigidMotion], list[dict]]:
     """One motion per box (identity for the base): from the state the boxes were fitted in
     (``moving_state``) to the other state. Returns (motions, per-part report)."""
+    import itertools
+
     import torch
+    from scipy.spatial import cKDTree
 
     from structuregs.train.motion_search import candidate_motions
 
@@ -114,42 +126,73 @@ def estimate_motions(
     m, o = int(moving_state), 1 - int(moving_state)
     d = cfg.inlier_units * spacing
     Y = _subsample(clouds[o], cfg.max_points * 4, rng)
-    U_all = clouds[o][labels[o] != 0]
-    U = _subsample(U_all, cfg.max_points, rng)
-    motions = [RigidMotion.identity()]
-    report: list[dict] = []
+    U = _subsample(clouds[o][labels[o] != 0], cfg.max_points, rng)
+    # 1. per part: score every candidate, refine the best by ICP
+    options: dict[int, list[dict]] = {}
+    report: dict[int, dict] = {}
     for k, box in enumerate(boxes[1:], start=1):
         X = _subsample(clouds[m][labels[m] == k], cfg.max_points, rng)
         if len(X) < 10:
-            motions.append(RigidMotion.identity())
-            report.append({"part": k, "accepted": False, "reason": f"{len(X)} points"})
+            report[k] = {"part": k, "accepted": False, "reason": f"{len(X)} points"}
             continue
         sc = _Scorer(X, Y, U, d)
         cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
                                   torch.tensor(box.half_extents))
         scored = sorted(((sc.score(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
-        scored = [(s_, -n) for s_, n in scored]  # best first; ties: the earlier (simpler) candidate
-        best = None
-        for s0, n in scored[: cfg.top_k]:
+        opts = []
+        for s0, neg_n in scored[: cfg.top_k]:  # best first; ties: the earlier (simpler) candidate
+            n = -neg_n
             R, t = sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters)
-            s = sc.score(R, t)
-            if best is None or s > best[0]:
-                best = (s, R, t, n, s0)
-        s, R, t, n, s0 = best
-        accepted = s >= cfg.min_score
-        motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
-        angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
-        report.append({"part": k, "accepted": bool(accepted), "score": round(s, 4), "candidate": int(n),
-                       "candidate_score": round(s0, 4), "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
-                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist(),
-                       "points": int(len(X))})
-        if accepted and len(U_all):  # the other parts need not explain what this one did
-            from scipy.spatial import cKDTree
-
             moved = X @ R.T + t
-            keep = cKDTree(moved).query(U, distance_upper_bound=d)[0] >= d
-            U = U[keep]
-    return motions, report
+            inlier = 1.0 - float(_truncated(sc.treeY.query(moved, distance_upper_bound=d)[0], d).mean())
+            du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
+            opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0})
+        options[k] = opts
+        report[k] = {"part": k, "points": int(len(X)),
+                     "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4)}
+
+    # 2. jointly: the combination whose moved parts land on the other state's surface and
+    # together explain its moving points (two doors must not both explain one of them)
+    parts = sorted(options)
+
+    def joint(sel: Sequence[int]) -> float:
+        a = np.mean([options[k][i]["inlier"] for k, i in zip(parts, sel)])
+        if not len(U):
+            return float(a)
+        b = 1.0 - float(np.min([options[k][i]["du"] for k, i in zip(parts, sel)], axis=0).mean())
+        return 0.5 * (float(a) + b)
+
+    best_sel: tuple[int, ...] = ()
+    if parts:
+        sizes = [len(options[k]) for k in parts]
+        if int(np.prod(sizes)) <= 4096:
+            best_sel = max(itertools.product(*[range(n) for n in sizes]), key=joint)
+        else:  # coordinate ascent from each part's best
+            sel = [0] * len(parts)
+            for _ in range(3):
+                for pi in range(len(parts)):
+                    sel[pi] = max(range(sizes[pi]), key=lambda i: joint(sel[:pi] + [i] + sel[pi + 1:]))
+            best_sel = tuple(sel)
+    total = joint(best_sel) if parts else 0.0
+
+    motions = [RigidMotion.identity()]
+    out = []
+    chosen = dict(zip(parts, best_sel))
+    for k in range(1, len(boxes)):
+        r = report[k]
+        if k in chosen:
+            opt = options[k][chosen[k]]
+            R, t = opt["R"], opt["t"]
+            accepted = opt["inlier"] >= cfg.min_score and total >= cfg.min_score
+            angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+            r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
+                      "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
+                      "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
+            motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
+        else:
+            motions.append(RigidMotion.identity())
+        out.append(r)
+    return motions, out
 
 
 __all__ = ["MotionInitConfig", "estimate_motions"]
