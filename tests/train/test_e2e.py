@@ -54,13 +54,8 @@ def storage_40147_rows(tmp_path_factory, partnet_dir):
 
 @pytest.mark.slow
 def test_quick_preset_on_partnet_storage_40147(storage_40147_rows):
-    """What the quick preset reaches at 80 px (about 1.7 cm per pixel on this cabinet)."""
+    """The issue's bounds: types, axis < 2 deg, pivot < 2 cm, travel/angle < 5 % (at 80 px,
+    about 1.7 cm per pixel on this cabinet; the depth-point motions start within 3 mm)."""
     rows = storage_40147_rows
     assert len(rows) == 2 and all(r["type_ok"] for r in rows), rows
-    assert joints_ok(rows, axis_deg=2.0, pivot_m=0.04, rel=0.05), rows
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="door pivot: 2.9 cm after the quick fit (3 mm from the depth points before it)")
-def test_quick_preset_on_partnet_storage_40147_meets_the_issue_bounds(storage_40147_rows):
-    assert joints_ok(storage_40147_rows), storage_40147_rows
+    assert joints_ok(rows), rows
