@@ -102,6 +102,11 @@ class TrainConfig:
     """Capture state trained as the model's state 0 (T0 boxes there, T1 from it to the other).
     None = the state the initialization took the movable boxes from (usually 1, where the
     opened part is visible); results are always written for the capture's state 0."""
+    keep_measured_motions: bool = False
+    """Keep T1 fixed for the parts whose motion the initialization measured on depth points
+    (structuregs.model.motion_init) instead of refining it by gradient. ``quick`` keeps them: it
+    trains at 80 px (~1.7 cm per pixel on a 1 m cabinet), and refining moved measured hinges by
+    1-3 cm and axes by up to 11 deg (PartNet 40147, 45780); ``paper`` refines them at full size."""
     num_parts: Optional[int] = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -145,6 +150,7 @@ PAPER = TrainConfig(
 
 QUICK = TrainConfig(
     preset="quick",
+    keep_measured_motions=True,
     steps=1000,
     image_size=80,
     crop_margin=0.1,

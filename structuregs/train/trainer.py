@@ -206,6 +206,12 @@ class Trainer:
             opt.zero_grad(set_to_none=True)
         if total.requires_grad:
             total.backward()
+        if cfg.keep_measured_motions:  # T1 measured on depth points: not refined (see TrainConfig)
+            held = [k - 1 for k in range(1, model.num_parts) if k not in self.search_parts]
+            for key in ("motion_quat", "motion_trans"):
+                g = model.structure[key].grad
+                if held and g is not None:
+                    g[held] = 0
         for opt in self.optimizers.values():
             opt.step()
         with torch.no_grad():  # keep quaternions unit length so Adam steps stay comparable

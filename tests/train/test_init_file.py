@@ -98,3 +98,23 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     r = CliRunner().invoke(app, ["fit", str(cdir), "--out", str(out2), "--init", str(bad), "--device", "cpu"])
     assert r.exit_code != 0 and "initialization file not found" in str(r.exception)
     assert not out2.exists()
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_given_motions_are_kept_or_refined(tmp_path, keep):
+    from dataclasses import replace
+
+    from structuregs.train.config import QUICK, Schedule
+    from structuregs.train.trainer import fit_capture
+
+    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
+    t = np.array([0.03, -0.02, 0.01])
+    cfg = replace(QUICK, steps=4, image_size=None, views_per_step=2, gaussians_per_part=40, structure_points=128,
+                  device="cpu", reference_state=0, keep_measured_motions=keep,
+                  schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2))
+    fit = fit_capture(cap, cfg, tmp_path / "fit", boxes=boxes, motions={1: RigidMotion(R=np.eye(3), t=t)})
+    moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
+    if keep:
+        assert moved < 1e-6  # and no render search replaced it (motion_search_step=2 is skipped)
+    else:
+        assert moved > 1e-4
