@@ -90,3 +90,12 @@ def test_unexplained_motion_is_not_accepted():
     motions, report = estimate_motions((c0, clouds[1]), (labels[0], labels[1]), boxes, 1, spacing=0.02)
     assert not report[0]["accepted"] and report[0]["score"] < 0.5
     assert np.allclose(motions[1].R, np.eye(3)) and np.allclose(motions[1].t, 0)
+
+
+def test_nothing_to_explain_is_not_accepted():
+    """A drawer pushed flush leaves no moving point in the other state: landing alone is no proof."""
+    rng = np.random.default_rng(3)
+    clouds, labels, boxes = _scene(lambda p: p + [0.0, -0.35, 0.0], rng)
+    no_moving = (np.zeros_like(labels[0]), labels[1])
+    motions, report = estimate_motions(clouds, no_moving, boxes, 1, spacing=0.02)
+    assert not report[0]["accepted"] and np.allclose(motions[1].t, 0)
