@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional, Sequence
 
 import numpy as np
 
@@ -44,8 +44,8 @@ class InitFile:
 
 
 def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
-              diagnostics: Optional[dict] = None, names: Optional[Sequence[str]] = None,
-              motions: Optional[dict[int, RigidMotion]] = None) -> Path:
+              diagnostics: dict | None = None, names: Sequence[str] | None = None,
+              motions: dict[int, RigidMotion] | None = None) -> Path:
     """Write ``init.json`` atomically (a temporary file beside it, then a rename)."""
     path = Path(path)
     if moving_state not in (0, 1):
@@ -124,4 +124,4 @@ def load_init(path: Path | str) -> InitFile:
     return InitFile(boxes=boxes, moving_state=int(state), motions=motions)
 
 
-__all__ = ["INIT_FORMAT", "InitFile", "save_init", "load_init"]
+__all__ = ["INIT_FORMAT", "InitFile", "load_init", "save_init"]

@@ -30,8 +30,8 @@ part.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -69,6 +69,10 @@ def _subsample(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
     return p if len(p) <= n else p[rng.choice(len(p), n, replace=False)]
 
 
+def _truncated(dist: np.ndarray, d: float) -> np.ndarray:
+    return np.minimum(dist, d) / d
+
+
 class _Scorer:
     def __init__(self, X: np.ndarray, Y: np.ndarray, U: np.ndarray, d: float) -> None:
         from scipy.spatial import cKDTree
@@ -80,10 +84,10 @@ class _Scorer:
         from scipy.spatial import cKDTree
 
         moved = self.X @ R.T + t
-        a = 1.0 - float(np.minimum(self.treeY.query(moved, distance_upper_bound=self.d)[0], self.d).mean()) / self.d
+        a = 1.0 - float(_truncated(self.treeY.query(moved, distance_upper_bound=self.d)[0], self.d).mean())
         if len(self.U) == 0:
             return a
-        b = 1.0 - float(np.minimum(cKDTree(moved).query(self.U, distance_upper_bound=self.d)[0], self.d).mean()) / self.d
+        b = 1.0 - float(_truncated(cKDTree(moved).query(self.U, distance_upper_bound=self.d)[0], self.d).mean())
         return 0.5 * (a + b)
 
     def icp(self, R: np.ndarray, t: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray]:
@@ -107,10 +111,6 @@ class _Scorer:
         return R, t
 
 
-def _truncated(dist: np.ndarray, d: float) -> np.ndarray:
-    return np.minimum(dist, d) / d
-
-
 def estimate_motions(
     clouds: tuple[np.ndarray, np.ndarray],
     labels: tuple[np.ndarray, np.ndarray],
@@ -126,7 +126,7 @@ def estimate_motions(
     import torch
     from scipy.spatial import cKDTree
 
-    from structuregs.train.motion_search import candidate_motions
+    from structuregs.model.motion_candidates import candidate_motions
 
     rng = np.random.default_rng(cfg.seed)
     m, o = int(moving_state), 1 - int(moving_state)
@@ -154,7 +154,7 @@ def estimate_motions(
             du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
             opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0})
         options[k] = opts
-        report[k] = {"part": k, "points": int(len(X)),
+        report[k] = {"part": k, "points": len(X),
                      "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4)}
 
     # 2. jointly: the combination whose moved parts land on the other state's surface and

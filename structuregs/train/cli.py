@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Optional
-
 import typer
 
 from structuregs.errors import StructureGSError
@@ -13,12 +11,12 @@ def fit(
     capture: str = typer.Argument(..., help="capture folder (our format, PARIS or NeRF-synthetic layout)"),
     out: str = typer.Option(..., "--out", "-o", help="fit folder to write (parts.json, gaussians/, losses.csv ...)"),
     preset: str = typer.Option("quick", help="training preset: quick (CPU, small images) or paper (the paper's settings)"),
-    num_parts: Optional[int] = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
-    steps: Optional[int] = typer.Option(None, help="number of steps (the schedule and densification scale with it)"),
-    seed: Optional[int] = typer.Option(None, help="random seed (default: the preset's, 0)"),
+    num_parts: int | None = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
+    steps: int | None = typer.Option(None, help="number of steps (the schedule and densification scale with it)"),
+    seed: int | None = typer.Option(None, help="random seed (default: the preset's, 0)"),
     device: str = typer.Option("auto", help="auto (CUDA if available), cpu or cuda"),
-    image_size: Optional[int] = typer.Option(None, "--image-size", help="longest image side used for training (default: the preset's)"),
-    init: Optional[str] = typer.Option(None, "--init", help="start from the boxes of an init.json (from `structuregs init`) instead of initializing"),
+    image_size: int | None = typer.Option(None, "--image-size", help="longest image side used for training (default: the preset's)"),
+    init: str | None = typer.Option(None, "--init", help="start from the boxes of an init.json (from `structuregs init`) instead of initializing"),
     resume: bool = typer.Option(False, "--resume", help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing FIT_DIR"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar with the losses"),
@@ -70,7 +68,7 @@ def fit(
 def init_cmd(
     capture: str = typer.Argument(..., help="capture folder (our format, PARIS or NeRF-synthetic layout)"),
     out: str = typer.Option(..., "--out", "-o", help="init file to write (init.json)"),
-    num_parts: Optional[int] = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
+    num_parts: int | None = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
     point_source: str = typer.Option("auto", "--point-source", help="auto, hull, depth or hull+depth (auto: hull+depth when every view has depth)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing file"),
 ) -> None:

@@ -19,11 +19,10 @@ import csv
 import math
 import shutil
 import time
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Optional, Sequence
 
-import numpy as np
 import torch
 
 from structuregs.capture.types import Capture
@@ -267,7 +266,7 @@ class Trainer:
 
     @classmethod
     def from_checkpoint(cls, ckpt: dict, data: Sequence[StateData], cfg: TrainConfig,
-                        device: torch.device) -> "Trainer":
+                        device: torch.device) -> Trainer:
         model = PartModel.from_state_dict(ckpt["model"], device=device)
         tr = cls(model, data, cfg, ckpt["strategy_state"].get("scene_scale", 1.0), device)
         for k, o in tr.optimizers.items():
@@ -292,7 +291,7 @@ def write_losses_csv(path: Path, rows: list[dict]) -> None:
             wr.writerow([r["step"]] + [f"{r[k]:.6g}" for k in LOSS_COLUMNS[1:-1]] + [r["num_gaussians"]])
 
 
-def _run_loop(tr: Trainer, progress: bool, ckpt_path: Optional[Path]) -> None:
+def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
     cfg = tr.cfg
     bar = None
     if progress:
@@ -329,10 +328,10 @@ def _run_loop(tr: Trainer, progress: bool, ckpt_path: Optional[Path]) -> None:
 def fit_capture(
     capture: Capture,
     cfg: TrainConfig,
-    out: Optional[Path | str] = None,
+    out: Path | str | None = None,
     *,
-    boxes: Optional[Sequence[OrientedBox]] = None,
-    motions: Optional[dict[int, RigidMotion]] = None,
+    boxes: Sequence[OrientedBox] | None = None,
+    motions: dict[int, RigidMotion] | None = None,
     resume: bool = False,
     overwrite: bool = False,
     progress: bool = False,

@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from synth import drawer_capture
 
-from structuregs.errors import FitError  # noqa: E402
-from structuregs.model.init import InitConfig, initialize_parts  # noqa: E402
-from structuregs.model.init_io import load_init, save_init  # noqa: E402
-from structuregs.model.types import OrientedBox, RigidMotion  # noqa: E402
+from structuregs.errors import FitError
+from structuregs.model.init import InitConfig, initialize_parts
+from structuregs.model.init_io import load_init, save_init
+from structuregs.model.types import OrientedBox, RigidMotion
 
 
 def _box(c, h=(0.1, 0.2, 0.3), angle=0.3):
