@@ -22,8 +22,9 @@ U (each point of U by its nearest moved part), so that two doors do not both cla
 closed door (a double-door cabinet). d = 2 x the point spacing.
 
 A part's estimate is kept only where it lands on the other surface (its landing term >=
-``min_score``), the combination explains the motion (joint score >= ``min_score``) and the
-other state has moving points to explain (``min_moving_points``);
+``min_score``) and the combination explains the motion (joint score >= ``min_score``), or,
+where the other state has no moving points to explain, its landing term is at least
+``min_landing_alone``;
 otherwise T1 stays the identity and the trainer's render-based search (when on) handles that
 part.
 """
@@ -46,10 +47,12 @@ class MotionInitConfig:
     """d = inlier_units x the point spacing"""
     min_score: float = 0.5
     min_moving_points: int = 30
-    """No motion is accepted when the other state has fewer moving points than this: a part that
-    ends flush with the object (a drawer pushed shut) leaves nothing to explain, and landing on
-    the surface alone also accepts wrong motions (a drawer turned 93 deg onto the cabinet's top
-    scored 0.60 on gensim2 drawer 20453)."""
+    min_landing_alone: float = 0.7
+    """When the other state has fewer than ``min_moving_points`` moving points (a part that ends
+    inside the other state's hull: a drawer pushed flush, a door closed into the wedge its open
+    state's hull fills), only the landing term can be scored, and a motion needs a landing term
+    of at least this: a drawer turned 93 deg onto the cabinet's top landed at 0.60 (gensim2
+    drawer 20453), the right door and drawer motions of PartNet 40147 at 0.77 and 0.84."""
     max_points: int = 4000
     """Subsample X, Y and U to at most this many points (seeded)."""
     seed: int = 0
@@ -189,8 +192,10 @@ def estimate_motions(
         if k in chosen:
             opt = options[k][chosen[k]]
             R, t = opt["R"], opt["t"]
-            accepted = (opt["inlier"] >= cfg.min_score and total >= cfg.min_score
-                        and len(U) >= cfg.min_moving_points)
+            if len(U) >= cfg.min_moving_points:
+                accepted = opt["inlier"] >= cfg.min_score and total >= cfg.min_score
+            else:  # nothing moved into view in the other state: landing alone must be close
+                accepted = opt["inlier"] >= cfg.min_landing_alone
             angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
                       "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),

@@ -92,10 +92,12 @@ def test_unexplained_motion_is_not_accepted():
     assert np.allclose(motions[1].R, np.eye(3)) and np.allclose(motions[1].t, 0)
 
 
-def test_nothing_to_explain_is_not_accepted():
-    """A drawer pushed flush leaves no moving point in the other state: landing alone is no proof."""
+def test_nothing_to_explain_needs_a_close_landing():
+    """No moving point in the other state (a drawer pushed flush): only the landing term is
+    scored, and a shapeless counterpart does not land closely enough to be accepted."""
     rng = np.random.default_rng(3)
     clouds, labels, boxes = _scene(lambda p: p + [0.0, -0.35, 0.0], rng)
-    no_moving = (np.zeros_like(labels[0]), labels[1])
-    motions, report = estimate_motions(clouds, no_moving, boxes, 1, spacing=0.02)
+    far = rng.uniform(3, 4, (1500, 3))
+    c0 = np.concatenate([clouds[0][labels[0] == 0], far])
+    motions, report = estimate_motions((c0, clouds[1]), (np.zeros(len(c0), int), labels[1]), boxes, 1, spacing=0.02)
     assert not report[0]["accepted"] and np.allclose(motions[1].t, 0)
