@@ -4,9 +4,12 @@ Coarse CoACD hulls of a cabinet body fill the space of its door or drawer. In th
 is excluded from contact, but a URDF cannot exclude contacts, MuJoCo collides a world-welded
 parent with its children, and PyBullet with self-collision does too: the door cannot close.
 
-For every movable joint, the moving subtree's oriented bounding box (OBB), grown by
-``clearance``, is placed at several positions over the joint's range (q = 0, the limits and
-between them), and the hulls of the links welded to the parent are carved by it. Carving one
+For every movable joint, the hulls of the links welded to the parent are carved by boxes
+(grown by ``clearance``) whose union holds the moving subtree over the joint's range and at
+q = 0. A slide gets one box with an edge along the slide axis, as long as the whole sweep: the
+moving part's tightest box may be tilted from the axis (a fitted drawer box is rarely exact),
+and copies of a tilted box placed along the slide leave wedges of the sweep uncovered. A hinge
+gets one box per angle interval (see ``_sweep_boxes``). Carving one
 convex hull A by a box B keeps the pieces A ∩ {outside face f of B} for the six faces f of B:
 each is convex and their union is A minus B exactly. Hulls that do not meet a box are kept as
 they are; tiny pieces are dropped.
@@ -137,16 +140,11 @@ def _hulls_overlap(hulls_a, hull_b, Ta, Tb, gap: float) -> bool:
     return False
 
 
-def _axis_motion(
-    origin_world: np.ndarray, axis_local: np.ndarray, kind: str, q: float
-) -> np.ndarray:
-    """World transform moving the child subtree by joint value q (about/along the joint axis)."""
+def _hinge_motion(origin_world: np.ndarray, axis_local: np.ndarray, q: float) -> np.ndarray:
+    """World transform turning the child subtree by q about the joint's axis line."""
     R0, p = origin_world[:3, :3], origin_world[:3, 3]
     a = R0 @ (axis_local / np.linalg.norm(axis_local))
     T = np.eye(4)
-    if kind == "prismatic":
-        T[:3, 3] = q * a
-        return T
     K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
     R = np.eye(3) + np.sin(q) * K + (1 - np.cos(q)) * K @ K
     T[:3, :3] = R
@@ -154,8 +152,25 @@ def _axis_motion(
     return T
 
 
+def _slide_box(points: np.ndarray, axis: np.ndarray, lower: float, upper: float) -> Box:
+    """The box with an edge along ``axis`` (unit) that holds ``points`` moved by every
+    q in [min(lower, 0), max(upper, 0)] along it: exactly their sweep's bounding box."""
+    a = axis / np.linalg.norm(axis)
+    u = np.cross(a, [1.0, 0.0, 0.0] if abs(a[0]) < 0.9 else [0.0, 1.0, 0.0])
+    u /= np.linalg.norm(u)
+    v = np.cross(a, u)
+    T2, _ = trimesh.bounds.oriented_bounds_2D(points @ np.stack([u, v], 1))
+    # T2 maps plane coordinates into the rectangle's frame: its rows are the rectangle's axes
+    e1, e2 = T2[0, :2] @ np.stack([u, v]), T2[1, :2] @ np.stack([u, v])
+    axes = np.stack([a, e1, e2], 1)
+    local = points @ axes
+    lo, hi = local.min(0), local.max(0)
+    lo[0] += min(lower, 0.0)
+    hi[0] += max(upper, 0.0)
+    return Box(axes @ (0.5 * (lo + hi)), axes, 0.5 * (hi - lo))
+
+
 def _sweep_boxes(
-    kind: str,
     lower: float,
     upper: float,
     box0: Box,
@@ -164,16 +179,10 @@ def _sweep_boxes(
     chord: float,
     max_boxes: int = 64,
 ) -> list[Box]:
-    """Boxes whose union covers the moving box's sweep over [lower, upper] (and q = 0)."""
+    """Boxes whose union covers the moving box's sweep about a hinge over [lower, upper] (and
+    q = 0). Per interval [qa, qb], the box in the mid-angle frame that holds the corners at both
+    ends, grown by the arc's sagitta, contains every point's arc over the interval."""
     a = origin_world[:3, :3] @ (axis_local / np.linalg.norm(axis_local))
-    if kind == "prismatic":
-        # consecutive boxes overlap by half their depth along the axis: the union is the sweep
-        depth = 2.0 * float(np.abs(box0.axes.T @ a) @ box0.half)
-        n = min(max(int(np.ceil((upper - lower) / max(0.5 * depth, 1e-9))) + 1, 2), max_boxes)
-        qs = sorted(set([0.0] + np.linspace(lower, upper, n).tolist()))
-        return [box0.moved(_axis_motion(origin_world, axis_local, kind, q)) for q in qs]
-    # revolute: per interval [qa, qb], the box in the mid-angle frame that holds the corners at
-    # both ends, grown by the arc's sagitta, contains every point's arc over the interval.
     p = origin_world[:3, 3]
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
     corners = box0.center + (signs * box0.half) @ box0.axes.T  # [8, 3]
@@ -184,12 +193,12 @@ def _sweep_boxes(
     edges = np.linspace(lower, upper, n + 1)
     boxes = []
     for qa, qb in zip(edges[:-1], edges[1:]):
-        mid = _axis_motion(origin_world, axis_local, kind, 0.5 * (qa + qb))
+        mid = _hinge_motion(origin_world, axis_local, 0.5 * (qa + qb))
         axes = mid[:3, :3] @ box0.axes
         pts = np.vstack(
             [
-                corners @ _axis_motion(origin_world, axis_local, kind, q)[:3, :3].T
-                + _axis_motion(origin_world, axis_local, kind, q)[:3, 3]
+                corners @ _hinge_motion(origin_world, axis_local, q)[:3, :3].T
+                + _hinge_motion(origin_world, axis_local, q)[:3, 3]
                 for q in (qa, qb)
             ]
         )
@@ -275,12 +284,15 @@ def carve_clearance(
                 for h in out[n]
             ]
         )
-        box0 = _obb(pts)
         origin_world = world[j.child]
-        chord = max(2.0 * float(box0.half.min()), sweep_chord)
-        for box in _sweep_boxes(
-            j.type, lower, upper, box0, origin_world, np.asarray(j.axis, float), chord
-        ):
+        axis = np.asarray(j.axis, float)
+        if j.type == "prismatic":
+            boxes = [_slide_box(pts, origin_world[:3, :3] @ axis, lower, upper)]
+        else:
+            box0 = _obb(pts)
+            chord = max(2.0 * float(box0.half.min()), sweep_chord)
+            boxes = _sweep_boxes(lower, upper, box0, origin_world, axis, chord)
+        for box in boxes:
             for n in static:
                 Tinv = np.linalg.inv(world[n])
                 local = Box(

@@ -102,3 +102,27 @@ def test_drawer_sweep_and_door_swing_are_cleared():
     # does not take; the door swings outside it
     volume = trimesh.boolean.union(carved, engine="manifold").volume
     assert volume == pytest.approx(0.6**3 - 0.425 * 0.51 * 0.21, rel=0.02)
+
+
+def test_tilted_drawer_sweep_is_cleared():
+    """A fitted drawer box is rarely parallel to its slide: copies of its tilted box along the
+    slide leave wedges of the sweep uncovered (a MuJoCo reachability failure on PartNet 40147)."""
+    body = [_box((0.6, 0.6, 0.6), (0, 0, 0.3))]
+    tilt = trimesh.transformations.rotation_matrix(np.radians(6.0), [0, 1, 0])
+    drawer = _box((0.4, 0.5, 0.15))
+    drawer.apply_transform(tilt)
+    drawer.apply_translation([0.08, 0, 0.4])
+    T = np.eye(4)
+    T[:3, 3] = [0.08, 0, 0.4]
+    hulls = {"body": body, "drawer": [drawer.copy().apply_translation(-T[:3, 3])]}
+    joint = Joint(
+        "slide", "prismatic", "body", "drawer", T, np.array([1.0, 0, 0]), JointLimits(0.0, 0.3)
+    )
+    out, _ = carve_clearance(hulls, [joint], clearance=0.002)
+    pts = drawer.sample(4000, seed=3)
+    for q in np.linspace(0, 0.3, 31):
+        moved = pts + [q, 0, 0]
+        assert not any(np.any(p.contains(moved)) for p in out["body"]), q
+    # one box along the slide: the body keeps its top, bottom and sides around the drawer
+    volume = trimesh.boolean.union(out["body"], engine="manifold").volume
+    assert volume > 0.6**3 - 0.43 * 0.51 * 0.2
