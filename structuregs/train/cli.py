@@ -70,6 +70,7 @@ def init_cmd(
     out: str = typer.Option(..., "--out", "-o", help="init file to write (init.json)"),
     num_parts: int | None = typer.Option(None, "--num-parts", help="parts including the base (default: from the clusters found)"),
     point_source: str = typer.Option("auto", "--point-source", help="auto, hull, depth or hull+depth (auto: hull+depth when every view has depth)"),
+    motion_estimate: str = typer.Option("auto", "--motion-estimate", help="measure each part's motion on the points: auto (with depth points), on or off"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing file"),
 ) -> None:
     """Initial part boxes (visual hull / depth, motion cue, DBSCAN, oriented boxes) -> init.json for `fit --init`."""
@@ -81,11 +82,14 @@ def init_cmd(
 
     if point_source not in ("auto", "hull", "depth", "hull+depth"):
         raise StructureGSError(f"--point-source must be auto, hull, depth or hull+depth, got {point_source!r}")
+    if motion_estimate not in ("auto", "on", "off"):
+        raise StructureGSError(f"--motion-estimate must be auto, on or off, got {motion_estimate!r}")
     out_p = Path(out)
     if out_p.exists() and not overwrite:
         raise StructureGSError(f"{out_p} exists; pass --overwrite or choose another --out")
     cap = read_capture(capture)
-    res = initialize_parts(cap, InitConfig(num_parts=num_parts, point_source=point_source))
+    res = initialize_parts(cap, InitConfig(num_parts=num_parts, point_source=point_source,
+                                           motion_estimate=motion_estimate))
     d = res.diagnostics
     state = d.get("moving_state", 0)
     save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d,

@@ -69,7 +69,7 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     cap.meta = {}
     cdir = write_capture(cap, tmp_path / "cap")
     init = tmp_path / "init.json"
-    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
+    r = auto = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
     assert r.exit_code == 0, r.output + repr(r.exception)
     f = load_init(init)
     boxes, state = f.boxes, f.moving_state
@@ -78,6 +78,14 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     np.testing.assert_allclose(boxes[1].center, ref.boxes[1].center, atol=1e-8)
     r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
     assert r.exit_code != 0 and "exists" in str(r.exception)
+    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(tmp_path / "x.json"), "--motion-estimate", "yes"])
+    assert r.exit_code != 0 and "--motion-estimate" in str(r.exception)
+    assert not (tmp_path / "x.json").exists()
+    # hull points only: "auto" measures no motion, "on" does (and reports its score)
+    assert "motions from the points" not in auto.output
+    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(tmp_path / "on.json"), "--motion-estimate", "on"])
+    assert r.exit_code == 0, r.output + repr(r.exception)
+    assert "motions from the points: part 1" in r.output and "score" in r.output
 
     # move the drawer's box 0.3 m sideways: a 1-step fit must start (and stay) there
     d = json.loads(init.read_text())
