@@ -74,6 +74,7 @@ import numpy as np
 from structuregs.capture.types import STATE_NAMES, Capture, StateCapture
 from structuregs.errors import FitError
 from structuregs.model.types import OrientedBox, RigidMotion
+from structuregs.model.motion_init import MotionInitConfig
 from structuregs.model.visual_hull import backproject_depth, carve, estimate_bounds, visible_voxels
 
 PointSource = Literal["auto", "hull", "depth", "hull+depth"]
@@ -110,6 +111,8 @@ class InitConfig:
     """Which state's moving points define the movable boxes: "auto", 0, 1 or "both" (see module doc)."""
     box_fit: Literal["auto", "obb", "upright", "pca"] = "auto"
     """Box fit per cluster, see :func:`fit_box` ("auto": gravity-aligned unless a tilted box is much tighter)."""
+    motion: MotionInitConfig = field(default_factory=MotionInitConfig)
+    """Settings of the motion estimate (structuregs.model.motion_init)."""
     motion_estimate: Literal["auto", "on", "off"] = "auto"
     """Estimate each part's motion T1 from the two point clouds (structuregs.model.motion_init):
     "auto" = when the points are depth surfaces (hull points fill concavities and blur it)."""
@@ -547,8 +550,16 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     if use_motion and chosen in (0, 1):
         from structuregs.model.motion_init import estimate_motions
 
+        from structuregs.model.visual_hull import FreeSpace
+
+        free = FreeSpace(capture.states[1 - chosen].views, config.motion.inlier_units * unit,
+                         config.motion.free_space_pixels)
+
+        def seen_empty(points: np.ndarray) -> np.ndarray:
+            return free(points) >= config.motion.free_space_views
+
         motions, motion_report = estimate_motions((clouds[0], clouds[1]), (labels[0], labels[1]), boxes,
-                                                  chosen, unit)
+                                                  chosen, unit, config.motion, seen_empty)
 
     diagnostics = {
         "motion_estimate": motion_report,

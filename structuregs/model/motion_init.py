@@ -27,11 +27,21 @@ where the other state has no moving points to explain, its landing term is at le
 ``min_landing_alone``;
 otherwise T1 stays the identity and the trainer's render-based search (when on) handles that
 part.
+
+Free space: with the other state's views at hand (``free_space``, from
+structuregs.model.visual_hull.FreeSpace), a moved point that at least two of them see past
+(it projects onto background, or in front of the surface they saw) is in seen-empty space. A
+motion that puts more than ``max_free`` of the part there is inconsistent: it ranks after every
+consistent one, among the candidates and in the joint choice, and is never accepted. On
+the five PartNet objects of the benchmark the right motions put at most 1 % there (own
+surface points of a state: 0.5 %); it refused, for example, 40147 door turns of 120 deg onto the
+cabinet's top (13-14 %). It does not catch a part turned flat onto a surface that is there in
+both states (gensim2 drawer 20453's 83-deg turn onto the cabinet's side: 0.3 %).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +63,14 @@ class MotionInitConfig:
     state's hull fills), only the landing term can be scored, and a motion needs a landing term
     of at least this: a drawer turned 93 deg onto the cabinet's top landed at 0.60 (gensim2
     drawer 20453), the right door and drawer motions of PartNet 40147 at 0.77 and 0.84."""
+    free_space_pixels: int = 2
+    """Slack of the seen-empty test in pixels (silhouette edges, grazing surfaces)."""
+    free_space_views: int = 2
+    """A moved point is in seen-empty space when at least this many views of the other state see
+    past it (background, or a surface more than d behind it)."""
+    max_free: float = 0.1
+    """A motion is refused when more than this fraction of the moved points is in seen-empty
+    space: the moved part must land where the other state's views allow matter."""
     max_points: int = 4000
     """Subsample X, Y and U to at most this many points (seeded)."""
     seed: int = 0
@@ -66,6 +84,26 @@ def _kabsch(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     return R, cb - R @ ca
+
+
+def _inconsistency(free: float, cfg: MotionInitConfig) -> float:
+    return 0.0 if free <= cfg.max_free else 1.0 + free
+
+
+def _axis_offset(R: np.ndarray, t: np.ndarray, box: OrientedBox) -> float:
+    """Distance from the box center to the rotation axis line of (R, t), in units of the box's
+    half diagonal (0 for a slide)."""
+    if _angle_deg(R) < 1.0:
+        return 0.0
+    w, V = np.linalg.eig(R)
+    a = np.real(V[:, np.argmin(np.abs(w - 1))])
+    p = np.linalg.lstsq(R - np.eye(3), -t, rcond=None)[0]
+    rel = np.asarray(box.center) - p
+    return float(np.linalg.norm(rel - (rel @ a) * a) / np.linalg.norm(box.half_extents))
+
+
+def _angle_deg(R: np.ndarray) -> float:
+    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
 
 
 def _subsample(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -121,6 +159,7 @@ def estimate_motions(
     moving_state: int,
     spacing: float,
     cfg: MotionInitConfig = MotionInitConfig(),
+    free_space: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> tuple[list[RigidMotion], list[dict]]:
     """One motion per box (identity for the base): from the state the boxes were fitted in
     (``moving_state``) to the other state. Returns (motions, per-part report)."""
@@ -147,7 +186,14 @@ def estimate_motions(
         sc = _Scorer(X, Y, U, d)
         cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
                                   torch.tensor(box.half_extents))
-        scored = sorted(((sc.score(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
+        def ranked(R: np.ndarray, t: np.ndarray) -> float:
+            # consistent motions (the moved part is not where the other state saw empty space)
+            # first, by their score; the others after them
+            if free_space is None:
+                return sc.score(R, t)
+            return sc.score(R, t) - _inconsistency(float(np.mean(free_space(X @ R.T + t))), cfg)
+
+        scored = sorted(((ranked(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
         opts = []
         for s0, neg_n in scored[: cfg.top_k]:  # best first; ties: the earlier (simpler) candidate
             n = -neg_n
@@ -155,17 +201,25 @@ def estimate_motions(
             moved = X @ R.T + t
             inlier = 1.0 - float(_truncated(sc.treeY.query(moved, distance_upper_bound=d)[0], d).mean())
             du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
-            opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0})
+            free = float(np.mean(free_space(moved))) if free_space is not None else 0.0
+            opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0,
+                         "free": free})
         options[k] = opts
         report[k] = {"part": k, "points": len(X),
-                     "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4)}
+                     "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
+                     "options": [{"rotation_deg": round(_angle_deg(o["R"]), 2),
+                                  "translation": np.round(o["t"], 4).tolist(),
+                                  "inlier": round(o["inlier"], 4), "free": round(o["free"], 4),
+                                  "axis_offset": round(_axis_offset(o["R"], o["t"], box), 3)}
+                                 for o in opts]}
 
     # 2. jointly: the combination whose moved parts land on the other state's surface and
     # together explain its moving points (two doors must not both explain one of them)
     parts = sorted(options)
 
     def joint(sel: Sequence[int]) -> float:
-        a = np.mean([options[k][i]["inlier"] for k, i in zip(parts, sel)])
+        a = np.mean([options[k][i]["inlier"] - _inconsistency(options[k][i]["free"], cfg)
+                     for k, i in zip(parts, sel)])
         if not len(U):
             return float(a)
         b = 1.0 - float(np.min([options[k][i]["du"] for k, i in zip(parts, sel)], axis=0).mean())
@@ -196,9 +250,10 @@ def estimate_motions(
                 accepted = opt["inlier"] >= cfg.min_score and total >= cfg.min_score
             else:  # nothing moved into view in the other state: landing alone must be close
                 accepted = opt["inlier"] >= cfg.min_landing_alone
-            angle = float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+            accepted = accepted and opt["free"] <= cfg.max_free
+            angle = _angle_deg(R)
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
-                      "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
+                      "free": round(opt["free"], 4), "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
             motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
         else:

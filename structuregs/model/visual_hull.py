@@ -129,6 +129,50 @@ def _in_mask(view: View, points: np.ndarray) -> np.ndarray:
     return out
 
 
+class FreeSpace:
+    """Where a state's views saw empty space. ``FreeSpace(views, depth_tol, pixel_tol)(points)``
+    -> [N] int: in how many views each world point projects (in front of the camera, inside the
+    image) onto background, or onto pixels whose surface lies more than ``depth_tol`` (m) beyond
+    it. With ``pixel_tol`` px of slack: the mask is dilated and the depth taken as the nearest
+    within that radius (pixels without depth tell nothing), so points on a silhouette edge or a
+    grazing surface are not counted. Points behind a surface, or outside a view, are not counted:
+    nothing was seen there."""
+
+    def __init__(self, views: Sequence[View], depth_tol: float, pixel_tol: int = 2) -> None:
+        from scipy.ndimage import binary_dilation, minimum_filter
+
+        self.depth_tol = float(depth_tol)
+        size = 2 * int(pixel_tol) + 1
+        self.views = []
+        for view in views:
+            mask = np.asarray(view.mask, dtype=bool)
+            near = binary_dilation(mask, np.ones((size, size), bool)) if pixel_tol > 0 else mask
+            far = None
+            if view.depth is not None:
+                dep = np.asarray(view.depth, dtype=np.float64)
+                dep = np.where(np.isfinite(dep) & (dep > 0) & mask, dep, np.inf)
+                far = minimum_filter(dep, size=size) if pixel_tol > 0 else dep
+            self.views.append((view.camera, near, far))
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        count = np.zeros(len(points), dtype=np.int64)
+        for cam, near, far in self.views:
+            uv, z = cam.project(points)
+            H, W = near.shape
+            with np.errstate(invalid="ignore"):
+                u, v = np.floor(uv[:, 0]), np.floor(uv[:, 1])
+                ok = (z > NEAR) & (u >= 0) & (u < W) & (v >= 0) & (v < H)
+            idx = np.nonzero(ok)[0]
+            ui, vi = u[idx].astype(np.int64), v[idx].astype(np.int64)
+            empty = ~near[vi, ui]
+            if far is not None:
+                surface = far[vi, ui]
+                empty |= np.isfinite(surface) & (z[idx] < surface - self.depth_tol)
+            count[idx[empty]] += 1
+        return count
+
+
 def _grid(bounds_min: np.ndarray, bounds_max: np.ndarray, resolution: int):
     extent = bounds_max - bounds_min
     voxel = float(extent.max()) / resolution

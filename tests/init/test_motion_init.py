@@ -101,3 +101,46 @@ def test_nothing_to_explain_needs_a_close_landing():
     c0 = np.concatenate([clouds[0][labels[0] == 0], far])
     motions, report = estimate_motions((c0, clouds[1]), (np.zeros(len(c0), int), labels[1]), boxes, 1, spacing=0.02)
     assert not report[0]["accepted"] and np.allclose(motions[1].t, 0)
+
+
+def test_free_space_counts_points_seen_through():
+    """A camera at the origin looking down +z at a wall 2 m away, masked to the left half: in
+    front of the wall is seen-empty, on it or behind it is not, off the mask is empty."""
+    from structuregs.capture.types import Camera, View
+    from structuregs.model.visual_hull import FreeSpace
+
+    K = np.array([[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]])
+    cam = Camera(K=K, viewmat=np.eye(4), width=64, height=64)
+    mask = np.zeros((64, 64), bool)
+    mask[:, :32] = True
+    depth = np.where(mask, 2.0, 0.0).astype(np.float32)
+    view = View(name="v", rgb=np.zeros((64, 64, 3), np.uint8), mask=mask, camera=cam, depth=depth)
+    free = FreeSpace([view], depth_tol=0.05, pixel_tol=2)
+    x = -0.4  # left half (u = 22)
+    pts = np.array([[x, 0, 1.0], [x, 0, 1.97], [x, 0, 2.0], [x, 0, 3.0],  # front, on (within tol), on, behind
+                    [0.4, 0, 2.0],  # right half: background
+                    [0.01, 0, 2.0],  # one pixel right of the mask edge: within the slack
+                    [5.0, 0, 1.0], [x, 0, -1.0]])  # outside the image; behind the camera
+    assert free(pts).tolist() == [1, 0, 0, 0, 1, 0, 0, 0]
+    assert FreeSpace([view], 0.05, pixel_tol=0)(pts[5:6]).tolist() == [1]
+
+
+def test_motion_into_seen_empty_space_is_refused():
+    """The door's closing motion is right by the points, but the other state's views saw empty
+    space where it would put the door: refused (and ranked after any consistent motion)."""
+    rng = np.random.default_rng(0)
+    R = _rot_z(-math.radians(40.0))
+    clouds, labels, boxes = _scene(lambda p: p @ R.T, rng)
+    free_none = estimate_motions(clouds, labels, boxes, 1, spacing=0.02, free_space=lambda p: np.zeros(len(p), bool))
+    assert free_none[1][0]["accepted"] and free_none[1][0]["free"] == 0.0
+
+    def seen_empty_at_front(p):  # "the views saw through the cabinet's front plane"
+        return np.abs(p[:, 1]) < 0.05
+
+    motions, report = estimate_motions(clouds, labels, boxes, 1, spacing=0.02, free_space=seen_empty_at_front)
+    assert not report[0]["accepted"] and np.allclose(motions[1].t, 0), report
+    closing = [o for o in report[0]["options"] if abs(o["rotation_deg"] - 40.0) < 1.0]
+    assert closing and all(o["free"] == 1.0 for o in closing)
+    # the consistent options come first; the right one, inconsistent here, after them
+    frees = [o["free"] for o in report[0]["options"]]
+    assert frees[0] <= 0.1 and frees.index(1.0) > 0 and abs(report[0]["rotation_deg"] - 40.0) > 1.0
