@@ -51,6 +51,22 @@ def _param(t: torch.Tensor, trainable: bool = True) -> torch.Tensor:
     return torch.nn.Parameter(t.detach().clone().float(), requires_grad=True)
 
 
+def sym3_max_eigenvalue(A: torch.Tensor) -> torch.Tensor:
+    """Largest eigenvalue of symmetric 3x3 matrices [..., 3, 3], in closed form (the
+    trigonometric solution of the characteristic cubic). Batched ``torch.linalg.eigvalsh`` on
+    CUDA failed with CUSOLVER_STATUS_INTERNAL_ERROR at 73k matrices (H200, torch 2.11)."""
+    A = A.double()
+    q = (A[..., 0, 0] + A[..., 1, 1] + A[..., 2, 2]) / 3.0
+    p1 = A[..., 0, 1] ** 2 + A[..., 0, 2] ** 2 + A[..., 1, 2] ** 2
+    p2 = (A[..., 0, 0] - q) ** 2 + (A[..., 1, 1] - q) ** 2 + (A[..., 2, 2] - q) ** 2 + 2.0 * p1
+    p = torch.sqrt(p2 / 6.0)
+    eye = torch.eye(3, dtype=A.dtype, device=A.device)
+    B = (A - q[..., None, None] * eye) / torch.where(p > 0, p, torch.ones_like(p))[..., None, None]
+    r = (torch.linalg.det(B) / 2.0).clamp(-1.0, 1.0)
+    phi = torch.acos(r) / 3.0
+    return torch.where(p > 0, q + 2.0 * p * torch.cos(phi), q).float()
+
+
 class PartModel:
     """Parameters of all parts; ``world(state)`` gives what the rasterizer needs.
 
@@ -236,7 +252,7 @@ class PartModel:
     def world_scale_max(self) -> torch.Tensor:
         """Largest world std-dev of each Gaussian [N] (state 0), for densification."""
         _, cov = self.world(0)
-        return torch.linalg.eigvalsh(cov)[..., -1].clamp_min(0).sqrt()
+        return sym3_max_eigenvalue(cov).clamp_min(0).sqrt()
 
     # ------------------------------------------------------------------ (de)serialization
     def state_dict(self) -> dict:

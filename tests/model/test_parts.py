@@ -145,3 +145,20 @@ def test_export_from_a_model_trained_with_state1_as_reference():
     assert np.allclose(part.box.center, c[1]) and np.allclose(part.box.rotation, R[1])
     assert part.box.contains(part.gaussians.means, pad=1e-5).all()
     assert np.allclose(fit.parts[0].motion.R, np.eye(3)) and np.allclose(fit.parts[0].motion.t, 0)
+
+
+def test_sym3_max_eigenvalue_matches_eigvalsh():
+    """The closed form that replaces batched eigvalsh (which failed on CUDA at 73k matrices)."""
+    from structuregs.model.parts import sym3_max_eigenvalue
+
+    g = torch.Generator().manual_seed(0)
+    M = torch.randn(20000, 3, 3, generator=g)
+    A = M @ M.transpose(1, 2)
+    A[:10] = torch.eye(3) * 2.0  # a triple eigenvalue (p = 0)
+    A[10:20] = torch.diag(torch.tensor([1e-8, 1e-6, 3.0]))  # a needle Gaussian
+    R = torch.linalg.qr(torch.randn(3, 3, generator=g))[0]
+    A[20] = R @ torch.diag(torch.tensor([0.5, 0.5, 0.1])) @ R.T  # a double largest eigenvalue
+    ref = torch.linalg.eigvalsh(A.double())[..., -1]
+    got = sym3_max_eigenvalue(A).double()
+    assert torch.allclose(got, ref, rtol=1e-5, atol=1e-9)
+    assert got.shape == (20000,)
