@@ -175,22 +175,25 @@ def _default_tolerance(n_views: int, tol: int | None) -> int:
 
 
 def _voxel_downsample(points: np.ndarray, origin: np.ndarray, voxel: float) -> np.ndarray:
-    """One point (the mean) per occupied voxel; deterministic order (sorted voxel keys)."""
+    """One point (the mean) per occupied voxel of its first three columns, every column averaged
+    (extra columns: e.g. colors); deterministic order (sorted voxel keys)."""
     if len(points) == 0:
-        return points.reshape(0, 3)
-    keys = np.floor((points - (origin - 0.5 * voxel)) / voxel).astype(np.int64)
+        return points.reshape(0, points.shape[1] if points.ndim == 2 else 3)
+    keys = np.floor((points[:, :3] - (origin - 0.5 * voxel)) / voxel).astype(np.int64)
     _, inv = np.unique(keys, axis=0, return_inverse=True)
     inv = inv.reshape(-1)
     n = inv.max() + 1
     counts = np.bincount(inv, minlength=n).astype(np.float64)
-    out = np.stack([np.bincount(inv, weights=points[:, d], minlength=n) for d in range(3)], 1)
+    out = np.stack([np.bincount(inv, weights=points[:, d], minlength=n) for d in range(points.shape[1])], 1)
     return out / counts[:, None]
 
 
-def _depth_points(state: StateCapture, origin: np.ndarray, voxel: float) -> np.ndarray:
-    pts = [backproject_depth(v) for v in state.views]
-    pts = np.concatenate(pts, 0) if pts else np.zeros((0, 3))
-    return _voxel_downsample(pts, origin, voxel)
+def _depth_points(state: StateCapture, origin: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+    """The state's depth points, one per voxel, and their mean colors ([M, 3] each)."""
+    both = [np.concatenate(backproject_depth(v, with_colors=True), 1) for v in state.views]
+    both = np.concatenate(both, 0) if both else np.zeros((0, 6))
+    out = _voxel_downsample(both, origin, voxel)
+    return out[:, :3], out[:, 3:6]
 
 
 def _resolve_source(capture: Capture, source: PointSource) -> str:
@@ -417,7 +420,7 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
 
     # per state: "reference" points (where the object is: the other state's cue is measured
     # against them) and "query" points (the ones classified static/moving and clustered)
-    clouds, refs, hulls = [], [], []
+    clouds, refs, hulls, colors = [], [], [], []
     for s, st in enumerate(capture.states):
         tol = _default_tolerance(len(st.views), config.hull_tolerance)
         hull = carve(st.views, lo, hi, config.resolution, tol)
@@ -429,7 +432,8 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
             )
         depth_pts = None
         if "depth" in source:
-            depth_pts = _depth_points(st, hull.origin, hull.voxel_size)
+            depth_pts, depth_rgb = _depth_points(st, hull.origin, hull.voxel_size)
+            colors.append(depth_rgb)
             if len(depth_pts) == 0:
                 raise FitError(f"state {STATE_NAMES[s]!r}: depth maps hold no valid pixel inside the masks")
         if source == "hull":
@@ -559,7 +563,8 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
             return free(points) >= config.motion.free_space_views
 
         motions, motion_report = estimate_motions((clouds[0], clouds[1]), (labels[0], labels[1]), boxes,
-                                                  chosen, unit, config.motion, seen_empty)
+                                                  chosen, unit, config.motion, seen_empty,
+                                                  colors=(colors[0], colors[1]) if len(colors) == 2 else None)
 
     diagnostics = {
         "motion_estimate": motion_report,

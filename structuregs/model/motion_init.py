@@ -37,6 +37,13 @@ the five PartNet objects of the benchmark the right motions put at most 1 % ther
 surface points of a state: 0.5 %); it refused, for example, 40147 door turns of 120 deg onto the
 cabinet's top (13-14 %). It does not catch a part turned flat onto a surface that is there in
 both states (gensim2 drawer 20453's 83-deg turn onto the cabinet's side: 0.3 %).
+
+Colour: with the depth points' colours, each refined option also gets the mean RGB difference
+between its landed points and their neighbours in the other state, and the joint choice takes
+the landing term less ``color_weight`` times it. A flat door turned by 180 deg minus its opening
+lands where the closed door is as well as the closing turn does, but with its inner face out:
+PartNet 40147 with 10 views, 134 deg (landing 0.798, colour 0.16) against 44 deg (0.792, 0.027).
+Acceptance is judged on the geometric score alone.
 """
 
 from __future__ import annotations
@@ -63,6 +70,12 @@ class MotionInitConfig:
     state's hull fills), only the landing term can be scored, and a motion needs a landing term
     of at least this: a drawer turned 93 deg onto the cabinet's top landed at 0.60 (gensim2
     drawer 20453), the right door and drawer motions of PartNet 40147 at 0.77 and 0.84."""
+    color_weight: float = 1.0
+    """With point colours (depth points), the joint choice takes each option's landing term
+    less this times the mean colour difference (RGB in [0, 1]) between its landed points and
+    their neighbours. A flat door flipped over lands as well as the door closed, but shows its
+    inner face where the outer one was: on 40147 with 10 views 134 deg at landing 0.798 and
+    colour 0.16 against 44 deg at 0.792 and 0.027."""
     free_space_pixels: int = 2
     """Slack of the seen-empty test in pixels (silhouette edges, grazing surfaces)."""
     free_space_views: int = 2
@@ -90,20 +103,19 @@ def _inconsistency(free: float, cfg: MotionInitConfig) -> float:
     return 0.0 if free <= cfg.max_free else 1.0 + free
 
 
-def _axis_offset(R: np.ndarray, t: np.ndarray, box: OrientedBox) -> float:
-    """Distance from the box center to the rotation axis line of (R, t), in units of the box's
-    half diagonal (0 for a slide)."""
-    if _angle_deg(R) < 1.0:
-        return 0.0
-    w, V = np.linalg.eig(R)
-    a = np.real(V[:, np.argmin(np.abs(w - 1))])
-    p = np.linalg.lstsq(R - np.eye(3), -t, rcond=None)[0]
-    rel = np.asarray(box.center) - p
-    return float(np.linalg.norm(rel - (rel @ a) * a) / np.linalg.norm(box.half_extents))
+def _landing(opt: dict, cfg: MotionInitConfig, with_color: bool = True) -> float:
+    """An option's landing term in the joint choice: less its colour mismatch (``with_color``)
+    and its seen-empty inconsistency."""
+    color = (opt.get("color") or 0.0) if with_color else 0.0
+    return opt["inlier"] - cfg.color_weight * color - _inconsistency(opt["free"], cfg)
 
 
 def _angle_deg(R: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+
+
+def _subsample_index(n: int, k: int, rng: np.random.Generator) -> np.ndarray:
+    return np.arange(n) if n <= k else rng.choice(n, k, replace=False)
 
 
 def _subsample(p: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -160,6 +172,7 @@ def estimate_motions(
     spacing: float,
     cfg: MotionInitConfig = MotionInitConfig(),
     free_space: Callable[[np.ndarray], np.ndarray] | None = None,
+    colors: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[list[RigidMotion], list[dict]]:
     """One motion per box (identity for the base): from the state the boxes were fitted in
     (``moving_state``) to the other state. Returns (motions, per-part report)."""
@@ -173,13 +186,18 @@ def estimate_motions(
     rng = np.random.default_rng(cfg.seed)
     m, o = int(moving_state), 1 - int(moving_state)
     d = cfg.inlier_units * spacing
-    Y = _subsample(clouds[o], cfg.max_points * 4, rng)
+    iy = _subsample_index(len(clouds[o]), cfg.max_points * 4, rng)
+    Y = clouds[o][iy]
+    CY = colors[o][iy] if colors is not None else None
     U = _subsample(clouds[o][labels[o] != 0], cfg.max_points, rng)
     # 1. per part: score every candidate, refine the best by ICP
     options: dict[int, list[dict]] = {}
     report: dict[int, dict] = {}
     for k, box in enumerate(boxes[1:], start=1):
-        X = _subsample(clouds[m][labels[m] == k], cfg.max_points, rng)
+        ix = np.nonzero(labels[m] == k)[0]
+        ix = ix[_subsample_index(len(ix), cfg.max_points, rng)]
+        X = clouds[m][ix]
+        CX = colors[m][ix] if colors is not None else None
         if len(X) < 10:
             report[k] = {"part": k, "accepted": False, "reason": f"{len(X)} points"}
             continue
@@ -202,24 +220,28 @@ def estimate_motions(
             inlier = 1.0 - float(_truncated(sc.treeY.query(moved, distance_upper_bound=d)[0], d).mean())
             du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
             free = float(np.mean(free_space(moved))) if free_space is not None else 0.0
+            color = None
+            if CX is not None:
+                dist, j = sc.treeY.query(moved, distance_upper_bound=d)
+                ok = dist < d
+                color = float(np.abs(CX[ok] - CY[j[ok]]).mean()) if ok.any() else None
             opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0,
-                         "free": free})
+                         "free": free, "color": color})
         options[k] = opts
         report[k] = {"part": k, "points": len(X),
                      "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
                      "options": [{"rotation_deg": round(_angle_deg(o["R"]), 2),
                                   "translation": np.round(o["t"], 4).tolist(),
                                   "inlier": round(o["inlier"], 4), "free": round(o["free"], 4),
-                                  "axis_offset": round(_axis_offset(o["R"], o["t"], box), 3)}
+                                  "color": None if o["color"] is None else round(o["color"], 4)}
                                  for o in opts]}
 
     # 2. jointly: the combination whose moved parts land on the other state's surface and
     # together explain its moving points (two doors must not both explain one of them)
     parts = sorted(options)
 
-    def joint(sel: Sequence[int]) -> float:
-        a = np.mean([options[k][i]["inlier"] - _inconsistency(options[k][i]["free"], cfg)
-                     for k, i in zip(parts, sel)])
+    def joint(sel: Sequence[int], with_color: bool = True) -> float:
+        a = np.mean([_landing(options[k][i], cfg, with_color) for k, i in zip(parts, sel)])
         if not len(U):
             return float(a)
         b = 1.0 - float(np.min([options[k][i]["du"] for k, i in zip(parts, sel)], axis=0).mean())
@@ -236,7 +258,8 @@ def estimate_motions(
                 for pi in range(len(parts)):
                     sel[pi] = max(range(sizes[pi]), key=lambda i: joint(sel[:pi] + [i] + sel[pi + 1:]))
             best_sel = tuple(sel)
-    total = joint(best_sel) if parts else 0.0
+    # acceptance is judged on the geometry alone (colours only choose among the options)
+    total = joint(best_sel, with_color=False) if parts else 0.0
 
     motions = [RigidMotion.identity()]
     out = []
@@ -253,7 +276,8 @@ def estimate_motions(
             accepted = accepted and opt["free"] <= cfg.max_free
             angle = _angle_deg(R)
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
-                      "free": round(opt["free"], 4), "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
+                      "free": round(opt["free"], 4),
+                      "color": None if opt["color"] is None else round(opt["color"], 4), "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
             motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
         else:

@@ -62,9 +62,10 @@ def pixel_rays(camera: Camera, pix: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return camera.center, d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def backproject_depth(view: View, use_mask: bool = True) -> np.ndarray:
+def backproject_depth(view: View, use_mask: bool = True, with_colors: bool = False):
     """World points [M, 3] of a view's depth map (z-depth along the optical axis; 0 = unknown),
-    restricted to its mask when ``use_mask``."""
+    restricted to its mask when ``use_mask``; with ``with_colors``, (points, their RGB [M, 3]
+    in [0, 1])."""
     if view.depth is None:
         raise FitError(f"view {view.name!r} has no depth map")
     depth = np.asarray(view.depth, dtype=np.float64)
@@ -80,7 +81,10 @@ def backproject_depth(view: View, use_mask: bool = True) -> np.ndarray:
     pix = np.stack([u + 0.5, v + 0.5, np.ones_like(z)], axis=1)
     cam = (pix @ np.linalg.inv(view.camera.K).T) * z[:, None]
     R, t = view.camera.viewmat[:3, :3], view.camera.viewmat[:3, 3]
-    return (cam - t) @ R  # R^T (cam - t)
+    points = (cam - t) @ R  # R^T (cam - t)
+    if with_colors:
+        return points, np.asarray(view.rgb, dtype=np.float64)[v, u, :3] / 255.0
+    return points
 
 
 def convex_silhouette(points: np.ndarray, camera: Camera) -> np.ndarray:
