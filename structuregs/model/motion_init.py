@@ -68,8 +68,9 @@ class MotionInitConfig:
     """When the other state has fewer than ``min_moving_points`` moving points (a part that ends
     inside the other state's hull: a drawer pushed flush, a door closed into the wedge its open
     state's hull fills), only the landing term can be scored, and a motion needs a landing term
-    of at least this: a drawer turned 93 deg onto the cabinet's top landed at 0.60 (gensim2
-    drawer 20453), the right door and drawer motions of PartNet 40147 at 0.77 and 0.84."""
+    of at least this: the right door and drawer motions of PartNet 40147 landed at 0.77 and 0.84.
+    It is not enough for gensim2 drawer 20453, whose drawer turned about 90 deg onto the
+    cabinet landed at 0.60 on one set of training views and at 0.76 on another (open)."""
     color_weight: float = 1.0
     """With point colours (depth points), the joint choice takes each option's landing term
     less this times the mean colour difference (RGB in [0, 1]) between its landed points and
@@ -277,7 +278,8 @@ def estimate_motions(
             angle = _angle_deg(R)
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
                       "free": round(opt["free"], 4),
-                      "color": None if opt["color"] is None else round(opt["color"], 4), "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
+                      "color": None if opt["color"] is None else round(opt["color"], 4),
+                      "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
             motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
         else:
