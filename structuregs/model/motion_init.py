@@ -218,14 +218,12 @@ def estimate_motions(
             n = -neg_n
             R, t = sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters)
             moved = X @ R.T + t
-            inlier = 1.0 - float(_truncated(sc.treeY.query(moved, distance_upper_bound=d)[0], d).mean())
+            dist, j = sc.treeY.query(moved, distance_upper_bound=d)
+            inlier = 1.0 - float(_truncated(dist, d).mean())
             du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
             free = float(np.mean(free_space(moved))) if free_space is not None else 0.0
-            color = None
-            if CX is not None:
-                dist, j = sc.treeY.query(moved, distance_upper_bound=d)
-                ok = dist < d
-                color = float(np.abs(CX[ok] - CY[j[ok]]).mean()) if ok.any() else None
+            ok = dist < d
+            color = float(np.abs(CX[ok] - CY[j[ok]]).mean()) if CX is not None and ok.any() else None
             opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0,
                          "free": free, "color": color})
         options[k] = opts
