@@ -62,7 +62,10 @@ def sym3_max_eigenvalue(A: torch.Tensor) -> torch.Tensor:
     p = torch.sqrt(p2 / 6.0)
     eye = torch.eye(3, dtype=A.dtype, device=A.device)
     B = (A - q[..., None, None] * eye) / torch.where(p > 0, p, torch.ones_like(p))[..., None, None]
-    r = (torch.linalg.det(B) / 2.0).clamp(-1.0, 1.0)
+    det = (B[..., 0, 0] * (B[..., 1, 1] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 1])
+           - B[..., 0, 1] * (B[..., 1, 0] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 0])
+           + B[..., 0, 2] * (B[..., 1, 0] * B[..., 2, 1] - B[..., 1, 1] * B[..., 2, 0]))
+    r = (det / 2.0).clamp(-1.0, 1.0)  # cofactors, not torch.linalg (no solver library call)
     phi = torch.acos(r) / 3.0
     return torch.where(p > 0, q + 2.0 * p * torch.cos(phi), q).float()
 
