@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
-#   bash benchmarks/gpu_run.sh [tests] [fit] [resume] [bench]   (in the order given)
+#   bash benchmarks/gpu_run.sh [tests] [profile] [fit] [resume] [bench]   (in the order given)
 # gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity); bench: the
-# rasterizer benchmark on CUDA.
+# rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
+# $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1").
 # fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes and our
 #        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
 #        the joint errors (benchmarks/fit_joints.py); stopped at $DEADLINE seconds after the start
@@ -30,6 +31,13 @@ for a in "$@"; do
   case $a in
     tests)
       python3 -m pytest tests/render -m gpu -q -s -p no:cacheprovider 2>&1 | tee "$OUT/parity.log" | tail -60
+      ;;
+    profile)
+      for sd in ${PROFILE_STRUCTURE_DOWNSCALE:-1}; do
+        python3 benchmarks/profile_step.py "$CAPTURE" --init "$INIT" --preset paper --device cuda \
+          --gaussians-per-part "${PROFILE_GAUSSIANS_PER_PART:-35000}" --start-step 1600 --structure-downscale "$sd" --steps "${PROFILE_STEPS:-30}" \
+          2>&1 | grep -v '^USDT' | tee -a "$OUT/profile.md"
+      done
       ;;
     bench)
       python3 benchmarks/rasterizer.py --devices cuda --sizes 64 256 --ns 5000 50000 --repeats 3 2>&1 | tee "$OUT/rasterizer.md"

@@ -172,6 +172,7 @@ def render_structure(
     rasterize_fn: Callable | None = None,
     point_covars: Sequence[torch.Tensor] | None = None,  # K x [N_k, 3, 3] or [3, 3]
     opacity: float = STRUCT_OPACITY,
+    batch_parts: bool | None = None,
     **raster_kwargs,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-part structure images [K, C, H, W] and their union [C, H, W] (alphas in [0, 1]).
@@ -180,7 +181,9 @@ def render_structure(
     deviation ``point_radius`` (one float, or one per part [K]), or with explicit world
     covariances ``point_covars`` (per part, one [3, 3] shared by its points or [N_k, 3, 3]).
     ``rasterize_fn`` follows docs/renderer_api.md (default ``structuregs.render.rasterization``);
-    extra keyword arguments (e.g. ``backend``, ``near_plane``) are passed to it.
+    extra keyword arguments (e.g. ``backend``, ``near_plane``) are passed to it. ``batch_parts``:
+    render the parts as one batched call (``means [K, N, 3]``; needs equal point counts and a
+    rasterizer with batch dimensions); None = when ``rasterize_fn`` is that default.
     """
     if rasterize_fn is None:
         rasterize_fn = _default_rasterizer()
@@ -201,7 +204,7 @@ def render_structure(
         radii = radii.expand(K) if radii.dim() == 0 else radii
         if radii.shape != (K,):
             raise ValueError(f"point_radius must be a float or [{K}], got {tuple(radii.shape)}")
-    images = []
+    covs_all, sizes = [], set()
     for k, pts in enumerate(parts):
         if pts.dim() != 2 or pts.shape[-1] != 3:
             raise ValueError(f"part {k}: points must be [N, 3], got {tuple(pts.shape)}")
@@ -214,22 +217,29 @@ def render_structure(
                 raise ValueError(f"part {k}: point_covars must be [3, 3] or [{N}, 3, 3], got {tuple(cov.shape)}")
         else:
             cov = (radii[k] ** 2 * eye).expand(N, 3, 3)
+        covs_all.append(cov)
+        sizes.add(N)
+    if batch_parts is None:
+        from structuregs.render import rasterization
+
+        batch_parts = rasterize_fn is rasterization
+    C = viewmats.shape[0]
+    vm, Kc = viewmats.to(parts[0]), Ks.to(parts[0])
+
+    def splat(pts, cov, vm, Kc):  # pts [..., N, 3], cov [..., N, 3, 3] -> alphas [..., C, H, W]
+        ones = torch.ones(pts.shape[:-1], dtype=pts.dtype, device=pts.device)
         _, alphas, _ = rasterize_fn(
-            means=pts,
-            quats=None,
-            scales=None,
-            opacities=torch.full((N,), opacity, dtype=pts.dtype, device=pts.device),
-            colors=torch.ones((N, 1), dtype=pts.dtype, device=pts.device),
-            viewmats=viewmats.to(pts),
-            Ks=Ks.to(pts),
-            width=int(width),
-            height=int(height),
-            covars=cov.contiguous(),
-            packed=False,
-            **raster_kwargs,
+            means=pts, quats=None, scales=None, opacities=opacity * ones, colors=ones[..., None],
+            viewmats=vm, Ks=Kc, width=int(width), height=int(height), covars=cov.contiguous(),
+            packed=False, **raster_kwargs,
         )
-        images.append(alphas[..., 0])  # [C, H, W]
-    struct_parts = torch.stack(images, 0)  # [K, C, H, W]
+        return alphas[..., 0]
+
+    if batch_parts and len(sizes) == 1:
+        # all K parts in one call (batch dimension K: one launch on gsplat)
+        struct_parts = splat(torch.stack(parts), torch.stack(covs_all), vm.expand(K, C, 4, 4), Kc.expand(K, C, 3, 3))
+    else:
+        struct_parts = torch.stack([splat(p, c, vm, Kc) for p, c in zip(parts, covs_all)], 0)  # [K, C, H, W]
     struct_all = 1.0 - torch.prod(1.0 - struct_parts, dim=0)
     return struct_parts, struct_all
 

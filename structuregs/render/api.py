@@ -91,7 +91,7 @@ def _check(name: str, t: Tensor | None, shape: tuple) -> None:
 
 
 def rasterization(
-    means: Tensor,  # [N, 3] world
+    means: Tensor,  # [N, 3] world (or [..., N, 3]: batch dimensions, see _rasterization_batched)
     quats: Tensor | None,  # [N, 4] wxyz (normalized inside), or None with covars
     scales: Tensor | None,  # [N, 3] activated, or None with covars
     opacities: Tensor,  # [N] activated, in (0, 1)
@@ -130,6 +130,14 @@ def rasterization(
     bounds the torch backend's memory (candidate pixel-Gaussian pairs per band of rows).
     Arguments after ``height`` are keyword-only (gsplat's positional order differs from ours).
     """
+    if means is not None and means.dim() > 2:
+        return _rasterization_batched(
+            means, quats, scales, opacities, colors, viewmats, Ks, width, height,
+            near_plane=near_plane, far_plane=far_plane, eps2d=eps2d, radius_clip=radius_clip,
+            sh_degree=sh_degree, backgrounds=backgrounds, render_mode=render_mode, covars=covars,
+            packed=packed, absgrad=absgrad, tile_size=tile_size, backend=backend,
+            rasterize_mode=rasterize_mode, max_pairs=max_pairs,
+        )
     if render_mode not in RENDER_MODES:
         raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
     if rasterize_mode not in ("classic", "antialiased"):
@@ -235,6 +243,102 @@ def rasterization(
         rasterize_mode,
         max_pairs,
     )
+
+
+def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw):
+    """Leading batch dimensions (gsplat 1.5's ``[..., N, 3]`` / ``[..., C, 4, 4]`` layout): B
+    independent scenes, each with its own Gaussians and cameras, rendered in one call.
+
+    gsplat takes the batch as it is (one launch for all B); the torch backend renders the B scenes
+    one by one. Outputs gain the batch dimensions in front: colors [..., C, H, W, X], alphas
+    [..., C, H, W, 1], meta's per-camera entries [..., C, N, ...]; ``meta["n_batches"]`` = B.
+    """
+    covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
+    batch = tuple(means.shape[:-2])
+    nb = len(batch)
+    n = means.shape[-2]
+    B = 1
+    for b in batch:
+        B *= b
+
+    def per_batch(name, t, rest):
+        if t is None:
+            return None
+        if tuple(t.shape[:nb]) != batch or t.dim() != nb + rest:
+            raise RenderError(
+                f"{name} must have the batch dimensions {list(batch)} of means in front and {rest} more, "
+                f"got {list(t.shape)}"
+            )
+        return t.reshape(B, *t.shape[nb:])
+
+    if kw["packed"]:
+        raise RenderError("packed=True is not supported: pass packed=False (meta is then [..., C, N, ...])")
+    flat = {
+        "means": per_batch("means", means, 2),
+        "quats": per_batch("quats", quats, 2),
+        "scales": per_batch("scales", scales, 2),
+        "opacities": per_batch("opacities", opacities, 1),
+        "viewmats": per_batch("viewmats", viewmats, 3),
+        "Ks": per_batch("Ks", Ks, 3),
+        "covars": per_batch("covars", covars, 3),
+        "backgrounds": per_batch("backgrounds", backgrounds, 2),
+    }
+    if colors is None or tuple(colors.shape[:nb]) != batch:
+        raise RenderError(f"colors must have the batch dimensions {list(batch)} of means in front, "
+                          f"got {None if colors is None else list(colors.shape)}")
+    flat["colors"] = colors.reshape(B, *colors.shape[nb:])
+    if flat["means"].shape[-1] != 3:
+        raise RenderError(f"means must have shape [..., N, 3], got {list(means.shape)}")
+    device = means.device
+    if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
+        # validate one scene's shapes with the unbatched checks, then hand gsplat the whole batch
+        _validate_one(flat, n, width, height, kw)
+        from .gsplat_backend import rasterization_gsplat
+
+        args = {k: kw[k] for k in ("near_plane", "far_plane", "eps2d", "radius_clip", "sh_degree",
+                                   "render_mode", "absgrad", "tile_size", "rasterize_mode")}
+        colors_out, alphas, meta = rasterization_gsplat(
+            means, quats, scales, opacities, colors, viewmats, Ks, width, height,
+            backgrounds=backgrounds, covars=covars, **args,
+        )
+        meta["backend"] = "gsplat"
+        return colors_out, alphas, meta
+    outs = []
+    for i in range(B):
+        one = {k: (v[i] if v is not None else None) for k, v in flat.items()}
+        outs.append(rasterization(
+            one["means"], one["quats"], one["scales"], one["opacities"], one["colors"], one["viewmats"],
+            one["Ks"], width, height, backgrounds=one["backgrounds"], covars=one["covars"], **kw,
+        ))
+    colors_out = torch.stack([o[0] for o in outs]).reshape(*batch, *outs[0][0].shape)
+    alphas = torch.stack([o[1] for o in outs]).reshape(*batch, *outs[0][1].shape)
+    meta = dict(outs[0][2])
+    for k, v in outs[0][2].items():
+        if isinstance(v, Tensor):
+            meta[k] = torch.stack([o[2][k] for o in outs]).reshape(*batch, *v.shape)
+    meta["n_batches"] = B
+    return colors_out, alphas, meta
+
+
+def _validate_one(flat: dict, n: int, width: int, height: int, kw: dict) -> None:
+    """Run the unbatched argument checks on the first scene of a flattened batch (cheap: no render)."""
+    one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
+    _check("means", one["means"], (n, 3))
+    _check("opacities", one["opacities"], (n,))
+    _check("viewmats", one["viewmats"], (None, 4, 4))
+    c = one["viewmats"].shape[0]
+    _check("Ks", one["Ks"], (c, 3, 3))
+    if one["covars"] is not None:
+        _check("covars", one["covars"], (n, 3, 3))
+    else:
+        _check("quats", one["quats"], (n, 4))
+        _check("scales", one["scales"], (n, 3))
+    if one["backgrounds"] is not None:
+        _check("backgrounds", one["backgrounds"], (c, None))
+    if kw["render_mode"] not in RENDER_MODES:
+        raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {kw['render_mode']!r}")
+    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+        raise RenderError(f"width and height must be positive ints, got {width!r} x {height!r}")
 
 
 def _rasterization_torch(

@@ -37,6 +37,44 @@ def render_rgb(
     )
 
 
+def render_rgb_states(
+    model: PartModel,
+    states: list[int],
+    viewmats: list[torch.Tensor],  # per state [C_s, 4, 4]
+    Ks: list[torch.Tensor],  # per state [C_s, 3, 3]
+    sizes: list[tuple[int, int]],  # per state (width, height)
+    sh_degree: int,
+    background: torch.Tensor,  # [3]
+    backend: str = "auto",
+) -> tuple[list[torch.Tensor], list[dict]]:
+    """Render every state in ``states`` (each with its own cameras): colors per state [C_s, H, W, 3]
+    and the render metas for densification.
+
+    States with the same image size and camera count go through one batched rasterizer call
+    (``means [S, N, 3]``: gsplat launches its kernels once for all of them; one meta with a batch
+    dimension); otherwise one call per state (one meta each)."""
+    from structuregs.render import rasterization
+
+    if len(states) > 1 and len(set(sizes)) == 1 and len({v.shape[0] for v in viewmats}) == 1:
+        world = [model.world(s) for s in states]
+        S, C = len(states), viewmats[0].shape[0]
+        sh = model.sh()[:, : (sh_degree + 1) ** 2]
+        N = sh.shape[0]
+        colors, _, meta = rasterization(
+            torch.stack([w[0] for w in world]), None, None, model.opacities().expand(S, N),
+            sh.expand(S, *sh.shape), torch.stack(viewmats), torch.stack(Ks), sizes[0][0], sizes[0][1],
+            sh_degree=sh_degree, backgrounds=background.expand(S, C, 3),
+            covars=torch.stack([w[1] for w in world]), packed=False, backend=backend,
+        )
+        return list(colors.unbind(0)), [meta]
+    out, metas = [], []
+    for s, vm, K, (W, H) in zip(states, viewmats, Ks, sizes):
+        c, _, meta = render_rgb(model, s, vm, K, W, H, sh_degree, background, backend)
+        out.append(c)
+        metas.append(meta)
+    return out, metas
+
+
 def canonical_structure_points(n: int, generator: torch.Generator) -> torch.Tensor:  # [n, 3]
     """Points uniform in the (inset) canonical cube, resampled every step."""
     from structuregs.losses.structure import default_inset, sample_canonical_points

@@ -159,17 +159,18 @@ class DensifyStrategy:
         g = info["means2d"].grad
         if g is None:
             return
-        grads = g.detach().clone()  # [C, N, 2]
+        grads = g.detach().clone()  # [..., C, N, 2] (leading dimensions: a batched render)
         grads[..., 0] *= info["width"] / 2.0 * info["n_cameras"]
         grads[..., 1] *= info["height"] / 2.0 * info["n_cameras"]
         if state["grad2d"] is None:
             state["grad2d"] = torch.zeros(n_gaussians, device=grads.device)
             state["count"] = torch.zeros(n_gaussians, device=grads.device)
         radii = info["radii"]
-        visible = (radii > 0).all(dim=-1) if radii.dim() == 3 else radii > 0  # [C, N]
-        gs_ids = torch.where(visible)[1]
-        state["grad2d"].index_add_(0, gs_ids, grads[visible].norm(dim=-1))
-        state["count"].index_add_(0, gs_ids, torch.ones_like(gs_ids, dtype=torch.float32))
+        visible = (radii > 0).all(dim=-1).to(grads.dtype)  # radii [..., C, N, 2] -> [..., C, N]
+        # dense sums over the cameras (and batch dimensions of a batched render); no boolean
+        # indexing, which would wait for the GPU every step
+        state["grad2d"] += (grads.norm(dim=-1) * visible).reshape(-1, n_gaussians).sum(0)
+        state["count"] += visible.reshape(-1, n_gaussians).sum(0)
 
     def step_post_backward(
         self,

@@ -24,6 +24,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import torch
+from torch.profiler import record_function
 
 from structuregs.capture.types import Capture
 from structuregs.errors import FitError
@@ -32,7 +33,7 @@ from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.train.config import TrainConfig
 from structuregs.train.data import StateData, prepare_state, scene_scale, validate_capture
-from structuregs.train.objective import canonical_structure_points, render_rgb, structure_terms
+from structuregs.train.objective import canonical_structure_points, render_rgb, render_rgb_states, structure_terms
 
 CHECKPOINT = "checkpoint.pt"
 LOSSES = "losses.csv"
@@ -169,25 +170,33 @@ class Trainer:
         if search and step == sch.motion_search_step:
             self._motion_search(sh_degree)
         terms = {k: torch.zeros((), device=self.device) for k in ("image", "coverage", "margin", "contact", "extent")}
-        infos = []
+        infos: list[dict] = []
         points = canonical_structure_points(cfg.structure_points, self.generator).to(self.device)
-        for state, d in enumerate(self.data):
-            if warmup and state == 1:
-                continue  # warm-up before the motion search: the reference state only
-            idx = self._sample_views(len(d)).to(self.device)
-            vm, Ks = d.viewmats[idx], d.Ks[idx]
-            if use_image:
-                from structuregs.losses.photometric import image_loss
+        # the reference state only during the warm-up before the motion search
+        states = [s for s in range(len(self.data)) if not (warmup and s == 1)]
+        views = {s: self._sample_views(len(self.data[s])).to(self.device) for s in states}
+        if use_image:
+            from structuregs.losses.photometric import image_loss
 
-                colors, _, meta = render_rgb(model, state, vm, Ks, d.width, d.height, sh_degree,
-                                             self.background, cfg.backend)
+            with record_function("sgs/render_rgb"):
+                renders, infos = render_rgb_states(
+                    model, states, [self.data[s].viewmats[views[s]] for s in states],
+                    [self.data[s].Ks[views[s]] for s in states],
+                    [(self.data[s].width, self.data[s].height) for s in states],
+                    sh_degree, self.background, cfg.backend,
+                )
+            for meta in infos:
                 self.strategy.step_pre_backward(meta)
-                infos.append(meta)
-                terms["image"] = terms["image"] + image_loss(colors[..., :3], d.images[idx], w.ssim)
+            with record_function("sgs/image_loss"):
+                for s, colors in zip(states, renders):
+                    terms["image"] = terms["image"] + image_loss(colors[..., :3], self.data[s].images[views[s]], w.ssim)
+        for state in states:
+            d, idx = self.data[state], views[state]
             if use_structure:
                 sidx = idx[: cfg.structure_views] if cfg.structure_views else idx
-                st = structure_terms(model, state, d.viewmats[sidx], d.struct_Ks[sidx], d.struct_width,
-                                     d.struct_height, d.struct_masks[sidx], cfg, points)
+                with record_function("sgs/structure"):
+                    st = structure_terms(model, state, d.viewmats[sidx], d.struct_Ks[sidx], d.struct_width,
+                                         d.struct_height, d.struct_masks[sidx], cfg, points)
                 terms["coverage"] = terms["coverage"] + st["coverage"]
                 terms["margin"] = terms["margin"] + st["margin"]
             if use_contact:
@@ -204,26 +213,30 @@ class Trainer:
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         if total.requires_grad:
-            total.backward()
+            with record_function("sgs/backward"):
+                total.backward()
         if cfg.keep_measured_motions:  # T1 measured on depth points: not refined (see TrainConfig)
             held = [k - 1 for k in range(1, model.num_parts) if k not in self.search_parts]
             for key in ("motion_quat", "motion_trans"):
                 g = model.structure[key].grad
                 if held and g is not None:
                     g[held] = 0
-        for opt in self.optimizers.values():
-            opt.step()
+        with record_function("sgs/optimizer"):
+            for opt in self.optimizers.values():
+                opt.step()
         with torch.no_grad():  # keep quaternions unit length so Adam steps stay comparable
             for k in ("box_quat", "motion_quat"):
                 q = model.structure[k]
                 q /= q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
         if infos:
-            self.strategy.step_post_backward(
-                model.gaussians, self.gaussian_optimizers(), self.strategy_state, step, infos,
-                model.world_scale_max, self.generator,
-            )
-        row = {"step": step, "total": float(total.detach())}
-        row.update({k: float(v.detach()) for k, v in terms.items()})
+            with record_function("sgs/densify"):
+                self.strategy.step_post_backward(
+                    model.gaussians, self.gaussian_optimizers(), self.strategy_state, step, infos,
+                    model.world_scale_max, self.generator,
+                )
+        names = ("total", *terms)
+        values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()  # one host sync
+        row = {"step": step, **dict(zip(names, values))}
         row["num_gaussians"] = model.num_gaussians
         if step % max(1, cfg.log_every) == 0 or step == cfg.steps - 1:
             self.losses.append(row)

@@ -231,3 +231,26 @@ def test_rasterization_end_to_end_matches_gsplat(gs, sh_degree):
         scale = ref.abs().max().item()
         # 3D gradients chain many float32 terms; compare relative to the largest entry
         _close(f"v_{k}", grads["torch"][k] / scale, ref / scale, rtol=1e-2, atol=1e-3)
+
+
+def test_batched_scenes_match_on_gsplat(gs):
+    """means [B, N, 3]: gsplat's one batched launch equals its B separate calls, and the torch
+    backend's batched path (one call per scene)."""
+    scenes = [_scene(n=1500, n_cam=2, seed=s) for s in (2, 3)]
+    covs = [quat_scale_to_covar(s["quats"], s["scales"]) for s in scenes]
+    stack = lambda k: torch.stack([s[k] for s in scenes])  # noqa: E731
+    out = {}
+    for backend in ("gsplat", "torch"):
+        c, a, meta = rasterization(
+            stack("means"), None, None, stack("opacities"), stack("colors"), stack("viewmats"), stack("Ks"),
+            scenes[0]["width"], scenes[0]["height"], covars=torch.stack(covs), render_mode="RGB+ED",
+            backend=backend,
+        )
+        assert c.shape[:2] == (2, 2) and meta["means2d"].shape == (2, 2, 1500, 2)
+        out[backend] = (c, a)
+    for i, s in enumerate(scenes):
+        c1, a1, _ = rasterization(s["means"], None, None, s["opacities"], s["colors"], s["viewmats"], s["Ks"],
+                                  s["width"], s["height"], covars=covs[i], render_mode="RGB+ED", backend="gsplat")
+        _close(f"batched gsplat rgb {i}", out["gsplat"][0][i, ..., :3], c1[..., :3], **IMG_TOL)
+        _close(f"batched gsplat alpha {i}", out["gsplat"][1][i], a1, **IMG_TOL)
+        _close(f"batched torch alpha {i}", out["torch"][1][i], a1, rtol=1e-3, atol=1e-3)

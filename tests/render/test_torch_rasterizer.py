@@ -477,3 +477,53 @@ def test_per_camera_colors_and_antialiased_compensation():
     comp = var / (var + 0.3)  # sqrt of the determinant ratio (two equal axes)
     assert alphas[0, 8, 8, 0].item() == pytest.approx(0.9 * comp, rel=2e-3)
     assert meta["opacities"][0, 0].item() == pytest.approx(0.9 * comp, rel=2e-3)
+
+
+def _two_scenes(sh: bool = False):
+    a = random_scene(300, n_cam=2, width=24, height=20, seed=3)
+    b = random_scene(300, n_cam=2, width=24, height=20, seed=4)
+    covs = [quat_scale_to_covar(s["quats"], s["scales"]) for s in (a, b)]
+    g = torch.Generator().manual_seed(5)
+    colors = [torch.rand(300, 4, 3, generator=g) * 0.5 if sh else s["colors"] for s in (a, b)]
+    return a, b, covs, colors
+
+
+@pytest.mark.parametrize("sh", [False, True])
+def test_batched_scenes_match_one_by_one(sh):
+    """means [B, N, 3] (gsplat 1.5's batch layout) renders B independent scenes: outputs and
+    gradients equal B separate calls; meta gains the batch dimension."""
+    a, b, covs, colors = _two_scenes(sh)
+    kw = {"sh_degree": 1 if sh else None, "render_mode": "RGB+ED", "backend": "torch"}
+    bgs = torch.tensor([[0.2, 0.1, 0.0], [0.0, 0.3, 0.1]])
+    leaves = [torch.stack([a["means"], b["means"]]).requires_grad_(), torch.stack(colors).requires_grad_()]
+    c, al, meta = rasterization(
+        leaves[0], None, None, torch.stack([a["opacities"], b["opacities"]]), leaves[1],
+        torch.stack([a["viewmats"], b["viewmats"]]), torch.stack([a["Ks"], b["Ks"]]), 24, 20,
+        covars=torch.stack(covs), backgrounds=torch.stack([bgs, bgs]), **kw,
+    )
+    assert c.shape == (2, 2, 20, 24, 4) and al.shape == (2, 2, 20, 24, 1)
+    assert meta["means2d"].shape == (2, 2, 300, 2) and meta["radii"].shape == (2, 2, 300, 2)
+    assert meta["n_batches"] == 2 and meta["n_cameras"] == 2
+    w = torch.randn(c.shape, generator=torch.Generator().manual_seed(6))
+    ((c * w).sum() + al.sum()).backward()
+    assert al.amax() > 0.5  # something is drawn
+    for i, s in enumerate((a, b)):
+        m = s["means"].clone().requires_grad_()
+        col = colors[i].clone().requires_grad_()
+        c1, a1, meta1 = rasterization(m, None, None, s["opacities"], col, s["viewmats"], s["Ks"], 24, 20,
+                                      covars=covs[i], backgrounds=bgs, **kw)
+        torch.testing.assert_close(c[i], c1)
+        torch.testing.assert_close(al[i], a1)
+        torch.testing.assert_close(meta["radii"][i], meta1["radii"])
+        ((c1 * w[i]).sum() + a1.sum()).backward()
+        torch.testing.assert_close(leaves[0].grad[i], m.grad)
+        torch.testing.assert_close(leaves[1].grad[i], col.grad)
+
+
+def test_batched_scenes_reject_mismatched_batch():
+    a, b, covs, colors = _two_scenes()
+    with pytest.raises(RenderError, match="viewmats must have the batch dimensions"):
+        rasterization(
+            torch.stack([a["means"], b["means"]]), None, None, torch.stack([a["opacities"], b["opacities"]]),
+            torch.stack(colors), a["viewmats"], a["Ks"], 24, 20, covars=torch.stack(covs), backend="torch",
+        )

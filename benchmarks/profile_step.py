@@ -1,0 +1,142 @@
+"""Where a training step's time goes: wall time per step and a torch.profiler breakdown.
+
+Builds the trainer the way ``structuregs fit`` does (capture, preset, init boxes), puts it at
+``--start-step`` of the schedule (so the photometric loss, SH degree and densification are in the
+state they have there) with ``--gaussians-per-part`` Gaussians, and measures ``--steps`` steps:
+
+- wall milliseconds per step (CUDA synchronized), with and without densification;
+- the trainer's own sections (``sgs/render_rgb``, ``sgs/structure``, ``sgs/backward``, ...) and
+  the kernels or operators that take the most device (or CPU) time.
+
+    python benchmarks/profile_step.py .gpu_assets/40147_dense --init .gpu_assets/init_40147_depth.json \\
+        --preset paper --device cuda --gaussians-per-part 35000 --start-step 1600
+    python benchmarks/profile_step.py CAPTURE --preset quick --device cpu --steps 5     # smoke run
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def build_trainer(a):
+    import torch
+
+    from structuregs.capture.io import read_capture
+    from structuregs.model.parts import PartModel
+    from structuregs.train.config import preset
+    from structuregs.train.data import prepare_state, scene_scale
+    from structuregs.train.trainer import Trainer, initial_boxes, resolve_device
+
+    cfg = preset(a.preset)
+    cfg = replace(cfg, device=a.device, num_parts=a.num_parts, gaussians_per_part=a.gaussians_per_part)
+    if a.structure_downscale is not None:
+        cfg = replace(cfg, structure_downscale=a.structure_downscale)
+    cap = read_capture(a.capture)
+    if a.init:
+        from structuregs.model.init_io import load_init
+
+        f = load_init(a.init)
+        boxes, motions, ref = list(f.boxes), dict(f.motions), f.moving_state
+    else:
+        boxes, ref, motions = initial_boxes(cap, cfg)
+    if a.num_parts:
+        boxes = boxes[: a.num_parts]
+    ref = ref if ref in (0, 1) else 0
+    device = resolve_device(cfg.device)
+    order = (0, 1) if ref == 0 else (1, 0)
+    data = [prepare_state(cap, s, cfg.image_size, device, cfg.background, cfg.crop_margin, cfg.structure_downscale)
+            for s in order]
+    model = PartModel.from_boxes(boxes, cfg.gaussians_per_part, cfg.sh_degree,
+                                 generator=torch.Generator().manual_seed(cfg.seed), device=device,
+                                 init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor)
+    for k, m in motions.items():
+        if 1 <= k < len(boxes):
+            model.set_motion(k, m.R, m.t)
+    tr = Trainer(model, data, cfg, scene_scale(cap), device)
+    tr.search_parts = []  # no motion search: its one-off cost is not a step's
+    tr.step = a.start_step
+    return tr, device
+
+
+def run_steps(tr, n: int, sync) -> float:
+    sync()
+    t = time.perf_counter()
+    for _ in range(n):
+        tr.train_step()
+    sync()
+    return (time.perf_counter() - t) / max(n, 1)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("capture")
+    ap.add_argument("--init", default=None)
+    ap.add_argument("--preset", default="paper")
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--num-parts", type=int, default=3)
+    ap.add_argument("--gaussians-per-part", type=int, default=10_000)
+    ap.add_argument("--structure-downscale", type=int, default=None)
+    ap.add_argument("--start-step", type=int, default=1600)
+    ap.add_argument("--warmup", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--top", type=int, default=25)
+    a = ap.parse_args(argv)
+
+    import torch
+    from torch.profiler import ProfilerActivity, profile
+
+    tr, device = build_trainer(a)
+    cuda = device.type == "cuda"
+    sync = torch.cuda.synchronize if cuda else (lambda: None)
+    name = torch.cuda.get_device_name(0) if cuda else f"CPU, {torch.get_num_threads()} threads"
+    start = tr.step
+    d0 = tr.data[0]
+    print(f"device: {name}; preset {a.preset}; {tr.model.num_gaussians} Gaussians; step {start}; "
+          f"train {d0.width}x{d0.height}, structure {d0.struct_width}x{d0.struct_height}")
+    run_steps(tr, a.warmup, sync)
+    rows = []
+    for densify in (True, False):
+        tr.step = start + a.warmup
+        tr.strategy = replace(tr.strategy, enabled=densify)
+        ms = 1000 * run_steps(tr, a.steps, sync)
+        rows.append((densify, ms, tr.model.num_gaussians))
+    tr.strategy = replace(tr.strategy, enabled=True)
+    print("\n| densification | ms / step | steps / s | Gaussians after |\n| --- | --- | --- | --- |")
+    for densify, ms, n in rows:
+        print(f"| {'on' if densify else 'off'} | {ms:.1f} | {1000 / ms:.1f} | {n} |")
+
+    acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+    tr.step = start + a.warmup
+    with profile(activities=acts) as prof:
+        run_steps(tr, a.steps, sync)
+    ev = prof.key_averages()
+
+    def dev_time(e) -> float:
+        return float(getattr(e, "device_time_total", None) or getattr(e, "cuda_time_total", 0.0) or 0.0)
+
+    sections = [e for e in ev if e.key.startswith("sgs/")]
+    print(f"\nsections over {a.steps} steps (ms per step):\n| section | CPU | device |\n| --- | --- | --- |")
+    for e in sorted(sections, key=lambda e: -(dev_time(e) if cuda else e.cpu_time_total)):
+        print(f"| {e.key} | {e.cpu_time_total / 1000 / a.steps:.2f} | {dev_time(e) / 1000 / a.steps:.2f} |")
+    sorts = (["self_device_time_total", "self_cuda_time_total"] if cuda else []) + ["self_cpu_time_total"]
+    printed_device = False
+    for sort in sorts:
+        if printed_device and sort != "self_cpu_time_total":
+            continue
+        try:
+            print(ev.table(sort_by=sort, row_limit=a.top, max_name_column_width=60))
+        except (AttributeError, KeyError, ValueError):
+            continue
+        printed_device = printed_device or sort != "self_cpu_time_total"
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
