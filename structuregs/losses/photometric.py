@@ -42,33 +42,35 @@ def l1_loss(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
     return (pred - gt).abs().mean()
 
 
-def _gaussian_window(size: int, sigma: float, channels: int, like: torch.Tensor) -> torch.Tensor:
+def _gaussian_kernel_1d(size: int, sigma: float, like: torch.Tensor) -> torch.Tensor:
     x = torch.arange(size, dtype=like.dtype, device=like.device) - (size - 1) / 2.0
     g = torch.exp(-(x**2) / (2.0 * sigma**2))
-    g = g / g.sum()
-    w2d = g[:, None] * g[None, :]
-    return w2d.expand(channels, 1, size, size).contiguous()
+    return g / g.sum()
 
 
 def ssim_map(
     pred: torch.Tensor, gt: torch.Tensor, window_size: int = SSIM_WINDOW, sigma: float = SSIM_SIGMA
 ) -> torch.Tensor:
-    """Per-pixel SSIM. pred, gt: [C, H, W, D] or [H, W, D] -> [C, H, W, D]."""
+    """Per-pixel SSIM. pred, gt: [C, H, W, D] or [H, W, D] -> [C, H, W, D].
+
+    The Gaussian window is separable, so the 2D filter (zero padding) is applied as a vertical
+    then a horizontal 1D pass, to all five local moments in one grouped convolution each: the
+    same values as the 2D window up to float rounding, with 2 / 11 of its multiply-adds."""
     pred, gt = _check_pair(pred, gt)
     D = pred.shape[-1]
     x = pred.permute(0, 3, 1, 2)  # [C, D, H, W]
     y = gt.permute(0, 3, 1, 2)
-    win = _gaussian_window(window_size, sigma, D, x)
+    g = _gaussian_kernel_1d(window_size, sigma, x)
+    G = 5 * D
     pad = window_size // 2
-
-    def filt(t: torch.Tensor) -> torch.Tensor:
-        return F.conv2d(t, win, padding=pad, groups=D)
-
-    mu_x, mu_y = filt(x), filt(y)
+    moments = torch.cat([x, y, x * x, y * y, x * y], dim=1)  # [C, 5D, H, W]
+    f = F.conv2d(moments, g.view(1, 1, -1, 1).expand(G, 1, -1, 1), padding=(pad, 0), groups=G)
+    f = F.conv2d(f, g.view(1, 1, 1, -1).expand(G, 1, 1, -1), padding=(0, pad), groups=G)
+    mu_x, mu_y, e_xx, e_yy, e_xy = f.split(D, dim=1)
     mu_x2, mu_y2, mu_xy = mu_x * mu_x, mu_y * mu_y, mu_x * mu_y
-    sig_x = filt(x * x) - mu_x2
-    sig_y = filt(y * y) - mu_y2
-    sig_xy = filt(x * y) - mu_xy
+    sig_x = e_xx - mu_x2
+    sig_y = e_yy - mu_y2
+    sig_xy = e_xy - mu_xy
     num = (2 * mu_xy + SSIM_C1) * (2 * sig_xy + SSIM_C2)
     den = (mu_x2 + mu_y2 + SSIM_C1) * (sig_x + sig_y + SSIM_C2)
     return (num / den).permute(0, 2, 3, 1)
