@@ -164,8 +164,8 @@ def _default_rasterizer() -> Callable:
 
 def render_structure(
     points_per_part: Sequence[torch.Tensor] | torch.Tensor,  # K x [N_k, 3] or [K, N, 3]
-    viewmats: torch.Tensor,  # [C, 4, 4] world-to-camera (OpenCV)
-    Ks: torch.Tensor,  # [C, 3, 3]
+    viewmats: torch.Tensor,  # [C, 4, 4] world-to-camera (OpenCV), or [K, C, 4, 4]: cameras per part
+    Ks: torch.Tensor,  # [C, 3, 3] or [K, C, 3, 3]
     width: int,
     height: int,
     point_radius: float | torch.Tensor | None = None,  # world std: float or [K]
@@ -191,10 +191,11 @@ def render_structure(
     K = len(parts)
     if K == 0:
         raise ValueError("render_structure needs at least one part")
-    if viewmats.dim() != 3 or viewmats.shape[-2:] != (4, 4):
-        raise ValueError(f"viewmats must be [C, 4, 4], got {tuple(viewmats.shape)}")
-    if Ks.shape != (viewmats.shape[0], 3, 3):
-        raise ValueError(f"Ks must be [{viewmats.shape[0]}, 3, 3], got {tuple(Ks.shape)}")
+    per_part_cameras = viewmats.dim() == 4 and viewmats.shape[0] == K
+    if viewmats.shape[-2:] != (4, 4) or not (viewmats.dim() == 3 or per_part_cameras):
+        raise ValueError(f"viewmats must be [C, 4, 4] or [{K}, C, 4, 4], got {tuple(viewmats.shape)}")
+    if Ks.shape != (*viewmats.shape[:-2], 3, 3):
+        raise ValueError(f"Ks must be [{', '.join(map(str, viewmats.shape[:-2]))}, 3, 3], got {tuple(Ks.shape)}")
     if (point_radius is None) == (point_covars is None):
         raise ValueError("give exactly one of point_radius and point_covars")
     if point_covars is not None and len(point_covars) != K:
@@ -223,8 +224,10 @@ def render_structure(
         from structuregs.render import rasterization
 
         batch_parts = rasterize_fn is rasterization
-    C = viewmats.shape[0]
+    C = viewmats.shape[-3]
     vm, Kc = viewmats.to(parts[0]), Ks.to(parts[0])
+    if vm.dim() == 3:
+        vm, Kc = vm.expand(K, C, 4, 4), Kc.expand(K, C, 3, 3)
 
     def splat(pts, cov, vm, Kc):  # pts [..., N, 3], cov [..., N, 3, 3] -> alphas [..., C, H, W]
         ones = torch.ones(pts.shape[:-1], dtype=pts.dtype, device=pts.device)
@@ -237,9 +240,9 @@ def render_structure(
 
     if batch_parts and len(sizes) == 1:
         # all K parts in one call (batch dimension K: one launch on gsplat)
-        struct_parts = splat(torch.stack(parts), torch.stack(covs_all), vm.expand(K, C, 4, 4), Kc.expand(K, C, 3, 3))
+        struct_parts = splat(torch.stack(parts), torch.stack(covs_all), vm, Kc)
     else:
-        struct_parts = torch.stack([splat(p, c, vm, Kc) for p, c in zip(parts, covs_all)], 0)  # [K, C, H, W]
+        struct_parts = torch.stack([splat(*a) for a in zip(parts, covs_all, vm, Kc)], 0)  # [K, C, H, W]
     struct_all = 1.0 - torch.prod(1.0 - struct_parts, dim=0)
     return struct_parts, struct_all
 

@@ -84,25 +84,49 @@ def canonical_structure_points(n: int, generator: torch.Generator) -> torch.Tens
 
 def structure_terms(
     model: PartModel,
-    state: int,
-    viewmats: torch.Tensor,  # [C, 4, 4]
-    Ks: torch.Tensor,  # [C, 3, 3]
-    width: int,
-    height: int,
-    masks: torch.Tensor,  # [C, H, W]
+    states: list[int],
+    viewmats: list[torch.Tensor],  # per state [C, 4, 4]
+    Ks: list[torch.Tensor],  # per state [C, 3, 3] (structure image size)
+    sizes: list[tuple[int, int]],  # per state (width, height) of the structure images
+    masks: list[torch.Tensor],  # per state [C, H, W]
     cfg: TrainConfig,
     points: torch.Tensor,  # [P, 3] canonical
 ) -> dict[str, torch.Tensor]:
-    """Coverage and margin losses of the box structure images at ``state`` (unweighted)."""
-    from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss
+    """Coverage and margin (unweighted) summed over ``states``. The K structure images of every
+    state are rendered in one batched call (S * K scenes: one launch on gsplat) when the states
+    share the structure image size and camera count; otherwise one call per state."""
+    from structuregs.losses.structure import (
+        box_point_covariances,
+        box_points_world,
+        canonical_sigma,
+        coverage_loss,
+        margin_loss,
+        render_structure,
+    )
     from structuregs.render import rasterization
 
+    if len(set(sizes)) > 1 or len({v.shape[0] for v in viewmats}) > 1:
+        per = [structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
+               for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)]
+        return {k: sum(p[k] for p in per) for k in ("coverage", "margin")}
     s, R0, t0 = model.box_transform()
-    R1 = t1 = None
-    if state == 1:
-        R1, t1 = model.motion()
-    parts, union = box_structure_images(
-        points, s, R0, t0, viewmats, Ks, width, height, R1=R1, t1=t1,
-        rasterize_fn=rasterization, backend=cfg.backend,
+    K = s.shape[0]
+    sigma_c = canonical_sigma(points.shape[0])
+    pts, covs, vms, kss = [], [], [], []
+    for st, vm, Kc in zip(states, viewmats, Ks):
+        R1, t1 = model.motion() if st == 1 else (None, None)
+        pts.append(box_points_world(points, s, R0, t0, R1, t1))  # [K, P, 3]
+        covs.append(box_point_covariances(s, R0, sigma_c, R1))  # [K, 3, 3]
+        vms.append(vm.expand(K, *vm.shape))
+        kss.append(Kc.expand(K, *Kc.shape))
+    parts, _ = render_structure(
+        torch.cat(pts), torch.cat(vms), torch.cat(kss), sizes[0][0], sizes[0][1],
+        point_covars=list(torch.cat(covs).unbind(0)), rasterize_fn=rasterization, backend=cfg.backend,
     )
-    return {"coverage": coverage_loss(union, masks), "margin": margin_loss(parts, masks)}
+    out = {"coverage": torch.zeros((), device=s.device), "margin": torch.zeros((), device=s.device)}
+    for i, m in enumerate(masks):
+        p = parts[i * K:(i + 1) * K]  # [K, C, H, W]
+        union = 1.0 - torch.prod(1.0 - p, dim=0)
+        out["coverage"] = out["coverage"] + coverage_loss(union, m)
+        out["margin"] = out["margin"] + margin_loss(p, m)
+    return out

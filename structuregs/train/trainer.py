@@ -190,18 +190,20 @@ class Trainer:
             with record_function("sgs/image_loss"):
                 for s, colors in zip(states, renders):
                     terms["image"] = terms["image"] + image_loss(colors[..., :3], self.data[s].images[views[s]], w.ssim)
-        for state in states:
-            d, idx = self.data[state], views[state]
-            if use_structure:
-                sidx = idx[: cfg.structure_views] if cfg.structure_views else idx
-                with record_function("sgs/structure"):
-                    st = structure_terms(model, state, d.viewmats[sidx], d.struct_Ks[sidx], d.struct_width,
-                                         d.struct_height, d.struct_masks[sidx], cfg, points)
-                terms["coverage"] = terms["coverage"] + st["coverage"]
-                terms["margin"] = terms["margin"] + st["margin"]
-            if use_contact:
-                from structuregs.losses.sat import contact_loss
+        if use_structure:
+            sidx = {s: (views[s][: cfg.structure_views] if cfg.structure_views else views[s]) for s in states}
+            with record_function("sgs/structure"):
+                st = structure_terms(
+                    model, states, [self.data[s].viewmats[sidx[s]] for s in states],
+                    [self.data[s].struct_Ks[sidx[s]] for s in states],
+                    [(self.data[s].struct_width, self.data[s].struct_height) for s in states],
+                    [self.data[s].struct_masks[sidx[s]] for s in states], cfg, points,
+                )
+            terms["coverage"], terms["margin"] = st["coverage"], st["margin"]
+        if use_contact:
+            from structuregs.losses.sat import contact_loss
 
+            for state in states:
                 terms["contact"] = terms["contact"] + contact_loss(*model.boxes(state))
         if use_extent:
             from structuregs.losses.extent import extent_loss
