@@ -134,8 +134,8 @@ class Trainer:
         lrs = self._base_lrs()
         opts = {}
         for k, p in list(self.model.gaussians.items()) + list(self.model.structure.items()):
-            if p.requires_grad:
-                opts[k] = torch.optim.Adam([p], lr=lrs[k], eps=1e-15)
+            if p.requires_grad:  # fused: one kernel per parameter on CUDA, where launches add up
+                opts[k] = torch.optim.Adam([p], lr=lrs[k], eps=1e-15, fused=p.device.type == "cuda")
         return opts
 
     def _set_lrs(self, step: int) -> None:
