@@ -156,6 +156,13 @@ class Trainer:
         k = min(self.cfg.views_per_step, n_views)
         return torch.randperm(n_views, generator=self.generator)[:k]
 
+    def _upload(self, t: torch.Tensor) -> torch.Tensor:
+        """A small CPU tensor to the training device. On CUDA through pinned memory and without
+        blocking: a copy from pageable memory would wait for all queued GPU work every step."""
+        if self.device.type != "cuda":
+            return t.to(self.device)
+        return t.pin_memory().to(self.device, non_blocking=True)
+
     def train_step(self) -> dict:
         cfg, w, sch, step = self.cfg, self.cfg.weights, self.cfg.schedule, self.step
         model = self.model
@@ -171,10 +178,10 @@ class Trainer:
             self._motion_search(sh_degree)
         terms = {k: torch.zeros((), device=self.device) for k in ("image", "coverage", "margin", "contact", "extent")}
         infos: list[dict] = []
-        points = canonical_structure_points(cfg.structure_points, self.generator).to(self.device)
+        points = self._upload(canonical_structure_points(cfg.structure_points, self.generator))
         # the reference state only during the warm-up before the motion search
         states = [s for s in range(len(self.data)) if not (warmup and s == 1)]
-        views = {s: self._sample_views(len(self.data[s])).to(self.device) for s in states}
+        views = {s: self._upload(self._sample_views(len(self.data[s]))) for s in states}
         if use_image:
             from structuregs.losses.photometric import image_loss
 
@@ -236,11 +243,12 @@ class Trainer:
                     model.gaussians, self.gaussian_optimizers(), self.strategy_state, step, infos,
                     model.world_scale_max, self.generator,
                 )
-        names = ("total", *terms)
-        values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()  # one host sync
-        row = {"step": step, **dict(zip(names, values))}
-        row["num_gaussians"] = model.num_gaussians
+        row = {"step": step, "num_gaussians": model.num_gaussians}
         if step % max(1, cfg.log_every) == 0 or step == cfg.steps - 1:
+            # the loss values are read (a wait for the GPU) on logged steps only, so the host can
+            # queue the next steps' work while the device runs
+            values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()
+            row.update(zip(("total", *terms), values))
             self.losses.append(row)
         self.step += 1
         return row
@@ -318,13 +326,13 @@ def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
             row = tr.train_step()
             if bar is not None:
                 bar.update(1)
-                if tr.step % 5 == 0 or tr.step == cfg.steps:
+                if "total" in row:
                     bar.set_postfix(
                         img=f"{row['image']:.3f}", cov=f"{row['coverage']:.3f}", mar=f"{row['margin']:.3f}",
                         con=f"{row['contact']:.2g}", n=row["num_gaussians"], refresh=False,
                     )
-            if not math.isfinite(row["total"]):
-                raise FitError(f"the loss became {row['total']} at step {row['step']}; try a lower learning rate")
+            if "total" in row and not math.isfinite(row["total"]):  # read on logged steps only
+                raise FitError(f"the loss became {row['total']} by step {row['step']}; try a lower learning rate")
             if ckpt_path is not None and tr.step % max(1, cfg.checkpoint_every) == 0 and tr.step < cfg.steps:
                 tr.save_checkpoint(ckpt_path)
                 write_losses_csv(ckpt_path.parent / LOSSES, tr.losses)
