@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
 #   bash benchmarks/gpu_run.sh [tests] [profile] [fit] [resume] [bench]   (in the order given)
-# gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity); bench: the
+# gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity, batched trainer terms); bench: the
 # rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
 # $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1").
 # fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes and our
@@ -30,7 +30,7 @@ echo "gsplat build/load: $(( $(date +%s) - t )) s"
 for a in "$@"; do
   case $a in
     tests)
-      python3 -m pytest tests/render -m gpu -q -s -p no:cacheprovider 2>&1 | tee "$OUT/parity.log" | tail -60
+      python3 -m pytest tests/render tests/train/test_objective.py -m gpu -q -s -p no:cacheprovider 2>&1 | tee "$OUT/parity.log" | tail -60
       ;;
     profile)
       for sd in ${PROFILE_STRUCTURE_DOWNSCALE:-1}; do
