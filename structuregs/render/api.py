@@ -138,55 +138,8 @@ def rasterization(
             packed=packed, absgrad=absgrad, tile_size=tile_size, backend=backend,
             rasterize_mode=rasterize_mode, max_pairs=max_pairs,
         )
-    if render_mode not in RENDER_MODES:
-        raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
-    if rasterize_mode not in ("classic", "antialiased"):
-        raise RenderError(
-            f"rasterize_mode must be 'classic' or 'antialiased', got {rasterize_mode!r}"
-        )
-    if packed:
-        raise RenderError(
-            "packed=True is not supported: pass packed=False (meta is then [C, N, ...])"
-        )
-    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-        raise RenderError(f"width and height must be positive ints, got {width!r} x {height!r}")
-    _check("means", means, (None, 3))
-    n = means.shape[0]
-    _check("opacities", opacities, (n,))
-    _check("viewmats", viewmats, (None, 4, 4))
-    n_cam = viewmats.shape[0]
-    _check("Ks", Ks, (n_cam, 3, 3))
-    if covars is not None:
-        _check("covars", covars, (n, 3, 3))
-    else:
-        _check("quats", quats, (n, 4))
-        _check("scales", scales, (n, 3))
-    if sh_degree is None:
-        if colors.dim() == 2:
-            _check("colors", colors, (n, None))
-        else:
-            _check("colors", colors, (n_cam, n, None))
-    else:
-        if colors.dim() == 3:
-            _check("colors (SH)", colors, (n, None, 3))
-        else:
-            _check("colors (SH)", colors, (n_cam, n, None, 3))
-        if not 0 <= sh_degree <= 3 or (sh_degree + 1) ** 2 > colors.shape[-2]:
-            raise RenderError(
-                f"sh_degree={sh_degree} needs 0 <= sh_degree <= 3 and (sh_degree + 1)^2 <= {colors.shape[-2]} coefficients"
-            )
-    if backgrounds is not None:
-        _check("backgrounds", backgrounds, (n_cam, None))
-    tensors = [
-        t
-        for t in (means, quats, scales, opacities, colors, viewmats, Ks, backgrounds, covars)
-        if t is not None
-    ]
-    devices = {t.device for t in tensors}
-    if len(devices) != 1:
-        raise RenderError(
-            f"all tensors must be on one device, got {sorted(str(d) for d in devices)}"
-        )
+    _validate(means, quats, scales, opacities, colors, viewmats, Ks, width, height, sh_degree, backgrounds,
+              render_mode, covars, packed, rasterize_mode)
     device = means.device
 
     chosen = resolve_backend(backend, device, means.dtype)
@@ -245,6 +198,61 @@ def rasterization(
     )
 
 
+def _validate(means, quats, scales, opacities, colors, viewmats, Ks, width, height, sh_degree, backgrounds,
+              render_mode, covars, packed, rasterize_mode) -> None:
+    """The argument checks of one (unbatched) ``rasterization`` call; RenderError names the argument."""
+    if render_mode not in RENDER_MODES:
+        raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
+    if rasterize_mode not in ("classic", "antialiased"):
+        raise RenderError(
+            f"rasterize_mode must be 'classic' or 'antialiased', got {rasterize_mode!r}"
+        )
+    if packed:
+        raise RenderError(
+            "packed=True is not supported: pass packed=False (meta is then [C, N, ...])"
+        )
+    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
+        raise RenderError(f"width and height must be positive ints, got {width!r} x {height!r}")
+    _check("means", means, (None, 3))
+    n = means.shape[0]
+    _check("opacities", opacities, (n,))
+    _check("viewmats", viewmats, (None, 4, 4))
+    n_cam = viewmats.shape[0]
+    _check("Ks", Ks, (n_cam, 3, 3))
+    if covars is not None:
+        _check("covars", covars, (n, 3, 3))
+    else:
+        _check("quats", quats, (n, 4))
+        _check("scales", scales, (n, 3))
+    if sh_degree is None:
+        if colors.dim() == 2:
+            _check("colors", colors, (n, None))
+        else:
+            _check("colors", colors, (n_cam, n, None))
+    else:
+        if colors.dim() == 3:
+            _check("colors (SH)", colors, (n, None, 3))
+        else:
+            _check("colors (SH)", colors, (n_cam, n, None, 3))
+        if not 0 <= sh_degree <= 3 or (sh_degree + 1) ** 2 > colors.shape[-2]:
+            raise RenderError(
+                f"sh_degree={sh_degree} needs 0 <= sh_degree <= 3 and (sh_degree + 1)^2 <= "
+                f"{colors.shape[-2]} coefficients"
+            )
+    if backgrounds is not None:
+        _check("backgrounds", backgrounds, (n_cam, None))
+    tensors = [
+        t
+        for t in (means, quats, scales, opacities, colors, viewmats, Ks, backgrounds, covars)
+        if t is not None
+    ]
+    devices = {t.device for t in tensors}
+    if len(devices) != 1:
+        raise RenderError(
+            f"all tensors must be on one device, got {sorted(str(d) for d in devices)}"
+        )
+
+
 def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw):
     """Leading batch dimensions (gsplat 1.5's ``[..., N, 3]`` / ``[..., C, 4, 4]`` layout): B
     independent scenes, each with its own Gaussians and cameras, rendered in one call.
@@ -256,7 +264,6 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
     covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
     batch = tuple(means.shape[:-2])
     nb = len(batch)
-    n = means.shape[-2]
     B = 1
     for b in batch:
         B *= b
@@ -271,8 +278,6 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
             )
         return t.reshape(B, *t.shape[nb:])
 
-    if kw["packed"]:
-        raise RenderError("packed=True is not supported: pass packed=False (meta is then [..., C, N, ...])")
     flat = {
         "means": per_batch("means", means, 2),
         "quats": per_batch("quats", quats, 2),
@@ -291,8 +296,11 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
         raise RenderError(f"means must have shape [..., N, 3], got {list(means.shape)}")
     device = means.device
     if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
-        # validate one scene's shapes with the unbatched checks, then hand gsplat the whole batch
-        _validate_one(flat, n, width, height, kw)
+        # the unbatched checks on the first scene, then gsplat gets the whole batch
+        one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
+        _validate(one["means"], one["quats"], one["scales"], one["opacities"], one["colors"], one["viewmats"],
+                  one["Ks"], width, height, kw["sh_degree"], one["backgrounds"], kw["render_mode"], one["covars"],
+                  kw["packed"], kw["rasterize_mode"])
         from .gsplat_backend import rasterization_gsplat
 
         args = {k: kw[k] for k in ("near_plane", "far_plane", "eps2d", "radius_clip", "sh_degree",
@@ -318,27 +326,6 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
             meta[k] = torch.stack([o[2][k] for o in outs]).reshape(*batch, *v.shape)
     meta["n_batches"] = B
     return colors_out, alphas, meta
-
-
-def _validate_one(flat: dict, n: int, width: int, height: int, kw: dict) -> None:
-    """Run the unbatched argument checks on the first scene of a flattened batch (cheap: no render)."""
-    one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
-    _check("means", one["means"], (n, 3))
-    _check("opacities", one["opacities"], (n,))
-    _check("viewmats", one["viewmats"], (None, 4, 4))
-    c = one["viewmats"].shape[0]
-    _check("Ks", one["Ks"], (c, 3, 3))
-    if one["covars"] is not None:
-        _check("covars", one["covars"], (n, 3, 3))
-    else:
-        _check("quats", one["quats"], (n, 4))
-        _check("scales", one["scales"], (n, 3))
-    if one["backgrounds"] is not None:
-        _check("backgrounds", one["backgrounds"], (c, None))
-    if kw["render_mode"] not in RENDER_MODES:
-        raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {kw['render_mode']!r}")
-    if not (isinstance(width, int) and isinstance(height, int) and width > 0 and height > 0):
-        raise RenderError(f"width and height must be positive ints, got {width!r} x {height!r}")
 
 
 def _rasterization_torch(

@@ -95,33 +95,25 @@ def structure_terms(
     """Coverage and margin (unweighted) summed over ``states``. The K structure images of every
     state are rendered in one batched call (S * K scenes: one launch on gsplat) when the states
     share the structure image size and camera count; otherwise one call per state."""
-    from structuregs.losses.structure import (
-        box_point_covariances,
-        box_points_world,
-        canonical_sigma,
-        coverage_loss,
-        margin_loss,
-        render_structure,
-    )
+    from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss
     from structuregs.render import rasterization
 
     if len(set(sizes)) > 1 or len({v.shape[0] for v in viewmats}) > 1:
         per = [structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
                for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)]
         return {k: sum(p[k] for p in per) for k in ("coverage", "margin")}
+    # S states x K boxes as S * K boxes with cameras per box; state 0 takes T1 = identity (exact)
     s, R0, t0 = model.box_transform()
-    K = s.shape[0]
-    sigma_c = canonical_sigma(points.shape[0])
-    pts, covs, vms, kss = [], [], [], []
-    for st, vm, Kc in zip(states, viewmats, Ks):
-        R1, t1 = model.motion() if st == 1 else (None, None)
-        pts.append(box_points_world(points, s, R0, t0, R1, t1))  # [K, P, 3]
-        covs.append(box_point_covariances(s, R0, sigma_c, R1))  # [K, 3, 3]
-        vms.append(vm.expand(K, *vm.shape))
-        kss.append(Kc.expand(K, *Kc.shape))
-    parts, _ = render_structure(
-        torch.cat(pts), torch.cat(vms), torch.cat(kss), sizes[0][0], sizes[0][1],
-        point_covars=list(torch.cat(covs).unbind(0)), rasterize_fn=rasterization, backend=cfg.backend,
+    K, S = s.shape[0], len(states)
+    R1, t1 = model.motion()
+    eye, zero = torch.eye(3, device=s.device).expand(K, 3, 3), torch.zeros(K, 3, device=s.device)
+    cams = torch.cat([vm.expand(K, *vm.shape) for vm in viewmats])  # [S * K, C, 4, 4]
+    intr = torch.cat([Kc.expand(K, *Kc.shape) for Kc in Ks])
+    parts, _ = box_structure_images(
+        points, s.repeat(S, 1), R0.repeat(S, 1, 1), t0.repeat(S, 1), cams, intr, sizes[0][0], sizes[0][1],
+        R1=torch.cat([R1 if st == 1 else eye for st in states]),
+        t1=torch.cat([t1 if st == 1 else zero for st in states]),
+        rasterize_fn=rasterization, backend=cfg.backend,
     )
     out = {"coverage": torch.zeros((), device=s.device), "margin": torch.zeros((), device=s.device)}
     for i, m in enumerate(masks):
