@@ -26,16 +26,11 @@ sys.path.insert(0, str(REPO))
 
 
 def build_trainer(a):
-    import torch
-
     from structuregs.capture.io import read_capture
-    from structuregs.model.parts import PartModel
     from structuregs.train.config import preset
-    from structuregs.train.data import prepare_state, scene_scale
-    from structuregs.train.trainer import Trainer, initial_boxes, resolve_device
+    from structuregs.train.trainer import initial_boxes, new_trainer, resolve_device
 
-    cfg = preset(a.preset)
-    cfg = replace(cfg, device=a.device, num_parts=a.num_parts, gaussians_per_part=a.gaussians_per_part)
+    cfg = replace(preset(a.preset), device=a.device, num_parts=a.num_parts, gaussians_per_part=a.gaussians_per_part)
     if a.structure_downscale is not None:
         cfg = replace(cfg, structure_downscale=a.structure_downscale)
     cap = read_capture(a.capture)
@@ -43,23 +38,11 @@ def build_trainer(a):
         from structuregs.model.init_io import load_init
 
         f = load_init(a.init)
-        boxes, motions, ref = list(f.boxes), dict(f.motions), f.moving_state
+        boxes, motions, ref = f.boxes, f.motions, f.moving_state
     else:
         boxes, ref, motions = initial_boxes(cap, cfg)
-    if a.num_parts:
-        boxes = boxes[: a.num_parts]
-    ref = ref if ref in (0, 1) else 0
     device = resolve_device(cfg.device)
-    order = (0, 1) if ref == 0 else (1, 0)
-    data = [prepare_state(cap, s, cfg.image_size, device, cfg.background, cfg.crop_margin, cfg.structure_downscale)
-            for s in order]
-    model = PartModel.from_boxes(boxes, cfg.gaussians_per_part, cfg.sh_degree,
-                                 generator=torch.Generator().manual_seed(cfg.seed), device=device,
-                                 init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor)
-    for k, m in motions.items():
-        if 1 <= k < len(boxes):
-            model.set_motion(k, m.R, m.t)
-    tr = Trainer(model, data, cfg, scene_scale(cap), device)
+    tr = new_trainer(cap, cfg, boxes, motions, ref if ref in (0, 1) else 0, device)
     tr.search_parts = []  # no motion search: its one-off cost is not a step's
     tr.step = a.start_step
     return tr, device
@@ -125,16 +108,18 @@ def main(argv=None) -> int:
     print(f"\nsections over {a.steps} steps (ms per step):\n| section | CPU | device |\n| --- | --- | --- |")
     for e in sorted(sections, key=lambda e: -(dev_time(e) if cuda else e.cpu_time_total)):
         print(f"| {e.key} | {e.cpu_time_total / 1000 / a.steps:.2f} | {dev_time(e) / 1000 / a.steps:.2f} |")
-    sorts = (["self_device_time_total", "self_cuda_time_total"] if cuda else []) + ["self_cpu_time_total"]
-    printed_device = False
-    for sort in sorts:
-        if printed_device and sort != "self_cpu_time_total":
-            continue
-        try:
-            print(ev.table(sort_by=sort, row_limit=a.top, max_name_column_width=60))
-        except (AttributeError, KeyError, ValueError):
-            continue
-        printed_device = printed_device or sort != "self_cpu_time_total"
+
+    def table(sort_keys) -> None:  # the key's name differs between torch versions
+        for key in sort_keys:
+            try:
+                print(ev.table(sort_by=key, row_limit=a.top, max_name_column_width=60))
+                return
+            except (AttributeError, KeyError, ValueError):
+                continue
+
+    if cuda:
+        table(["self_device_time_total", "self_cuda_time_total"])
+    table(["self_cpu_time_total"])
     return 0
 
 

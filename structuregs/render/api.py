@@ -13,6 +13,7 @@ torch. gsplat never receives CPU tensors: naming it for CPU tensors is an error.
 from __future__ import annotations
 
 import functools
+import math
 import os
 from typing import Any
 
@@ -264,9 +265,7 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
     covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
     batch = tuple(means.shape[:-2])
     nb = len(batch)
-    B = 1
-    for b in batch:
-        B *= b
+    B = math.prod(batch)
 
     def per_batch(name, t, rest):
         if t is None:
@@ -292,8 +291,6 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
         raise RenderError(f"colors must have the batch dimensions {list(batch)} of means in front, "
                           f"got {None if colors is None else list(colors.shape)}")
     flat["colors"] = colors.reshape(B, *colors.shape[nb:])
-    if flat["means"].shape[-1] != 3:
-        raise RenderError(f"means must have shape [..., N, 3], got {list(means.shape)}")
     device = means.device
     if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
         # the unbatched checks on the first scene, then gsplat gets the whole batch

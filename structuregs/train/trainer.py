@@ -348,6 +348,39 @@ def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
             bar.close()
 
 
+def prepare_data(capture: Capture, cfg: TrainConfig, ref: int, device: torch.device) -> list[StateData]:
+    """Both states' training data, the reference state first (the model's state 0)."""
+    order = (0, 1) if ref == 0 else (1, 0)
+    return [prepare_state(capture, s, cfg.image_size, device, cfg.background, cfg.crop_margin, cfg.structure_downscale)
+            for s in order]
+
+
+def new_trainer(capture: Capture, cfg: TrainConfig, boxes: Sequence[OrientedBox],
+                motions: dict[int, RigidMotion] | None, ref: int, device: torch.device) -> Trainer:
+    """A fresh Trainer: Gaussians in ``boxes`` (at the capture's state ``ref``), the given T1 set
+    (those parts skip the motion search), colors from the reference views when configured."""
+    data = prepare_data(capture, cfg, ref, device)
+    boxes = list(boxes)
+    if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
+        raise FitError(f"--num-parts {cfg.num_parts} asked for, but only {len(boxes)} initial boxes")
+    if cfg.num_parts is not None:
+        boxes = boxes[: cfg.num_parts]
+    gen = torch.Generator().manual_seed(cfg.seed)
+    model = PartModel.from_boxes(
+        boxes, cfg.gaussians_per_part, cfg.sh_degree, generator=gen, device=device,
+        init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor,
+    )
+    motions = {k: m for k, m in (motions or {}).items() if 1 <= k < len(boxes)}
+    for k, m in motions.items():
+        model.set_motion(k, m.R, m.t)
+    if cfg.init_colors:
+        init_colors_from_views(model, data[0])
+    tr = Trainer(model, data, cfg, scene_scale(capture), device)
+    tr.search_parts = [k for k in range(1, len(boxes)) if k not in motions]
+    tr.reference_state = ref
+    return tr
+
+
 def fit_capture(
     capture: Capture,
     cfg: TrainConfig,
@@ -396,29 +429,11 @@ def fit_capture(
     if ref not in (0, 1):
         raise FitError(f"reference_state must be 0 or 1, got {ref}")
     # the model's state 0 is the capture's state `ref` (see TrainConfig.reference_state)
-    order = (0, 1) if ref == 0 else (1, 0)
-    data = [prepare_state(capture, s, cfg.image_size, device, cfg.background, cfg.crop_margin, cfg.structure_downscale)
-            for s in order]
     if ckpt is not None:
+        data = prepare_data(capture, cfg, ref, device)
         tr = Trainer.from_checkpoint(ckpt, data, cfg, device)
     else:
-        boxes = list(boxes)
-        if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
-            raise FitError(f"--num-parts {cfg.num_parts} asked for, but only {len(boxes)} initial boxes")
-        if cfg.num_parts is not None:
-            boxes = boxes[: cfg.num_parts]
-        gen = torch.Generator().manual_seed(cfg.seed)
-        model = PartModel.from_boxes(
-            boxes, cfg.gaussians_per_part, cfg.sh_degree, generator=gen, device=device,
-            init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor,
-        )
-        motions = {k: m for k, m in (motions or {}).items() if 1 <= k < len(boxes)}
-        for k, m in motions.items():
-            model.set_motion(k, m.R, m.t)
-        if cfg.init_colors:
-            init_colors_from_views(model, data[0])
-        tr = Trainer(model, data, cfg, scene_scale(capture), device)
-        tr.search_parts = [k for k in range(1, len(boxes)) if k not in motions]
+        tr = new_trainer(capture, cfg, boxes, motions, ref, device)
     tr.reference_state = ref
     t0 = time.time()
     _run_loop(tr, progress, work / CHECKPOINT if work is not None else None)
