@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
-#   bash benchmarks/gpu_run.sh [tests] [profile] [fit] [resume] [bench]   (in the order given)
+#   bash benchmarks/gpu_run.sh [tests] [profile] [fit] [resume] [pack] [bench]   (in the order given)
 # gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity, batched trainer terms); bench: the
 # rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
 # $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1").
@@ -8,6 +8,7 @@
 #        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
 #        the joint errors (benchmarks/fit_joints.py); stopped at $DEADLINE seconds after the start
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
+# pack:  the finished fit folder as $OUT/<fit folder>.tgz.aa, .ab, ... (15 MB pieces).
 # Wheels for what the machine lacks are installed from .whl/ into /tmp/site; results go to $OUT (with the built
 # gsplat extension, to copy into .gpu_assets/ so that the next fresh machine skips the build).
 set -u
@@ -65,6 +66,17 @@ for a in "$@"; do
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/fit.log" | tail -40
       cp "$FIT_DIR/train_info.json" "$FIT_DIR/losses.csv" "$OUT/" 2>/dev/null
       tail -2 "$FIT_DIR.partial/losses.csv" 2>/dev/null
+      ;;
+    pack)
+      # the finished fit folder, for mesh/export/check/eval on a CPU machine (15 MB pieces:
+      # cat "$NAME".tgz.* | tar xz -C FIT)
+      if [ -f "$FIT_DIR/parts.json" ]; then
+        NAME=$(basename "$FIT_DIR")
+        tar czf - -C "$FIT_DIR" . | split -b 15m - "$OUT/$NAME.tgz."
+        ls -la "$OUT"/"$NAME".tgz.*
+      else
+        echo "pack: $FIT_DIR has no finished fit"
+      fi
       ;;
   esac
 done

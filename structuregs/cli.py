@@ -30,8 +30,10 @@ def _register() -> None:
     from structuregs import pipeline_cli
     from structuregs.articulate import cli as articulate_cli
     from structuregs.mesh import cli as mesh_cli
+    from structuregs.sfm import cli as sfm_cli
 
     app.command("render")(capture_cli.render)
+    app.command("sfm")(sfm_cli.sfm_cmd)
     app.command("init")(train_cli.init_cmd)
     app.command("fit")(train_cli.fit)
     app.command("articulate")(articulate_cli.articulate_cmd)

@@ -67,6 +67,10 @@ class PipelineConfig:
     check_duration: float = 2.0
     """seconds of the MuJoCo stability run in the sim check"""
     skip_checks: tuple[str, ...] = ()
+    marker: Optional[str] = None
+    """photo input: ArUco marker DICT:ID:SIZE_M in the photos (scale and world frame)"""
+    object_height: Optional[float] = None
+    """photo input without a marker: the object's height in meters (scale)"""
     progress: bool = True
 
 
@@ -95,6 +99,32 @@ def _stage_timer(timings: dict, name: str):
                 print(f"[structuregs] stage {name} done in {timings[name]:.1f} s", flush=True)
 
     return _T()
+
+
+def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
+    """Photos -> OUT/capture (``structuregs sfm``), reused while the photos, masks and options
+    are unchanged (``sfm.json``'s fingerprint)."""
+    from structuregs.sfm import SfmConfig, run_sfm
+    from structuregs.sfm.photos import scan_photos
+    from structuregs.sfm.stage import REPORT_FILE, input_fingerprint
+
+    scfg = SfmConfig(marker=cfg.marker, object_height=cfg.object_height, seed=cfg.seed,
+                     progress=cfg.progress)
+    fingerprint = input_fingerprint(scan_photos(photos), scfg, Path(photos) / "masks")
+    rep = out_dir / REPORT_FILE
+    if rep.is_file():
+        try:
+            old = json.loads(rep.read_text()).get("fingerprint")
+        except json.JSONDecodeError:
+            old = None
+        if old == fingerprint:
+            print(f"[structuregs] sfm: reusing {out_dir} (same photos and options)", flush=True)
+            return out_dir
+    if out_dir.exists() and not rep.is_file():
+        raise StructureGSError(f"{out_dir} exists and was not written by `structuregs sfm`; move "
+                               "it away or choose another --out")
+    run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists())
+    return out_dir
 
 
 def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = False):
@@ -265,8 +295,17 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
 
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
+    from structuregs.sfm import is_photo_folder
+
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    timings_sfm: dict[str, float] = {}
+    if is_photo_folder(capture_path):
+        with _stage_timer(timings_sfm, "sfm"):
+            capture_path = sfm_stage(Path(capture_path), out / "capture", cfg)
+    elif cfg.marker or cfg.object_height:
+        raise StructureGSError(f"--marker and --object-height apply to a folder of photos "
+                               f"(start/, end/); {capture_path} is already a capture")
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)
     first = STAGES.index(from_stage)
@@ -274,6 +313,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     prev = out / "pipeline.json"
     if prev.is_file() and first > 0:
         timings.update(json.loads(prev.read_text()).get("timings", {}))
+    timings.update(timings_sfm)
 
     def todo(stage: str) -> bool:
         return STAGES.index(stage) >= first

@@ -31,7 +31,8 @@ def _print_summary(summary: dict) -> None:
 
 
 def run(
-    capture: Path = typer.Argument(..., help="capture folder (ours, PARIS or NeRF-synthetic layout)"),
+    capture: Path = typer.Argument(..., help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
+                                   "or a folder of photos with start/ and end/ (posed by SfM first)"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
     preset: str = typer.Option("quick", help="training preset: quick (CPU) or paper (GPU)"),
     steps: Optional[int] = typer.Option(None, help="override the preset's training steps"),
@@ -51,13 +52,18 @@ def run(
         None, help="triangles per visual mesh (default: the preset's)"),
     max_hulls: Optional[int] = typer.Option(
         None, help="most convex hulls per link, CoACD (default: the preset's)"),
+    marker: Optional[str] = typer.Option(
+        None, help="photos: ArUco marker DICT:ID:SIZE_M in view (metric scale, world frame)"),
+    object_height: Optional[float] = typer.Option(
+        None, help="photos without a marker: the object's height in meters (scale)"),
 ) -> None:
-    """Photos -> checked asset: fit, articulate, mesh, export, check, eval, report."""
+    """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report."""
     from structuregs.pipeline import run_pipeline
 
     cfg = _config(preset=preset, steps=steps, num_parts=num_parts, seed=seed, device=device,
                   holdout_every=holdout_every, check_duration=check_duration,
-                  mesh_image_size=mesh_image_size, face_budget=face_budget, max_hulls=max_hulls)
+                  mesh_image_size=mesh_image_size, face_budget=face_budget, max_hulls=max_hulls,
+                  marker=marker, object_height=object_height)
     summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume, name=name)
     _print_summary(summary)
     if summary.get("check") == "fail":

@@ -31,6 +31,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from structuregs.capture.room import SCENE_PREFIX
 from structuregs.errors import AssetError
 from structuregs.io_utils import atomic_output_dir
 from structuregs.transforms import matrix_to_quat, rpy_to_matrix
@@ -618,8 +619,20 @@ def _add_render_extras(spec, width: int, height: int) -> None:
         )
 
 
-def load_asset(spec: str | Path, width: int = 800, height: int = 800) -> LoadedAsset:
-    """Resolve, convert (URDF) and compile an asset for rendering at up to width x height."""
+def _move_object(spec, offset: np.ndarray) -> None:
+    """Translate everything the asset put into the world body (bodies, geoms, sites, frames)."""
+    wb = spec.worldbody
+    for el in list(wb.bodies) + list(wb.geoms) + list(wb.sites) + list(getattr(wb, "frames", [])):
+        el.pos = (np.asarray(el.pos, float) + offset).tolist()
+
+
+def load_asset(spec: str | Path, width: int = 800, height: int = 800, room=None,
+               room_seed: int = 0) -> LoadedAsset:
+    """Resolve, convert (URDF) and compile an asset for rendering at up to width x height.
+
+    room: a ``structuregs.capture.room.RoomLayout``: the object is moved by its offset and
+    stands in a textured room (the room's geoms never count as the object).
+    """
     import mujoco
 
     src = resolve_asset(spec)
@@ -629,6 +642,11 @@ def load_asset(spec: str | Path, width: int = 800, height: int = 800) -> LoadedA
         mjcf = src
     try:
         mspec = mujoco.MjSpec.from_file(str(mjcf))
+        if room is not None:
+            from structuregs.capture.room import add_room
+
+            _move_object(mspec, room.object_offset)
+            add_room(mspec, room, cache_dir() / "room", room_seed)
         _add_render_extras(mspec, width, height)
         model = mspec.compile()
     except Exception as e:  # mujoco raises ValueError with the compiler message
@@ -666,6 +684,8 @@ def load_asset(spec: str | Path, width: int = 800, height: int = 800) -> LoadedA
     object_geom = np.ones(model.ngeom, dtype=bool)
     for g in range(model.ngeom):
         if int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE or model.geom_group[g] > 2 or model.geom_rgba[g, 3] == 0:
+            object_geom[g] = False
+        elif (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(SCENE_PREFIX):
             object_geom[g] = False
     part_names = ["base"] + [j.body_name for j in joints]
     cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAPTURE_CAMERA)

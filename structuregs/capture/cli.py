@@ -44,6 +44,11 @@ def render(
     end_fraction: float = typer.Option(0.5, help="end value of each movable joint as a fraction of its range"),
     joint: List[str] = typer.Option([], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"),
     depth: bool = typer.Option(False, "--depth", help="also write depth/NNNN.npy (z-depth, meters)"),
+    scene: str = typer.Option("none", help="none: the object alone on black; room: standing in a "
+                              "textured room, hand-held camera walks, JPEG photos in OUT/photos "
+                              "(a test bed for `structuregs sfm` / `run PHOTOS`)"),
+    marker: Optional[str] = typer.Option(None, help="room scene: ArUco marker DICT:ID:SIZE_M on "
+                                         "the floor at the world origin, e.g. DICT_4X4_50:0:0.15"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
 ) -> None:
@@ -54,7 +59,7 @@ def render(
         views=10 if sparse else views, width=width, height=height, fx=fx, fy=fy, radius=radius,
         seed=seed, same_cameras=same_cameras, cameras_file=str(cameras) if cameras else None,
         end_fraction=end_fraction, joint_values=parse_joint_values(joint), depth=depth,
-        progress=not quiet,
+        scene=scene, marker=marker, progress=not quiet,
     )
     path = render_capture(asset, out, cfg, overwrite=overwrite)
     typer.echo(f"wrote {path}")

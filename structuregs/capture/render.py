@@ -57,6 +57,14 @@ class RenderConfig:
     depth: bool = False
     part_labels: bool = True
     """also write parts/NNNN.png (ground-truth part label per pixel)"""
+    scene: str = "none"
+    """"none": the object alone on black (exact masks, PARIS-like); "room": the object on the
+    floor of a textured room, hand-held camera walks, JPEG photos in ``photos/`` (a test bed
+    for ``structuregs sfm``; see ``structuregs.capture.room``)"""
+    marker: Optional[str] = None
+    """room scene: an ArUco marker DICT:ID:SIZE_M on the floor at the world origin"""
+    jpeg_quality: int = 92
+    """room scene: quality of the JPEG photos"""
     progress: bool = True
 
 
@@ -163,8 +171,8 @@ def _pose(asset, data, values: dict[str, float]) -> None:
     mujoco.mj_kinematics(m, data)
 
 
-def _bounds(asset, datas) -> tuple[np.ndarray, float]:
-    """Center (bbox center) and bounding radius of the object over the given poses."""
+def _bounds(asset, datas) -> tuple[np.ndarray, float, float]:
+    """Center (bbox center), bounding radius and lowest z of the object over the given poses."""
     from structuregs.capture.assets import part_meshes
 
     pts = []
@@ -175,7 +183,20 @@ def _bounds(asset, datas) -> tuple[np.ndarray, float]:
         raise AssetError(f"asset {asset.source} has no visible geometry")
     P = np.vstack(pts)
     center = 0.5 * (P.min(0) + P.max(0))
-    return center, float(np.linalg.norm(P - center, axis=1).max())
+    return center, float(np.linalg.norm(P - center, axis=1).max()), float(P[:, 2].min())
+
+
+def _save_photo(path: Path, rgb: np.ndarray, K: np.ndarray, quality: int) -> None:
+    """A phone-like JPEG: EXIF make/model and the 35 mm equivalent focal length."""
+    from PIL import Image
+
+    img = Image.fromarray(rgb)
+    exif = Image.Exif()
+    exif[0x010F], exif[0x0110] = "structuregs", "room test bed"  # Make, Model
+    # the 35 mm equivalent keeps the diagonal field of view (a 36 x 24 mm frame)
+    f35 = float(K[0, 0]) / np.hypot(*rgb.shape[:2]) * np.hypot(36.0, 24.0)
+    exif[0x8769] = {0xA405: int(round(f35))}  # FocalLengthIn35mmFilm (Exif IFD)
+    img.save(path, quality=int(quality), exif=exif)
 
 
 def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
@@ -214,16 +235,42 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
     file_cams = cameras_from_file(Path(cfg.cameras_file)) if cfg.cameras_file else None
     W = max([c.width for c in file_cams]) if file_cams else cfg.width
     H = max([c.height for c in file_cams]) if file_cams else cfg.height
+    if cfg.scene not in ("none", "room"):
+        raise CaptureError(f"scene must be 'none' or 'room', got {cfg.scene!r}")
+    marker = None
+    if cfg.marker:
+        if cfg.scene != "room":
+            raise CaptureError("--marker needs --scene room (the marker lies on the room's floor)")
+        from structuregs.capture.room import MarkerSpec
+
+        marker = MarkerSpec.parse(cfg.marker)
     la = load_asset(asset, width=W, height=H)
     m = la.model
     start_q, end_q = _joint_values(la, cfg)
     d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
     _pose(la, d0, start_q)
     _pose(la, d1, end_q)
-    center, bradius = _bounds(la, (d0, d1))
+    center, bradius, zmin = _bounds(la, (d0, d1))
+    layout = None
+    if cfg.scene == "room":
+        from structuregs.capture.room import handheld_cameras, room_layout
+
+        layout = room_layout(center, bradius, zmin, marker)
+        la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
+        m = la.model
+        d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
+        _pose(la, d0, start_q)
+        _pose(la, d1, end_q)
+        center = layout.object_center
 
     if file_cams is not None:
         cams = (file_cams, file_cams)
+    elif layout is not None:
+        fx = cfg.fx if cfg.fx is not None else 0.85 * cfg.width  # a phone's ~60 deg field of view
+        fy = cfg.fy if cfg.fy is not None else fx
+        K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
+        cams = tuple(handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + k)
+                     for k in (0, 1))
     else:
         fx = cfg.fx if cfg.fx is not None else PARIS_FOCAL * cfg.width / PARIS_WIDTH
         fy = cfg.fy if cfg.fy is not None else fx
@@ -281,6 +328,8 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
             for state, data, state_cams in zip(STATE_NAMES, (d0, d1), cams):
                 sdir = tmp / state
                 (sdir / "images").mkdir(parents=True)
+                if layout is not None:
+                    (tmp / "photos" / state).mkdir(parents=True)
                 if cfg.depth:
                     (sdir / "depth").mkdir()
                 if cfg.part_labels:
@@ -302,7 +351,10 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
                     ids = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0] + 1, 0)
                     labels = lut[ids]
                     mask = labels > 0
-                    rgb[~mask] = 0
+                    if layout is None:
+                        rgb[~mask] = 0
+                    else:  # the photo as a phone takes it; the capture keeps the true mask
+                        _save_photo(tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality)
                     save_rgba(sdir / "images" / f"{stem}.png", rgb, mask)
                     depth_file = parts_file = None
                     if cfg.depth:
@@ -327,7 +379,10 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
         write_json(tmp / "capture.json", {
             "format": FORMAT_NAME, "version": FORMAT_VERSION, "states": list(STATE_NAMES),
             "source": str(la.source), "renderer": "mujoco " + mujoco.__version__,
-            "render_config": cfg_json, "object_center": center.tolist(), "object_radius": bradius,
-            "part_names": la.part_names,
+            "render_config": cfg_json, "object_center": np.asarray(center).tolist(),
+            "object_radius": bradius, "part_names": la.part_names,
+            **({"scene": {"kind": "room", "object_offset": layout.object_offset.tolist(),
+                          "marker": str(marker) if marker else None,
+                          "photos": "photos", "floor_z": 0.0}} if layout is not None else {}),
         })
     return out_dir

@@ -24,6 +24,11 @@ def eval_cmd(
         "paris", help="Chamfer convention: 'paris' (squared, summed) or 'l1'."
     ),
     seed: int = typer.Option(0, help="Sampling seed."),
+    align: str = typer.Option(
+        "auto", help="Frame of the comparison: auto (none for rendered captures, the marker's "
+        "frame for SfM captures with a marker, else a similarity of the SfM cameras onto the "
+        "true ones), none, or cameras."
+    ),
 ) -> None:
     """Score joints and part meshes against ground truth with the paper's metrics."""
     from structuregs.eval.evaluate import EvalConfig, evaluate
@@ -31,8 +36,13 @@ def eval_cmd(
 
     if chamfer not in ("paris", "l1"):
         raise typer.BadParameter(f"--chamfer must be 'paris' or 'l1', got {chamfer!r}")
+    from structuregs.eval.align import alignment_for
+
     joints, meshes, images = read_prediction(out)
     truth = read_ground_truth(gt)
+    alignment = alignment_for(out, gt, align)
+    joints = [alignment.apply_joint(j) for j in joints]
+    meshes = {k: alignment.apply_mesh(m) for k, m in meshes.items()}
     report = evaluate(
         joints,
         meshes,
@@ -40,7 +50,12 @@ def eval_cmd(
         images=images,
         cfg=EvalConfig(n_points=n_points, chamfer=chamfer, seed=seed),
     )
+    report.config["alignment"] = alignment.to_dict()
     typer.echo(report.table())
+    how = {"none": "the capture's own frame", "marker": "the marker's frame (no alignment)",
+           "cameras": f"a similarity of {alignment.cameras} SfM cameras onto the true ones "
+                      f"(scale {alignment.scale:.4g}, camera RMSE {alignment.camera_rmse or 0:.4g} m)"}
+    typer.echo(f"compared in {how[alignment.mode]}")
     if json_out is not None:
         json_out.parent.mkdir(parents=True, exist_ok=True)
         report.to_json(json_out)

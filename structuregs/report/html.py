@@ -219,6 +219,40 @@ def _metrics_section(metrics: Optional[dict]) -> str:
                                    if not isinstance(v, (dict, list))])
 
 
+def _sfm_section(inp: ReportInputs) -> str:
+    """Photos posed by structure-from-motion: what registered, the frame, the masks' sheet."""
+    import base64
+
+    root = getattr(inp.capture, "root", None)
+    rep = load_json_if(Path(root) / "sfm.json") if root else None
+    if not rep:
+        return ""
+    reg = ", ".join(f"{s} {a}/{b}" for s, (a, b) in rep.get("registered", {}).items())
+    err = (rep.get("reprojection_error_px") or {}).get("mean")
+    fr = rep.get("frame", {})
+    masks = rep.get("masks", {})
+    rows = [{"registered photos": reg, "reprojection error (px)": err,
+             "matching": rep.get("matching"),
+             "mixed-state tracks dropped": (rep.get("mixed_tracks") or {}).get("dropped"),
+             "frame": fr.get("source"), "metric": fr.get("metric"), "scale": fr.get("scale"),
+             "masks": masks.get("method")}]
+    parts = ["<h2>Capture from photos</h2>", _table(rows)]
+    if not fr.get("metric"):
+        parts.append("<p class='fail'>No marker and no object height: the asset is in SfM units, "
+                     "not meters.</p>")
+    if not masks.get("reliable", True):
+        bad = masks.get("unreliable_photos") or []
+        parts.append(f"<p class='warn'>Masks look unreliable: {len(bad)} photos disagree with the "
+                     f"others' visual hull ({', '.join(bad[:8])}{' ...' if len(bad) > 8 else ''}). "
+                     "Check the sheet below; masks/&lt;state&gt;/NAME.png beside the photos win.</p>")
+    sheet = Path(root) / "sfm" / "masks.jpg"
+    if sheet.is_file():
+        uri = "data:image/jpeg;base64," + base64.b64encode(sheet.read_bytes()).decode()
+        parts.append(f"<p class='muted'>Masks (background tinted blue; IoU with the visual hull; "
+                     f"red: unreliable)</p><img src='{uri}' style='max-width:100%'>")
+    return "\n".join(parts)
+
+
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
@@ -232,6 +266,7 @@ def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
         f"<h1>{_esc(inp.title)}</h1><p class='muted'>structuregs report, "
         f"{time.strftime('%Y-%m-%d %H:%M:%S')}</p>",
         "<h2>Joints</h2>", _table(joint_rows),
+        _sfm_section(inp),
         "<h2>Input and rendered views</h2>", _views_section(inp),
         "<h2>Fitted boxes and joint axes</h2>", _overlay_section(inp),
         "<h2>Loss curves</h2>", losses,

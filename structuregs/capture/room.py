@@ -1,0 +1,238 @@
+"""A photo test bed: the object standing in a textured room, seen by hand-held cameras.
+
+``structuregs render ASSET --scene room [--marker DICT:ID:SIZE_M]`` renders photos that behave
+like a phone's for structure-from-motion: a floor and four walls with procedural textures and
+random marks (SfM needs texture, and a texture whose pattern repeats every 90 degrees gives
+confidently wrong poses), the object standing on the floor, an optional printed ArUco marker
+on the floor, and camera paths that walk around the object at two heights with varying
+distance, aim and roll.
+
+World frame of a room scene: z up, the floor at z = 0. With a marker, the origin is the
+marker's centre and x runs along its first edge (the marker's own frame, as
+``structuregs sfm --marker`` recovers it); without one, the origin is below the object's centre.
+
+The floor and walls carry non-repeating textures (``room_texture``): a texture tiled across a
+floor, MuJoCo's procedural checker with its random marks included, repeats with the tile, and
+structure-from-motion then matches photos to the wrong tile (poses 20 degrees off and more at a
+low reprojection error).
+The object is moved rigidly into that frame, and the ground truth is written in it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+
+from structuregs.capture.types import Camera
+from structuregs.errors import CaptureError
+from structuregs.transforms import look_at
+
+SCENE_PREFIX = "structuregs_scene_"  # names of the room's geoms (never part of the object)
+MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side
+ARUCO_DICTS = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000", "DICT_5X5_50",
+               "DICT_5X5_100", "DICT_5X5_250", "DICT_5X5_1000", "DICT_6X6_50", "DICT_6X6_100",
+               "DICT_6X6_250", "DICT_6X6_1000", "DICT_7X7_50", "DICT_7X7_100", "DICT_7X7_250",
+               "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL")
+
+
+@dataclass(frozen=True)
+class MarkerSpec:
+    """A printed square ArUco marker: OpenCV dictionary name, marker id, black-square side (m)."""
+
+    dictionary: str
+    id: int
+    size: float
+
+    @classmethod
+    def parse(cls, text: str) -> "MarkerSpec":
+        """``DICT:ID:SIZE_M``, e.g. ``DICT_4X4_50:0:0.15`` (the DICT_ prefix may be left out)."""
+        parts = str(text).split(":")
+        if len(parts) != 3:
+            raise CaptureError(f"--marker {text!r}: expected DICT:ID:SIZE_M, e.g. DICT_4X4_50:0:0.15")
+        name = parts[0].strip().upper()
+        if not name.startswith("DICT_"):
+            name = "DICT_" + name
+        if name not in ARUCO_DICTS:
+            raise CaptureError(f"--marker {text!r}: unknown ArUco dictionary {parts[0]!r}; choose one "
+                               f"of {', '.join(ARUCO_DICTS)}")
+        try:
+            mid, size = int(parts[1]), float(parts[2])
+        except ValueError as e:
+            raise CaptureError(f"--marker {text!r}: ID must be an integer and SIZE_M a number in "
+                               "meters") from e
+        if not (np.isfinite(size) and size > 0):
+            raise CaptureError(f"--marker {text!r}: SIZE_M must be a positive length in meters")
+        d = aruco_dictionary(name)
+        if not 0 <= mid < d.bytesList.shape[0]:
+            raise CaptureError(f"--marker {text!r}: {name} holds ids 0..{d.bytesList.shape[0] - 1}")
+        return cls(name, mid, size)
+
+    def __str__(self) -> str:
+        return f"{self.dictionary}:{self.id}:{self.size:g}"
+
+    def corners(self) -> np.ndarray:  # [4, 3] in the marker frame, OpenCV's corner order
+        """Corners in the marker's frame (z out of the printed face, x along the first edge):
+        OpenCV's order, top-left, top-right, bottom-right, bottom-left as the marker is read."""
+        h = self.size / 2
+        return np.array([[-h, h, 0.0], [h, h, 0.0], [h, -h, 0.0], [-h, -h, 0.0]])
+
+
+def aruco_dictionary(name: str):
+    import cv2
+
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, name))
+
+
+def marker_image(marker: MarkerSpec, pixels: int = 480) -> np.ndarray:
+    """The printed sheet [P, P] uint8: the marker with a white quiet zone of MARKER_BORDER."""
+    import cv2
+
+    inner = int(round(pixels / (1 + 2 * MARKER_BORDER)))
+    img = cv2.aruco.generateImageMarker(aruco_dictionary(marker.dictionary), marker.id, inner)
+    pad = (pixels - inner) // 2
+    return cv2.copyMakeBorder(img, pad, pixels - inner - pad, pad, pixels - inner - pad,
+                              cv2.BORDER_CONSTANT, value=255)
+
+
+@dataclass(frozen=True)
+class RoomLayout:
+    """Where the room's pieces go, in the scene's world frame (floor at z = 0)."""
+
+    half_size: float  # walls at x, y = +-half_size
+    height: float
+    object_offset: np.ndarray  # [3] translation applied to the asset (its world -> the scene's)
+    object_center: np.ndarray  # [3] object's bounding-box centre in the scene frame
+    object_radius: float
+    marker: Optional[MarkerSpec] = None
+
+
+def room_layout(center: np.ndarray, radius: float, zmin: float,
+                marker: Optional[MarkerSpec]) -> RoomLayout:
+    """Place the object on the floor (z = 0) and the marker beside it at the origin."""
+    offset = np.array([-center[0], -center[1], -zmin])
+    if marker is not None:
+        # the marker lies in front of the object (-y side), clear of its footprint
+        gap = radius + marker.size * (0.5 + MARKER_BORDER) + 0.1 * radius
+        offset[1] += gap
+    obj_center = np.asarray(center, float) + offset
+    return RoomLayout(half_size=6.0 * radius, height=4.0 * radius, object_offset=offset,
+                      object_center=obj_center, object_radius=float(radius), marker=marker)
+
+
+def room_texture(seed: int, hue, size: int = 1024) -> np.ndarray:
+    """A rug-like texture [size, size, 3] uint8 that never repeats within the room: 1/f noise
+    at high contrast plus random rectangles and strokes (corners for feature detectors)."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    f = np.fft.fftfreq(size)
+    fr = np.sqrt(f[:, None] ** 2 + f[None, :] ** 2)
+    fr[0, 0] = 1.0
+    spec = fr ** -1.2 * np.exp(2j * np.pi * rng.random((size, size)))
+    spec[0, 0] = 0.0
+    n = np.real(np.fft.ifft2(spec))
+    val = 0.55 + 0.22 * (n - n.mean()) / (n.std() + 1e-12)
+    img = np.clip(np.asarray(hue, float)[None, None, :] * val[..., None] * 1.6, 0, 1)
+    img = (img * 255).astype(np.uint8)
+    for _ in range(size // 4):
+        c = tuple(int(v) for v in rng.integers(0, 256, 3))
+        x, y = (int(v) for v in rng.integers(0, size, 2))
+        w, h = (int(v) for v in rng.integers(size // 200 + 2, size // 25, 2))
+        if rng.random() < 0.6:
+            cv2.rectangle(img, (x, y), (x + w, y + h), c, -1)
+        else:
+            cv2.line(img, (x, y), (x + w, y + h // 2), c, max(1, size // 400))
+    return img
+
+
+def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
+    """Add floor, walls, lights and the marker to an MjSpec (the object already in it, moved)."""
+    import mujoco
+    from PIL import Image
+
+    L, Hh = layout.half_size, layout.height
+    texture_dir.mkdir(parents=True, exist_ok=True)
+
+    def material(name: str, hue, tex_seed: int) -> str:
+        png = texture_dir / f"room_{name}_{tex_seed}.png"
+        if not png.is_file():
+            tmp = png.with_suffix(f".tmp-{os.getpid()}.png")
+            Image.fromarray(room_texture(tex_seed, hue)).save(tmp)
+            tmp.replace(png)
+        tex = spec.add_texture()
+        tex.name, tex.type, tex.file = SCENE_PREFIX + name + "_tex", mujoco.mjtTexture.mjTEXTURE_2D, str(png)
+        mat = spec.add_material()
+        mat.name = SCENE_PREFIX + name
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        mat.texrepeat, mat.texuniform = [1.0, 1.0], False
+        return mat.name
+
+    floor_mat = material("floor", (0.62, 0.52, 0.40), seed * 10 + 1)
+    wall_hues = [(0.45, 0.55, 0.68), (0.68, 0.58, 0.45), (0.50, 0.66, 0.50), (0.62, 0.50, 0.64)]
+    wb = spec.worldbody
+    g = wb.add_geom()
+    g.name, g.type, g.size = SCENE_PREFIX + "floor", mujoco.mjtGeom.mjGEOM_PLANE, [L, L, 0.1]
+    g.pos, g.material = [0.0, 0.0, 0.0], floor_mat
+    g.contype = g.conaffinity = 0
+    # four walls, each a plane facing the room's centre (a plane's normal is its local z)
+    for k, hue in enumerate(wall_hues):
+        ang = k * np.pi / 2
+        n = np.array([np.cos(ang), np.sin(ang), 0.0])  # wall at -n * L, facing +n
+        mat = material(f"wall{k}", hue, seed * 10 + 2 + k)
+        w = wb.add_geom()
+        w.name, w.type = SCENE_PREFIX + f"wall{k}", mujoco.mjtGeom.mjGEOM_PLANE
+        x_axis = np.cross([0.0, 0.0, 1.0], n)
+        R = np.stack([x_axis, [0.0, 0.0, 1.0], n], axis=1)  # local x, y(up), z(normal) in world
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(-1))
+        w.pos, w.quat = (-n * L + np.array([0, 0, Hh / 2])).tolist(), q.tolist()
+        w.size, w.material = [L, Hh / 2, 0.1], mat
+        w.contype = w.conaffinity = 0
+    if layout.marker is not None:
+        png = texture_dir / f"marker_{layout.marker.dictionary}_{layout.marker.id}.png"
+        img = marker_image(layout.marker)
+        Image.fromarray(img).convert("RGB").save(png)
+        tex = spec.add_texture()
+        tex.name, tex.type, tex.file = SCENE_PREFIX + "marker_tex", mujoco.mjtTexture.mjTEXTURE_2D, str(png)
+        mat = spec.add_material()
+        mat.name = SCENE_PREFIX + "marker"
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        mat.texrepeat, mat.texuniform = [1.0, 1.0], False
+        h = layout.marker.size * (0.5 + MARKER_BORDER)
+        m = wb.add_geom()
+        m.name, m.type, m.size = SCENE_PREFIX + "marker", mujoco.mjtGeom.mjGEOM_PLANE, [h, h, 0.01]
+        m.pos, m.material = [0.0, 0.0, 5e-4 * layout.object_radius], mat.name
+        m.contype = m.conaffinity = 0
+
+
+def handheld_cameras(n: int, layout: RoomLayout, K: np.ndarray, width: int, height: int,
+                     seed: int) -> list[Camera]:
+    """n photos of a walk around the object at two heights (first a low loop, then a high
+    one), in shooting order, with hand-held jitter: distance 2.2-3.0 radii, height, aim within
+    0.15 radii of the centre, roll within +-8 degrees."""
+    if n < 2:
+        raise CaptureError(f"a hand-held walk needs at least 2 photos per state, got {n}")
+    rng = np.random.default_rng(seed)
+    c, r = layout.object_center, layout.object_radius
+    n_low = (n + 1) // 2
+    cams = []
+    az0 = rng.uniform(0, 2 * np.pi)
+    for i in range(n):
+        low = i < n_low
+        k, m = (i, n_low) if low else (i - n_low, n - n_low)
+        az = az0 + 2 * np.pi * (k + rng.uniform(-0.25, 0.25)) / m + (0.0 if low else np.pi / m)
+        elev = np.deg2rad(rng.uniform(12, 22) if low else rng.uniform(35, 48))
+        dist = r * rng.uniform(2.2, 3.0)
+        eye = c + dist * np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+        eye[2] = max(eye[2], 0.25 * r)
+        target = c + rng.normal(0.0, 0.08 * r, 3)
+        V = look_at(eye, target)
+        roll = np.deg2rad(rng.uniform(-8, 8))
+        cr, sr = np.cos(roll), np.sin(roll)
+        Rz = np.array([[cr, -sr, 0, 0], [sr, cr, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+        cams.append(Camera(K=K, viewmat=Rz @ V, width=width, height=height))
+    return cams

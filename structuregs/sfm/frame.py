@@ -1,0 +1,261 @@
+"""Metric scale and a gravity-aligned world frame for a structure-from-motion model.
+
+Structure-from-motion knows neither the scale, nor which way is up, nor where the origin is.
+In order of preference:
+
+- an ArUco marker of known printed size seen in the photos: its four corners are detected in
+  every photo (OpenCV's aruco module), triangulated from the registered cameras, and one
+  similarity maps them onto the marker's own frame: origin at its centre, z out of the printed
+  face, x along its first edge. Scale and frame are then exact up to the detection noise;
+- the support plane (floor or table), found by RANSAC among the SfM points as the largest plane
+  whose normal is within ``UP_TOLERANCE_DEG`` of the cameras' mean up direction: z is its
+  normal, the origin the foot of the object's centre on it, x the long side of the object's
+  footprint. ``object_height`` (meters, the object's highest point above the plane) sets the
+  scale; without it the asset stays in SfM units and a warning says so.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from structuregs.errors import CaptureError
+
+log = logging.getLogger(__name__)
+
+UP_TOLERANCE_DEG = 35.0
+MIN_MARKER_VIEWS = 2
+
+
+@dataclass
+class WorldFrame:
+    """x_world = scale * R @ x_sfm + t (a similarity), and how it was found."""
+
+    scale: float
+    R: np.ndarray  # [3, 3]
+    t: np.ndarray  # [3]
+    source: str  # "marker", "plane+height" or "plane"
+    metric: bool
+    details: dict = field(default_factory=dict)
+
+    def matrix(self) -> np.ndarray:  # [4, 4]
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = self.scale * self.R, self.t
+        return T
+
+    def apply(self, X: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
+        return self.scale * np.asarray(X, float) @ self.R.T + self.t
+
+    def camera(self, V: np.ndarray) -> np.ndarray:
+        """World-to-camera [4, 4] in the SfM frame -> in the world frame (rotation R_c R^T,
+        translation scale * t_c - R_c R^T t)."""
+        Rc, tc = V[:3, :3], V[:3, 3]
+        out = np.eye(4)
+        out[:3, :3] = Rc @ self.R.T
+        out[:3, 3] = self.scale * tc - out[:3, :3] @ self.t
+        return out
+
+
+def similarity(src: np.ndarray, dst: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Least-squares similarity dst ~ s R src + t (Umeyama, via scikit-image)."""
+    from skimage.transform import SimilarityTransform
+
+    src, dst = np.asarray(src, float), np.asarray(dst, float)
+    if hasattr(SimilarityTransform, "from_estimate"):
+        tf = SimilarityTransform.from_estimate(src, dst)
+        M = np.asarray(tf.params)
+    else:  # scikit-image < 0.26
+        tf = SimilarityTransform(dimensionality=3)
+        if not tf.estimate(src, dst):
+            raise CaptureError("the similarity between the two point sets is degenerate")
+        M = np.asarray(tf.params)
+    A = M[:3, :3]
+    s = float(np.cbrt(np.linalg.det(A)))
+    return s, A / s, M[:3, 3]
+
+
+# ----------------------------------------------------------------------------------------------
+# marker
+
+
+def detect_marker(images: dict[str, np.ndarray], marker) -> dict[str, np.ndarray]:
+    """{image name: corners [4, 2] in pixels} for the photos where ``marker`` is found."""
+    import cv2
+
+    from structuregs.capture.room import aruco_dictionary
+
+    params = cv2.aruco.DetectorParameters()
+    # AprilTag's edge refinement: 0.14 px mean corner error on 60 px markers in the room test
+    # bed, against 0.7 px for sub-pixel corners (which shifted the scale by 1.5 %)
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_APRILTAG
+    det = cv2.aruco.ArucoDetector(aruco_dictionary(marker.dictionary), params)
+    found = {}
+    for name, img in images.items():
+        gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if img.ndim == 3 else img
+        corners, ids, _ = det.detectMarkers(gray)
+        if ids is None:
+            continue
+        for c, i in zip(corners, np.asarray(ids).ravel()):
+            if int(i) == marker.id:
+                found[name] = np.asarray(c, float).reshape(4, 2)
+    return found
+
+
+def triangulate(cams: list[tuple[np.ndarray, np.ndarray]], pixels: np.ndarray) -> np.ndarray:
+    """One point from its pixels [M, 2] in cameras [(K, world-to-camera [4, 4])] (pycolmap)."""
+    import pycolmap
+
+    poses, rays = [], []
+    for (K, V), uv in zip(cams, pixels):
+        ray = np.linalg.solve(K, np.array([uv[0], uv[1], 1.0]))
+        rays.append(ray / np.linalg.norm(ray))
+        poses.append(np.ascontiguousarray(V[:3, :4]))
+    X = pycolmap.triangulate_multi_view_point(poses, np.asarray(rays))
+    if X is None:
+        raise CaptureError("the marker's corners could not be triangulated (too little parallax "
+                           "between the photos that see it); photograph it from more places")
+    return np.asarray(X, float).ravel()
+
+
+def _reprojection_errors(X: np.ndarray, cams: list[tuple[np.ndarray, np.ndarray]],
+                         pixels: np.ndarray) -> np.ndarray:  # [M]
+    out = []
+    for (K, V), uv in zip(cams, pixels):
+        c = V[:3, :3] @ X + V[:3, 3]
+        p = K @ c
+        out.append(np.linalg.norm(p[:2] / p[2] - uv) if c[2] > 0 else np.inf)
+    return np.asarray(out)
+
+
+def marker_corners_3d(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
+                      max_error_px: float = 2.0) -> tuple[np.ndarray, list[str]]:
+    """The marker's corners [4, 3] in the SfM frame, triangulated from every photo that sees
+    it; a photo whose corners reproject worse than ``max_error_px`` (a false or partial
+    detection) is dropped, worst first, while two remain."""
+    names = [n for n in sorted(detections) if n in cams]
+    while True:
+        X = np.stack([triangulate([cams[n] for n in names], np.stack([detections[n][k] for n in names]))
+                      for k in range(4)])
+        err = np.max([_reprojection_errors(X[k], [cams[n] for n in names],
+                                           np.stack([detections[n][k] for n in names]))
+                      for k in range(4)], axis=0)
+        if err.max() <= max_error_px or len(names) <= MIN_MARKER_VIEWS:
+            return X, names
+        names.pop(int(np.argmax(err)))
+
+
+def marker_frame(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
+                 marker, n_photos: int, plane: Optional[tuple[np.ndarray, float]] = None) -> WorldFrame:
+    """The similarity from the SfM frame to the marker's frame.
+
+    plane: the support plane (n, d) in the SfM frame. The marker lies on it, and its normal,
+    fitted to thousands of floor points, is steadier than the one of four corners: when the two
+    agree within 10 degrees, z is the plane's normal and the origin the marker's centre
+    dropped onto the plane; the marker still gives x and the scale.
+    """
+    names = [n for n in sorted(detections) if n in cams]
+    if len(names) < MIN_MARKER_VIEWS:
+        raise CaptureError(
+            f"marker {marker} was found in {len(names)} of {n_photos} registered photos (at least "
+            f"{MIN_MARKER_VIEWS} needed): check --marker (dictionary, id), print it larger or "
+            "keep it in view in more photos, flat on the floor beside the object")
+    sfm_corners, used = marker_corners_3d(detections, cams)
+    s, R, t = similarity(sfm_corners, marker.corners())
+    details = {"marker": str(marker), "photos_with_marker": len(names), "photos_used": len(used)}
+    if plane is not None:
+        n, d = plane
+        zm = R.T @ np.array([0.0, 0.0, 1.0])  # the marker's normal in the SfM frame
+        tilt = float(np.degrees(np.arccos(np.clip(abs(zm @ n), -1, 1))))
+        details["marker_tilt_to_plane_deg"] = tilt
+        if tilt <= 10.0:
+            z = n if zm @ n > 0 else -n
+            xm = R.T @ np.array([1.0, 0.0, 0.0])
+            x = xm - (xm @ z) * z
+            x /= np.linalg.norm(x)
+            R = np.stack([x, np.cross(z, x), z])
+            c = sfm_corners.mean(axis=0)
+            c = c - (c @ n + d) * n  # onto the plane
+            t = -s * R @ c
+            details["z_from"] = "support plane"
+        else:
+            log.warning("the marker is tilted %.1f deg to the floor plane: is it lying flat?", tilt)
+    world = s * sfm_corners @ R.T + t
+    details["corner_residual_m"] = float(np.linalg.norm(world - marker.corners(), axis=1).max())
+    details["marker_side_sfm_units"] = float(np.mean(
+        [np.linalg.norm(sfm_corners[k] - sfm_corners[(k + 1) % 4]) for k in range(4)]))
+    return WorldFrame(s, R, t, "marker", True, details)
+
+
+# ----------------------------------------------------------------------------------------------
+# support plane
+
+
+def camera_up(viewmats: list[np.ndarray]) -> np.ndarray:
+    """Mean up direction of upright photos (-y of OpenCV cameras), unit."""
+    up = -np.mean([V[1, :3] for V in viewmats], axis=0)
+    return up / np.linalg.norm(up)
+
+
+def support_plane(points: np.ndarray, up: np.ndarray, centers: np.ndarray, threshold: float,
+                  seed: int) -> tuple[np.ndarray, float, np.ndarray]:
+    """(unit normal n pointing to the cameras, offset d with n.x + d = 0, inlier mask) of the
+    largest near-horizontal plane (open3d RANSAC, planes tried in order of size)."""
+    import open3d as o3d
+
+    o3d.utility.random.seed(int(seed))
+    remaining = np.arange(len(points))
+    for _ in range(5):
+        if len(remaining) < 30:
+            break
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[remaining]))
+        (a, b, c, d), inl = pcd.segment_plane(distance_threshold=float(threshold), ransac_n=3,
+                                              num_iterations=2000)
+        n = np.array([a, b, c], float)
+        scale = np.linalg.norm(n)
+        n, d = n / scale, d / scale
+        if np.median(centers @ n + d) < 0:
+            n, d = -n, -d
+        angle = np.degrees(np.arccos(np.clip(n @ up, -1, 1)))
+        if angle <= UP_TOLERANCE_DEG:
+            mask = np.zeros(len(points), bool)
+            mask[remaining[np.asarray(inl)]] = True
+            return n, float(d), mask
+        remaining = np.delete(remaining, np.asarray(inl))
+    raise CaptureError(
+        "no floor or table plane was found under the object among the SfM points: photograph "
+        "the object standing on a textured floor or table with some of it in view, or pass "
+        "--marker with a printed ArUco marker on the floor")
+
+
+def plane_frame(n: np.ndarray, d: float, object_points: np.ndarray, object_height: Optional[float],
+                details: dict) -> WorldFrame:
+    """z = n, origin = the foot of the object's centre, x = its footprint's long side, scaled so
+    the object's top is ``object_height`` meters above the plane (if given)."""
+    import cv2
+
+    z = n / np.linalg.norm(n)
+    helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x0 = np.cross(helper, z)
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(z, x0)
+    heights = object_points @ z + d
+    flat = np.stack([object_points @ x0, object_points @ y0], axis=1)
+    (cx, cy), (w, h), ang = cv2.minAreaRect(flat.astype(np.float32))
+    a = np.deg2rad(ang + (90.0 if h > w else 0.0))
+    x = np.cos(a) * x0 + np.sin(a) * y0
+    y = np.cross(z, x)
+    R = np.stack([x, y, z])
+    foot = cx * x0 + cy * y0 - d * z  # on the plane
+    top = float(np.percentile(heights, 99.5))
+    if object_height is not None:
+        if top <= 0:
+            raise CaptureError("the object's points do not rise above the support plane; "
+                               "--object-height cannot set the scale")
+        s, source, metric = float(object_height) / top, "plane+height", True
+    else:
+        s, source, metric = 1.0, "plane", False
+    details = dict(details, object_height_sfm_units=top)
+    return WorldFrame(s, R, -s * R @ foot, source, metric, details)
