@@ -389,7 +389,9 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
             seen_stems.add(stem)
             H, W = images[n].shape[:2]
             views.append(View(stem, images[n], masks[n], Camera(K=K, viewmat=V, width=W, height=H)))
-        sel = seen_in[s] & regions[s].contains(pts_w, pad=0.1)
+        top = 2 * regions[s].center[2]
+        # the object's points only: inside its box, and not the floor around its foot
+        sel = seen_in[s] & regions[s].contains(pts_w, pad=0.1) & (pts_w[:, 2] > 0.01 * top)
         states.append(StateCapture(s, views, points=pts_w[sel], point_colors=rec.colors[sel]))
     n_reg = {s: len(registered[s]) for s in STATE_NAMES}
     report = {
