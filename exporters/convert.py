@@ -445,10 +445,12 @@ def convert(
     Returns ``(asset, WriteResult, CollisionReport)``.
     """
     from exporters.writer import write_asset
+    from structuregs.io_utils import check_replaceable, check_separate
 
     out = Path(out_dir)
-    if out.exists() and not overwrite:
-        raise ExportError(f"output folder {out} exists; pass --overwrite or choose another")
+    # before minutes of CoACD: the folder must be replaceable and must not hold the input
+    check_separate(out, [in_path], what="output folder", error=ExportError)
+    check_replaceable(out, overwrite, error=ExportError)
     asset = asset_from_source(read_source(in_path), cfg)
     result = write_asset(asset, out, overwrite=overwrite)
     report: CollisionReport = asset.metadata["collision"]

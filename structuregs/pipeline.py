@@ -28,10 +28,29 @@ from typing import Optional, Sequence
 import numpy as np
 
 from structuregs.capture.types import Camera, Capture, StateCapture
-from structuregs.errors import StructureGSError
-from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.errors import MissingDependencyError, StructureGSError
+from structuregs.io_utils import atomic_output_dir, check_separate, ensure_output_dir, write_json
 
 STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
+
+STAGE_OUTPUTS = {
+    "fit": ("fit",), "articulate": ("articulate",), "mesh": ("mesh",), "export": ("asset",),
+    "check": ("check",), "eval": ("nvs", "eval.json"), "report": ("report.html", "pipeline.json"),
+}
+"""What each stage writes under OUT (folders or files)."""
+
+# (module, stages needing it, install hint); each is imported before the first stage runs, so a
+# missing library fails the run in seconds rather than after the fit
+STAGE_DEPENDENCIES = (
+    ("torch", ("fit",), "pip install torch"),
+    ("open3d", ("mesh",), "pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
+                          "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)"),
+    ("skimage", ("mesh",), "pip install scikit-image"),
+    ("coacd", ("export",), "pip install coacd"),
+    ("mujoco", ("export", "check"), "pip install mujoco"),
+    ("pybullet", ("check",), "pip install pybullet (or skip its checks with skip_checks=('pybullet',))"),
+    ("yourdfpy", ("check",), "pip install yourdfpy"),
+)
 
 # MuJoCo picks its GL backend when it is first imported (the exporters import it before the
 # report renders the asset): without a display, glfw fails and the report loses its MuJoCo
@@ -105,7 +124,8 @@ def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = F
     if cfg.steps is not None:
         tcfg = with_steps(tcfg, cfg.steps)
     tcfg = replace(tcfg, seed=cfg.seed, device=cfg.device, num_parts=cfg.num_parts)
-    return fit_capture(capture, tcfg, out=out, resume=resume, overwrite=True,
+    # a resumed fit keeps its saved config; --steps (cfg.steps) only changes its length
+    return fit_capture(capture, tcfg, out=out, resume=resume, resume_steps=cfg.steps, overwrite=True,
                        progress=cfg.progress)
 
 
@@ -158,10 +178,13 @@ def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
 
 
 def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, name: str,
-                 extra_files: Optional[dict] = None):
+                 extra_files: Optional[dict] = None, inputs: Sequence[Path | str | None] = ()):
+    """Build the asset and write ``out_dir``; ``inputs`` (the fit folder, the capture) may not
+    overlap ``out_dir``."""
     from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
     from exporters.writer import write_asset
 
+    check_separate(out_dir, inputs, what="asset folder")
     base = fit.base
     if base.name not in meshes:
         raise StructureGSError(f"no mesh was extracted for the base part {base.name!r}")
@@ -249,6 +272,51 @@ def report_stage(out: Path, capture: Optional[Capture], timings: dict, title: st
     return build_report(inp, out / "report.html")
 
 
+def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] = ()) -> None:
+    """Import every optional library that ``stages`` need; MissingDependencyError listing all
+    that are missing, each with its install hint (open3d's libusb included), else nothing."""
+    import importlib
+    import importlib.util
+
+    missing = []
+    for module, used_by, hint in STAGE_DEPENDENCIES:
+        needed = [s for s in used_by if s in stages and not (s == "check" and module in skip_checks)]
+        if not needed:
+            continue
+        if module == "pybullet":  # imported in a subprocess by the check; importing prints a banner
+            ok = importlib.util.find_spec(module) is not None
+            reason = "not installed"
+        else:
+            try:
+                importlib.import_module(module)
+                ok, reason = True, ""
+            except Exception as e:  # ImportError, or OSError of a missing shared library
+                ok, reason = False, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        if not ok:
+            missing.append(f"{module} (stage {', '.join(needed)}: {reason}; {hint})")
+    if missing:
+        raise MissingDependencyError(
+            "missing libraries, nothing was run: " + "; ".join(missing))
+
+
+def _drop_stale(out: Path, after: str) -> list[str]:
+    """Remove what the stages after ``after`` wrote in an earlier run of OUT (they were made
+    from the output that was just replaced); returns the names removed."""
+    from structuregs.io_utils import remove_output_dir
+
+    dropped = []
+    for stage in STAGES[STAGES.index(after) + 1:]:
+        for name in STAGE_OUTPUTS[stage]:
+            p = out / name
+            if p.is_dir():
+                remove_output_dir(p)
+                dropped.append(name + "/")
+            elif p.is_file():
+                p.unlink()
+                dropped.append(name)
+    return dropped
+
+
 def _cuda(device: str) -> bool:
     if device == "cpu":
         return False
@@ -265,11 +333,21 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
 
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = Path(out).resolve()
+    capture_dir = Path(capture_path).resolve()
+    first = STAGES.index(from_stage)
+    # OUT may hold the capture (the demo renders it into OUT/capture) but no stage may write
+    # over it, and OUT may not be the capture or lie inside it
+    if out == capture_dir or out.is_relative_to(capture_dir):
+        raise StructureGSError(f"the output folder {out} is inside the input capture {capture_dir}; "
+                               "choose a folder outside the capture")
+    for names in STAGE_OUTPUTS.values():
+        for name in names:
+            check_separate(out / name, [capture_dir], what=f"stage output {name}")
+    check_stage_dependencies(STAGES[first:], cfg.skip_checks)
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)
-    first = STAGES.index(from_stage)
+    ensure_output_dir(out, kind="pipeline run")
     timings: dict[str, float] = {}
     prev = out / "pipeline.json"
     if prev.is_file() and first > 0:
@@ -289,14 +367,23 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
                 f"--from {from_stage} reuses the {prev_stage} stage's output, but {need} is "
                 f"missing; run from {prev_stage!r} (or earlier) first")
 
+    def replaced(stage: str) -> None:
+        """After ``stage`` rewrote its output, the later stages' old outputs are stale."""
+        dropped = _drop_stale(out, stage)
+        if dropped:
+            print(f"[structuregs] removed the previous run's {', '.join(dropped)} (made from the "
+                  f"{stage} output just replaced; the stages below write them again)", flush=True)
+
     if todo("fit"):
         with _stage_timer(timings, "fit"):
             fit = fit_stage(capture, out / "fit", cfg, resume=resume)
+        replaced("fit")
     else:
         fit = load_fit(out / "fit")
     if todo("articulate"):
         with _stage_timer(timings, "articulate"):
             joints = articulate_stage(fit, out / "articulate", cfg)
+        replaced("articulate")
     else:
         from structuregs.articulate import read_joints
 
@@ -304,6 +391,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     if todo("mesh"):
         with _stage_timer(timings, "mesh"):
             meshes = mesh_stage(fit, capture, out / "mesh", cfg)
+        replaced("mesh")
     else:
         from structuregs.mesh import read_part_meshes
 
@@ -311,11 +399,13 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     if todo("export"):
         with _stage_timer(timings, "export"):
             export_stage(fit, joints, meshes, out / "asset", cfg, name)
+        replaced("export")
     check_status = None
     if todo("check"):
         with _stage_timer(timings, "check"):
             report = check_stage(out / "asset", out / "check", cfg)
             check_status = "pass" if report.exit_code == 0 else "fail"
+        replaced("check")
     elif (out / "check" / "report.json").is_file():  # --from eval/report: keep the last verdict
         check_status = "pass" if json.loads(
             (out / "check" / "report.json").read_text()).get("exit_code") == 0 else "fail"
@@ -324,6 +414,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
             if held:
                 nvs_stage(fit, capture_full, held, out / "nvs")
             eval_stage(out, capture_full)
+        replaced("eval")
     with _stage_timer(timings, "report"):
         report_path = report_stage(out, capture_full, timings, title=f"structuregs: {name}")
     summary = {

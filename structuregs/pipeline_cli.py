@@ -75,11 +75,13 @@ def demo(
     """Render a built-in object in two states, then run the whole pipeline on it (quick preset)."""
     from structuregs.capture.builtins import list_builtins
     from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.pipeline import run_pipeline
+    from structuregs.io_utils import ensure_output_dir
+    from structuregs.pipeline import STAGES, check_stage_dependencies, run_pipeline
 
     if obj not in list_builtins():
         raise StructureGSError(f"unknown built-in object {obj!r}; choose one of {list_builtins()}")
-    out = Path(out)
+    check_stage_dependencies(STAGES)  # before the render and the fit, not after them
+    out = ensure_output_dir(Path(out), kind="pipeline run")
     capture_dir = out / "capture"
     render_capture(f"builtin:{obj}", capture_dir,
                    RenderConfig(views=views, width=size, height=size, seed=seed), overwrite=True)
@@ -126,12 +128,16 @@ def export(
     cfg = _config(pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction, density=density,
                   max_hulls=max_hulls, preset=preset, mesh_image_size=mesh_image_size,
                   face_budget=face_budget, device=device)
+    from structuregs.io_utils import check_separate
+
+    check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
         joints = articulate_stage(fit, work / "articulate", cfg)
         meshes = mesh_stage(fit, cap, work / "mesh", cfg)
         export_stage(fit, joints, meshes, Path(out), cfg, name,
-                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}})
+                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}},
+                     inputs=[fit_dir, cap_path])
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:
         typer.echo(f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "

@@ -52,7 +52,7 @@ def articulate_cmd(
         overrides=read_json(overrides, what="joint overrides file") if overrides else {},
     )  # fmt: skip
     joints = estimate_joints(load_fit(fit_dir, with_gaussians=False), cfg)
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides]) as tmp:
         write_joints(tmp / "joints.json", joints, cfg)
     for j in joints:
         unit = "m" if j.type == "prismatic" else "rad"

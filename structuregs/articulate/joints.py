@@ -41,6 +41,10 @@ class JointEstimationError(FitError):
     """A part's motion cannot be turned into a joint (identity motion, non-finite numbers...)."""
 
 
+class JointConfigError(JointEstimationError, ValueError):
+    """An invalid ``JointConfig`` option or override (a ValueError, and an error the CLI reports)."""
+
+
 @dataclass(frozen=True)
 class JointDynamics:
     """Actuation and passive dynamics written to URDF/MJCF for one joint type.
@@ -97,21 +101,34 @@ class JointConfig:
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold_deg < 180.0):
-            raise ValueError(f"threshold_deg must be in (0, 180), got {self.threshold_deg}")
+            raise JointConfigError(f"threshold_deg must be in (0, 180), got {self.threshold_deg}")
         for name in ("pad_fraction", "pad_rad", "pad_m", "static_rotation_deg", "static_travel_m"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"JointConfig.{name} must be finite and >= 0, got {v}")
+                raise JointConfigError(f"JointConfig.{name} must be finite and >= 0, got {v}")
         if self.on_static not in ("error", "fixed"):
-            raise ValueError(f"on_static must be 'error' or 'fixed', got {self.on_static!r}")
+            raise JointConfigError(f"on_static must be 'error' or 'fixed', got {self.on_static!r}")
         if self.pivot_at not in ("min_norm", "box"):
-            raise ValueError(f"pivot_at must be 'min_norm' or 'box', got {self.pivot_at!r}")
+            raise JointConfigError(f"pivot_at must be 'min_norm' or 'box', got {self.pivot_at!r}")
+        if not isinstance(self.overrides, Mapping):
+            raise JointConfigError(
+                f"overrides must map part or joint names to {{key: value}}, got {type(self.overrides).__name__}"
+            )
         for key, ov in self.overrides.items():
+            if not isinstance(ov, Mapping):
+                raise JointConfigError(
+                    f"override for {key!r} must be an object such as {{\"upper\": 1.2}}, got {ov!r}"
+                )
             bad = sorted(set(ov) - set(_OVERRIDE_KEYS))
             if bad:
-                raise ValueError(
+                raise JointConfigError(
                     f"override for {key!r} has unknown keys {bad}; valid: {list(_OVERRIDE_KEYS)}"
                 )
+            for k, v in ov.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise JointConfigError(
+                        f"override {key!r}: {k} must be a finite number, got {v!r}"
+                    )
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -368,6 +385,13 @@ def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig()) -> list[Jo
         raise JointEstimationError(
             "the fit has no movable part: nothing articulates between the two states"
         )
+    known = [n for p in fit.movable for n in (p.name, f"joint_{p.name}")]
+    unknown = sorted(set(cfg.overrides) - set(known))
+    if unknown:
+        raise JointEstimationError(
+            f"overrides name {unknown}, which are neither a movable part nor a joint of this fit; "
+            f"valid names: {known}"
+        )
     return [
         estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box)
         for p in fit.movable
@@ -413,6 +437,7 @@ __all__ = [
     "PRISMATIC_DYNAMICS",
     "REVOLUTE_DYNAMICS",
     "JointConfig",
+    "JointConfigError",
     "JointDynamics",
     "JointEstimate",
     "JointEstimationError",

@@ -17,11 +17,12 @@ def fit(
     device: str = typer.Option("auto", help="auto (CUDA if available), cpu or cuda"),
     image_size: int | None = typer.Option(None, "--image-size", help="longest image side used for training (default: the preset's)"),
     init: str | None = typer.Option(None, "--init", help="start from the boxes of an init.json (from `structuregs init`) instead of initializing"),
-    resume: bool = typer.Option(False, "--resume", help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt)"),
+    resume: bool = typer.Option(False, "--resume", help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt) with its saved config; --steps sets a new length"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing FIT_DIR"),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="show a progress bar with the losses"),
 ) -> None:
     """Fit StructureGS parts (Gaussians, boxes T0, motions T1) to a two-state capture."""
+    import shlex
     from dataclasses import replace
     from pathlib import Path
 
@@ -31,7 +32,7 @@ def fit(
     from structuregs.train.trainer import fit_capture
 
     cfg = get_preset(preset)
-    if steps is not None and steps != cfg.steps:
+    if steps is not None and steps != cfg.steps and not resume:
         cfg = with_steps(cfg, steps)
     kw: dict = {"device": device}
     if num_parts is not None:
@@ -42,8 +43,6 @@ def fit(
         kw["image_size"] = image_size
     cfg = replace(cfg, **kw)
     out_p = Path(out)
-    if out_p.exists() and not (overwrite or resume):
-        raise StructureGSError(f"output folder {out_p} exists; pass --overwrite, --resume, or choose another --out")
     boxes = motions = None
     if init is not None:
         from structuregs.model.init_io import load_init
@@ -55,9 +54,13 @@ def fit(
         cfg = replace(cfg, reference_state=f.moving_state)
     cap = read_capture(capture)
     try:
-        fit_res = fit_capture(cap, cfg, out_p, boxes=boxes, motions=motions, resume=resume, overwrite=overwrite, progress=progress)
+        fit_res = fit_capture(cap, cfg, out_p, boxes=boxes, motions=motions, resume=resume,
+                              resume_steps=steps if resume else None, overwrite=overwrite,
+                              inputs=[init] if init else (), progress=progress)
     except KeyboardInterrupt:
-        typer.secho(f"interrupted; resume with: structuregs fit {capture} --out {out} --resume", err=True)
+        # the resumed run reads its config (steps, schedule, sizes) from the saved checkpoint
+        typer.secho(f"interrupted; resume with: structuregs fit {shlex.quote(capture)} --out {shlex.quote(out)} "
+                    "--resume (continues with the saved config)", err=True)
         raise typer.Exit(130)
     moved = ", ".join(
         f"{p.name}: |t1|={float((p.motion.t ** 2).sum() ** 0.5):.3f} m" for p in fit_res.movable
@@ -77,6 +80,7 @@ def init_cmd(
     from pathlib import Path
 
     from structuregs.capture.io import read_capture
+    from structuregs.io_utils import check_separate
     from structuregs.model.init import POINT_SOURCES, InitConfig, initialize_parts
     from structuregs.model.init_io import save_init
 
@@ -88,12 +92,16 @@ def init_cmd(
     if out_p.exists() and not overwrite:
         raise StructureGSError(f"{out_p} exists; pass --overwrite or choose another --out")
     cap = read_capture(capture)
+    check_separate(out_p, [capture], what="init file")
     res = initialize_parts(cap, InitConfig(num_parts=num_parts, point_source=point_source,
                                            motion_estimate=motion_estimate))
     d = res.diagnostics
     state = d.get("moving_state", 0)
-    save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d,
-              motions={k: res.motions[k] for k in res.estimated_parts})
+    try:
+        save_init(out_p, res.boxes, state if state in (0, 1) else 0, diagnostics=d,
+                  motions={k: res.motions[k] for k in res.estimated_parts})
+    except OSError as e:
+        raise StructureGSError(f"cannot write {out_p}: {e.strerror or e}; choose a writable --out") from e
     sizes = ", ".join(str(n) for n in d.get("cluster_sizes", []))
     est = ", ".join(f"part {r['part']}: {r['rotation_deg']:.1f} deg, |t| {sum(x * x for x in r['translation']) ** 0.5:.3f} m "
                     f"(score {r['score']:.2f}{'' if r['accepted'] else ', not used'})"

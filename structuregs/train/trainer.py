@@ -277,6 +277,8 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> dict:
+        """The loop state: tensors and plain Python types only (``torch.load(weights_only=True)``
+        reads it); the config goes to ``checkpoint.json`` beside it (see ``save_checkpoint``)."""
         st = {k: (v.detach().cpu() if isinstance(v, torch.Tensor) else v) for k, v in self.strategy_state.items()}
         return {
             "step": self.step,
@@ -284,7 +286,6 @@ class Trainer:
             "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
             "strategy_state": st,
             "generator": self.generator.get_state(),
-            "config": self.cfg.to_dict(),
             "losses": list(self.losses),
             "reference_state": self.reference_state,
             "search_report": self.search_report,
@@ -292,9 +293,14 @@ class Trainer:
         }
 
     def save_checkpoint(self, path: Path) -> None:
+        """``path`` (tensors, loop state) and ``path.with_suffix('.json')`` (the resolved config
+        and the step, so a resume uses the saved config and can check both files match)."""
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp")
         torch.save(self.checkpoint(), tmp)
+        meta_tmp = path.with_suffix(".json.tmp")
+        write_json(meta_tmp, {"step": self.step, "config": self.cfg.to_dict()})
+        meta_tmp.replace(path.with_suffix(".json"))
         tmp.replace(path)
 
     @classmethod
@@ -314,6 +320,39 @@ class Trainer:
         tr.search_report = list(ckpt.get("search_report", []))
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
         return tr
+
+
+def load_checkpoint(path: Path) -> tuple[dict, TrainConfig]:
+    """Read a checkpoint written by ``Trainer.save_checkpoint``: the tensors with
+    ``torch.load(weights_only=True)``, so a checkpoint from elsewhere cannot run code, and the
+    config from the JSON file beside it. FitError naming the file when either is unusable."""
+    import pickle
+
+    from structuregs.io_utils import read_json
+
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except (pickle.UnpicklingError, RuntimeError, EOFError, ValueError, AttributeError) as e:
+        first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+        raise FitError(
+            f"refusing to load the checkpoint {path}: it is not a plain tensor checkpoint written "
+            f"by structuregs ({first}). A checkpoint that needs more than tensors and plain types "
+            "could run code when loaded; start a new fit without --resume") from e
+    if not isinstance(ckpt, dict) or "model" not in ckpt or "step" not in ckpt:
+        raise FitError(f"{path} is not a structuregs fit checkpoint; start a new fit without --resume")
+    meta_path = path.with_suffix(".json")
+    if meta_path.is_file():
+        meta = read_json(meta_path, what="checkpoint config")
+        if not isinstance(meta, dict) or int(meta.get("step", -1)) != int(ckpt["step"]):
+            raise FitError(f"{meta_path} does not match {path.name} (step {ckpt['step']}); "
+                           "the checkpoint pair is inconsistent, start a new fit without --resume")
+        cfg_dict = meta.get("config")
+    else:  # checkpoints of earlier versions kept the config inside
+        cfg_dict = ckpt.get("config")
+    if not isinstance(cfg_dict, dict):
+        raise FitError(f"{meta_path} is missing (the config of the checkpoint {path}); "
+                       "start a new fit without --resume")
+    return ckpt, TrainConfig.from_dict(cfg_dict)
 
 
 def write_losses_csv(path: Path, rows: list[dict]) -> None:
@@ -391,42 +430,23 @@ def new_trainer(capture: Capture, cfg: TrainConfig, boxes: Sequence[OrientedBox]
     return tr
 
 
-def fit_capture(
-    capture: Capture,
-    cfg: TrainConfig,
-    out: Path | str | None = None,
-    *,
-    boxes: Sequence[OrientedBox] | None = None,
-    motions: dict[int, RigidMotion] | None = None,
-    resume: bool = False,
-    overwrite: bool = False,
-    progress: bool = False,
-) -> FitResult:
-    """Fit StructureGS parts to a two-state capture and return the FitResult (world, state 0).
+def find_checkpoint(out: Path | str) -> Path | None:
+    """The checkpoint a ``--resume`` of the fit folder ``out`` continues: the interrupted run's
+    (``out.partial/checkpoint.pt``), else the finished fit's (``out/checkpoint.pt``)."""
+    out_p = Path(out).resolve()
+    return next((c for c in (partial_dir(out_p) / CHECKPOINT, out_p / CHECKPOINT) if c.is_file()), None)
 
-    boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
-    motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
-    init); those parts skip the render-based motion search. Default: the init's, when it ran.
-    out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints.
-    resume: continue from the checkpoint in ``out.partial`` (or ``out``) when there is one.
-    """
-    validate_capture(capture)
-    device = resolve_device(cfg.device)
-    out_p = Path(out).resolve() if out is not None else None
-    work = partial_dir(out_p) if out_p is not None else None
-    ckpt = None
-    if out_p is not None:
-        if resume:
-            for cand in (work / CHECKPOINT, out_p / CHECKPOINT):
-                if cand.is_file():
-                    ckpt = torch.load(cand, map_location="cpu", weights_only=False)
-                    break
-        elif out_p.exists() and not overwrite:
-            raise FitError(f"output folder {out_p} exists; pass --overwrite, --resume, or choose another --out")
-    if ckpt is not None:
-        saved = TrainConfig.from_dict(ckpt["config"])
-        # a resumed run keeps its config; only its length (and the device) may change
-        cfg = replace(saved, steps=cfg.steps, device=cfg.device)
+
+def resolve_resume_config(cfg: TrainConfig, saved: TrainConfig, steps: int | None) -> TrainConfig:
+    """The config of a resumed run: the saved one (schedule, presets, sizes), with the device of
+    this run and, when given, a new length ``steps`` (the schedule is not rescaled)."""
+    return replace(saved, steps=saved.steps if steps is None else int(steps), device=cfg.device)
+
+
+def _train(capture: Capture, cfg: TrainConfig, device: torch.device, work: Path | None,
+           ckpt: dict | None, boxes, motions, progress: bool) -> tuple[Trainer, int, float]:
+    """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
+    state and the start time."""
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
@@ -447,11 +467,87 @@ def fit_capture(
     tr.reference_state = ref
     t0 = time.time()
     _run_loop(tr, progress, work / CHECKPOINT if work is not None else None)
+    return tr, ref, t0
+
+
+def fit_capture(
+    capture: Capture,
+    cfg: TrainConfig,
+    out: Path | str | None = None,
+    *,
+    boxes: Sequence[OrientedBox] | None = None,
+    motions: dict[int, RigidMotion] | None = None,
+    resume: bool = False,
+    resume_steps: int | None = None,
+    overwrite: bool = False,
+    inputs: Sequence[Path | str] = (),
+    progress: bool = False,
+) -> FitResult:
+    """Fit StructureGS parts to a two-state capture and return the FitResult (world, state 0).
+
+    boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
+    motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
+    init); those parts skip the render-based motion search. Default: the init's, when it ran.
+    out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints. It may
+    replace only a fit folder structuregs wrote (``overwrite``), never the capture or a folder
+    holding it (``structuregs.io_utils``); ``inputs``: other files the fit reads (an init file).
+    resume: continue from the checkpoint in ``out.partial`` (or ``out``); FitError when there is
+    none. The run keeps the saved config; ``resume_steps`` changes its length (default: the
+    saved number of steps).
+    """
+    from structuregs.io_utils import (
+        check_replaceable,
+        check_separate,
+        ensure_output_dir,
+        remove_output_dir,
+    )
+
+    validate_capture(capture)
+    if cfg.num_parts is not None and cfg.num_parts < 2:
+        raise FitError(
+            f"--num-parts {cfg.num_parts}: a fit needs the base and at least one moving part "
+            "(--num-parts 2 or more), otherwise there is no joint to recover")
+    device = resolve_device(cfg.device)
+    out_p = Path(out).resolve() if out is not None else None
+    work = partial_dir(out_p) if out_p is not None else None
+    ckpt = None
+    if resume and out_p is None:
+        raise FitError("resume=True needs the fit folder (out) that holds the checkpoint")
+    if out_p is not None:
+        reads = [capture.root, *inputs]
+        check_separate(out_p, reads, what="fit folder", error=FitError)
+        check_separate(work, reads, what="fit work folder", error=FitError)
+        if resume:
+            found = find_checkpoint(out_p)
+            if found is None:
+                raise FitError(
+                    f"--resume: there is no checkpoint to resume in {work} or {out_p}; "
+                    "run without --resume to start a new fit")
+            check_replaceable(out_p, overwrite=True, error=FitError)
+            ckpt, saved = load_checkpoint(found)
+            # a resumed run keeps its config; only its length (and the device) may change
+            cfg = resolve_resume_config(cfg, saved, resume_steps)
+        else:
+            check_replaceable(out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError)
+            if work.exists():
+                if find_checkpoint(out_p) == work / CHECKPOINT and not overwrite:
+                    raise FitError(
+                        f"an interrupted fit is saved in {work}; pass --resume to continue it, "
+                        "--overwrite to start over, or choose another --out")
+                remove_output_dir(work)
+        ensure_output_dir(work, kind="fit work folder")
+    try:
+        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress)
+    except BaseException:
+        # a work folder without a checkpoint holds nothing worth resuming
+        if work is not None and not (work / CHECKPOINT).is_file():
+            remove_output_dir(work)
+        raise
     fit = tr.model.to_fit_result(capture_path=str(Path(capture.root).resolve()) if capture.root else None, reference_state=ref)
     if out_p is not None:
         from structuregs.model.io import save_fit
 
-        with atomic_output_dir(out_p, overwrite=True) as tmp:
+        with atomic_output_dir(out_p, overwrite=True, kind="fit", inputs=[capture.root, *inputs]) as tmp:
             save_fit(tmp, fit)
             write_json(tmp / "config.json", cfg.to_dict())
             write_losses_csv(tmp / LOSSES, tr.losses)
@@ -466,6 +562,5 @@ def fit_capture(
                 "num_gaussians": tr.model.counts(), "torch_threads": torch.get_num_threads(),
                 "reference_state": ref, "motion_search": tr.search_report,
             })
-        if work is not None and work.exists():
-            shutil.rmtree(work, ignore_errors=True)
+        remove_output_dir(work)
     return fit

@@ -1,0 +1,50 @@
+"""Fixtures for the safety tests: the real CLI entry point (exit codes included) and a tiny
+two-state capture on disk."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+
+
+@pytest.fixture
+def cli(capsys, monkeypatch):
+    """Run ``structuregs ARGS...`` through ``structuregs.cli.main`` (project errors -> exit 2);
+    returns (exit code, stdout, stderr)."""
+    from structuregs.cli import main
+
+    def run(*args: str) -> tuple[int, str, str]:
+        monkeypatch.setattr(sys, "argv", ["structuregs", *map(str, args)])
+        code = 0
+        try:
+            main()
+        except SystemExit as e:
+            code = e.code if isinstance(e.code, int) else 1
+        out = capsys.readouterr()
+        return code, out.out, out.err
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def capture_dir(tmp_path_factory) -> Path:
+    """A tiny drawer capture (4 views per state, 20 px) written in our format."""
+    from synth import drawer_capture
+
+    from structuregs.capture.io import write_capture
+
+    cap, _ = drawer_capture(n_views=4, size=20, n_gauss=400)
+    cap.meta = {}
+    return write_capture(cap, tmp_path_factory.mktemp("capture") / "cap")
+
+
+def thesis(folder: Path) -> Path:
+    """A user's file that must survive every refused command."""
+    folder.mkdir(parents=True, exist_ok=True)
+    f = folder / "thesis.tex"
+    f.write_text("\\chapter{Results} six months of work\n")
+    return f
