@@ -46,6 +46,11 @@ class Schedule:
     """If > 0: steps before it fit the reference state only; at it, each movable part's T1 is
     set to the best of a fixed set of rigid motions by rendering the other state
     (structuregs.train.motion_search; not in the paper). 0 = off (the paper: T1 from identity)."""
+    motion_search_per_step: float = 1.0
+    """The motion search scores at most this many candidates per part per training step of the
+    run, spread evenly over its set, and refines the best by steps // 50 Adam steps (at most
+    20): its cost follows the run's length. The quick preset's 1,000 steps score the whole set
+    (up to about 800 motions a part); ``--steps 5`` scores 5."""
 
 
 @dataclass(frozen=True)

@@ -21,10 +21,15 @@ matches its photos (L1 of colors + L1 of alpha against the masks):
 The ``top_k`` best are refined briefly (Adam on that part's T1 alone) and re-scored; the best
 refined one wins. Parts are searched one after the other (greedy, others at their current
 motion). Gradient training then refines the chosen motion.
+
+Cost. The trainer ties the search to the run's length (``Schedule.motion_search_per_step``): a
+short run scores fewer candidates, spread over the whole set, and refines them less, so that
+``fit --steps 5`` does not spend minutes here.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from structuregs.model.motion_candidates import candidate_motions
@@ -60,13 +65,27 @@ def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
         return float(loss_fn())
 
 
+def budget_candidates(cands: list, max_candidates: int | None) -> list[tuple[int, object]]:
+    """(index, candidate) pairs to score: all of them, or ``max_candidates`` spread evenly over
+    the list (it is ordered by kind, axis and amount, so a stride keeps every kind in)."""
+    n = len(cands)
+    if max_candidates is None or max_candidates >= n:
+        return list(enumerate(cands))
+    if max_candidates <= 0:
+        return []
+    idx = sorted({int(round(i)) for i in np.linspace(0, n - 1, max_candidates)})
+    return [(i, cands[i]) for i in idx]
+
+
 def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: int = 4,
-                   refine_steps: int = 20, refine_lr: float = 5e-3, parts=None) -> list[dict]:
+                   refine_steps: int = 20, refine_lr: float = 5e-3, parts=None,
+                   max_candidates: int | None = None) -> list[dict]:
     """Set each movable part's T1 to the best candidate for the other state; returns a report.
 
     Every candidate is scored once; the ``top_k`` best are then refined by ``refine_steps``
     Adam steps on that part's T1 alone and re-scored, and the best refined one is kept (a
     90-degree flip of a box-like part can outscore the right slide before refinement, not after).
+    max_candidates: most candidates scored per part (None: all), see ``budget_candidates``.
     parts: the movable parts to search (default all). data: the other state's StateData (images, masks, cameras). render_fn(model, state, viewmats,
     Ks, width, height) -> (colors [C, H, W, 3], alphas [C, H, W, 1]).
     """
@@ -92,7 +111,8 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
             with torch.no_grad():
                 start = float(loss_fn())
                 cands = [(start, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), -1)]
-                for n, (R, t) in enumerate(candidate_motions(c, R0, h)):
+                every = candidate_motions(c, R0, h)
+                for n, (R, t) in budget_candidates(every, max_candidates):
                     st["motion_quat"][k - 1] = _rotmat_to_quat(R).to(st["motion_quat"].device)
                     st["motion_trans"][k - 1] = t.float().to(st["motion_trans"].device)
                     cands.append((float(loss_fn()), st["motion_quat"][k - 1].clone(),
@@ -109,6 +129,7 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
                 st["motion_quat"][k - 1], st["motion_trans"][k - 1] = best[1], best[2]
             report.append({"part": k, "score_before": start, "score": best[0], "candidate": best[3],
                            "candidate_score": best[4], "candidates": len(cands) - 1,
+                           "candidates_in_set": len(every), "refine_steps": refine_steps,
                            "seconds": round(time.perf_counter() - t_start, 2),
                            "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]]})
     finally:

@@ -270,7 +270,11 @@ class Trainer:
             colors, alphas, _ = render_rgb(model, state, vm, Ks, W, H, sh_degree, self.background, self.cfg.backend)
             return colors, alphas
 
-        self.search_report = search_motions(self.model, self.data[1], render, parts=self.search_parts)
+        steps = self.cfg.steps
+        self.search_report = search_motions(
+            self.model, self.data[1], render, parts=self.search_parts,
+            max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
+            refine_steps=min(20, steps // 50))
         for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
             opt = self.optimizers[k]
             opt.state.clear()

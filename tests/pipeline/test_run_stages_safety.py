@@ -1,0 +1,101 @@
+"""`run --from STAGE` on an existing OUT never leaves the old run's later stages beside the new
+one, and a missing library fails the run before the first stage."""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+from synth import drawer_capture  # noqa: E402
+
+import structuregs.pipeline as pipeline  # noqa: E402
+from structuregs.capture.io import write_capture  # noqa: E402
+from structuregs.errors import MissingDependencyError, StructureGSError  # noqa: E402
+from structuregs.io_utils import atomic_output_dir, ensure_output_dir  # noqa: E402
+from structuregs.pipeline import PipelineConfig, run_pipeline  # noqa: E402
+from structuregs.train.config import QUICK, Schedule  # noqa: E402
+from structuregs.train.trainer import fit_capture  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def fitted_run(tmp_path_factory):
+    """OUT with a real (tiny) fit and, beside it, the later stages of an 'old run'."""
+    root = tmp_path_factory.mktemp("run")
+    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
+    cap.meta = {}
+    cap_dir = write_capture(cap, root / "capture")
+    out = ensure_output_dir(root / "out", kind="pipeline run")
+    cfg = replace(QUICK, steps=4, image_size=None, gaussians_per_part=40, structure_points=128,
+                  device="cpu", schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2))
+    fit_capture(cap, cfg, out / "fit", boxes=boxes)
+    return cap_dir, out
+
+
+def _old_run(out: Path) -> None:
+    for name in ("mesh", "asset", "check", "nvs"):
+        with atomic_output_dir(out / name) as tmp:
+            (tmp / "old.txt").write_text("from the previous run")
+    for name in ("eval.json", "report.html", "pipeline.json"):
+        (out / name).write_text("{}")
+
+
+def test_run_from_a_stage_drops_the_stale_later_stages(fitted_run, monkeypatch, capsys):
+    cap_dir, out = fitted_run
+    _old_run(out)
+
+    def mesh_fails(*a, **k):
+        raise StructureGSError("mesh stage failed")
+
+    monkeypatch.setattr(pipeline, "mesh_stage", mesh_fails)
+    cfg = PipelineConfig(device="cpu", progress=False, pivot_at="box")
+    with pytest.raises(StructureGSError, match="mesh stage failed"):
+        run_pipeline(cap_dir, out, cfg, from_stage="articulate")
+    said = capsys.readouterr().out
+    assert "removed the previous run's mesh/, asset/, check/, nvs/, eval.json, report.html, pipeline.json" in said
+    # what is left is one consistent run: the fit and the joints made from it, nothing older
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["articulate", "fit"]
+    assert (out / "articulate" / "joints.json").is_file()
+
+
+def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch, cli_main):
+    import importlib
+
+    real = importlib.import_module
+
+    def no_open3d(name, *a, **k):
+        if name == "open3d":
+            raise OSError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", no_open3d)
+    t0 = time.perf_counter()
+    with pytest.raises(MissingDependencyError, match="open3d .stage mesh: libusb-1.0.so.0.*apt-get update"):
+        run_pipeline("does-not-matter", tmp_path / "out", PipelineConfig(device="cpu"))
+    assert not (tmp_path / "out").exists()
+    # demo: before rendering the capture or fitting anything
+    code, err = cli_main("demo", "--out", tmp_path / "demo", "--steps", "2")
+    assert code == 2 and "open3d" in err and "libusb" in err
+    assert not (tmp_path / "demo").exists() and time.perf_counter() - t0 < 60
+    # a skipped check group does not need its library
+    pipeline.check_stage_dependencies(["check"], skip_checks=("pybullet",))
+
+
+@pytest.fixture
+def cli_main(capsys, monkeypatch):
+    from structuregs.cli import main
+
+    def run(*args):
+        monkeypatch.setattr(sys, "argv", ["structuregs", *map(str, args)])
+        try:
+            main()
+            code = 0
+        except SystemExit as e:
+            code = e.code
+        return code, capsys.readouterr().err
+
+    return run
