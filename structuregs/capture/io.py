@@ -23,6 +23,7 @@ Our format (docs/capture_format.md)::
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 from typing import Optional
@@ -79,6 +80,40 @@ def _matrix(value, shape: tuple[int, int], where: str) -> np.ndarray:
     return M
 
 
+def _number(value, where: str, low: float = 0.0, high: float = math.inf) -> float:
+    """A JSON number strictly between ``low`` and ``high``; CaptureError naming ``where``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise CaptureError(f"{where} must be a number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and low < v < high):
+        raise CaptureError(f"{where} must be a finite number in ({low:g}, {high:g}), got {value!r}")
+    return v
+
+
+def _pixels(value, where: str) -> int:
+    """A positive whole number of pixels (a JSON int, or a float such as 800.0)."""
+    v = _number(value, where)
+    if v != int(v):
+        raise CaptureError(f"{where} must be a whole number of pixels, got {value!r}")
+    return int(v)
+
+
+def _read_depth(path: Path) -> np.ndarray:
+    """A depth map .npy of numbers (never unpickled: an object array is refused)."""
+    if not path.is_file():
+        raise CaptureError(f"depth map not found: {path}")
+    try:
+        depth = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        raise CaptureError(
+            f"depth map {path} is not a plain numeric .npy array ({e}); save it with "
+            "np.save(path, depth.astype(np.float32))") from e
+    if not isinstance(depth, np.ndarray) or not (np.issubdtype(depth.dtype, np.number) or depth.dtype == bool):
+        raise CaptureError(f"depth map {path} holds {getattr(depth, 'dtype', type(depth).__name__)}, not numbers; "
+                           "save it with np.save(path, depth.astype(np.float32))")
+    return depth.astype(np.float32)
+
+
 def gl_c2w_to_cv_w2c(c2w_gl: np.ndarray) -> np.ndarray:  # [4, 4] -> [4, 4]
     """Blender/OpenGL camera-to-world -> OpenCV world-to-camera."""
     return np.linalg.inv(np.asarray(c2w_gl, dtype=np.float64) @ GL_TO_CV)
@@ -132,13 +167,15 @@ def _make_view(name: str, img_path: Path, K, w2c, width: Optional[int], height: 
     img = _read_image(img_path)
     rgb, mask = _split_rgba(img, img_path, mask_path)
     h, w = rgb.shape[:2]
-    if width is not None and height is not None and (int(width), int(height)) != (w, h):
+    if width is not None:
+        width = _pixels(width, f"the camera width of {img_path.name}")
+    if height is not None:
+        height = _pixels(height, f"the camera height of {img_path.name}")
+    if width is not None and height is not None and (width, height) != (w, h):
         raise CaptureError(f"image {img_path} is {w}x{h} but its camera says {width}x{height}")
     depth = None
     if depth_path is not None:
-        if not depth_path.is_file():
-            raise CaptureError(f"depth map not found: {depth_path}")
-        depth = np.load(depth_path).astype(np.float32)
+        depth = _read_depth(depth_path)
         if depth.shape != (h, w):
             raise CaptureError(f"depth {depth_path} has shape {depth.shape}, image {img_path} is {h}x{w}")
     view = View(name=name, rgb=rgb, mask=mask, camera=Camera(K=K, viewmat=w2c, width=w, height=h), depth=depth)
@@ -456,15 +493,17 @@ def read_nerf(root: Path, split: str = "train") -> Capture:
                 img_path = img_path.with_name(img_path.name + ".png")
             img = _read_image(img_path)
             h, w = img.shape[:2]
-            w = int(fr.get("w", d.get("w", w)))
-            h = int(fr.get("h", d.get("h", h)))
+            w = _pixels(fr.get("w", d.get("w", w)), f"{where} 'w'")
+            h = _pixels(fr.get("h", d.get("h", h)), f"{where} 'h'")
             if "fl_x" in fr or "fl_x" in d:
                 merged = {**d, **fr}  # per-frame intrinsics override the file's
-                fx = float(merged["fl_x"])
-                fy = float(merged.get("fl_y", fx))
-                cx, cy = float(merged.get("cx", w / 2)), float(merged.get("cy", h / 2))
+                fx = _number(merged["fl_x"], f"{where} 'fl_x' (pixels)")
+                fy = _number(merged.get("fl_y", fx), f"{where} 'fl_y' (pixels)")
+                cx = _number(merged.get("cx", w / 2), f"{where} 'cx' (pixels)", -math.inf)
+                cy = _number(merged.get("cy", h / 2), f"{where} 'cy' (pixels)", -math.inf)
             elif "camera_angle_x" in d or "camera_angle_x" in fr:
-                ax = float(fr.get("camera_angle_x", d.get("camera_angle_x")))
+                ax = _number(fr.get("camera_angle_x", d.get("camera_angle_x")),
+                             f"{where} 'camera_angle_x' (horizontal field of view, radians)", 0.0, math.pi)
                 fx = fy = 0.5 * w / np.tan(0.5 * ax)
                 cx, cy = w / 2, h / 2
             else:

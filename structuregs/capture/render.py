@@ -211,6 +211,10 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
         raise CaptureError(f"output folder {out_dir} exists; pass --overwrite or choose another")
     if cfg.views < 1 and not cfg.cameras_file:
         raise CaptureError(f"views must be >= 1, got {cfg.views}")
+    for key in ("width", "height", "fx", "fy", "radius"):
+        value = getattr(cfg, key)
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise CaptureError(f"--{key} must be a positive number, got {value}")
     file_cams = cameras_from_file(Path(cfg.cameras_file)) if cfg.cameras_file else None
     W = max([c.width for c in file_cams]) if file_cams else cfg.width
     H = max([c.height for c in file_cams]) if file_cams else cfg.height
@@ -255,7 +259,8 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
     lut[1:] = np.where(geom_part >= 0, geom_part + 1, 0).astype(np.uint8)
 
     out_dir = Path(out_dir)
-    with atomic_output_dir(out_dir, overwrite=overwrite) as tmp:
+    source = None if str(asset).startswith("builtin:") else asset
+    with atomic_output_dir(out_dir, overwrite=overwrite, kind="capture", inputs=[source]) as tmp:
         meshes = part_meshes(la, d0)
         (tmp / "gt_meshes").mkdir()
         parts = []

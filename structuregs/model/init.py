@@ -181,6 +181,14 @@ def _check_state(state: StateCapture, s: int) -> None:
             raise FitError(
                 f"state {name!r}, view {view.name!r}: the object mask is empty; fix or drop this view"
             )
+    # masks that cover every pixel carve nothing: the hull would be the cameras' common frustum,
+    # a box far larger than the object (images without an alpha channel or mask files)
+    if all(bool((np.asarray(v.mask) > 0.5).all()) for v in state.views):
+        raise FitError(
+            f"state {name!r}: the object mask covers the whole image in all {len(state.views)} views, "
+            "so there is no background to carve the object from; give the images an alpha channel "
+            "(transparent background) or masks that separate the object"
+        )
 
 
 def _default_tolerance(n_views: int, tol: int | None) -> int:
