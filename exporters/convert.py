@@ -363,6 +363,13 @@ def read_source(path: str | Path) -> SourceModel:
 
 
 def _plain(meshes: list[trimesh.Trimesh]) -> Optional[trimesh.Trimesh]:
+    """One untextured mesh of a link's geometry, with coincident vertices welded.
+
+    Files keep a vertex per face corner (STL) or per UV/normal seam (textured OBJ, DAE), so a
+    closed cube comes in as separate faces; CoACD would then take it for non-manifold and
+    voxel-remesh it, which grew a 1 m cube by 4.7 % and made its hull lopsided. Welding by
+    position alone (textures do not matter for collisions) keeps closed meshes closed.
+    """
     meshes = [m for m in meshes if len(m.faces)]
     if not meshes:
         return None
@@ -371,7 +378,12 @@ def _plain(meshes: list[trimesh.Trimesh]) -> Optional[trimesh.Trimesh]:
         v.append(np.asarray(m.vertices, float))
         f.append(np.asarray(m.faces, np.int64) + n)
         n += len(m.vertices)
-    return trimesh.Trimesh(np.concatenate(v), np.concatenate(f), process=False)
+    mesh = trimesh.Trimesh(np.concatenate(v), np.concatenate(f), process=False)
+    mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.update_faces(mesh.unique_faces())
+    mesh.remove_unreferenced_vertices()
+    return mesh
 
 
 def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) -> ArticulatedAsset:
