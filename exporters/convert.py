@@ -33,7 +33,7 @@ from exporters.clearance import carve_clearance
 from exporters.collision import CollisionConfig, CollisionReport, decompose_links
 from structuregs.transforms import pose, quat_to_matrix
 from exporters.inertia import mass_properties
-from structuregs.errors import AssetError, ExportError
+from structuregs.errors import AssetError, ExportError, MissingDependencyError
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,10 @@ class ConvertConfig:
     armature: float = 0.01
     """joint armature when the input has none"""
     scale_bounds: tuple[float, float] = DEFAULT_SCALE_BOUNDS
+    max_collision_faces: int = 10_000
+    """a link's mesh with more faces is simplified (quadric decimation) before CoACD and the
+    mass computation; CoACD's time grows steeply with the face count (a sphere: 3 s at 5,000
+    faces, 41 s at 20,000, about 400 s at 50,000). The visual mesh is kept. 0 = never"""
 
 
 @dataclass
@@ -386,6 +390,19 @@ def _plain(meshes: list[trimesh.Trimesh]) -> Optional[trimesh.Trimesh]:
     return mesh
 
 
+def _simplified(mesh: trimesh.Trimesh, name: str, max_faces: int) -> trimesh.Trimesh:
+    """``mesh`` itself, or quadric-decimated to ``max_faces`` when it has more (ConvertConfig)."""
+    if max_faces <= 0 or len(mesh.faces) <= max_faces:
+        return mesh
+    try:  # trimesh's quadric decimation runs fast-simplification (C++): seconds for 1M faces
+        return mesh.simplify_quadric_decimation(face_count=int(max_faces))
+    except ImportError as e:
+        raise MissingDependencyError(
+            f"link {name!r}: its mesh has {len(mesh.faces):,} faces, above the {max_faces:,} that "
+            f"CoACD decomposes in reasonable time, and simplifying it needs fast-simplification "
+            f"({e}); pip install fast-simplification, or simplify the mesh yourself") from e
+
+
 def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) -> ArticulatedAsset:
     masses = dict(cfg.masses)
     unknown = sorted(set(masses) - {sl.name for sl in src.links})
@@ -393,11 +410,13 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
         raise ExportError(
             f"--mass names unknown links {unknown}; links: {[sl.name for sl in src.links]}"
         )
-    shapes = {}
+    shapes, simplified = {}, {}
     for sl in src.links:
         shape = _plain(sl.visuals) or _plain(sl.collisions)
         if shape is not None:
-            shapes[sl.name] = shape
+            shapes[sl.name] = _simplified(shape, sl.name, cfg.max_collision_faces)
+            if len(shapes[sl.name].faces) < len(shape.faces):
+                simplified[sl.name] = (len(shape.faces), len(shapes[sl.name].faces))
     hulls, report = decompose_links(shapes, cfg.collision)
     clearance_report = None
     if cfg.collision.clearance >= 0:
@@ -441,6 +460,7 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
         metadata={
             "collision": report,
             "clearance": clearance_report,
+            "simplified": simplified,
             "info": {"source": Path(src.source).name},
         },
     )
