@@ -64,7 +64,7 @@ def convert(
             changes[key] = value
     collision = dataclasses.replace(PRESETS[preset], **changes)
     cfg = ConvertConfig(density=density, masses=_parse_masses(mass), collision=collision)
-    typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({workers} at a time)", err=True)
+    typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({workers} at a time)")
     asset_obj, result, report = run_convert(asset, out, cfg, overwrite=overwrite)
     typer.echo(f"wrote {result.out_dir} (model.urdf, model.xml, scene.xml, meshes/)")
     for link, (before, after) in asset_obj.metadata.get("simplified", {}).items():

@@ -110,6 +110,10 @@ def check_replaceable(out: Path | str, overwrite: bool, hint: str = "pass --over
     """
     p = _resolved(out)
     if not p.exists():
+        base = next(a for a in p.parents if a.exists())  # checked up front, before hours of work
+        if not (base.is_dir() and os.access(base, os.W_OK | os.X_OK)):
+            raise error(f"cannot write the output folder {p}: {base} is not a writable folder; "
+                        "choose a writable folder")
         return False
     if not p.is_dir():
         raise error(f"{p} exists and is not a folder; choose another output folder")

@@ -116,6 +116,9 @@ def export(
     from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
     import tempfile
 
+    from structuregs.io_utils import check_replaceable, check_separate
+
+    check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
     if cap_path is None:
@@ -128,8 +131,6 @@ def export(
     cfg = _config(pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction, density=density,
                   max_hulls=max_hulls, preset=preset, mesh_image_size=mesh_image_size,
                   face_budget=face_budget, device=device)
-    from structuregs.io_utils import check_separate
-
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)

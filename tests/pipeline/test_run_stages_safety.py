@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
+from _cli import run_main  # noqa: E402
 from synth import drawer_capture  # noqa: E402
 
 import structuregs.pipeline as pipeline  # noqa: E402
@@ -62,7 +64,7 @@ def test_run_from_a_stage_drops_the_stale_later_stages(fitted_run, monkeypatch, 
     assert (out / "articulate" / "joints.json").is_file()
 
 
-def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch, cli_main):
+def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch):
     import importlib
 
     real = importlib.import_module
@@ -78,24 +80,8 @@ def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch, cli
         run_pipeline("does-not-matter", tmp_path / "out", PipelineConfig(device="cpu"))
     assert not (tmp_path / "out").exists()
     # demo: before rendering the capture or fitting anything
-    code, err = cli_main("demo", "--out", tmp_path / "demo", "--steps", "2")
+    code, _, err = run_main("demo", "--out", tmp_path / "demo", "--steps", "2")
     assert code == 2 and "open3d" in err and "libusb" in err
     assert not (tmp_path / "demo").exists() and time.perf_counter() - t0 < 60
     # a skipped check group does not need its library
     pipeline.check_stage_dependencies(["check"], skip_checks=("pybullet",))
-
-
-@pytest.fixture
-def cli_main(capsys, monkeypatch):
-    from structuregs.cli import main
-
-    def run(*args):
-        monkeypatch.setattr(sys, "argv", ["structuregs", *map(str, args)])
-        try:
-            main()
-            code = 0
-        except SystemExit as e:
-            code = e.code
-        return code, capsys.readouterr().err
-
-    return run

@@ -9,25 +9,15 @@ from pathlib import Path
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 @pytest.fixture
-def cli(capsys, monkeypatch):
-    """Run ``structuregs ARGS...`` through ``structuregs.cli.main`` (project errors -> exit 2);
-    returns (exit code, stdout, stderr)."""
-    from structuregs.cli import main
+def cli():
+    """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...`` (see _cli.py)."""
+    from _cli import run_main
 
-    def run(*args: str) -> tuple[int, str, str]:
-        monkeypatch.setattr(sys, "argv", ["structuregs", *map(str, args)])
-        code = 0
-        try:
-            main()
-        except SystemExit as e:
-            code = e.code if isinstance(e.code, int) else 1
-        out = capsys.readouterr()
-        return code, out.out, out.err
-
-    return run
+    return run_main
 
 
 @pytest.fixture(scope="session")

@@ -198,3 +198,31 @@ def test_convert_refuses_user_folders_and_its_input(tmp_path, cli):
     assert code == 0, err
     assert is_tool_output(tmp_path / "ok") and (tmp_path / "ok" / "model.xml").is_file()
     assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+
+
+@pytest.mark.parametrize("command", ["render", "convert", "articulate", "run", "export"])
+def test_unwritable_out_fails_up_front_for_every_command(tmp_path, cli, capture_dir, command):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    out = blocker / "out"
+    src = tmp_path / "box.urdf"
+    src.write_text(CUBE_URDF)
+    args = {
+        "render": ("render", "builtin:drawer", "--out", out, "--views", "2", "--width", "16", "--height", "16", "--quiet"),
+        "convert": ("convert", src, "--out", out, "--preset", "quick"),
+        "articulate": ("articulate", tmp_path / "no_fit", "--out", out),
+        "run": ("run", capture_dir, "--out", out, "--device", "cpu"),
+        "export": ("export", tmp_path / "no_fit", "--out", out),
+    }[command]
+    if command in ("articulate", "export"):
+        from structuregs.model.io import save_fit
+        from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
+        import numpy as np
+
+        box = OrientedBox(np.zeros(3), np.eye(3), np.ones(3) * 0.1)
+        save_fit(tmp_path / "no_fit", FitResult([
+            FittedPart(0, "base", True, box, RigidMotion.identity()),
+            FittedPart(1, "lid", False, box, RigidMotion(np.eye(3), np.array([0.0, 0.0, 0.2])))]))
+    code, _, err = cli(*args)
+    _one_line_error(code, err, "cannot write the output folder", str(out))
+    assert blocker.read_text() == "not a folder"
