@@ -43,8 +43,8 @@ STAGE_OUTPUTS = {
 # missing library fails the run in seconds rather than after the fit
 STAGE_DEPENDENCIES = (
     ("torch", ("fit",), "pip install torch"),
-    ("open3d", ("mesh",), "pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
-                          "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)"),
+    ("open3d", ("mesh",), ("pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
+                           "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)")),
     ("skimage", ("mesh",), "pip install scikit-image"),
     ("coacd", ("export",), "pip install coacd"),
     ("mujoco", ("export", "check"), "pip install mujoco"),
@@ -290,7 +290,7 @@ def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] =
             try:
                 importlib.import_module(module)
                 ok, reason = True, ""
-            except Exception as e:  # ImportError, or OSError of a missing shared library
+            except (ImportError, OSError) as e:  # OSError: a missing shared library (libusb)
                 ok, reason = False, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         if not ok:
             missing.append(f"{module} (stage {', '.join(needed)}: {reason}; {hint})")
@@ -341,9 +341,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     if out == capture_dir or out.is_relative_to(capture_dir):
         raise StructureGSError(f"the output folder {out} is inside the input capture {capture_dir}; "
                                "choose a folder outside the capture")
-    for names in STAGE_OUTPUTS.values():
-        for name in names:
-            check_separate(out / name, [capture_dir], what=f"stage output {name}")
+    for outputs in STAGE_OUTPUTS.values():
+        for output in outputs:
+            check_separate(out / output, [capture_dir], what=f"stage output {output}")
     check_stage_dependencies(STAGES[first:], cfg.skip_checks)
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)

@@ -73,7 +73,7 @@ def budget_candidates(cands: list, max_candidates: int | None) -> list[tuple[int
         return list(enumerate(cands))
     if max_candidates <= 0:
         return []
-    idx = sorted({int(round(i)) for i in np.linspace(0, n - 1, max_candidates)})
+    idx = sorted(set(np.linspace(0, n - 1, max_candidates).round().astype(int).tolist()))
     return [(i, cands[i]) for i in idx]
 
 

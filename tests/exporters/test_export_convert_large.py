@@ -9,10 +9,9 @@ import time
 
 import pytest
 import trimesh
+from _export_helpers import TEST_COLLISION
 
 from exporters.convert import ConvertConfig, convert
-
-from _export_helpers import TEST_COLLISION
 
 URDF = """<robot name="ball"><link name="base"><visual><geometry><mesh filename="ball.obj"/></geometry></visual></link>
 <link name="lid"><visual><origin xyz="0 0.2 0.05"/><geometry><box size="0.4 0.4 0.05"/></geometry></visual></link>
@@ -30,7 +29,7 @@ def _convert(src, out, max_faces):
     cfg = ConvertConfig(max_collision_faces=max_faces,
                         collision=dataclasses.replace(TEST_COLLISION, use_cache=False))
     t0 = time.perf_counter()
-    asset, result, _ = convert(src, out, cfg)
+    asset, _, _ = convert(src, out, cfg)
     return asset, time.perf_counter() - t0
 
 

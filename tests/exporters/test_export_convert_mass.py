@@ -11,11 +11,10 @@ import dataclasses
 import numpy as np
 import pytest
 import trimesh
+from _export_helpers import TEST_COLLISION
 from PIL import Image
 
 from exporters.convert import ConvertConfig, convert
-
-from _export_helpers import TEST_COLLISION
 
 MASS_TOL = 0.005
 URDF = """<robot name="cube"><link name="base"><visual><geometry><mesh filename="{mesh}"/></geometry></visual></link>
@@ -46,7 +45,7 @@ def test_closed_cube_mass_within_half_a_percent(tmp_path, ext):
     urdf = tmp_path / "cube.urdf"
     urdf.write_text(URDF.format(mesh=mesh_file.name))
     cfg = ConvertConfig(density=500.0, collision=dataclasses.replace(TEST_COLLISION, use_cache=False))
-    asset, result, report = convert(urdf, tmp_path / "out", cfg)
+    asset, _, _ = convert(urdf, tmp_path / "out", cfg)
     base = next(link for link in asset.links if link.name == "base")
     assert abs(base.mass - 500.0) / 500.0 < MASS_TOL, (ext, base.mass)
     assert np.allclose(base.com, 0.0, atol=1e-3)

@@ -12,16 +12,16 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
-from _cli import run_main  # noqa: E402
-from synth import drawer_capture  # noqa: E402
+from _cli import run_main
+from synth import drawer_capture
 
-import structuregs.pipeline as pipeline  # noqa: E402
-from structuregs.capture.io import write_capture  # noqa: E402
-from structuregs.errors import MissingDependencyError, StructureGSError  # noqa: E402
-from structuregs.io_utils import atomic_output_dir, ensure_output_dir  # noqa: E402
-from structuregs.pipeline import PipelineConfig, run_pipeline  # noqa: E402
-from structuregs.train.config import QUICK, Schedule  # noqa: E402
-from structuregs.train.trainer import fit_capture  # noqa: E402
+from structuregs import pipeline
+from structuregs.capture.io import write_capture
+from structuregs.errors import MissingDependencyError, StructureGSError
+from structuregs.io_utils import atomic_output_dir, ensure_output_dir
+from structuregs.pipeline import PipelineConfig, run_pipeline
+from structuregs.train.config import QUICK, Schedule
+from structuregs.train.trainer import fit_capture
 
 
 @pytest.fixture(scope="module")

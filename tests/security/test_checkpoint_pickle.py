@@ -11,11 +11,11 @@ import pytest
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
-from synth import drawer_capture  # noqa: E402
+from synth import drawer_capture
 
-from structuregs.errors import FitError  # noqa: E402
-from structuregs.train.config import QUICK, Schedule  # noqa: E402
-from structuregs.train.trainer import fit_capture, load_checkpoint  # noqa: E402
+from structuregs.errors import FitError
+from structuregs.train.config import QUICK, Schedule
+from structuregs.train.trainer import fit_capture, load_checkpoint
 
 
 class WritesSentinel:

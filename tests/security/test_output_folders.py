@@ -45,9 +45,9 @@ def _one_line_error(code: int, err: str, *words: str) -> None:
 def test_helper_replaces_only_marked_folders(tmp_path):
     user = tmp_path / "user"
     keep = thesis(user)
-    with pytest.raises(StructureGSError, match="not written by structuregs"):
-        with atomic_output_dir(user, overwrite=True) as tmp:
-            (tmp / "x").write_text("new")
+    with pytest.raises(StructureGSError, match="not written by structuregs"), \
+            atomic_output_dir(user, overwrite=True) as tmp:
+        (tmp / "x").write_text("new")
     assert keep.is_file() and not (user / "x").exists()
     with pytest.raises(StructureGSError, match="not written by structuregs"):
         remove_output_dir(user)
@@ -59,24 +59,22 @@ def test_helper_replaces_only_marked_folders(tmp_path):
     with atomic_output_dir(ours, kind="test") as tmp:
         (tmp / "a").write_text("1")
     assert is_tool_output(ours) and (ours / "a").read_text() == "1"
-    with pytest.raises(StructureGSError, match="exists; pass --overwrite"):
-        with atomic_output_dir(ours, overwrite=False):
-            pass
+    with pytest.raises(StructureGSError, match="exists; pass --overwrite"), \
+            atomic_output_dir(ours, overwrite=False):
+        pass
     with atomic_output_dir(ours, overwrite=True) as tmp:
         (tmp / "b").write_text("2")
     assert (ours / "b").is_file() and not (ours / "a").exists()
     # a failing block leaves the previous output and no temporary folder
-    with pytest.raises(RuntimeError):
-        with atomic_output_dir(ours) as tmp:
-            (tmp / "c").write_text("3")
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), atomic_output_dir(ours) as tmp:
+        (tmp / "c").write_text("3")
+        raise RuntimeError("boom")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ours", "user"]
     assert (ours / "b").is_file() and not (ours / "c").exists()
     # a file where a folder should go, and an empty folder (nothing to lose)
     (tmp_path / "file").write_text("x")
-    with pytest.raises(StructureGSError, match="not a folder"):
-        with atomic_output_dir(tmp_path / "file"):
-            pass
+    with pytest.raises(StructureGSError, match="not a folder"), atomic_output_dir(tmp_path / "file"):
+        pass
     (tmp_path / "empty").mkdir()
     with atomic_output_dir(tmp_path / "empty") as tmp:
         pass
@@ -90,9 +88,8 @@ def test_helper_refuses_outputs_overlapping_inputs(tmp_path):
                       (tmp_path, "contains the input"), (cap / "fit", "is inside the input")):
         with pytest.raises(StructureGSError, match=word):
             check_separate(out, [cap])
-        with pytest.raises(StructureGSError, match=word):
-            with atomic_output_dir(out, inputs=[cap]):
-                pass
+        with pytest.raises(StructureGSError, match=word), atomic_output_dir(out, inputs=[cap]):
+            pass
     check_separate(tmp_path / "data" / "fit", [cap, None])  # a sibling is fine
     assert cap.is_dir()
 
@@ -109,7 +106,7 @@ def test_killed_writer_leaves_no_temporary_folder_behind(tmp_path):
         (tmp / "model.urdf").write_text("half written")
         os.kill(os.getpid(), signal.SIGKILL)
     """)
-    proc = subprocess.run([sys.executable, "-c", code], env=dict(os.environ), capture_output=True)
+    proc = subprocess.run([sys.executable, "-c", code], env=dict(os.environ), capture_output=True, check=False)
     assert proc.returncode == -signal.SIGKILL
     left = [p.name for p in tmp_path.iterdir()]
     assert len(left) == 1 and left[0].startswith(".asset.tmp-") and not out.exists()
@@ -215,9 +212,10 @@ def test_unwritable_out_fails_up_front_for_every_command(tmp_path, cli, capture_
         "export": ("export", tmp_path / "no_fit", "--out", out),
     }[command]
     if command in ("articulate", "export"):
+        import numpy as np
+
         from structuregs.model.io import save_fit
         from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
-        import numpy as np
 
         box = OrientedBox(np.zeros(3), np.eye(3), np.ones(3) * 0.1)
         save_fit(tmp_path / "no_fit", FitResult([

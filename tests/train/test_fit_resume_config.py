@@ -11,12 +11,12 @@ import pytest
 from typer.testing import CliRunner
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from synth import drawer_capture
 
-from structuregs.capture.io import write_capture  # noqa: E402
-from structuregs.cli import app  # noqa: E402
-from structuregs.errors import FitError  # noqa: E402
-from structuregs.train.trainer import Trainer, partial_dir  # noqa: E402
+from structuregs.capture.io import write_capture
+from structuregs.cli import app
+from structuregs.errors import FitError
+from structuregs.train.trainer import Trainer, partial_dir
 
 
 @pytest.fixture(scope="module")

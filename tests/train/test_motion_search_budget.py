@@ -11,13 +11,13 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from synth import drawer_capture
 
-from structuregs.capture.io import write_capture  # noqa: E402
-from structuregs.cli import app  # noqa: E402
-from structuregs.model.motion_candidates import candidate_motions  # noqa: E402
-from structuregs.train.config import PAPER, QUICK, with_steps  # noqa: E402
-from structuregs.train.motion_search import budget_candidates  # noqa: E402
+from structuregs.capture.io import write_capture
+from structuregs.cli import app
+from structuregs.model.motion_candidates import candidate_motions
+from structuregs.train.config import PAPER, QUICK, with_steps
+from structuregs.train.motion_search import budget_candidates
 
 
 def test_short_fit_scores_few_candidates(tmp_path):
