@@ -47,7 +47,7 @@ def mesh_cmd(
     from dataclasses import replace
 
     from structuregs.capture.io import read_capture
-    from structuregs.io_utils import atomic_output_dir
+    from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate
     from structuregs.mesh.io import write_part_meshes
     from structuregs.mesh.tsdf import extract_part_meshes, mesh_preset
     from structuregs.model.io import load_fit
@@ -66,12 +66,14 @@ def mesh_cmd(
         device=device,
         **{k: v for k, v in given.items() if v is not None},
     )
+    check_separate(out, [fit_dir, capture], what="mesh folder")  # before minutes of TSDF work
+    check_replaceable(out, overwrite=True)
     cap = read_capture(capture)
     fit = load_fit(fit_dir)
     cams0 = [v.camera for v in cap.start.views]
     cams1 = [v.camera for v in cap.end.views]
     meshes = extract_part_meshes(fit, cams0, cams1, cfg)
-    with atomic_output_dir(out) as tmp:
+    with atomic_output_dir(out, kind="mesh", inputs=[fit_dir, capture]) as tmp:
         write_part_meshes(meshes, tmp, fmt=fmt, config=cfg.to_dict())
     for name, m in meshes.items():
         st = m.metadata.get("structuregs", {})
