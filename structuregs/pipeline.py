@@ -39,6 +39,9 @@ STAGE_OUTPUTS = {
 }
 """What each stage writes under OUT (folders or files)."""
 
+RUN_LAYOUT = frozenset({n for names in STAGE_OUTPUTS.values() for n in names} | {"capture", "fit.partial"})
+"""Every name a run (or the demo) writes directly under OUT."""
+
 # (module, stages needing it, install hint); each is imported before the first stage runs, so a
 # missing library fails the run in seconds rather than after the fit
 STAGE_DEPENDENCIES = (
@@ -299,6 +302,21 @@ def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] =
             "missing libraries, nothing was run: " + "; ".join(missing))
 
 
+def _adopt_run_folder(out: Path) -> None:
+    """Mark an OUT assembled from stage outputs (e.g. a fit written with ``save_fit`` into
+    OUT/fit, then ``--from articulate``): every entry in it has a name of the run layout (or is
+    a hidden temporary folder of one). Anything else leaves OUT unmarked, so it is refused."""
+    from structuregs.io_utils import is_tool_output, mark_output_dir
+
+    if not out.is_dir() or is_tool_output(out):
+        return
+    names = [p.name for p in out.iterdir()]
+    ours = [n in RUN_LAYOUT or (n.startswith(".") and n[1:].split(".tmp-")[0].split(".old-")[0] in RUN_LAYOUT)
+            for n in names]
+    if names and all(ours):
+        mark_output_dir(out, "pipeline run")
+
+
 def _drop_stale(out: Path, after: str) -> list[str]:
     """Remove what the stages after ``after`` wrote in an earlier run of OUT (they were made
     from the output that was just replaced); returns the names removed."""
@@ -347,6 +365,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     check_stage_dependencies(STAGES[first:], cfg.skip_checks)
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)
+    _adopt_run_folder(out)
     ensure_output_dir(out, kind="pipeline run")
     timings: dict[str, float] = {}
     prev = out / "pipeline.json"

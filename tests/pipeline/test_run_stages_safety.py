@@ -85,3 +85,21 @@ def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch):
     assert not (tmp_path / "demo").exists() and time.perf_counter() - t0 < 60
     # a skipped check group does not need its library
     pipeline.check_stage_dependencies(["check"], skip_checks=("pybullet",))
+
+
+def test_out_assembled_from_stage_folders_is_accepted_anything_else_refused(tmp_path):
+    from structuregs.io_utils import is_tool_output
+    from structuregs.pipeline import _adopt_run_folder
+
+    out = tmp_path / "out"
+    (out / "fit").mkdir(parents=True)
+    (out / ".fit.tmp-123-x").mkdir()
+    _adopt_run_folder(out)
+    assert is_tool_output(out)
+    other = tmp_path / "other"
+    (other / "fit").mkdir(parents=True)
+    (other / "thesis.tex").write_text("keep")
+    _adopt_run_folder(other)
+    assert not is_tool_output(other)
+    with pytest.raises(StructureGSError, match="not written by structuregs"):
+        ensure_output_dir(other, kind="pipeline run")
