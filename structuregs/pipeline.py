@@ -89,6 +89,10 @@ class PipelineConfig:
     check_duration: float = 2.0
     """seconds of the MuJoCo stability run in the sim check"""
     skip_checks: tuple[str, ...] = ()
+    marker: Optional[str] = None
+    """photo input: ArUco marker DICT:ID:SIZE_M in the photos (scale and world frame)"""
+    object_height: Optional[float] = None
+    """photo input without a marker: the object's height in meters (scale)"""
     progress: bool = True
 
 
@@ -117,6 +121,32 @@ def _stage_timer(timings: dict, name: str):
                 print(f"[structuregs] stage {name} done in {timings[name]:.1f} s", flush=True)
 
     return _T()
+
+
+def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
+    """Photos -> OUT/capture (``structuregs sfm``), reused while the photos, masks and options
+    are unchanged (``sfm.json``'s fingerprint)."""
+    from structuregs.sfm import SfmConfig, run_sfm
+    from structuregs.sfm.photos import scan_photos
+    from structuregs.sfm.stage import REPORT_FILE, input_fingerprint
+
+    scfg = SfmConfig(marker=cfg.marker, object_height=cfg.object_height, seed=cfg.seed,
+                     progress=cfg.progress)
+    fingerprint = input_fingerprint(scan_photos(photos), scfg, Path(photos) / "masks")
+    rep = out_dir / REPORT_FILE
+    if rep.is_file():
+        try:
+            old = json.loads(rep.read_text()).get("fingerprint")
+        except json.JSONDecodeError:
+            old = None
+        if old == fingerprint:
+            print(f"[structuregs] sfm: reusing {out_dir} (same photos and options)", flush=True)
+            return out_dir
+    if out_dir.exists() and not rep.is_file():
+        raise StructureGSError(f"{out_dir} exists and was not written by `structuregs sfm`; move "
+                               "it away or choose another --out")
+    run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists())
+    return out_dir
 
 
 def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = False):
@@ -351,26 +381,36 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
 
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
+    from structuregs.sfm import is_photo_folder
+
     out = Path(out).resolve()
     capture_dir = Path(capture_path).resolve()
     first = STAGES.index(from_stage)
-    # OUT may hold the capture (the demo renders it into OUT/capture) but no stage may write
-    # over it, and OUT may not be the capture or lie inside it
+    photos = is_photo_folder(capture_path)
+    # OUT may hold the capture (the demo renders it into OUT/capture, sfm writes it there) but no
+    # stage may write over the input, and OUT may not be the input or lie inside it
     if out == capture_dir or out.is_relative_to(capture_dir):
-        raise StructureGSError(f"the output folder {out} is inside the input capture {capture_dir}; "
-                               "choose a folder outside the capture")
-    for outputs in STAGE_OUTPUTS.values():
-        for output in outputs:
-            check_separate(out / output, [capture_dir], what=f"stage output {output}")
+        raise StructureGSError(f"the output folder {out} is inside the input {capture_dir}; "
+                               "choose a folder outside it")
+    for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (["capture"] if photos else []):
+        check_separate(out / output, [capture_dir], what=f"stage output {output}")
     check_stage_dependencies(STAGES[first:], cfg.skip_checks)
-    capture_full = read_capture(capture_path)
-    capture, held = split_holdout(capture_full, cfg.holdout_every)
+    if not photos and (cfg.marker or cfg.object_height):
+        raise StructureGSError(f"--marker and --object-height apply to a folder of photos "
+                               f"(start/, end/); {capture_path} is already a capture")
     _adopt_run_folder(out)
     ensure_output_dir(out, kind="pipeline run")
+    timings_sfm: dict[str, float] = {}
+    if photos:
+        with _stage_timer(timings_sfm, "sfm"):
+            capture_path = sfm_stage(Path(capture_path), out / "capture", cfg)
+    capture_full = read_capture(capture_path)
+    capture, held = split_holdout(capture_full, cfg.holdout_every)
     timings: dict[str, float] = {}
     prev = out / "pipeline.json"
     if prev.is_file() and first > 0:
         timings.update(json.loads(prev.read_text()).get("timings", {}))
+    timings.update(timings_sfm)
 
     def todo(stage: str) -> bool:
         return STAGES.index(stage) >= first

@@ -12,7 +12,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
-from _cli import run_main
+from _safety_helpers import run_main
 from synth import drawer_capture
 
 from structuregs import pipeline

@@ -14,8 +14,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 @pytest.fixture
 def cli():
-    """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...`` (see _cli.py)."""
-    from _cli import run_main
+    """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...`` (see _safety_helpers.py)."""
+    from _safety_helpers import run_main
 
     return run_main
 
@@ -31,10 +31,3 @@ def capture_dir(tmp_path_factory) -> Path:
     cap.meta = {}
     return write_capture(cap, tmp_path_factory.mktemp("capture") / "cap")
 
-
-def thesis(folder: Path) -> Path:
-    """A user's file that must survive every refused command."""
-    folder.mkdir(parents=True, exist_ok=True)
-    f = folder / "thesis.tex"
-    f.write_text("\\chapter{Results} six months of work\n")
-    return f

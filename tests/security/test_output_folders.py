@@ -14,7 +14,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from conftest import thesis
+from _safety_helpers import thesis
 
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import (
@@ -169,7 +169,7 @@ def test_run_refuses_a_folder_it_did_not_write_or_the_capture(tmp_path, cli, cap
     before = _snapshot(capture_dir)
     for bad in (capture_dir, capture_dir / "run"):
         code, _, err = cli("run", capture_dir, "--out", bad, "--device", "cpu", "--steps", "2")
-        _one_line_error(code, err, "inside the input capture")
+        _one_line_error(code, err, "is inside the input")
     assert _snapshot(capture_dir) == before
 
 

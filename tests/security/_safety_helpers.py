@@ -1,11 +1,13 @@
-"""Run the real ``structuregs`` entry point in-process, exit code included (project errors are
-exit 2 there, not in typer's test runner)."""
+"""Helpers of the safety tests: the real ``structuregs`` entry point run in-process, exit code
+included (project errors are exit 2 there, not in typer's test runner), and a user's file that
+must survive."""
 
 from __future__ import annotations
 
 import contextlib
 import io
 import sys
+from pathlib import Path
 
 
 def run_main(*args) -> tuple[int, str, str]:
@@ -23,3 +25,11 @@ def run_main(*args) -> tuple[int, str, str]:
     finally:
         sys.argv = argv
     return code, out.getvalue(), err.getvalue()
+
+
+def thesis(folder: Path) -> Path:
+    """A user's file that must survive every refused command."""
+    folder.mkdir(parents=True, exist_ok=True)
+    f = folder / "thesis.tex"
+    f.write_text("\\chapter{Results} six months of work\n")
+    return f
