@@ -45,6 +45,8 @@ RUN_LAYOUT = frozenset({n for names in STAGE_OUTPUTS.values() for n in names} | 
 # (module, stages needing it, install hint); each is imported before the first stage runs, so a
 # missing library fails the run in seconds rather than after the fit
 STAGE_DEPENDENCIES = (
+    ("pycolmap", ("sfm",), "pip install pycolmap"),
+    ("cv2", ("sfm",), "pip install opencv-python-headless"),
     ("torch", ("fit",), "pip install torch"),
     ("open3d", ("mesh",), ("pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
                            "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)")),
@@ -394,7 +396,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
                                "choose a folder outside it")
     for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (["capture"] if photos else []):
         check_separate(out / output, [capture_dir], what=f"stage output {output}")
-    check_stage_dependencies(STAGES[first:], cfg.skip_checks)
+    check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.skip_checks)
     if not photos and (cfg.marker or cfg.object_height):
         raise StructureGSError(f"--marker and --object-height apply to a folder of photos "
                                f"(start/, end/); {capture_path} is already a capture")

@@ -386,6 +386,7 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
             "source": str(la.source), "renderer": "mujoco " + mujoco.__version__,
             "render_config": cfg_json, "object_center": np.asarray(center).tolist(),
             "object_radius": bradius, "part_names": la.part_names,
+            **({"floor_z": 0.0} if layout is not None else {}),
             **({"scene": {"kind": "room", "object_offset": layout.object_offset.tolist(),
                           "marker": str(marker) if marker else None,
                           "photos": "photos", "floor_z": 0.0}} if layout is not None else {}),

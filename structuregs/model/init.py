@@ -468,6 +468,11 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         b = [estimate_bounds(st.views, tolerance=_default_tolerance(len(st.views), config.hull_tolerance))
              for st in capture.states]
         lo, hi = np.minimum(b[0][0], b[1][0]), np.maximum(b[0][1], b[1][1])
+        # a capture that knows its floor (photos: the support plane is z = 0): cameras above it
+        # cannot carve the space below, so the hull would grow a shadow under the object
+        floor = capture.meta.get("floor_z")
+        if floor is not None and float(floor) < hi[2]:
+            lo[2] = max(lo[2], float(floor) - 0.01 * float(np.max(hi - lo)))
 
     # per state: "reference" points (where the object is: the other state's cue is measured
     # against them) and "query" points (the ones classified static/moving and clustered)

@@ -197,7 +197,7 @@ def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(
                 meta_path = tmp / "capture.json"
                 meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
                 meta.update(source="photos", sfm=REPORT_FILE, frame=report["frame"]["source"],
-                            metric=report["frame"]["metric"])
+                            metric=report["frame"]["metric"], floor_z=0.0)
                 write_json(meta_path, meta)
                 (tmp / "sfm").mkdir()
                 shutil.copytree(work / "sparse", tmp / "sfm" / "sparse")
