@@ -40,6 +40,7 @@ def _register() -> None:
     app.command("check")(checks_cli.check)
     for name, fn in pipeline_cli.COMMANDS.items():
         app.command(name)(fn)
+    app.add_typer(__import__("structuregs.batch.cli", fromlist=["app"]).app, name="batch")
 
 
 _register()

@@ -1,0 +1,119 @@
+"""`structuregs batch run` and `structuregs batch check`: many captures or assets at once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+app = typer.Typer(
+    name="batch",
+    help="Many captures (run) or URDF/MJCF assets (check) at once, on a local process pool or Ray.",
+    no_args_is_help=True,
+)
+
+_ENGINE = typer.Option("local", "--engine", help="local (a process pool on this machine) or ray")
+_ADDRESS = typer.Option(None, "--address",
+                        help="Ray cluster address (auto, HOST:6379 or ray://HOST:10001); default: "
+                             "start a Ray instance on this machine")
+_JOBS = typer.Option(None, "--jobs", "-j",
+                     help="tasks at once (default: the cores / --cpus-per-task; one per GPU for "
+                          "CUDA fits)")
+_CPUS = typer.Option(None, "--cpus-per-task",
+                     help="cores each task may use; its per-part stages (TSDF, CoACD) stay within "
+                          "them (default 1)")
+_QUIET = typer.Option(False, "--quiet", "-q", help="no progress bar")
+
+
+def _echo_outcome(outcome) -> None:
+    t = outcome.totals
+    typer.echo(f"{t['tasks']} tasks: {len(outcome.ran)} ran, {len(outcome.reused)} already "
+               f"complete; {t['pass']} passed, {t['fail']} failed, {t['not_loaded']} not "
+               f"loadable, {t['error']} task errors ({outcome.seconds:.1f} s)")
+    for r in outcome.rows:
+        if r["status"] == "error":
+            typer.secho(f"  {r['id']}: {r['error']}", fg=typer.colors.RED, err=True)
+    typer.echo(f"results: {outcome.results_json}, {outcome.results_csv}")
+    typer.echo(f"summary: {outcome.summary_html}")
+
+
+def _parse_tolerances(items: Optional[List[str]]) -> dict:
+    from sim_checks.config import parse_tolerances
+
+    return parse_tolerances(items)
+
+
+@app.command("check")
+def check(
+    source: Path = typer.Argument(..., help="folder searched for URDF/MJCF assets, or a manifest "
+                                            "file (YAML/JSON) listing them"),
+    out: Path = typer.Option(Path("out/batch-check"), "--out", "-o",
+                             help="output folder: one subfolder per asset, results.json/.csv, "
+                                  "index.html"),
+    engine: str = _ENGINE,
+    address: Optional[str] = _ADDRESS,
+    jobs: Optional[int] = _JOBS,
+    skip: Optional[List[str]] = typer.Option(None, "--skip", help="group or rule to leave out "
+                                                                  "(repeatable), as in check"),
+    duration: Optional[float] = typer.Option(None, "--duration",
+                                             help="seconds of the MuJoCo stability run "
+                                                  "(default: the check's 3.0)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="seed of the checks' random draws"),
+    tolerance: Optional[List[str]] = typer.Option(None, "--tolerance",
+                                                  help="NAME=VALUE, as in check (repeatable)"),
+    quiet: bool = _QUIET,
+) -> None:
+    """Check every URDF/MJCF asset under a folder (or listed in a manifest), each against its own
+    expected-limits spec when it has one. Exit 0 all pass, 1 a check failed, 2 an asset could
+    not be loaded or a task failed."""
+    from structuregs.batch.runner import run_batch
+
+    defaults: dict = {}
+    if skip:
+        defaults["skip"] = [s.strip() for item in skip for s in item.split(",") if s.strip()]
+    if duration is not None:
+        defaults["duration"] = duration
+    if seed is not None:
+        defaults["seed"] = seed
+    if tolerance:
+        defaults["tolerances"] = _parse_tolerances(tolerance)
+    outcome = run_batch("check", source, out, engine=engine, jobs=jobs, address=address,
+                        options=defaults, progress=not quiet)
+    _echo_outcome(outcome)
+    raise typer.Exit(outcome.exit_code)
+
+
+@app.command("run")
+def run(
+    source: Path = typer.Argument(..., help="folder searched for capture folders, or a manifest "
+                                            "file (YAML/JSON) listing captures and their options"),
+    out: Path = typer.Option(..., "--out", "-o",
+                             help="output folder: one `structuregs run` folder per capture, "
+                                  "results.json/.csv, index.html"),
+    engine: str = _ENGINE,
+    address: Optional[str] = _ADDRESS,
+    jobs: Optional[int] = _JOBS,
+    cpus_per_task: Optional[int] = _CPUS,
+    preset: Optional[str] = typer.Option(None, help="training preset for every capture: quick "
+                                                    "(CPU) or paper (GPU); default quick"),
+    steps: Optional[int] = typer.Option(None, help="override the preset's training steps"),
+    num_parts: Optional[int] = typer.Option(None, help="total parts including the base"),
+    seed: Optional[int] = typer.Option(None, help="random seed"),
+    device: Optional[str] = typer.Option(None, help="auto, cpu or cuda (cuda: one GPU per fit)"),
+    check_duration: Optional[float] = typer.Option(None, help="seconds of the MuJoCo stability "
+                                                              "check"),
+    quiet: bool = _QUIET,
+) -> None:
+    """Reconstruct every capture under a folder (or listed in a manifest, with per-object options
+    such as num_parts) into a checked asset. Exit 0 all pass, 1 a sim check failed, 2 a task
+    failed."""
+    from structuregs.batch.runner import run_batch
+
+    given = {"preset": preset, "steps": steps, "num_parts": num_parts, "seed": seed,
+             "device": device, "check_duration": check_duration}
+    outcome = run_batch("run", source, out, engine=engine, jobs=jobs, address=address,
+                        options={k: v for k, v in given.items() if v is not None},
+                        cpus_per_task=cpus_per_task, progress=not quiet)
+    _echo_outcome(outcome)
+    raise typer.Exit(outcome.exit_code)

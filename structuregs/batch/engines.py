@@ -1,0 +1,164 @@
+"""Where a batch's tasks run: a local process pool (the default) or a Ray cluster.
+
+Both engines take the same :class:`~structuregs.batch.inputs.Task` objects, run the same
+top-level function (:func:`structuregs.batch.tasks.execute_task`) and yield result rows as tasks
+finish; the batch sorts them, so the results do not depend on the engine or on completion order.
+
+Resources: a check, meshing or CoACD needs CPU only; a fit on CUDA takes one GPU. The local
+engine starts one worker per visible GPU for CUDA fits (each worker sees its GPU alone through
+``CUDA_VISIBLE_DEVICES``); Ray is told ``num_gpus=1`` and picks the GPU itself.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Any, Optional
+
+from structuregs.batch.cores import machine_cores
+from structuregs.batch.inputs import Task
+from structuregs.batch.tasks import error_row, execute_task
+from structuregs.errors import MissingDependencyError, StructureGSError
+
+ENGINES = ("local", "ray")
+
+
+@dataclass(frozen=True)
+class Resources:
+    """What one task of the batch asks for: ``cpus`` cores (its stages' per-part parallelism stays
+    within them) and ``gpus`` (0 or 1)."""
+
+    cpus: int = 1
+    gpus: int = 0
+
+
+def visible_gpus() -> list[str]:
+    """CUDA devices this process may use, as ``CUDA_VISIBLE_DEVICES`` names them."""
+    env = os.environ.get("CUDA_VISIBLE_DEVICES")
+    if env is not None:
+        return [d.strip() for d in env.split(",") if d.strip() and d.strip() != "-1"]
+    try:
+        import torch
+
+        return [str(i) for i in range(torch.cuda.device_count())]
+    except Exception:  # noqa: BLE001  (no torch CUDA runtime: no GPU)
+        return []
+
+
+def _init_worker(gpu_queue) -> None:
+    if gpu_queue is not None:
+        os.environ["CUDA_VISIBLE_DEVICES"] = gpu_queue.get()
+
+
+class LocalEngine:
+    """A process pool on this machine (spawned workers: no state inherited from the driver).
+
+    jobs: tasks at once (default: the machine's cores / ``resources.cpus``, or one per visible
+    GPU for GPU tasks).
+    """
+
+    name = "local"
+
+    def __init__(self, jobs: Optional[int] = None, resources: Resources = Resources()):
+        self.resources = resources
+        self.gpus = visible_gpus() if resources.gpus else []
+        if resources.gpus and not self.gpus:
+            raise StructureGSError("GPU tasks were asked for (--device cuda) but no CUDA device "
+                                   "is visible; use --device cpu")
+        default = len(self.gpus) if self.gpus else max(1, machine_cores() // resources.cpus)
+        self.jobs = max(1, int(jobs or default))
+        if self.gpus and self.jobs > len(self.gpus):
+            raise StructureGSError(f"--jobs {self.jobs}: one CUDA fit per GPU, and "
+                                   f"{len(self.gpus)} are visible ({','.join(self.gpus)})")
+
+    def describe(self) -> dict[str, Any]:
+        return {"engine": self.name, "jobs": self.jobs, "cpus_per_task": self.resources.cpus,
+                "gpus": self.gpus}
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
+        if not tasks:
+            return
+        ctx = mp.get_context("spawn")
+        queue = None
+        if self.gpus:
+            queue = ctx.Queue()
+            for g in self.gpus[: self.jobs]:
+                queue.put(g)
+        pool = cf.ProcessPoolExecutor(max_workers=min(self.jobs, len(tasks)), mp_context=ctx,
+                                      initializer=_init_worker,
+                                      initargs=(queue,))
+        futures = {pool.submit(execute_task, t, self.resources.cpus): t for t in tasks}
+        try:
+            for fut in cf.as_completed(futures):
+                try:
+                    yield fut.result()
+                except Exception as e:  # noqa: BLE001  (a worker that died: that task failed)
+                    yield error_row(futures[fut], e)
+        finally:
+            for fut in futures:
+                fut.cancel()
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+class RayEngine:
+    """Ray tasks, on a local Ray instance or a cluster (``address``: "auto", "ray://HOST:10001",
+    "HOST:6379"). An already initialized Ray (``ray.init`` by the caller) is used as it is."""
+
+    name = "ray"
+
+    def __init__(self, address: Optional[str] = None, resources: Resources = Resources(),
+                 jobs: Optional[int] = None):
+        try:
+            import ray  # noqa: F401
+        except ImportError as e:
+            raise MissingDependencyError(
+                f"--engine ray needs Ray ({e}); pip install 'structuregs[ray]' (or ray)") from e
+        self.address = address
+        self.resources = resources
+        self.jobs = jobs
+
+    def describe(self) -> dict[str, Any]:
+        return {"engine": self.name, "address": self.address, "cpus_per_task": self.resources.cpus,
+                "gpus_per_task": self.resources.gpus, "jobs": self.jobs}
+
+    def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
+        import ray
+
+        if not tasks:
+            return
+        if not ray.is_initialized():
+            ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
+        remote = ray.remote(execute_task).options(
+            num_cpus=self.resources.cpus, num_gpus=self.resources.gpus, max_retries=0)
+        waiting = list(tasks)
+        running: dict[Any, Task] = {}
+        limit = self.jobs or len(tasks)  # Ray's own scheduler queues by resources
+        try:
+            while waiting or running:
+                while waiting and len(running) < limit:
+                    t = waiting.pop(0)
+                    running[remote.remote(t, self.resources.cpus)] = t
+                ready, _ = ray.wait(list(running), num_returns=1)
+                for ref in ready:
+                    task = running.pop(ref)
+                    try:
+                        yield ray.get(ref)
+                    except Exception as e:  # noqa: BLE001  (worker crash, lost node)
+                        yield error_row(task, e)
+        finally:
+            for ref in running:
+                ray.cancel(ref, force=True)
+
+
+def make_engine(name: str, *, jobs: Optional[int] = None, address: Optional[str] = None,
+                resources: Resources = Resources()):
+    if name == "local":
+        if address:
+            raise StructureGSError("--address is for --engine ray")
+        return LocalEngine(jobs=jobs, resources=resources)
+    if name == "ray":
+        return RayEngine(address=address, resources=resources, jobs=jobs)
+    raise StructureGSError(f"unknown engine {name!r}; choose one of {list(ENGINES)}")

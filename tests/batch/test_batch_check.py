@@ -1,0 +1,147 @@
+"""`structuregs batch check` on a folder of good and broken assets: verdicts, the same manifest
+from the local pool and from Ray, resuming a killed batch, and never touching foreign folders."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from structuregs.batch import comparable, read_results, run_batch
+from tests.batch._corpus import EXPECTED
+
+REPO = Path(__file__).resolve().parents[2]
+# a shorter stability run keeps each check near a second; the verdicts do not depend on it
+OPTIONS = {"duration": 1.0}
+
+
+def _verdicts(rows):
+    return {r["id"]: (r["verdict"], r["failed_rules"]) for r in rows}
+
+
+def _assert_expected(rows):
+    got = _verdicts(rows)
+    assert sorted(got) == sorted(EXPECTED)
+    for tid, (verdict, rule) in EXPECTED.items():
+        assert got[tid][0] == verdict, (tid, got[tid])
+        if rule is not None:
+            assert rule in got[tid][1], (tid, got[tid])
+        else:
+            assert got[tid][1] == [], (tid, got[tid])
+
+
+def _csv_without_times(path: Path) -> list[dict]:
+    with open(path, newline="") as f:
+        return [{k: v for k, v in row.items() if not k.startswith("seconds_")}
+                for row in csv.DictReader(f)]
+
+
+def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
+    ray = pytest.importorskip("ray")
+    local = run_batch("check", corpus, tmp_path / "local", jobs=2, options=OPTIONS,
+                      progress=False)
+    _assert_expected(local.rows)
+    assert local.exit_code == 2  # an asset could not be loaded
+    good = next(r for r in local.rows if r["id"] == "cabinets__good")
+    assert {j["type"] for j in good["joints"]} == {"revolute", "prismatic"}
+    assert (tmp_path / "local" / good["outputs"]["thumbnail"]).is_file()
+    report = json.loads((tmp_path / "local" / good["outputs"]["report"]).read_text())
+    assert report["exit_code"] == 0
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = run_batch("check", corpus, tmp_path / "ray", engine="ray", options=OPTIONS,
+                           progress=False)
+    finally:
+        ray.shutdown()
+    assert comparable(remote.rows) == comparable(local.rows)
+    assert _csv_without_times(tmp_path / "ray" / "results.csv") == \
+        _csv_without_times(tmp_path / "local" / "results.csv")
+    assert read_results(tmp_path / "ray")["batch"]["engine"] == "ray"
+    html = (tmp_path / "ray" / "index.html").read_text()
+    assert html.count("<tr>") == len(EXPECTED) + 1  # header + one row per asset
+    assert 'src="cabinets__good/thumb.png"' in html and "not loaded" in html
+
+
+def _task_folders(out: Path) -> dict[str, float]:
+    """Complete task folders -> mtime of their result.json."""
+    return {p.name: (p / "result.json").stat().st_mtime for p in out.iterdir()
+            if p.is_dir() and not p.name.startswith(".") and (p / "result.json").is_file()}
+
+
+def test_killed_batch_resumes_with_the_remaining_tasks(corpus, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
+           str(out), "--jobs", "1", "--duration", "3", "--quiet"]
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (out.is_dir() and _task_folders(out)):
+            time.sleep(0.2)
+        assert _task_folders(out), "no task finished in time"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, mid-task
+        proc.wait()
+    before = _task_folders(out)
+    assert 0 < len(before) < len(EXPECTED)
+    # no half-written asset: every folder named like a task is complete
+    named = {p.name for p in out.iterdir() if p.is_dir() and not p.name.startswith(".")}
+    assert named == set(before)
+
+    outcome = run_batch("check", corpus, out, jobs=2, options={"duration": 3.0}, progress=False)
+    assert outcome.reused == sorted(before)
+    assert outcome.ran == sorted(set(EXPECTED) - set(before))
+    after = _task_folders(out)
+    assert {k: after[k] for k in before} == before  # complete tasks were not redone
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    _assert_expected(outcome.rows)
+    assert read_results(out)["batch"]["complete"] is True
+
+
+def test_changed_options_redo_only_that_task_and_foreign_folders_are_kept(corpus, tmp_path):
+    out = tmp_path / "out"
+    manifest = tmp_path / "assets.yaml"
+    manifest.write_text(
+        "defaults: {duration: 1.0}\nassets:\n  - assets/cabinets/good\n"  # beside the manifest
+        f"  - path: {corpus}/loose/wrap.xml\n    name: lid\n")
+    first = run_batch("check", manifest, out, jobs=1, progress=False)
+    assert [r["id"] for r in first.rows] == ["assets__cabinets__good", "lid"]
+    (out / "elsewhere").mkdir()
+
+    manifest.write_text(manifest.read_text() + "    skip: [pybullet]\n"
+                        f"  - path: {corpus}/loose/flap.urdf\n    name: elsewhere\n")
+    second = run_batch("check", manifest, out, jobs=1, progress=False)
+    assert second.reused == ["assets__cabinets__good"] and second.ran == ["elsewhere", "lid"]
+    rows = {r["id"]: r for r in second.rows}
+    assert rows["lid"]["options"]["skip"] == ["pybullet"]
+    assert "pybullet" not in {r["name"].split(".")[0] for r in json.loads(
+        (out / "lid" / "report.json").read_text())["results"]}
+    assert rows["elsewhere"]["status"] == "error"
+    assert "was not written by structuregs batch" in rows["elsewhere"]["error"]
+    assert list((out / "elsewhere").iterdir()) == []  # left as it was
+    assert second.exit_code == 2
+
+
+def test_cli_exit_code_and_outputs(corpus, tmp_path):
+    good_only = tmp_path / "good_only"
+    shutil.copytree(corpus / "cabinets" / "good", good_only / "good")
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "structuregs.cli", "batch", "check",
+                           str(good_only), "--out", str(out), "--duration", "1", "--quiet"],
+                          cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 passed, 0 failed" in proc.stdout
+    rows = _csv_without_times(out / "results.csv")
+    assert [(r["id"], r["verdict"], r["joint_types"]) for r in rows] == \
+        [("good", "pass", "prismatic;revolute")]
