@@ -16,7 +16,8 @@ _EXPORTS = {
     "run_batch": "runner", "BatchOutcome": "runner", "Task": "inputs", "collect_tasks": "inputs",
     "execute_task": "tasks", "comparable": "results", "read_results": "results",
 }
-__all__ = sorted(_EXPORTS)
+__all__ = ["BatchOutcome", "Task", "collect_tasks", "comparable", "execute_task",
+           "read_results", "run_batch"]
 
 
 def __getattr__(name: str):

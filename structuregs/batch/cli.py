@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
@@ -38,7 +37,7 @@ def _echo_outcome(outcome) -> None:
     typer.echo(f"summary: {outcome.summary_html}")
 
 
-def _parse_tolerances(items: Optional[List[str]]) -> dict:
+def _parse_tolerances(items: list[str] | None) -> dict:
     from sim_checks.config import parse_tolerances
 
     return parse_tolerances(items)
@@ -46,22 +45,22 @@ def _parse_tolerances(items: Optional[List[str]]) -> dict:
 
 @app.command("check")
 def check(
-    source: Path = typer.Argument(..., help="folder searched for URDF/MJCF assets, or a manifest "
-                                            "file (YAML/JSON) listing them"),
-    out: Path = typer.Option(Path("out/batch-check"), "--out", "-o",
+    source: Path = typer.Argument(  # noqa: B008
+        ..., help="folder searched for URDF/MJCF assets, or a manifest file (YAML/JSON) listing "
+                  "them"),
+    out: Path = typer.Option(Path("out/batch-check"), "--out", "-o",  # noqa: B008
                              help="output folder: one subfolder per asset, results.json/.csv, "
                                   "index.html"),
     engine: str = _ENGINE,
-    address: Optional[str] = _ADDRESS,
-    jobs: Optional[int] = _JOBS,
-    skip: Optional[List[str]] = typer.Option(None, "--skip", help="group or rule to leave out "
-                                                                  "(repeatable), as in check"),
-    duration: Optional[float] = typer.Option(None, "--duration",
-                                             help="seconds of the MuJoCo stability run "
-                                                  "(default: the check's 3.0)"),
-    seed: Optional[int] = typer.Option(None, "--seed", help="seed of the checks' random draws"),
-    tolerance: Optional[List[str]] = typer.Option(None, "--tolerance",
-                                                  help="NAME=VALUE, as in check (repeatable)"),
+    address: str | None = _ADDRESS,
+    jobs: int | None = _JOBS,
+    skip: list[str] | None = typer.Option(  # noqa: B008
+        None, "--skip", help="group or rule to leave out (repeatable), as in check"),
+    duration: float | None = typer.Option(
+        None, "--duration", help="seconds of the MuJoCo stability run (default: the check's 3.0)"),
+    seed: int | None = typer.Option(None, "--seed", help="seed of the checks' random draws"),
+    tolerance: list[str] | None = typer.Option(  # noqa: B008
+        None, "--tolerance", help="NAME=VALUE, as in check (repeatable)"),
     quiet: bool = _QUIET,
 ) -> None:
     """Check every URDF/MJCF asset under a folder (or listed in a manifest), each against its own
@@ -86,23 +85,24 @@ def check(
 
 @app.command("run")
 def run(
-    source: Path = typer.Argument(..., help="folder searched for capture folders, or a manifest "
-                                            "file (YAML/JSON) listing captures and their options"),
-    out: Path = typer.Option(..., "--out", "-o",
-                             help="output folder: one `structuregs run` folder per capture, "
-                                  "results.json/.csv, index.html"),
+    source: Path = typer.Argument(  # noqa: B008
+        ..., help="folder searched for capture folders, or a manifest file (YAML/JSON) listing "
+                  "captures and their options"),
+    out: Path = typer.Option(  # noqa: B008
+        ..., "--out", "-o", help="output folder: one `structuregs run` folder per capture, "
+                                 "results.json/.csv, index.html"),
     engine: str = _ENGINE,
-    address: Optional[str] = _ADDRESS,
-    jobs: Optional[int] = _JOBS,
-    cpus_per_task: Optional[int] = _CPUS,
-    preset: Optional[str] = typer.Option(None, help="training preset for every capture: quick "
-                                                    "(CPU) or paper (GPU); default quick"),
-    steps: Optional[int] = typer.Option(None, help="override the preset's training steps"),
-    num_parts: Optional[int] = typer.Option(None, help="total parts including the base"),
-    seed: Optional[int] = typer.Option(None, help="random seed"),
-    device: Optional[str] = typer.Option(None, help="auto, cpu or cuda (cuda: one GPU per fit)"),
-    check_duration: Optional[float] = typer.Option(None, help="seconds of the MuJoCo stability "
-                                                              "check"),
+    address: str | None = _ADDRESS,
+    jobs: int | None = _JOBS,
+    cpus_per_task: int | None = _CPUS,
+    preset: str | None = typer.Option(
+        None, help="training preset for every capture: quick (CPU) or paper (GPU); default quick"),
+    steps: int | None = typer.Option(None, help="override the preset's training steps"),
+    num_parts: int | None = typer.Option(None, help="total parts including the base"),
+    seed: int | None = typer.Option(None, help="random seed"),
+    device: str | None = typer.Option(None, help="auto, cpu or cuda (cuda: one GPU per fit)"),
+    check_duration: float | None = typer.Option(
+        None, help="seconds of the MuJoCo stability check"),
     quiet: bool = _QUIET,
 ) -> None:
     """Reconstruct every capture under a folder (or listed in a manifest, with per-object options

@@ -16,7 +16,7 @@ import multiprocessing as mp
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 from structuregs.batch.cores import machine_cores
 from structuregs.batch.inputs import Task
@@ -62,7 +62,7 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, jobs: Optional[int] = None, resources: Resources = Resources()):
+    def __init__(self, jobs: int | None = None, resources: Resources = Resources()):
         self.resources = resources
         self.gpus = visible_gpus() if resources.gpus else []
         if resources.gpus and not self.gpus:
@@ -109,8 +109,8 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, address: Optional[str] = None, resources: Resources = Resources(),
-                 jobs: Optional[int] = None):
+    def __init__(self, address: str | None = None, resources: Resources = Resources(),
+                 jobs: int | None = None):
         try:
             import ray  # noqa: F401
         except ImportError as e:
@@ -153,7 +153,7 @@ class RayEngine:
                 ray.cancel(ref, force=True)
 
 
-def make_engine(name: str, *, jobs: Optional[int] = None, address: Optional[str] = None,
+def make_engine(name: str, *, jobs: int | None = None, address: str | None = None,
                 resources: Resources = Resources()):
     if name == "local":
         if address:

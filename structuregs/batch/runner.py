@@ -8,9 +8,10 @@ import fcntl
 import os
 import shutil
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Optional
+from typing import Any
 
 from structuregs.batch.engines import Resources, make_engine, visible_gpus
 from structuregs.batch.inputs import Task, collect_tasks
@@ -30,9 +31,9 @@ class BatchOutcome:
     rows: list[dict[str, Any]]
     ran: list[str] = field(default_factory=list)
     reused: list[str] = field(default_factory=list)
-    results_json: Optional[Path] = None
-    results_csv: Optional[Path] = None
-    summary_html: Optional[Path] = None
+    results_json: Path | None = None
+    results_csv: Path | None = None
+    summary_html: Path | None = None
     seconds: float = 0.0
 
     @property
@@ -53,16 +54,13 @@ class BatchOutcome:
 def _batch_lock(out: Path) -> Iterator[None]:
     """One batch at a time writes into an output folder (the lock goes with the process)."""
     out.mkdir(parents=True, exist_ok=True)
-    f = open(out / LOCK_FILE, "a+")
-    try:
+    with open(out / LOCK_FILE, "a+") as f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             raise StructureGSError(f"another batch is writing into {out}; wait for it or choose "
                                    "another --out") from None
         yield
-    finally:
-        f.close()
 
 
 def _remove_stale_partials(tasks: list[Task]) -> None:
@@ -77,7 +75,7 @@ def _remove_stale_partials(tasks: list[Task]) -> None:
 
 
 def task_resources(kind: str, options: dict[str, Any], engine: str,
-                   cpus_per_task: Optional[int] = None) -> Resources:
+                   cpus_per_task: int | None = None) -> Resources:
     """CPU only for checks (and for runs on the CPU); one GPU for a run whose fit goes to CUDA
     (``device: cuda``, or ``auto`` with a GPU visible to the local engine)."""
     gpus = 0
@@ -89,8 +87,8 @@ def task_resources(kind: str, options: dict[str, Any], engine: str,
 
 
 def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "local",
-              jobs: Optional[int] = None, address: Optional[str] = None,
-              options: Optional[dict[str, Any]] = None, cpus_per_task: Optional[int] = None,
+              jobs: int | None = None, address: str | None = None,
+              options: dict[str, Any] | None = None, cpus_per_task: int | None = None,
               progress: bool = True) -> BatchOutcome:
     """Check every asset (kind "check") or reconstruct every capture (kind "run") of ``source``
     (a folder or a manifest file) into ``out/<task id>/``; ``options`` are the command line's

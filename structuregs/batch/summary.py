@@ -8,7 +8,13 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from structuregs.batch.results import RESULTS_CSV, RESULTS_JSON, atomic_write_text, sorted_rows, totals
+from structuregs.batch.results import (
+    RESULTS_CSV,
+    RESULTS_JSON,
+    atomic_write_text,
+    sorted_rows,
+    totals,
+)
 
 SUMMARY_HTML = "index.html"
 _COLORS = {"pass": "#1a7f37", "fail": "#cf222e", "not_loaded": "#9a6700", "error": "#cf222e"}

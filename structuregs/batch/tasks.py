@@ -16,8 +16,9 @@ import os
 import sys
 import time
 import traceback
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 from structuregs.batch.inputs import Task
 from structuregs.batch.results import umask_mode

@@ -139,7 +139,7 @@ def test_cli_exit_code_and_outputs(corpus, tmp_path):
     proc = subprocess.run([sys.executable, "-m", "structuregs.cli", "batch", "check",
                            str(good_only), "--out", str(out), "--duration", "1", "--quiet"],
                           cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "1 passed, 0 failed" in proc.stdout
     rows = _csv_without_times(out / "results.csv")
