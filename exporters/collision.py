@@ -9,7 +9,6 @@ hull of its mesh and the report says so.
 
 from __future__ import annotations
 
-import concurrent.futures as cf
 import hashlib
 import json
 import os
@@ -60,8 +59,9 @@ class CollisionConfig:
     """CoACD random seed (output is reproducible for a seed)"""
     timeout_s: float = 600.0
     """per-link limit; on timeout the link falls back to its convex hull"""
-    workers: int = 2
-    """links decomposed in parallel"""
+    workers: int = 0
+    """links decomposed in parallel (each in its own CoACD process); 0 = the cores given to this
+    run (``structuregs.batch.cores.cores_given``: $STRUCTUREGS_CORES, else this process's CPUs)"""
     cache_dir: Optional[str] = None
     """default: $STRUCTUREGS_COACD_CACHE or ~/.cache/structuregs/coacd"""
     use_cache: bool = True
@@ -298,16 +298,17 @@ def decompose(
 def decompose_links(
     meshes: dict[str, trimesh.Trimesh], cfg: CollisionConfig = CollisionConfig()
 ) -> tuple[dict[str, list[trimesh.Trimesh]], CollisionReport]:
-    """Decompose each link's mesh separately, ``cfg.workers`` links at a time."""
+    """Decompose each link's mesh separately, ``cfg.workers`` links at a time (0: as many as the
+    cores given to this run)."""
+    from structuregs.batch.cores import parallel_map
+
     # Validate all first so a bad part fails before minutes of CoACD on the others.
     for name, mesh in meshes.items():
         check_solid(mesh, name)
     t0 = time.perf_counter()
-    results: dict[str, LinkHulls] = {}
-    with cf.ThreadPoolExecutor(max_workers=max(1, cfg.workers)) as pool:
-        futures = {pool.submit(decompose, mesh, name, cfg): name for name, mesh in meshes.items()}
-        for fut in cf.as_completed(futures):
-            results[futures[fut]] = fut.result()
+    names = list(meshes)
+    done = parallel_map(lambda n: decompose(meshes[n], n, cfg), names, cfg.workers or None)
+    results: dict[str, LinkHulls] = dict(zip(names, done))
     report = CollisionReport(seconds=time.perf_counter() - t0)
     hulls: dict[str, list[trimesh.Trimesh]] = {}
     for name in meshes:  # input order, not completion order

@@ -23,6 +23,10 @@ _CPUS = typer.Option(None, "--cpus-per-task",
                      help="cores each task may use; its per-part stages (TSDF, CoACD) stay within "
                           "them (default 1)")
 _QUIET = typer.Option(False, "--quiet", "-q", help="no progress bar")
+_SHARED = typer.Option(True, "--shared-disk/--no-shared-disk",
+                       help="Ray workers write into --out themselves (a disk all nodes mount at "
+                            "the same path); --no-shared-disk sends each output back to this "
+                            "machine instead")
 
 
 def _echo_outcome(outcome) -> None:
@@ -35,6 +39,17 @@ def _echo_outcome(outcome) -> None:
             typer.secho(f"  {r['id']}: {r['error']}", fg=typer.colors.RED, err=True)
     typer.echo(f"results: {outcome.results_json}, {outcome.results_csv}")
     typer.echo(f"summary: {outcome.summary_html}")
+
+
+def _run(kind: str, source: Path, out: Path, **kw):
+    from structuregs.batch.runner import run_batch
+
+    try:
+        return run_batch(kind, source, out, **kw)
+    except KeyboardInterrupt:
+        typer.secho(f"interrupted: the finished tasks are in {out}; run the same command again "
+                    "to do the rest", fg=typer.colors.YELLOW, err=True)
+        raise typer.Exit(130) from None
 
 
 def _parse_tolerances(items: list[str] | None) -> dict:
@@ -54,6 +69,7 @@ def check(
     engine: str = _ENGINE,
     address: str | None = _ADDRESS,
     jobs: int | None = _JOBS,
+    shared_disk: bool = _SHARED,
     skip: list[str] | None = typer.Option(  # noqa: B008
         None, "--skip", help="group or rule to leave out (repeatable), as in check"),
     duration: float | None = typer.Option(
@@ -66,8 +82,6 @@ def check(
     """Check every URDF/MJCF asset under a folder (or listed in a manifest), each against its own
     expected-limits spec when it has one. Exit 0 all pass, 1 a check failed, 2 an asset could
     not be loaded or a task failed."""
-    from structuregs.batch.runner import run_batch
-
     defaults: dict = {}
     if skip:
         defaults["skip"] = [s.strip() for item in skip for s in item.split(",") if s.strip()]
@@ -77,8 +91,8 @@ def check(
         defaults["seed"] = seed
     if tolerance:
         defaults["tolerances"] = _parse_tolerances(tolerance)
-    outcome = run_batch("check", source, out, engine=engine, jobs=jobs, address=address,
-                        options=defaults, progress=not quiet)
+    outcome = _run("check", source, out, engine=engine, jobs=jobs, address=address,
+                        options=defaults, shared_disk=shared_disk, progress=not quiet)
     _echo_outcome(outcome)
     raise typer.Exit(outcome.exit_code)
 
@@ -95,6 +109,7 @@ def run(
     address: str | None = _ADDRESS,
     jobs: int | None = _JOBS,
     cpus_per_task: int | None = _CPUS,
+    shared_disk: bool = _SHARED,
     preset: str | None = typer.Option(
         None, help="training preset for every capture: quick (CPU) or paper (GPU); default quick"),
     steps: int | None = typer.Option(None, help="override the preset's training steps"),
@@ -108,12 +123,11 @@ def run(
     """Reconstruct every capture under a folder (or listed in a manifest, with per-object options
     such as num_parts) into a checked asset. Exit 0 all pass, 1 a sim check failed, 2 a task
     failed."""
-    from structuregs.batch.runner import run_batch
-
     given = {"preset": preset, "steps": steps, "num_parts": num_parts, "seed": seed,
              "device": device, "check_duration": check_duration}
-    outcome = run_batch("run", source, out, engine=engine, jobs=jobs, address=address,
+    outcome = _run("run", source, out, engine=engine, jobs=jobs, address=address,
                         options={k: v for k, v in given.items() if v is not None},
-                        cpus_per_task=cpus_per_task, progress=not quiet)
+                        cpus_per_task=cpus_per_task, shared_disk=shared_disk,
+                        progress=not quiet)
     _echo_outcome(outcome)
     raise typer.Exit(outcome.exit_code)

@@ -20,7 +20,7 @@ from typing import Any
 
 from structuregs.batch.cores import machine_cores
 from structuregs.batch.inputs import Task
-from structuregs.batch.tasks import error_row, execute_task
+from structuregs.batch.tasks import error_row, execute_task, execute_task_shipped, unpack_output
 from structuregs.errors import MissingDependencyError, StructureGSError
 
 ENGINES = ("local", "ray")
@@ -91,16 +91,30 @@ class LocalEngine:
                                       initializer=_init_worker,
                                       initargs=(queue,))
         futures = {pool.submit(execute_task, t, self.resources.cpus): t for t in tasks}
+        finished = False
         try:
             for fut in cf.as_completed(futures):
                 try:
                     yield fut.result()
                 except Exception as e:  # noqa: BLE001  (a worker that died: that task failed)
                     yield error_row(futures[fut], e)
+            finished = True
         finally:
-            for fut in futures:
-                fut.cancel()
+            if not finished:  # Ctrl-C: stop the running tasks now rather than wait for them
+                _terminate_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:
+    """End a pool's worker processes. A task killed this way leaves only its temporary folder,
+    which the next batch removes. (``ProcessPoolExecutor`` has no public way to do this before
+    Python 3.14's ``terminate_workers``.)"""
+    if hasattr(pool, "terminate_workers"):
+        pool.terminate_workers()
+        return
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        if proc.is_alive():
+            proc.terminate()
 
 
 class RayEngine:
@@ -110,7 +124,7 @@ class RayEngine:
     name = "ray"
 
     def __init__(self, address: str | None = None, resources: Resources = Resources(),
-                 jobs: int | None = None):
+                 jobs: int | None = None, shared_disk: bool = True):
         try:
             import ray  # noqa: F401
         except ImportError as e:
@@ -119,19 +133,23 @@ class RayEngine:
         self.address = address
         self.resources = resources
         self.jobs = jobs
+        self.shared_disk = shared_disk
 
     def describe(self) -> dict[str, Any]:
         return {"engine": self.name, "address": self.address, "cpus_per_task": self.resources.cpus,
-                "gpus_per_task": self.resources.gpus, "jobs": self.jobs}
+                "gpus_per_task": self.resources.gpus, "jobs": self.jobs,
+                "shared_disk": self.shared_disk}
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
         import ray
 
         if not tasks:
             return
-        if not ray.is_initialized():
+        started = not ray.is_initialized()
+        if started:  # this batch's own connection (or local instance), closed at its end
             ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
-        remote = ray.remote(execute_task).options(
+        fn = execute_task if self.shared_disk else execute_task_shipped
+        remote = ray.remote(fn).options(
             num_cpus=self.resources.cpus, num_gpus=self.resources.gpus, max_retries=0)
         waiting = list(tasks)
         running: dict[Any, Task] = {}
@@ -145,20 +163,29 @@ class RayEngine:
                 for ref in ready:
                     task = running.pop(ref)
                     try:
-                        yield ray.get(ref)
-                    except Exception as e:  # noqa: BLE001  (worker crash, lost node)
-                        yield error_row(task, e)
+                        row = ray.get(ref)
+                        if not self.shared_disk:
+                            row, archive = row
+                            unpack_output(task, archive)
+                    except Exception as e:  # noqa: BLE001  (worker crash, lost node, bad unpack)
+                        row = error_row(task, e)
+                    yield row
         finally:
             for ref in running:
                 ray.cancel(ref, force=True)
+            if started:
+                ray.shutdown()
 
 
 def make_engine(name: str, *, jobs: int | None = None, address: str | None = None,
-                resources: Resources = Resources()):
+                resources: Resources = Resources(), shared_disk: bool = True):
     if name == "local":
         if address:
             raise StructureGSError("--address is for --engine ray")
+        if not shared_disk:
+            raise StructureGSError("--no-shared-disk is for --engine ray (local workers share "
+                                   "this machine's disk)")
         return LocalEngine(jobs=jobs, resources=resources)
     if name == "ray":
-        return RayEngine(address=address, resources=resources, jobs=jobs)
+        return RayEngine(address=address, resources=resources, jobs=jobs, shared_disk=shared_disk)
     raise StructureGSError(f"unknown engine {name!r}; choose one of {list(ENGINES)}")

@@ -89,11 +89,12 @@ def task_resources(kind: str, options: dict[str, Any], engine: str,
 def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "local",
               jobs: int | None = None, address: str | None = None,
               options: dict[str, Any] | None = None, cpus_per_task: int | None = None,
-              progress: bool = True) -> BatchOutcome:
+              shared_disk: bool = True, progress: bool = True) -> BatchOutcome:
     """Check every asset (kind "check") or reconstruct every capture (kind "run") of ``source``
     (a folder or a manifest file) into ``out/<task id>/``; ``options`` are the command line's
-    defaults for every task. Returns the outcome; results.json, results.csv and index.html are
-    in ``out``."""
+    defaults for every task; ``shared_disk=False`` (Ray) brings each task's output back to this
+    machine instead of letting workers write into ``out``. Returns the outcome; results.json,
+    results.csv and index.html are in ``out``."""
     t0 = time.perf_counter()
     out = Path(out).resolve()
     tasks = collect_tasks(source, kind, out, options)
@@ -103,7 +104,8 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
         raise StructureGSError(f"the tasks ask for different devices ({sorted(devices)}); run the "
                                "CPU and the GPU captures as two batches")
     res = resources.pop()
-    runner = make_engine(engine, jobs=jobs, address=address, resources=res)
+    runner = make_engine(engine, jobs=jobs, address=address, resources=res,
+                         shared_disk=shared_disk)
     rows: dict[str, dict[str, Any]] = {}
     ran: list[str] = []
     meta = {"kind": kind, "source": str(Path(source).resolve()), **runner.describe()}
@@ -139,6 +141,7 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
         finally:
             if bar is not None:
                 bar.close()
+            _remove_stale_partials(todo)  # tasks stopped by Ctrl-C leave nothing behind
             jpath, cpath, html = flush(final=len(rows) == len(tasks))
     return BatchOutcome(rows=[rows[k] for k in sorted(rows)], ran=sorted(ran), reused=reused,
                         results_json=jpath, results_csv=cpath, summary_html=html,

@@ -17,6 +17,7 @@ import sys
 import time
 import traceback
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -92,7 +93,7 @@ def execute_task(task: Task, cpus: int | None = None) -> dict[str, Any]:
                     e.log_tail = _tail(tmp / LOG_FILE)
                 raise
             row["seconds"]["total"] = round(time.perf_counter() - t0, 3)
-            _fix_paths(tmp, final)
+            fix_paths(tmp, tmp, final)
             write_json(tmp / RESULT_FILE, {"format": RESULT_FORMAT, "version": RESULT_VERSION,
                                            "task": task.key(), "row": row})
         return row
@@ -269,15 +270,59 @@ def _limit_torch_threads() -> None:
         torch.set_num_threads(cores_given())
 
 
-def _fix_paths(tmp: Path, final: Path) -> None:
+def fix_paths(folder: Path, written_in: Path, final: Path) -> None:
     """Files that record their own folder's absolute path (pipeline.json) name the final folder,
-    not the temporary one they were written in."""
-    old, new = str(tmp.resolve()), str(final.resolve())
-    for p in (tmp / "pipeline.json",):
+    not the temporary one (or the other machine's) they were written in."""
+    old, new = str(written_in.resolve()), str(final.resolve())
+    for p in (folder / "pipeline.json",):
         if p.is_file():
             text = p.read_text()
             if old in text:
                 p.write_text(text.replace(old, new))
+
+
+# ----------------------------------------------------------------------------- no shared disk
+
+
+def execute_task_shipped(task: Task, cpus: int | None = None) -> tuple[dict[str, Any], bytes]:
+    """:func:`execute_task` on a worker that does not share the driver's disk: the task runs in a
+    folder of the worker's own, and its complete output comes back as a tar archive (empty when
+    the task failed) for :func:`unpack_output` to put in place on the driver."""
+    import io
+    import tarfile
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="structuregs-batch-") as local:
+        here = Path(local) / task.id
+        row = execute_task(replace(task, out=str(here)), cpus)
+        if row["status"] != "ok" or not here.is_dir():
+            return row, b""
+        fix_paths(here, here, Path(task.out))
+        buf = io.BytesIO()
+        with tarfile.open(fileobj=buf, mode="w:gz") as tar:
+            tar.add(here, arcname=task.id)
+        return row, buf.getvalue()
+
+
+def unpack_output(task: Task, archive: bytes) -> None:
+    """Put a shipped task folder in place as ``task.out``, atomically (a kill while unpacking
+    leaves only a temporary folder, which the next batch removes)."""
+    import io
+    import tarfile
+
+    if not archive:
+        return
+    final = Path(task.out)
+    if final.exists() and read_result(final) is None:
+        raise TaskOutputError(f"{final} exists and was not written by structuregs batch; move "
+                              "it away or choose another --out")
+    with atomic_output_dir(final) as tmp:
+        os.chmod(tmp, umask_mode(0o777))
+        with tarfile.open(fileobj=io.BytesIO(archive), mode="r:gz") as tar:
+            tar.extractall(tmp, filter="data")
+        for p in (tmp / task.id).iterdir():
+            p.rename(tmp / p.name)
+        (tmp / task.id).rmdir()
 
 
 # ----------------------------------------------------------------------------- logs

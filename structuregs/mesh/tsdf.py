@@ -522,30 +522,37 @@ def extract_part_meshes(
     *,
     render_fn: RenderFn | None = None,
     parts: Sequence[str] | None = None,
+    workers: int | None = None,
 ) -> dict:
     """One watertight (where possible), decimated, vertex-colored mesh per part.
 
     Returns part name -> trimesh.Trimesh in the world frame at state 0. ``render_fn`` replaces
-    the rasterizer (tests, other depth sources); ``parts`` restricts to some part names.
+    the rasterizer (tests, other depth sources); ``parts`` restricts to some part names;
+    ``workers``: parts fused at once (default: the cores given to this run,
+    ``structuregs.batch.cores.cores_given``).
     """
     if not cameras_state0:
         raise MeshExtractionError(
             "no state-0 cameras given: TSDF fusion needs the training cameras"
         )
+    from structuregs.batch.cores import parallel_map
+
     render_fn = render_fn or render_part_views
-    out = {}
-    for part in fit.parts:
-        if parts is not None and part.name not in parts:
-            continue
+    todo = [p for p in fit.parts if parts is None or p.name in parts]
+    for part in todo:
         g = part.gaussians
         if g is None or len(g) == 0:
             raise MeshExtractionError(
                 f"part {part.name!r} has no Gaussians; load the fit with its gaussians/part_{part.id}.ply"
             )
-        cams = part_cameras(part, cameras_state0, cameras_state1, cfg)
-        views = render_fn(g, cams, cfg)
-        out[part.name] = mesh_from_views(views, part.box, cfg, part.name)
-    return out
+
+    def one(part: FittedPart):
+        views = render_fn(part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg)
+        return mesh_from_views(views, part.box, cfg, part.name)
+
+    # parts are independent: fuse them side by side, within the cores given to this run
+    meshes = parallel_map(one, todo, workers)
+    return {part.name: mesh for part, mesh in zip(todo, meshes)}
 
 
 MESH_PRESETS: dict[str, MeshConfig] = {

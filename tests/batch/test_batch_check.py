@@ -20,7 +20,7 @@ from tests.batch._corpus import EXPECTED
 
 REPO = Path(__file__).resolve().parents[2]
 # a shorter stability run keeps each check near a second; the verdicts do not depend on it
-OPTIONS = {"duration": 1.0}
+OPTIONS = {"duration": 0.5}
 
 
 def _verdicts(rows):
@@ -60,9 +60,18 @@ def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
     try:
         remote = run_batch("check", corpus, tmp_path / "ray", engine="ray", options=OPTIONS,
                            progress=False)
+        # workers without the driver's disk: outputs come back through Ray's object store
+        shipped = run_batch("check", corpus, tmp_path / "shipped", engine="ray", options=OPTIONS,
+                            shared_disk=False, progress=False)
     finally:
         ray.shutdown()
     assert comparable(remote.rows) == comparable(local.rows)
+    assert comparable(shipped.rows) == comparable(local.rows)
+    for r in shipped.rows:
+        for rel in r["outputs"].values():
+            assert (tmp_path / "shipped" / rel).is_file(), rel
+    assert json.loads((tmp_path / "shipped" / "cabinets__good" / "report.json").read_text()) \
+        ["exit_code"] == 0
     assert _csv_without_times(tmp_path / "ray" / "results.csv") == \
         _csv_without_times(tmp_path / "local" / "results.csv")
     assert read_results(tmp_path / "ray")["batch"]["engine"] == "ray"
@@ -106,6 +115,34 @@ def test_killed_batch_resumes_with_the_remaining_tasks(corpus, tmp_path):
     assert not [p for p in out.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
     _assert_expected(outcome.rows)
     assert read_results(out)["batch"]["complete"] is True
+
+
+def test_ctrl_c_stops_the_batch_and_leaves_no_partial_folder(corpus, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
+           str(out), "--jobs", "2", "--duration", "3", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            # a shell started without job control ignores SIGINT in its children
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # noqa: PLW1509
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (
+                out.is_dir() and [p for p in out.iterdir() if ".tmp-" in p.name]):
+            time.sleep(0.05)
+        time.sleep(0.5)
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    assert "run the same command again" in err
+    left = [p.name for p in out.iterdir() if p.is_dir()]
+    assert all((out / name / "result.json").is_file() for name in left), left  # no partial task
+    assert len(left) < len(EXPECTED)
+    assert read_results(out)["batch"]["complete"] is False
 
 
 def test_changed_options_redo_only_that_task_and_foreign_folders_are_kept(corpus, tmp_path):
