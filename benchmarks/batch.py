@@ -4,13 +4,16 @@ against Ray, and the time per object with 1, 2, 4 tasks at once.
     python benchmarks/batch.py check [--assets 16] [--jobs 1,2,4] [--duration 3.0] [--ray]
     python benchmarks/batch.py run [--objects drawer,laptop,two_door] [--steps 300] [--views 12]
         [--size 64] [--jobs 1,2] [--ray]
+    python benchmarks/batch.py parts --run OUT [--workers 1,2]
 
 ``check`` checks a folder of copies of the 2-joint fixture asset (half of them with a widened
 hinge that fails its expected limits); ``run`` renders the built-in objects small and runs the
 quick preset on them. Each configuration starts from an empty output folder. Prints a Markdown
 table with the machine's cores and the load average before and after, because timings on a
 shared machine are contended. Ray rows start a local Ray instance with as many CPUs as the
-largest --jobs (its start-up time is reported apart from the batch's wall time).
+largest --jobs (its start-up time is reported apart from the batch's wall time). ``parts`` times
+the per-part stages inside one run (TSDF fusion of every part, CoACD of every link, cold cache)
+on the fit of a `structuregs run` folder, one part at a time against side by side.
 """
 
 from __future__ import annotations
@@ -63,9 +66,42 @@ def _one(kind: str, source: Path, out: Path, engine: str, jobs: int, options: di
             "load": (load0, os.getloadavg()[0]), "rows": comparable(outcome.rows)}
 
 
+def _parts(run: Path, workers: list[int]) -> None:
+    from dataclasses import replace
+
+    from exporters.collision import decompose_links
+    from structuregs.capture.io import read_capture
+    from structuregs.mesh import extract_part_meshes
+    from structuregs.model.io import load_fit
+    from structuregs.pipeline import PipelineConfig, collision_config, mesh_config
+
+    fit = load_fit(run / "fit")
+    capture = read_capture(fit.capture_path)
+    cfg = PipelineConfig(preset="quick", device="cpu")
+    cams0 = [v.camera for v in capture.start.views]
+    cams1 = [v.camera for v in capture.end.views]
+    print(f"{len(fit.parts)} parts; load average {os.getloadavg()[0]:.1f}")
+    print("| stage | workers | wall | load average |")
+    print("| --- | --- | --- | --- |")
+    meshes = None
+    for w in workers:
+        t0 = time.perf_counter()
+        meshes = extract_part_meshes(fit, cams0, cams1, mesh_config(cfg), workers=w)
+        print(f"| TSDF, {len(meshes)} parts | {w} | {time.perf_counter() - t0:.1f} s | "
+              f"{os.getloadavg()[0]:.1f} |")
+    for w in workers:
+        ccfg = replace(collision_config(cfg), workers=w, use_cache=False)
+        t0 = time.perf_counter()
+        decompose_links(meshes, ccfg)
+        print(f"| CoACD, {len(meshes)} links | {w} | {time.perf_counter() - t0:.1f} s | "
+              f"{os.getloadavg()[0]:.1f} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("kind", choices=("check", "run"))
+    ap.add_argument("kind", choices=("check", "run", "parts"))
+    ap.add_argument("--run", type=Path, help="parts: a `structuregs run` output folder")
+    ap.add_argument("--workers", default="1,2", help="parts: comma-separated worker counts")
     ap.add_argument("--assets", type=int, default=16)
     ap.add_argument("--duration", type=float, default=3.0, help="check: stability seconds")
     ap.add_argument("--objects", default="drawer,laptop,two_door")
@@ -75,6 +111,9 @@ def main() -> None:
     ap.add_argument("--jobs", default=None, help="comma-separated task counts")
     ap.add_argument("--ray", action="store_true", help="also run each --jobs on a local Ray")
     args = ap.parse_args()
+    if args.kind == "parts":
+        _parts(args.run, [int(w) for w in args.workers.split(",")])
+        return
     jobs = [int(j) for j in (args.jobs or ("1,2,4" if args.kind == "check" else "1,2")).split(",")]
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
