@@ -250,8 +250,8 @@ def collect_tasks(source: Path | str, kind: str, out: Path | str,
     tasks, seen = [], {}
     for tid, path, opts in entries:
         if tid in seen:
-            raise BatchInputError(f"two entries have the id {tid!r} ({seen[tid]} and {path}); "
-                                  "give one of them a 'name'")
+            raise BatchInputError(f"{source}: two entries have the id {tid!r} ({seen[tid]} and "
+                                  f"{path}); give one of them a 'name'")
         seen[tid] = path
         tasks.append(Task(id=tid, kind=kind, input=str(path.resolve()), options=opts,
                           out=str(out / tid)))

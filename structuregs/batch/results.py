@@ -105,12 +105,19 @@ def write_results(out: Path | str, rows: Iterable[dict[str, Any]],
     return jpath, cpath
 
 
-def read_results(out: Path | str) -> dict[str, Any] | None:
-    p = Path(out) / RESULTS_JSON
+def read_tagged_json(path: Path | str, fmt: str) -> dict[str, Any] | None:
+    """A JSON object whose ``format`` is ``fmt`` (a file a batch wrote), else None: missing,
+    unreadable, or someone else's."""
+    p = Path(path)
     if not p.is_file():
         return None
     try:
         data = json.loads(p.read_text())
-    except json.JSONDecodeError:
+    except (OSError, json.JSONDecodeError):
         return None
-    return data if isinstance(data, dict) and data.get("format") == RESULTS_FORMAT else None
+    return data if isinstance(data, dict) and data.get("format") == fmt else None
+
+
+def read_results(out: Path | str) -> dict[str, Any] | None:
+    """The results.json of a batch output folder, or None."""
+    return read_tagged_json(Path(out) / RESULTS_JSON, RESULTS_FORMAT)

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from structuregs.batch.inputs import Task
-from structuregs.batch.results import umask_mode
+from structuregs.batch.results import read_tagged_json, umask_mode
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import atomic_output_dir, write_json
 
@@ -42,16 +42,7 @@ class TaskOutputError(StructureGSError):
 
 def read_result(out: Path | str) -> dict[str, Any] | None:
     """The ``result.json`` of a task folder, or None when there is none (or it is not ours)."""
-    p = Path(out) / RESULT_FILE
-    if not p.is_file():
-        return None
-    try:
-        data = json.loads(p.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    if not isinstance(data, dict) or data.get("format") != RESULT_FORMAT:
-        return None
-    return data
+    return read_tagged_json(Path(out) / RESULT_FILE, RESULT_FORMAT)
 
 
 def completed_row(task: Task) -> dict[str, Any] | None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -10,13 +9,7 @@ import pytest
 from tests.batch._corpus import write_corpus
 
 
-@pytest.fixture(scope="session")
-def corpus_template(tmp_path_factory) -> Path:
-    return write_corpus(tmp_path_factory.mktemp("corpus") / "assets")
-
-
 @pytest.fixture
-def corpus(corpus_template, tmp_path) -> Path:
-    out = tmp_path / "assets"
-    shutil.copytree(corpus_template, out)
-    return out
+def corpus(tmp_path) -> Path:
+    """A fresh corpus of good and broken assets (a few files; writing it takes milliseconds)."""
+    return write_corpus(tmp_path / "assets")
