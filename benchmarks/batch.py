@@ -10,8 +10,10 @@ against Ray, and the time per object with 1, 2, 4 tasks at once.
 hinge that fails its expected limits); ``run`` renders the built-in objects small and runs the
 quick preset on them. Each configuration starts from an empty output folder. Prints a Markdown
 table with the machine's cores and the load average before and after, because timings on a
-shared machine are contended. Ray rows start a local Ray instance with as many CPUs as the
-largest --jobs (its start-up time is reported apart from the batch's wall time). ``parts`` times
+shared machine are contended. Ray rows use one local Ray instance with as many CPUs as the
+largest --jobs (its start-up time is reported apart from the batch's wall time); Ray keeps its
+worker processes between batches, so after the first Ray row they start warm, while the local
+pool starts fresh workers for every batch. ``parts`` times
 the per-part stages inside one run (TSDF fusion of every part, CoACD of every link, cold cache)
 on the fit of a `structuregs run` folder, one part at a time against side by side.
 """
@@ -124,7 +126,6 @@ def main() -> None:
         else:
             source = _captures(root, args.objects.split(","), args.views, args.size)
             options = {"steps": args.steps, "device": "cpu"}
-        results = [_one(args.kind, source, root / f"local{j}", "local", j, options) for j in jobs]
         ray_start = None
         if args.ray:
             import ray
@@ -132,10 +133,14 @@ def main() -> None:
             t0 = time.perf_counter()
             ray.init(num_cpus=max(jobs), include_dashboard=False, log_to_driver=False)
             ray_start = time.perf_counter() - t0
-            try:
-                results += [_one(args.kind, source, root / f"ray{j}", "ray", j, options)
-                            for j in jobs]
-            finally:
+        results = []
+        try:  # engines alternate, so that a change in the machine's load hits both alike
+            for j in jobs:
+                results.append(_one(args.kind, source, root / f"local{j}", "local", j, options))
+                if args.ray:
+                    results.append(_one(args.kind, source, root / f"ray{j}", "ray", j, options))
+        finally:
+            if args.ray:
                 ray.shutdown()
 
     unit, scale = ("assets/min", 60.0) if args.kind == "check" else ("captures/h", 3600.0)
