@@ -3,8 +3,10 @@
 A batch gives each of its parallel tasks a share of the machine through ``STRUCTUREGS_CORES``
 (set in the task's worker); a run started by hand uses the CPUs this process may run on. Stages
 whose work is independent per part (CoACD per link, TSDF fusion per part) map over the parts
-with at most that many threads: the heavy parts of that work (torch kernels, open3d
-integration, scikit-image marching cubes, the CoACD subprocess) release the GIL.
+with at most that many threads. Threads overlap where the work leaves the GIL: CoACD runs in a
+subprocess per link, and the depth renders of TSDF fusion are torch kernels; open3d's
+integration and scikit-image's marching cubes hold the GIL (measured), so those steps of two
+parts take turns.
 """
 
 from __future__ import annotations
