@@ -48,7 +48,7 @@ def test_manifest_options_cli_spelling_defaults_and_overrides(tmp_path):
 
 
 @pytest.mark.parametrize("text, message", [
-    ('{"captures": [{"path": "caps/a", "marker": 4}]}', "unknown option 'marker'"),
+    ('{"captures": [{"path": "caps/a", "num_part": 4}]}', "unknown option 'num_part'"),
     ('{"captures": [{"path": "missing"}]}', "not found"),
     ('{"captures": ["caps/a", {"path": "caps/a"}]}', "two entries have the id 'caps__a'"),
     ('{"assets": ["caps/a"]}', "it lists assets: use batch check"),
