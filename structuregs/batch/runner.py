@@ -111,11 +111,11 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
     meta = {"kind": kind, "source": str(Path(source).resolve()), **runner.describe()}
     with _batch_lock(out):
         _remove_stale_partials(tasks)
-        todo = []
+        pending = []
         for t in tasks:
             row = completed_row(t)
             if row is None:
-                todo.append(t)
+                pending.append(t)
             else:
                 rows[t.id] = row
         reused = sorted(rows)
@@ -129,7 +129,7 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
             return jpath, cpath, write_summary(out, list(rows.values()), batch)
 
         try:
-            for row in runner.run(todo):
+            for row in runner.run(pending):
                 rows[row["id"]] = row
                 ran.append(row["id"])
                 flush(final=False)
@@ -141,7 +141,7 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
         finally:
             if bar is not None:
                 bar.close()
-            _remove_stale_partials(todo)  # tasks stopped by Ctrl-C leave nothing behind
+            _remove_stale_partials(pending)  # tasks stopped by Ctrl-C leave nothing behind
             jpath, cpath, html = flush(final=len(rows) == len(tasks))
     return BatchOutcome(rows=[rows[k] for k in sorted(rows)], ran=sorted(ran), reused=reused,
                         results_json=jpath, results_csv=cpath, summary_html=html,

@@ -538,8 +538,8 @@ def extract_part_meshes(
     from structuregs.batch.cores import parallel_map
 
     render_fn = render_fn or render_part_views
-    todo = [p for p in fit.parts if parts is None or p.name in parts]
-    for part in todo:
+    selected = [p for p in fit.parts if parts is None or p.name in parts]
+    for part in selected:
         g = part.gaussians
         if g is None or len(g) == 0:
             raise MeshExtractionError(
@@ -551,8 +551,8 @@ def extract_part_meshes(
         return mesh_from_views(views, part.box, cfg, part.name)
 
     # parts are independent: fuse them side by side, within the cores given to this run
-    meshes = parallel_map(one, todo, workers)
-    return {part.name: mesh for part, mesh in zip(todo, meshes)}
+    meshes = parallel_map(one, selected, workers)
+    return {part.name: mesh for part, mesh in zip(selected, meshes)}
 
 
 MESH_PRESETS: dict[str, MeshConfig] = {
