@@ -310,7 +310,10 @@ def unpack_output(task: Task, archive: bytes) -> None:
     with atomic_output_dir(final) as tmp:
         os.chmod(tmp, umask_mode(0o777))
         with tarfile.open(fileobj=io.BytesIO(archive), mode="r:gz") as tar:
-            tar.extractall(tmp, filter="data")
+            if hasattr(tarfile, "data_filter"):  # Python >= 3.12 and recent 3.10/3.11
+                tar.extractall(tmp, filter="data")
+            else:  # an archive of a task folder: plain files and folders only
+                tar.extractall(tmp)
         for p in (tmp / task.id).iterdir():
             p.rename(tmp / p.name)
         (tmp / task.id).rmdir()
