@@ -108,41 +108,51 @@ def _run(p, req: dict, out) -> int:
     hi = {i: -math.inf for i in idx}
     for _ in range(int(req.get("passive_seconds", 2.0) / dt)):
         p.stepSimulation()
-        for i in idx:
-            q = p.getJointState(body, i)[0]
-            lo[i], hi[i] = min(lo[i], q), max(hi[i], q)
+        if idx:
+            for i, st in zip(idx, p.getJointStates(body, idx)):
+                lo[i], hi[i] = min(lo[i], st[0]), max(hi[i], st[0])
     emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
 
-    # position control toward each limit, gravity off
+    # position control toward each limit, gravity off: every joint at once, then the joints
+    # that missed alone (a neighbour in the way is not blamed on them)
     p.setGravity(0, 0, 0)
-    reach = []
-    for j in movable:
-        if not j["lower"] < j["upper"]:
-            continue
-        for side, target in (("lower", j["lower"]), ("upper", j["upper"])):
-            reset()
+    limited = [j for j in movable if j["lower"] < j["upper"]]
+
+    def tol(j):
+        return max(req.get("reach_frac", 0.02) * (j["upper"] - j["lower"]),
+                   req.get("reach_abs", 2e-3))
+
+    def drive(group, side):
+        reset()
+        t = 2.0
+        for j in group:
             force = j["max_force"] if j["max_force"] > 0 else 1e3
             vel = j["max_velocity"] if j["max_velocity"] > 0 else 1.0
-            t = max(2.0, 3.0 * (j["upper"] - j["lower"]) / vel + 1.0)
+            t = max(t, 3.0 * (j["upper"] - j["lower"]) / vel + 1.0)
             p.setJointMotorControl2(
                 body,
                 j["index"],
                 p.POSITION_CONTROL,
-                targetPosition=target,
+                targetPosition=j[side],
                 force=force,
                 maxVelocity=vel,
             )
-            for _ in range(int(t / dt)):
-                p.stepSimulation()
-            reach.append(
-                {
-                    "index": j["index"],
-                    "name": j["name"],
-                    "side": side,
-                    "target": target,
-                    "final": p.getJointState(body, j["index"])[0],
-                }
-            )
+        for _ in range(int(t / dt)):
+            p.stepSimulation()
+        states = p.getJointStates(body, [j["index"] for j in group])
+        return [
+            {"index": j["index"], "name": j["name"], "side": side, "target": j[side],
+             "final": st[0]}
+            for j, st in zip(group, states)
+        ]
+
+    reach = []
+    for side in ("lower", "upper"):
+        batch = drive(limited, side) if limited else []
+        for j, r in zip(limited, batch):
+            if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1:
+                r = drive([j], side)[0]
+            reach.append(r)
     emit(out, "position", {"reach": reach})
 
     # forward kinematics: link frames relative to the base link frame

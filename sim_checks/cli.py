@@ -1,4 +1,9 @@
-"""`structuregs check`: validate an asset folder, a URDF or an MJCF; exit 0 / 1 / 2 for CI."""
+"""`structuregs check`: validate an asset folder, a URDF or an MJCF; exit 0 / 1 / 2 for CI.
+
+Exit codes: 0 every check passed (warnings allowed), 1 a check failed, 2 the asset could not be
+read or an option or output path is unusable (CI reads 1 as "the asset failed", so a bad
+``--json`` path must never look like a failed asset).
+"""
 
 from __future__ import annotations
 
@@ -27,40 +32,109 @@ def check(
         help="leave out a group (static, mujoco, pybullet, yourdfpy, expect, consistency) or a rule name; repeatable",
     ),
     duration: float = typer.Option(
-        3.0, "--duration", help="seconds of seeded random actuation in the stability run"
+        3.0, "--duration", help="seconds of seeded random actuation in the stability run (> 0)"
     ),
     seed: int = typer.Option(
         0, "--seed", help="seed of the actuation noise and the random FK poses"
+    ),
+    strict: bool = typer.Option(
+        False,
+        "--strict",
+        help="house rules fail instead of warning: every joint limited, names present, "
+        "explicit inertia, self-contained mesh paths (what our own exports guarantee)",
+    ),
+    package_path: list[str] | None = typer.Option(  # noqa: B008
+        None,
+        "--package-path",
+        help="resolve package://NAME/... mesh URIs: NAME=DIR (repeatable; ROS_PACKAGE_PATH is "
+        "read too)",
     ),
     quiet: bool = typer.Option(
         False, "--quiet", "-q", help="print only failures, warnings and the summary"
     ),
 ) -> None:
     """Validate an articulated asset in MuJoCo, PyBullet and yourdfpy (exit 0 pass, 1 fail, 2 not loadable)."""
-    from sim_checks.config import GROUPS, CheckConfig, Tolerances, parse_tolerances
+    import shutil
+    import sys
+
+    from sim_checks.config import (
+        GROUPS,
+        CheckConfig,
+        CheckOptionError,
+        Tolerances,
+        parse_package_paths,
+        parse_tolerances,
+    )
     from sim_checks.report import CheckReport, render_table, write_json_report, write_junit
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
+
+    def bad_option(msg: str) -> None:
+        typer.echo(f"error: {msg}", err=True)
+        raise typer.Exit(2)
 
     try:
         tol = Tolerances().updated(parse_tolerances(tolerance))
         skips = tuple(s.strip() for item in (skip or []) for s in item.split(",") if s.strip())
         bad = [s for s in skips if "." not in s and s not in GROUPS]
         if bad:
-            raise StructureGSError(
+            raise CheckOptionError(
                 f"--skip {bad}: unknown group; valid groups: {', '.join(GROUPS)} (or a rule name)"
             )
-        cfg = CheckConfig(skip=skips, duration=duration, seed=seed, expect=expect, tolerances=tol)
-        report = run_checks(asset, cfg)
+        cfg = CheckConfig(
+            skip=skips,
+            duration=duration,
+            seed=seed,
+            expect=expect,
+            tolerances=tol,
+            strict=strict,
+            package_paths=parse_package_paths(package_path),
+        )
+        for opt, out in (("--json", json_out), ("--junit", junit)):
+            if out:
+                why = _unwritable(out)
+                if why:
+                    raise CheckOptionError(f"{opt} {out}: {why}")
+    except CheckOptionError as e:
+        bad_option(str(e))
+
+    progress = None
+    if not quiet and sys.stderr.isatty():
+
+        def progress(model: str, rule: str) -> None:
+            typer.echo(f"\r\033[K  {model}: {rule} ...", err=True, nl=False)
+
+    try:
+        report = run_checks(asset, cfg, progress=progress)
     except StructureGSError as e:
         report = CheckReport(asset=asset, load_error=str(e))
-    if junit:
-        write_junit(report, junit)
-    if json_out:
-        write_json_report(report, json_out)
-    import shutil
-    import sys
+    if progress is not None:
+        typer.echo("\r\033[K", err=True, nl=False)
+    for opt, out, writer in (("--junit", junit, write_junit), ("--json", json_out, write_json_report)):
+        if out:
+            try:
+                writer(report, out)
+            except OSError as e:
+                bad_option(f"{opt} {out}: cannot write the report ({e.strerror or e})")
 
     width = shutil.get_terminal_size((160, 24)).columns if sys.stdout.isatty() else None
     typer.echo(render_table(report, width=width, show_pass=not quiet))
     raise typer.Exit(report.exit_code)
+
+
+def _unwritable(path: str) -> str | None:
+    """Why a report cannot be written at `path` (checked before minutes of checking), or None."""
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        return "is a folder; give a file name"
+    parent = next((a for a in [p.parent, *p.parent.parents] if a.exists()), None)
+    if parent is None or not parent.is_dir():
+        return f"{parent} is not a folder"
+    if not os.access(parent, os.W_OK | os.X_OK):
+        return f"folder {parent} is not writable"
+    if p.exists() and not os.access(p, os.W_OK):
+        return "the file is not writable"
+    return None

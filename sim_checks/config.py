@@ -6,9 +6,13 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
-from structuregs.errors import AssetError
+from structuregs.errors import StructureGSError
 
 GROUPS = ("static", "mujoco", "pybullet", "yourdfpy", "expect", "consistency")
+
+
+class CheckOptionError(StructureGSError):
+    """A bad option value (not a bad asset): the CLI exits 2 with a one-line message."""
 
 
 @dataclass(frozen=True)
@@ -50,9 +54,16 @@ class Tolerances:
         return [f.name for f in fields(cls)]
 
     def updated(self, overrides: dict[str, float]) -> Tolerances:
+        import math
+
         bad = sorted(set(overrides) - set(self.names()))
         if bad:
-            raise AssetError(f"unknown tolerance(s) {bad}; valid names: {', '.join(self.names())}")
+            raise CheckOptionError(
+                f"unknown tolerance(s) {bad}; valid names: {', '.join(self.names())}"
+            )
+        for k, v in overrides.items():
+            if not (math.isfinite(float(v)) and float(v) >= 0):
+                raise CheckOptionError(f"--tolerance {k}={v}: must be a finite number >= 0")
         return replace(self, **{k: float(v) for k, v in overrides.items()})
 
 
@@ -67,6 +78,11 @@ class CheckConfig:
         ``expected_limits.json`` beside the model when present.
     fk_samples: random joint configurations compared across the three libraries.
     pybullet_timeout: seconds before the PyBullet subprocess is killed and reported as hung.
+    strict: opinions that hold for our own exports but not for every community model (every
+        joint limited, names present, explicit inertia, self-contained mesh paths) fail
+        instead of warning. ``structuregs export``/``run`` check their output strictly.
+    package_paths: ``(NAME, DIR)`` pairs that resolve ``package://NAME/...`` mesh URIs (ahead
+        of ROS_PACKAGE_PATH and of a folder named NAME above the model).
     """
 
     skip: tuple[str, ...] = ()
@@ -76,6 +92,27 @@ class CheckConfig:
     fk_samples: int = 8
     pybullet_timeout: float = 120.0
     tolerances: Tolerances = field(default_factory=Tolerances)
+    strict: bool = False
+    package_paths: tuple[tuple[str, str], ...] = ()
+
+    def __post_init__(self) -> None:
+        import math
+
+        if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)):
+            raise CheckOptionError(f"--duration {self.duration}: give a finite number of seconds")
+        if self.duration <= 0:
+            raise CheckOptionError(
+                f"--duration {self.duration:g}: the stability run needs a positive number of seconds"
+            )
+        if not (math.isfinite(self.pybullet_timeout) and self.pybullet_timeout > 0):
+            raise CheckOptionError(f"pybullet_timeout {self.pybullet_timeout}: must be > 0 s")
+        if self.fk_samples < 1:
+            raise CheckOptionError(f"fk_samples {self.fk_samples}: must be >= 1")
+
+    @property
+    def opinion(self) -> str:
+        """Status of a finding that is a house rule rather than a defect: warn, fail if strict."""
+        return "fail" if self.strict else "warn"
 
     def skipped(self, name: str) -> bool:
         group = name.split(".", 1)[0]
@@ -86,11 +123,25 @@ class CheckConfig:
         if isinstance(self.expect, Path):
             d["expect"] = str(self.expect)
         d["skip"] = list(self.skip)
+        d["package_paths"] = [list(p) for p in self.package_paths]
         return d
 
 
+def parse_package_paths(items: list[str] | None) -> tuple[tuple[str, str], ...]:
+    """``["my_robot=/src/my_robot"]`` -> ((name, dir), ...); raises CheckOptionError."""
+    out = []
+    for item in items or []:
+        name, sep, folder = item.partition("=")
+        if not sep or not name.strip() or not folder.strip():
+            raise CheckOptionError(f"--package-path expects NAME=DIR, got {item!r}")
+        if not Path(folder).expanduser().is_dir():
+            raise CheckOptionError(f"--package-path {name}: {folder!r} is not a folder")
+        out.append((name.strip(), str(Path(folder).expanduser().resolve())))
+    return tuple(out)
+
+
 def parse_tolerances(items: list[str] | None) -> dict[str, float]:
-    """``["penetration=0.002", "fk=1e-5"]`` -> dict; raises AssetError listing valid names."""
+    """``["penetration=0.002", "fk=1e-5"]`` -> dict; raises CheckOptionError listing valid names."""
     out: dict[str, float] = {}
     for item in items or []:
         for part in item.split(","):
@@ -98,12 +149,12 @@ def parse_tolerances(items: list[str] | None) -> dict[str, float]:
             if not part:
                 continue
             if "=" not in part:
-                raise AssetError(
+                raise CheckOptionError(
                     f"--tolerance expects NAME=VALUE, got {part!r}; names: {', '.join(Tolerances.names())}"
                 )
             k, v = part.split("=", 1)
             try:
                 out[k.strip()] = float(v)
             except ValueError:
-                raise AssetError(f"--tolerance {k}: {v!r} is not a number") from None
+                raise CheckOptionError(f"--tolerance {k}: {v!r} is not a number") from None
     return out

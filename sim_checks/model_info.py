@@ -10,6 +10,8 @@ Joint types use URDF words: revolute, continuous, prismatic, fixed, floating, pl
 from __future__ import annotations
 
 import math
+import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -24,7 +26,7 @@ LIMITED = ("revolute", "prismatic")
 @dataclass
 class MeshRef:
     filename: str  # as written in the file
-    path: Path | None  # resolved on disk (None for URIs / absolute that we refuse)
+    path: Path | None  # resolved on disk (None: a URI that no package path resolves)
     link: str
     role: str  # "visual" | "collision"
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -32,12 +34,15 @@ class MeshRef:
 
 @dataclass
 class LinkInfo:
-    name: str
+    name: str  # an unnamed MJCF body gets "body#<id>" (its compiled id) and named=False
     mass: float | None = None  # None = no <inertial>
     inertia: np.ndarray | None = None  # [3, 3] about the COM, link frame
     com: np.ndarray = field(default_factory=lambda: np.zeros(3))
     meshes: list[MeshRef] = field(default_factory=list)
     n_collision: int = 0
+    n_geoms: int = 0
+    index: int | None = None  # MJCF: compiled body id
+    named: bool = True
 
 
 @dataclass
@@ -55,6 +60,9 @@ class JointInfo:
     velocity: float | None = None
     damping: float | None = None  # <dynamics damping>; None = not written
     friction: float | None = None  # <dynamics friction> (MuJoCo: frictionloss)
+    mimic: tuple[str, float, float] | None = None  # URDF <mimic>: (joint, multiplier, offset)
+    index: int | None = None  # MJCF: compiled joint id
+    named: bool = True
 
     @property
     def movable(self) -> bool:
@@ -81,6 +89,8 @@ class ModelInfo:
     links: list[LinkInfo]
     joints: list[JointInfo]
     tree_errors: list[tuple[str, str]] = field(default_factory=list)  # (subject, message)
+    xml_notes: list[str] = field(default_factory=list)  # prelude repairs made to parse it
+    package_paths: tuple[tuple[str, str], ...] = ()
 
     def link(self, name: str) -> LinkInfo | None:
         return next((lk for lk in self.links if lk.name == name), None)
@@ -112,39 +122,88 @@ class ModelInfo:
         return out
 
 
-def _floats(text: str | None, n: int | None = None, what: str = "") -> list[float] | None:
-    """Parse whitespace-separated floats; None if absent. Non-numbers raise AssetError."""
+def _floats(
+    text: str | None, n: int | None = None, what: str = "", problems: list | None = None
+) -> list[float] | None:
+    """Parse whitespace-separated floats; None if absent. A bad value raises AssetError, or,
+    when `problems` is given, is appended there as (subject, message) and read as absent."""
     if text is None:
         return None
     try:
         vals = [float(t) for t in text.split()]
-    except ValueError:
-        raise AssetError(f"{what}: {text!r} is not a list of numbers") from None
-    if n is not None and len(vals) != n:
-        raise AssetError(f"{what}: expected {n} numbers, got {text!r}")
+        if n is not None and len(vals) != n:
+            raise AssetError(f"{what}: expected {n} numbers, got {text!r}")
+    except (ValueError, AssetError) as e:
+        msg = str(e) if isinstance(e, AssetError) else f"{what}: {text!r} is not a list of numbers"
+        if "$(" in text:
+            msg += " (an unexpanded xacro expression: run xacro first)"
+        if problems is None:
+            raise AssetError(msg) from None
+        problems.append((what.split(" ")[1] if " " in what else what, msg))
+        return None
     return vals
 
 
-def _float(text: str | None, what: str = "") -> float | None:
-    v = _floats(text, 1, what)
+def _float(text: str | None, what: str = "", problems: list | None = None) -> float | None:
+    v = _floats(text, 1, what, problems)
     return None if v is None else v[0]
 
 
-def parse_xml(path: Path):
-    """lxml tree of a model file; AssetError (exit 2) when it does not parse."""
+_DECL = re.compile(rb"^\s*<\?xml[^>]*\?>", re.DOTALL)
+
+
+def model_bytes(path: Path) -> tuple[bytes, list[str]]:
+    """The file's bytes with the prelude repairs that MuJoCo's and PyBullet's own XML readers
+    tolerate (and lxml does not): blank lines or a byte-order mark before the declaration, a
+    declaration lxml refuses (``version="0.0"``), trailing NUL bytes. Returns (bytes, notes)."""
+    raw = Path(path).read_bytes()
+    data, notes = raw, []
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    stripped = data.rstrip(b"\x00 \t\r\n")
+    if b"\x00" in data[len(stripped) :]:
+        notes.append("trailing NUL bytes ignored")
+    data = stripped
+    m = _DECL.match(data)
+    if m:
+        decl = m.group(0)
+        if decl[:1].isspace():
+            notes.append("blank text before the XML declaration ignored")
+        if not re.search(rb"version\s*=\s*[\"']1\.[0-9]+[\"']", decl):
+            notes.append(f"XML declaration {decl.strip().decode('latin-1')!r} ignored")
+        data = data[m.end() :]
+    return data, notes
+
+
+def parse_xml(path: Path, notes: list[str] | None = None):
+    """lxml tree of a model file; AssetError (exit 2) when it does not parse.
+
+    Read as leniently as MuJoCo and PyBullet read it (see ``model_bytes``); the repairs made are
+    appended to `notes`."""
     from lxml import etree
 
+    path = Path(path)
     if not path.is_file():
         raise AssetError(f"model file not found: {path}")
+    parser = etree.XMLParser(remove_comments=True, huge_tree=True)
     try:
-        return etree.parse(str(path), etree.XMLParser(remove_comments=True))
+        return etree.parse(str(path), parser)
     except etree.XMLSyntaxError as e:
-        raise AssetError(f"{path.name} is not well-formed XML: {e}") from None
+        data, fixes = model_bytes(path)
+        try:
+            root = etree.fromstring(data, parser, base_url=str(path))
+        except etree.XMLSyntaxError:
+            raise AssetError(f"{path.name} is not well-formed XML: {e}") from None
+        if notes is not None:
+            notes += fixes
+        return etree.ElementTree(root)
 
 
-def read_urdf(path: Path) -> ModelInfo:
+def read_urdf(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> ModelInfo:
     path = Path(path)
-    root = parse_xml(path).getroot()
+    notes: list[str] = []
+    root = parse_xml(path, notes).getroot()
+    bad: list[tuple[str, str]] = []  # numbers that do not parse: a static finding, not exit 2
     if root.tag != "robot":
         raise AssetError(f"{path.name}: root element is <{root.tag}>, a URDF needs <robot>")
     links: list[LinkInfo] = []
@@ -155,7 +214,7 @@ def read_urdf(path: Path) -> ModelInfo:
         if inert is not None:
             m = inert.find("mass")
             lk.mass = (
-                _float(m.get("value") if m is not None else None, f"link {name} mass")
+                _float(m.get("value") if m is not None else None, f"link {name} mass", bad)
                 if m is not None
                 else 0.0
             )
@@ -163,11 +222,14 @@ def read_urdf(path: Path) -> ModelInfo:
                 lk.mass = 0.0
             o = inert.find("origin")
             if o is not None:
-                lk.com = np.array(_floats(o.get("xyz", "0 0 0"), 3, f"link {name} inertial origin"))
+                lk.com = np.array(
+                    _floats(o.get("xyz", "0 0 0"), 3, f"link {name} inertial origin", bad)
+                    or [0.0, 0.0, 0.0]
+                )
             i = inert.find("inertia")
             if i is not None:
                 g = {
-                    k: (_float(i.get(k, "0"), f"link {name} inertia {k}") or 0.0)
+                    k: (_float(i.get(k, "0"), f"link {name} inertia {k}", bad) or 0.0)
                     for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
                 }
                 lk.inertia = np.array(
@@ -186,9 +248,14 @@ def read_urdf(path: Path) -> ModelInfo:
                 mesh = g.find("geometry/mesh")
                 if mesh is not None:
                     fn = mesh.get("filename", "")
-                    sc = _floats(mesh.get("scale"), 3, f"link {name} mesh scale") or [1.0, 1.0, 1.0]
+                    sc = _floats(mesh.get("scale"), 3, f"link {name} mesh scale", bad) or [
+                        1.0,
+                        1.0,
+                        1.0,
+                    ]
                     lk.meshes.append(
-                        MeshRef(fn, resolve_mesh(path.parent, fn), name, role, tuple(sc))
+                        MeshRef(fn, resolve_mesh(path.parent, fn, package_paths), name, role,
+                                tuple(sc))
                     )
         links.append(lk)
     joints: list[JointInfo] = []
@@ -204,27 +271,65 @@ def read_urdf(path: Path) -> ModelInfo:
         ax = el.find("axis")
         if ax is not None:
             j.has_axis = True
-            j.axis = np.array(_floats(ax.get("xyz", "1 0 0"), 3, f"joint {name} axis"))
+            j.axis = np.array(
+                _floats(ax.get("xyz", "1 0 0"), 3, f"joint {name} axis", bad) or [1.0, 0.0, 0.0]
+            )
         lim = el.find("limit")
         if lim is not None:
             j.has_limit = True
-            j.lower = _float(lim.get("lower", "0"), f"joint {name} lower")
-            j.upper = _float(lim.get("upper", "0"), f"joint {name} upper")
-            j.effort = _float(lim.get("effort"), f"joint {name} effort")
-            j.velocity = _float(lim.get("velocity"), f"joint {name} velocity")
+            j.lower = _float(lim.get("lower", "0"), f"joint {name} lower", bad)
+            j.upper = _float(lim.get("upper", "0"), f"joint {name} upper", bad)
+            j.effort = _float(lim.get("effort"), f"joint {name} effort", bad)
+            j.velocity = _float(lim.get("velocity"), f"joint {name} velocity", bad)
         dyn = el.find("dynamics")
         if dyn is not None:
-            j.damping = _float(dyn.get("damping"), f"joint {name} damping")
-            j.friction = _float(dyn.get("friction"), f"joint {name} friction")
+            j.damping = _float(dyn.get("damping"), f"joint {name} damping", bad)
+            j.friction = _float(dyn.get("friction"), f"joint {name} friction", bad)
+        mim = el.find("mimic")
+        if mim is not None and mim.get("joint"):
+            j.mimic = (
+                mim.get("joint"),
+                _float(mim.get("multiplier", "1"), f"joint {name} mimic multiplier", bad) or 1.0,
+                _float(mim.get("offset", "0"), f"joint {name} mimic offset", bad) or 0.0,
+            )
         joints.append(j)
     return ModelInfo(
-        path=path, format="urdf", name=root.get("name", path.stem), links=links, joints=joints
+        path=path, format="urdf", name=root.get("name", path.stem), links=links, joints=joints,
+        xml_notes=notes, package_paths=tuple(package_paths), tree_errors=bad,
     )
 
 
-def resolve_mesh(base: Path, filename: str) -> Path | None:
-    """A mesh path relative to the model's folder; None for URIs and absolute paths."""
-    if "://" in filename or Path(filename).is_absolute():
+def is_uri(filename: str) -> bool:
+    return "://" in filename
+
+
+def resolve_mesh(
+    base: Path, filename: str, package_paths: tuple[tuple[str, str], ...] = ()
+) -> Path | None:
+    """Where a mesh reference points on disk (None: a URI nothing resolves).
+
+    Relative paths are taken from the model's folder. ``package://NAME/REST`` is looked up, in
+    order, in the ``--package-path NAME=DIR`` pairs, in ROS_PACKAGE_PATH (DIR/NAME, or DIR
+    itself when it is named NAME), and in the model's folder and its parents (a folder named
+    NAME, or one holding NAME), which is how PyBullet finds packages shipped beside a model.
+    ``file://`` URIs are plain paths.
+    """
+    if filename.startswith("file://"):
+        return Path(filename[len("file://") :]).resolve()
+    if filename.startswith("package://"):
+        name, _, rest = filename[len("package://") :].partition("/")
+        candidates = [Path(d) for n, d in package_paths if n == name]
+        for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
+            if d:
+                candidates += [Path(d) / name] + ([Path(d)] if Path(d).name == name else [])
+        for a in [base, *base.parents]:
+            candidates += [a] if a.name == name else []
+            candidates.append(a / name)
+        for c in candidates:
+            if (c / rest).is_file():
+                return (c / rest).resolve()
+        return None
+    if is_uri(filename):
         return None
     return (base / filename).resolve()
 
@@ -237,7 +342,8 @@ def read_mjcf(path: Path) -> ModelInfo:
     import mujoco
 
     path = Path(path)
-    root = parse_xml(path).getroot()
+    notes: list[str] = []
+    root = parse_xml(path, notes).getroot()
     if root.tag != "mujoco":
         raise AssetError(f"{path.name}: root element is <{root.tag}>, an MJCF needs <mujoco>")
     try:
@@ -253,10 +359,16 @@ def read_mjcf(path: Path) -> ModelInfo:
         meshdir = Path.cwd() / meshdir
     meshdir = meshdir / (spec.meshdir or "")
     mesh_files = {m.name: m.file for m in spec.meshes}
-    for b in spec.bodies:
-        if b.name == "world":
+    labels = {}
+    jid = 0
+    for bid, b in enumerate(spec.bodies):
+        if bid == 0:
+            labels[id(b)] = "world"
             continue
-        lk = LinkInfo(name=b.name)
+        label = b.name or f"body#{bid}"
+        labels[id(b)] = label
+        lk = LinkInfo(name=label, index=bid, named=bool(b.name))
+        lk.n_geoms = len(b.geoms)
         for g in b.geoms:
             if g.contype or g.conaffinity:
                 lk.n_collision += 1
@@ -266,15 +378,19 @@ def read_mjcf(path: Path) -> ModelInfo:
                     role = "collision" if (g.contype or g.conaffinity) else "visual"
                     lk.meshes.append(MeshRef(fn, resolve_mesh(meshdir, fn), b.name, role))
         links.append(lk)
-        parent = b.parent.name if b.parent is not None else "world"
+        parent = labels.get(id(b.parent), b.parent.name) if b.parent is not None else "world"
         bjoints = list(b.joints)
         if not bjoints:
             joints.append(
-                JointInfo(name=f"{b.name}__weld", type="fixed", parent=parent, child=b.name)
+                JointInfo(name=f"{label}__weld", type="fixed", parent=parent, child=label)
             )
         for jn in bjoints:
             jt = _MJ_TYPES.get(str(jn.type).split("_")[-1].lower(), "unknown")
-            j = JointInfo(name=jn.name, type=jt, parent=parent, child=b.name)
+            j = JointInfo(
+                name=jn.name or f"joint#{jid}", type=jt, parent=parent, child=label, index=jid,
+                named=bool(jn.name),
+            )
+            jid += 1
             j.axis = np.array(jn.axis, dtype=float)
             # a joint inside a <frame> has its axis in that frame, not the body's: not compared
             j.has_axis = jn.frame is None
@@ -293,18 +409,19 @@ def read_mjcf(path: Path) -> ModelInfo:
             joints.append(j)
     mesh_names = [m.name for m in spec.meshes]
     info = ModelInfo(
-        path=path, format="mjcf", name=spec.modelname or path.stem, links=links, joints=joints
+        path=path, format="mjcf", name=spec.modelname or path.stem, links=links, joints=joints,
+        xml_notes=notes,
     )
     info.mesh_asset_names = mesh_names  # type: ignore[attr-defined]
     return info
 
 
-def read_model(path: Path) -> ModelInfo:
+def read_model(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> ModelInfo:
     """URDF or MJCF, told apart by the root element (<robot> / <mujoco>), not the suffix."""
     path = Path(path)
     tag = parse_xml(path).getroot().tag
     if tag == "robot":
-        return read_urdf(path)
+        return read_urdf(path, package_paths)
     if tag == "mujoco":
         return read_mjcf(path)
     raise AssetError(
@@ -314,8 +431,6 @@ def read_model(path: Path) -> ModelInfo:
 
 def mjcf_files(path: Path) -> list[Path]:
     """The MJCF file and every file it includes (recursively), for text-level checks."""
-    from lxml import etree
-
     out, todo = [], [Path(path)]
     while todo:
         p = todo.pop()
@@ -323,8 +438,8 @@ def mjcf_files(path: Path) -> list[Path]:
             continue
         out.append(p)
         try:
-            tree = etree.parse(str(p), etree.XMLParser(remove_comments=True))
-        except etree.XMLSyntaxError:
+            tree = parse_xml(p)
+        except AssetError:
             continue
         for inc in tree.getroot().iter("include"):
             f = inc.get("file")

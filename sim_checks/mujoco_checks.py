@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,7 +20,7 @@ import numpy as np
 
 from sim_checks.config import CheckConfig, Tolerances
 from sim_checks.model_info import ModelInfo
-from sim_checks.report import FAIL, PASS, SKIP, CheckResult
+from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
 
 @dataclass
@@ -28,6 +29,7 @@ class MjLoaded:
     warnings: list[str] = field(default_factory=list)
     error: str | None = None
     injected: bool = False
+    python_warnings: list[str] = field(default_factory=list)
 
 
 @contextlib.contextmanager
@@ -44,12 +46,31 @@ def capture_warnings() -> Iterator[list[str]]:
         mujoco.set_mju_user_warning(prev)
 
 
-def urdf_for_mujoco(path: Path) -> tuple[str, bool, str | None]:
-    """URDF text with the compiler flags MuJoCo needs; returns (xml, injected, meshdir)."""
+def urdf_for_mujoco(info: ModelInfo) -> tuple[str, bool, str | None]:
+    """URDF text with the compiler flags MuJoCo needs; returns (xml, injected, meshdir).
+
+    Mesh URIs (``package://``) and absolute paths become the files they resolve to, and visual
+    meshes MuJoCo cannot read (.dae, .ply) are left out (they do not affect physics)."""
     from lxml import etree
 
-    tree = etree.parse(str(path), etree.XMLParser(remove_comments=True))
-    root = tree.getroot()
+    from sim_checks.model_info import parse_xml, resolve_mesh
+    from sim_checks.static import MESH_EXTENSIONS
+
+    root = parse_xml(info.path).getroot()
+    for m in root.iter("mesh"):
+        fn = m.get("filename", "")
+        p = resolve_mesh(info.path.parent, fn, info.package_paths)
+        geom = m.getparent().getparent() if m.getparent() is not None else None
+        if (
+            p is not None
+            and p.suffix.lower() not in MESH_EXTENSIONS
+            and geom is not None
+            and geom.tag == "visual"
+        ):
+            geom.getparent().remove(geom)
+            continue
+        if p is not None and fn != str(p) and ("://" in fn or Path(fn).is_absolute()):
+            m.set("filename", str(p))
     mj = root.find("mujoco")
     injected = False
     if mj is None:
@@ -67,32 +88,102 @@ def urdf_for_mujoco(path: Path) -> tuple[str, bool, str | None]:
     return etree.tostring(root, encoding="unicode"), injected, meshdir
 
 
-def load(info: ModelInfo) -> MjLoaded:
-    """Parse and compile, capturing warnings of both steps (the URDF reader warns at parse)."""
+def compile_spec(info: ModelInfo):
+    """MjSpec of the model, ready to compile (URDF: flags injected, meshes resolved)."""
     import mujoco
+
+    if info.format == "urdf":
+        xml, injected, meshdir = urdf_for_mujoco(info)
+        spec = mujoco.MjSpec.from_string(xml)
+        # loading from a string: resolve meshes against the URDF's folder explicitly
+        spec.meshdir = str((info.path.parent / (meshdir or "")).resolve())
+        return spec, injected
+    return mujoco.MjSpec.from_file(str(info.path)), False
+
+
+# A Python warning printed while MuJoCo loads (a DeprecationWarning from a binding) is not a
+# MuJoCo warning about the model: it is kept in the details, never failed.
+_PY_WARNING = re.compile(r"^\S+:\d+: \w*Warning: |^\s+warnings\.warn\(")
+
+
+def load(info: ModelInfo, probe_timeout: float = 120.0) -> MjLoaded:
+    """Parse and compile, capturing warnings of both steps (the URDF reader warns at parse).
+
+    The compile (and a first forward step) runs once in a child process first: MuJoCo aborts
+    or segfaults on some malformed inputs, which must become a failed ``mujoco.compile``."""
+    import warnings
 
     from sim_checks._capture import captured_fds
 
+    crash = probe_compile(info, probe_timeout)
+    if crash:
+        return MjLoaded(model=None, error=crash)
     msgs: list[str] = []
     printed: list[str] = []
     try:
-        with captured_fds() as printed, capture_warnings() as msgs:
-            if info.format == "urdf":
-                xml, injected, meshdir = urdf_for_mujoco(info.path)
-                spec = mujoco.MjSpec.from_string(xml)
-                # loading from a string: resolve meshes against the URDF's folder explicitly
-                spec.meshdir = str((info.path.parent / (meshdir or "")).resolve())
-            else:
-                injected = False
-                spec = mujoco.MjSpec.from_file(str(info.path))
+        with (
+            captured_fds() as printed,
+            capture_warnings() as msgs,
+            warnings.catch_warnings(record=True) as py_warnings,
+        ):
+            warnings.simplefilter("always")
+            spec, injected = compile_spec(info)
             model = spec.compile()
-        return MjLoaded(model=model, warnings=_dedup(msgs, printed), injected=injected)
+        loaded = MjLoaded(model=model, warnings=_dedup(msgs, printed), injected=injected)
     except Exception as e:  # noqa: BLE001
-        return MjLoaded(model=None, error=str(e).strip(), warnings=_dedup(msgs, printed))
+        loaded = MjLoaded(model=None, error=str(e).strip(), warnings=_dedup(msgs, printed))
+        py_warnings = []
+    loaded.python_warnings = [str(w.message) for w in py_warnings]
+    return loaded
+
+
+def probe_compile(info: ModelInfo, timeout: float) -> str | None:
+    """Compile and take one forward step in a child process; why it died, or None."""
+    import signal
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, mujoco\n"
+        "from sim_checks.model_info import read_model\n"
+        "from sim_checks.mujoco_checks import compile_spec\n"
+        "from pathlib import Path\n"
+        "pp = tuple(tuple(a.split('=', 1)) for a in sys.argv[2:])\n"
+        "info = read_model(Path(sys.argv[1]), pp)\n"
+        "try:\n"
+        "    m = compile_spec(info)[0].compile()\n"
+        "except Exception:\n"
+        "    sys.exit(0)\n"  # a compile error is reported by the in-process compile
+        "d = mujoco.MjData(m)\n"
+        "mujoco.mj_forward(m, d)\n"
+        "mujoco.mj_step(m, d)\n"
+    )
+    args = [f"{n}={d}" for n, d in info.package_paths]
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", code, str(info.path), *args],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        return f"MuJoCo did not compile it within {timeout:g} s (killed)"
+    if proc.returncode < 0:
+        try:
+            sig = signal.Signals(-proc.returncode).name
+        except ValueError:
+            sig = f"signal {-proc.returncode}"
+        return f"MuJoCo crashed ({sig}) compiling or stepping it; nothing else was run in MuJoCo"
+    if proc.returncode != 0:
+        tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or [""]
+        return f"MuJoCo's compile process failed (exit {proc.returncode}): {tail[0][:300]}"
+    return None
 
 
 def _dedup(msgs: list[str], printed: list[str]) -> list[str]:
-    lines = [ln.strip() for text in printed for ln in text.splitlines() if ln.strip()]
+    lines = [ln for text in printed for ln in text.splitlines() if ln.strip()]
+    lines = [ln.strip() for ln in lines if not _PY_WARNING.match(ln)]
     return list(dict.fromkeys(m.removeprefix("WARNING: ") for m in msgs + lines))
 
 
@@ -153,6 +244,7 @@ def check_compile(info: ModelInfo, loaded: MjLoaded) -> list[CheckResult]:
         ]
     m = loaded.model
     note = " (compiler discardvisual/fusestatic=false injected)" if loaded.injected else ""
+    py = {"python_warnings": loaded.python_warnings} if loaded.python_warnings else {}
     if loaded.warnings:
         return [
             CheckResult(
@@ -168,7 +260,7 @@ def check_compile(info: ModelInfo, loaded: MjLoaded) -> list[CheckResult]:
             name,
             PASS,
             f"compiled: {m.nbody} bodies, {m.njnt} joints, {m.ngeom} geoms{note}",
-            details={"nbody": m.nbody, "njnt": m.njnt, "ngeom": m.ngeom},
+            details={"nbody": m.nbody, "njnt": m.njnt, "ngeom": m.ngeom, **py},
         )
     ]
 
@@ -189,7 +281,9 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     for j in info.joints:
         if j.type == "fixed" or j.type not in want_type:
             continue
-        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+        jid = j.index if j.index is not None else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+        if jid >= m.njnt:
+            jid = -1
         if jid < 0:
             bad.append(
                 CheckResult(
@@ -281,7 +375,9 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     # masses and inertias
     moving = info.moving_links()
     for lk in info.links:
-        bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk.name)
+        bid = lk.index if lk.index is not None else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk.name)
+        if bid >= m.nbody:
+            bid = -1
         if bid < 0:
             if info.format == "urdf":
                 bad.append(
@@ -320,11 +416,26 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
                     )
                 )
         if info.format == "mjcf" and lk.name in moving:
-            bm = float(m.body_mass[bid])
-            if not bm > 0:
+            # a massless frame body (joints, sites or children, no geoms of its own) is how MJCF
+            # builds multi-DoF joints and mounts: what counts is the mass it moves
+            bm, sub = float(m.body_mass[bid]), float(m.body_subtreemass[bid])
+            if not sub > 0:
                 bad.append(
                     CheckResult(
-                        name, FAIL, f"moving body {lk.name!r} has mass {bm:g}", subject=lk.name
+                        name,
+                        FAIL,
+                        f"moving body {lk.name!r} and everything it carries have mass {sub:g}",
+                        subject=lk.name,
+                    )
+                )
+            elif not bm > 0 and lk.n_collision:
+                bad.append(
+                    CheckResult(
+                        name,
+                        WARN,
+                        f"moving body {lk.name!r} has collision geoms but mass {bm:g} (its "
+                        f"children carry {sub:g} kg); give its geoms a density or mass",
+                        subject=lk.name,
                     )
                 )
     n_j = len([j for j in info.joints if j.type != "fixed"])
@@ -335,13 +446,19 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     ]
 
 
-def fk_frames(m, samples: list[dict[str, float]], links: list[str]) -> list[dict[str, np.ndarray]]:
-    """Link frames relative to the root link, one dict per joint sample. [4, 4] each."""
+def fk_frames(
+    m, samples: list[dict[str, float]], links: list[str], root: str | None = None
+) -> list[dict[str, np.ndarray]]:
+    """Link frames relative to the root link, one dict per joint sample. [4, 4] each.
+
+    root: the root link's name; a URDF root link named ``world`` is MuJoCo's world body.
+    Default: the first body below the world."""
     import mujoco
 
     d = mujoco.MjData(m)
     bodies = {ln: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ln) for ln in links}
-    root = next((b for b in range(1, m.nbody) if m.body_parentid[b] == 0), 0)
+    rid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, root) if root else -1
+    root = rid if rid >= 0 else next((b for b in range(1, m.nbody) if m.body_parentid[b] == 0), 0)
     out = []
     for s in samples:
         d.qpos[:] = m.qpos0
@@ -379,13 +496,13 @@ def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], ob
     from sim_checks.mujoco_dynamics import check_reachability, check_stability
     from sim_checks.runner import timed_rules
 
-    loaded = load(info)
+    loaded = load(info, cfg.pybullet_timeout)
     results = timed_rules([("mujoco.compile", lambda: check_compile(info, loaded))], cfg)
     m = loaded.model
     rules = [
         ("mujoco.model_matches", lambda: check_model_matches(info, m, cfg.tolerances)),
         ("mujoco.rest_penetration", lambda: check_rest_penetration(m, cfg.tolerances)),
-        ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg.tolerances)),
+        ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg)),
         ("mujoco.reachability", lambda: _quiet(check_reachability, m, cfg.tolerances)),
         ("mujoco.stability", lambda: _quiet(check_stability, m, cfg)),
     ]

@@ -1,179 +1,168 @@
-"""MuJoCo contact geometry: no collision-geom pair of bodies that move relative to each other may
-overlap deeper than a tolerance, at rest or with joints at their limits."""
+"""MuJoCo contact geometry, read from MuJoCo's own collision pipeline.
+
+Contacts come from ``mj_fwdPosition`` (broad phase, contype/conaffinity, ``<exclude>``, the
+parent-child filter, ``<flag contact="disable"/>``, explicit ``<pair>``s), so a pair MuJoCo
+never collides is never reported. Only self-collision counts: contacts between two bodies of
+one kinematic tree (the same root body below the world). The floor, a table or a free object
+touching the model are its environment, listed in the details but never failed.
+
+At rest, a self-collision deeper than the tolerance fails. At a joint limit, what counts is
+what the motion adds: a pair that overlaps at the limit by more than the tolerance beyond its
+overlap at rest (a rest overlap is reported once, by the rest rule).
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
-from sim_checks.config import Tolerances
+from sim_checks.config import CheckConfig, Tolerances
 from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
-from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
+from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
-DISTMAX = 0.01  # m; pairs farther apart than this are not measured exactly
-
-
-def collision_pairs(m) -> list[tuple[int, int, bool]]:
-    """(g1, g2, collides) for collision geoms of bodies that can move relative to each other.
-
-    Kept: both geoms have contype or conaffinity set, different weld groups, not in an
-    <exclude>. ``collides`` says whether contype/conaffinity let MuJoCo collide them; an overlap
-    between geoms that MuJoCo keeps apart by bitmask is a warning (other simulators collide
-    them). Parent and child stay in even where MuJoCo's parent filter would drop them: MuJoCo
-    skips that filter for a parent welded to the world (the usual fixed base), so hulls that
-    overlap there jam the joint, and elsewhere they are a modelling error all the same.
-    """
-    excl = {int(s) for s in m.exclude_signature} if m.nexclude else set()
-    coll = [g for g in range(m.ngeom) if m.geom_contype[g] or m.geom_conaffinity[g]]
-    out = []
-    for i, g1 in enumerate(coll):
-        b1 = int(m.geom_bodyid[g1])
-        for g2 in coll[i + 1 :]:
-            b2 = int(m.geom_bodyid[g2])
-            if m.body_weldid[b1] == m.body_weldid[b2]:
-                continue
-            lo, hi = min(b1, b2), max(b1, b2)
-            if ((lo << 16) + hi) in excl or ((hi << 16) + lo) in excl:
-                continue
-            collides = bool(
-                (m.geom_contype[g1] & m.geom_conaffinity[g2])
-                or (m.geom_contype[g2] & m.geom_conaffinity[g1])
-            )
-            out.append((g1, g2, collides))
-    return out
+Pair = tuple[int, int]
 
 
-def overlaps(m, d, pairs) -> list[tuple[float, int, int, bool]]:
-    """[(depth, g1, g2, collides)] for pairs closer than 0 (depth > 0 = overlap), deepest first."""
-    import mujoco
+def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, float]]:
+    """({(g1, g2): depth} of self-collisions, same for environment contacts) at joint values q.
 
-    out = []
-    ft = np.zeros(6)
-    for g1, g2, collides in pairs:
-        r1, r2 = m.geom_rbound[g1], m.geom_rbound[g2]
-        if (
-            r1 > 0
-            and r2 > 0
-            and np.linalg.norm(d.geom_xpos[g1] - d.geom_xpos[g2]) > r1 + r2 + DISTMAX
-        ):
-            continue
-        dist = mujoco.mj_geomDistance(m, d, g1, g2, DISTMAX, ft)
-        if dist < 0:
-            out.append((-float(dist), g1, g2, collides))
-    out.sort(reverse=True)
-    return out
-
-
-def _at_pose(m, d, q: np.ndarray) -> None:
+    Depth > 0 is overlap (MuJoCo's contact distance, negated); the deepest contact of a pair
+    is kept. d is overwritten."""
     import mujoco
 
     d.qpos[:] = q
     d.qvel[:] = 0
-    mujoco.mj_kinematics(m, d)
+    mujoco.mj_fwdPosition(m, d)
+    own: dict[Pair, float] = {}
+    env: dict[Pair, float] = {}
+    root = m.body_rootid
+    for c in d.contact[: d.ncon]:
+        if c.dist >= 0:
+            continue
+        g1, g2 = sorted((int(c.geom1), int(c.geom2)))
+        if g1 < 0:  # flex contacts carry no geom
+            continue
+        b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+        same_tree = root[b1] == root[b2] and root[b1] != 0
+        box = own if same_tree else env
+        box[(g1, g2)] = max(box.get((g1, g2), 0.0), -float(c.dist))
+    return own, env
 
 
-def _pose_result(m, d, pairs, q, tol: float, name: str, subject: str, where: str) -> CheckResult:
-    _at_pose(m, d, q)
-    ov = overlaps(m, d, pairs)
-    deep = [o for o in ov if o[0] > tol and o[3]]
-    masked = [o for o in ov if o[0] > tol and not o[3]]
-    resting = [o for o in ov if o[0] <= tol]
+def contacts_disabled(m) -> bool:
+    import mujoco
 
-    def rows(items):
-        return [[geom_label(m, a), geom_label(m, b), round(dep, 6)] for dep, a, b, _ in items[:10]]
+    return bool(m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_CONTACT))
 
-    det = {
-        "pose": where,
-        "pairs_checked": len(pairs),
-        "resting_contacts": rows(resting),
-        "penetrations": rows(deep),
-        "masked_overlaps": rows(masked),
-    }
-    if deep:
-        dep, a, b, _ = deep[0]
-        return CheckResult(
-            name,
-            FAIL,
-            f"{where}: {geom_label(m, a)} penetrates {geom_label(m, b)} by {dep * 1000:.2f} mm "
-            f"(> {tol * 1000:.2f} mm){'' if len(deep) == 1 else f'; {len(deep)} pairs in all'}",
-            subject=subject,
-            details=det,
-        )
-    if masked:
-        dep, a, b, _ = masked[0]
-        return CheckResult(
-            name,
-            WARN,
-            f"{where}: {geom_label(m, a)} overlaps {geom_label(m, b)} by {dep * 1000:.2f} mm; contype/conaffinity "
-            "keep MuJoCo from colliding them, other simulators will",
-            subject=subject,
-            details=det,
-        )
-    rest = f"; {len(resting)} resting contacts (<= {tol * 1000:.2f} mm)" if resting else ""
-    return CheckResult(
-        name,
-        PASS,
-        f"{where}: no penetration among {len(pairs)} collision-geom pairs{rest}",
-        subject=subject,
-        details=det,
-    )
+
+def _rows(m, depths: dict[Pair, float], limit: int = 10) -> list:
+    items = sorted(depths.items(), key=lambda kv: -kv[1])[:limit]
+    return [[geom_label(m, a), geom_label(m, b), round(dep, 6)] for (a, b), dep in items]
 
 
 def check_rest_penetration(m, tol: Tolerances) -> list[CheckResult]:
     import mujoco
 
+    name = "mujoco.rest_penetration"
+    if contacts_disabled(m):
+        return [CheckResult(name, PASS, 'contacts are disabled (<flag contact="disable"/>)')]
     d = mujoco.MjData(m)
-    pairs = collision_pairs(m)
-    r = _pose_result(
-        m, d, pairs, rest_qpos(m), tol.penetration, "mujoco.rest_penetration", "", "rest pose"
-    )
-    return [r]
+    own, env = contact_depths(m, d, rest_qpos(m))
+    deep = {p: v for p, v in own.items() if v > tol.penetration}
+    det = {
+        "pose": "rest pose",
+        "penetrations": _rows(m, deep),
+        "resting_contacts": _rows(m, {p: v for p, v in own.items() if p not in deep}),
+        "environment_contacts": _rows(m, env),
+    }
+    if deep:
+        (a, b), dep = max(deep.items(), key=lambda kv: kv[1])
+        more = "" if len(deep) == 1 else f"; {len(deep)} pairs in all"
+        return [
+            CheckResult(
+                name,
+                FAIL,
+                f"rest pose: {geom_label(m, a)} penetrates {geom_label(m, b)} by "
+                f"{dep * 1000:.2f} mm (> {tol.penetration * 1000:.2f} mm){more}",
+                details=det,
+            )
+        ]
+    n_rest = len(own)
+    rest = f"; {n_rest} resting contacts (<= {tol.penetration * 1000:.2f} mm)" if n_rest else ""
+    envs = f"; {len(env)} contacts with the environment not judged" if env else ""
+    return [CheckResult(name, PASS, f"rest pose: no self-penetration{rest}{envs}", details=det)]
 
 
-def check_limit_penetration(m, tol: Tolerances) -> list[CheckResult]:
-    import mujoco
-
-    name = "mujoco.limit_penetration"
-    d = mujoco.MjData(m)
-    pairs = collision_pairs(m)
+def limit_poses(m) -> list[tuple[str, str, np.ndarray]]:
+    """(subject, description, qpos): each limited hinge/slide at each limit, others at rest."""
     q0 = rest_qpos(m)
-    limited = [j for j in movable_joints(m) if m.jnt_limited[j]]
-    out: list[CheckResult] = []
-    for j in limited:
+    out = []
+    for j in movable_joints(m):
+        if not m.jnt_limited[j]:
+            continue
         jn = _name(m, "joint", j)
         for side, val in (("lower", m.jnt_range[j, 0]), ("upper", m.jnt_range[j, 1])):
             q = q0.copy()
             q[m.jnt_qposadr[j]] = val
-            r = _pose_result(
-                m, d, pairs, q, tol.penetration, name, jn, f"joint {jn!r} at {side} limit {val:g}"
-            )
-            out.append(r)
+            out.append((jn, f"joint {jn!r} at {side} limit {val:g}", q))
+    return out
+
+
+def check_limit_penetration(m, cfg: CheckConfig) -> list[CheckResult]:
+    """Each limited joint at each limit (others at rest) must not add an overlap deeper than
+    the tolerance. All joints at their lower (upper) limits at once is a house rule: parts
+    that open together must not collide (a door and a drawer), which independent joint
+    ranges of a humanoid do not promise; it warns, and fails under --strict."""
+    import mujoco
+
+    name = "mujoco.limit_penetration"
+    tol = cfg.tolerances.penetration
+    limited = [j for j in movable_joints(m) if m.jnt_limited[j]]
+    if not limited:
+        return [CheckResult(name, SKIP, "no limited hinge/slide joints")]
+    if contacts_disabled(m):
+        return [CheckResult(name, PASS, 'contacts are disabled (<flag contact="disable"/>)')]
+    d = mujoco.MjData(m)
+    q0 = rest_qpos(m)
+    rest, _ = contact_depths(m, d, q0)
+    poses = [(subj, where, q, FAIL) for subj, where, q in limit_poses(m)]
     if len(limited) > 1:
         for side, k in (("lower", 0), ("upper", 1)):
             q = q0.copy()
             for j in limited:
                 q[m.jnt_qposadr[j]] = m.jnt_range[j, k]
-            out.append(
-                _pose_result(
-                    m,
-                    d,
-                    pairs,
-                    q,
-                    tol.penetration,
-                    name,
-                    f"all@{side}",
-                    f"all joints at {side} limits",
-                )
+            poses.append((f"all@{side}", f"all joints at {side} limits", q, cfg.opinion))
+    out: list[CheckResult] = []
+    for subj, where, q, status in poses:
+        own, env = contact_depths(m, d, q)
+        added = {p: v for p, v in own.items() if v > tol and v > rest.get(p, 0.0) + tol}
+        if not added:
+            continue
+        (a, b), dep = max(added.items(), key=lambda kv: kv[1])
+        at_rest = rest.get((a, b), 0.0)
+        was = f" ({at_rest * 1000:.2f} mm at rest)" if at_rest > 0 else ""
+        more = "" if len(added) == 1 else f"; {len(added)} pairs in all"
+        out.append(
+            CheckResult(
+                name,
+                status,
+                f"{where}: {geom_label(m, a)} penetrates {geom_label(m, b)} by "
+                f"{dep * 1000:.2f} mm{was} (> {tol * 1000:.2f} mm){more}",
+                subject=subj,
+                details={
+                    "pose": where,
+                    "penetrations": _rows(m, added),
+                    "environment_contacts": _rows(m, env),
+                },
             )
-    if not limited:
-        return [CheckResult(name, SKIP, "no limited hinge/slide joints")]
-    fails = [r for r in out if r.status in (FAIL, WARN)]
-    if fails:
-        return fails
+        )
+    if out:
+        return out
     return [
         CheckResult(
             name,
             PASS,
-            f"{len(out)} limit poses: no penetration deeper than {tol.penetration * 1000:.2f} mm",
-            details={"poses": [r.details.get("pose") for r in out]},
+            f"{len(poses)} limit poses: no self-penetration deeper than {tol * 1000:.2f} mm "
+            "beyond the rest pose's",
+            details={"poses": [p[1] for p in poses]},
         )
     ]

@@ -57,125 +57,181 @@ def _passive_load(m, j: int, speed: float) -> float:
 
 def push_force(m, d, j: int, travel: float) -> tuple[float, float]:
     """(force, seconds): a constant generalized force that moves joint j over `travel` in about
-    `seconds`, with damping, friction loss and springs compensated; d must be forwarded.
-    Scales the random forces of the stability run."""
+    `seconds`, from the joint's inertia alone (no damping or spring scaling: those can be
+    orders of magnitude above what the model's own actuators deliver); d must be forwarded.
+    Scales the random forces of the stability run on unactuated joints."""
     vcap = PUSH_SPEED[_kind(m, j)]
     t = max(0.5, 2.0 * travel / vcap)
     acc = 2.0 * travel / t**2
     mii = _joint_mass(m, d, m.jnt_dofadr[j])
-    return 1.5 * mii * acc + _passive_load(m, j, vcap), t
+    return 1.5 * mii * acc, t
+
+
+def soft_limit_dent(m, j: int, speed: float, accel: float) -> float:
+    """How far past its limit joint j goes when it hits the limit at `speed` and is then
+    pushed on with `accel` (per unit joint inertia), from the limit's own solref/solimp.
+
+    MuJoCo's limit is a soft constraint: past the limit by r the joint obeys
+    r'' = (1 - d) a0 - d (b r' + k r), with impedance d from solimp and stiffness k, damping b
+    from solref (``timeconst, dampratio`` or, negative, ``-stiffness, -damping``). That
+    equation is integrated here (the softest impedance, dmin), plus one time step of travel
+    (the limit engages only at the step after it is crossed)."""
+    tc, dr = (float(x) for x in m.jnt_solref[j][:2])
+    dmin, dmax = (float(np.clip(x, 1e-4, 0.9999)) for x in m.jnt_solimp[j][:2])
+    dt = float(m.opt.timestep)
+    if tc > 0:
+        tc = max(tc, 2.0 * dt)  # MuJoCo's refsafe: time constants below 2 steps are raised
+        k = 1.0 / (dmax**2 * tc**2 * dr**2)
+        b = 2.0 / (dmax * tc)
+    else:
+        k, b = -tc / dmax**2, -dr / dmax
+    imp = min(dmin, dmax)
+    h = min(dt, 0.05 / max(math.sqrt(max(imp * k, 1e-12)), 1e-6), 1e-3)
+    r, v, peak = 0.0, float(speed), 0.0
+    for _ in range(int(2.0 / h)):
+        a = (1.0 - imp) * accel - imp * (b * v + k * r)
+        v += h * a
+        r += h * v
+        peak = max(peak, r)
+        if v <= 0 and r < peak:
+            break
+    return peak + speed * dt + float(m.jnt_margin[j])
+
+
+def _push_setup(m, d, joints, signs, q0):
+    """Per-joint servo constants (arrays over `joints`) at the rest pose."""
+    mujoco_forward(m, d, q0)
+    dofs = np.array([m.jnt_dofadr[j] for j in joints])
+    adrs = np.array([m.jnt_qposadr[j] for j in joints])
+    vcap = np.array([PUSH_SPEED[_kind(m, j)] for j in joints])
+    mii = np.array([_joint_mass(m, d, int(dof)) for dof in dofs])
+    load = np.array([_passive_load(m, j, vcap[i]) for i, j in enumerate(joints)])
+    fmax = mii * np.array([PUSH_ACCEL[_kind(m, j)] for j in joints]) + load
+    targets = np.array([m.jnt_range[j, 0 if s < 0 else 1] for j, s in zip(joints, signs)])
+    return dofs, adrs, vcap, mii, load, fmax, targets
+
+
+def mujoco_forward(m, d, q0) -> None:
+    import mujoco
+
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = q0
+    mujoco.mj_forward(m, d)
+
+
+def _push(m, d, joints: list[int], signs: np.ndarray, q0, reach_tol) -> dict:
+    """Push every joint in `joints` toward its limit (sign -1 lower, +1 upper) at once with a
+    capped velocity servo; per joint: final value, overshoot past the limit, finite."""
+    import mujoco
+
+    dofs, adrs, vcap, mii, load, fmax, targets = _push_setup(m, d, joints, signs, q0)
+    rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in joints])
+    travel = np.maximum(np.abs(targets - d.qpos[adrs]), 0.25 * rng)
+    n_steps = math.ceil(float(np.max(2.0 * travel / vcap) + 1.5) / m.opt.timestep)
+    overshoot = np.full(len(joints), -np.inf)
+    settled = 0
+    finite = True
+    for _ in range(n_steps):
+        v_toward = signs * d.qvel[dofs]
+        force = np.clip(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0, fmax)
+        d.qfrc_applied[:] = 0
+        d.qfrc_applied[dofs] = signs * force
+        mujoco.mj_step(m, d)
+        q = d.qpos[adrs]
+        if not np.all(np.isfinite(q)):
+            finite = False
+            break
+        overshoot = np.maximum(overshoot, signs * (q - targets))
+        # resting past the limit is the soft limit's dent, judged by the overshoot
+        near = np.all(np.abs(d.qvel[dofs]) < 1e-3) and np.all(signs * (targets - q) <= reach_tol)
+        settled = settled + 1 if near else 0
+        if settled * m.opt.timestep > 0.2:
+            break
+    return {
+        "final": d.qpos[adrs].copy(),
+        "overshoot": np.maximum(overshoot, 0.0),
+        "finite": finite,
+        "targets": targets,
+        "fmax": fmax,
+        "mii": mii,
+    }
 
 
 def check_reachability(m, tol: Tolerances) -> list[CheckResult]:
-    """Gravity off; a force toward each limit (capped velocity servo) must reach it and never
-    pass it."""
+    """Gravity, actuators and equality constraints off (a position servo, a mocap weld or a
+    coupling would hold the joint; that is the controller's business, not the joint's); a
+    capped push toward each limit must reach it and never pass it by more than the limit's
+    own softness allows.
+
+    All limited joints are pushed at once (toward their lower limits, then their upper
+    ones); a joint that misses there is pushed again alone, so a neighbour in the way is not
+    blamed on it. Only the model's own trees collide: geoms of the world body and of trees
+    without a limited joint (the floor, a table, free objects) are off during the pushes."""
     import mujoco
 
     name = "mujoco.reachability"
     limited = [j for j in movable_joints(m) if m.jnt_limited[j]]
     if not limited:
         return [CheckResult(name, SKIP, "no limited hinge/slide joints")]
-    gravity = m.opt.gravity.copy()
+    saved = (
+        m.opt.gravity.copy(),
+        int(m.opt.disableflags),
+        m.geom_contype.copy(),
+        m.geom_conaffinity.copy(),
+    )
     m.opt.gravity[:] = 0
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION) | int(
+        mujoco.mjtDisableBit.mjDSBL_EQUALITY
+    )
+    trees = {int(m.body_rootid[m.jnt_bodyid[j]]) for j in limited}
+    env = np.array([int(m.body_rootid[b]) not in trees for b in m.geom_bodyid], dtype=bool)
+    m.geom_contype[env] = 0
+    m.geom_conaffinity[env] = 0
     d = mujoco.MjData(m)
     out: list[CheckResult] = []
     summary = []
     try:
         q0 = rest_qpos(m)
-        for j in limited:
-            jn = _name(m, "joint", j)
-            adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
-            lo, hi = m.jnt_range[j]
-            rng = hi - lo
-            reach_tol = max(tol.reach_abs, tol.reach_frac * rng)
-            over_tol = max(tol.overshoot_abs, tol.overshoot_frac * rng)
-            for side, target, sign in (("lower", lo, -1.0), ("upper", hi, 1.0)):
-                mujoco.mj_resetData(m, d)
-                d.qpos[:] = q0
-                mujoco.mj_forward(m, d)
-                kind = _kind(m, j)
-                vcap = PUSH_SPEED[kind]
-                mii = _joint_mass(m, d, dof)
-                load = _passive_load(m, j, vcap)
-                fmax = mii * PUSH_ACCEL[kind] + load
-                travel = max(abs(target - d.qpos[adr]), 0.25 * rng)
-                n_steps = math.ceil((2.0 * travel / vcap + 1.5) / m.opt.timestep)
-                overshoot = -np.inf
-                settled = 0
-                for _ in range(n_steps):
-                    v_toward = sign * float(d.qvel[dof])
-                    force = float(
-                        np.clip(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0, fmax)
-                    )
-                    d.qfrc_applied[:] = 0
-                    d.qfrc_applied[dof] = sign * force
-                    mujoco.mj_step(m, d)
-                    q = float(d.qpos[adr])
-                    if not math.isfinite(q):
-                        break
-                    overshoot = max(overshoot, sign * (q - target))
-                    near = abs(d.qvel[dof]) < 1e-3 and abs(q - target) <= reach_tol
-                    settled = settled + 1 if near else 0
-                    if settled * m.opt.timestep > 0.2:
-                        break
-                q = float(d.qpos[adr])
-                det = {
-                    "target": float(target),
-                    "final": q,
-                    "overshoot": float(max(overshoot, 0.0)),
-                    "max_force": fmax,
-                    "reach_tol": reach_tol,
-                    "overshoot_tol": over_tol,
-                }
-                if not math.isfinite(q):
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: state became non-finite while pushed to its "
-                            f"{side} limit",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
-                elif overshoot > over_tol:
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: pushed toward its {side} limit {target:g} it passed it by {overshoot:.4g} "
-                            f"(> {over_tol:.3g}); the limit does not hold",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
-                elif abs(q - target) > reach_tol:
-                    mujoco.mj_forward(m, d)
-                    body = m.jnt_bodyid[j]
-                    hits = sorted(
+        rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in limited])
+        reach_tol = np.maximum(tol.reach_abs, tol.reach_frac * rng) + np.array(
+            [float(m.jnt_margin[j]) for j in limited]
+        )
+        for side, sign in (("lower", -1.0), ("upper", 1.0)):
+            signs = np.full(len(limited), sign)
+            res = _push(m, d, limited, signs, q0, reach_tol)
+            for i, j in enumerate(limited):
+                over_tol = max(
+                    tol.overshoot_abs,
+                    tol.overshoot_frac * rng[i],
+                    1.5 * soft_limit_dent(m, j, PUSH_SPEED[_kind(m, j)],
+                                          res["fmax"][i] / max(res["mii"][i], 1e-12)),
+                )
+                r = {k: (v[i] if isinstance(v, np.ndarray) else v) for k, v in res.items()}
+                short = sign * (r["targets"] - r["final"])
+                ok = r["finite"] and r["overshoot"] <= over_tol and short <= reach_tol[i]
+                if not ok and len(limited) > 1:  # alone, so a neighbour is not blamed on it
+                    alone = _push(m, d, [j], np.array([sign]), q0, reach_tol[i : i + 1])
+                    r = {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in alone.items()}
+                verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
+                if verdict is None:
+                    summary.append(
                         {
-                            f"{geom_label(m, c.geom1)} / {geom_label(m, c.geom2)}"
-                            for c in d.contact[: d.ncon]
-                            if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+                            "joint": _name(m, "joint", j),
+                            "side": side,
+                            "target": float(r["targets"]),
+                            "final": float(r["final"]),
+                            "overshoot": float(r["overshoot"]),
+                            "reach_tol": float(reach_tol[i]),
+                            "overshoot_tol": float(over_tol),
                         }
                     )
-                    det["contacts"] = hits[:5]
-                    why = f"; blocked by contact {hits[0]}" if hits else ""
-                    how = "past it" if sign * (q - target) > 0 else "short"
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: pushed toward its {side} limit {target:g} it stopped at {q:.4g} "
-                            f"({abs(q - target):.3g} {how}, tol {reach_tol:.3g}){why}",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
                 else:
-                    summary.append({"joint": jn, "side": side, **det})
+                    out.append(verdict)
     finally:
-        m.opt.gravity[:] = gravity
+        m.opt.gravity[:] = saved[0]
+        m.opt.disableflags = saved[1]
+        m.geom_contype[:] = saved[2]
+        m.geom_conaffinity[:] = saved[3]
     return out or [
         CheckResult(
             name,
@@ -186,35 +242,133 @@ def check_reachability(m, tol: Tolerances) -> list[CheckResult]:
     ]
 
 
+def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
+    import mujoco
+
+    jn = _name(m, "joint", j)
+    sign = -1.0 if side == "lower" else 1.0
+    target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
+    det = {
+        "target": target,
+        "final": q,
+        "overshoot": overshoot,
+        "max_force": float(r["fmax"]),
+        "reach_tol": float(reach_tol),
+        "overshoot_tol": float(over_tol),
+    }
+    if not r["finite"] or not math.isfinite(q):
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: state became non-finite while pushed to its {side} limit",
+            subject=jn,
+            details=det,
+        )
+    if overshoot > over_tol:
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: pushed toward its {side} limit {target:g} it passed it by "
+            f"{overshoot:.4g} (> {over_tol:.3g}, the limit's softness included); the limit "
+            "does not hold",
+            subject=jn,
+            details=det,
+        )
+    if sign * (target - q) > reach_tol:  # short of it (past it is the overshoot's business)
+        mujoco.mj_forward(m, d)
+        body = m.jnt_bodyid[j]
+        hits = sorted(
+            {
+                f"{geom_label(m, c.geom1)} / {geom_label(m, c.geom2)}"
+                for c in d.contact[: d.ncon]
+                if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+            }
+        )
+        det["contacts"] = hits[:5]
+        why = f"; blocked by contact {hits[0]}" if hits else ""
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: pushed toward its {side} limit {target:g} it stopped at {q:.4g} "
+            f"({abs(q - target):.3g} short, tol {reach_tol:.3g}){why}",
+            subject=jn,
+            details=det,
+        )
+    return None
+
+
+def _actuation_plan(m, d):
+    """(ctrl_lo, ctrl_hi, force_scale): random controls within each actuator's own range, and
+    random joint forces, from inertia alone, only on hinges/slides that no actuator drives and
+    that do not move a whole tree (an unactuated root stays passive)."""
+    import mujoco
+
+    lo = np.full(m.nu, -1.0)
+    hi = np.full(m.nu, 1.0)
+    driven: set[int] = set()
+    for a in range(m.nu):
+        if m.actuator_ctrllimited[a]:
+            lo[a], hi[a] = m.actuator_ctrlrange[a]
+        trn = int(m.actuator_trntype[a])
+        if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
+            j = int(m.actuator_trnid[a, 0])
+            driven.add(j)
+            servo = m.actuator_biastype[a] == int(mujoco.mjtBias.mjBIAS_AFFINE) and (
+                m.actuator_biasprm[a, 1] < 0
+            )
+            if servo and not m.actuator_ctrllimited[a] and m.jnt_limited[j]:
+                lo[a], hi[a] = m.jnt_range[j]  # a position servo's target: the joint's range
+    scale = np.zeros(m.nv)
+    for j in movable_joints(m):
+        body = int(m.jnt_bodyid[j])
+        if j in driven or m.body_parentid[body] == 0:
+            continue
+        travel = (m.jnt_range[j, 1] - m.jnt_range[j, 0]) if m.jnt_limited[j] else 1.0
+        scale[m.jnt_dofadr[j]] = NOISE_GAIN * push_force(m, d, j, travel)[0]
+    return lo, hi, scale
+
+
+def _servo_actuators(m) -> list[int]:
+    """Actuators with a position-like bias (a servo's spring): off in the passive phase, since
+    MuJoCo's energy does not count the energy stored in them."""
+    import mujoco
+
+    return [
+        a
+        for a in range(m.nu)
+        if m.actuator_biastype[a] == int(mujoco.mjtBias.mjBIAS_AFFINE)
+        and m.actuator_biasprm[a, 1] < 0
+    ]
+
+
 def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
-    """Gravity on, seeded random joint forces for cfg.duration s, then 1 s passive."""
+    """Gravity on, seeded random actuation for cfg.duration s, then 1 s passive.
+
+    Actuation is the model's own: each actuator's control drawn within its range; joints no
+    actuator drives get random forces scaled from their inertia; an unactuated root is left
+    alone. Only bodies welded to the world count as a base that must not move: a floating or
+    sliding root (a hopper, a cart) is free by design."""
     import mujoco
 
     name = "mujoco.stability"
     tol = cfg.tolerances
     flags = m.opt.enableflags
     m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    servos = _servo_actuators(m)
+    saved_prm = (m.actuator_gainprm[servos].copy(), m.actuator_biasprm[servos].copy())
     d = mujoco.MjData(m)
     try:
         rng = np.random.default_rng(cfg.seed)
         d.qpos[:] = rest_qpos(m)
         mujoco.mj_forward(m, d)
-        scale = np.zeros(m.nv)
-        for j in movable_joints(m):
-            travel = (m.jnt_range[j, 1] - m.jnt_range[j, 0]) if m.jnt_limited[j] else 1.0
-            scale[m.jnt_dofadr[j]] = NOISE_GAIN * push_force(m, d, j, travel)[0]
-        free = int(mujoco.mjtJoint.mjJNT_FREE)
-        all_roots = [b for b in range(1, m.nbody) if m.body_parentid[b] == 0]
-        floating = [
-            b
-            for b in all_roots
-            if any(
-                int(m.jnt_type[j]) == free
-                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])
-            )
+        ctrl_lo, ctrl_hi, scale = _actuation_plan(m, d)
+        # mocap bodies are moved by the user, not the physics: neither base nor floating
+        all_roots = [
+            b for b in range(1, m.nbody) if m.body_parentid[b] == 0 and m.body_mocapid[b] < 0
         ]
-        roots = [b for b in all_roots if b not in floating]
-        x0 = d.xpos[roots].copy() if roots else np.zeros((0, 3))
+        fixed = [b for b in all_roots if m.body_weldid[b] == 0]
+        free_roots = [b for b in all_roots if m.body_weldid[b] != 0]
+        x0 = d.xpos[fixed].copy() if fixed else np.zeros((0, 3))
         dt = m.opt.timestep
         n_act = round(cfg.duration / dt)
         n_pas = round(PASSIVE_SECONDS / dt)
@@ -228,21 +382,27 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             if k < n_act:
                 if k % hold == 0:
                     noise = rng.uniform(-1.0, 1.0, m.nv) * scale
+                    if m.nu:
+                        d.ctrl[:] = rng.uniform(ctrl_lo, ctrl_hi)
                 d.qfrc_applied[:] = noise
-            else:
+            elif k == n_act:
                 d.qfrc_applied[:] = 0
+                d.ctrl[:] = np.clip(0.0, ctrl_lo, ctrl_hi)
+                if servos:
+                    m.actuator_gainprm[servos] = 0
+                    m.actuator_biasprm[servos] = 0
+                mujoco.mj_forward(m, d)
+                e_pas0 = float(d.energy[0] + d.energy[1])
             mujoco.mj_step(m, d)
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 bad_state_at = k * dt
                 break
             if m.nv:
                 vmax = max(vmax, float(np.max(np.abs(d.qvel))))
-            if roots:
-                drift = max(drift, float(np.max(np.linalg.norm(d.xpos[roots] - x0, axis=1))))
+            if fixed:
+                drift = max(drift, float(np.max(np.linalg.norm(d.xpos[fixed] - x0, axis=1))))
             pe, ke = float(d.energy[0]), float(d.energy[1])
             ke_max, pe_min, pe_max = max(ke_max, ke), min(pe_min, pe), max(pe_max, pe)
-            if k == n_act:
-                e_pas0 = pe + ke
         e_end = float(d.energy[0] + d.energy[1])
         warns = {
             mujoco.mjtWarning(i).name: int(d.warning[i].number)
@@ -260,7 +420,9 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             "energy_end": e_end,
             "energy_scale": e_scale,
             "warnings": warns,
-            "floating_roots": [_name(m, "body", b) for b in floating],
+            "floating_roots": [_name(m, "body", b) for b in free_roots],
+            "actuators": int(m.nu),
+            "forced_joints": int(np.count_nonzero(scale)),
         }
         out: list[CheckResult] = []
         if warns:
@@ -291,7 +453,11 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
         # Soft limits and contacts may hold up to `penetration` of overlap; settling out of it
         # releases at most (moving mass) * g * penetration. Growth within that is not divergence.
         moving = [b for b in range(1, m.nbody) if m.body_weldid[b] != 0]
-        settle = float(m.body_mass[moving].sum()) * float(np.linalg.norm(m.opt.gravity)) * tol.penetration
+        settle = (
+            float(m.body_mass[moving].sum())
+            * float(np.linalg.norm(m.opt.gravity))
+            * tol.penetration
+        )
         det["energy_settle_allowance"] = settle
         if growth > tol.energy_growth * e_scale + settle + 1e-6:
             out.append(
@@ -309,20 +475,28 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
                 CheckResult(
                     name,
                     FAIL,
-                    f"the base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
-                    subject=_name(m, "body", roots[0]) if roots else "",
+                    f"the fixed base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
+                    subject=_name(m, "body", fixed[0]) if fixed else "",
                     details=det,
                 )
             )
+        how = (
+            f"{m.nu} actuators within their ranges" if m.nu else "inertia-scaled joint forces"
+        )
+        base = (
+            f"{len(free_roots)} floating/sliding roots left free" if free_roots else "base still"
+        )
         return out or [
             CheckResult(
                 name,
                 PASS,
-                f"{cfg.duration:g} s random actuation + {PASSIVE_SECONDS:g} s passive: no "
-                f"warnings, max speed {vmax:.3g}, energy change {growth:+.2g} J, "
-                + ("floating base not held (drift not checked)" if floating else "base still"),
+                f"{cfg.duration:g} s random actuation ({how}) + {PASSIVE_SECONDS:g} s passive: "
+                f"no warnings, max speed {vmax:.3g}, energy change {growth:+.2g} J, {base}",
                 details=det,
             )
         ]
     finally:
         m.opt.enableflags = flags
+        if servos:
+            m.actuator_gainprm[servos] = saved_prm[0]
+            m.actuator_biasprm[servos] = saved_prm[1]

@@ -41,17 +41,43 @@ BENIGN_NO_INERTIAL = "No inertial data for link"
 PB_TYPES = {0: "revolute", 1: "prismatic", 2: "spherical", 3: "planar", 4: "fixed"}
 
 
-def run_worker(urdf: Path, fk_samples: list[dict[str, float]], cfg: CheckConfig) -> dict:
+def loadable_urdf(info: ModelInfo, folder: Path) -> Path:
+    """The URDF to hand a loader: the file itself, or, when it needs the lenient prelude or has
+    mesh URIs/absolute paths, a repaired copy in `folder` with every mesh path made absolute
+    (resolved as the static rules resolve them)."""
+    from lxml import etree
+
+    from sim_checks.model_info import is_uri, parse_xml, resolve_mesh
+
+    needs = bool(info.xml_notes) or any(
+        is_uri(mr.filename) for lk in info.links for mr in lk.meshes
+    )
+    if not needs:
+        return info.path
+    root = parse_xml(info.path).getroot()
+    for m in root.iter("mesh"):
+        p = resolve_mesh(info.path.parent, m.get("filename", ""), info.package_paths)
+        if p is not None:
+            m.set("filename", str(p))
+    out = folder / info.path.name
+    out.write_bytes(etree.tostring(root, xml_declaration=True, encoding="utf-8"))
+    return out
+
+
+def run_worker(info: ModelInfo, fk_samples: list[dict[str, float]], cfg: CheckConfig) -> dict:
     """Run the worker; returns {stage: data} plus '_crash' / '_stdout' keys."""
+    tol = cfg.tolerances
     with tempfile.TemporaryDirectory(prefix="sim_checks_pb_") as tmp:
         req = Path(tmp) / "request.json"
         out = Path(tmp) / "out.jsonl"
         req.write_text(
             json.dumps(
                 {
-                    "urdf": str(Path(urdf).resolve()),
+                    "urdf": str(loadable_urdf(info, Path(tmp)).resolve()),
                     "fk_samples": fk_samples,
                     "passive_seconds": min(2.0, max(0.5, cfg.duration)),
+                    "reach_frac": tol.pybullet_reach,
+                    "reach_abs": tol.reach_abs,
                 }
             )
         )
@@ -142,8 +168,25 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
     if not crashed_here("pybullet.load"):
         text = data.get("load", {}).get("output", "")
         static_links = {lk.name for lk in info.links} - info.moving_links()
+        # a moving link without <inertial> is a house rule (static.inertial says so); PyBullet's
+        # note that it assumes 1 kg for it follows the same severity
+        no_inertial = {lk.name for lk in info.links if lk.mass is None}
         warnings, benign = _warnings(text, static_links)
-        if warnings:
+        assumed = [w for w in warnings if BENIGN_NO_INERTIAL in w
+                   and w.rsplit("(", 1)[-1].rstrip(")") in no_inertial]
+        warnings = [w for w in warnings if w not in assumed]
+        if assumed and not warnings:
+            out.append(
+                CheckResult(
+                    "pybullet.load",
+                    cfg.opinion,
+                    f"PyBullet assumes mass 1 kg for {len(assumed)} moving link(s) without "
+                    f"<inertial>: {assumed[0][:160]}",
+                    subject=info.path.name,
+                    details={"warnings": assumed, "ignored": benign},
+                )
+            )
+        elif warnings:
             out.append(
                 CheckResult(
                     "pybullet.load",
@@ -454,7 +497,7 @@ def run_pybullet(info: ModelInfo, cfg: CheckConfig, fk_samples: list[dict[str, f
             CheckResult(r, SKIP, "PyBullet checks need a URDF") for r in RULES if not cfg.skipped(r)
         ], {}
     t0 = time.perf_counter()
-    data = run_worker(info.path, fk_samples, cfg)
+    data = run_worker(info, fk_samples, cfg)
     try:
         res = judge(info, data, cfg)
     except Exception as e:  # never let a judging bug hide the other groups  # noqa: BLE001

@@ -43,6 +43,9 @@ class CheckResult:
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
             raise ValueError(f"status must be one of {STATUSES}, got {self.status!r}")
+        # one result, one line: simulators' multi-line errors would break the table's rows
+        lines = [ln.strip() for ln in str(self.message).splitlines() if ln.strip()]
+        self.message = " | ".join(lines)
 
     @property
     def group(self) -> str:
@@ -153,9 +156,28 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
+def write_text_atomic(path: Path | str, text: str) -> None:
+    """Write through a temporary file in the same folder and rename it into place, so a reader
+    never sees half a report. OSError (unwritable folder, a directory in the way) propagates."""
+    import os
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def write_json_report(report: CheckReport, path: Path | str) -> None:
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(to_json(report))
+    write_text_atomic(path, to_json(report))
 
 
 def to_junit(report: CheckReport) -> str:
@@ -219,8 +241,7 @@ def to_junit(report: CheckReport) -> str:
 
 
 def write_junit(report: CheckReport, path: Path | str) -> None:
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(to_junit(report))
+    write_text_atomic(path, to_junit(report))
 
 
 _MARK = {PASS: "PASS", FAIL: "FAIL", WARN: "WARN", SKIP: "skip"}
@@ -234,7 +255,7 @@ def render_table(report: CheckReport, width: int | None = None, show_pass: bool 
     """
     out: list[str] = []
     if report.load_error:
-        out.append(f"LOAD ERROR  {report.load_error}")
+        out.append("LOAD ERROR  " + " | ".join(ln.strip() for ln in report.load_error.splitlines() if ln.strip()))
     models: dict[str, list[CheckResult]] = {}
     for r in report.results:
         if show_pass or r.status in (FAIL, WARN):

@@ -13,6 +13,19 @@ from sim_checks.report import FAIL, SKIP, CheckReport, CheckResult
 from structuregs.errors import AssetError, StructureGSError
 
 MODEL_NAMES = ("model.urdf", "model.xml")
+# rules whose failure means the simulators must not be handed the file (NaN/inf and numbers
+# that do not parse crash or silently corrupt MuJoCo and PyBullet)
+GATE_RULES = ("static.finite_numbers", "static.number_syntax")
+
+_progress: list[Callable[[str, str], None] | None] = [None]
+_current_model: list[str] = [""]
+
+
+def report_progress(rule: str) -> None:
+    """Tell the caller of run_checks which rule starts now (the CLI shows it on a terminal)."""
+    cb = _progress[0]
+    if cb is not None:
+        cb(_current_model[0], rule)
 
 
 def timed_rules(
@@ -23,6 +36,7 @@ def timed_rules(
     for name, fn in rules:
         if cfg.skipped(name):
             continue
+        report_progress(name)
         t0 = time.perf_counter()
         try:
             res = fn()
@@ -67,11 +81,26 @@ def resolve_asset(path: Path | str) -> tuple[list[Path], Path | None]:
     return models, spec if spec.is_file() else None
 
 
-def run_checks(path: Path | str, cfg: CheckConfig | None = None) -> CheckReport:
+def run_checks(
+    path: Path | str,
+    cfg: CheckConfig | None = None,
+    progress: Callable[[str, str], None] | None = None,
+) -> CheckReport:
     """Check an asset folder or a single URDF/MJCF. Never raises for a bad asset: a file that
-    cannot be read sets ``report.load_error`` (exit 2); every rule that fails is a result."""
+    cannot be read sets ``report.load_error`` (exit 2); every rule that fails is a result.
+
+    progress: called as ``progress(model_file_name, rule_name)`` when each rule starts.
+    """
     os.environ.setdefault("MUJOCO_GL", "egl")
     cfg = cfg or CheckConfig()
+    _progress[0] = progress
+    try:
+        return _run_checks(path, cfg)
+    finally:
+        _progress[0] = None
+
+
+def _run_checks(path: Path | str, cfg: CheckConfig) -> CheckReport:
     t0 = time.perf_counter()
     report = CheckReport(asset=str(path), config=cfg.to_dict())
     try:
@@ -84,6 +113,7 @@ def run_checks(path: Path | str, cfg: CheckConfig | None = None) -> CheckReport:
     report.models = [str(m) for m in models]
     shared: dict = {}
     for model in models:
+        _current_model[0] = model.name
         try:
             results = check_model(model, cfg, spec, shared)
         except StructureGSError as e:
@@ -125,11 +155,27 @@ def check_model(
     from sim_checks.static import run_static
 
     shared = {} if shared is None else shared
-    info = read_model(path)  # AssetError -> exit 2
+    info = read_model(path, cfg.package_paths)  # AssetError -> exit 2
+    notes = f" ({'; '.join(info.xml_notes)}, as MuJoCo and PyBullet do)" if info.xml_notes else ""
     results = [
-        CheckResult("static.xml_parses", "pass", f"{path.name} parses as {info.format.upper()}")
+        CheckResult(
+            "static.xml_parses",
+            "pass",
+            f"{path.name} parses as {info.format.upper()}{notes}",
+            details={"repairs": info.xml_notes},
+        )
     ]
     results += run_static(info, cfg)
+    gate = [r for r in results if r.name in GATE_RULES and r.status == FAIL]
+    if gate:
+        # never hand NaN/inf or unparsed numbers to a simulator: MuJoCo can crash on them
+        why = f"not run: {gate[0].name} failed ({gate[0].message[:120]})"
+        first_rule = {"mujoco": "mujoco.compile", "yourdfpy": "yourdfpy.validate",
+                      "pybullet": "pybullet.load"}
+        results += [CheckResult(rule, SKIP, why) for group, rule in first_rule.items()
+                    if group not in cfg.skip]
+        shared.setdefault("models", {})[info.format] = (info, None)
+        return results + _expect_results(info, spec, cfg)
 
     m = None
     if "mujoco" not in cfg.skip:
@@ -158,19 +204,21 @@ def check_model(
             [("yourdfpy.fk_agreement", lambda: _fk(info, m, urdf, pb_data, samples, cfg))], cfg
         )
 
-    if spec is not None and not cfg.skipped("expect.limits"):
+    return results + _expect_results(info, spec, cfg)
+
+
+def _expect_results(info, spec: dict | None, cfg: CheckConfig) -> list[CheckResult]:
+    if cfg.skipped("expect.limits"):
+        return []
+    if spec is not None:
         from sim_checks.expect import check_expect
 
-        results += timed_rules([("expect.limits", lambda: check_expect(info, spec))], cfg)
-    elif not cfg.skipped("expect.limits"):
-        results.append(
-            CheckResult(
-                "expect.limits",
-                SKIP,
-                "no --expect spec and no expected_limits.json beside the model",
-            )
+        return timed_rules([("expect.limits", lambda: check_expect(info, spec))], cfg)
+    return [
+        CheckResult(
+            "expect.limits", SKIP, "no --expect spec and no expected_limits.json beside the model"
         )
-    return results
+    ]
 
 
 def _fk(info, m, urdf, pb_data, samples, cfg) -> list[CheckResult]:
@@ -182,7 +230,8 @@ def _fk(info, m, urdf, pb_data, samples, cfg) -> list[CheckResult]:
     if m is not None:
         from sim_checks.mujoco_checks import fk_frames
 
-        named["mujoco"] = fk_frames(m, samples, links)
+        roots = info.roots()
+        named["mujoco"] = fk_frames(m, samples, links, root=roots[0] if roots else None)
     else:
         named["mujoco"] = None
     if urdf is not None:

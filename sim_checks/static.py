@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from sim_checks.config import CheckConfig
-from sim_checks.model_info import LIMITED, ModelInfo, mjcf_files, parse_xml
+from sim_checks.model_info import LIMITED, ModelInfo, is_uri, mjcf_files, parse_xml
 from sim_checks.report import FAIL, PASS, WARN, CheckResult
 
 MESH_EXTENSIONS = (".obj", ".stl")
@@ -67,7 +67,18 @@ def check_finite_numbers(info: ModelInfo) -> list[CheckResult]:
     return _rule("static.finite_numbers", bad, "all numbers are finite")
 
 
-def check_unique_names(info: ModelInfo) -> list[CheckResult]:
+def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
+    """Numeric attributes parse as the right count of numbers (an unexpanded xacro ``$(...)``,
+    a 4-number mesh scale): simulators read such a value as 0 or refuse the file."""
+    name = "static.number_syntax"
+    bad = [
+        CheckResult(name, FAIL, msg + "; write plain numbers", subject=subj)
+        for subj, msg in info.tree_errors
+    ]
+    return _rule(name, bad, "every numeric attribute parses")
+
+
+def check_unique_names(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     bad = []
     for kind, names in (
         ("link", [lk.name for lk in info.links]),
@@ -88,9 +99,31 @@ def check_unique_names(info: ModelInfo) -> list[CheckResult]:
         for name in names:
             if not name:
                 bad.append(
-                    CheckResult("static.unique_names", FAIL, f"a {kind} has no name", subject=kind)
+                    CheckResult(
+                        "static.unique_names",
+                        FAIL,
+                        f"a {kind} has no name; URDF requires one",
+                        subject=kind,
+                    )
                 )
                 break
+    if info.format == "mjcf":
+        # MJCF allows unnamed bodies and joints; they are labelled body#<id> / joint#<id> here
+        unnamed = [lk.name for lk in info.links if not lk.named] + [
+            j.name for j in info.joints if not j.named and j.type != "fixed"
+        ]
+        if unnamed:
+            bad.append(
+                CheckResult(
+                    "static.unique_names",
+                    cfg.opinion,
+                    f"{len(unnamed)} bodies/joints have no name ({', '.join(unnamed[:6])}"
+                    f"{', ...' if len(unnamed) > 6 else ''}); legal in MJCF, but a controller "
+                    "or a report can only refer to them by index",
+                    subject=unnamed[0],
+                    details={"unnamed": unnamed},
+                )
+            )
     return _rule("static.unique_names", bad, "link and joint names are unique")
 
 
@@ -111,7 +144,8 @@ def check_tree(info: ModelInfo) -> list[CheckResult]:
                         subject=j.name,
                     )
                 )
-    parents = Counter(j.child for j in info.joints)
+    # an MJCF body may carry several joints (a 3-DoF hip, a planar root): only URDF is a tree
+    parents = Counter(j.child for j in info.joints) if info.format == "urdf" else Counter()
     for ln, n in parents.items():
         if n > 1:
             bad.append(
@@ -152,13 +186,31 @@ def check_tree(info: ModelInfo) -> list[CheckResult]:
     return _rule(name, bad, f"one kinematic tree ({len(info.links)} links, {n_j} joints)")
 
 
-def check_joint_limits(info: ModelInfo) -> list[CheckResult]:
+def check_joint_limits(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     name = "static.joint_limits"
     bad = []
+    if info.format == "mjcf":
+        # unlimited hinges and slides are legal MJCF (a robot's root, a wheel)
+        free = [j.name for j in info.joints if j.type in ("continuous", "prismatic")
+                and not j.has_limit]
+        if free:
+            bad.append(
+                CheckResult(
+                    name,
+                    cfg.opinion,
+                    f"{len(free)} hinge/slide joints are unlimited ({', '.join(free[:6])}"
+                    f"{', ...' if len(free) > 6 else ''}); legal in MJCF, but no range is "
+                    "checked for them",
+                    subject=free[0],
+                    details={"unlimited": free},
+                )
+            )
     for j in info.joints:
         if j.type not in LIMITED:
             continue
         if not j.has_limit:
+            if info.format == "mjcf":
+                continue
             bad.append(
                 CheckResult(
                     name,
@@ -204,7 +256,7 @@ def check_joint_limits(info: ModelInfo) -> list[CheckResult]:
     return _rule(name, bad, "every revolute/prismatic joint has finite lower < upper")
 
 
-def check_effort_velocity(info: ModelInfo) -> list[CheckResult]:
+def check_effort_velocity(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     name = "static.effort_velocity"
     if info.format != "urdf":
         return [
@@ -223,7 +275,7 @@ def check_effort_velocity(info: ModelInfo) -> list[CheckResult]:
                 bad.append(
                     CheckResult(
                         name,
-                        FAIL,
+                        cfg.opinion,
                         f"joint {j.name!r}: {what}; write {attr} > 0 (yourdfpy requires it, PyBullet motors use "
                         f"it as their {'force' if attr == 'effort' else 'speed'} limit)",
                         subject=j.name,
@@ -294,7 +346,7 @@ def inertia_problem(mass: float | None, inertia: np.ndarray | None) -> str | Non
     return None
 
 
-def check_inertial(info: ModelInfo) -> list[CheckResult]:
+def check_inertial(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     """Every moving link: mass > 0, positive-definite inertia meeting the triangle inequality.
 
     URDF values are re-read from the file (not from a simulator that might have fixed them).
@@ -320,10 +372,14 @@ def check_inertial(info: ModelInfo) -> list[CheckResult]:
             continue
         why = inertia_problem(lk.mass, lk.inertia)
         if why:
+            # no <inertial> at all is a choice (the simulator supplies one), not a broken value
+            status = FAIL if lk.name in moving else WARN
+            if not declared:
+                status = cfg.opinion if lk.name in moving else WARN
             bad.append(
                 CheckResult(
                     name,
-                    FAIL if lk.name in moving else WARN,
+                    status,
                     f"link {lk.name!r} {why}" + ("" if lk.name in moving else " (static link)"),
                     subject=lk.name,
                     details={
@@ -335,37 +391,45 @@ def check_inertial(info: ModelInfo) -> list[CheckResult]:
     return _rule(name, bad, f"{len(moving)} moving links have mass > 0 and a physical inertia")
 
 
-def check_mesh_paths(info: ModelInfo) -> list[CheckResult]:
+def check_mesh_paths(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     name = "static.mesh_paths"
     bad = []
     seen: dict[str, Path] = {}
     for mr in _unique_refs(info):
         fn = mr.filename
         subj = fn
-        if "://" in fn:
-            bad.append(
-                CheckResult(
-                    name,
-                    FAIL,
-                    f"link {mr.link!r}: mesh {fn!r} is a URI ({fn.split('://')[0]}://); write a path "
-                    "relative to the model file so the asset folder is self-contained",
-                    subject=subj,
-                    details={"link": mr.link},
+        found = mr.path is not None and mr.path.is_file()
+        if is_uri(fn) or Path(fn).is_absolute():
+            kind = f"a URI ({fn.split('://')[0]}://)" if is_uri(fn) else "an absolute path"
+            if found:
+                bad.append(
+                    CheckResult(
+                        name,
+                        cfg.opinion,
+                        f"link {mr.link!r}: mesh {fn!r} is {kind}, found at {mr.path}; a path "
+                        "relative to the model file keeps the asset folder self-contained",
+                        subject=subj,
+                        details={"link": mr.link, "path": str(mr.path)},
+                    )
                 )
-            )
-            continue
-        if Path(fn).is_absolute():
-            bad.append(
-                CheckResult(
-                    name,
-                    FAIL,
-                    f"link {mr.link!r}: mesh path {fn!r} is absolute; make it relative to the model file",
-                    subject=subj,
-                    details={"link": mr.link},
+            else:
+                hint = (
+                    "; pass --package-path NAME=DIR or set ROS_PACKAGE_PATH"
+                    if fn.startswith("package://")
+                    else ""
                 )
-            )
-            continue
-        if mr.path is None or not mr.path.is_file():
+                bad.append(
+                    CheckResult(
+                        name,
+                        FAIL,
+                        f"link {mr.link!r}: mesh {fn!r} is {kind} that does not resolve to a "
+                        f"file{hint}",
+                        subject=subj,
+                        details={"link": mr.link},
+                    )
+                )
+                continue
+        elif not found:
             bad.append(
                 CheckResult(
                     name,
@@ -377,11 +441,14 @@ def check_mesh_paths(info: ModelInfo) -> list[CheckResult]:
             )
             continue
         if mr.path.suffix.lower() not in MESH_EXTENSIONS:
+            visual = mr.role == "visual"
             bad.append(
                 CheckResult(
                     name,
-                    FAIL,
-                    f"link {mr.link!r}: mesh {fn!r} is {mr.path.suffix}; MuJoCo loads only .obj/.stl (and .msh)",
+                    WARN if visual else FAIL,
+                    f"link {mr.link!r}: {mr.role} mesh {fn!r} is {mr.path.suffix}; MuJoCo loads "
+                    "only .obj/.stl (and .msh)"
+                    + (", so the MuJoCo checks leave this visual out" if visual else ""),
                     subject=subj,
                 )
             )
@@ -398,9 +465,7 @@ def check_mesh_paths(info: ModelInfo) -> list[CheckResult]:
             )
         seen.setdefault(base, mr.path)
     n = len({m.filename for m in info_meshes(info)})
-    return _rule(
-        name, bad, f"{n} mesh references are relative, present, .obj/.stl, unique basenames"
-    )
+    return _rule(name, bad, f"{n} mesh references resolve to .obj/.stl files, unique basenames")
 
 
 def info_meshes(info: ModelInfo):
@@ -473,13 +538,14 @@ def check_mesh_geometry(info: ModelInfo) -> list[CheckResult]:
 def run_static(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     rules = [
         ("static.finite_numbers", lambda: check_finite_numbers(info)),
-        ("static.unique_names", lambda: check_unique_names(info)),
+        ("static.number_syntax", lambda: check_number_syntax(info)),
+        ("static.unique_names", lambda: check_unique_names(info, cfg)),
         ("static.tree", lambda: check_tree(info)),
-        ("static.joint_limits", lambda: check_joint_limits(info)),
-        ("static.effort_velocity", lambda: check_effort_velocity(info)),
+        ("static.joint_limits", lambda: check_joint_limits(info, cfg)),
+        ("static.effort_velocity", lambda: check_effort_velocity(info, cfg)),
         ("static.joint_axes", lambda: check_axes(info, cfg.tolerances.axis_unit)),
-        ("static.inertial", lambda: check_inertial(info)),
-        ("static.mesh_paths", lambda: check_mesh_paths(info)),
+        ("static.inertial", lambda: check_inertial(info, cfg)),
+        ("static.mesh_paths", lambda: check_mesh_paths(info, cfg)),
         ("static.mesh_geometry", lambda: check_mesh_geometry(info)),
     ]
     from sim_checks.runner import timed_rules

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import re
 import warnings
 from pathlib import Path
 
@@ -27,6 +28,12 @@ def fk_samples(info: ModelInfo, n: int, seed: int) -> list[dict[str, float]]:
                 s[j.name] = float(rng.uniform(j.lower, j.upper))
             elif j.type == "continuous":
                 s[j.name] = float(rng.uniform(-math.pi, math.pi))
+        # a <mimic> joint follows its master (yourdfpy applies this; MuJoCo and PyBullet are
+        # handed the same values explicitly)
+        for j in info.movable_joints:
+            if j.mimic and j.mimic[0] in s:
+                master, mult, off = j.mimic
+                s[j.name] = mult * s[master] + off
         out.append(s)
     return out
 
@@ -40,9 +47,21 @@ class _Collect(logging.Handler):
         self.records.append(record.getMessage())
 
 
-def load_yourdfpy(path: Path):
+def load_yourdfpy(info: ModelInfo):
+    """yourdfpy's URDF, read with the same lenient prelude and mesh resolution as the rules."""
+    import io
+
     import yourdfpy
 
+    from sim_checks.model_info import model_bytes, resolve_mesh
+
+    path = info.path
+
+    def resolve(fname: str) -> str:
+        p = resolve_mesh(path.parent, fname, info.package_paths)
+        return str(p) if p is not None else fname
+
+    source = io.BytesIO(model_bytes(path)[0]) if info.xml_notes else str(path)
     log = logging.getLogger("yourdfpy")
     h = _Collect()
     log.addHandler(h)
@@ -50,7 +69,9 @@ def load_yourdfpy(path: Path):
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # a zero/NaN axis makes trimesh divide by zero
             urdf = yourdfpy.URDF.load(
-                str(path),
+                source,
+                mesh_dir=str(path.parent),
+                filename_handler=resolve,
                 build_scene_graph=True,
                 load_meshes=False,
                 build_collision_scene_graph=False,
@@ -61,10 +82,24 @@ def load_yourdfpy(path: Path):
     return urdf, h.records
 
 
-def check_validate(urdf, load_log: list[str]) -> list[CheckResult]:
+# yourdfpy's validation demands effort and velocity on every <limit>; PyBullet and MuJoCo do
+# not, so (like static.effort_velocity) that alone is a house rule
+_LIMIT_ATTRS = re.compile(r"<limit> of joint is missing attribute '(effort|velocity)'")
+
+
+def check_validate(urdf, load_log: list[str], cfg: CheckConfig) -> list[CheckResult]:
     name = "yourdfpy.validate"
     ok = urdf.validate()
     errs = [str(e) for e in getattr(urdf, "_errors", [])]
+    if not ok and errs and all(_LIMIT_ATTRS.search(e) for e in errs):
+        return [
+            CheckResult(
+                name,
+                cfg.opinion,
+                f"yourdfpy wants effort/velocity on every <limit>: {errs[0]}",
+                details={"errors": errs},
+            )
+        ]
     if not ok:
         return [
             CheckResult(
@@ -201,7 +236,7 @@ def run_yourdfpy(info: ModelInfo, cfg: CheckConfig):
             if not cfg.skipped(r)
         ], None
     try:
-        urdf, log = load_yourdfpy(info.path)
+        urdf, log = load_yourdfpy(info)
     except Exception as e:  # noqa: BLE001
         res = [
             CheckResult(
@@ -213,7 +248,7 @@ def run_yourdfpy(info: ModelInfo, cfg: CheckConfig):
         ]
         return [r for r in res if not cfg.skipped(r.name)], None
     rules = [
-        ("yourdfpy.validate", lambda: check_validate(urdf, log)),
+        ("yourdfpy.validate", lambda: check_validate(urdf, log, cfg)),
         ("yourdfpy.mesh_refs", lambda: check_mesh_refs(urdf, info)),
     ]
     return timed_rules(rules, cfg), urdf

@@ -196,8 +196,9 @@ def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
     from sim_checks.report import write_json_report, write_junit
     from sim_checks.runner import run_checks
 
+    # our own exports are held to the house rules too (every joint limited, names, inertia)
     report = run_checks(asset_dir, CheckConfig(duration=cfg.check_duration, seed=cfg.seed,
-                                               skip=tuple(cfg.skip_checks)))
+                                               skip=tuple(cfg.skip_checks), strict=True))
     with atomic_output_dir(out_dir) as tmp:
         write_json_report(report, tmp / "report.json")
         write_junit(report, tmp / "junit.xml")

@@ -200,7 +200,6 @@ CASES = [
                 "hinge",
                 "at lower limit -1.2: geom 'post' of body 'base'",
             ),
-            ("mujoco.limit_penetration", "all@lower", "penetrates"),
         ],
     ),
 ]

@@ -42,7 +42,8 @@ def _params():
 
 @pytest.mark.parametrize("obj", _params())
 def test_convert_output_passes_every_check(obj, tmp_path_factory):
-    rep = run_checks(_converted(obj, tmp_path_factory), CheckConfig(duration=2.0))
+    # our own output is held to the house rules: the strict check `structuregs run` applies
+    rep = run_checks(_converted(obj, tmp_path_factory), CheckConfig(duration=2.0, strict=True))
     assert rep.load_error is None and [Path(m).name for m in rep.models] == [
         "model.urdf",
         "model.xml",

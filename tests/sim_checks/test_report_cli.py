@@ -18,6 +18,7 @@ from sim_checks.report import CheckReport, CheckResult, render_table
 ALL_RULES = {
     "static.xml_parses",
     "static.finite_numbers",
+    "static.number_syntax",
     "static.unique_names",
     "static.tree",
     "static.joint_limits",

@@ -58,11 +58,12 @@ def test_raw_partnet_urdf_is_reported(obj):
     for r in report.failures():
         print(f"  FAIL {r.name}[{r.subject}]: {r.message[:160]}")
     assert report.exit_code == 1
-    fails = {(r.name, r.subject) for r in report.failures()}
-    # the known PartNet gaps are found and named
-    movable = [r.subject for r in report.failures() if r.name == "static.effort_velocity"]
+    # the known PartNet gaps are found and named: missing effort/velocity and <inertial> are
+    # house rules (PyBullet and MuJoCo supply defaults), so they warn by default
+    warns = {(r.name, r.subject) for r in report.results if r.status == "warn"}
+    movable = [s for name, s in warns if name == "static.effort_velocity"]
     assert movable and all(s.startswith("joint_") for s in movable)
-    assert any(name == "static.inertial" and subj.startswith("link_") for name, subj in fails)
-    assert ("yourdfpy.validate", "") in fails
+    assert any(name == "static.inertial" and subj.startswith("link_") for name, subj in warns)
+    assert ("yourdfpy.validate", "") in warns
     # every group produced results
     assert {r.group for r in report.results} >= {"static", "mujoco", "pybullet", "yourdfpy"}
