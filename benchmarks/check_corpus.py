@@ -65,7 +65,24 @@ DM_CONTROL = (
 )
 # (model id) -> rules that must fail on it: real defects in the shipped files
 EXPECTED_FAIL: dict[str, tuple[str, ...]] = {
+    # inertia tensors that break the triangle inequality (PyBullet: "Bad inertia tensor
+    # properties, setting inertia to zero"; MuJoCo refuses them)
+    "pybullet_data/TwoJointRobot_w_fixedJoints.urdf": ("static.inertial", "mujoco.compile"),
+    "pybullet_data/TwoJointRobot_wo_fixedJoints.urdf": ("static.inertial", "mujoco.compile"),
+    "pybullet_data/mini_cheetah/mini_cheetah.urdf": ("static.inertial", "mujoco.compile"),
+    "pybullet_data/xarm/xarm6_robot.urdf": ("static.inertial", "mujoco.compile"),
+    "pybullet_data/xarm/xarm6_with_gripper.urdf": ("static.inertial", "mujoco.compile"),
+    "pybullet_data/spherical_joint_limit.urdf": ("static.inertial", "mujoco.compile"),
+    # numbers that are not numbers: an unexpanded xacro $(optenv ...), "0.07,", "-1.57.",
+    # a 4-number mesh scale
+    "pybullet_data/husky/husky.urdf": ("static.number_syntax",),
+    "pybullet_data/bicycle/bike.urdf": ("static.number_syntax",),
+    "pybullet_data/biped/biped2d_pybullet.urdf": ("static.number_syntax",),
     "pybullet_data/racecar/racecar_differential.urdf": ("static.number_syntax",),
+    # fingertips overlapping 10 mm at the closed limit (q = 0 is the lower limit)
+    "pybullet_data/pr2_gripper.urdf": ("mujoco.rest_penetration",),
+    # a mesh file that is not shipped
+    "pybullet_data/differential/diff_ring.urdf": ("static.mesh_paths",),
 }
 
 
@@ -142,7 +159,11 @@ def main() -> None:
     if args.only:
         models = [(m, p) for m, p in models if any(s in m for s in args.only)]
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(lambda mp: check_one(mp[0], mp[1], args.check_args), models))
+        rows = []
+        for r in pool.map(lambda mp: check_one(mp[0], mp[1], args.check_args), models):
+            print(f"  {r['seconds']:6.1f} s exit {r['exit']}  {r['model']}", file=sys.stderr,
+                  flush=True)
+            rows.append(r)
     n_ok = 0
     for r in rows:
         want = EXPECTED_FAIL.get(r["model"])

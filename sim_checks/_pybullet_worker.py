@@ -36,16 +36,9 @@ def _run(p, req: dict, out) -> int:
     emit(out, "start", {})
     cid = p.connect(p.DIRECT)
     with captured_fds() as text:
-        # self-collision as robotics users run it: on between links, off between parent and child
-        # (with parent collisions on, PyBullet locks a hinge whose child rests within its contact
-        # margin of the parent; overlaps are MuJoCo's rest/limit penetration rules' business)
-        body = p.loadURDF(
-            req["urdf"],
-            useFixedBase=True,
-            flags=p.URDF_USE_INERTIA_FROM_FILE
-            | p.URDF_USE_SELF_COLLISION
-            | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT,
-        )
+        # self-collision off, PyBullet's default and how its models are run: overlaps and parts
+        # in the way are MuJoCo's contact rules' business (judged there from MuJoCo's pipeline)
+        body = p.loadURDF(req["urdf"], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
     emit(out, "load", {"body": body, "output": text[0]})
     nj = p.getNumJoints(body)
     base_name = p.getBodyInfo(body)[0].decode()
@@ -100,18 +93,25 @@ def _run(p, req: dict, out) -> int:
         if idx:
             p.setJointMotorControlArray(body, idx, p.VELOCITY_CONTROL, forces=[0.0] * len(idx))
 
+    big = nj > req.get("max_dynamic_joints", 100)
+    if big:
+        why = (f"{nj} joints: PyBullet steps a model this size too slowly for its dynamic "
+               "checks (MuJoCo's reachability and stability cover the limits)")
+        emit(out, "passive", {"skipped": why, "range_seen": {}})
+        emit(out, "position", {"skipped": why, "reach": []})
     # passive: motors off, gravity on, joints must stay within their limits
     p.setGravity(0, 0, -9.81)
     p.setTimeStep(dt)
     reset()
     lo = {i: math.inf for i in idx}
     hi = {i: -math.inf for i in idx}
-    for _ in range(int(req.get("passive_seconds", 2.0) / dt)):
+    for _ in range(0 if big else int(req.get("passive_seconds", 2.0) / dt)):
         p.stepSimulation()
         if idx:
             for i, st in zip(idx, p.getJointStates(body, idx)):
                 lo[i], hi[i] = min(lo[i], st[0]), max(hi[i], st[0])
-    emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
+    if not big:
+        emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
 
     # position control toward each limit, gravity off: every joint at once, then the joints
     # that missed alone (a neighbour in the way is not blamed on them)
@@ -147,13 +147,16 @@ def _run(p, req: dict, out) -> int:
         ]
 
     reach = []
+    retries = req.get("max_alone_retries", 12)
     for side in ("lower", "upper"):
-        batch = drive(limited, side) if limited else []
+        batch = drive(limited, side) if limited and not big else []
         for j, r in zip(limited, batch):
-            if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1:
+            if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1 and retries > 0:
+                retries -= 1
                 r = drive([j], side)[0]
             reach.append(r)
-    emit(out, "position", {"reach": reach})
+    if not big:
+        emit(out, "position", {"reach": reach})
 
     # forward kinematics: link frames relative to the base link frame
     frames = []

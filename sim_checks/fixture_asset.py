@@ -176,4 +176,48 @@ def find(root, xpath: str):
     return els[0]
 
 
-__all__ = ["box_inertia", "edit_xml", "find", "mjcf_text", "urdf_text", "write_good_asset"]
+CHAIN_PITCH = 0.05  # m between successive joints of the generated chain
+CHAIN_BOX = (0.04, 0.02, 0.02)  # m; 10 mm of clearance between neighbours
+CHAIN_LIMIT = 0.5  # rad either way
+
+
+def chain_urdf_text(n_links: int) -> str:
+    """A serial chain of `n_links` boxes along x (link_0 fixed), hinged about z so gravity
+    does not load the joints: the scaling case of the checker (every rule is O(joints) or
+    worse). Every joint is limited to +-CHAIN_LIMIT and clear of contact at every limit."""
+    mass = 0.05
+    ixx, iyy, izz = (
+        mass / 12 * (CHAIN_BOX[1] ** 2 + CHAIN_BOX[2] ** 2),
+        mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[2] ** 2),
+        mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[1] ** 2),
+    )
+    bx, by, bz = CHAIN_BOX
+    half = CHAIN_PITCH / 2
+    lines = ['<?xml version="1.0"?>', f'<robot name="chain_{n_links}">']
+    for i in range(n_links):
+        lines.append(
+            f'  <link name="link_{i}"><inertial><origin xyz="{half:g} 0 0"/><mass value="{mass:g}"/>'
+            f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/>'
+            f'</inertial><collision><origin xyz="{half:g} 0 0"/><geometry><box size="{bx:g} {by:g} '
+            f'{bz:g}"/></geometry></collision></link>'
+        )
+    for i in range(1, n_links):
+        lines.append(
+            f'  <joint name="joint_{i}" type="revolute"><origin xyz="{CHAIN_PITCH:g} 0 0"/>'
+            f'<parent link="link_{i - 1}"/><child link="link_{i}"/><axis xyz="0 0 1"/>'
+            f'<limit lower="{-CHAIN_LIMIT:g}" upper="{CHAIN_LIMIT:g}" effort="5" velocity="2"/>'
+            '<dynamics damping="0.05"/></joint>'
+        )
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = [
+    "box_inertia",
+    "chain_urdf_text",
+    "edit_xml",
+    "find",
+    "mjcf_text",
+    "urdf_text",
+    "write_good_asset",
+]

@@ -497,13 +497,14 @@ def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], ob
     from sim_checks.runner import timed_rules
 
     loaded = load(info, cfg.pybullet_timeout)
+    urdf = info.format == "urdf"
     results = timed_rules([("mujoco.compile", lambda: check_compile(info, loaded))], cfg)
     m = loaded.model
     rules = [
         ("mujoco.model_matches", lambda: check_model_matches(info, m, cfg.tolerances)),
-        ("mujoco.rest_penetration", lambda: check_rest_penetration(m, cfg.tolerances)),
-        ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg)),
-        ("mujoco.reachability", lambda: _quiet(check_reachability, m, cfg.tolerances)),
+        ("mujoco.rest_penetration", lambda: check_rest_penetration(m, cfg, urdf)),
+        ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg, urdf)),
+        ("mujoco.reachability", lambda: _quiet(check_reachability, m, cfg, urdf)),
         ("mujoco.stability", lambda: _quiet(check_stability, m, cfg)),
     ]
     if m is None:

@@ -6,7 +6,17 @@ never collides is never reported. Only self-collision counts: contacts between t
 one kinematic tree (the same root body below the world). The floor, a table or a free object
 touching the model are its environment, listed in the details but never failed.
 
-At rest, a self-collision deeper than the tolerance fails. At a joint limit, what counts is
+Of the self-collisions, only parts articulated on a common body are judged: each of the two
+bodies is at most one jointed body away from their lowest common ancestor (a door and its
+frame, a drawer and a door on one cabinet, two fingers on one palm). Long limbs meeting at
+extreme poses (a humanoid's feet, a dog's toes) are what independent joint ranges allow, not a
+defect; they are listed as distant contacts.
+
+A URDF cannot exclude contacts, and MuJoCo collides a link welded to the world with its
+children (its parent filter skips the world), while PyBullet never collides parent and
+child: such an overlap is a house rule (warn; fail under --strict, as our exports are checked).
+
+At rest, a judged overlap deeper than the tolerance fails. At a joint limit, what counts is
 what the motion adds: a pair that overlaps at the limit by more than the tolerance beyond its
 overlap at rest (a rest overlap is reported once, by the rest rule).
 """
@@ -15,15 +25,51 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_checks.config import CheckConfig, Tolerances
+from sim_checks.config import CheckConfig
 from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
-from sim_checks.report import FAIL, PASS, SKIP, CheckResult
+from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
 Pair = tuple[int, int]
 
 
+def _jointed_steps(m, b: int, stop: int) -> int:
+    """Bodies with degrees of freedom on the way up from b to its ancestor `stop` (excluded)."""
+    n = 0
+    while b != stop and b > 0:
+        n += int(m.body_dofnum[b] > 0)
+        b = int(m.body_parentid[b])
+    return n
+
+
+def near_pair(m, b1: int, b2: int) -> bool:
+    """Each body at most one jointed body below their lowest common ancestor."""
+    up1 = []
+    b = b1
+    while True:
+        up1.append(b)
+        if b == 0:
+            break
+        b = int(m.body_parentid[b])
+    b = b2
+    while b not in up1:
+        b = int(m.body_parentid[b])
+    return _jointed_steps(m, b1, b) <= 1 and _jointed_steps(m, b2, b) <= 1
+
+
+def welded_parent_pair(m, g1: int, g2: int) -> bool:
+    """A link welded to the world and a child of it (MuJoCo collides them, PyBullet never)."""
+    b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+    return any(
+        m.body_weldid[a] == 0 and int(m.body_weldid[m.body_parentid[m.body_weldid[c]]]) == 0
+        and int(m.body_parentid[m.body_weldid[c]]) != 0
+        and m.body_weldid[c] != 0
+        for a, c in ((b1, b2), (b2, b1))
+    )
+
+
 def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, float]]:
-    """({(g1, g2): depth} of self-collisions, same for environment contacts) at joint values q.
+    """({(g1, g2): depth} of judged self-collisions, same for the rest: environment contacts
+    and distant self-contacts) at joint values q.
 
     Depth > 0 is overlap (MuJoCo's contact distance, negated); the deepest contact of a pair
     is kept. d is overwritten."""
@@ -42,10 +88,14 @@ def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, f
         if g1 < 0:  # flex contacts carry no geom
             continue
         b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
-        same_tree = root[b1] == root[b2] and root[b1] != 0
-        box = own if same_tree else env
+        judged = root[b1] == root[b2] and root[b1] != 0 and near_pair(m, b1, b2)
+        box = own if judged else env
         box[(g1, g2)] = max(box.get((g1, g2), 0.0), -float(c.dist))
     return own, env
+
+
+def pair_status(m, pair: Pair, cfg: CheckConfig, urdf: bool) -> str:
+    return cfg.opinion if urdf and welded_parent_pair(m, *pair) else FAIL
 
 
 def contacts_disabled(m) -> bool:
@@ -59,9 +109,10 @@ def _rows(m, depths: dict[Pair, float], limit: int = 10) -> list:
     return [[geom_label(m, a), geom_label(m, b), round(dep, 6)] for (a, b), dep in items]
 
 
-def check_rest_penetration(m, tol: Tolerances) -> list[CheckResult]:
+def check_rest_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckResult]:
     import mujoco
 
+    tol = cfg.tolerances
     name = "mujoco.rest_penetration"
     if contacts_disabled(m):
         return [CheckResult(name, PASS, 'contacts are disabled (<flag contact="disable"/>)')]
@@ -75,17 +126,27 @@ def check_rest_penetration(m, tol: Tolerances) -> list[CheckResult]:
         "environment_contacts": _rows(m, env),
     }
     if deep:
-        (a, b), dep = max(deep.items(), key=lambda kv: kv[1])
-        more = "" if len(deep) == 1 else f"; {len(deep)} pairs in all"
-        return [
-            CheckResult(
-                name,
-                FAIL,
-                f"rest pose: {geom_label(m, a)} penetrates {geom_label(m, b)} by "
-                f"{dep * 1000:.2f} mm (> {tol.penetration * 1000:.2f} mm){more}",
-                details=det,
+        out = []
+        for status in (FAIL, WARN):
+            some = {p: v for p, v in deep.items() if pair_status(m, p, cfg, urdf) == status}
+            if not some:
+                continue
+            (a, b), dep = max(some.items(), key=lambda kv: kv[1])
+            more = "" if len(some) == 1 else f"; {len(some)} pairs in all"
+            why = (
+                "" if status == FAIL else "; MuJoCo collides a link welded to the world with its "
+                "child (a URDF cannot exclude the pair), PyBullet does not"
             )
-        ]
+            out.append(
+                CheckResult(
+                    name,
+                    status,
+                    f"rest pose: {geom_label(m, a)} penetrates {geom_label(m, b)} by "
+                    f"{dep * 1000:.2f} mm (> {tol.penetration * 1000:.2f} mm){more}{why}",
+                    details=det,
+                )
+            )
+        return out
     n_rest = len(own)
     rest = f"; {n_rest} resting contacts (<= {tol.penetration * 1000:.2f} mm)" if n_rest else ""
     envs = f"; {len(env)} contacts with the environment not judged" if env else ""
@@ -107,7 +168,7 @@ def limit_poses(m) -> list[tuple[str, str, np.ndarray]]:
     return out
 
 
-def check_limit_penetration(m, cfg: CheckConfig) -> list[CheckResult]:
+def check_limit_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckResult]:
     """Each limited joint at each limit (others at rest) must not add an overlap deeper than
     the tolerance. All joints at their lower (upper) limits at once is a house rule: parts
     that open together must not collide (a door and a drawer), which independent joint
@@ -137,6 +198,8 @@ def check_limit_penetration(m, cfg: CheckConfig) -> list[CheckResult]:
         added = {p: v for p, v in own.items() if v > tol and v > rest.get(p, 0.0) + tol}
         if not added:
             continue
+        if status == FAIL and all(pair_status(m, p, cfg, urdf) != FAIL for p in added):
+            status = cfg.opinion
         (a, b), dep = max(added.items(), key=lambda kv: kv[1])
         at_rest = rest.get((a, b), 0.0)
         was = f" ({at_rest * 1000:.2f} mm at rest)" if at_rest > 0 else ""

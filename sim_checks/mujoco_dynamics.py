@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from sim_checks.config import CheckConfig, Tolerances
+from sim_checks.config import CheckConfig
 from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
@@ -26,14 +26,16 @@ NOISE_GAIN = 3.0  # random forces up to 3x the push force: enough to bang joints
 
 
 def _joint_mass(m, d, dof: int) -> float:
-    """Diagonal of the joint-space inertia (armature included); d must be forwarded."""
+    """Effective inertia of one dof, 1 / (M^-1)_ii (armature included): what a force on that
+    dof alone accelerates, with every other dof free to move. In a chain it is far below the
+    diagonal M_ii, and forces sized from M_ii whip the links beyond it. d must be forwarded."""
     import mujoco
 
-    e = np.zeros(m.nv)
-    e[dof] = 1.0
-    col = np.zeros(m.nv)
-    mujoco.mj_mulM(m, d, col, e)  # MuJoCo 4 has no dense qM; M e_i is the i-th column
-    return float(col[dof])
+    e = np.zeros((1, m.nv))
+    e[0, dof] = 1.0
+    x = np.zeros((1, m.nv))
+    mujoco.mj_solveM(m, d, x, e)
+    return 1.0 / max(float(x[0, dof]), 1e-300)
 
 
 def _kind(m, j: int) -> str:
@@ -98,120 +100,156 @@ def soft_limit_dent(m, j: int, speed: float, accel: float) -> float:
     return peak + speed * dt + float(m.jnt_margin[j])
 
 
-def _push_setup(m, d, joints, signs, q0):
-    """Per-joint servo constants (arrays over `joints`) at the rest pose."""
-    mujoco_forward(m, d, q0)
-    dofs = np.array([m.jnt_dofadr[j] for j in joints])
-    adrs = np.array([m.jnt_qposadr[j] for j in joints])
-    vcap = np.array([PUSH_SPEED[_kind(m, j)] for j in joints])
-    mii = np.array([_joint_mass(m, d, int(dof)) for dof in dofs])
-    load = np.array([_passive_load(m, j, vcap[i]) for i, j in enumerate(joints)])
-    fmax = mii * np.array([PUSH_ACCEL[_kind(m, j)] for j in joints]) + load
-    targets = np.array([m.jnt_range[j, 0 if s < 0 else 1] for j, s in zip(joints, signs)])
-    return dofs, adrs, vcap, mii, load, fmax, targets
+HOLD_SECONDS = 0.3  # how long a joint is pressed into its limit after the impact
+# The dent estimate is for the pushed dof alone; the links beyond it arrive a little later
+# and press on (a chain's whip): allow twice the estimate.
+SOFTNESS_MARGIN = 2.0
 
 
-def mujoco_forward(m, d, q0) -> None:
+def _push(m, d, j: int, sign: float, q0: np.ndarray, reach_tol: float) -> dict:
+    """Joint j, others at rest, starts 3 reach tolerances short of its limit (at most half
+    the range) moving toward it at the push speed; a capped velocity servo then presses it
+    on for HOLD_SECONDS. Returns the final value, the largest overshoot past the limit and
+    whether the state stayed finite."""
     import mujoco
 
+    kind = _kind(m, j)
+    adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
+    lo, hi = m.jnt_range[j]
+    target = float(lo if sign < 0 else hi)
+    gap = min(3.0 * reach_tol, 0.5 * (hi - lo))
     mujoco.mj_resetData(m, d)
     d.qpos[:] = q0
+    d.qpos[adr] = target - sign * gap
     mujoco.mj_forward(m, d)
-
-
-def _push(m, d, joints: list[int], signs: np.ndarray, q0, reach_tol) -> dict:
-    """Push every joint in `joints` toward its limit (sign -1 lower, +1 upper) at once with a
-    capped velocity servo; per joint: final value, overshoot past the limit, finite."""
-    import mujoco
-
-    dofs, adrs, vcap, mii, load, fmax, targets = _push_setup(m, d, joints, signs, q0)
-    rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in joints])
-    travel = np.maximum(np.abs(targets - d.qpos[adrs]), 0.25 * rng)
-    n_steps = math.ceil(float(np.max(2.0 * travel / vcap) + 1.5) / m.opt.timestep)
-    overshoot = np.full(len(joints), -np.inf)
-    settled = 0
-    finite = True
+    vcap = PUSH_SPEED[kind]
+    mii = _joint_mass(m, d, dof)
+    load = _passive_load(m, j, vcap)
+    fmax = mii * PUSH_ACCEL[kind] + load
+    d.qvel[dof] = sign * vcap
+    overshoot, finite = 0.0, True
+    n_steps = math.ceil((gap / vcap + HOLD_SECONDS) / m.opt.timestep)
     for _ in range(n_steps):
-        v_toward = signs * d.qvel[dofs]
-        force = np.clip(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0, fmax)
-        d.qfrc_applied[:] = 0
-        d.qfrc_applied[dofs] = signs * force
+        v_toward = sign * float(d.qvel[dof])
+        d.qfrc_applied[dof] = sign * min(max(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0), fmax)
         mujoco.mj_step(m, d)
-        q = d.qpos[adrs]
-        if not np.all(np.isfinite(q)):
+        q = float(d.qpos[adr])
+        if not math.isfinite(q):
             finite = False
             break
-        overshoot = np.maximum(overshoot, signs * (q - targets))
-        # resting past the limit is the soft limit's dent, judged by the overshoot
-        near = np.all(np.abs(d.qvel[dofs]) < 1e-3) and np.all(signs * (targets - q) <= reach_tol)
-        settled = settled + 1 if near else 0
-        if settled * m.opt.timestep > 0.2:
-            break
-    return {
-        "final": d.qpos[adrs].copy(),
-        "overshoot": np.maximum(overshoot, 0.0),
-        "finite": finite,
-        "targets": targets,
-        "fmax": fmax,
-        "mii": mii,
-    }
+        overshoot = max(overshoot, sign * (q - target))
+    d.qfrc_applied[:] = 0
+    return {"final": float(d.qpos[adr]), "overshoot": overshoot, "finite": finite,
+            "targets": target, "fmax": fmax, "mii": mii}
 
 
-def check_reachability(m, tol: Tolerances) -> list[CheckResult]:
-    """Gravity, actuators and equality constraints off (a position servo, a mocap weld or a
-    coupling would hold the joint; that is the controller's business, not the joint's); a
-    capped push toward each limit must reach it and never pass it by more than the limit's
-    own softness allows.
+SWEEP_STEP = {"hinge": 0.05, "slide": 0.005}  # rad, m between the poses of a sweep
+SWEEP_MAX_POSES = 40
 
-    All limited joints are pushed at once (toward their lower limits, then their upper
-    ones); a joint that misses there is pushed again alone, so a neighbour in the way is not
-    blamed on it. Only the model's own trees collide: geoms of the world body and of trees
-    without a limited joint (the floor, a table, free objects) are off during the pushes."""
+
+def _subtree(m, body: int) -> np.ndarray:
+    """[nbody] bool: the bodies a joint of `body` moves (the body and its descendants)."""
+    inside = np.zeros(m.nbody, dtype=bool)
+    for b in range(m.nbody):
+        cur = b
+        while cur > 0 and cur != body:
+            cur = int(m.body_parentid[cur])
+        inside[b] = cur == body
+    return inside
+
+
+def sweep_blocked(m, d, j: int, sign: float, q0: np.ndarray, tol: float, rest: dict):
+    """Move joint j from rest toward its limit pose by pose (others at rest); the first pose
+    where a part it moves overlaps a part it does not move by more than `tol` beyond their
+    overlap at rest: (q, geom1, geom2, depth), or None. Contacts from MuJoCo's pipeline."""
+    from sim_checks.mujoco_contacts import contact_depths
+
+    adr = m.jnt_qposadr[j]
+    target = m.jnt_range[j, 0 if sign < 0 else 1]
+    start = float(np.clip(q0[adr], *m.jnt_range[j]))
+    n = int(min(SWEEP_MAX_POSES, max(1, math.ceil(abs(target - start) / SWEEP_STEP[_kind(m, j)]))))
+    moved = _subtree(m, int(m.jnt_bodyid[j]))
+    q = q0.copy()
+    for k in range(1, n + 1):
+        q[adr] = start + (target - start) * k / n
+        own, _ = contact_depths(m, d, q)
+        for (g1, g2), depth in sorted(own.items(), key=lambda kv: -kv[1]):
+            b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+            if moved[b1] != moved[b2] and depth > tol and depth > rest.get((g1, g2), 0.0) + tol:
+                return float(q[adr]), g1, g2, depth
+    return None
+
+
+def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckResult]:
+    """Can each limited joint reach both limits, and does each limit hold?
+
+    Reach: the joint is swept from rest to each limit (others at rest) and must not run into
+    another part of its own model deeper than the penetration tolerance (MuJoCo's contacts;
+    the floor and free objects are environment). Hold: gravity, contacts, actuators and
+    equality constraints off (a position servo, a mocap weld or a coupling would hold the
+    joint: that is the controller's business, not the joint's), each joint (others at rest)
+    hits each limit at the push speed and is pressed on with a capped velocity servo; it must
+    stay there and pass the limit by no more than the limit's own softness allows."""
     import mujoco
 
+    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, pair_status
+
+    tol = cfg.tolerances
     name = "mujoco.reachability"
     limited = [j for j in movable_joints(m) if m.jnt_limited[j]]
     if not limited:
         return [CheckResult(name, SKIP, "no limited hinge/slide joints")]
-    saved = (
-        m.opt.gravity.copy(),
-        int(m.opt.disableflags),
-        m.geom_contype.copy(),
-        m.geom_conaffinity.copy(),
-    )
-    m.opt.gravity[:] = 0
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION) | int(
-        mujoco.mjtDisableBit.mjDSBL_EQUALITY
-    )
-    trees = {int(m.body_rootid[m.jnt_bodyid[j]]) for j in limited}
-    env = np.array([int(m.body_rootid[b]) not in trees for b in m.geom_bodyid], dtype=bool)
-    m.geom_contype[env] = 0
-    m.geom_conaffinity[env] = 0
     d = mujoco.MjData(m)
+    q0 = rest_qpos(m)
     out: list[CheckResult] = []
+    blocked: set[tuple[int, str]] = set()
+    if not contacts_disabled(m):
+        rest, _ = contact_depths(m, d, q0)
+        for j in limited:
+            for side, sign in (("lower", -1.0), ("upper", 1.0)):
+                hit = sweep_blocked(m, d, j, sign, q0, tol.penetration, rest)
+                if hit is None:
+                    continue
+                q, g1, g2, depth = hit
+                jn = _name(m, "joint", j)
+                target = float(m.jnt_range[j, 0 if sign < 0 else 1])
+                blocked.add((j, side))
+                out.append(
+                    CheckResult(
+                        name,
+                        pair_status(m, (g1, g2), cfg, urdf),
+                        f"joint {jn!r}: moving toward its {side} limit {target:g} it stopped at "
+                        f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
+                        f"({depth * 1000:.2f} mm deep)",
+                        subject=jn,
+                        details={"target": target, "blocked_at": q, "depth": depth,
+                                 "contacts": [geom_label(m, g1), geom_label(m, g2)]},
+                    )
+                )
+    saved = (m.opt.gravity.copy(), int(m.opt.disableflags))
+    m.opt.gravity[:] = 0
+    m.opt.disableflags |= (
+        int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        | int(mujoco.mjtDisableBit.mjDSBL_EQUALITY)
+        | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    )
     summary = []
     try:
-        q0 = rest_qpos(m)
         rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in limited])
         reach_tol = np.maximum(tol.reach_abs, tol.reach_frac * rng) + np.array(
             [float(m.jnt_margin[j]) for j in limited]
         )
         for side, sign in (("lower", -1.0), ("upper", 1.0)):
-            signs = np.full(len(limited), sign)
-            res = _push(m, d, limited, signs, q0, reach_tol)
             for i, j in enumerate(limited):
+                if (j, side) in blocked:
+                    continue
+                r = _push(m, d, j, sign, q0, float(reach_tol[i]))
                 over_tol = max(
                     tol.overshoot_abs,
                     tol.overshoot_frac * rng[i],
-                    1.5 * soft_limit_dent(m, j, PUSH_SPEED[_kind(m, j)],
-                                          res["fmax"][i] / max(res["mii"][i], 1e-12)),
+                    SOFTNESS_MARGIN * soft_limit_dent(m, j, PUSH_SPEED[_kind(m, j)],
+                                          r["fmax"] / max(r["mii"], 1e-12)),
                 )
-                r = {k: (v[i] if isinstance(v, np.ndarray) else v) for k, v in res.items()}
-                short = sign * (r["targets"] - r["final"])
-                ok = r["finite"] and r["overshoot"] <= over_tol and short <= reach_tol[i]
-                if not ok and len(limited) > 1:  # alone, so a neighbour is not blamed on it
-                    alone = _push(m, d, [j], np.array([sign]), q0, reach_tol[i : i + 1])
-                    r = {k: (v[0] if isinstance(v, np.ndarray) else v) for k, v in alone.items()}
                 verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
                 if verdict is None:
                     summary.append(
@@ -230,21 +268,17 @@ def check_reachability(m, tol: Tolerances) -> list[CheckResult]:
     finally:
         m.opt.gravity[:] = saved[0]
         m.opt.disableflags = saved[1]
-        m.geom_contype[:] = saved[2]
-        m.geom_conaffinity[:] = saved[3]
     return out or [
         CheckResult(
             name,
             PASS,
-            f"{len(limited)} joints reach both limits and stay within them",
+            f"{len(limited)} joints reach both limits unobstructed and stay within them",
             details={"pushes": summary},
         )
     ]
 
 
 def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
-    import mujoco
-
     jn = _name(m, "joint", j)
     sign = -1.0 if side == "lower" else 1.0
     target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
@@ -275,22 +309,12 @@ def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | No
             details=det,
         )
     if sign * (target - q) > reach_tol:  # short of it (past it is the overshoot's business)
-        mujoco.mj_forward(m, d)
-        body = m.jnt_bodyid[j]
-        hits = sorted(
-            {
-                f"{geom_label(m, c.geom1)} / {geom_label(m, c.geom2)}"
-                for c in d.contact[: d.ncon]
-                if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
-            }
-        )
-        det["contacts"] = hits[:5]
-        why = f"; blocked by contact {hits[0]}" if hits else ""
         return CheckResult(
             name,
             FAIL,
-            f"joint {jn!r}: pushed toward its {side} limit {target:g} it stopped at {q:.4g} "
-            f"({abs(q - target):.3g} short, tol {reach_tol:.3g}){why}",
+            f"joint {jn!r}: pushed toward its {side} limit {target:g} with contacts off it "
+            f"stopped at {q:.4g} ({abs(q - target):.3g} short, tol {reach_tol:.3g}); a tendon, "
+            "a spring or friction holds it",
             subject=jn,
             details=det,
         )

@@ -38,6 +38,8 @@ STAGE_ORDER = ("start", "load", "joints", "passive", "position", "fk", "done")
 # PyBullet's one unavoidable warning for a fixed-base URDF whose root (or a link welded to it)
 # carries no <inertial>: harmless, because the base never moves.
 BENIGN_NO_INERTIAL = "No inertial data for link"
+# PyBullet notes that a joint without <axis> takes URDF's default (1, 0, 0): what the spec says
+BENIGN = ("no axis element for Joint",)
 PB_TYPES = {0: "revolute", 1: "prismatic", 2: "spherical", 3: "planar", 4: "fixed"}
 
 
@@ -257,6 +259,11 @@ def _warnings(text: str, static_links: set[str]) -> tuple[list[str], list[str]]:
             (benign if link in static_links else real).append(f"{body.splitlines()[0]} ({link})")
             i += 2
             continue
+        if any(b in body for b in BENIGN):
+            benign.append(body.splitlines()[0][:200])
+            # the joint's name follows as a second message from the same source line
+            i += 2 if i + 1 < len(msgs) and msgs[i + 1][0] == head else 1
+            continue
         real.append(f"{head} {body}".replace("\n", " ")[:300])
         i += 1
     return real, benign
@@ -403,6 +410,8 @@ def _judge_joints(info: ModelInfo, jd: dict, tol) -> list[CheckResult]:
 
 def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     name = "pybullet.passive_limits"
+    if data["passive"].get("skipped"):
+        return [CheckResult(name, SKIP, data["passive"]["skipped"])]
     seen = data["passive"]["range_seen"]
     by_index = {str(j["index"]): j for j in data["joints"]["joints"]}
     bad, n = [], 0
@@ -436,6 +445,8 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
 
 def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     name = "pybullet.position_control"
+    if data["position"].get("skipped"):
+        return [CheckResult(name, SKIP, data["position"]["skipped"])]
     bad, names = [], set()
     for r in data["position"]["reach"]:
         fj = info.joint(r["name"])

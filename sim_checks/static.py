@@ -67,15 +67,48 @@ def check_finite_numbers(info: ModelInfo) -> list[CheckResult]:
     return _rule("static.finite_numbers", bad, "all numbers are finite")
 
 
+# URDF attributes that hold numbers, with how many (None: one or more)
+URDF_NUMERIC = {
+    "xyz": 3, "rpy": 3, "scale": 3, "size": 3, "value": 1, "radius": 1, "length": 1,
+    "ixx": 1, "ixy": 1, "ixz": 1, "iyy": 1, "iyz": 1, "izz": 1, "lower": 1, "upper": 1,
+    "effort": 1, "velocity": 1, "damping": 1, "friction": 1, "multiplier": 1, "offset": 1,
+}
+URDF_NUMERIC_TAGS = {"origin", "axis", "mesh", "box", "mass", "sphere", "cylinder", "capsule",
+                     "inertia", "limit", "dynamics", "mimic", "safety_controller"}
+
+
 def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
     """Numeric attributes parse as the right count of numbers (an unexpanded xacro ``$(...)``,
-    a 4-number mesh scale): simulators read such a value as 0 or refuse the file."""
+    ``0.07,``, a 4-number mesh scale): MuJoCo refuses such a file, PyBullet reads a 0."""
     name = "static.number_syntax"
-    bad = [
-        CheckResult(name, FAIL, msg + "; write plain numbers", subject=subj)
-        for subj, msg in info.tree_errors
-    ]
-    return _rule(name, bad, "every numeric attribute parses")
+    bad = {}
+    if info.format == "urdf":
+        for el in parse_xml(info.path).getroot().iter(*URDF_NUMERIC_TAGS):
+            for attr, val in el.attrib.items():
+                want = URDF_NUMERIC.get(attr)
+                if want is None or (el.tag == "mimic" and attr == "joint"):
+                    continue
+                try:
+                    ok = len([float(t) for t in val.split()]) == want
+                except ValueError:
+                    ok = False
+                if ok:
+                    continue
+                owner = el
+                while owner is not None and owner.tag not in ("link", "joint"):
+                    owner = owner.getparent()
+                subj = owner.get("name", "") if owner is not None else el.tag
+                hint = " (an unexpanded xacro expression: run xacro first)" if "$(" in val else ""
+                key = (subj, el.tag, attr)
+                bad.setdefault(key, CheckResult(
+                    name,
+                    FAIL,
+                    f"{owner.tag if owner is not None else ''} {subj!r}: <{el.tag} {attr}={val!r}> "
+                    f"is not {want} number{'s' if want > 1 else ''}{hint}; write plain numbers",
+                    subject=subj,
+                    details={"tag": el.tag, "attribute": attr, "value": val},
+                ))
+    return _rule(name, list(bad.values()), "every numeric attribute parses")
 
 
 def check_unique_names(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:

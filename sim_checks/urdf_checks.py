@@ -179,7 +179,9 @@ def compare_frames(
             CheckResult(name, SKIP, f"fewer than two libraries produced FK (missing {missing})")
         ]
     keys = sorted(avail)
-    worst = (0.0, "", "", -1, "")
+    # PyBullet keeps poses in float32: its rounding grows with the distance from the root,
+    # so the tolerance does too (tol at the root, 2 tol one meter out)
+    worst = (0.0, "", "", -1, "", 0.0)
     for a_i, a in enumerate(keys):
         for b in keys[a_i + 1 :]:
             for k, (fa, fb) in enumerate(zip(avail[a], avail[b])):
@@ -193,24 +195,26 @@ def compare_frames(
                     w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
                     dr = math.atan2(float(np.linalg.norm(w)) / 2, (float(np.trace(R)) - 1) / 2)
                     err = max(dp, dr)
+                    allowed = tol * (1.0 + float(np.linalg.norm(Ta[:3, 3])))
                     if not math.isfinite(err):
                         err = math.inf
-                    if err > worst[0]:
-                        worst = (err, a, b, k, ln)
-    err, a, b, k, ln = worst
+                    if err / allowed > worst[0]:
+                        worst = (err / allowed, a, b, k, ln, err)
+    _, a, b, k, ln, err = worst
     det = {
         "libraries": keys,
         "samples": len(samples),
         "max_error": err,
         "worst": {"pair": [a, b], "sample": k, "link": ln, "q": samples[k] if k >= 0 else {}},
     }
-    if err > tol:
+    if worst[0] > 1.0:
         return [
             CheckResult(
                 name,
                 FAIL,
-                f"link {ln!r}: {a} and {b} disagree by {err:.3g} (> {tol:g}) at joint values "
-                f"{ {j: round(v, 4) for j, v in samples[k].items()} }",
+                f"link {ln!r}: {a} and {b} disagree by {err:.3g} (> {tol:g} x (1 + distance "
+                f"from the root in m)) at joint values "
+                f"{ {j: round(v, 4) for j, v in list(samples[k].items())[:8]} }",
                 subject=ln,
                 details=det,
             )
@@ -238,9 +242,15 @@ def run_yourdfpy(info: ModelInfo, cfg: CheckConfig):
     try:
         urdf, log = load_yourdfpy(info)
     except Exception as e:  # noqa: BLE001
+        # a PyBullet extension yourdfpy does not know (<capsule>) is yourdfpy's limit, not the
+        # file's: the simulators still load it
+        unknown_tag = "Unknown tag" in str(e)
         res = [
             CheckResult(
-                "yourdfpy.validate", FAIL, f"yourdfpy cannot load it: {type(e).__name__}: {e}"
+                "yourdfpy.validate",
+                WARN if unknown_tag else FAIL,
+                f"yourdfpy cannot load it: {type(e).__name__}: {e}"
+                + ("; not a URDF element, but PyBullet reads it" if unknown_tag else ""),
             )
         ]
         res += [

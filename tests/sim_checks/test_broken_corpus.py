@@ -205,15 +205,28 @@ CASES = [
 ]
 
 
+# A URDF cannot exclude contacts and MuJoCo collides a world-welded base with its children
+# (PyBullet does not): overlaps with the base are house rules, failed under --strict, which is
+# how our own exports are checked
+BASE_CONTACT_CASES = {
+    "child_overlaps_parent_at_rest", "limit_blocked_by_collision", "hull_overlaps_at_limit"
+}
+
+
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_broken_urdf_variant_fails_naming_subject_and_rule(good_asset, case):
-    _, mutate, action, expected = case
+    case_id, mutate, action, expected = case
     (good_asset / "model.xml").unlink()
     if mutate:
         edit_xml(good_asset / "model.urdf", mutate)
     if action == "delete_door_mesh":
         (good_asset / "meshes" / "door.obj").unlink()
-    report = run_checks(good_asset, CheckConfig(duration=1.0))
+    strict = case_id in BASE_CONTACT_CASES
+    report = run_checks(good_asset, CheckConfig(duration=1.0, strict=strict))
+    if strict:  # by default the same finding is a warning
+        loose = run_checks(good_asset, CheckConfig(duration=0.5, skip=("pybullet", "yourdfpy")))
+        warned = {(r.name, r.subject) for r in loose.results if r.status == "warn"}
+        assert {(rule, subject) for rule, subject, _ in expected} <= warned, warned
     assert report.exit_code == 1, report.to_dict()
     for rule, subject, words in expected:
         hits = [r for r in report.failures() if r.name == rule and r.subject == subject]
@@ -474,9 +487,17 @@ def test_resting_contact_is_reported_not_failed(good_asset):
         good_asset / "model.urdf",
         lambda r: find(r, "joint[@name='hinge']/origin").set("xyz", "0.1 0 0.098"),
     )
-    report = run_checks(good_asset / "model.urdf", CheckConfig(duration=0.5, skip=("pybullet",)))
+    # (in a URDF, the lid against its world-welded base is a house rule: strict fails it)
+    report = run_checks(
+        good_asset / "model.urdf", CheckConfig(duration=0.5, skip=("pybullet",), strict=True)
+    )
     rest = report.by_name("mujoco.rest_penetration")[0]
     assert rest.status == "fail" and "by 2.00 mm" in rest.message and "'door'" in rest.message
+    # the MJCF can exclude the pair and does not: there it fails by default
+    edit_xml(good_asset / "model.xml", lambda r: _lid(mjcf_root=r, z="0.098"))
+    report = run_checks(good_asset / "model.xml", CheckConfig(duration=0.5))
+    rest = report.by_name("mujoco.rest_penetration")[0]
+    assert rest.status == "fail" and "by 2.00 mm" in rest.message
 
 
 def test_pybullet_hang_is_a_failed_check(good_asset):
