@@ -83,6 +83,10 @@ EXPECTED_FAIL: dict[str, tuple[str, ...]] = {
     "pybullet_data/pr2_gripper.urdf": ("mujoco.rest_penetration",),
     # a mesh file that is not shipped
     "pybullet_data/differential/diff_ring.urdf": ("static.mesh_paths",),
+    # a collision box of size 0 (MuJoCo refuses it)
+    "pybullet_data/laikago/laikago_toes_zup.urdf": ("mujoco.compile",),
+    # revolute knees with lower == upper == 0: PyBullet locks them, MuJoCo silently frees them
+    "pybullet_data/quadruped/minitaur.urdf": ("static.joint_limits", "mujoco.model_matches"),
 }
 
 

@@ -1,6 +1,12 @@
-"""How long a full `structuregs check` takes on the 2-joint fixture asset (URDF + MJCF).
+"""How long a full `structuregs check` takes on the 2-joint fixture asset (URDF + MJCF), and
+how it scales on generated serial chains.
 
     python benchmarks/check_speed.py [--repeats 3] [--duration 3.0]
+    python benchmarks/check_speed.py --chain 50,100,300
+
+With --chain, each size is one URDF chain (sim_checks.fixture_asset.chain_urdf_text), checked
+once by a fresh `structuregs check` process; the table has the seconds per rule group and the
+exit code (acceptance bound: 300 links under 60 s on 2 cores).
 
 Prints one row per rule group and model file (median seconds over the repeats) and the total
 wall time of run_checks, plus the machine's core count and load average, because timings on a
@@ -26,7 +32,11 @@ def main() -> None:
     ap.add_argument(
         "--duration", type=float, default=3.0, help="stability seconds (the CLI default)"
     )
+    ap.add_argument("--chain", default=None, help="comma-separated chain sizes (links)")
     args = ap.parse_args()
+    if args.chain:
+        chains([int(n) for n in args.chain.split(",")], args.duration)
+        return
 
     from sim_checks import CheckConfig, run_checks
     from sim_checks.fixture_asset import write_good_asset
@@ -85,6 +95,35 @@ def main() -> None:
         f"{'total':<22} {'CLI cold':<10} {statistics.median(cold):9.3f} {max(cold):7.3f}   "
         f"(fresh `structuregs check` process; target < 20 s)"
     )
+
+
+def chains(sizes: list[int], duration: float) -> None:
+    import json
+
+    from sim_checks.fixture_asset import chain_urdf_text
+
+    groups = ("static", "mujoco", "pybullet", "yourdfpy")
+    print(f"{'links':>6} {'exit':>4} " + " ".join(f"{g:>9}" for g in groups) + f" {'wall s':>8}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in sizes:
+            urdf = Path(tmp) / f"chain_{n}.urdf"
+            urdf.write_text(chain_urdf_text(n))
+            out = Path(tmp) / f"chain_{n}.json"
+            t0 = time.perf_counter()
+            proc = subprocess.run(
+                [sys.executable, "-m", "structuregs.cli", "check", str(urdf), "-q",
+                 "--duration", str(duration), "--json", str(out)],
+                check=False, capture_output=True, text=True,
+            )
+            wall = time.perf_counter() - t0
+            per: dict[str, float] = defaultdict(float)
+            for r in json.loads(out.read_text())["results"]:
+                per[r["name"].split(".")[0]] += r["seconds"]
+            print(f"{n:>6} {proc.returncode:>4} " + " ".join(f"{per[g]:9.2f}" for g in groups)
+                  + f" {wall:8.1f}")
+    load = os.getloadavg()
+    print(f"({os.cpu_count()} cores, load average {load[0]:.2f}; PyBullet's dynamic stages are "
+          "skipped beyond 100 joints)")
 
 
 if __name__ == "__main__":

@@ -346,8 +346,11 @@ def read_mjcf(path: Path) -> ModelInfo:
     root = parse_xml(path, notes).getroot()
     if root.tag != "mujoco":
         raise AssetError(f"{path.name}: root element is <{root.tag}>, an MJCF needs <mujoco>")
+    from sim_checks.mujoco_checks import capture_warnings
+
     try:
-        spec = mujoco.MjSpec.from_file(str(path))
+        with capture_warnings():  # "XML contains a 'NaN'": static.finite_numbers says it
+            spec = mujoco.MjSpec.from_file(str(path))
     except Exception as e:  # includes not found, bad attributes  # noqa: BLE001
         raise AssetError(f"{path.name}: MuJoCo cannot parse it: {e}") from None
     degree = bool(spec.compiler.degree)

@@ -30,6 +30,7 @@ class MjLoaded:
     error: str | None = None
     injected: bool = False
     python_warnings: list[str] = field(default_factory=list)
+    visual_error: str | None = None  # why the URDF's visuals were left out, if they were
 
 
 @contextlib.contextmanager
@@ -46,7 +47,7 @@ def capture_warnings() -> Iterator[list[str]]:
         mujoco.set_mju_user_warning(prev)
 
 
-def urdf_for_mujoco(info: ModelInfo) -> tuple[str, bool, str | None]:
+def urdf_for_mujoco(info: ModelInfo, drop_visuals: bool = False) -> tuple[str, bool, str | None]:
     """URDF text with the compiler flags MuJoCo needs; returns (xml, injected, meshdir).
 
     Mesh URIs (``package://``) and absolute paths become the files they resolve to, and visual
@@ -63,7 +64,7 @@ def urdf_for_mujoco(info: ModelInfo) -> tuple[str, bool, str | None]:
         geom = m.getparent().getparent() if m.getparent() is not None else None
         if (
             p is not None
-            and p.suffix.lower() not in MESH_EXTENSIONS
+            and (drop_visuals or p.suffix.lower() not in MESH_EXTENSIONS)
             and geom is not None
             and geom.tag == "visual"
         ):
@@ -88,12 +89,12 @@ def urdf_for_mujoco(info: ModelInfo) -> tuple[str, bool, str | None]:
     return etree.tostring(root, encoding="unicode"), injected, meshdir
 
 
-def compile_spec(info: ModelInfo):
+def compile_spec(info: ModelInfo, drop_visuals: bool = False):
     """MjSpec of the model, ready to compile (URDF: flags injected, meshes resolved)."""
     import mujoco
 
     if info.format == "urdf":
-        xml, injected, meshdir = urdf_for_mujoco(info)
+        xml, injected, meshdir = urdf_for_mujoco(info, drop_visuals)
         spec = mujoco.MjSpec.from_string(xml)
         # loading from a string: resolve meshes against the URDF's folder explicitly
         spec.meshdir = str((info.path.parent / (meshdir or "")).resolve())
@@ -127,9 +128,20 @@ def load(info: ModelInfo, probe_timeout: float = 120.0) -> MjLoaded:
             warnings.catch_warnings(record=True) as py_warnings,
         ):
             warnings.simplefilter("always")
-            spec, injected = compile_spec(info)
-            model = spec.compile()
+            try:
+                spec, injected = compile_spec(info)
+                model = spec.compile()
+                visual_error = None
+            except Exception as e:
+                if info.format != "urdf":
+                    raise
+                # MuJoCo drops URDF visuals by default; a visual mesh it cannot use (flat,
+                # broken normals) is no defect of the physics: compile without visuals
+                visual_error = str(e).strip()
+                spec, injected = compile_spec(info, drop_visuals=True)
+                model = spec.compile()
         loaded = MjLoaded(model=model, warnings=_dedup(msgs, printed), injected=injected)
+        loaded.visual_error = visual_error
     except Exception as e:  # noqa: BLE001
         loaded = MjLoaded(model=None, error=str(e).strip(), warnings=_dedup(msgs, printed))
         py_warnings = []
@@ -253,6 +265,17 @@ def check_compile(info: ModelInfo, loaded: MjLoaded) -> list[CheckResult]:
                 f"compiled with {len(loaded.warnings)} warning(s): {loaded.warnings[0]}",
                 subject=info.path.name,
                 details={"warnings": loaded.warnings},
+            )
+        ]
+    if loaded.visual_error:
+        return [
+            CheckResult(
+                name,
+                WARN,
+                f"compiled without the URDF's visuals (MuJoCo's default): with them it fails: "
+                f"{loaded.visual_error}",
+                subject=info.path.name,
+                details={"visual_error": loaded.visual_error, **py},
             )
         ]
     return [

@@ -12,9 +12,10 @@ frame, a drawer and a door on one cabinet, two fingers on one palm). Long limbs 
 extreme poses (a humanoid's feet, a dog's toes) are what independent joint ranges allow, not a
 defect; they are listed as distant contacts.
 
-A URDF cannot exclude contacts, and MuJoCo collides a link welded to the world with its
-children (its parent filter skips the world), while PyBullet never collides parent and
-child: such an overlap is a house rule (warn; fail under --strict, as our exports are checked).
+A URDF cannot exclude contacts, MuJoCo collides a link welded to the world with the links on
+it (its parent filter skips the world), and PyBullet runs URDFs without self-collision: in a
+URDF an overlap with the world-welded base is a house rule (warn; fail under --strict, as our
+exports are checked). Overlaps between two moving links fail.
 
 At rest, a judged overlap deeper than the tolerance fails. At a joint limit, what counts is
 what the motion adds: a pair that overlaps at the limit by more than the tolerance beyond its
@@ -56,17 +57,6 @@ def near_pair(m, b1: int, b2: int) -> bool:
     return _jointed_steps(m, b1, b) <= 1 and _jointed_steps(m, b2, b) <= 1
 
 
-def welded_parent_pair(m, g1: int, g2: int) -> bool:
-    """A link welded to the world and a child of it (MuJoCo collides them, PyBullet never)."""
-    b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
-    return any(
-        m.body_weldid[a] == 0 and int(m.body_weldid[m.body_parentid[m.body_weldid[c]]]) == 0
-        and int(m.body_parentid[m.body_weldid[c]]) != 0
-        and m.body_weldid[c] != 0
-        for a, c in ((b1, b2), (b2, b1))
-    )
-
-
 def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, float]]:
     """({(g1, g2): depth} of judged self-collisions, same for the rest: environment contacts
     and distant self-contacts) at joint values q.
@@ -94,8 +84,31 @@ def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, f
     return own, env
 
 
+def _is_ancestor(m, a: int, b: int) -> bool:
+    while b > 0:
+        b = int(m.body_parentid[b])
+        if b == a:
+            return True
+    return a == 0
+
+
+def motion_pair_status(m, pair: Pair, cfg: CheckConfig, urdf: bool) -> str:
+    """Status of an overlap a joint's motion creates: FAIL when one body lies on the other's
+    branch (a door into its frame, a finger into its palm); a house rule when they are on
+    sibling branches (a humanoid's thighs at the hip limits, a door meeting a drawer), since
+    independent joint ranges do not promise that siblings never meet."""
+    b1, b2 = (int(m.geom_bodyid[g]) for g in pair)
+    if not (_is_ancestor(m, b1, b2) or _is_ancestor(m, b2, b1)):
+        return cfg.opinion
+    return pair_status(m, pair, cfg, urdf)
+
+
 def pair_status(m, pair: Pair, cfg: CheckConfig, urdf: bool) -> str:
-    return cfg.opinion if urdf and welded_parent_pair(m, *pair) else FAIL
+    """FAIL, or the house-rule status for a URDF overlap with a link welded to the world: a
+    URDF cannot exclude contacts, MuJoCo collides the world-welded base with the links on it
+    (its parent filter skips the world), and PyBullet runs without self-collision."""
+    b1, b2 = (int(m.geom_bodyid[g]) for g in pair)
+    return cfg.opinion if urdf and (m.body_weldid[b1] == 0 or m.body_weldid[b2] == 0) else FAIL
 
 
 def contacts_disabled(m) -> bool:
@@ -134,8 +147,8 @@ def check_rest_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[Chec
             (a, b), dep = max(some.items(), key=lambda kv: kv[1])
             more = "" if len(some) == 1 else f"; {len(some)} pairs in all"
             why = (
-                "" if status == FAIL else "; MuJoCo collides a link welded to the world with its "
-                "child (a URDF cannot exclude the pair), PyBullet does not"
+                "" if status == FAIL else "; MuJoCo collides the world-welded base with the "
+                "links on it (a URDF cannot exclude the pair), PyBullet does not"
             )
             out.append(
                 CheckResult(
@@ -198,7 +211,7 @@ def check_limit_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[Che
         added = {p: v for p, v in own.items() if v > tol and v > rest.get(p, 0.0) + tol}
         if not added:
             continue
-        if status == FAIL and all(pair_status(m, p, cfg, urdf) != FAIL for p in added):
+        if status == FAIL and all(motion_pair_status(m, p, cfg, urdf) != FAIL for p in added):
             status = cfg.opinion
         (a, b), dep = max(added.items(), key=lambda kv: kv[1])
         at_rest = rest.get((a, b), 0.0)

@@ -192,7 +192,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     stay there and pass the limit by no more than the limit's own softness allows."""
     import mujoco
 
-    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, pair_status
+    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, motion_pair_status
 
     tol = cfg.tolerances
     name = "mujoco.reachability"
@@ -217,7 +217,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                 out.append(
                     CheckResult(
                         name,
-                        pair_status(m, (g1, g2), cfg, urdf),
+                        motion_pair_status(m, (g1, g2), cfg, urdf),
                         f"joint {jn!r}: moving toward its {side} limit {target:g} it stopped at "
                         f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
                         f"({depth * 1000:.2f} mm deep)",

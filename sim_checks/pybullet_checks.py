@@ -40,6 +40,7 @@ STAGE_ORDER = ("start", "load", "joints", "passive", "position", "fk", "done")
 BENIGN_NO_INERTIAL = "No inertial data for link"
 # PyBullet notes that a joint without <axis> takes URDF's default (1, 0, 0): what the spec says
 BENIGN = ("no axis element for Joint",)
+PYBULLET_LIMIT_SLACK = {"revolute": 0.1, "prismatic": 0.01}  # rad, m
 PB_TYPES = {0: "revolute", 1: "prismatic", 2: "spherical", 3: "planar", 4: "fixed"}
 
 
@@ -422,7 +423,9 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
             continue
         n += 1
         rng = fj.upper - fj.lower
-        t = max(tol.pybullet_limit * rng, tol.reach_abs)
+        # PyBullet's limits are soft too: a leg falling onto one passes it for a moment
+        floor = PYBULLET_LIMIT_SLACK["revolute" if fj.type == "revolute" else "prismatic"]
+        t = max(tol.pybullet_limit * rng, tol.reach_abs, floor)
         if lo < fj.lower - t or hi > fj.upper + t:
             bad.append(
                 CheckResult(

@@ -401,7 +401,10 @@ def check_inertial(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
             continue
         j = by_child.get(lk.name)
         welded_child = j is not None and j.type == "fixed"
-        if not declared and welded_child:
+        # a frame link on a fixed joint (a tool point, a flange) may say mass 0: it adds
+        # nothing to the link it is welded to (its inertia goes with its zero mass)
+        frame = lk.mass == 0
+        if welded_child and (not declared or frame):
             continue
         why = inertia_problem(lk.mass, lk.inertia)
         if why:
@@ -428,6 +431,10 @@ def check_mesh_paths(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     name = "static.mesh_paths"
     bad = []
     seen: dict[str, Path] = {}
+    path_roles: dict[Path, set[str]] = {}
+    for mr in info_meshes(info):
+        if mr.path is not None:
+            path_roles.setdefault(mr.path, set()).add(mr.role)
     for mr in _unique_refs(info):
         fn = mr.filename
         subj = fn
@@ -487,10 +494,15 @@ def check_mesh_paths(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
             )
         base = mr.path.name
         if base in seen and seen[base] != mr.path:
+            # MuJoCo drops URDF visuals by default; only our discardvisual="false" load sees a
+            # visual and a collision mesh of one basename clash
+            both_collision = all(
+                "collision" in path_roles.get(q, set()) for q in (mr.path, seen[base])
+            )
             bad.append(
                 CheckResult(
                     name,
-                    FAIL,
+                    FAIL if both_collision else WARN,
                     f"mesh basename {base!r} is used by two files ({seen[base]} and {mr.path}); MuJoCo names "
                     "mesh assets by basename, rename one",
                     subject=subj,

@@ -452,8 +452,12 @@ def test_mesh_basename_clash_and_unsupported_format(good_asset):
     edit_xml(good_asset / "model.urdf", meshes)
     report = run_checks(good_asset, CheckConfig(skip=("pybullet", "mujoco", "yourdfpy")))
     msgs = {r.subject: r.message for r in report.failures() if r.name == "static.mesh_paths"}
-    assert "basename 'door.obj' is used by two files" in msgs["meshes/other/door.obj"]
     assert "only .obj/.stl" in msgs["meshes/drawer.ply"]
+    # a visual sharing a basename with a collision mesh: only MuJoCo loading URDF visuals (off
+    # by default there) would mix them up, so a warning
+    warned = {r.subject: r.message for r in report.results
+              if r.name == "static.mesh_paths" and r.status == "warn"}
+    assert "basename 'door.obj' is used by two files" in warned["meshes/other/door.obj"]
 
 
 def _lid(urdf_root=None, mjcf_root=None, z="0.0995"):

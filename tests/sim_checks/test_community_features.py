@@ -101,3 +101,86 @@ def test_contacts_disabled_model_is_not_judged_on_overlaps(tmp_path):
     rest = rep.by_name("mujoco.rest_penetration")[0]
     assert rest.status == "pass" and "disabled" in rest.message
     assert rep.exit_code == 0, [(r.name, r.message) for r in rep.failures()]
+
+
+def _urdf_variant(good_asset, text_fn):
+    (good_asset / "model.xml").unlink()
+    urdf = good_asset / "model.urdf"
+    urdf.write_bytes(text_fn(urdf.read_text()).encode())
+    return urdf
+
+
+@pytest.mark.parametrize(
+    "prelude",
+    [
+        lambda t: t.replace('<?xml version="1.0"?>', '<?xml version="0.0" ?>'),
+        lambda t: "\n\n" + t,
+        lambda t: t + "\x00\x00",
+    ],
+    ids=["version_0.0", "blank_lines_first", "trailing_nul"],
+)
+def test_lenient_xml_prelude_is_read_like_the_simulators(good_asset, prelude):
+    urdf = _urdf_variant(good_asset, prelude)
+    rep = run_checks(urdf, CheckConfig(duration=0.5, fk_samples=2))
+    assert rep.exit_code == 0, [(r.name, r.message) for r in rep.failures()]
+    assert rep.by_name("static.xml_parses")[0].details["repairs"]
+    # every library ran on it (yourdfpy and PyBullet get a repaired copy)
+    for rule in ("mujoco.compile", "yourdfpy.validate", "pybullet.load", "yourdfpy.fk_agreement"):
+        assert rep.by_name(rule)[0].status == "pass", rule
+
+
+def test_package_uris_resolve_through_package_paths(good_asset, tmp_path, monkeypatch):
+    import shutil
+
+    pkg = tmp_path / "src" / "cabinet_description"
+    shutil.copytree(good_asset / "meshes", pkg / "meshes")
+    shutil.rmtree(good_asset / "meshes")
+    urdf = _urdf_variant(
+        good_asset,
+        lambda t: t.replace('filename="meshes/', 'filename="package://cabinet_description/meshes/'),
+    )
+    cfg = dict(duration=0.5, fk_samples=2)
+    # not found: a failure that says how to point at the package
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    rep = run_checks(urdf, CheckConfig(**cfg))
+    miss = [r for r in rep.failures() if r.name == "static.mesh_paths"]
+    assert miss and "--package-path" in miss[0].message
+    # --package-path NAME=DIR: every library finds the meshes; the URI itself is a house rule
+    pp = (("cabinet_description", str(pkg)),)
+    rep = run_checks(urdf, CheckConfig(**cfg, package_paths=pp))
+    assert rep.exit_code == 0, [(r.name, r.message) for r in rep.failures()]
+    assert {r.status for r in rep.by_name("static.mesh_paths")} == {"warn"}
+    assert rep.by_name("pybullet.joint_info")[0].status == "pass"
+    assert rep.by_name("yourdfpy.mesh_refs")[0].status == "pass"
+    static_only = ("mujoco", "pybullet", "yourdfpy")
+    strict = run_checks(urdf, CheckConfig(**cfg, package_paths=pp, strict=True, skip=static_only))
+    assert {r.status for r in strict.by_name("static.mesh_paths")} == {"fail"}
+    # ROS_PACKAGE_PATH works the same way
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "src"))
+    rep = run_checks(urdf, CheckConfig(**cfg, skip=("pybullet", "yourdfpy")))
+    assert rep.exit_code == 0 and rep.by_name("mujoco.compile")[0].status == "pass"
+
+
+def test_mimic_joint_and_world_root_agree_across_libraries(good_asset):
+    """A <mimic> joint follows its master in all three libraries, and a root link named
+    'world' (MuJoCo's world body) is the frame the others are compared in."""
+
+    def edit(t):
+        t = t.replace(
+            '<parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>',
+            '<parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>'
+            '<mimic joint="hinge" multiplier="0.05" offset="0.01"/>',
+        )
+        return t.replace(
+            '<link name="base">',
+            '<link name="world"/><joint name="mount" type="fixed"><origin xyz="0.3 0 0.2"/>'
+            '<parent link="world"/><child link="base"/></joint><link name="base">',
+        )
+
+    urdf = _urdf_variant(good_asset, edit)
+    rep = run_checks(urdf, CheckConfig(duration=0.5, fk_samples=4, skip=("expect",)))
+    fk = rep.by_name("yourdfpy.fk_agreement")[0]
+    assert fk.status == "pass", fk.message
+    assert fk.details["libraries"] == ["mujoco", "pybullet", "yourdfpy"]
+    q = fk.details["worst"]["q"]
+    assert q["slide"] == pytest.approx(0.05 * q["hinge"] + 0.01)
