@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from sim_checks.config import CheckConfig, Tolerances
+from sim_checks.config import CheckConfig
 from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
@@ -26,14 +26,16 @@ NOISE_GAIN = 3.0  # random forces up to 3x the push force: enough to bang joints
 
 
 def _joint_mass(m, d, dof: int) -> float:
-    """Diagonal of the joint-space inertia (armature included); d must be forwarded."""
+    """Effective inertia of one dof, 1 / (M^-1)_ii (armature included): what a force on that
+    dof alone accelerates, with every other dof free to move. In a chain it is far below the
+    diagonal M_ii, and forces sized from M_ii whip the links beyond it. d must be forwarded."""
     import mujoco
 
-    e = np.zeros(m.nv)
-    e[dof] = 1.0
-    col = np.zeros(m.nv)
-    mujoco.mj_mulM(m, d, col, e)  # MuJoCo 4 has no dense qM; M e_i is the i-th column
-    return float(col[dof])
+    e = np.zeros((1, m.nv))
+    e[0, dof] = 1.0
+    x = np.zeros((1, m.nv))
+    mujoco.mj_solveM(m, d, x, e)
+    return 1.0 / max(float(x[0, dof]), 1e-300)
 
 
 def _kind(m, j: int) -> str:
@@ -57,164 +59,340 @@ def _passive_load(m, j: int, speed: float) -> float:
 
 def push_force(m, d, j: int, travel: float) -> tuple[float, float]:
     """(force, seconds): a constant generalized force that moves joint j over `travel` in about
-    `seconds`, with damping, friction loss and springs compensated; d must be forwarded.
-    Scales the random forces of the stability run."""
+    `seconds`, from the joint's inertia alone (no damping or spring scaling: those can be
+    orders of magnitude above what the model's own actuators deliver); d must be forwarded.
+    Scales the random forces of the stability run on unactuated joints."""
     vcap = PUSH_SPEED[_kind(m, j)]
     t = max(0.5, 2.0 * travel / vcap)
     acc = 2.0 * travel / t**2
     mii = _joint_mass(m, d, m.jnt_dofadr[j])
-    return 1.5 * mii * acc + _passive_load(m, j, vcap), t
+    return 1.5 * mii * acc, t
 
 
-def check_reachability(m, tol: Tolerances) -> list[CheckResult]:
-    """Gravity off; a force toward each limit (capped velocity servo) must reach it and never
-    pass it."""
+def soft_limit_dent(m, j: int, speed: float, accel: float) -> float:
+    """How far past its limit joint j goes when it hits the limit at `speed` and is then
+    pushed on with `accel` (per unit joint inertia), from the limit's own solref/solimp.
+
+    MuJoCo's limit is a soft constraint: past the limit by r the joint obeys
+    r'' = (1 - d) a0 - d (b r' + k r), with impedance d from solimp and stiffness k, damping b
+    from solref (``timeconst, dampratio`` or, negative, ``-stiffness, -damping``). That
+    equation is integrated here (the softest impedance, dmin), plus one time step of travel
+    (the limit engages only at the step after it is crossed)."""
+    tc, dr = (float(x) for x in m.jnt_solref[j][:2])
+    dmin, dmax = (float(np.clip(x, 1e-4, 0.9999)) for x in m.jnt_solimp[j][:2])
+    dt = float(m.opt.timestep)
+    if tc > 0:
+        tc = max(tc, 2.0 * dt)  # MuJoCo's refsafe: time constants below 2 steps are raised
+        k = 1.0 / (dmax**2 * tc**2 * dr**2)
+        b = 2.0 / (dmax * tc)
+    else:
+        k, b = -tc / dmax**2, -dr / dmax
+    imp = min(dmin, dmax)
+    h = min(dt, 0.05 / max(math.sqrt(max(imp * k, 1e-12)), 1e-6), 1e-3)
+    r, v, peak = 0.0, float(speed), 0.0
+    for _ in range(int(2.0 / h)):
+        a = (1.0 - imp) * accel - imp * (b * v + k * r)
+        v += h * a
+        r += h * v
+        peak = max(peak, r)
+        if v <= 0 and r < peak:
+            break
+    return peak + speed * dt + float(m.jnt_margin[j])
+
+
+HOLD_SECONDS = 0.3  # how long a joint is pressed into its limit after the impact
+# The dent estimate is for the pushed dof alone; the links beyond it arrive a little later
+# and press on (a chain's whip): allow twice the estimate.
+SOFTNESS_MARGIN = 2.0
+
+
+def _push(m, d, j: int, sign: float, q0: np.ndarray, reach_tol: float) -> dict:
+    """Joint j, others at rest, starts 3 reach tolerances short of its limit (at most half
+    the range) moving toward it at the push speed; a capped velocity servo then presses it
+    on for HOLD_SECONDS. Returns the final value, the largest overshoot past the limit and
+    whether the state stayed finite."""
     import mujoco
 
+    kind = _kind(m, j)
+    adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
+    lo, hi = m.jnt_range[j]
+    target = float(lo if sign < 0 else hi)
+    gap = min(3.0 * reach_tol, 0.5 * (hi - lo))
+    mujoco.mj_resetData(m, d)
+    d.qpos[:] = q0
+    d.qpos[adr] = target - sign * gap
+    mujoco.mj_forward(m, d)
+    vcap = PUSH_SPEED[kind]
+    mii = _joint_mass(m, d, dof)
+    load = _passive_load(m, j, vcap)
+    fmax = mii * PUSH_ACCEL[kind] + load
+    d.qvel[dof] = sign * vcap
+    overshoot, finite = 0.0, True
+    n_steps = math.ceil((gap / vcap + HOLD_SECONDS) / m.opt.timestep)
+    for _ in range(n_steps):
+        v_toward = sign * float(d.qvel[dof])
+        d.qfrc_applied[dof] = sign * min(max(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0), fmax)
+        mujoco.mj_step(m, d)
+        q = float(d.qpos[adr])
+        if not math.isfinite(q):
+            finite = False
+            break
+        overshoot = max(overshoot, sign * (q - target))
+    d.qfrc_applied[:] = 0
+    return {"final": float(d.qpos[adr]), "overshoot": overshoot, "finite": finite,
+            "targets": target, "fmax": fmax, "mii": mii}
+
+
+SWEEP_STEP = {"hinge": 0.05, "slide": 0.005}  # rad, m between the poses of a sweep
+SWEEP_MAX_POSES = 40
+
+
+def _subtree(m, body: int) -> np.ndarray:
+    """[nbody] bool: the bodies a joint of `body` moves (the body and its descendants)."""
+    inside = np.zeros(m.nbody, dtype=bool)
+    for b in range(m.nbody):
+        cur = b
+        while cur > 0 and cur != body:
+            cur = int(m.body_parentid[cur])
+        inside[b] = cur == body
+    return inside
+
+
+def sweep_blocked(m, d, j: int, sign: float, q0: np.ndarray, tol: float, rest: dict):
+    """Move joint j from rest toward its limit pose by pose (others at rest); the first pose
+    where a part it moves overlaps a part it does not move by more than `tol` beyond their
+    overlap at rest: (q, geom1, geom2, depth), or None. Contacts from MuJoCo's pipeline."""
+    from sim_checks.mujoco_contacts import contact_depths
+
+    adr = m.jnt_qposadr[j]
+    target = m.jnt_range[j, 0 if sign < 0 else 1]
+    start = float(np.clip(q0[adr], *m.jnt_range[j]))
+    n = int(min(SWEEP_MAX_POSES, max(1, math.ceil(abs(target - start) / SWEEP_STEP[_kind(m, j)]))))
+    moved = _subtree(m, int(m.jnt_bodyid[j]))
+    q = q0.copy()
+    for k in range(1, n + 1):
+        q[adr] = start + (target - start) * k / n
+        own, _ = contact_depths(m, d, q)
+        for (g1, g2), depth in sorted(own.items(), key=lambda kv: -kv[1]):
+            b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
+            if moved[b1] != moved[b2] and depth > tol and depth > rest.get((g1, g2), 0.0) + tol:
+                return float(q[adr]), g1, g2, depth
+    return None
+
+
+def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckResult]:
+    """Can each limited joint reach both limits, and does each limit hold?
+
+    Reach: the joint is swept from rest to each limit (others at rest) and must not run into
+    another part of its own model deeper than the penetration tolerance (MuJoCo's contacts;
+    the floor and free objects are environment). Hold: gravity, contacts, actuators and
+    equality constraints off (a position servo, a mocap weld or a coupling would hold the
+    joint: that is the controller's business, not the joint's), each joint (others at rest)
+    hits each limit at the push speed and is pressed on with a capped velocity servo; it must
+    stay there and pass the limit by no more than the limit's own softness allows."""
+    import mujoco
+
+    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, motion_pair_status
+
+    tol = cfg.tolerances
     name = "mujoco.reachability"
     limited = [j for j in movable_joints(m) if m.jnt_limited[j]]
     if not limited:
         return [CheckResult(name, SKIP, "no limited hinge/slide joints")]
-    gravity = m.opt.gravity.copy()
-    m.opt.gravity[:] = 0
     d = mujoco.MjData(m)
+    q0 = rest_qpos(m)
     out: list[CheckResult] = []
+    blocked: set[tuple[int, str]] = set()
+    if not contacts_disabled(m):
+        rest, _ = contact_depths(m, d, q0)
+        for j in limited:
+            for side, sign in (("lower", -1.0), ("upper", 1.0)):
+                hit = sweep_blocked(m, d, j, sign, q0, tol.penetration, rest)
+                if hit is None:
+                    continue
+                q, g1, g2, depth = hit
+                jn = _name(m, "joint", j)
+                target = float(m.jnt_range[j, 0 if sign < 0 else 1])
+                blocked.add((j, side))
+                out.append(
+                    CheckResult(
+                        name,
+                        motion_pair_status(m, (g1, g2), cfg, urdf),
+                        f"joint {jn!r}: moving toward its {side} limit {target:g} it stopped at "
+                        f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
+                        f"({depth * 1000:.2f} mm deep)",
+                        subject=jn,
+                        details={"target": target, "blocked_at": q, "depth": depth,
+                                 "contacts": [geom_label(m, g1), geom_label(m, g2)]},
+                    )
+                )
+    saved = (m.opt.gravity.copy(), int(m.opt.disableflags))
+    m.opt.gravity[:] = 0
+    m.opt.disableflags |= (
+        int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
+        | int(mujoco.mjtDisableBit.mjDSBL_EQUALITY)
+        | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    )
     summary = []
     try:
-        q0 = rest_qpos(m)
-        for j in limited:
-            jn = _name(m, "joint", j)
-            adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
-            lo, hi = m.jnt_range[j]
-            rng = hi - lo
-            reach_tol = max(tol.reach_abs, tol.reach_frac * rng)
-            over_tol = max(tol.overshoot_abs, tol.overshoot_frac * rng)
-            for side, target, sign in (("lower", lo, -1.0), ("upper", hi, 1.0)):
-                mujoco.mj_resetData(m, d)
-                d.qpos[:] = q0
-                mujoco.mj_forward(m, d)
-                kind = _kind(m, j)
-                vcap = PUSH_SPEED[kind]
-                mii = _joint_mass(m, d, dof)
-                load = _passive_load(m, j, vcap)
-                fmax = mii * PUSH_ACCEL[kind] + load
-                travel = max(abs(target - d.qpos[adr]), 0.25 * rng)
-                n_steps = math.ceil((2.0 * travel / vcap + 1.5) / m.opt.timestep)
-                overshoot = -np.inf
-                settled = 0
-                for _ in range(n_steps):
-                    v_toward = sign * float(d.qvel[dof])
-                    force = float(
-                        np.clip(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0, fmax)
-                    )
-                    d.qfrc_applied[:] = 0
-                    d.qfrc_applied[dof] = sign * force
-                    mujoco.mj_step(m, d)
-                    q = float(d.qpos[adr])
-                    if not math.isfinite(q):
-                        break
-                    overshoot = max(overshoot, sign * (q - target))
-                    near = abs(d.qvel[dof]) < 1e-3 and abs(q - target) <= reach_tol
-                    settled = settled + 1 if near else 0
-                    if settled * m.opt.timestep > 0.2:
-                        break
-                q = float(d.qpos[adr])
-                det = {
-                    "target": float(target),
-                    "final": q,
-                    "overshoot": float(max(overshoot, 0.0)),
-                    "max_force": fmax,
-                    "reach_tol": reach_tol,
-                    "overshoot_tol": over_tol,
-                }
-                if not math.isfinite(q):
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: state became non-finite while pushed to its "
-                            f"{side} limit",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
-                elif overshoot > over_tol:
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: pushed toward its {side} limit {target:g} it passed it by {overshoot:.4g} "
-                            f"(> {over_tol:.3g}); the limit does not hold",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
-                elif abs(q - target) > reach_tol:
-                    mujoco.mj_forward(m, d)
-                    body = m.jnt_bodyid[j]
-                    hits = sorted(
+        rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in limited])
+        reach_tol = np.maximum(tol.reach_abs, tol.reach_frac * rng) + np.array(
+            [float(m.jnt_margin[j]) for j in limited]
+        )
+        for side, sign in (("lower", -1.0), ("upper", 1.0)):
+            for i, j in enumerate(limited):
+                if (j, side) in blocked:
+                    continue
+                r = _push(m, d, j, sign, q0, float(reach_tol[i]))
+                over_tol = max(
+                    tol.overshoot_abs,
+                    tol.overshoot_frac * rng[i],
+                    SOFTNESS_MARGIN * soft_limit_dent(m, j, PUSH_SPEED[_kind(m, j)],
+                                          r["fmax"] / max(r["mii"], 1e-12)),
+                )
+                verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
+                if verdict is None:
+                    summary.append(
                         {
-                            f"{geom_label(m, c.geom1)} / {geom_label(m, c.geom2)}"
-                            for c in d.contact[: d.ncon]
-                            if body in (m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2])
+                            "joint": _name(m, "joint", j),
+                            "side": side,
+                            "target": float(r["targets"]),
+                            "final": float(r["final"]),
+                            "overshoot": float(r["overshoot"]),
+                            "reach_tol": float(reach_tol[i]),
+                            "overshoot_tol": float(over_tol),
                         }
                     )
-                    det["contacts"] = hits[:5]
-                    why = f"; blocked by contact {hits[0]}" if hits else ""
-                    how = "past it" if sign * (q - target) > 0 else "short"
-                    out.append(
-                        CheckResult(
-                            name,
-                            FAIL,
-                            f"joint {jn!r}: pushed toward its {side} limit {target:g} it stopped at {q:.4g} "
-                            f"({abs(q - target):.3g} {how}, tol {reach_tol:.3g}){why}",
-                            subject=jn,
-                            details=det,
-                        )
-                    )
                 else:
-                    summary.append({"joint": jn, "side": side, **det})
+                    out.append(verdict)
     finally:
-        m.opt.gravity[:] = gravity
+        m.opt.gravity[:] = saved[0]
+        m.opt.disableflags = saved[1]
     return out or [
         CheckResult(
             name,
             PASS,
-            f"{len(limited)} joints reach both limits and stay within them",
+            f"{len(limited)} joints reach both limits unobstructed and stay within them",
             details={"pushes": summary},
         )
     ]
 
 
+def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
+    jn = _name(m, "joint", j)
+    sign = -1.0 if side == "lower" else 1.0
+    target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
+    det = {
+        "target": target,
+        "final": q,
+        "overshoot": overshoot,
+        "max_force": float(r["fmax"]),
+        "reach_tol": float(reach_tol),
+        "overshoot_tol": float(over_tol),
+    }
+    if not r["finite"] or not math.isfinite(q):
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: state became non-finite while pushed to its {side} limit",
+            subject=jn,
+            details=det,
+        )
+    if overshoot > over_tol:
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: pushed toward its {side} limit {target:g} it passed it by "
+            f"{overshoot:.4g} (> {over_tol:.3g}, the limit's softness included); the limit "
+            "does not hold",
+            subject=jn,
+            details=det,
+        )
+    if sign * (target - q) > reach_tol:  # short of it (past it is the overshoot's business)
+        return CheckResult(
+            name,
+            FAIL,
+            f"joint {jn!r}: pushed toward its {side} limit {target:g} with contacts off it "
+            f"stopped at {q:.4g} ({abs(q - target):.3g} short, tol {reach_tol:.3g}); a tendon, "
+            "a spring or friction holds it",
+            subject=jn,
+            details=det,
+        )
+    return None
+
+
+def _actuation_plan(m, d):
+    """(ctrl_lo, ctrl_hi, force_scale): random controls within each actuator's own range, and
+    random joint forces, from inertia alone, only on hinges/slides that no actuator drives and
+    that do not move a whole tree (an unactuated root stays passive)."""
+    import mujoco
+
+    lo = np.full(m.nu, -1.0)
+    hi = np.full(m.nu, 1.0)
+    driven: set[int] = set()
+    for a in range(m.nu):
+        if m.actuator_ctrllimited[a]:
+            lo[a], hi[a] = m.actuator_ctrlrange[a]
+        trn = int(m.actuator_trntype[a])
+        if trn in (int(mujoco.mjtTrn.mjTRN_JOINT), int(mujoco.mjtTrn.mjTRN_JOINTINPARENT)):
+            j = int(m.actuator_trnid[a, 0])
+            driven.add(j)
+            servo = m.actuator_biastype[a] == int(mujoco.mjtBias.mjBIAS_AFFINE) and (
+                m.actuator_biasprm[a, 1] < 0
+            )
+            if servo and not m.actuator_ctrllimited[a] and m.jnt_limited[j]:
+                lo[a], hi[a] = m.jnt_range[j]  # a position servo's target: the joint's range
+    scale = np.zeros(m.nv)
+    for j in movable_joints(m):
+        body = int(m.jnt_bodyid[j])
+        if j in driven or m.body_parentid[body] == 0:
+            continue
+        travel = (m.jnt_range[j, 1] - m.jnt_range[j, 0]) if m.jnt_limited[j] else 1.0
+        scale[m.jnt_dofadr[j]] = NOISE_GAIN * push_force(m, d, j, travel)[0]
+    return lo, hi, scale
+
+
+def _servo_actuators(m) -> list[int]:
+    """Actuators with a position-like bias (a servo's spring): off in the passive phase, since
+    MuJoCo's energy does not count the energy stored in them."""
+    import mujoco
+
+    return [
+        a
+        for a in range(m.nu)
+        if m.actuator_biastype[a] == int(mujoco.mjtBias.mjBIAS_AFFINE)
+        and m.actuator_biasprm[a, 1] < 0
+    ]
+
+
 def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
-    """Gravity on, seeded random joint forces for cfg.duration s, then 1 s passive."""
+    """Gravity on, seeded random actuation for cfg.duration s, then 1 s passive.
+
+    Actuation is the model's own: each actuator's control drawn within its range; joints no
+    actuator drives get random forces scaled from their inertia; an unactuated root is left
+    alone. Only bodies welded to the world count as a base that must not move: a floating or
+    sliding root (a hopper, a cart) is free by design."""
     import mujoco
 
     name = "mujoco.stability"
     tol = cfg.tolerances
     flags = m.opt.enableflags
     m.opt.enableflags |= int(mujoco.mjtEnableBit.mjENBL_ENERGY)
+    servos = _servo_actuators(m)
+    saved_prm = (m.actuator_gainprm[servos].copy(), m.actuator_biasprm[servos].copy())
     d = mujoco.MjData(m)
     try:
         rng = np.random.default_rng(cfg.seed)
         d.qpos[:] = rest_qpos(m)
         mujoco.mj_forward(m, d)
-        scale = np.zeros(m.nv)
-        for j in movable_joints(m):
-            travel = (m.jnt_range[j, 1] - m.jnt_range[j, 0]) if m.jnt_limited[j] else 1.0
-            scale[m.jnt_dofadr[j]] = NOISE_GAIN * push_force(m, d, j, travel)[0]
-        free = int(mujoco.mjtJoint.mjJNT_FREE)
-        all_roots = [b for b in range(1, m.nbody) if m.body_parentid[b] == 0]
-        floating = [
-            b
-            for b in all_roots
-            if any(
-                int(m.jnt_type[j]) == free
-                for j in range(m.body_jntadr[b], m.body_jntadr[b] + m.body_jntnum[b])
-            )
+        ctrl_lo, ctrl_hi, scale = _actuation_plan(m, d)
+        # mocap bodies are moved by the user, not the physics: neither base nor floating
+        all_roots = [
+            b for b in range(1, m.nbody) if m.body_parentid[b] == 0 and m.body_mocapid[b] < 0
         ]
-        roots = [b for b in all_roots if b not in floating]
-        x0 = d.xpos[roots].copy() if roots else np.zeros((0, 3))
+        fixed = [b for b in all_roots if m.body_weldid[b] == 0]
+        free_roots = [b for b in all_roots if m.body_weldid[b] != 0]
+        x0 = d.xpos[fixed].copy() if fixed else np.zeros((0, 3))
         dt = m.opt.timestep
         n_act = round(cfg.duration / dt)
         n_pas = round(PASSIVE_SECONDS / dt)
@@ -228,21 +406,27 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             if k < n_act:
                 if k % hold == 0:
                     noise = rng.uniform(-1.0, 1.0, m.nv) * scale
+                    if m.nu:
+                        d.ctrl[:] = rng.uniform(ctrl_lo, ctrl_hi)
                 d.qfrc_applied[:] = noise
-            else:
+            elif k == n_act:
                 d.qfrc_applied[:] = 0
+                d.ctrl[:] = np.clip(0.0, ctrl_lo, ctrl_hi)
+                if servos:
+                    m.actuator_gainprm[servos] = 0
+                    m.actuator_biasprm[servos] = 0
+                mujoco.mj_forward(m, d)
+                e_pas0 = float(d.energy[0] + d.energy[1])
             mujoco.mj_step(m, d)
             if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
                 bad_state_at = k * dt
                 break
             if m.nv:
                 vmax = max(vmax, float(np.max(np.abs(d.qvel))))
-            if roots:
-                drift = max(drift, float(np.max(np.linalg.norm(d.xpos[roots] - x0, axis=1))))
+            if fixed:
+                drift = max(drift, float(np.max(np.linalg.norm(d.xpos[fixed] - x0, axis=1))))
             pe, ke = float(d.energy[0]), float(d.energy[1])
             ke_max, pe_min, pe_max = max(ke_max, ke), min(pe_min, pe), max(pe_max, pe)
-            if k == n_act:
-                e_pas0 = pe + ke
         e_end = float(d.energy[0] + d.energy[1])
         warns = {
             mujoco.mjtWarning(i).name: int(d.warning[i].number)
@@ -260,7 +444,9 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             "energy_end": e_end,
             "energy_scale": e_scale,
             "warnings": warns,
-            "floating_roots": [_name(m, "body", b) for b in floating],
+            "floating_roots": [_name(m, "body", b) for b in free_roots],
+            "actuators": int(m.nu),
+            "forced_joints": int(np.count_nonzero(scale)),
         }
         out: list[CheckResult] = []
         if warns:
@@ -291,7 +477,11 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
         # Soft limits and contacts may hold up to `penetration` of overlap; settling out of it
         # releases at most (moving mass) * g * penetration. Growth within that is not divergence.
         moving = [b for b in range(1, m.nbody) if m.body_weldid[b] != 0]
-        settle = float(m.body_mass[moving].sum()) * float(np.linalg.norm(m.opt.gravity)) * tol.penetration
+        settle = (
+            float(m.body_mass[moving].sum())
+            * float(np.linalg.norm(m.opt.gravity))
+            * tol.penetration
+        )
         det["energy_settle_allowance"] = settle
         if growth > tol.energy_growth * e_scale + settle + 1e-6:
             out.append(
@@ -309,20 +499,28 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
                 CheckResult(
                     name,
                     FAIL,
-                    f"the base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
-                    subject=_name(m, "body", roots[0]) if roots else "",
+                    f"the fixed base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
+                    subject=_name(m, "body", fixed[0]) if fixed else "",
                     details=det,
                 )
             )
+        how = (
+            f"{m.nu} actuators within their ranges" if m.nu else "inertia-scaled joint forces"
+        )
+        base = (
+            f"{len(free_roots)} floating/sliding roots left free" if free_roots else "base still"
+        )
         return out or [
             CheckResult(
                 name,
                 PASS,
-                f"{cfg.duration:g} s random actuation + {PASSIVE_SECONDS:g} s passive: no "
-                f"warnings, max speed {vmax:.3g}, energy change {growth:+.2g} J, "
-                + ("floating base not held (drift not checked)" if floating else "base still"),
+                f"{cfg.duration:g} s random actuation ({how}) + {PASSIVE_SECONDS:g} s passive: "
+                f"no warnings, max speed {vmax:.3g}, energy change {growth:+.2g} J, {base}",
                 details=det,
             )
         ]
     finally:
         m.opt.enableflags = flags
+        if servos:
+            m.actuator_gainprm[servos] = saved_prm[0]
+            m.actuator_biasprm[servos] = saved_prm[1]

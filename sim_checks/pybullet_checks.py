@@ -38,20 +38,49 @@ STAGE_ORDER = ("start", "load", "joints", "passive", "position", "fk", "done")
 # PyBullet's one unavoidable warning for a fixed-base URDF whose root (or a link welded to it)
 # carries no <inertial>: harmless, because the base never moves.
 BENIGN_NO_INERTIAL = "No inertial data for link"
+# PyBullet notes that a joint without <axis> takes URDF's default (1, 0, 0): what the spec says
+BENIGN = ("no axis element for Joint",)
+PYBULLET_LIMIT_SLACK = {"revolute": 0.1, "prismatic": 0.01}  # rad, m
 PB_TYPES = {0: "revolute", 1: "prismatic", 2: "spherical", 3: "planar", 4: "fixed"}
 
 
-def run_worker(urdf: Path, fk_samples: list[dict[str, float]], cfg: CheckConfig) -> dict:
+def loadable_urdf(info: ModelInfo, folder: Path) -> Path:
+    """The URDF to hand a loader: the file itself, or, when it needs the lenient prelude or has
+    mesh URIs/absolute paths, a repaired copy in `folder` with every mesh path made absolute
+    (resolved as the static rules resolve them)."""
+    from lxml import etree
+
+    from sim_checks.model_info import is_uri, parse_xml, resolve_mesh
+
+    needs = bool(info.xml_notes) or any(
+        is_uri(mr.filename) for lk in info.links for mr in lk.meshes
+    )
+    if not needs:
+        return info.path
+    root = parse_xml(info.path).getroot()
+    for m in root.iter("mesh"):
+        p = resolve_mesh(info.path.parent, m.get("filename", ""), info.package_paths)
+        if p is not None:
+            m.set("filename", str(p))
+    out = folder / info.path.name
+    out.write_bytes(etree.tostring(root, xml_declaration=True, encoding="utf-8"))
+    return out
+
+
+def run_worker(info: ModelInfo, fk_samples: list[dict[str, float]], cfg: CheckConfig) -> dict:
     """Run the worker; returns {stage: data} plus '_crash' / '_stdout' keys."""
+    tol = cfg.tolerances
     with tempfile.TemporaryDirectory(prefix="sim_checks_pb_") as tmp:
         req = Path(tmp) / "request.json"
         out = Path(tmp) / "out.jsonl"
         req.write_text(
             json.dumps(
                 {
-                    "urdf": str(Path(urdf).resolve()),
+                    "urdf": str(loadable_urdf(info, Path(tmp)).resolve()),
                     "fk_samples": fk_samples,
                     "passive_seconds": min(2.0, max(0.5, cfg.duration)),
+                    "reach_frac": tol.pybullet_reach,
+                    "reach_abs": tol.reach_abs,
                 }
             )
         )
@@ -142,8 +171,25 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
     if not crashed_here("pybullet.load"):
         text = data.get("load", {}).get("output", "")
         static_links = {lk.name for lk in info.links} - info.moving_links()
+        # a moving link without <inertial> is a house rule (static.inertial says so); PyBullet's
+        # note that it assumes 1 kg for it follows the same severity
+        no_inertial = {lk.name for lk in info.links if lk.mass is None}
         warnings, benign = _warnings(text, static_links)
-        if warnings:
+        assumed = [w for w in warnings if BENIGN_NO_INERTIAL in w
+                   and w.rsplit("(", 1)[-1].rstrip(")") in no_inertial]
+        warnings = [w for w in warnings if w not in assumed]
+        if assumed and not warnings:
+            out.append(
+                CheckResult(
+                    "pybullet.load",
+                    cfg.opinion,
+                    f"PyBullet assumes mass 1 kg for {len(assumed)} moving link(s) without "
+                    f"<inertial>: {assumed[0][:160]}",
+                    subject=info.path.name,
+                    details={"warnings": assumed, "ignored": benign},
+                )
+            )
+        elif warnings:
             out.append(
                 CheckResult(
                     "pybullet.load",
@@ -213,6 +259,11 @@ def _warnings(text: str, static_links: set[str]) -> tuple[list[str], list[str]]:
             )
             (benign if link in static_links else real).append(f"{body.splitlines()[0]} ({link})")
             i += 2
+            continue
+        if any(b in body for b in BENIGN):
+            benign.append(body.splitlines()[0][:200])
+            # the joint's name follows as a second message from the same source line
+            i += 2 if i + 1 < len(msgs) and msgs[i + 1][0] == head else 1
             continue
         real.append(f"{head} {body}".replace("\n", " ")[:300])
         i += 1
@@ -360,6 +411,8 @@ def _judge_joints(info: ModelInfo, jd: dict, tol) -> list[CheckResult]:
 
 def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     name = "pybullet.passive_limits"
+    if data["passive"].get("skipped"):
+        return [CheckResult(name, SKIP, data["passive"]["skipped"])]
     seen = data["passive"]["range_seen"]
     by_index = {str(j["index"]): j for j in data["joints"]["joints"]}
     bad, n = [], 0
@@ -370,7 +423,9 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
             continue
         n += 1
         rng = fj.upper - fj.lower
-        t = max(tol.pybullet_limit * rng, tol.reach_abs)
+        # PyBullet's limits are soft too: a leg falling onto one passes it for a moment
+        floor = PYBULLET_LIMIT_SLACK["revolute" if fj.type == "revolute" else "prismatic"]
+        t = max(tol.pybullet_limit * rng, tol.reach_abs, floor)
         if lo < fj.lower - t or hi > fj.upper + t:
             bad.append(
                 CheckResult(
@@ -393,6 +448,8 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
 
 def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     name = "pybullet.position_control"
+    if data["position"].get("skipped"):
+        return [CheckResult(name, SKIP, data["position"]["skipped"])]
     bad, names = [], set()
     for r in data["position"]["reach"]:
         fj = info.joint(r["name"])
@@ -454,7 +511,7 @@ def run_pybullet(info: ModelInfo, cfg: CheckConfig, fk_samples: list[dict[str, f
             CheckResult(r, SKIP, "PyBullet checks need a URDF") for r in RULES if not cfg.skipped(r)
         ], {}
     t0 = time.perf_counter()
-    data = run_worker(info.path, fk_samples, cfg)
+    data = run_worker(info, fk_samples, cfg)
     try:
         res = judge(info, data, cfg)
     except Exception as e:  # never let a judging bug hide the other groups  # noqa: BLE001
