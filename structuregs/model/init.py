@@ -20,7 +20,9 @@ each state's point cloud comes from what a capture has (``InitConfig.point_sourc
   per seen voxel: DBSCAN's radius is at least 1.5 x the median distance to the
   ``dbscan_min_samples``-th neighbour, and the motion estimate's unit is that radius / 2;
 - ``"auto"`` (default) = ``"hull+depth"`` when every view of both states has a depth map, else
-  ``"hull+sfm"`` when both states have 3D points, else ``"hull"``.
+  ``"hull+sfm"`` when both states have 3D points, else ``"hull"``; a capture made from phone
+  photos by ``structuregs sfm`` (``capture.json`` source "photos") takes ``"hull"``: its real SfM
+  points are too sparse on moving parts (``"hull+sfm"`` stays available by name).
 
 Why this split: a hull fills concavities, so the space between two opened doors (or under a
 pulled-out drawer) becomes one connected "new" blob in the state-1 hull, merging parts; depth
@@ -240,6 +242,11 @@ def _resolve_source(capture: Capture, source: PointSource) -> str:
     has_depth = all(v.depth is not None for st in capture.states for v in st.views)
     has_points = all(_has_points(st) for st in capture.states)
     if source == "auto":
+        if not has_depth and capture.meta.get("source") == "photos":
+            # phone photos posed by `structuregs sfm`: their SfM points on a moving part are
+            # few (41-46 on the room test bed's open drawer), and boxes and motions measured on
+            # them were off (axis 5.4-5.8 deg, against 0.5 deg from the hull alone)
+            return "hull"
         return "hull+depth" if has_depth else "hull+sfm" if has_points else "hull"
     if source not in POINT_SOURCES:
         raise ValueError(f"point_source must be one of {', '.join(POINT_SOURCES)}, got {source!r}")
