@@ -15,7 +15,9 @@ import concurrent.futures as cf
 import multiprocessing as mp
 import os
 from collections.abc import Iterator, Sequence
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from structuregs.batch.cores import machine_cores
@@ -79,8 +81,13 @@ class LocalEngine:
                 "gpus": self.gpus}
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
-        if not tasks:
-            return
+        """Rows as tasks finish. A worker that dies (killed, out of memory, a crash in native
+        code) fails the tasks that were running; the pool is started again for the rest."""
+        pending = list(tasks)
+        while pending:
+            pending = yield from self._run_pool(pending)
+
+    def _run_pool(self, tasks: list[Task]):
         ctx = mp.get_context("spawn")
         queue = None
         if self.gpus:
@@ -88,21 +95,46 @@ class LocalEngine:
             for g in self.gpus[: self.jobs]:
                 queue.put(g)
         pool = cf.ProcessPoolExecutor(max_workers=min(self.jobs, len(tasks)), mp_context=ctx,
-                                      initializer=_init_worker,
-                                      initargs=(queue,))
+                                      initializer=_init_worker, initargs=(queue,))
         futures = {pool.submit(execute_task, t, self.resources.cpus): t for t in tasks}
+        broken: list[Task] = []
+        cause: BaseException | None = None
         finished = False
         try:
             for fut in cf.as_completed(futures):
                 try:
                     yield fut.result()
-                except Exception as e:  # noqa: BLE001  (a worker that died: that task failed)
+                except BrokenProcessPool as e:
+                    broken.append(futures[fut])
+                    cause = e
+                except Exception as e:  # noqa: BLE001  (the task could not be sent or returned)
                     yield error_row(futures[fut], e)
             finished = True
         finally:
             if not finished:  # Ctrl-C: stop the running tasks now rather than wait for them
                 _terminate_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+        # the tasks that had started have a temporary folder: those were running when a worker
+        # died (the pool ends the other workers too); the rest never started and go on
+        started = {t.id for t in broken if _started(t)}
+        if broken and not started:  # the workers could not even start: no point in retrying
+            for task in broken:
+                yield error_row(task, cause)
+            return []
+        again = []
+        for task in sorted(broken, key=lambda t: t.id):
+            if task.id in started:
+                yield error_row(task, RuntimeError(
+                    "the worker process running this task died (killed, out of memory or a "
+                    "crash in native code); run the batch again to retry it"))
+            else:
+                again.append(task)
+        return again
+
+
+def _started(task: Task) -> bool:
+    final = Path(task.out)
+    return any(p.is_dir() for p in final.parent.glob(f".{final.name}.tmp-*"))
 
 
 def _terminate_workers(pool: cf.ProcessPoolExecutor) -> None:

@@ -117,6 +117,53 @@ def test_killed_batch_resumes_with_the_remaining_tasks(corpus, tmp_path):
     assert read_results(out)["batch"]["complete"] is True
 
 
+def _pool_workers(parent: int) -> list[int]:
+    """Process ids of the spawned pool workers of ``parent`` (from /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+            cmd = (stat.parent / "cmdline").read_bytes()
+        except OSError:
+            continue
+        if int(fields[1]) == parent and b"spawn_main" in cmd:
+            found.append(int(stat.parent.name))
+    return found
+
+
+def test_a_worker_that_dies_fails_only_the_task_it_ran(corpus, tmp_path):
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
+           str(out), "--jobs", "1", "--duration", "3", "--quiet"]
+    proc = subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (
+                out.is_dir() and [p for p in out.iterdir() if ".tmp-" in p.name]):
+            time.sleep(0.05)
+        running = [p.name.split(".tmp-")[0].lstrip(".") for p in out.iterdir()
+                   if ".tmp-" in p.name]
+        workers = _pool_workers(proc.pid)
+        assert len(running) == 1 and len(workers) == 1, (running, workers)
+        os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer would
+        proc.communicate(timeout=180)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 2
+    rows = {r["id"]: r for r in read_results(out)["tasks"]}
+    assert sorted(rows) == sorted(EXPECTED)  # the batch went on with a new worker
+    failed = [tid for tid, r in rows.items() if r["status"] == "error"]
+    assert failed == running
+    assert "worker process running this task died" in rows[running[0]]["error"]
+    assert not [p for p in out.iterdir() if ".tmp-" in p.name]
+    for tid, row in rows.items():
+        if tid not in running:
+            assert row["verdict"] == EXPECTED[tid][0], (tid, row)
+
+
 def test_ctrl_c_stops_the_batch_and_leaves_no_partial_folder(corpus, tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
