@@ -36,16 +36,9 @@ def _run(p, req: dict, out) -> int:
     emit(out, "start", {})
     cid = p.connect(p.DIRECT)
     with captured_fds() as text:
-        # self-collision as robotics users run it: on between links, off between parent and child
-        # (with parent collisions on, PyBullet locks a hinge whose child rests within its contact
-        # margin of the parent; overlaps are MuJoCo's rest/limit penetration rules' business)
-        body = p.loadURDF(
-            req["urdf"],
-            useFixedBase=True,
-            flags=p.URDF_USE_INERTIA_FROM_FILE
-            | p.URDF_USE_SELF_COLLISION
-            | p.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT,
-        )
+        # self-collision off, PyBullet's default and how its models are run: overlaps and parts
+        # in the way are MuJoCo's contact rules' business (judged there from MuJoCo's pipeline)
+        body = p.loadURDF(req["urdf"], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
     emit(out, "load", {"body": body, "output": text[0]})
     nj = p.getNumJoints(body)
     base_name = p.getBodyInfo(body)[0].decode()
@@ -100,50 +93,70 @@ def _run(p, req: dict, out) -> int:
         if idx:
             p.setJointMotorControlArray(body, idx, p.VELOCITY_CONTROL, forces=[0.0] * len(idx))
 
+    big = nj > req.get("max_dynamic_joints", 100)
+    if big:
+        why = (f"{nj} joints: PyBullet steps a model this size too slowly for its dynamic "
+               "checks (MuJoCo's reachability and stability cover the limits)")
+        emit(out, "passive", {"skipped": why, "range_seen": {}})
+        emit(out, "position", {"skipped": why, "reach": []})
     # passive: motors off, gravity on, joints must stay within their limits
     p.setGravity(0, 0, -9.81)
     p.setTimeStep(dt)
     reset()
     lo = {i: math.inf for i in idx}
     hi = {i: -math.inf for i in idx}
-    for _ in range(int(req.get("passive_seconds", 2.0) / dt)):
+    for _ in range(0 if big else int(req.get("passive_seconds", 2.0) / dt)):
         p.stepSimulation()
-        for i in idx:
-            q = p.getJointState(body, i)[0]
-            lo[i], hi[i] = min(lo[i], q), max(hi[i], q)
-    emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
+        if idx:
+            for i, st in zip(idx, p.getJointStates(body, idx)):
+                lo[i], hi[i] = min(lo[i], st[0]), max(hi[i], st[0])
+    if not big:
+        emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
 
-    # position control toward each limit, gravity off
+    # position control toward each limit, gravity off: every joint at once, then the joints
+    # that missed alone (a neighbour in the way is not blamed on them)
     p.setGravity(0, 0, 0)
-    reach = []
-    for j in movable:
-        if not j["lower"] < j["upper"]:
-            continue
-        for side, target in (("lower", j["lower"]), ("upper", j["upper"])):
-            reset()
+    limited = [j for j in movable if j["lower"] < j["upper"]]
+
+    def tol(j):
+        return max(req.get("reach_frac", 0.02) * (j["upper"] - j["lower"]),
+                   req.get("reach_abs", 2e-3))
+
+    def drive(group, side):
+        reset()
+        t = 2.0
+        for j in group:
             force = j["max_force"] if j["max_force"] > 0 else 1e3
             vel = j["max_velocity"] if j["max_velocity"] > 0 else 1.0
-            t = max(2.0, 3.0 * (j["upper"] - j["lower"]) / vel + 1.0)
+            t = max(t, 3.0 * (j["upper"] - j["lower"]) / vel + 1.0)
             p.setJointMotorControl2(
                 body,
                 j["index"],
                 p.POSITION_CONTROL,
-                targetPosition=target,
+                targetPosition=j[side],
                 force=force,
                 maxVelocity=vel,
             )
-            for _ in range(int(t / dt)):
-                p.stepSimulation()
-            reach.append(
-                {
-                    "index": j["index"],
-                    "name": j["name"],
-                    "side": side,
-                    "target": target,
-                    "final": p.getJointState(body, j["index"])[0],
-                }
-            )
-    emit(out, "position", {"reach": reach})
+        for _ in range(int(t / dt)):
+            p.stepSimulation()
+        states = p.getJointStates(body, [j["index"] for j in group])
+        return [
+            {"index": j["index"], "name": j["name"], "side": side, "target": j[side],
+             "final": st[0]}
+            for j, st in zip(group, states)
+        ]
+
+    reach = []
+    retries = req.get("max_alone_retries", 12)
+    for side in ("lower", "upper"):
+        batch = drive(limited, side) if limited and not big else []
+        for j, r in zip(limited, batch):
+            if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1 and retries > 0:
+                retries -= 1
+                r = drive([j], side)[0]
+            reach.append(r)
+    if not big:
+        emit(out, "position", {"reach": reach})
 
     # forward kinematics: link frames relative to the base link frame
     frames = []

@@ -31,7 +31,8 @@ def _print_summary(summary: dict) -> None:
 
 
 def run(
-    capture: Path = typer.Argument(..., help="capture folder (ours, PARIS or NeRF-synthetic layout)"),
+    capture: Path = typer.Argument(..., help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
+                                   "or a folder of photos with start/ and end/ (posed by SfM first)"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
     preset: str = typer.Option("quick", help="training preset: quick (CPU) or paper (GPU)"),
     steps: Optional[int] = typer.Option(None, help="override the preset's training steps"),
@@ -51,13 +52,18 @@ def run(
         None, help="triangles per visual mesh (default: the preset's)"),
     max_hulls: Optional[int] = typer.Option(
         None, help="most convex hulls per link, CoACD (default: the preset's)"),
+    marker: Optional[str] = typer.Option(
+        None, help="photos: ArUco marker DICT:ID:SIZE_M in view (metric scale, world frame)"),
+    object_height: Optional[float] = typer.Option(
+        None, help="photos without a marker: the object's height in meters (scale)"),
 ) -> None:
-    """Photos -> checked asset: fit, articulate, mesh, export, check, eval, report."""
+    """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report."""
     from structuregs.pipeline import run_pipeline
 
     cfg = _config(preset=preset, steps=steps, num_parts=num_parts, seed=seed, device=device,
                   holdout_every=holdout_every, check_duration=check_duration,
-                  mesh_image_size=mesh_image_size, face_budget=face_budget, max_hulls=max_hulls)
+                  mesh_image_size=mesh_image_size, face_budget=face_budget, max_hulls=max_hulls,
+                  marker=marker, object_height=object_height)
     summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume, name=name)
     _print_summary(summary)
     if summary.get("check") == "fail":
@@ -75,11 +81,13 @@ def demo(
     """Render a built-in object in two states, then run the whole pipeline on it (quick preset)."""
     from structuregs.capture.builtins import list_builtins
     from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.pipeline import run_pipeline
+    from structuregs.io_utils import ensure_output_dir
+    from structuregs.pipeline import STAGES, check_stage_dependencies, run_pipeline
 
     if obj not in list_builtins():
         raise StructureGSError(f"unknown built-in object {obj!r}; choose one of {list_builtins()}")
-    out = Path(out)
+    check_stage_dependencies(STAGES)  # before the render and the fit, not after them
+    out = ensure_output_dir(Path(out), kind="pipeline run")
     capture_dir = out / "capture"
     render_capture(f"builtin:{obj}", capture_dir,
                    RenderConfig(views=views, width=size, height=size, seed=seed), overwrite=True)
@@ -114,6 +122,9 @@ def export(
     from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
     import tempfile
 
+    from structuregs.io_utils import check_replaceable, check_separate
+
+    check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
     if cap_path is None:
@@ -126,12 +137,14 @@ def export(
     cfg = _config(pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction, density=density,
                   max_hulls=max_hulls, preset=preset, mesh_image_size=mesh_image_size,
                   face_budget=face_budget, device=device)
+    check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
         joints = articulate_stage(fit, work / "articulate", cfg)
         meshes = mesh_stage(fit, cap, work / "mesh", cfg)
         export_stage(fit, joints, meshes, Path(out), cfg, name,
-                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}})
+                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}},
+                     inputs=[fit_dir, cap_path])
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:
         typer.echo(f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
