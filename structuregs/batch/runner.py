@@ -19,6 +19,7 @@ from structuregs.batch.results import totals, write_results
 from structuregs.batch.summary import write_summary
 from structuregs.batch.tasks import completed_row
 from structuregs.errors import StructureGSError
+from structuregs.io_utils import ensure_output_dir
 
 LOCK_FILE = ".batch.lock"
 
@@ -109,6 +110,8 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
     rows: dict[str, dict[str, Any]] = {}
     ran: list[str] = []
     meta = {"kind": kind, "source": str(Path(source).resolve()), **runner.describe()}
+    # OUT is marked as ours and may not overlap the input (a rerun into it is fine)
+    ensure_output_dir(out, kind="batch", inputs=[source])
     with _batch_lock(out):
         _remove_stale_partials(tasks)
         pending = []

@@ -96,3 +96,16 @@ def test_resources_one_gpu_per_cuda_fit(monkeypatch):
         LocalEngine(resources=Resources(gpus=1))
     with pytest.raises(StructureGSError, match="--address is for --engine ray"):
         make_engine("local", address="auto")
+
+
+def test_output_folder_must_be_ours_and_outside_the_input(corpus, tmp_path):
+    from structuregs.batch import run_batch
+
+    with pytest.raises(StructureGSError, match="inside the input"):
+        run_batch("check", corpus, corpus / "checks", progress=False)
+    mine = tmp_path / "thesis"
+    mine.mkdir()
+    (mine / "chapter1.tex").write_text("...")
+    with pytest.raises(StructureGSError, match="was not written by structuregs"):
+        run_batch("check", corpus, mine, progress=False)
+    assert [p.name for p in mine.iterdir()] == ["chapter1.tex"]
