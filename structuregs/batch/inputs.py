@@ -163,8 +163,12 @@ def find_assets(root: Path, skip: Path | None = None) -> list[tuple[str, Path]]:
 
 
 def _is_capture(path: Path) -> bool:
+    """A folder `structuregs run` takes: a capture of any layout, or photos of both states."""
     from structuregs.capture.io import detect_format
+    from structuregs.sfm import is_photo_folder
 
+    if is_photo_folder(path):
+        return True
     try:
         detect_format(path)
     except StructureGSError:
@@ -174,7 +178,7 @@ def _is_capture(path: Path) -> bool:
 
 def find_captures(root: Path, skip: Path | None = None) -> list[tuple[str, Path]]:
     """(relative name, path) of every capture folder under ``root`` (any layout ``structuregs
-    run`` reads), not looking inside a capture."""
+    run`` reads, or a folder of photos with start/ and end/), not looking inside a capture."""
     found: list[tuple[str, Path]] = []
     skip = skip.resolve() if skip is not None else None
     for dirpath, dirnames, _ in os.walk(root):

@@ -66,6 +66,19 @@ def test_manifest_errors_name_the_entry_and_the_fix(tmp_path, text, message):
         assert "num_parts" in str(err.value)  # lists the valid names
 
 
+def test_photo_folders_are_captures_and_take_their_options(tmp_path):
+    for state in ("start", "end"):
+        (tmp_path / "shoots" / "mug" / state).mkdir(parents=True)
+        (tmp_path / "shoots" / "mug" / state / "IMG_0001.jpg").write_bytes(b"")
+    (tmp_path / "shoots" / "notes").mkdir()
+    manifest = tmp_path / "m.yaml"
+    manifest.write_text("captures:\n  - path: shoots/mug\n    --marker: DICT_4X4_50:0:0.05\n")
+    by_folder = collect_tasks(tmp_path / "shoots", "run", tmp_path / "out")
+    assert [t.id for t in by_folder] == ["mug"]
+    (task,) = collect_tasks(manifest, "run", tmp_path / "out")
+    assert task.options == {"marker": "DICT_4X4_50:0:0.05"}
+
+
 def test_folder_without_inputs_and_bad_source(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(BatchInputError, match="no capture folder found"):
