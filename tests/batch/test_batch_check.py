@@ -86,21 +86,36 @@ def _task_folders(out: Path) -> dict[str, float]:
             if p.is_dir() and not p.name.startswith(".") and (p / "result.json").is_file()}
 
 
+def _start_batch(corpus: Path, out: Path, jobs: int) -> subprocess.Popen:
+    """`structuregs batch check` in its own process group, with SIGINT at its default (a shell
+    started without job control ignores SIGINT in its children)."""
+    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
+           str(out), "--jobs", str(jobs), "--duration", "3", "--quiet"]
+    return subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
+                            start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # noqa: PLW1509
+
+
+def _wait_for(condition, seconds: float = 120.0) -> None:
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline and not condition():
+        time.sleep(0.05)
+    assert condition(), "the batch did not get there in time"
+
+
+def _partials(out: Path) -> list[Path]:
+    return [p for p in out.iterdir() if ".tmp-" in p.name] if out.is_dir() else []
+
+
 def test_killed_batch_resumes_with_the_remaining_tasks(corpus, tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
-           str(out), "--jobs", "1", "--duration", "3", "--quiet"]
-    env = dict(os.environ, PYTHONPATH=str(REPO))
-    proc = subprocess.Popen(cmd, cwd=REPO, env=env, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = _start_batch(corpus, out, jobs=1)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (out.is_dir() and _task_folders(out)):
-            time.sleep(0.2)
-        assert _task_folders(out), "no task finished in time"
+        _wait_for(lambda: out.is_dir() and _task_folders(out))
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers, mid-task
-        proc.wait()
+        proc.communicate()
     before = _task_folders(out)
     assert 0 < len(before) < len(EXPECTED)
     # no half-written asset: every folder named like a task is complete
@@ -133,18 +148,10 @@ def _pool_workers(parent: int) -> list[int]:
 
 def test_a_worker_that_dies_fails_only_the_task_it_ran(corpus, tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
-           str(out), "--jobs", "1", "--duration", "3", "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                            start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = _start_batch(corpus, out, jobs=1)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (
-                out.is_dir() and [p for p in out.iterdir() if ".tmp-" in p.name]):
-            time.sleep(0.05)
-        running = [p.name.split(".tmp-")[0].lstrip(".") for p in out.iterdir()
-                   if ".tmp-" in p.name]
+        _wait_for(lambda: _partials(out))
+        running = [p.name.split(".tmp-")[0].lstrip(".") for p in _partials(out)]
         workers = _pool_workers(proc.pid)
         assert len(running) == 1 and len(workers) == 1, (running, workers)
         os.kill(workers[0], signal.SIGKILL)  # as the out-of-memory killer would
@@ -158,7 +165,7 @@ def test_a_worker_that_dies_fails_only_the_task_it_ran(corpus, tmp_path):
     failed = [tid for tid, r in rows.items() if r["status"] == "error"]
     assert failed == running
     assert "worker process running this task died" in rows[running[0]]["error"]
-    assert not [p for p in out.iterdir() if ".tmp-" in p.name]
+    assert not _partials(out)
     for tid, row in rows.items():
         if tid not in running:
             assert row["verdict"] == EXPECTED[tid][0], (tid, row)
@@ -166,18 +173,9 @@ def test_a_worker_that_dies_fails_only_the_task_it_ran(corpus, tmp_path):
 
 def test_ctrl_c_stops_the_batch_and_leaves_no_partial_folder(corpus, tmp_path):
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
-           str(out), "--jobs", "2", "--duration", "3", "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                            start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            # a shell started without job control ignores SIGINT in its children
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # noqa: PLW1509
+    proc = _start_batch(corpus, out, jobs=2)
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (
-                out.is_dir() and [p for p in out.iterdir() if ".tmp-" in p.name]):
-            time.sleep(0.05)
+        _wait_for(lambda: _partials(out))
         time.sleep(0.5)
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal sends
         _, err = proc.communicate(timeout=60)
