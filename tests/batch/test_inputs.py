@@ -66,6 +66,19 @@ def test_manifest_errors_name_the_entry_and_the_fix(tmp_path, text, message):
         assert "num_parts" in str(err.value)  # lists the valid names
 
 
+def test_photo_folders_are_captures_and_take_their_options(tmp_path):
+    for state in ("start", "end"):
+        (tmp_path / "shoots" / "mug" / state).mkdir(parents=True)
+        (tmp_path / "shoots" / "mug" / state / "IMG_0001.jpg").write_bytes(b"")
+    (tmp_path / "shoots" / "notes").mkdir()
+    manifest = tmp_path / "m.yaml"
+    manifest.write_text("captures:\n  - path: shoots/mug\n    --marker: DICT_4X4_50:0:0.05\n")
+    by_folder = collect_tasks(tmp_path / "shoots", "run", tmp_path / "out")
+    assert [t.id for t in by_folder] == ["mug"]
+    (task,) = collect_tasks(manifest, "run", tmp_path / "out")
+    assert task.options == {"marker": "DICT_4X4_50:0:0.05"}
+
+
 def test_folder_without_inputs_and_bad_source(tmp_path):
     (tmp_path / "empty").mkdir()
     with pytest.raises(BatchInputError, match="no capture folder found"):
@@ -96,3 +109,16 @@ def test_resources_one_gpu_per_cuda_fit(monkeypatch):
         LocalEngine(resources=Resources(gpus=1))
     with pytest.raises(StructureGSError, match="--address is for --engine ray"):
         make_engine("local", address="auto")
+
+
+def test_output_folder_must_be_ours_and_outside_the_input(corpus, tmp_path):
+    from structuregs.batch import run_batch
+
+    with pytest.raises(StructureGSError, match="inside the input"):
+        run_batch("check", corpus, corpus / "checks", progress=False)
+    mine = tmp_path / "thesis"
+    mine.mkdir()
+    (mine / "chapter1.tex").write_text("...")
+    with pytest.raises(StructureGSError, match="was not written by structuregs"):
+        run_batch("check", corpus, mine, progress=False)
+    assert [p.name for p in mine.iterdir()] == ["chapter1.tex"]
