@@ -1,0 +1,150 @@
+"""Photos in, asset out: a built-in object rendered as phone photos in a room, with a printed
+marker on the floor, through ``structuregs run PHOTOS`` with no cameras and no masks given.
+
+The photo folder holds JPEGs only; the truth (cameras, masks, joints) stays beside it in the
+rendered capture. Acceptance bounds: every photo registered, joint types right, axis < 2 deg,
+pivot < 2 cm, travel/angle < 5 %, scale within 1 %.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent
+sys.path.insert(0, str(HERE.parent / "train"))
+from joint_eval import joint_errors, joints_ok  # noqa: E402
+
+MARKER = "DICT_4X4_50:0:0.2"
+
+
+def _centres(cap) -> dict:
+    return {f"{st.name}/{v.name}": v.camera.center for st in cap.states for v in st.views}
+
+
+@pytest.fixture(scope="module")
+def photo_run(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    from structuregs.capture.render import RenderConfig, render_capture
+    from structuregs.cli import app
+
+    root = tmp_path_factory.mktemp("photos_e2e")
+    truth = render_capture("builtin:drawer", root / "truth", RenderConfig(
+        views=30, width=480, height=360, scene="room", marker=MARKER, progress=False))
+    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(root / "out"),
+                                   "--preset", "quick", "--marker", MARKER, "--num-parts", "2"])
+    assert res.exit_code == 0, res.output
+    return truth, root / "out", res.output
+
+
+def test_every_photo_is_registered_in_metric_scale(photo_run):
+    from structuregs.capture.io import read_capture
+    from structuregs.sfm.frame import similarity
+
+    truth, out, _ = photo_run
+    rep = json.loads((out / "capture" / "sfm.json").read_text())
+    assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}
+    assert rep["frame"]["source"] == "marker" and rep["frame"]["metric"]
+    got, true = _centres(read_capture(out / "capture")), _centres(read_capture(truth))
+    keys = sorted(true)
+    assert sorted(got) == keys
+    s, R, t = similarity(np.stack([got[k] for k in keys]), np.stack([true[k] for k in keys]))
+    assert abs(s - 1) < 0.01  # metric scale from the marker
+    # and the marker's frame is the truth's frame: no alignment needed
+    err = np.linalg.norm(np.stack([got[k] - true[k] for k in keys]), axis=1)
+    assert np.median(err) < 0.02
+
+
+def test_masks_match_the_true_masks(photo_run):
+    from structuregs.capture.io import read_capture
+    from structuregs.sfm.masks import iou
+
+    truth, out, _ = photo_run
+    got, true = read_capture(out / "capture"), read_capture(truth)
+    ious = [iou(a.mask, b.mask) for sa, sb in zip(got.states, true.states)
+            for a, b in zip(sa.views, sb.views)]
+    print(f"mask IoU mean {np.mean(ious):.3f} min {np.min(ious):.3f}")
+    assert np.mean(ious) > 0.9 and np.min(ious) > 0.7
+    assert (out / "capture" / "sfm" / "masks.jpg").is_file()
+    assert "Capture from photos" in (out / "report.html").read_text()
+
+
+def test_joints_within_bounds(photo_run):
+    from structuregs.capture.io import read_capture
+    from structuregs.model.io import load_fit
+
+    truth, out, _ = photo_run
+    gt = read_capture(truth).gt
+    rows = joint_errors(load_fit(out / "fit", with_gaussians=False), gt)
+    print(*rows, sep="\n")
+    assert len(rows) == len(gt.joints) and joints_ok(rows), rows
+
+
+def test_eval_compares_in_the_marker_frame(photo_run):
+    from typer.testing import CliRunner
+
+    from structuregs.cli import app
+
+    truth, out, _ = photo_run
+    res = CliRunner().invoke(app, ["eval", str(out), "--gt", str(truth / "gt.json"),
+                                   "--json", str(out / "eval_cli.json")])
+    assert res.exit_code == 0, res.output
+    assert "marker's frame" in res.output
+    d = json.loads((out / "eval_cli.json").read_text())
+    assert d["config"]["alignment"]["mode"] == "marker"
+    assert d["summary"]["type_accuracy"] == 1.0
+
+
+def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
+    from PIL import Image
+    from typer.testing import CliRunner
+
+    from structuregs.capture.io import read_capture
+    from structuregs.capture.room import MarkerSpec
+    from structuregs.cli import app
+    from structuregs.errors import CaptureError
+    from structuregs.sfm.frame import detect_marker, marker_frame
+
+    truth, out, _ = photo_run
+    before = (out / "capture" / "sfm.json").stat().st_mtime_ns
+    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(out), "--from",
+                                   "report", "--marker", MARKER])
+    assert res.exit_code == 0, res.output
+    assert "reusing" in res.output
+    assert (out / "capture" / "sfm.json").stat().st_mtime_ns == before
+    # a marker id that is not in the photos: a clear error naming the marker
+    cap = read_capture(out / "capture")
+    images = {f"{st.name}/{v.name}": np.asarray(Image.open(truth / "photos" / st.name / f"{v.name}.jpg"))
+              for st in cap.states for v in st.views}
+    cams = {f"{st.name}/{v.name}": (v.camera.K, v.camera.viewmat) for st in cap.states for v in st.views}
+    wrong = MarkerSpec.parse("DICT_4X4_50:7:0.2")
+    with pytest.raises(CaptureError, match="DICT_4X4_50:7:0.2 was found in 0 of 60"):
+        marker_frame(detect_marker(images, wrong), cams, wrong, len(cams))
+
+
+@pytest.mark.slow
+def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
+    """PartNet cabinet 40147 (a door and a drawer) as 30 + 30 phone-like photos: the same
+    acceptance bounds as the built-in."""
+    from typer.testing import CliRunner
+
+    from structuregs.capture.io import read_capture
+    from structuregs.capture.render import RenderConfig, render_capture
+    from structuregs.cli import app
+    from structuregs.model.io import load_fit
+
+    marker = "DICT_4X4_50:0:0.3"
+    truth = render_capture(partnet_dir / "sapien_storage_40147", tmp_path / "truth", RenderConfig(
+        views=30, width=480, height=360, scene="room", marker=marker, progress=False))
+    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(tmp_path / "out"),
+                                   "--preset", "quick", "--marker", marker, "--num-parts", "3"])
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "out" / "capture" / "sfm.json").read_text())
+    assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}
+    gt = read_capture(truth).gt
+    rows = joint_errors(load_fit(tmp_path / "out" / "fit", with_gaussians=False), gt)
+    print(*rows, sep="\n")
+    assert len(rows) == 2 and joints_ok(rows), rows
