@@ -42,19 +42,29 @@ def _jointed_steps(m, b: int, stop: int) -> int:
     return n
 
 
-def near_pair(m, b1: int, b2: int) -> bool:
+def near_pair(m, b1: int, b2: int, cache: dict | None = None) -> bool:
     """Each body at most one jointed body below their lowest common ancestor."""
-    up1 = []
+    key = (b1, b2)
+    if cache is not None and key in cache:
+        return cache[key]
+    up1 = set()
     b = b1
     while True:
-        up1.append(b)
+        up1.add(b)
         if b == 0:
             break
         b = int(m.body_parentid[b])
     b = b2
     while b not in up1:
         b = int(m.body_parentid[b])
-    return _jointed_steps(m, b1, b) <= 1 and _jointed_steps(m, b2, b) <= 1
+    near = _jointed_steps(m, b1, b) <= 1 and _jointed_steps(m, b2, b) <= 1
+    if cache is not None:
+        cache[key] = near
+    return near
+
+
+# near_pair answers per body tree (it depends on parents and dofs only)
+_near_cache: dict[bytes, dict] = {}
 
 
 def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, float]]:
@@ -71,6 +81,7 @@ def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, f
     own: dict[Pair, float] = {}
     env: dict[Pair, float] = {}
     root = m.body_rootid
+    cache = _near_cache.setdefault(m.body_parentid.tobytes() + m.body_dofnum.tobytes(), {})
     for c in d.contact[: d.ncon]:
         if c.dist >= 0:
             continue
@@ -78,7 +89,7 @@ def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, f
         if g1 < 0:  # flex contacts carry no geom
             continue
         b1, b2 = int(m.geom_bodyid[g1]), int(m.geom_bodyid[g2])
-        judged = root[b1] == root[b2] and root[b1] != 0 and near_pair(m, b1, b2)
+        judged = root[b1] == root[b2] and root[b1] != 0 and near_pair(m, b1, b2, cache)
         box = own if judged else env
         box[(g1, g2)] = max(box.get((g1, g2), 0.0), -float(c.dist))
     return own, env

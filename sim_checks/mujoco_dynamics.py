@@ -11,15 +11,12 @@ from sim_checks.config import CheckConfig
 from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
-# Push speeds for the reachability run: high enough to finish in a couple of seconds, low
-# enough that the impact on a (soft) limit stays within the overshoot tolerance.
+# The hold push: a joint starts a little short of its limit at PUSH_SPEED toward it and is
+# pressed on by a constant force, PUSH_ACCEL times its effective inertia plus what friction
+# loss, damping and springs take; the steady dent into MuJoCo's soft limit is then about
+# PUSH_ACCEL * timeconst^2 (~ 4 mm / mrad).
 PUSH_SPEED = {"hinge": 1.0, "slide": 0.25}  # rad/s, m/s
-# The reachability push is a velocity servo with a force cap: full force (PUSH_ACCEL times the
-# joint's inertia, plus friction/damping/spring compensation) whenever the joint moves slower
-# than PUSH_SPEED toward the limit. Strong enough to slide past resting contacts; the cap keeps
-# the steady dent into MuJoCo's soft limit at about PUSH_ACCEL * timeconst^2 (~ 4 mm / mrad).
 PUSH_ACCEL = {"hinge": 10.0, "slide": 5.0}  # rad/s^2, m/s^2
-SERVO_SECONDS = 0.05
 PASSIVE_SECONDS = 1.0  # unactuated tail of the stability run, where energy must not grow
 NOISE_HOLD_SECONDS = 0.1  # the random forces change this often (piecewise constant)
 NOISE_GAIN = 3.0  # random forces up to 3x the push force: enough to bang joints into their limits
@@ -36,6 +33,17 @@ def _joint_mass(m, d, dof: int) -> float:
     x = np.zeros((1, m.nv))
     mujoco.mj_solveM(m, d, x, e)
     return 1.0 / max(float(x[0, dof]), 1e-300)
+
+
+def _rigid_mass(m, d, dof: int) -> float:
+    """M_ii: the inertia of everything the dof moves, held rigid. d must be forwarded."""
+    import mujoco
+
+    e = np.zeros(m.nv)
+    e[dof] = 1.0
+    col = np.zeros(m.nv)
+    mujoco.mj_mulM(m, d, col, e)  # MuJoCo 4 has no dense qM; M e_i is the i-th column
+    return float(col[dof])
 
 
 def _kind(m, j: int) -> str:
@@ -104,43 +112,86 @@ HOLD_SECONDS = 0.3  # how long a joint is pressed into its limit after the impac
 # The dent estimate is for the pushed dof alone; the links beyond it arrive a little later
 # and press on (a chain's whip): allow twice the estimate.
 SOFTNESS_MARGIN = 2.0
+ROLLOUT_DOUBLES = 20_000_000  # states kept in memory per batch of pushes (160 MB)
+# Pushes simulated per model: every (joint, side) up to this many, an evenly spaced sample
+# beyond (a step of a 300-link chain costs MuJoCo milliseconds: the mass matrix of a deep
+# tree); the kinematic reach sweep always covers every joint.
+MAX_PUSHES = 120
 
 
-def _push(m, d, j: int, sign: float, q0: np.ndarray, reach_tol: float) -> dict:
-    """Joint j, others at rest, starts 3 reach tolerances short of its limit (at most half
-    the range) moving toward it at the push speed; a capped velocity servo then presses it
-    on for HOLD_SECONDS. Returns the final value, the largest overshoot past the limit and
-    whether the state stayed finite."""
+def push_budget(m) -> int:
+    """MAX_PUSHES, shrunk in proportion beyond 60 bodies (a step's cost grows with the tree)."""
+    return max(24, int(MAX_PUSHES * min(1.0, 60.0 / max(m.nbody, 1))))
+
+
+def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[dict]:
+    """Each push (joint j, sign -1 lower / +1 upper, gap): j, others at rest, starts `gap`
+    short of its limit moving toward it at the push speed, and a constant force of
+    PUSH_ACCEL times its inertia (plus friction, damping and spring loads) presses
+    it on for HOLD_SECONDS (the force is sized from the inertia of what it carries held
+    rigid; the dent allowance from the effective inertia). All pushes run as one batch of MuJoCo rollouts (in C, on every
+    core). Per push: final value, largest overshoot past the limit, finite, force and
+    effective inertia."""
+    import os
+
     import mujoco
+    from mujoco import rollout
 
-    kind = _kind(m, j)
-    adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
-    lo, hi = m.jnt_range[j]
-    target = float(lo if sign < 0 else hi)
-    gap = min(3.0 * reach_tol, 0.5 * (hi - lo))
-    mujoco.mj_resetData(m, d)
-    d.qpos[:] = q0
-    d.qpos[adr] = target - sign * gap
-    mujoco.mj_forward(m, d)
-    vcap = PUSH_SPEED[kind]
-    mii = _joint_mass(m, d, dof)
-    load = _passive_load(m, j, vcap)
-    fmax = mii * PUSH_ACCEL[kind] + load
-    d.qvel[dof] = sign * vcap
-    overshoot, finite = 0.0, True
-    n_steps = math.ceil((gap / vcap + HOLD_SECONDS) / m.opt.timestep)
-    for _ in range(n_steps):
-        v_toward = sign * float(d.qvel[dof])
-        d.qfrc_applied[dof] = sign * min(max(mii * (vcap - v_toward) / SERVO_SECONDS + load, 0.0), fmax)
-        mujoco.mj_step(m, d)
-        q = float(d.qpos[adr])
-        if not math.isfinite(q):
-            finite = False
-            break
-        overshoot = max(overshoot, sign * (q - target))
-    d.qfrc_applied[:] = 0
-    return {"final": float(d.qpos[adr]), "overshoot": overshoot, "finite": finite,
-            "targets": target, "fmax": fmax, "mii": mii}
+    d = mujoco.MjData(m)
+    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    nstate = mujoco.mj_stateSize(m, spec)
+    qpos_at = 1  # FULLPHYSICS starts with time, then qpos
+    init = np.zeros((len(pushes), nstate))
+    ctrl = np.zeros((len(pushes), 1, m.nv))
+    info = []
+    for i, (j, sign, gap) in enumerate(pushes):
+        kind = _kind(m, j)
+        adr, dof = m.jnt_qposadr[j], m.jnt_dofadr[j]
+        target = float(m.jnt_range[j, 0 if sign < 0 else 1])
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = q0
+        d.qpos[adr] = target - sign * gap
+        mujoco.mj_forward(m, d)
+        vcap = PUSH_SPEED[kind]
+        mii = _joint_mass(m, d, dof)
+        # sized from the effective inertia, at most a few times over (the geometric mean
+        # with the rigid inertia): a long chain's far links flex away first, so the effective
+        # inertia alone stalls it, and the rigid one whips the links beyond
+        rigid = max(_rigid_mass(m, d, dof), mii)
+        fmax = math.sqrt(rigid * mii) * PUSH_ACCEL[kind] + _passive_load(m, j, vcap)
+        d.qvel[dof] = sign * vcap
+        mujoco.mj_getState(m, d, init[i], spec)
+        ctrl[i, 0, dof] = sign * fmax
+        info.append((adr, sign, target, fmax, mii, gap / vcap))
+    nstep = math.ceil((max(t for *_, t in info) + HOLD_SECONDS) / m.opt.timestep)
+    per_batch = max(1, ROLLOUT_DOUBLES // max(1, nstep * nstate))
+    threads = [mujoco.MjData(m) for _ in range(max(1, min(4, os.cpu_count() or 1)))]
+    out = []
+    for b0 in range(0, len(pushes), per_batch):
+        states, _ = rollout.rollout(
+            m,
+            threads,
+            init[b0 : b0 + per_batch],
+            ctrl[b0 : b0 + per_batch],
+            control_spec=int(mujoco.mjtState.mjSTATE_QFRC_APPLIED),
+            nstep=nstep,
+        )
+        for k, (adr, sign, target, fmax, mii, _) in enumerate(info[b0 : b0 + per_batch]):
+            q = states[k, :, qpos_at + adr]
+            finite = bool(np.all(np.isfinite(q)))
+            past = sign * (q[np.isfinite(q)] - target)
+            best = float(past.max(initial=-np.inf))  # closest approach (> 0: past the limit)
+            out.append({
+                "final": float(q[-1]) if finite else float("nan"),
+                "closest": target + sign * best,
+                "overshoot": max(0.0, best),
+                "short": max(0.0, -best),
+                "finite": finite,
+                "targets": target,
+                "fmax": fmax,
+                "mii": mii,
+            })
+    return out
 
 
 SWEEP_STEP = {"hinge": 0.05, "slide": 0.005}  # rad, m between the poses of a sweep
@@ -149,12 +200,12 @@ SWEEP_MAX_POSES = 40
 
 def _subtree(m, body: int) -> np.ndarray:
     """[nbody] bool: the bodies a joint of `body` moves (the body and its descendants)."""
+    # MuJoCo numbers bodies depth first: a parent always comes before its children
     inside = np.zeros(m.nbody, dtype=bool)
-    for b in range(m.nbody):
-        cur = b
-        while cur > 0 and cur != body:
-            cur = int(m.body_parentid[cur])
-        inside[b] = cur == body
+    inside[body] = True
+    parent = m.body_parentid
+    for b in range(body + 1, m.nbody):
+        inside[b] = inside[parent[b]]
     return inside
 
 
@@ -188,8 +239,8 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     the floor and free objects are environment). Hold: gravity, contacts, actuators and
     equality constraints off (a position servo, a mocap weld or a coupling would hold the
     joint: that is the controller's business, not the joint's), each joint (others at rest)
-    hits each limit at the push speed and is pressed on with a capped velocity servo; it must
-    stay there and pass the limit by no more than the limit's own softness allows."""
+    hits each limit at the push speed and is pressed on by a constant force; it must stay
+    there and pass the limit by no more than the limit's own softness allows."""
     import mujoco
 
     from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, motion_pair_status
@@ -239,48 +290,64 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
         reach_tol = np.maximum(tol.reach_abs, tol.reach_frac * rng) + np.array(
             [float(m.jnt_margin[j]) for j in limited]
         )
-        for side, sign in (("lower", -1.0), ("upper", 1.0)):
-            for i, j in enumerate(limited):
-                if (j, side) in blocked:
-                    continue
-                r = _push(m, d, j, sign, q0, float(reach_tol[i]))
-                over_tol = max(
-                    tol.overshoot_abs,
-                    tol.overshoot_frac * rng[i],
-                    SOFTNESS_MARGIN * soft_limit_dent(m, j, PUSH_SPEED[_kind(m, j)],
-                                          r["fmax"] / max(r["mii"], 1e-12)),
+        todo = [
+            (i, j, side, sign)
+            for side, sign in (("lower", -1.0), ("upper", 1.0))
+            for i, j in enumerate(limited)
+            if (j, side) not in blocked
+        ]
+        n_all = len(todo)
+        budget = push_budget(m)
+        if n_all > budget:
+            todo = [todo[k] for k in np.linspace(0, n_all - 1, budget).round().astype(int)]
+        # start 3 reach tolerances short of the limit (at most half the range), so a joint
+        # something holds back is seen to stop short
+        pushes = [(j, sign, min(3.0 * reach_tol[i], 0.5 * rng[i])) for i, j, _, sign in todo]
+        results = push_all(m, pushes, q0) if pushes else []
+        for (i, j, side, _), (_, _, gap), r in zip(todo, pushes, results):
+            kind = _kind(m, j)
+            accel = r["fmax"] / max(r["mii"], 1e-12)
+            impact = math.sqrt(PUSH_SPEED[kind] ** 2 + 2.0 * accel * gap)
+            over_tol = max(
+                tol.overshoot_abs,
+                tol.overshoot_frac * rng[i],
+                SOFTNESS_MARGIN * soft_limit_dent(m, j, impact, accel),
+            )
+            verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
+            if verdict is None:
+                summary.append(
+                    {
+                        "joint": _name(m, "joint", j),
+                        "side": side,
+                        "target": float(r["targets"]),
+                        "final": float(r["final"]),
+                        "overshoot": float(r["overshoot"]),
+                        "reach_tol": float(reach_tol[i]),
+                        "overshoot_tol": float(over_tol),
+                    }
                 )
-                verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
-                if verdict is None:
-                    summary.append(
-                        {
-                            "joint": _name(m, "joint", j),
-                            "side": side,
-                            "target": float(r["targets"]),
-                            "final": float(r["final"]),
-                            "overshoot": float(r["overshoot"]),
-                            "reach_tol": float(reach_tol[i]),
-                            "overshoot_tol": float(over_tol),
-                        }
-                    )
-                else:
-                    out.append(verdict)
+            else:
+                out.append(verdict)
     finally:
         m.opt.gravity[:] = saved[0]
         m.opt.disableflags = saved[1]
+    sampled = (
+        f" (limits held: {len(summary)} of {2 * len(limited)} pushes, evenly spaced)"
+        if 2 * len(limited) > push_budget(m)
+        else ""
+    )
     return out or [
         CheckResult(
             name,
             PASS,
-            f"{len(limited)} joints reach both limits unobstructed and stay within them",
-            details={"pushes": summary},
+            f"{len(limited)} joints reach both limits unobstructed and stay within them{sampled}",
+            details={"pushes": summary, "pushes_total": 2 * len(limited)},
         )
     ]
 
 
 def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
     jn = _name(m, "joint", j)
-    sign = -1.0 if side == "lower" else 1.0
     target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
     det = {
         "target": target,
@@ -308,13 +375,13 @@ def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | No
             subject=jn,
             details=det,
         )
-    if sign * (target - q) > reach_tol:  # short of it (past it is the overshoot's business)
+    if r["short"] > reach_tol:  # never got there (past it is the overshoot's business)
         return CheckResult(
             name,
             FAIL,
             f"joint {jn!r}: pushed toward its {side} limit {target:g} with contacts off it "
-            f"stopped at {q:.4g} ({abs(q - target):.3g} short, tol {reach_tol:.3g}); a tendon, "
-            "a spring or friction holds it",
+            f"got no closer than {r['closest']:.4g} ({r['short']:.3g} short, tol "
+            f"{reach_tol:.3g}); a tendon, a spring or friction holds it",
             subject=jn,
             details=det,
         )

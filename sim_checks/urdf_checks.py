@@ -150,20 +150,31 @@ def check_mesh_refs(urdf, info: ModelInfo) -> list[CheckResult]:
 def yourdfpy_frames(
     urdf, samples: list[dict[str, float]], links: list[str]
 ) -> list[dict[str, np.ndarray]]:
+    """Link frames relative to yourdfpy's base link, from yourdfpy's own joint transforms
+    (``_forward_kinematics_joint``, mimic joints included) composed down the tree: a scene
+    graph query per link is far slower on long chains."""
     root = urdf.base_link
     actuated = list(urdf.actuated_joint_names)
+    children: dict[str, list] = {}
+    for j in urdf.robot.joints:
+        children.setdefault(j.parent, []).append(j)
     out = []
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")  # a zero/NaN axis makes trimesh divide by zero
         for s in samples:
-            cfg = np.array([s.get(jn, 0.0) for jn in actuated], dtype=float)
-            urdf.update_cfg(cfg)
-            out.append(
-                {
-                    ln: np.asarray(urdf.get_transform(frame_to=ln, frame_from=root), float)
-                    for ln in links
-                }
-            )
+            urdf.update_cfg(np.array([s.get(jn, 0.0) for jn in actuated], dtype=float))
+            frames = {root: np.eye(4)}
+            todo = [root]
+            while todo:
+                parent = todo.pop()
+                for j in children.get(parent, []):
+                    if j.child in frames:
+                        continue
+                    q = s.get(j.name) if j.mimic is None else None
+                    matrix, _ = urdf._forward_kinematics_joint(j, q=q)
+                    frames[j.child] = frames[parent] @ np.asarray(matrix, float)
+                    todo.append(j.child)
+            out.append({ln: frames[ln] for ln in links if ln in frames})
     return out
 
 

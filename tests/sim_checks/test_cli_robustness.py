@@ -150,9 +150,11 @@ def test_long_chain_scales_and_reports_progress(tmp_path):
     )
     assert rep.exit_code == 0, [(r.name, r.subject, r.message) for r in rep.failures()]
     reach = rep.by_name("mujoco.reachability")[0]
-    assert len(reach.details["pushes"]) == 2 * 39
+    assert len(reach.details["pushes"]) == 2 * 39  # below MAX_PUSHES: every joint, both sides
     # each joint at each limit adds no overlap; only the all-joints poses (the chain curls
     # onto itself) are reported, as the house-rule warning they are
     lim = rep.by_name("mujoco.limit_penetration")
-    assert {(r.status, r.subject) for r in lim} <= {("warn", "all@lower"), ("warn", "all@upper")}
+    assert {(r.status, r.subject) for r in lim} <= {
+        ("pass", ""), ("warn", "all@lower"), ("warn", "all@upper")
+    }
     assert ("chain.urdf", "mujoco.reachability") in seen and ("chain.urdf", "static.tree") in seen

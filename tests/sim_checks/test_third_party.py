@@ -1,5 +1,6 @@
 """Third-party assets: the gymrob kitchen MJCF items pass with no false alarm; raw PartNet URDFs
-are reported (their collisions are concave visual meshes, so findings are expected)."""
+are reported (no inertials or effort limits: house rules, failed under --strict; their
+collisions are concave visual meshes, so findings are expected)."""
 
 from __future__ import annotations
 
@@ -57,7 +58,14 @@ def test_raw_partnet_urdf_is_reported(obj):
     print(f"\n{obj}: exit {report.exit_code}, counts {report.counts()}")
     for r in report.failures():
         print(f"  FAIL {r.name}[{r.subject}]: {r.message[:160]}")
-    assert report.exit_code == 1
+    # by default the missing values are warnings; flat or concave collision meshes still fail
+    # where they are (most objects)
+    assert report.exit_code in (0, 1)
+    strict = run_checks(
+        PARTNET / obj / "mobility.urdf",
+        CheckConfig(strict=True, skip=("mujoco", "pybullet", "yourdfpy")),
+    )
+    assert strict.exit_code == 1 and "static.effort_velocity" in {r.name for r in strict.failures()}
     # the known PartNet gaps are found and named: missing effort/velocity and <inertial> are
     # house rules (PyBullet and MuJoCo supply defaults), so they warn by default
     warns = {(r.name, r.subject) for r in report.results if r.status == "warn"}
