@@ -300,9 +300,13 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
         budget = push_budget(m)
         if n_all > budget:
             todo = [todo[k] for k in np.linspace(0, n_all - 1, budget).round().astype(int)]
-        # start 3 reach tolerances short of the limit (at most half the range), so a joint
-        # something holds back is seen to stop short
-        pushes = [(j, sign, min(3.0 * reach_tol[i], 0.5 * rng[i])) for i, j, _, sign in todo]
+        # start 3 reach tolerances short of the limit, so a joint something holds back is
+        # seen to stop short; at most half the range, and at most 0.1 s of travel at the push
+        # speed, so a long slide does not gather speed before it hits its limit
+        pushes = [
+            (j, sign, min(3.0 * reach_tol[i], 0.5 * rng[i], 0.1 * PUSH_SPEED[_kind(m, j)]))
+            for i, j, _, sign in todo
+        ]
         results = push_all(m, pushes, q0) if pushes else []
         for (i, j, side, _), (_, _, gap), r in zip(todo, pushes, results):
             kind = _kind(m, j)

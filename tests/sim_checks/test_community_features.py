@@ -139,7 +139,7 @@ def test_package_uris_resolve_through_package_paths(good_asset, tmp_path, monkey
         good_asset,
         lambda t: t.replace('filename="meshes/', 'filename="package://cabinet_description/meshes/'),
     )
-    cfg = dict(duration=0.5, fk_samples=2)
+    cfg = {"duration": 0.5, "fk_samples": 2}
     # not found: a failure that says how to point at the package
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     rep = run_checks(urdf, CheckConfig(**cfg))

@@ -16,7 +16,7 @@ import pytest
 from sim_checks import CheckConfig, run_checks
 
 DATA = Path(__file__).parent / "data" / "community"
-CFG = dict(duration=1.0, fk_samples=3)
+CFG = {"duration": 1.0, "fk_samples": 3}
 
 
 def _pybullet_data() -> Path:
