@@ -286,14 +286,14 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
     plane_details = {"plane_inliers": int(on_plane.sum()),
                      "plane_angle_to_camera_up_deg": float(np.degrees(np.arccos(
                          np.clip(n_plane @ up, -1, 1))))}
-    # a first, plane-based frame to find the object's points
-    pre = fr.plane_frame(n_plane, d_plane, rec.points[~on_plane] if (~on_plane).any() else rec.points,
-                         None, {})
     if marker is not None:
         det = fr.detect_marker(images, marker)
         world = fr.marker_frame(det, pinhole, marker, len(pinhole), plane=(n_plane, d_plane))
         world.details.update(plane_details)
     else:
+        # a first, plane-based frame (SfM units) to find the object's points
+        pre = fr.plane_frame(n_plane, d_plane, rec.points[~on_plane] if (~on_plane).any()
+                             else rec.points, None, {})
         pre_look = pre.apply(look[None])[0]
         pre_region = object_region(pre.apply(rec.points), pre_look, scene_scale, cfg.seed)
         world = fr.plane_frame(n_plane, d_plane, rec.points[pre_region.point_index],
@@ -339,26 +339,23 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         if cfg.progress:
             from tqdm import tqdm
 
-            bar = tqdm(total=2 * len(missing), desc="masks", unit="step")
-        done = [0]
-
-        def tick(k, total):
-            if bar is not None:
-                bar.update(k - done[0])
-            done[0] = k
-
+            bar = tqdm(total=2 * len(missing), desc="masks", unit="step")  # two GrabCut passes
         for s in STATE_NAMES:
             todo = [n for n in missing if n.startswith(s + "/")]
             if not todo:
                 continue
-            done[0] = 0 if s == STATE_NAMES[0] else done[0]
+            done = [0]
+
+            def tick(k: int, total: int, done=done) -> None:
+                if bar is not None:
+                    bar.update(k - done[0])
+                done[0] = k
+
             got, scores = auto_masks({n: images[n] for n in todo}, cams_w, regions[s], pts_w,
-                                     keypoints, cfg.seed, progress=None)
+                                     keypoints, cfg.seed, progress=tick)
             for n in todo:
                 masks[n] = got[n]
             report_masks.iou_with_hull.update(scores)
-            if bar is not None:
-                bar.update(2 * len(todo))
         if bar is not None:
             bar.close()
         low = sorted(n for n, v in report_masks.iou_with_hull.items() if v < RELIABLE_IOU)
