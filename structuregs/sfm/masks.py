@@ -277,7 +277,10 @@ def auto_masks(images: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, 
     names = sorted(images)
     obj = np.zeros(len(points), bool)
     obj[region.point_index] = True
-    near = region.contains(points, pad=0.5)
+    # room points near the object may be parts of it that the cluster missed, so they seed no
+    # background; except on the floor, where the object's foot meets the room
+    floor = points[:, 2] < 0.02 * 2 * region.center[2]
+    near = region.contains(points, pad=0.5) & ~floor
     first: dict[str, np.ndarray] = {}
     ctx = {}
     for k, name in enumerate(names):
