@@ -21,13 +21,13 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Optional, Sequence
 
 import numpy as np
 
-from structuregs.capture.types import Camera, Capture, StateCapture
+from structuregs.capture.types import Capture, StateCapture
 from structuregs.errors import MissingDependencyError, StructureGSError
 from structuregs.io_utils import atomic_output_dir, check_separate, ensure_output_dir, write_json
 
@@ -134,7 +134,8 @@ def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
 
     scfg = SfmConfig(marker=cfg.marker, object_height=cfg.object_height, seed=cfg.seed,
                      progress=cfg.progress)
-    fingerprint = input_fingerprint(scan_photos(photos), scfg, Path(photos) / "masks")
+    scanned = scan_photos(photos)
+    fingerprint = input_fingerprint(scanned, scfg, Path(photos) / "masks")
     rep = out_dir / REPORT_FILE
     if rep.is_file():
         try:
@@ -147,7 +148,7 @@ def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
     if out_dir.exists() and not rep.is_file():
         raise StructureGSError(f"{out_dir} exists and was not written by `structuregs sfm`; move "
                                "it away or choose another --out")
-    run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists())
+    run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists(), photos=scanned)
     return out_dir
 
 

@@ -193,8 +193,10 @@ def _save_photo(path: Path, rgb: np.ndarray, K: np.ndarray, quality: int) -> Non
     img = Image.fromarray(rgb)
     exif = Image.Exif()
     exif[0x010F], exif[0x0110] = "structuregs", "room test bed"  # Make, Model
-    # the 35 mm equivalent keeps the diagonal field of view (a 36 x 24 mm frame)
-    f35 = float(K[0, 0]) / np.hypot(*rgb.shape[:2]) * np.hypot(36.0, 24.0)
+    from structuregs.sfm.photos import FULL_FRAME_DIAGONAL_MM
+
+    # the 35 mm equivalent keeps the diagonal field of view (the reader inverts this)
+    f35 = float(K[0, 0]) / np.hypot(*rgb.shape[:2]) * FULL_FRAME_DIAGONAL_MM
     exif[0x8769] = {0xA405: int(round(f35))}  # FocalLengthIn35mmFilm (Exif IFD)
     img.save(path, quality=int(quality), exif=exif)
 

@@ -147,8 +147,11 @@ def contact_sheet(images: dict[str, np.ndarray], masks: dict[str, np.ndarray],
 
 
 def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(),
-            overwrite: bool = False) -> SfmResult:
-    """Photos of two states -> a capture folder in our format (see the module docstring)."""
+            overwrite: bool = False, photos: Optional[dict] = None) -> SfmResult:
+    """Photos of two states -> a capture folder in our format (see the module docstring).
+
+    photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
+    decoded once to check it)."""
     from structuregs.capture.io import write_capture
     from structuregs.sfm.photos import prepare_images, scan_photos
     from structuregs.sfm.reconstruct import run_colmap
@@ -165,7 +168,7 @@ def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(
         raise CaptureError(f"output folder {out} exists; pass --overwrite or choose another")
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
-    photos = scan_photos(photos_dir)
+    photos = photos if photos is not None else scan_photos(photos_dir)
     masks_dir = photos_dir / "masks"
     fingerprint = input_fingerprint(photos, cfg, masks_dir)
     _say(f"{len(photos['start'])} + {len(photos['end'])} photos in {photos_dir}")
