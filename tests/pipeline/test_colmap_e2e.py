@@ -22,7 +22,7 @@ from joint_eval import joint_errors, joints_ok  # noqa: E402
 def test_run_on_a_colmap_capture_of_two_doors(tmp_path):
     """builtin:two_door: with the hull alone its doors merge into one cluster; with SfM points
     (synthetic: depth samples, 4,000 per state, 2 mm noise) both doors come out revolute within
-    the issue's bounds (axis < 2 deg, pivot < 2 cm, angle < 5 %)."""
+    the acceptance bounds (axis < 2 deg, pivot < 2 cm, angle < 5 %)."""
     from typer.testing import CliRunner
 
     from structuregs.capture.io import read_capture

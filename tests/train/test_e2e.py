@@ -54,7 +54,7 @@ def storage_40147_rows(tmp_path_factory, partnet_dir):
 
 @pytest.mark.slow
 def test_quick_preset_on_partnet_storage_40147(storage_40147_rows):
-    """The issue's bounds: types, axis < 2 deg, pivot < 2 cm, travel/angle < 5 % (at 80 px,
+    """Acceptance bounds: types, axis < 2 deg, pivot < 2 cm, travel/angle < 5 % (at 80 px,
     about 1.7 cm per pixel on this cabinet; the depth-point motions start within 3 mm)."""
     rows = storage_40147_rows
     assert len(rows) == 2 and all(r["type_ok"] for r in rows), rows
