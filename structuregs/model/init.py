@@ -21,8 +21,10 @@ each state's point cloud comes from what a capture has (``InitConfig.point_sourc
   ``dbscan_min_samples``-th neighbour, and the motion estimate's unit is that radius / 2;
 - ``"auto"`` (default) = ``"hull+depth"`` when every view of both states has a depth map, else
   ``"hull+sfm"`` when both states have 3D points, else ``"hull"``; a capture made from phone
-  photos by ``structuregs sfm`` (``capture.json`` source "photos") takes ``"hull"``: its real SfM
-  points are too sparse on moving parts (``"hull+sfm"`` stays available by name).
+  photos by ``structuregs sfm`` (``capture.json`` source "photos") has plane-sweep depth maps
+  (``structuregs.sfm.mvs``) and takes ``"hull+depth"``; made with ``--no-depth`` it takes
+  ``"hull"``: its real SfM points are too sparse on moving parts (``"hull+sfm"`` stays
+  available by name).
 
 Why this split: a hull fills concavities, so the space between two opened doors (or under a
 pulled-out drawer) becomes one connected "new" blob in the state-1 hull, merging parts; depth

@@ -236,6 +236,10 @@ def _sfm_section(inp: ReportInputs) -> str:
              "mixed-state tracks dropped": (rep.get("mixed_tracks") or {}).get("dropped"),
              "frame": fr.get("source"), "metric": fr.get("metric"), "scale": fr.get("scale"),
              "masks": masks.get("method")}]
+    depth = rep.get("depth") or {}
+    if depth.get("mask_coverage"):
+        rows[0]["depth maps (share of mask pixels)"] = ", ".join(
+            f"{s} {100 * c:.0f}%" for s, c in depth["mask_coverage"].items())
     parts = ["<h2>Capture from photos</h2>", _table(rows)]
     if not fr.get("metric"):
         parts.append("<p class='fail'>No marker and no object height: the asset is in SfM units, "

@@ -20,6 +20,8 @@ def sfm_cmd(
     max_features: int = typer.Option(4096, help="SIFT features per photo"),
     exhaustive_max_images: int = typer.Option(
         80, help="exhaustive matching up to this many photos; beyond, sequential + cross-state"),
+    depth: bool = typer.Option(True, "--depth/--no-depth",
+                               help="depth maps of the object by plane-sweep stereo (for the initialization)"),
     threads: int = typer.Option(2, help="threads for feature extraction, matching and mapping"),
     seed: int = typer.Option(0, help="random seed"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
@@ -30,7 +32,7 @@ def sfm_cmd(
 
     cfg = SfmConfig(marker=marker, object_height=object_height, max_image_size=max_image_size,
                     max_features=max_features, exhaustive_max_images=exhaustive_max_images,
-                    num_threads=threads, seed=seed, progress=not quiet)
+                    num_threads=threads, seed=seed, progress=not quiet, depth=depth)
     res = run_sfm(photos, out, cfg, overwrite=overwrite)
     r = res.report
     reg = ", ".join(f"{s} {a}/{b}" for s, (a, b) in r["registered"].items())

@@ -62,6 +62,8 @@ class SfmConfig:
     """COLMAP camera model shared by all photos (distortion is removed before the fit)"""
     auto_masks: bool = True
     """segment the object automatically where no mask is given (else every photo needs one)"""
+    depth: bool = True
+    """depth maps of the object by plane-sweep stereo (the initialization's surface points)"""
     num_threads: int = 2
     seed: int = 0
     progress: bool = True
@@ -233,6 +235,30 @@ def is_photo_folder(path: Path | str) -> bool:
     return True
 
 
+def _add_depth(states: list[StateCapture], regions: dict, points: np.ndarray, cfg: SfmConfig) -> dict:
+    """Plane-sweep depth maps (``structuregs.sfm.mvs``) into every view, in place -> a summary."""
+    from structuregs.sfm.mvs import depth_maps
+
+    bar = None
+    total = sum(len(st.views) for st in states)
+    if cfg.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc="depth", unit="photo")
+    cover = {}
+    for st in states:
+        # the object's own SfM points set each photo's depth range
+        D = depth_maps(st.views, points[regions[st.name].point_index],
+                       tick=(lambda k, n: bar.update(1)) if bar else None)
+        for v, d in zip(st.views, D):
+            v.depth = d
+        cover[st.name] = float(np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, D)]))
+    if bar is not None:
+        bar.close()
+    _say("depth maps: " + ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items()))
+    return {"method": "plane-sweep NCC", "mask_coverage": cover}
+
+
 def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmConfig, marker,
                   focal: Optional[float], fingerprint: str, timings: dict, first
                   ) -> tuple[Capture, dict, dict, dict, set]:
@@ -376,7 +402,7 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
 
     # the capture
     t = time.perf_counter()
-    states = []
+    states: list[StateCapture] = []
     for s in STATE_NAMES:
         views = []
         seen_stems = set()
@@ -393,6 +419,14 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         # the object's points only: inside its box, and not the floor around its foot
         sel = seen_in[s] & regions[s].contains(pts_w, pad=0.1) & (pts_w[:, 2] > 0.01 * top)
         states.append(StateCapture(s, views, points=pts_w[sel], point_colors=rec.colors[sel]))
+    timings["capture"] = time.perf_counter() - t
+
+    # depth maps of the object's surfaces (plane-sweep stereo): the initialization's points
+    depth_report = None
+    if cfg.depth:
+        t = time.perf_counter()
+        depth_report = _add_depth(states, regions, pts_w, cfg)
+        timings["depth"] = time.perf_counter() - t
     n_reg = {s: len(registered[s]) for s in STATE_NAMES}
     report = {
         "photos": str(photos_dir.resolve()), "fingerprint": fingerprint,
@@ -415,6 +449,7 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         "object_box": {s: {"center": regions[s].center, "half_extents": regions[s].half,
                            "axes": regions[s].R} for s in STATE_NAMES},
         "masks": report_masks.to_dict(),
+        "depth": depth_report,
         "config": asdict(cfg),
     }
     capture = Capture(states=(states[0], states[1]), meta={"source": "photos"})
