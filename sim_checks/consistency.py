@@ -26,7 +26,7 @@ def _root(m) -> int:
 def _joint_table(m):
     import mujoco
 
-    from sim_checks.mujoco_checks import movable_joints
+    from sim_checks.mujoco_model import movable_joints
 
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
@@ -49,7 +49,7 @@ def _joint_table(m):
 def check_consistency(urdf_info: ModelInfo, m_urdf, m_mjcf, cfg: CheckConfig) -> list[CheckResult]:
     import mujoco
 
-    from sim_checks.mujoco_checks import fk_frames
+    from sim_checks.mujoco_model import fk_frames
     from sim_checks.urdf_checks import fk_samples
 
     if m_urdf is None or m_mjcf is None:

@@ -346,7 +346,7 @@ def read_mjcf(path: Path) -> ModelInfo:
     root = parse_xml(path, notes).getroot()
     if root.tag != "mujoco":
         raise AssetError(f"{path.name}: root element is <{root.tag}>, an MJCF needs <mujoco>")
-    from sim_checks.mujoco_checks import capture_warnings
+    from sim_checks.mujoco_model import capture_warnings
 
     try:
         with capture_warnings():  # "XML contains a 'NaN'": static.finite_numbers says it

@@ -9,10 +9,8 @@ bodies would no longer be the file's links). MuJoCo hides divergence by resettin
 
 from __future__ import annotations
 
-import contextlib
 import math
 import re
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -20,6 +18,9 @@ import numpy as np
 
 from sim_checks.config import CheckConfig, Tolerances
 from sim_checks.model_info import ModelInfo
+from sim_checks.mujoco_model import (
+    capture_warnings,
+)
 from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
 
@@ -31,20 +32,6 @@ class MjLoaded:
     injected: bool = False
     python_warnings: list[str] = field(default_factory=list)
     visual_error: str | None = None  # why the URDF's visuals were left out, if they were
-
-
-@contextlib.contextmanager
-def capture_warnings() -> Iterator[list[str]]:
-    """Collect mju_warning messages (compile and step) instead of letting MuJoCo print them."""
-    import mujoco
-
-    msgs: list[str] = []
-    prev = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda m: msgs.append(str(m).strip()))
-    try:
-        yield msgs
-    finally:
-        mujoco.set_mju_user_warning(prev)
 
 
 def urdf_for_mujoco(info: ModelInfo, drop_visuals: bool = False) -> tuple[str, bool, str | None]:
@@ -201,41 +188,6 @@ def _dedup(msgs: list[str], printed: list[str]) -> list[str]:
 
 # ---------------------------------------------------------------------------------------------
 # small helpers on a compiled model
-
-
-def _name(m, obj: str, i: int) -> str:
-    import mujoco
-
-    kind = {
-        "body": mujoco.mjtObj.mjOBJ_BODY,
-        "geom": mujoco.mjtObj.mjOBJ_GEOM,
-        "joint": mujoco.mjtObj.mjOBJ_JOINT,
-    }[obj]
-    n = mujoco.mj_id2name(m, kind, i)
-    return n if n else f"{obj}#{i}"
-
-
-def geom_label(m, g: int) -> str:
-    gn = _name(m, "geom", g)
-    body = _name(m, "body", int(m.geom_bodyid[g]))
-    return f"{gn} of body {body!r}" if gn.startswith("geom#") else f"geom {gn!r} of body {body!r}"
-
-
-def movable_joints(m) -> list[int]:
-    import mujoco
-
-    kinds = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-    return [j for j in range(m.njnt) if int(m.jnt_type[j]) in kinds]
-
-
-def rest_qpos(m) -> np.ndarray:
-    """qpos0 with every limited joint clipped into its range."""
-    q = m.qpos0.copy()
-    for j in movable_joints(m):
-        if m.jnt_limited[j]:
-            a = m.jnt_qposadr[j]
-            q[a] = np.clip(q[a], m.jnt_range[j, 0], m.jnt_range[j, 1])
-    return q
 
 
 # ---------------------------------------------------------------------------------------------
@@ -469,40 +421,6 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     ]
 
 
-def fk_frames(
-    m, samples: list[dict[str, float]], links: list[str], root: str | None = None
-) -> list[dict[str, np.ndarray]]:
-    """Link frames relative to the root link, one dict per joint sample. [4, 4] each.
-
-    root: the root link's name; a URDF root link named ``world`` is MuJoCo's world body.
-    Default: the first body below the world."""
-    import mujoco
-
-    d = mujoco.MjData(m)
-    bodies = {ln: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ln) for ln in links}
-    rid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, root) if root else -1
-    root = rid if rid >= 0 else next((b for b in range(1, m.nbody) if m.body_parentid[b] == 0), 0)
-    out = []
-    for s in samples:
-        d.qpos[:] = m.qpos0
-        for jn, q in s.items():
-            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, jn)
-            if jid >= 0:
-                d.qpos[m.jnt_qposadr[jid]] = q
-        mujoco.mj_kinematics(m, d)
-        T_root = _pose(d.xpos[root], d.xmat[root])
-        inv = np.linalg.inv(T_root)
-        out.append({ln: inv @ _pose(d.xpos[b], d.xmat[b]) for ln, b in bodies.items() if b >= 0})
-    return out
-
-
-def _pose(p, xmat) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = np.asarray(xmat).reshape(3, 3)
-    T[:3, 3] = p
-    return T
-
-
 def _quiet(rule, *args) -> list[CheckResult]:
     """Run a simulating rule with MuJoCo's step warnings captured into the results' details
     (they would otherwise be printed; data.warning carries the verdict)."""
@@ -517,7 +435,7 @@ def _quiet(rule, *args) -> list[CheckResult]:
 def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], object | None]:
     from sim_checks.mujoco_contacts import check_limit_penetration, check_rest_penetration
     from sim_checks.mujoco_dynamics import check_reachability, check_stability
-    from sim_checks.runner import timed_rules
+    from sim_checks.rules import timed_rules
 
     loaded = load(info, cfg.pybullet_timeout)
     urdf = info.format == "urdf"

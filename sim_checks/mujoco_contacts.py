@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim_checks.config import CheckConfig
-from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
+from sim_checks.mujoco_model import element_name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
 Pair = tuple[int, int]
@@ -184,7 +184,7 @@ def limit_poses(m) -> list[tuple[str, str, np.ndarray]]:
     for j in movable_joints(m):
         if not m.jnt_limited[j]:
             continue
-        jn = _name(m, "joint", j)
+        jn = element_name(m, "joint", j)
         for side, val in (("lower", m.jnt_range[j, 0]), ("upper", m.jnt_range[j, 1])):
             q = q0.copy()
             q[m.jnt_qposadr[j]] = val

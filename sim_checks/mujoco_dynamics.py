@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from sim_checks.config import CheckConfig
-from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
+from sim_checks.mujoco_model import element_name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
 # The hold push: a joint starts a little short of its limit at PUSH_SPEED toward it and is
@@ -262,7 +262,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                 if hit is None:
                     continue
                 q, g1, g2, depth = hit
-                jn = _name(m, "joint", j)
+                jn = element_name(m, "joint", j)
                 target = float(m.jnt_range[j, 0 if sign < 0 else 1])
                 blocked.add((j, side))
                 out.append(
@@ -321,7 +321,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
             if verdict is None:
                 summary.append(
                     {
-                        "joint": _name(m, "joint", j),
+                        "joint": element_name(m, "joint", j),
                         "side": side,
                         "target": float(r["targets"]),
                         "final": float(r["final"]),
@@ -351,7 +351,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
 
 
 def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
-    jn = _name(m, "joint", j)
+    jn = element_name(m, "joint", j)
     target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
     det = {
         "target": target,
@@ -515,7 +515,7 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             "energy_end": e_end,
             "energy_scale": e_scale,
             "warnings": warns,
-            "floating_roots": [_name(m, "body", b) for b in free_roots],
+            "floating_roots": [element_name(m, "body", b) for b in free_roots],
             "actuators": int(m.nu),
             "forced_joints": int(np.count_nonzero(scale)),
         }
@@ -571,7 +571,7 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
                     name,
                     FAIL,
                     f"the fixed base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
-                    subject=_name(m, "body", fixed[0]) if fixed else "",
+                    subject=element_name(m, "body", fixed[0]) if fixed else "",
                     details=det,
                 )
             )

@@ -4,56 +4,18 @@ from __future__ import annotations
 
 import os
 import time
-import traceback
 from collections.abc import Callable
 from pathlib import Path
 
 from sim_checks.config import CheckConfig
 from sim_checks.report import FAIL, SKIP, CheckReport, CheckResult
+from sim_checks.rules import _current_model, _progress, timed_rules
 from structuregs.errors import AssetError, StructureGSError
 
 MODEL_NAMES = ("model.urdf", "model.xml")
 # rules whose failure means the simulators must not be handed the file (NaN/inf and numbers
 # that do not parse crash or silently corrupt MuJoCo and PyBullet)
 GATE_RULES = ("static.finite_numbers", "static.number_syntax")
-
-_progress: list[Callable[[str, str], None] | None] = [None]
-_current_model: list[str] = [""]
-
-
-def report_progress(rule: str) -> None:
-    """Tell the caller of run_checks which rule starts now (the CLI shows it on a terminal)."""
-    cb = _progress[0]
-    if cb is not None:
-        cb(_current_model[0], rule)
-
-
-def timed_rules(
-    rules: list[tuple[str, Callable[[], list[CheckResult]]]], cfg: CheckConfig
-) -> list[CheckResult]:
-    """Run rules in order; a rule that raises becomes a failed result (never a crash)."""
-    out: list[CheckResult] = []
-    for name, fn in rules:
-        if cfg.skipped(name):
-            continue
-        report_progress(name)
-        t0 = time.perf_counter()
-        try:
-            res = fn()
-        except Exception as e:  # a checker bug or an asset so broken the rule cannot run  # noqa: BLE001
-            res = [
-                CheckResult(
-                    name,
-                    FAIL,
-                    f"the check could not run: {type(e).__name__}: {e}",
-                    details={"traceback": traceback.format_exc(limit=4)},
-                )
-            ]
-        if res:
-            res[0].seconds = time.perf_counter() - t0
-        out += res
-    return out
-
 
 def resolve_asset(path: Path | str) -> tuple[list[Path], Path | None]:
     """Model files to check and the expected_limits.json beside them (if any).
@@ -228,7 +190,7 @@ def _fk(info, m, urdf, pb_data, samples, cfg) -> list[CheckResult]:
     links = [lk.name for lk in info.links]
     named: dict = {}
     if m is not None:
-        from sim_checks.mujoco_checks import fk_frames
+        from sim_checks.mujoco_model import fk_frames
 
         roots = info.roots()
         named["mujoco"] = fk_frames(m, samples, links, root=roots[0] if roots else None)

@@ -593,6 +593,6 @@ def run_static(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
         ("static.mesh_paths", lambda: check_mesh_paths(info, cfg)),
         ("static.mesh_geometry", lambda: check_mesh_geometry(info)),
     ]
-    from sim_checks.runner import timed_rules
+    from sim_checks.rules import timed_rules
 
     return timed_rules(rules, cfg)

@@ -242,7 +242,7 @@ def compare_frames(
 
 def run_yourdfpy(info: ModelInfo, cfg: CheckConfig):
     """Returns (results, loaded URDF or None)."""
-    from sim_checks.runner import timed_rules
+    from sim_checks.rules import timed_rules
 
     if info.format != "urdf":
         return [
