@@ -15,7 +15,11 @@ defect; they are listed as distant contacts.
 A URDF cannot exclude contacts, MuJoCo collides a link welded to the world with the links on
 it (its parent filter skips the world), and PyBullet runs URDFs without self-collision: in a
 URDF an overlap with the world-welded base is a house rule (warn; fail under --strict, as our
-exports are checked). Overlaps between two moving links fail.
+exports are checked). In an MJCF the same holds for a body welded to the world against its own
+jointed child: MuJoCo's parent filter would drop the pair if the body were not welded to the
+world, and PyBullet's ``loadMJCF`` makes such a root a floating base and never collides a parent
+with its child (pybullet_data's humanoids, whose torso has no free joint, are read that way).
+Overlaps between two moving links, or with a grandchild of the welded body, fail.
 
 At rest, a judged overlap deeper than the tolerance fails. At a joint limit, what counts is
 what the motion adds: a pair that overlaps at the limit by more than the tolerance beyond its
@@ -115,11 +119,41 @@ def motion_pair_status(m, pair: Pair, cfg: CheckConfig, urdf: bool) -> str:
 
 
 def pair_status(m, pair: Pair, cfg: CheckConfig, urdf: bool) -> str:
-    """FAIL, or the house-rule status for a URDF overlap with a link welded to the world: a
-    URDF cannot exclude contacts, MuJoCo collides the world-welded base with the links on it
-    (its parent filter skips the world), and PyBullet runs without self-collision."""
+    """FAIL, or the house-rule status for an overlap only MuJoCo's world weld creates: in a
+    URDF, any pair with a link welded to the world (a URDF cannot exclude contacts, and PyBullet
+    runs without self-collision); in an MJCF, a world-welded body against its own child."""
+    return cfg.opinion if world_weld_reason(m, pair, urdf) else FAIL
+
+
+def _welded_parent_pair(m, b1: int, b2: int) -> bool:
+    """b1 welded to the world and b2 its child across a joint: the pair MuJoCo's parent filter
+    (``filterparent``) drops for any parent body except one welded to the world."""
+    import mujoco
+
+    if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT):
+        return False  # the model asks for parent-child contacts everywhere
+    w2 = int(m.body_weldid[b2])
+    return b1 > 0 and int(m.body_weldid[b1]) == 0 and w2 != 0 and int(
+        m.body_weldid[m.body_parentid[w2]]
+    ) == 0
+
+
+def world_weld_reason(m, pair: Pair, urdf: bool) -> str:
+    """Why an overlap of this pair is a house rule, or "" when it is a defect."""
+    from sim_checks.mujoco_model import element_name
+
     b1, b2 = (int(m.geom_bodyid[g]) for g in pair)
-    return cfg.opinion if urdf and (m.body_weldid[b1] == 0 or m.body_weldid[b2] == 0) else FAIL
+    if urdf and (m.body_weldid[b1] == 0 or m.body_weldid[b2] == 0):
+        return ("MuJoCo collides the world-welded base with the links on it (a URDF cannot "
+                "exclude the pair), PyBullet does not")
+    for parent, child in ((b1, b2), (b2, b1)):
+        if _welded_parent_pair(m, parent, child):
+            pn, cn = element_name(m, "body", parent), element_name(m, "body", child)
+            return (f"MuJoCo collides {pn!r}, welded to the world, with its child {cn!r} (its "
+                    "parent filter skips bodies welded to the world); PyBullet loads such a root "
+                    "as a floating base and never collides a parent with its child; add "
+                    f'<exclude body1="{pn}" body2="{cn}"/> if MuJoCo should not either')
+    return ""
 
 
 def contacts_disabled(m) -> bool:
@@ -157,10 +191,7 @@ def check_rest_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[Chec
                 continue
             (a, b), dep = max(some.items(), key=lambda kv: kv[1])
             more = "" if len(some) == 1 else f"; {len(some)} pairs in all"
-            why = (
-                "" if status == FAIL else "; MuJoCo collides the world-welded base with the "
-                "links on it (a URDF cannot exclude the pair), PyBullet does not"
-            )
+            why = "" if status == FAIL else f"; {world_weld_reason(m, (a, b), urdf)}"
             out.append(
                 CheckResult(
                     name,
@@ -228,12 +259,14 @@ def check_limit_penetration(m, cfg: CheckConfig, urdf: bool = False) -> list[Che
         at_rest = rest.get((a, b), 0.0)
         was = f" ({at_rest * 1000:.2f} mm at rest)" if at_rest > 0 else ""
         more = "" if len(added) == 1 else f"; {len(added)} pairs in all"
+        weld = world_weld_reason(m, (a, b), urdf) if status != FAIL else ""
         out.append(
             CheckResult(
                 name,
                 status,
                 f"{where}: {geom_label(m, a)} penetrates {geom_label(m, b)} by "
-                f"{dep * 1000:.2f} mm{was} (> {tol * 1000:.2f} mm){more}",
+                f"{dep * 1000:.2f} mm{was} (> {tol * 1000:.2f} mm){more}"
+                + (f"; {weld}" if weld else ""),
                 subject=subj,
                 details={
                     "pose": where,

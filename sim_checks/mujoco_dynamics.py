@@ -243,7 +243,12 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     there and pass the limit by no more than the limit's own softness allows."""
     import mujoco
 
-    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, motion_pair_status
+    from sim_checks.mujoco_contacts import (
+        contact_depths,
+        contacts_disabled,
+        motion_pair_status,
+        world_weld_reason,
+    )
 
     tol = cfg.tolerances
     name = "mujoco.reachability"
@@ -265,13 +270,15 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                 jn = element_name(m, "joint", j)
                 target = float(m.jnt_range[j, 0 if sign < 0 else 1])
                 blocked.add((j, side))
+                status = motion_pair_status(m, (g1, g2), cfg, urdf)
+                weld = world_weld_reason(m, (g1, g2), urdf) if status != FAIL else ""
                 out.append(
                     CheckResult(
                         name,
-                        motion_pair_status(m, (g1, g2), cfg, urdf),
+                        status,
                         f"joint {jn!r}: moving toward its {side} limit {target:g} it stopped at "
                         f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
-                        f"({depth * 1000:.2f} mm deep)",
+                        f"({depth * 1000:.2f} mm deep)" + (f"; {weld}" if weld else ""),
                         subject=jn,
                         details={"target": target, "blocked_at": q, "depth": depth,
                                  "contacts": [geom_label(m, g1), geom_label(m, g2)]},

@@ -302,10 +302,18 @@ def test_broken_mjcf_variant_fails(good_asset, case):
     else:
         edit_xml(xml, _set(".//joint[@name='slide']", "range", "0.1 -0.1"))
         rule, subject = "static.joint_limits", "slide"
-    report = run_checks(good_asset, CheckConfig(duration=1.0))
+    # the drawer and the door hang on the world-welded base: MuJoCo collides them only because
+    # the base is welded to the world (PyBullet would read it as a floating base), a house rule
+    strict = case in ("overlap", "blocked")
+    report = run_checks(good_asset, CheckConfig(duration=1.0, strict=strict))
     assert report.exit_code == 1
     hits = [r for r in report.failures() if r.name == rule and r.subject == subject]
     assert hits, [(r.name, r.subject, r.message) for r in report.failures()]
+    if strict:
+        loose = run_checks(good_asset, CheckConfig(duration=0.5))
+        warned = [r for r in loose.results if r.name == rule and r.subject == subject]
+        assert warned and {r.status for r in warned} == {"warn"}, warned
+        assert '<exclude body1="base"' in warned[0].message, warned[0].message
     if case == "missing_mesh":
         assert report.by_name("mujoco.compile")[0].status == "fail"
 
