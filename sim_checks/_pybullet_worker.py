@@ -15,6 +15,12 @@ import sys
 from sim_checks._capture import captured_fds
 
 STAGES = ("load", "joints", "passive", "position", "fk")
+# joints driven together when at most this many of them lie on one root-to-leaf path: a 7-dof
+# arm with its gripper moves at once; a long chain is driven in spaced groups, since n joints in
+# series at their velocity limits spin the tip at n times that speed and its inertial loads
+# exceed every motor (the chain would then say nothing about any one joint)
+MAX_DRIVEN_IN_SERIES = 8
+DT = 1.0 / 240.0  # PyBullet's default step
 
 
 def emit(out, stage: str, data: dict) -> None:
@@ -39,8 +45,22 @@ def _run(p, req: dict, out) -> int:
         # self-collision off, PyBullet's default and how its models are run: overlaps and parts
         # in the way are MuJoCo's contact rules' business (judged there from MuJoCo's pipeline)
         body = p.loadURDF(req["urdf"], useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE)
-    emit(out, "load", {"body": body, "output": text[0]})
     nj = p.getNumJoints(body)
+    try:
+        p.getBasePositionAndOrientation(body)
+        state_error = None
+    except p.error as e:  # PyBullet's state buffers hold 128 links: beyond, every query fails
+        state_error = f"{e}".strip()
+    emit(out, "load", {"body": body, "output": text[0], "state_error": state_error,
+                       "joints": nj})
+    if state_error:
+        why = (f"PyBullet loads the {nj}-joint body but cannot report its state "
+               f"({state_error!r}: its state queries stop at 127 joints)")
+        for stage in ("joints", "passive", "position", "fk"):
+            emit(out, stage, {"skipped": why})
+        p.disconnect(cid)
+        emit(out, "done", {})
+        return 0
     base_name = p.getBodyInfo(body)[0].decode()
     joints = []
     for i in range(nj):
@@ -68,6 +88,12 @@ def _run(p, req: dict, out) -> int:
             }
         )
     bdyn = p.getDynamicsInfo(body, -1)
+    movable = [j for j in joints if j["type"] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
+    idx = [j["index"] for j in movable]
+    rest = {
+        j["index"]: (min(max(0.0, j["lower"]), j["upper"]) if j["lower"] < j["upper"] else 0.0)
+        for j in movable
+    }
     emit(
         out,
         "joints",
@@ -76,15 +102,11 @@ def _run(p, req: dict, out) -> int:
             "base_mass": bdyn[0],
             "base_inertia_diagonal": list(bdyn[2]),
             "joints": joints,
+            "damping": damping_modes(p, body, joints, rest),
+            "dt": DT,
         },
     )
-    movable = [j for j in joints if j["type"] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
-    idx = [j["index"] for j in movable]
-    rest = {
-        j["index"]: (min(max(0.0, j["lower"]), j["upper"]) if j["lower"] < j["upper"] else 0.0)
-        for j in movable
-    }
-    dt = 1.0 / 240.0
+    dt = DT
 
     def reset():
         for i in idx:
@@ -122,6 +144,12 @@ def _run(p, req: dict, out) -> int:
         return max(req.get("reach_frac", 0.02) * (j["upper"] - j["lower"]),
                    req.get("reach_abs", 2e-3))
 
+    def settled(group, side) -> bool:
+        # within tolerance and moving less than the tolerance in 0.1 s
+        states = p.getJointStates(body, [j["index"] for j in group])
+        return all(abs(st[0] - j[side]) <= tol(j) and abs(st[1]) * 0.1 <= tol(j)
+                   for j, st in zip(group, states))
+
     def drive(group, side):
         reset()
         t = 2.0
@@ -137,8 +165,10 @@ def _run(p, req: dict, out) -> int:
                 force=force,
                 maxVelocity=vel,
             )
-        for _ in range(int(t / dt)):
+        for step in range(int(t / dt)):
             p.stepSimulation()
+            if step % 12 == 11 and settled(group, side):
+                break
         states = p.getJointStates(body, [j["index"] for j in group])
         return [
             {"index": j["index"], "name": j["name"], "side": side, "target": j[side],
@@ -148,15 +178,16 @@ def _run(p, req: dict, out) -> int:
 
     reach = []
     retries = req.get("max_alone_retries", 12)
+    groups = drive_groups(limited, joints)
     for side in ("lower", "upper"):
-        batch = drive(limited, side) if limited and not big else []
-        for j, r in zip(limited, batch):
-            if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1 and retries > 0:
-                retries -= 1
-                r = drive([j], side)[0]
-            reach.append(r)
+        for group in groups if not big else []:
+            for j, r in zip(group, drive(group, side)):
+                if abs(r["final"] - r["target"]) > tol(j) and len(limited) > 1 and retries > 0:
+                    retries -= 1
+                    r = drive([j], side)[0]
+                reach.append(r)
     if not big:
-        emit(out, "position", {"reach": reach})
+        emit(out, "position", {"reach": reach, "groups": len(groups)})
 
     # forward kinematics: link frames relative to the base link frame
     frames = []
@@ -179,6 +210,60 @@ def _run(p, req: dict, out) -> int:
     p.disconnect(cid)
     emit(out, "done", {})
     return 0
+
+
+def drive_groups(limited: list[dict], joints: list[dict]) -> list[list[dict]]:
+    """Limited joints in groups with at most MAX_DRIVEN_IN_SERIES of a group on any path from
+    the root: the joint d-th along its path (counting limited joints) goes to group
+    (d - 1) mod n_groups, so a group's joints on one path are n_groups apart."""
+    parent = {j["index"]: j["parent_index"] for j in joints}  # PyBullet: link i = joint i
+    driven = {j["index"] for j in limited}
+    depth: dict[int, int] = {}
+    for j in limited:
+        d, k = 1, parent[j["index"]]
+        while k >= 0:
+            d += k in driven
+            k = parent[k]
+        depth[j["index"]] = d
+    if not limited:
+        return []
+    n_groups = -(-max(depth.values()) // MAX_DRIVEN_IN_SERIES)
+    groups = [[j for j in limited if (depth[j["index"]] - 1) % n_groups == g]
+              for g in range(n_groups)]
+    return [g for g in groups if g]
+
+
+def damping_modes(p, body: int, joints: list[dict], rest: dict[int, float]) -> dict:
+    """How PyBullet's explicit joint damping behaves at its step, linearised at the rest pose.
+
+    PyBullet adds -B qdot to the joint forces and integrates explicitly, so with the motors off
+    each step maps qdot to (I - dt M^-1 B) qdot: stable while every eigenvalue (the rate) of
+    dt M^-1 B stays below 2. Returns the largest rate and, per unstable mode, the joint that
+    leads it (largest velocity component)."""
+    import numpy as np
+
+    dofs = [j for j in joints if j["type"] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
+    damping = np.array([j["damping"] for j in dofs], dtype=float)
+    if not dofs or not (damping > 0).any():
+        return {"max_rate": 0.0, "unstable": []}
+    try:
+        mass = np.asarray(p.calculateMassMatrix(body, [rest.get(j["index"], 0.0) for j in dofs]),
+                          dtype=float)
+        chol_inv = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T
+    except (p.error, np.linalg.LinAlgError):
+        return {}
+    # eigenvalues of M^-1 B are those of the symmetric L^-1 B L^-T
+    lam, w = np.linalg.eigh(chol_inv @ np.diag(damping) @ chol_inv.T)
+    modes = chol_inv.T @ w  # in joint velocities
+    rates = lam * DT
+    unstable: dict[str, dict] = {}
+    for k in np.nonzero(rates > 2.0)[0]:
+        lead = int(np.argmax(np.abs(modes[:, k])))
+        name = dofs[lead]["name"]
+        if name not in unstable or unstable[name]["rate"] < rates[k]:
+            unstable[name] = {"name": name, "damping": float(damping[lead]),
+                              "rate": float(rates[k])}
+    return {"max_rate": float(rates.max()), "unstable": list(unstable.values())}
 
 
 if __name__ == "__main__":

@@ -179,9 +179,13 @@ def find(root, xpath: str):
 CHAIN_PITCH = 0.05  # m between successive joints of the generated chain
 CHAIN_BOX = (0.04, 0.02, 0.02)  # m; 10 mm of clearance between neighbours
 CHAIN_LIMIT = 0.5  # rad either way
+# N m s / rad. PyBullet applies damping explicitly: at its 1/240 s step the chain's fastest
+# damped motion (largest eigenvalue of dt M^-1 B) has rate 1.0 with this value, 2.0 (the
+# stability limit) with 1e-3, and diverges with 2e-3
+CHAIN_DAMPING = 5e-4
 
 
-def chain_urdf_text(n_links: int) -> str:
+def chain_urdf_text(n_links: int, damping: float = CHAIN_DAMPING) -> str:
     """A serial chain of `n_links` boxes along x (link_0 fixed), hinged about z so gravity
     does not load the joints: the scaling case of the checker (every rule is O(joints) or
     worse). Every joint is limited to +-CHAIN_LIMIT and clear of contact at every limit."""
@@ -206,7 +210,7 @@ def chain_urdf_text(n_links: int) -> str:
             f'  <joint name="joint_{i}" type="revolute"><origin xyz="{CHAIN_PITCH:g} 0 0"/>'
             f'<parent link="link_{i - 1}"/><child link="link_{i}"/><axis xyz="0 0 1"/>'
             f'<limit lower="{-CHAIN_LIMIT:g}" upper="{CHAIN_LIMIT:g}" effort="5" velocity="2"/>'
-            '<dynamics damping="0.05"/></joint>'
+            f'<dynamics damping="{damping:g}"/></joint>'
         )
     lines.append("</robot>")
     return "\n".join(lines) + "\n"

@@ -19,13 +19,14 @@ import numpy as np
 
 from sim_checks.config import CheckConfig
 from sim_checks.model_info import ModelInfo
-from sim_checks.report import FAIL, PASS, SKIP, CheckResult
+from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
 RULES = (
     "pybullet.load",
     "pybullet.joint_info",
     "pybullet.passive_limits",
     "pybullet.position_control",
+    "pybullet.damping",
 )
 STAGE_RULE = {
     "load": "pybullet.load",
@@ -35,6 +36,8 @@ STAGE_RULE = {
     "fk": "yourdfpy.fk_agreement",
 }
 STAGE_ORDER = ("start", "load", "joints", "passive", "position", "fk", "done")
+# explicit damping scales a motion's velocity by (1 - rate) each step: unstable beyond 2
+DAMPING_RATE_LIMIT = 2.0
 # PyBullet's one unavoidable warning for a fixed-base URDF whose root (or a link welded to it)
 # carries no <inertial>: harmless, because the base never moves.
 BENIGN_NO_INERTIAL = "No inertial data for link"
@@ -168,6 +171,17 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
         return False
 
     # load
+    state_error = data.get("load", {}).get("state_error")
+    if state_error and not stage:
+        nj = data["load"].get("joints", 0)
+        why = data["joints"]["skipped"]
+        out.append(CheckResult(
+            "pybullet.load", WARN,
+            f"{why}; its joint, dynamic and FK checks are skipped (MuJoCo's rules and "
+            "yourdfpy cover them)",
+            subject=info.path.name, details={"joints": nj, "state_error": state_error}))
+        out += [CheckResult(r, SKIP, why) for r in RULES[1:]]
+        return out
     if not crashed_here("pybullet.load"):
         text = data.get("load", {}).get("output", "")
         static_links = {lk.name for lk in info.links} - info.moving_links()
@@ -218,6 +232,7 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
         pass
     else:
         out += _judge_joints(info, data["joints"], tol)
+        out += _judge_damping(data["joints"])
     if not (missing("pybullet.passive_limits") or crashed_here("pybullet.passive_limits")):
         out += _judge_passive(info, data, tol)
     if not (missing("pybullet.position_control") or crashed_here("pybullet.position_control")):
@@ -446,6 +461,35 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     ]
 
 
+def _judge_damping(jd: dict) -> list[CheckResult]:
+    """Joint damping PyBullet's explicit integration cannot take at its default step."""
+    name = "pybullet.damping"
+    modes = jd.get("damping") or {}
+    dt = jd.get("dt", 1.0 / 240.0)
+    if "max_rate" not in modes:
+        return [CheckResult(name, SKIP, "PyBullet's mass matrix of the model is singular")]
+    bad = [
+        CheckResult(
+            name,
+            FAIL,
+            f"joint {r['name']!r} (damping {r['damping']:.4g}) leads a motion that PyBullet's "
+            f"explicit damping makes unstable: each {dt:.4g} s step scales its velocity by "
+            f"{1 - r['rate']:.3g} (stable while damping x dt / inertia < "
+            f"{DAMPING_RATE_LIMIT:g}); scale the damping by less than "
+            f"{DAMPING_RATE_LIMIT / r['rate']:.2g} or step PyBullet faster than "
+            f"1/{math.ceil(r['rate'] / DAMPING_RATE_LIMIT / dt)} s",
+            subject=r["name"],
+            details=r,
+        )
+        for r in sorted(modes["unstable"], key=lambda r: -r["rate"])
+    ]
+    return bad or [CheckResult(
+        name, PASS,
+        f"joint damping stable under PyBullet's explicit {dt:.4g} s step (largest "
+        f"damping x dt / inertia {modes['max_rate']:.3g} < {DAMPING_RATE_LIMIT:g})",
+        details=modes)]
+
+
 def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     name = "pybullet.position_control"
     if data["position"].get("skipped"):
@@ -477,7 +521,7 @@ def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
 
 def fk_from_worker(data: dict) -> list[dict[str, np.ndarray]] | None:
     fk = data.get("fk")
-    if not fk:
+    if not fk or "frames" not in fk:
         return None
     out = []
     for f in fk["frames"]:
