@@ -1,6 +1,6 @@
 """MuJoCo contact geometry, read from MuJoCo's own collision pipeline.
 
-Contacts come from ``mj_fwdPosition`` (broad phase, contype/conaffinity, ``<exclude>``, the
+Contacts come from ``mj_collision`` after ``mj_kinematics`` (broad phase, contype/conaffinity, ``<exclude>``, the
 parent-child filter, ``<flag contact="disable"/>``, explicit ``<pair>``s), so a pair MuJoCo
 never collides is never reported. Only self-collision counts: contacts between two bodies of
 one kinematic tree (the same root body below the world). The floor, a table or a free object
@@ -81,7 +81,13 @@ def contact_depths(m, d, q: np.ndarray) -> tuple[dict[Pair, float], dict[Pair, f
 
     d.qpos[:] = q
     d.qvel[:] = 0
-    mujoco.mj_fwdPosition(m, d)
+    if m.nflex:
+        mujoco.mj_fwdPosition(m, d)
+    else:
+        # contacts need only the poses: the rest of mj_fwdPosition (composite inertias, the
+        # mass matrix factorisation, constraints) costs O(bodies x depth), 5x the time at 300
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_collision(m, d)
     own: dict[Pair, float] = {}
     env: dict[Pair, float] = {}
     root = m.body_rootid

@@ -505,11 +505,15 @@ def test_resting_contact_is_reported_not_failed(good_asset):
     )
     rest = report.by_name("mujoco.rest_penetration")[0]
     assert rest.status == "fail" and "by 2.00 mm" in rest.message and "'door'" in rest.message
-    # the MJCF can exclude the pair and does not: there it fails by default
+    # in the MJCF the base is a body welded to the world and the lid its child: MuJoCo collides
+    # them only for that weld (PyBullet would float the base), a house rule naming the exclude
     edit_xml(good_asset / "model.xml", lambda r: _lid(mjcf_root=r, z="0.098"))
     report = run_checks(good_asset / "model.xml", CheckConfig(duration=0.5))
     rest = report.by_name("mujoco.rest_penetration")[0]
-    assert rest.status == "fail" and "by 2.00 mm" in rest.message
+    assert rest.status == "warn" and "by 2.00 mm" in rest.message
+    assert '<exclude body1="base" body2="door"/>' in rest.message, rest.message
+    report = run_checks(good_asset / "model.xml", CheckConfig(duration=0.5, strict=True))
+    assert report.by_name("mujoco.rest_penetration")[0].status == "fail"
 
 
 def test_pybullet_hang_is_a_failed_check(good_asset):
