@@ -144,11 +144,20 @@ def check_one(model_id: str, path: Path, extra: list[str]) -> dict:
         for r in rep.get("results", []) if r["status"] == "fail"
     ]
     warns = sorted({r["name"] for r in rep.get("results", []) if r["status"] == "warn"})
+    rules: dict[str, float] = {}
+    for r in rep.get("results", []):
+        rules[r["name"]] = rules.get(r["name"], 0.0) + r.get("seconds", 0.0)
     return {
         "model": model_id, "exit": proc.returncode, "seconds": wall, "failures": fails,
         "warnings": warns, "load_error": rep.get("load_error"),
+        "check_seconds": rep.get("seconds"), "rule_seconds": rules,
         "tail": "" if rep else (proc.stdout + proc.stderr)[-300:],
     }
+
+
+def slowest_rules(row: dict, n: int = 3) -> str:
+    top = sorted(row["rule_seconds"].items(), key=lambda kv: -kv[1])[:n]
+    return ", ".join(f"{name} {sec:.1f} s" for name, sec in top)
 
 
 def main() -> None:
@@ -189,9 +198,18 @@ def main() -> None:
             print(f"           output: {r['tail']}")
     secs = [r["seconds"] for r in rows]
     load = os.getloadavg()
-    print(f"\n{n_ok}/{len(rows)} as expected (good models pass, known defects caught); "
+    good = [r for r in rows if r["model"] not in EXPECTED_FAIL]
+    bad = [r for r in rows if r["model"] in EXPECTED_FAIL]
+    n_pass = sum(r["exit"] == 0 for r in good)
+    n_caught = sum(r["exit"] == 1 and set(EXPECTED_FAIL[r["model"]]) <= {f[0] for f in r["failures"]}
+                   for r in bad)
+    print(f"\n{n_ok}/{len(rows)} as expected: {n_pass} of {len(good)} good models pass, "
+          f"{n_caught} of {len(bad)} known defects caught by their rule; "
           f"median {statistics.median(secs):.1f} s, max {max(secs):.1f} s per model "
           f"({os.cpu_count()} cores, load {load[0]:.2f}, {args.jobs} at once)")
+    print("slowest models (wall s of a fresh process; the rules taking longest):")
+    for r in sorted(rows, key=lambda r: -r["seconds"])[:5]:
+        print(f"  {r['seconds']:6.1f} s  {r['model']}: {slowest_rules(r)}")
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
 
