@@ -196,7 +196,13 @@ def _run(p, req: dict, out) -> int:
     base_pos, base_orn = p.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
     inv_base = p.invertTransform(base_pos, base_orn)
     by_name = {j["name"]: j for j in joints}
+    spherical = [j["index"] for j in joints if j["type"] == p.JOINT_SPHERICAL]
     for sample in req.get("fk_samples", []):
+        # every joint a sample does not set at its rest pose, as the other libraries take it
+        # (the drives above leave ball joints wherever their reactions pushed them)
+        reset()
+        for i in spherical:
+            p.resetJointStateMultiDof(body, i, [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0])
         for jn, q in sample.items():
             if jn in by_name and by_name[jn]["type"] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC):
                 p.resetJointState(body, by_name[jn]["index"], q, 0.0)

@@ -232,7 +232,7 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
         pass
     else:
         out += _judge_joints(info, data["joints"], tol)
-        out += _judge_damping(data["joints"])
+        out += _judge_damping(data["joints"], cfg.opinion)
     if not (missing("pybullet.passive_limits") or crashed_here("pybullet.passive_limits")):
         out += _judge_passive(info, data, tol)
     if not (missing("pybullet.position_control") or crashed_here("pybullet.position_control")):
@@ -461,8 +461,10 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
     ]
 
 
-def _judge_damping(jd: dict) -> list[CheckResult]:
-    """Joint damping PyBullet's explicit integration cannot take at its default step."""
+def _judge_damping(jd: dict, status: str) -> list[CheckResult]:
+    """Joint damping PyBullet's explicit integration cannot take at its default step: a house
+    rule (`status`), since it shows only with the motors off (torque control) at 1/240 s, and
+    community models carry it (kuka_iiwa's joint 7 flips and grows 1.34x per step unpowered)."""
     name = "pybullet.damping"
     modes = jd.get("damping") or {}
     dt = jd.get("dt", 1.0 / 240.0)
@@ -471,7 +473,7 @@ def _judge_damping(jd: dict) -> list[CheckResult]:
     bad = [
         CheckResult(
             name,
-            FAIL,
+            status,
             f"joint {r['name']!r} (damping {r['damping']:.4g}) leads a motion that PyBullet's "
             f"explicit damping makes unstable: each {dt:.4g} s step scales its velocity by "
             f"{1 - r['rate']:.3g} (stable while damping x dt / inertia < "

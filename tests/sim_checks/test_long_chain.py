@@ -39,15 +39,18 @@ def test_good_50_link_chain_passes_in_pybullet(tmp_path):
 
 def test_chain_with_damping_too_stiff_for_pybullet_fails_the_damping_rule(tmp_path):
     """2e-3 N m s / rad on 4 cm links: the fastest damped motion's rate is 3.98 > 2 (seen in
-    PyBullet: small random joint speeds grow to its 100 rad/s clamp within 40 steps)."""
+    PyBullet: small random joint speeds grow to its 100 rad/s clamp within 40 steps). A house
+    rule: it shows only with the motors off at PyBullet's default step."""
     urdf = tmp_path / "stiff.urdf"
     urdf.write_text(chain_urdf_text(50, damping=2e-3))
-    rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco", "yourdfpy")))
+    rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco", "yourdfpy"), strict=True))
     bad = [r for r in rep.failures() if r.name == "pybullet.damping"]
     assert bad, _fails(rep)
     assert max(r.details["rate"] for r in bad) == pytest.approx(3.98, abs=0.05)
     assert "explicit damping" in bad[0].message and "step PyBullet faster" in bad[0].message
     assert rep.by_name("pybullet.joint_info")[0].status == "pass"
+    loose = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco", "yourdfpy")))
+    assert {r.status for r in loose.by_name("pybullet.damping")} == {"warn"}
 
 
 def test_chain_with_a_weak_and_an_inverted_joint_fails_on_those_joints(tmp_path):

@@ -40,6 +40,7 @@ ALL_RULES = {
     "pybullet.joint_info",
     "pybullet.passive_limits",
     "pybullet.position_control",
+    "pybullet.damping",
     "expect.limits",
 }
 
