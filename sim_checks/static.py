@@ -537,9 +537,11 @@ def _mesh_problem(p: Path, trimesh) -> str | None:
         return f"has {len(v)} vertices (< 4)"
     if not np.all(np.isfinite(v)):
         return "has non-finite vertices"
-    try:
-        vol = float(trimesh.convex.convex_hull(v).volume)
-    except Exception:  # noqa: BLE001
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:  # qhull directly: trimesh's convex_hull repairs the hull mesh too, not needed here
+        vol = float(ConvexHull(v).volume)
+    except (QhullError, ValueError):  # flat or degenerate: no 3D hull
         vol = 0.0
     if not vol > MIN_HULL_VOLUME:
         return f"is flat: convex hull volume {vol:.3g} m^3"
@@ -552,8 +554,6 @@ def check_mesh_geometry(info: ModelInfo) -> list[CheckResult]:
     A collision mesh failing this breaks MuJoCo ("mesh volume is too small", "coplanar
     vertices"); a visual-only mesh failing it is a warning (it needs inertia="shell" in MJCF).
     """
-    import trimesh
-
     name = "static.mesh_geometry"
     bad = []
     done: dict[Path, str | None] = {}
@@ -561,6 +561,8 @@ def check_mesh_geometry(info: ModelInfo) -> list[CheckResult]:
     for mr in info_meshes(info):
         if mr.path is not None and mr.path.is_file():
             roles.setdefault(mr.path, set()).add(mr.role)
+    if roles:
+        import trimesh  # seconds to import: only for a model with mesh files
     for p, rs in sorted(roles.items()):
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")  # trimesh divides by a zero volume on flat meshes
