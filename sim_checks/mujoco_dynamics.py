@@ -119,9 +119,14 @@ ROLLOUT_DOUBLES = 20_000_000  # states kept in memory per batch of pushes (160 M
 MAX_PUSHES = 120
 
 
+MIN_PUSHES = 12
+
+
 def push_budget(m) -> int:
-    """MAX_PUSHES, shrunk in proportion beyond 60 bodies (a step's cost grows with the tree)."""
-    return max(24, int(MAX_PUSHES * min(1.0, 60.0 / max(m.nbody, 1))))
+    """MAX_PUSHES, shrunk with the square of the body count beyond 60 bodies: a step's cost
+    grows with bodies x depth (the mass matrix of a chain), so the pushes of a deep tree cost
+    about the same in all (at least MIN_PUSHES: 12 of a 300-link chain's 598)."""
+    return max(MIN_PUSHES, int(MAX_PUSHES * min(1.0, (60.0 / max(m.nbody, 1)) ** 2)))
 
 
 def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[dict]:
