@@ -85,3 +85,28 @@ def test_chain_beyond_pybullets_state_limit_warns(tmp_path):
     urdf.write_text(chain_urdf_text(130).replace('<mass value="0.05"/>', '<mass value="-1"/>', 7))
     rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco",)))
     assert ("static.inertial", "link_6") in {(r.name, r.subject) for r in rep.failures()}
+
+
+def test_drive_groups_bound_the_joints_in_series():
+    from sim_checks._pybullet_worker import MAX_DRIVEN_IN_SERIES, drive_groups
+
+    # a 20-joint serial chain (joint i on link i - 1), then two 5-joint legs on link 19
+    joints = [{"index": i, "parent_index": i - 1} for i in range(20)]
+    joints += [{"index": 20 + k, "parent_index": 19 if k in (0, 5) else 19 + k}
+               for k in range(10)]
+    groups = drive_groups(joints, joints)
+    assert sorted(j["index"] for g in groups for j in g) == list(range(30))
+    assert len(groups) == 4  # depth 25 -> ceil(25 / 8) groups
+    parent = {j["index"]: j["parent_index"] for j in joints}
+    for g in groups:
+        members = {j["index"] for j in g}
+        for j in members:  # count the group's joints on the path from the root to j
+            n, k = 1, parent[j]
+            while k >= 0:
+                n += k in members
+                k = parent[k]
+            assert n <= MAX_DRIVEN_IN_SERIES
+    # an arm of 7 joints and a 2-finger gripper: one group, everything at once
+    arm = [{"index": i, "parent_index": i - 1} for i in range(7)]
+    arm += [{"index": 7, "parent_index": 6}, {"index": 8, "parent_index": 6}]
+    assert len(drive_groups(arm, arm)) == 1
