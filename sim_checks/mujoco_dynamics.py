@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from sim_checks.config import CheckConfig
-from sim_checks.mujoco_checks import _name, geom_label, movable_joints, rest_qpos
+from sim_checks.mujoco_model import element_name, geom_label, movable_joints, rest_qpos
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
 
 # The hold push: a joint starts a little short of its limit at PUSH_SPEED toward it and is
@@ -119,9 +119,14 @@ ROLLOUT_DOUBLES = 20_000_000  # states kept in memory per batch of pushes (160 M
 MAX_PUSHES = 120
 
 
+MIN_PUSHES = 12
+
+
 def push_budget(m) -> int:
-    """MAX_PUSHES, shrunk in proportion beyond 60 bodies (a step's cost grows with the tree)."""
-    return max(24, int(MAX_PUSHES * min(1.0, 60.0 / max(m.nbody, 1))))
+    """MAX_PUSHES, shrunk with the square of the body count beyond 60 bodies: a step's cost
+    grows with bodies x depth (the mass matrix of a chain), so the pushes of a deep tree cost
+    about the same in all (at least MIN_PUSHES: 12 of a 300-link chain's 598)."""
+    return max(MIN_PUSHES, int(MAX_PUSHES * min(1.0, (60.0 / max(m.nbody, 1)) ** 2)))
 
 
 def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[dict]:
@@ -243,7 +248,12 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     there and pass the limit by no more than the limit's own softness allows."""
     import mujoco
 
-    from sim_checks.mujoco_contacts import contact_depths, contacts_disabled, motion_pair_status
+    from sim_checks.mujoco_contacts import (
+        contact_depths,
+        contacts_disabled,
+        motion_pair_status,
+        world_weld_reason,
+    )
 
     tol = cfg.tolerances
     name = "mujoco.reachability"
@@ -262,16 +272,18 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                 if hit is None:
                     continue
                 q, g1, g2, depth = hit
-                jn = _name(m, "joint", j)
+                jn = element_name(m, "joint", j)
                 target = float(m.jnt_range[j, 0 if sign < 0 else 1])
                 blocked.add((j, side))
+                status = motion_pair_status(m, (g1, g2), cfg, urdf)
+                weld = world_weld_reason(m, (g1, g2), urdf) if status != FAIL else ""
                 out.append(
                     CheckResult(
                         name,
-                        motion_pair_status(m, (g1, g2), cfg, urdf),
+                        status,
                         f"joint {jn!r}: moving toward its {side} limit {target:g} it stopped at "
                         f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
-                        f"({depth * 1000:.2f} mm deep)",
+                        f"({depth * 1000:.2f} mm deep)" + (f"; {weld}" if weld else ""),
                         subject=jn,
                         details={"target": target, "blocked_at": q, "depth": depth,
                                  "contacts": [geom_label(m, g1), geom_label(m, g2)]},
@@ -321,7 +333,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
             if verdict is None:
                 summary.append(
                     {
-                        "joint": _name(m, "joint", j),
+                        "joint": element_name(m, "joint", j),
                         "side": side,
                         "target": float(r["targets"]),
                         "final": float(r["final"]),
@@ -351,7 +363,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
 
 
 def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
-    jn = _name(m, "joint", j)
+    jn = element_name(m, "joint", j)
     target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
     det = {
         "target": target,
@@ -515,7 +527,7 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
             "energy_end": e_end,
             "energy_scale": e_scale,
             "warnings": warns,
-            "floating_roots": [_name(m, "body", b) for b in free_roots],
+            "floating_roots": [element_name(m, "body", b) for b in free_roots],
             "actuators": int(m.nu),
             "forced_joints": int(np.count_nonzero(scale)),
         }
@@ -571,7 +583,7 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
                     name,
                     FAIL,
                     f"the fixed base moved {drift * 1000:.3g} mm (> {tol.base_motion * 1000:g} mm)",
-                    subject=_name(m, "body", fixed[0]) if fixed else "",
+                    subject=element_name(m, "body", fixed[0]) if fixed else "",
                     details=det,
                 )
             )
