@@ -165,13 +165,21 @@ def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = F
                        progress=cfg.progress)
 
 
-def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig):
+def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture | None = None):
+    """Joints of ``fit`` into ``out_dir/joints.json``, each with its confidence (the capture's
+    cameras and masks, when given, add the "seen" check); doubtful joints are warned about."""
     from structuregs.articulate import JointConfig, estimate_joints, write_joints
 
     jcfg = JointConfig(pivot_at=cfg.pivot_at, pad_fraction=cfg.limit_pad_fraction)
-    joints = estimate_joints(fit, jcfg)
+    views = None if capture is None else [([v.camera for v in st.views], [v.mask for v in st.views])
+                                          for st in capture.states]
+    joints = estimate_joints(fit, jcfg, views=views)
     with atomic_output_dir(out_dir) as tmp:
         write_joints(tmp / "joints.json", joints, jcfg)
+    for j in joints:
+        if j.doubtful:
+            print(f"[structuregs] warning: joint {j.name!r} ({j.type}) is doubtful: "
+                  + "; ".join(j.confidence.reasons), flush=True)
     return joints
 
 
@@ -445,7 +453,7 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         fit = load_fit(out / "fit")
     if todo("articulate"):
         with _stage_timer(timings, "articulate"):
-            joints = articulate_stage(fit, out / "articulate", cfg)
+            joints = articulate_stage(fit, out / "articulate", cfg, capture=capture)
         replaced("articulate")
     else:
         from structuregs.articulate import read_joints
@@ -490,6 +498,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         "mjcf": str((out / "asset" / "model.xml").resolve()),
         "report": str(report_path.resolve()),
         "check": check_status,
+        "joints": [{"name": j.name, "type": j.type, "child": j.child,
+                    "confidence": j.confidence.to_dict() if j.confidence is not None else None}
+                   for j in joints],
     }
     write_json(out / "pipeline.json", summary)
     return summary

@@ -28,6 +28,24 @@ def _print_summary(summary: dict) -> None:
         typer.secho(f"sim check: {status}", fg=color)
     times = ", ".join(f"{k} {v:.1f}s" for k, v in summary["timings"].items())
     typer.echo(f"timings: {times}")
+    for j in summary.get("joints", []):
+        conf = j.get("confidence")
+        if conf is None:
+            typer.echo(f"joint {j['name']}: {j['type']}")
+        elif conf["doubtful"]:
+            typer.secho(f"warning: joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}, "
+                        f"DOUBTFUL: {'; '.join(conf['reasons'])}", fg=typer.colors.YELLOW)
+        else:
+            typer.echo(f"joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}")
+
+
+DOUBT_EXIT_CODE = 3
+"""Exit status of ``run --fail-on-doubt`` when a joint is doubtful (1: a sim check failed)."""
+
+
+def _doubtful(summary: dict) -> list[str]:
+    return [j["name"] for j in summary.get("joints", [])
+            if (j.get("confidence") or {}).get("doubtful")]
 
 
 def run(
@@ -56,6 +74,10 @@ def run(
         None, help="photos: ArUco marker DICT:ID:SIZE_M in view (metric scale, world frame)"),
     object_height: Optional[float] = typer.Option(
         None, help="photos without a marker: the object's height in meters (scale)"),
+    fail_on_doubt: bool = typer.Option(
+        False, help=f"exit with status {DOUBT_EXIT_CODE} when a joint is doubtful (its motion is "
+                    "tiny, both joint types fit, it sank into the base or was barely seen); "
+                    "without it a warning is printed"),
 ) -> None:
     """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report."""
     from structuregs.pipeline import run_pipeline
@@ -68,6 +90,10 @@ def run(
     _print_summary(summary)
     if summary.get("check") == "fail":
         raise typer.Exit(1)
+    if fail_on_doubt and _doubtful(summary):
+        typer.secho(f"doubtful joints {_doubtful(summary)} (--fail-on-doubt)", fg=typer.colors.RED,
+                    err=True)
+        raise typer.Exit(DOUBT_EXIT_CODE)
 
 
 def demo(

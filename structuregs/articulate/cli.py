@@ -59,5 +59,6 @@ def articulate_cmd(
         typer.echo(
             f"{j.name}: {j.type} {j.parent} -> {j.child}, axis {[round(float(a), 4) for a in j.axis]}, "
             f"q1 {j.amount:.4f} {unit}, range [{j.lower:.4f}, {j.upper:.4f}], screw residual {j.screw_residual:.2e} m"
+            + (f", {j.confidence.summary()}" if j.confidence is not None else "")
         )
     typer.echo(f"joints: {Path(out) / 'joints.json'}")

@@ -21,13 +21,14 @@ type "fixed" instead (axis +z, amount 0, lower = upper = 0).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from structuregs.articulate.confidence import ConfidenceConfig, JointConfidence, joint_confidence
 from structuregs.errors import FitError
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
@@ -84,6 +85,7 @@ class JointConfig:
     revolute / prismatic: default dynamics (effort, velocity, damping, armature).
     overrides: per part name or joint name, a mapping of any of
         lower, upper, effort, velocity, damping, armature -> value; applied last.
+    confidence: bounds of the per-joint confidence checks (``structuregs.articulate.confidence``).
     """
 
     threshold_deg: float = 5.0
@@ -98,6 +100,7 @@ class JointConfig:
     revolute: JointDynamics = REVOLUTE_DYNAMICS
     prismatic: JointDynamics = PRISMATIC_DYNAMICS
     overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    confidence: ConfidenceConfig = field(default_factory=ConfidenceConfig)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold_deg < 180.0):
@@ -141,6 +144,8 @@ class JointConfig:
         for k in ("revolute", "prismatic"):
             if k in d and isinstance(d[k], Mapping):
                 d[k] = JointDynamics(**d[k])
+        if isinstance(d.get("confidence"), Mapping):
+            d["confidence"] = ConfidenceConfig(**d["confidence"])
         return JointConfig(**d)
 
 
@@ -153,7 +158,9 @@ class JointEstimate:
     from state 0 to state 1 about/along +axis (rad or m). lower/upper: joint limits (q = 0 is
     state 0). screw_residual: translation along the axis that a revolute joint cannot explain
     (m, signed along +axis; 0 for prismatic and fixed joints). rotation_deg: the rotation
-    angle of R in degrees (for a prismatic joint, the rotation it ignores).
+    angle of R in degrees (for a prismatic joint, the rotation it ignores). confidence: the
+    evidence behind the joint and its doubt flag (None for fixed joints and joints made without
+    the part's box).
     """
 
     name: str
@@ -171,9 +178,15 @@ class JointEstimate:
     velocity: float
     damping: float
     armature: float
+    confidence: JointConfidence | None = None
+
+    @property
+    def doubtful(self) -> bool:
+        return self.confidence is not None and self.confidence.doubtful
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d["confidence"] = self.confidence.to_dict() if self.confidence is not None else None
         d["axis"] = [float(x) for x in self.axis]
         d["pivot"] = [float(x) for x in self.pivot]
         for k in (
@@ -192,10 +205,13 @@ class JointEstimate:
 
     @staticmethod
     def from_dict(d: Mapping[str, Any]) -> JointEstimate:
-        missing = [f for f in JointEstimate.__dataclass_fields__ if f not in d]
+        optional = ("confidence",)  # absent in files written before it existed
+        missing = [f for f in JointEstimate.__dataclass_fields__ if f not in d and f not in optional]
         if missing:
             raise JointEstimationError(f"joint entry {d.get('name', '?')!r} lacks fields {missing}")
-        kw = {f: d[f] for f in JointEstimate.__dataclass_fields__}
+        kw = {f: d[f] for f in JointEstimate.__dataclass_fields__ if f in d}
+        if isinstance(kw.get("confidence"), Mapping):
+            kw["confidence"] = JointConfidence.from_dict(kw["confidence"])
         kw["axis"] = np.asarray(kw["axis"], dtype=np.float64).reshape(3)
         kw["pivot"] = np.asarray(kw["pivot"], dtype=np.float64).reshape(3)
         return JointEstimate(**kw)
@@ -298,11 +314,15 @@ def estimate_joint(
     parent: str = "base",
     child: str = "part",
     box: OrientedBox | None = None,
+    base_box: OrientedBox | None = None,
+    views: Sequence | None = None,
 ) -> JointEstimate:
     """Classify and parameterise the joint of one part from its motion T1 (state 0 -> 1).
 
-    ``box`` (the part's state-0 box) only places the pivot of prismatic joints and, with
-    ``cfg.pivot_at == "box"``, the pivot of revolute ones along their axis line.
+    ``box`` (the part's state-0 box) places the pivot of prismatic joints and, with
+    ``cfg.pivot_at == "box"``, the pivot of revolute ones along their axis line; with it the
+    joint gets a confidence (``base_box``, the base part's box, and ``views``, per state
+    (cameras, masks), add the checks that need them).
     """
     name = name or f"joint_{child}"
     R, t = _check_motion(motion, child)
@@ -358,6 +378,10 @@ def estimate_joint(
             f"joint {name!r} (part {child!r}): lower {values['lower']:.6g} >= upper "
             f"{values['upper']:.6g} after overrides; fix the override limits"
         )
+    confidence = None
+    if box is not None and jtype != "fixed":
+        confidence = joint_confidence(jtype, RigidMotion(R, t), box, base_box, cfg.confidence,
+                                      views=views)
     return JointEstimate(
         name=name,
         type=jtype,
@@ -369,11 +393,15 @@ def estimate_joint(
         screw_residual=float(screw),
         rotation_deg=float(rotation_deg),
         **{k: float(v) for k, v in values.items()},
+        confidence=confidence,
     )
 
 
-def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig()) -> list[JointEstimate]:
-    """One joint per movable part of ``fit``, each with the base part as its parent."""
+def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
+                    views: Sequence | None = None) -> list[JointEstimate]:
+    """One joint per movable part of ``fit``, each with the base part as its parent.
+
+    views: per capture state (0, 1), (cameras, masks) for the confidence's "seen" check."""
     bases = [p for p in fit.parts if p.is_base]
     if len(bases) != 1:
         raise JointEstimationError(
@@ -393,7 +421,8 @@ def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig()) -> list[Jo
             f"valid names: {known}"
         )
     return [
-        estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box)
+        estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box,
+                       base_box=base.box, views=views)
         for p in fit.movable
     ]
 

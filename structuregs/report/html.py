@@ -253,12 +253,23 @@ def _sfm_section(inp: ReportInputs) -> str:
     return "\n".join(parts)
 
 
+def _confidence_cells(conf: dict | None) -> dict:
+    """Report columns of a joint's confidence (``structuregs.articulate.confidence``)."""
+    if not conf:
+        return {}
+    return {"confidence": conf.get("score"),
+            "doubt": "DOUBTFUL: " + "; ".join(conf.get("reasons", [])) if conf.get("doubtful") else "no",
+            "moved (mm)": round(1000 * float(conf.get("max_displacement_m", 0.0)), 1),
+            "rotational share": conf.get("rotational_fraction"),
+            "seen": conf.get("seen_fraction")}
+
+
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
-    joint_rows = [{k: j.get(k) for k in ("name", "type", "parent", "child", "axis", "pivot",
-                                          "amount", "lower", "upper", "screw_residual")
-                   if k in j} for j in inp.joints]
+    joint_rows = [{**{k: j.get(k) for k in ("name", "type", "parent", "child", "axis", "pivot",
+                                             "amount", "lower", "upper", "screw_residual")
+                      if k in j}, **_confidence_cells(j.get("confidence"))} for j in inp.joints]
     losses = ("<p class='muted'>No loss curves.</p>" if inp.losses_csv is None
               or not Path(inp.losses_csv).is_file() else loss_curves_svg(read_loss_csv(inp.losses_csv)))
     timing_rows = [{"stage": k, "seconds": round(float(v), 2)} for k, v in inp.timings.items()]
