@@ -22,8 +22,8 @@ box:
   least ``min_views`` views of that state. No occlusion test: it tells a part that is out of
   frame or outside the silhouettes, not one hidden behind another.
 
-``score`` is in [0, 1]: per check ``clip(log2(margin) / 2, 0, 1)`` (0 at the bound, 1 at four
-times it), the smallest over the checks. ``doubtful`` is true when any margin is below 1; the
+``score`` is in [0, 1]: per check ``clip(log(margin) / log(good), 0, 1)`` (0 at the bound, 1 at
+``GOOD_MARGIN``: four times the bound, 90 % for "seen"), the smallest over the checks. ``doubtful`` is true when any margin is below 1; the
 reasons name the failing checks with their numbers.
 """
 
@@ -130,10 +130,16 @@ def seen_fraction(points: np.ndarray, cameras: Sequence, masks: Sequence[np.ndar
     return float((hits >= min(min_views, max(1, len(cameras)))).mean())
 
 
-def _score(margin: float) -> float:
+GOOD_MARGIN = {"motion": 4.0, "type": 4.0, "base": 4.0, "seen": 1.8}
+"""Margin at which a check scores 1 (0 at the bound; log-linear between). "seen" is a fraction
+(at most 1 / min_seen_fraction = 2 with the default bound): it scores 1 from 90 % seen."""
+
+
+def _score(check: str, margin: float) -> float:
     if not math.isfinite(margin):
         return 1.0
-    return float(np.clip(math.log2(max(margin, 1e-12)) / 2.0, 0.0, 1.0))
+    good = GOOD_MARGIN.get(check, 4.0)
+    return float(np.clip(math.log(max(margin, 1e-12)) / math.log(good), 0.0, 1.0))
 
 
 def joint_confidence(
@@ -189,7 +195,7 @@ def joint_confidence(
             reasons.append(f"little of it was seen ({100 * seen:.0f} % of the part inside the "
                            f"masks of {cfg.min_views}+ views)")
     margins = {k: float(min(m, MAX_MARGIN)) for k, m in margins.items()}
-    score = min((_score(m) for m in margins.values()), default=1.0)
+    score = min((_score(k, m) for k, m in margins.items()), default=1.0)
     return JointConfidence(score=score, doubtful=bool(reasons), reasons=reasons,
                            max_displacement_m=d_max, motion_fraction=frac,
                            rotational_fraction=rot, outside_base_fraction=outside,

@@ -179,7 +179,69 @@ def _two_door() -> BuiltinObject:
     )
 
 
+def _drawer_link(name: str, x: tuple[float, float], z: tuple[float, float], y: tuple[float, float],
+                 front: tuple[tuple[float, float], tuple[float, float], float], hue, seed: int) -> LinkSpec:
+    """A drawer link (open box of 1 cm walls, a front panel and a handle), at q = 0.
+
+    x, z: inner extent of its box; y: (front, back) of its box; front: ((x0, x1), (z0, z1), t)
+    of the front panel lying in front of y[0]."""
+    (x0, x1), (z0, z1), (y0, y1), tw = x, z, y, 0.01
+    (fx0, fx1), (fz0, fz1), ft = front
+    box = [
+        _box((x0, y0, z0), (x1, y1, z0 + tw)),  # bottom
+        _box((x0, y0, z0 + tw), (x0 + tw, y1, z1)),  # left side
+        _box((x1 - tw, y0, z0 + tw), (x1, y1, z1)),  # right side
+        _box((x0 + tw, y1 - tw, z0 + tw), (x1 - tw, y1, z1)),  # back
+        _box((fx0, y0 - ft, fz0), (fx1, y0, fz1)),  # front
+    ]
+    zc = 0.5 * (fz0 + fz1)
+    handle = [_box((-0.07, y0 - ft - 0.022, zc - 0.012), (0.07, y0 - ft, zc + 0.012))]
+    return LinkSpec(name, [PartSpec(name, box, hue, seed=seed, stripes=0.3),
+                           PartSpec(f"{name}_handle", handle, (0.15, 0.15, 0.17), seed=seed + 1)])
+
+
+def _cabinet4() -> BuiltinObject:
+    """Four movable parts: two doors over two drawers (doors and drawers open together)."""
+    W, D, H, t, g = 0.60, 0.35, 0.64, 0.015, 0.003
+    zm = H / 2  # the divider between the door compartment (above) and the drawers (below)
+    panels = _carcass(W, D, H, t) + [
+        _box((-W / 2 + t, -D / 2, zm - t / 2), (W / 2 - t, D / 2 - t, zm + t / 2)),  # divider
+        _box((-W / 2 + t, -D / 2, zm / 2 - t / 2), (W / 2 - t, D / 2 - t, zm / 2 + t / 2)),  # rail
+    ]
+    links = [LinkSpec("cabinet", [PartSpec("cabinet", panels, (0.76, 0.66, 0.50), seed=51, stripes=0.6)])]
+    joints = []
+    for side, sign, hue, seed, upper in (("left", -1, (0.62, 0.30, 0.22), 52, 1.7),
+                                         ("right", 1, (0.28, 0.50, 0.55), 54, 1.4)):
+        hinge = np.array([sign * W / 2, -D / 2 - t, 0.0])
+        xa, xb = sorted((0.0, -sign * (W / 2 - g)))
+        door = [_box((xa, 0.0, zm + g), (xb, t, H - 0.002))]
+        hx = -sign * (W / 2 - g - 0.05)
+        zc = 0.5 * (zm + H)
+        handle = [_box((min(hx, hx - sign * 0.018), -0.022, zc - 0.06),
+                       (max(hx, hx - sign * 0.018), 0.0, zc + 0.06))]
+        links.append(LinkSpec(f"{side}_door", [
+            PartSpec(f"{side}_door", door, hue, seed=seed, stripes=0.5),
+            PartSpec(f"{side}_door_handle", handle, (0.12, 0.12, 0.14), seed=seed + 1)]))
+        joints.append(JointSpec(f"{side}_door_hinge", "revolute", "cabinet", f"{side}_door",
+                                tuple(hinge), (0, 0, -1 if sign < 0 else 1), 0.0, upper))
+    xin = (-W / 2 + t + g, W / 2 - t - g)
+    yin = (-D / 2, D / 2 - t - 0.01)
+    for name, (zlo, zhi), hue, seed, upper in (
+            ("top_drawer", (zm / 2 + t / 2, zm - t / 2), (0.30, 0.55, 0.32), 56, 0.30),
+            ("bottom_drawer", (t, zm / 2 - t / 2), (0.25, 0.45, 0.70), 58, 0.24)):
+        links.append(_drawer_link(name, xin, (zlo + g, zhi - 0.03), yin,
+                                  ((-W / 2 + 0.002, W / 2 - 0.002), (zlo + 0.002, zhi - 0.002), t),
+                                  hue, seed))
+        joints.append(JointSpec(f"{name}_slide", "prismatic", "cabinet", name, (0, 0, 0), (0, -1, 0),
+                                0.0, upper))
+    return BuiltinObject(
+        "cabinet4", "cabinet (0.60 x 0.35 x 0.64 m) with two revolute doors over two prismatic "
+        "drawers (four movable parts)", links, joints,
+    )
+
+
 BUILTINS: dict[str, Callable[[], BuiltinObject]] = {
+    "cabinet4": _cabinet4,
     "drawer": _drawer,
     "laptop": _laptop,
     "lid_box": _lid_box,

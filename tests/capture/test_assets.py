@@ -39,17 +39,17 @@ TINY = dict(views=4, width=48, height=48, progress=False, same_cameras=True)
 
 
 def test_list_builtins_and_resolve():
-    assert list_builtins() == ["drawer", "laptop", "lid_box", "two_door"]
+    assert list_builtins() == ["cabinet4", "drawer", "laptop", "lid_box", "two_door"]
     p = resolve_asset("builtin:drawer")
     assert p.name == "model.urdf" and p.is_file()
     assert resolve_asset("builtin:drawer") == p  # cached
-    with pytest.raises(AssetError, match=r"unknown built-in object 'fridge'; choose one of \['drawer', 'laptop', 'lid_box', 'two_door'\]"):
+    with pytest.raises(AssetError, match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'laptop', 'lid_box', 'two_door'\]"):
         resolve_asset("builtin:fridge")
     with pytest.raises(AssetError, match="not found"):
         resolve_asset("/nonexistent/asset.urdf")
 
 
-@pytest.mark.parametrize("name", ["drawer", "laptop", "lid_box", "two_door"])
+@pytest.mark.parametrize("name", ["cabinet4", "drawer", "laptop", "lid_box", "two_door"])
 def test_builtin_parts_touch_the_base_without_overlap(name):
     obj = get_builtin(name)
     links = {link.name: link for link in obj.links}
