@@ -46,6 +46,11 @@ class Schedule:
     """If > 0: steps before it fit the reference state only; at it, each movable part's T1 is
     set to the best of a fixed set of rigid motions by rendering the other state
     (structuregs.train.motion_search; not in the paper). 0 = off (the paper: T1 from identity)."""
+    verify_measured_motions: bool = False
+    """Also search the parts whose T1 the initialization measured on depth/SfM points, with the
+    measured motion as one of the candidates: it is kept only if no other candidate renders the
+    other state better (a drawer measured as a 90-deg turn onto the cabinet's side, where the
+    turn "lands" on real surface). A replaced motion is then refined like a searched one."""
     motion_search_per_step: float = 1.0
     """The motion search scores at most this many candidates per part per training step of the
     run, spread evenly over its set, and refines the best by steps // 50 Adam steps (at most

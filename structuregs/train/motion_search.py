@@ -77,6 +77,25 @@ def budget_candidates(cands: list, max_candidates: int | None) -> list[tuple[int
     return [(i, cands[i]) for i in idx]
 
 
+def _kind(cands: list, n: int) -> str | None:
+    """"prismatic" or "revolute" for candidate ``n`` of the set (None for the starting motion)."""
+    if n < 0:
+        return None
+    R = cands[n][0]
+    return "prismatic" if bool(torch.allclose(R, torch.eye(3, dtype=R.dtype))) else "revolute"
+
+
+def _best_per_kind(scored: list, cands: list) -> dict:
+    """Lowest unrefined score of each kind of candidate (the photometric evidence for one joint
+    type over the other: a small gap means the views tell the two apart poorly)."""
+    out: dict = {}
+    for score, _, _, n in scored:
+        kind = _kind(cands, n)
+        if kind is not None and (kind not in out or score < out[kind]):
+            out[kind] = round(float(score), 6)
+    return out
+
+
 def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: int = 4,
                    refine_steps: int = 20, refine_lr: float = 5e-3, parts=None,
                    max_candidates: int | None = None) -> list[dict]:
@@ -117,6 +136,7 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
                     st["motion_trans"][k - 1] = t.float().to(st["motion_trans"].device)
                     cands.append((float(loss_fn()), st["motion_quat"][k - 1].clone(),
                                   st["motion_trans"][k - 1].clone(), n))
+            kind_best = _best_per_kind(cands, every)
             cands.sort(key=lambda c_: c_[0])
             best = None
             for score0, q, t, n in cands[: max(1, top_k)]:
@@ -131,7 +151,9 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
                            "candidate_score": best[4], "candidates": len(cands) - 1,
                            "candidates_in_set": len(every), "refine_steps": refine_steps,
                            "seconds": round(time.perf_counter() - t_start, 2),
-                           "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]]})
+                           "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]],
+                           "chosen_kind": _kind(every, best[3]),
+                           "best_score_per_kind": kind_best})
     finally:
         for key, v in list(model.gaussians.items()) + list(st.items()):
             v.requires_grad_(frozen[key])

@@ -182,7 +182,7 @@ class Trainer:
         use_contact = step < sch.contact_stop and w.contact > 0 and model.num_parts > 1
         use_extent = step < sch.extent_stop and w.extent > 0
         sh_degree = min(cfg.sh_degree, step // max(1, sch.sh_degree_interval))
-        search = sch.motion_search_step > 0 and bool(self.search_parts)
+        search = sch.motion_search_step > 0 and bool(self._parts_to_search())
         warmup = search and step < sch.motion_search_step
         if search and step == sch.motion_search_step:
             self._motion_search(sh_degree)
@@ -263,6 +263,13 @@ class Trainer:
         self.step += 1
         return row
 
+    def _parts_to_search(self) -> list[int]:
+        """The parts the motion search sets: those without a measured motion, and with
+        ``verify_measured_motions`` the measured ones too."""
+        if self.cfg.schedule.verify_measured_motions:
+            return list(range(1, self.model.num_parts))
+        return list(self.search_parts)
+
     def _motion_search(self, sh_degree: int) -> None:
         from structuregs.train.motion_search import search_motions
 
@@ -272,9 +279,13 @@ class Trainer:
 
         steps = self.cfg.steps
         self.search_report = search_motions(
-            self.model, self.data[1], render, parts=self.search_parts,
+            self.model, self.data[1], render, parts=self._parts_to_search(),
             max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
             refine_steps=min(20, steps // 50))
+        for rep in self.search_report:  # a measured motion that lost to a candidate is now free
+            if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
+                rep["replaced_measured_motion"] = True
+                self.search_parts.append(rep["part"])
         for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
             opt = self.optimizers[k]
             opt.state.clear()

@@ -166,7 +166,7 @@ def _render(asset: str, out, joint_values=()):
     return read_capture(out)
 
 
-@pytest.mark.parametrize("name", ["drawer", "laptop", "lid_box", "two_door"])
+@pytest.mark.parametrize("name", ["cabinet4", "drawer", "laptop", "lid_box", "two_door"])
 def test_builtin_ground_truth_joints_are_trusted(name, tmp_path):
     capture = _render(f"builtin:{name}", tmp_path / name)
     joints = estimate_joints(_gt_fit(capture), JointConfig(), views=_views(capture))

@@ -67,3 +67,7 @@ def test_search_finds_the_drawer_slide():
     assert report[0]["candidate"] in (1 + 6, 1 + 7)  # +x by 7/8 or 8/8 of the depth, refined below
     assert torch.allclose(R1[1], torch.eye(3), atol=0.03)
     assert torch.allclose(t1[1], torch.tensor([travel, 0.0, 0.0]), atol=0.015)
+    # the photometric evidence per joint type: the slide beats every hinge before refinement
+    kinds = report[0]["best_score_per_kind"]
+    assert report[0]["chosen_kind"] == "prismatic"
+    assert kinds["prismatic"] < kinds["revolute"] <= report[0]["score_before"]
