@@ -23,7 +23,8 @@ box:
   frame or outside the silhouettes, not one hidden behind another.
 
 ``score`` is in [0, 1]: per check ``clip(log(margin) / log(good), 0, 1)`` (0 at the bound, 1 at
-``GOOD_MARGIN``: four times the bound, 90 % for "seen"), the smallest over the checks. ``doubtful`` is true when any margin is below 1; the
+``GOOD_MARGIN``: four times the bound, twice for "type", 90 % for "seen"), the smallest over
+the checks. ``doubtful`` is true when any margin is below 1; the
 reasons name the failing checks with their numbers.
 """
 
@@ -52,7 +53,10 @@ class ConfidenceConfig:
     pixel at the quick preset's 80 px on a 0.5 m object)."""
     type_bound: float = 0.15
     """Rotational fraction between the two joint types: a hinge at the part's edge gives ~0.5,
-    a slide ~0; a revolute joint below it (or a prismatic above it) is doubtful."""
+    a slide ~0 (the "share" type rule of ``JointConfig`` uses it as the boundary)."""
+    type_band: float = 1.5
+    """A joint whose rotational share is within this factor of ``type_bound`` (0.10-0.225 by
+    default) is explained about as well by the other type: doubtful."""
     min_outside_base: float = 0.05
     """Fraction of the part's box outside the base's box (best state) below which the part
     collapsed into the base."""
@@ -130,7 +134,7 @@ def seen_fraction(points: np.ndarray, cameras: Sequence, masks: Sequence[np.ndar
     return float((hits >= min(min_views, max(1, len(cameras)))).mean())
 
 
-GOOD_MARGIN = {"motion": 4.0, "type": 4.0, "base": 4.0, "seen": 1.8}
+GOOD_MARGIN = {"motion": 4.0, "type": 2.0, "base": 4.0, "seen": 1.8}
 """Margin at which a check scores 1 (0 at the bound; log-linear between). "seen" is a fraction
 (at most 1 / min_seen_fraction = 2 with the default bound): it scores 1 from 90 % seen."""
 
@@ -167,15 +171,16 @@ def joint_confidence(
     if margins["motion"] < 1.0:
         reasons.append(f"barely moves ({d_max * 1000:.1f} mm, {100 * frac:.1f} % of its size)")
     if jtype == "revolute":
-        margins["type"] = rot / cfg.type_bound
+        margins["type"] = rot / cfg.type_bound / cfg.type_band
         if margins["type"] < 1.0:
-            reasons.append(f"revolute about a line far from the part (rotational share {rot:.2f} "
-                           f"< {cfg.type_bound}): a slide explains it about as well")
+            reasons.append(f"revolute about a line far from the part (rotational share {rot:.2f}, "
+                           f"a slide below {cfg.type_bound}): a slide explains it about as well")
     elif jtype == "prismatic":
-        margins["type"] = cfg.type_bound / max(rot, 1e-12)
+        margins["type"] = cfg.type_bound / max(rot, 1e-12) / cfg.type_band
         if margins["type"] < 1.0:
             reasons.append(f"prismatic but the part's ends move differently (rotational share "
-                           f"{rot:.2f} > {cfg.type_bound}): a hinge explains it about as well")
+                           f"{rot:.2f}, a hinge above {cfg.type_bound}): a hinge explains it "
+                           "about as well")
     outside = 1.0
     out_state = 1
     if base_box is not None:

@@ -5,6 +5,12 @@ The maths (StructureGS supplementary, "joint estimation"):
 - theta = rotation angle of R (``arccos((tr R - 1) / 2)``, computed robustly from the rotation
   vector so that angles near 0 and near 180 deg stay accurate).
 - theta < ``threshold_deg`` -> prismatic: axis = t / |t|, travel (amount) = |t|.
+  With the part's box and ``type_rule="share"`` (the default "auto" with a box), the type is
+  decided by the rotational share of the part's own displacement instead
+  (``structuregs.articulate.confidence.rotational_fraction``): a share below
+  ``confidence.type_bound`` is a slide, whatever the angle (a drawer whose fitted motion carries
+  a 7-deg turn about a line 2 m away), and the prismatic axis and travel are those of the
+  displacement of the box center (the rotation it ignores moves the world origin, not the part).
 - otherwise revolute: axis and angle from the axis-angle form of R; the pivot is the
   minimum-norm least-squares solution of (R - I) p = -t (the point of the axis line closest to
   the world origin). The component of t along the axis cannot be produced by a rotation about
@@ -68,7 +74,10 @@ PRISMATIC_DYNAMICS = JointDynamics(effort=100.0, velocity=0.5, damping=1.0, arma
 class JointConfig:
     """Options of joint estimation.
 
-    threshold_deg: rotation angles below this make a prismatic joint, above a revolute one.
+    threshold_deg: rotation angles below this make a prismatic joint, above a revolute one
+        (``type_rule="angle"``, the paper's rule).
+    type_rule: "angle" (the paper), "share" (rotational share of the part's displacement against
+        ``confidence.type_bound``; needs the part's box) or "auto" (share with a box, else angle).
     static_rotation_deg / static_travel_m: a motion with both rotation and translation below
         these is "no motion" (see ``on_static``).
     on_static: "error" raises ``JointEstimationError`` naming the part; "fixed" returns a fixed
@@ -89,6 +98,7 @@ class JointConfig:
     """
 
     threshold_deg: float = 5.0
+    type_rule: Literal["auto", "angle", "share"] = "auto"
     static_rotation_deg: float = 0.05
     static_travel_m: float = 1e-4
     on_static: Literal["error", "fixed"] = "error"
@@ -111,6 +121,9 @@ class JointConfig:
                 raise JointConfigError(f"JointConfig.{name} must be finite and >= 0, got {v}")
         if self.on_static not in ("error", "fixed"):
             raise JointConfigError(f"on_static must be 'error' or 'fixed', got {self.on_static!r}")
+        if self.type_rule not in ("auto", "angle", "share"):
+            raise JointConfigError(
+                f"type_rule must be 'auto', 'angle' or 'share', got {self.type_rule!r}")
         if self.pivot_at not in ("min_norm", "box"):
             raise JointConfigError(f"pivot_at must be 'min_norm' or 'box', got {self.pivot_at!r}")
         if not isinstance(self.overrides, Mapping):
@@ -306,6 +319,22 @@ def _check_motion(motion: RigidMotion, child: str) -> tuple[np.ndarray, np.ndarr
     return project_to_rotation(R), t
 
 
+def _is_slide(R: np.ndarray, t: np.ndarray, rotation_deg: float, box: OrientedBox | None,
+              cfg: JointConfig, name: str) -> bool:
+    """The type rule of ``cfg`` (see the module doc): True for prismatic."""
+    rule = cfg.type_rule
+    if rule == "auto":
+        rule = "share" if box is not None else "angle"
+    if rule == "angle":
+        return rotation_deg < cfg.threshold_deg
+    if box is None:
+        raise JointConfigError(f"joint {name!r}: type_rule='share' needs the part's box")
+    from structuregs.articulate.confidence import box_grid, rotational_fraction
+
+    share = rotational_fraction(box_grid(box, cfg.confidence.grid), RigidMotion(R, t))
+    return share < cfg.confidence.type_bound
+
+
 def estimate_joint(
     motion: RigidMotion,
     cfg: JointConfig = JointConfig(),
@@ -341,10 +370,14 @@ def estimate_joint(
             )
         jtype: EstimatedJointType = "fixed"
         axis, pivot, amount, screw = np.array([0.0, 0.0, 1.0]), center, 0.0, 0.0
-    elif rotation_deg < cfg.threshold_deg:
+    elif _is_slide(R, t, rotation_deg, box, cfg, name):
         jtype = "prismatic"
-        axis = t / travel
-        pivot, amount = center, travel
+        # the box center's displacement: t alone also holds the ignored rotation's swing of the
+        # world origin, which can be far from the part
+        slide = (R @ center + t - center) if box is not None else t
+        amount = float(np.linalg.norm(slide))
+        axis = slide / amount if amount > 0 else t / travel
+        pivot = center
         screw = 0.0
     else:
         jtype = "revolute"

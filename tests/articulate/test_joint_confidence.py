@@ -57,10 +57,14 @@ def test_clean_motions_are_trusted(motion, box):
 
 def test_door_moved_one_degree_is_flagged():
     j, c = conf(door_motion(1.0), DOOR)
-    assert j.type == "prismatic"  # below the 5-deg threshold: the type itself is wrong
+    assert j.type == "revolute"  # the share rule: its far edge moves, its hinge edge does not
     assert c.doubtful and c.score == 0.0
-    assert c.margins["motion"] < 1.0 and c.margins["type"] < 1.0
+    assert c.margins["motion"] < 1.0 <= c.margins["type"]
     assert any("barely moves" in r for r in c.reasons)
+    # the paper's angle rule calls it a slide (1 deg < 5 deg): both checks fail then
+    j, c = conf(door_motion(1.0), DOOR, type_rule="angle")
+    assert j.type == "prismatic"
+    assert c.margins["motion"] < 1.0 and c.margins["type"] < 1.0
     assert any("hinge explains it" in r for r in c.reasons)
 
 
@@ -72,13 +76,33 @@ def test_drawer_moved_two_millimetres_is_flagged():
     assert c.max_displacement_m == pytest.approx(0.002, abs=1e-9)
 
 
-def test_slide_read_as_a_far_revolute_is_flagged():
-    """A drawer whose fitted motion carries a 7-deg turn becomes a revolute joint about a line
-    2 m away: both types explain it, so it is doubtful."""
-    j, c = conf(slide(0.28, tilt_deg=7.0), DRAWER)
+def test_slide_with_a_turn_is_a_slide_by_share_and_doubtful_by_angle():
+    """A drawer whose fitted motion carries a 7-deg turn: the angle rule makes it a revolute
+    joint about a line 2 m away (doubtful: a slide explains it about as well); the share rule
+    makes it the slide it is, along the box center's displacement."""
+    j, c = conf(slide(0.28, tilt_deg=7.0), DRAWER, type_rule="angle")
     assert j.type == "revolute"
     assert c.doubtful and c.margins["type"] < 1.0
     assert 0.0 < c.rotational_fraction < 0.15
+    j, c = conf(slide(0.28, tilt_deg=7.0), DRAWER)
+    assert j.type == "prismatic" and not c.doubtful
+    center_shift = slide(0.28, tilt_deg=7.0).apply(DRAWER.center[None])[0] - DRAWER.center
+    assert np.allclose(j.axis, center_shift / np.linalg.norm(center_shift))
+    assert j.amount == pytest.approx(np.linalg.norm(center_shift))
+
+
+def test_prismatic_axis_from_the_box_center_ignores_the_origin_swing():
+    """Far from the world origin a small ignored turn swings t; the box center does not."""
+    far = OrientedBox(DRAWER.center + np.array([3.0, 2.0, 0.0]), np.eye(3), DRAWER.half_extents)
+    R = axis_angle_matrix(np.array([0.0, 0.0, 1.0]), math.radians(2.0))
+    m = RigidMotion(R, far.center - R @ far.center + np.array([0.0, -0.2, 0.0]))  # turn at the part
+    with_box = estimate_joint(m, JointConfig(), child="drawer", box=far)
+    without_box = estimate_joint(m, JointConfig(), child="drawer")  # t / |t|, the paper's
+    assert with_box.type == without_box.type == "prismatic"
+    true_axis = np.array([0.0, -1.0, 0.0])
+    assert math.degrees(math.acos(min(1.0, with_box.axis @ true_axis))) < 1e-6
+    assert with_box.amount == pytest.approx(0.2)
+    assert math.degrees(math.acos(min(1.0, without_box.axis @ true_axis))) > 10.0
 
 
 def test_part_inside_the_base_in_both_states_is_flagged():
