@@ -165,15 +165,18 @@ def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = F
                        progress=cfg.progress)
 
 
-def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture | None = None):
+def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture | None = None,
+                     fit_dir: Path | None = None):
     """Joints of ``fit`` into ``out_dir/joints.json``, each with its confidence (the capture's
-    cameras and masks, when given, add the "seen" check); doubtful joints are warned about."""
-    from structuregs.articulate import JointConfig, estimate_joints, write_joints
+    cameras and masks add the "seen" check, the fit folder's motion search the "photometric"
+    one); doubtful joints are warned about."""
+    from structuregs.articulate import JointConfig, estimate_joints, search_kind_scores, write_joints
 
     jcfg = JointConfig(pivot_at=cfg.pivot_at, pad_fraction=cfg.limit_pad_fraction)
     views = None if capture is None else [([v.camera for v in st.views], [v.mask for v in st.views])
                                           for st in capture.states]
-    joints = estimate_joints(fit, jcfg, views=views)
+    kinds = search_kind_scores(fit_dir, fit) if fit_dir is not None else None
+    joints = estimate_joints(fit, jcfg, views=views, kind_scores=kinds)
     with atomic_output_dir(out_dir) as tmp:
         write_joints(tmp / "joints.json", joints, jcfg)
     for j in joints:
@@ -453,7 +456,8 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         fit = load_fit(out / "fit")
     if todo("articulate"):
         with _stage_timer(timings, "articulate"):
-            joints = articulate_stage(fit, out / "articulate", cfg, capture=capture)
+            joints = articulate_stage(fit, out / "articulate", cfg, capture=capture,
+                                      fit_dir=out / "fit")
         replaced("articulate")
     else:
         from structuregs.articulate import read_joints

@@ -15,5 +15,6 @@ from structuregs.articulate.joints import (  # noqa: F401
     read_joints,
     revolute_pivot,
     rotation_axis_angle,
+    search_kind_scores,
     write_joints,
 )

@@ -1,6 +1,6 @@
 """How much to trust each estimated joint: evidence margins and a doubt flag per joint.
 
-A joint is only as good as the motion T1 it comes from. Four checks, each a margin against a
+A joint is only as good as the motion T1 it comes from. Five checks, each a margin against a
 named bound (margin >= 1 passes), are made on points sampled on a grid in the part's state-0
 box:
 
@@ -17,6 +17,9 @@ box:
 - **base**: the fraction of the part's box outside the base part's box, in the state where it
   is largest. A part that sits inside the base in both states collapsed into it (its Gaussians
   explain nothing the base does not).
+- **photometric** (when the fit's motion search scored the part): the relative gap between the
+  best render of the other joint type and the best of the chosen one. A drawer whose slide and
+  best turn render the other state within 1 % of each other is not told apart by the photos.
 - **seen** (when the capture's cameras and masks are given): the fraction of the part's points,
   in the state where the part is most outside the base, that fall inside the object mask of at
   least ``min_views`` views of that state. No occlusion test: it tells a part that is out of
@@ -63,6 +66,11 @@ class ConfidenceConfig:
     min_seen_fraction: float = 0.5
     """Fraction of the part's points inside the object masks of ``min_views`` views."""
     min_views: int = 2
+    min_photometric_gap: float = 0.01
+    """Relative gap between the best render score of the other joint type and of the chosen
+    one, from the fit's motion search (``best_score_per_kind``), below which the photos tell
+    the two types apart poorly. Set from two runs: 7.5 % on the sparse built-in drawer (right),
+    0.23 % on gensim2_drawer_20453 (a drawer fitted as a 90-deg turn)."""
     grid: int = 7
     """Points per box axis sampled for the checks (grid**3 points)."""
 
@@ -134,7 +142,7 @@ def seen_fraction(points: np.ndarray, cameras: Sequence, masks: Sequence[np.ndar
     return float((hits >= min(min_views, max(1, len(cameras)))).mean())
 
 
-GOOD_MARGIN = {"motion": 4.0, "type": 2.0, "base": 4.0, "seen": 1.8}
+GOOD_MARGIN = {"motion": 4.0, "type": 2.0, "base": 4.0, "seen": 1.8, "photometric": 4.0}
 """Margin at which a check scores 1 (0 at the bound; log-linear between). "seen" is a fraction
 (at most 1 / min_seen_fraction = 2 with the default bound): it scores 1 from 90 % seen."""
 
@@ -153,10 +161,13 @@ def joint_confidence(
     base_box: OrientedBox | None = None,
     cfg: ConfidenceConfig = ConfidenceConfig(),
     views: Sequence[tuple[Sequence, Sequence[np.ndarray]]] | None = None,
+    kind_scores: dict | None = None,
 ) -> JointConfidence:
     """Confidence of a joint of type ``jtype`` made from ``motion`` for a part with state-0
     ``box``. base_box: the base part's box (state 0; the base does not move). views: per state
-    (0, 1), (cameras, masks [H, W] bool) of the capture, for the "seen" check."""
+    (0, 1), (cameras, masks [H, W] bool) of the capture, for the "seen" check. kind_scores:
+    {"prismatic": score, "revolute": score}, the best render score (lower is better) of each
+    joint type in the fit's motion search, for the "photometric" check."""
     pts0 = box_grid(box, cfg.grid)
     pts1 = motion.apply(pts0)
     disp = np.linalg.norm(pts1 - pts0, axis=-1)
@@ -199,6 +210,14 @@ def joint_confidence(
         if margins["seen"] < 1.0:
             reasons.append(f"little of it was seen ({100 * seen:.0f} % of the part inside the "
                            f"masks of {cfg.min_views}+ views)")
+    other = {"revolute": "prismatic", "prismatic": "revolute"}.get(jtype)
+    if kind_scores and other and jtype in kind_scores and other in kind_scores:
+        chosen = float(kind_scores[jtype])
+        gap = (float(kind_scores[other]) - chosen) / max(chosen, 1e-12)
+        margins["photometric"] = max(gap, 0.0) / cfg.min_photometric_gap
+        if margins["photometric"] < 1.0:
+            reasons.append(f"the photos tell the two joint types apart poorly (best {other} "
+                           f"render {100 * gap:+.2f} % from the best {jtype})")
     margins = {k: float(min(m, MAX_MARGIN)) for k, m in margins.items()}
     score = min((_score(k, m) for k, m in margins.items()), default=1.0)
     return JointConfidence(score=score, doubtful=bool(reasons), reasons=reasons,

@@ -345,6 +345,7 @@ def estimate_joint(
     box: OrientedBox | None = None,
     base_box: OrientedBox | None = None,
     views: Sequence | None = None,
+    kind_scores: dict | None = None,
 ) -> JointEstimate:
     """Classify and parameterise the joint of one part from its motion T1 (state 0 -> 1).
 
@@ -414,7 +415,7 @@ def estimate_joint(
     confidence = None
     if box is not None and jtype != "fixed":
         confidence = joint_confidence(jtype, RigidMotion(R, t), box, base_box, cfg.confidence,
-                                      views=views)
+                                      views=views, kind_scores=kind_scores)
     return JointEstimate(
         name=name,
         type=jtype,
@@ -431,10 +432,13 @@ def estimate_joint(
 
 
 def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
-                    views: Sequence | None = None) -> list[JointEstimate]:
+                    views: Sequence | None = None,
+                    kind_scores: Mapping[str, dict] | None = None) -> list[JointEstimate]:
     """One joint per movable part of ``fit``, each with the base part as its parent.
 
-    views: per capture state (0, 1), (cameras, masks) for the confidence's "seen" check."""
+    views: per capture state (0, 1), (cameras, masks) for the confidence's "seen" check.
+    kind_scores: {part name: {"prismatic": score, "revolute": score}} from the fit's motion
+    search (``search_kind_scores``), for its "photometric" check."""
     bases = [p for p in fit.parts if p.is_base]
     if len(bases) != 1:
         raise JointEstimationError(
@@ -455,12 +459,27 @@ def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
         )
     return [
         estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box,
-                       base_box=base.box, views=views)
+                       base_box=base.box, views=views, kind_scores=(kind_scores or {}).get(p.name))
         for p in fit.movable
     ]
 
 
 # ----------------------------------------------------------------------------- files
+
+
+def search_kind_scores(fit_dir: Path | str, fit: FitResult) -> dict[str, dict]:
+    """{part name: best render score per joint type} from ``train_info.json`` of a fit folder
+    (the motion search's ``best_score_per_kind``; parts it did not search are absent)."""
+    info = Path(fit_dir) / "train_info.json"
+    if not info.is_file():
+        return {}
+    by_id = {p.id: p.name for p in fit.parts}
+    out = {}
+    for rep in read_json(info, what="fit info file").get("motion_search") or []:
+        if rep.get("best_score_per_kind") and rep.get("part") in by_id:
+            out[by_id[rep["part"]]] = dict(rep["best_score_per_kind"])
+    return out
+
 
 
 def write_joints(
@@ -512,5 +531,6 @@ __all__ = [
     "read_joints",
     "revolute_pivot",
     "rotation_axis_angle",
+    "search_kind_scores",
     "write_joints",
 ]

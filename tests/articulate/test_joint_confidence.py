@@ -208,3 +208,37 @@ def test_builtin_moved_a_little_is_flagged(joint, end, why, tmp_path):
     (j,) = estimate_joints(_gt_fit(capture), JointConfig(), views=_views(capture))
     assert j.doubtful
     assert any(why in r for r in j.confidence.reasons)
+
+
+def test_types_the_photos_do_not_tell_apart_are_flagged():
+    """Render scores of the motion search: a 0.2 % gap between the best turn and the best slide
+    (a drawer fitted as a 90-deg turn) is doubtful, a 7.5 % gap is not."""
+    close = {"revolute": 0.035287, "prismatic": 0.035368}
+    clear = {"prismatic": 0.06529, "revolute": 0.07022}
+    c = joint_confidence("revolute", door_motion(90), DOOR, BASE, kind_scores=close)
+    assert c.doubtful and c.margins["photometric"] < 1.0
+    assert any("tell the two joint types apart poorly" in r for r in c.reasons)
+    c = joint_confidence("prismatic", slide(0.28), DRAWER, BASE, kind_scores=clear)
+    assert not c.doubtful and c.margins["photometric"] > 4.0
+    # the chosen type rendering worse than the other is doubtful whatever the gap
+    c = joint_confidence("revolute", door_motion(90), DOOR, BASE, kind_scores=clear)
+    assert c.doubtful and c.margins["photometric"] == 0.0
+
+
+def test_kind_scores_read_from_the_fit_folder(tmp_path):
+    import json
+
+    from structuregs.articulate import search_kind_scores
+
+    fit = FitResult(parts=[FittedPart(0, "base", True, BASE, RigidMotion.identity()),
+                           FittedPart(1, "door", False, DOOR, door_motion(90)),
+                           FittedPart(2, "drawer", False, DRAWER, slide(0.28))])
+    (tmp_path / "train_info.json").write_text(json.dumps({"motion_search": [
+        {"part": 1, "best_score_per_kind": {"revolute": 0.0353, "prismatic": 0.03537}},
+        {"part": 2, "candidate": 3}]}))  # part 2: a report written before the scores existed
+    kinds = search_kind_scores(tmp_path, fit)
+    assert kinds == {"door": {"revolute": 0.0353, "prismatic": 0.03537}}
+    door, drawer = estimate_joints(fit, JointConfig(), kind_scores=kinds)
+    assert door.doubtful and "photometric" in door.confidence.margins
+    assert not drawer.doubtful and "photometric" not in drawer.confidence.margins
+    assert search_kind_scores(tmp_path / "missing", fit) == {}
