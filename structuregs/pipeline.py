@@ -170,7 +170,12 @@ def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture |
     """Joints of ``fit`` into ``out_dir/joints.json``, each with its confidence (the capture's
     cameras and masks add the "seen" check, the fit folder's motion search the "photometric"
     one); doubtful joints are warned about."""
-    from structuregs.articulate import JointConfig, estimate_joints, search_kind_scores, write_joints
+    from structuregs.articulate import (
+        JointConfig,
+        estimate_joints,
+        search_kind_scores,
+        write_joints,
+    )
 
     jcfg = JointConfig(pivot_at=cfg.pivot_at, pad_fraction=cfg.limit_pad_fraction)
     views = None if capture is None else [([v.camera for v in st.views], [v.mask for v in st.views])
