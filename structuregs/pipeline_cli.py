@@ -166,7 +166,7 @@ def export(
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
-        joints = articulate_stage(fit, work / "articulate", cfg)
+        joints = articulate_stage(fit, work / "articulate", cfg, capture=cap, fit_dir=Path(fit_dir))
         meshes = mesh_stage(fit, cap, work / "mesh", cfg)
         export_stage(fit, joints, meshes, Path(out), cfg, name,
                      extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}},
