@@ -5,6 +5,12 @@ The maths (StructureGS supplementary, "joint estimation"):
 - theta = rotation angle of R (``arccos((tr R - 1) / 2)``, computed robustly from the rotation
   vector so that angles near 0 and near 180 deg stay accurate).
 - theta < ``threshold_deg`` -> prismatic: axis = t / |t|, travel (amount) = |t|.
+  With the part's box and ``type_rule="share"`` (the default "auto" with a box), the type is
+  decided by the rotational share of the part's own displacement instead
+  (``structuregs.articulate.confidence.rotational_fraction``): a share below
+  ``confidence.type_bound`` is a slide, whatever the angle (a drawer whose fitted motion carries
+  a 7-deg turn about a line 2 m away), and the prismatic axis and travel are those of the
+  displacement of the box center (the rotation it ignores moves the world origin, not the part).
 - otherwise revolute: axis and angle from the axis-angle form of R; the pivot is the
   minimum-norm least-squares solution of (R - I) p = -t (the point of the axis line closest to
   the world origin). The component of t along the axis cannot be produced by a rotation about
@@ -21,13 +27,14 @@ type "fixed" instead (axis +z, amount 0, lower = upper = 0).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from structuregs.articulate.confidence import ConfidenceConfig, JointConfidence, joint_confidence
 from structuregs.errors import FitError
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
@@ -67,7 +74,10 @@ PRISMATIC_DYNAMICS = JointDynamics(effort=100.0, velocity=0.5, damping=1.0, arma
 class JointConfig:
     """Options of joint estimation.
 
-    threshold_deg: rotation angles below this make a prismatic joint, above a revolute one.
+    threshold_deg: rotation angles below this make a prismatic joint, above a revolute one
+        (``type_rule="angle"``, the paper's rule).
+    type_rule: "angle" (the paper), "share" (rotational share of the part's displacement against
+        ``confidence.type_bound``; needs the part's box) or "auto" (share with a box, else angle).
     static_rotation_deg / static_travel_m: a motion with both rotation and translation below
         these is "no motion" (see ``on_static``).
     on_static: "error" raises ``JointEstimationError`` naming the part; "fixed" returns a fixed
@@ -84,9 +94,11 @@ class JointConfig:
     revolute / prismatic: default dynamics (effort, velocity, damping, armature).
     overrides: per part name or joint name, a mapping of any of
         lower, upper, effort, velocity, damping, armature -> value; applied last.
+    confidence: bounds of the per-joint confidence checks (``structuregs.articulate.confidence``).
     """
 
     threshold_deg: float = 5.0
+    type_rule: Literal["auto", "angle", "share"] = "auto"
     static_rotation_deg: float = 0.05
     static_travel_m: float = 1e-4
     on_static: Literal["error", "fixed"] = "error"
@@ -98,6 +110,7 @@ class JointConfig:
     revolute: JointDynamics = REVOLUTE_DYNAMICS
     prismatic: JointDynamics = PRISMATIC_DYNAMICS
     overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    confidence: ConfidenceConfig = field(default_factory=ConfidenceConfig)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold_deg < 180.0):
@@ -108,6 +121,9 @@ class JointConfig:
                 raise JointConfigError(f"JointConfig.{name} must be finite and >= 0, got {v}")
         if self.on_static not in ("error", "fixed"):
             raise JointConfigError(f"on_static must be 'error' or 'fixed', got {self.on_static!r}")
+        if self.type_rule not in ("auto", "angle", "share"):
+            raise JointConfigError(
+                f"type_rule must be 'auto', 'angle' or 'share', got {self.type_rule!r}")
         if self.pivot_at not in ("min_norm", "box"):
             raise JointConfigError(f"pivot_at must be 'min_norm' or 'box', got {self.pivot_at!r}")
         if not isinstance(self.overrides, Mapping):
@@ -141,6 +157,8 @@ class JointConfig:
         for k in ("revolute", "prismatic"):
             if k in d and isinstance(d[k], Mapping):
                 d[k] = JointDynamics(**d[k])
+        if isinstance(d.get("confidence"), Mapping):
+            d["confidence"] = ConfidenceConfig(**d["confidence"])
         return JointConfig(**d)
 
 
@@ -153,7 +171,9 @@ class JointEstimate:
     from state 0 to state 1 about/along +axis (rad or m). lower/upper: joint limits (q = 0 is
     state 0). screw_residual: translation along the axis that a revolute joint cannot explain
     (m, signed along +axis; 0 for prismatic and fixed joints). rotation_deg: the rotation
-    angle of R in degrees (for a prismatic joint, the rotation it ignores).
+    angle of R in degrees (for a prismatic joint, the rotation it ignores). confidence: the
+    evidence behind the joint and its doubt flag (None for fixed joints and joints made without
+    the part's box).
     """
 
     name: str
@@ -171,9 +191,15 @@ class JointEstimate:
     velocity: float
     damping: float
     armature: float
+    confidence: JointConfidence | None = None
+
+    @property
+    def doubtful(self) -> bool:
+        return self.confidence is not None and self.confidence.doubtful
 
     def to_dict(self) -> dict:
         d = asdict(self)
+        d["confidence"] = self.confidence.to_dict() if self.confidence is not None else None
         d["axis"] = [float(x) for x in self.axis]
         d["pivot"] = [float(x) for x in self.pivot]
         for k in (
@@ -192,10 +218,13 @@ class JointEstimate:
 
     @staticmethod
     def from_dict(d: Mapping[str, Any]) -> JointEstimate:
-        missing = [f for f in JointEstimate.__dataclass_fields__ if f not in d]
+        optional = ("confidence",)  # absent in files written before it existed
+        missing = [f for f in JointEstimate.__dataclass_fields__ if f not in d and f not in optional]
         if missing:
             raise JointEstimationError(f"joint entry {d.get('name', '?')!r} lacks fields {missing}")
-        kw = {f: d[f] for f in JointEstimate.__dataclass_fields__}
+        kw = {f: d[f] for f in JointEstimate.__dataclass_fields__ if f in d}
+        if isinstance(kw.get("confidence"), Mapping):
+            kw["confidence"] = JointConfidence.from_dict(kw["confidence"])
         kw["axis"] = np.asarray(kw["axis"], dtype=np.float64).reshape(3)
         kw["pivot"] = np.asarray(kw["pivot"], dtype=np.float64).reshape(3)
         return JointEstimate(**kw)
@@ -290,6 +319,22 @@ def _check_motion(motion: RigidMotion, child: str) -> tuple[np.ndarray, np.ndarr
     return project_to_rotation(R), t
 
 
+def _is_slide(R: np.ndarray, t: np.ndarray, rotation_deg: float, box: OrientedBox | None,
+              cfg: JointConfig, name: str) -> bool:
+    """The type rule of ``cfg`` (see the module doc): True for prismatic."""
+    rule = cfg.type_rule
+    if rule == "auto":
+        rule = "share" if box is not None else "angle"
+    if rule == "angle":
+        return rotation_deg < cfg.threshold_deg
+    if box is None:
+        raise JointConfigError(f"joint {name!r}: type_rule='share' needs the part's box")
+    from structuregs.articulate.confidence import box_grid, rotational_fraction
+
+    share = rotational_fraction(box_grid(box, cfg.confidence.grid), RigidMotion(R, t))
+    return share < cfg.confidence.type_bound
+
+
 def estimate_joint(
     motion: RigidMotion,
     cfg: JointConfig = JointConfig(),
@@ -298,11 +343,16 @@ def estimate_joint(
     parent: str = "base",
     child: str = "part",
     box: OrientedBox | None = None,
+    base_box: OrientedBox | None = None,
+    views: Sequence | None = None,
+    kind_scores: dict | None = None,
 ) -> JointEstimate:
     """Classify and parameterise the joint of one part from its motion T1 (state 0 -> 1).
 
-    ``box`` (the part's state-0 box) only places the pivot of prismatic joints and, with
-    ``cfg.pivot_at == "box"``, the pivot of revolute ones along their axis line.
+    ``box`` (the part's state-0 box) places the pivot of prismatic joints and, with
+    ``cfg.pivot_at == "box"``, the pivot of revolute ones along their axis line; with it the
+    joint gets a confidence (``base_box``, the base part's box, and ``views``, per state
+    (cameras, masks), add the checks that need them).
     """
     name = name or f"joint_{child}"
     R, t = _check_motion(motion, child)
@@ -321,10 +371,14 @@ def estimate_joint(
             )
         jtype: EstimatedJointType = "fixed"
         axis, pivot, amount, screw = np.array([0.0, 0.0, 1.0]), center, 0.0, 0.0
-    elif rotation_deg < cfg.threshold_deg:
+    elif _is_slide(R, t, rotation_deg, box, cfg, name):
         jtype = "prismatic"
-        axis = t / travel
-        pivot, amount = center, travel
+        # the box center's displacement: t alone also holds the ignored rotation's swing of the
+        # world origin, which can be far from the part
+        slide = (R @ center + t - center) if box is not None else t
+        amount = float(np.linalg.norm(slide))
+        axis = slide / amount if amount > 0 else t / travel
+        pivot = center
         screw = 0.0
     else:
         jtype = "revolute"
@@ -358,6 +412,10 @@ def estimate_joint(
             f"joint {name!r} (part {child!r}): lower {values['lower']:.6g} >= upper "
             f"{values['upper']:.6g} after overrides; fix the override limits"
         )
+    confidence = None
+    if box is not None and jtype != "fixed":
+        confidence = joint_confidence(jtype, RigidMotion(R, t), box, base_box, cfg.confidence,
+                                      views=views, kind_scores=kind_scores)
     return JointEstimate(
         name=name,
         type=jtype,
@@ -369,11 +427,18 @@ def estimate_joint(
         screw_residual=float(screw),
         rotation_deg=float(rotation_deg),
         **{k: float(v) for k, v in values.items()},
+        confidence=confidence,
     )
 
 
-def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig()) -> list[JointEstimate]:
-    """One joint per movable part of ``fit``, each with the base part as its parent."""
+def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
+                    views: Sequence | None = None,
+                    kind_scores: Mapping[str, dict] | None = None) -> list[JointEstimate]:
+    """One joint per movable part of ``fit``, each with the base part as its parent.
+
+    views: per capture state (0, 1), (cameras, masks) for the confidence's "seen" check.
+    kind_scores: {part name: {"prismatic": score, "revolute": score}} from the fit's motion
+    search (``search_kind_scores``), for its "photometric" check."""
     bases = [p for p in fit.parts if p.is_base]
     if len(bases) != 1:
         raise JointEstimationError(
@@ -393,12 +458,28 @@ def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig()) -> list[Jo
             f"valid names: {known}"
         )
     return [
-        estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box)
+        estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box,
+                       base_box=base.box, views=views, kind_scores=(kind_scores or {}).get(p.name))
         for p in fit.movable
     ]
 
 
 # ----------------------------------------------------------------------------- files
+
+
+def search_kind_scores(fit_dir: Path | str, fit: FitResult) -> dict[str, dict]:
+    """{part name: best render score per joint type} from ``train_info.json`` of a fit folder
+    (the motion search's ``best_score_per_kind``; parts it did not search are absent)."""
+    info = Path(fit_dir) / "train_info.json"
+    if not info.is_file():
+        return {}
+    by_id = {p.id: p.name for p in fit.parts}
+    out = {}
+    for rep in read_json(info, what="fit info file").get("motion_search") or []:
+        if rep.get("best_score_per_kind") and rep.get("part") in by_id:
+            out[by_id[rep["part"]]] = dict(rep["best_score_per_kind"])
+    return out
+
 
 
 def write_joints(
@@ -450,5 +531,6 @@ __all__ = [
     "read_joints",
     "revolute_pivot",
     "rotation_axis_angle",
+    "search_kind_scores",
     "write_joints",
 ]
