@@ -75,11 +75,11 @@ def _parts(run: Path, workers: list[int]) -> None:
     from structuregs.capture.io import read_capture
     from structuregs.mesh import extract_part_meshes
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import PipelineConfig, collision_config, mesh_config
+    from structuregs.pipeline import collision_config, from_options, mesh_config
 
     fit = load_fit(run / "fit")
     capture = read_capture(fit.capture_path)
-    cfg = PipelineConfig(preset="quick", device="cpu")
+    cfg = from_options(preset="quick", device="cpu")
     cams0 = [v.camera for v in capture.start.views]
     cams1 = [v.camera for v in capture.end.views]
     print(f"{len(fit.parts)} parts; load average {os.getloadavg()[0]:.1f}")

@@ -50,7 +50,7 @@ def run_one(obj: str, a, root: Path) -> dict:
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import PipelineConfig, run_pipeline
+    from structuregs.pipeline import from_options, run_pipeline
     from joint_eval import joint_errors
 
     name = Path(obj).name.replace("builtin:", "")
@@ -66,7 +66,7 @@ def run_one(obj: str, a, root: Path) -> dict:
     for label, src, extra in (("photos", bed / "photos", {"marker": a.marker}),
                               ("true cameras", bed, {})):
         out = root / name / label.replace(" ", "_")
-        cfg = PipelineConfig(preset=a.preset, num_parts=a.num_parts, seed=a.seed, **extra)
+        cfg = from_options(preset=a.preset, num_parts=a.num_parts, seed=a.seed, **extra)
         t = time.perf_counter()
         summary = run_pipeline(src, out, cfg, name=name)
         wall = time.perf_counter() - t

@@ -356,7 +356,7 @@ def run_one(obj: str, setting: str, args) -> dict:
     """Render + pipeline for one object and setting; never raises (except KeyboardInterrupt):
     a failure is recorded in the returned record."""
     from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.pipeline import PipelineConfig, run_pipeline
+    from structuregs.pipeline import from_options, run_pipeline
 
     train_views = SETTINGS[setting]
     n_views = views_to_render(train_views, args.holdout_every)
@@ -398,9 +398,9 @@ def run_one(obj: str, setting: str, args) -> dict:
         elif args.num_parts != "auto":
             num_parts = int(args.num_parts)
         rec["num_parts"] = num_parts
-        pcfg = PipelineConfig(preset=args.preset, steps=args.steps, seed=args.seed, num_parts=num_parts,
-                              device=args.device, holdout_every=args.holdout_every,
-                              check_duration=args.check_duration, progress=args.progress)
+        pcfg = from_options(preset=args.preset, steps=args.steps, seed=args.seed, num_parts=num_parts,
+                            device=args.device, holdout_every=args.holdout_every,
+                            check_duration=args.check_duration, progress=args.progress)
         done = _read_json(run_dir / "pipeline.json")
         if prev and prev.get("status") == "ok" and done:
             summary = done  # the whole run finished before with the same options

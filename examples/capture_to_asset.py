@@ -12,11 +12,11 @@ from pathlib import Path
 from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.pipeline import (
-    PipelineConfig,
     articulate_stage,
     check_stage,
     export_stage,
     fit_stage,
+    from_options,
     mesh_stage,
 )
 
@@ -28,7 +28,7 @@ else:  # a small synthetic capture with exact ground truth
                                  RenderConfig(views=24, width=96, height=96), overwrite=True)
 
 capture = read_capture(capture_dir)
-cfg = PipelineConfig(preset="quick", seed=0)
+cfg = from_options(preset="quick", seed=0)  # or resolve_config(files=["run.toml"], sets=[...])
 
 fit = fit_stage(capture, out / "fit", cfg)  # Gaussians, boxes T0, motions T1 per part
 joints = articulate_stage(fit, out / "articulate", cfg)  # revolute/prismatic, axis, pivot, limits

@@ -91,8 +91,9 @@ class CollisionConfig:
 
 PRESETS = {
     # A lighter search than CoACD's own defaults (resolution 2000, MCTS 20/150/3), which took
-    # over 300 s on one PartNet cabinet link on a loaded 2-core machine.
-    "default": CollisionConfig(),
+    # over 300 s on one PartNet cabinet link on a loaded 2-core machine. Named like the run
+    # preset that uses it (structuregs.config.PRESETS); "default" is the same settings.
+    "paper": CollisionConfig(),
     # CoACD's own search settings and more hulls: slow, for final assets.
     "fine": CollisionConfig(
         max_convex_hull=32,
@@ -115,6 +116,7 @@ PRESETS = {
         timeout_s=120.0,
     ),
 }
+PRESETS["default"] = PRESETS["paper"]  # the name `structuregs convert` has always used
 
 
 @dataclass

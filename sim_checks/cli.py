@@ -32,7 +32,11 @@ def check(
         help="leave out a group (static, mujoco, pybullet, yourdfpy, expect, consistency) or a rule name; repeatable",
     ),
     duration: float = typer.Option(
-        3.0, "--duration", help="seconds of seeded random actuation in the stability run (> 0)"
+        3.0, "--check-duration", help="seconds of seeded random actuation in the stability run "
+        "(> 0); the same option as `run --check-duration` (setting check.duration)"
+    ),
+    old_duration: float | None = typer.Option(
+        None, "--duration", hidden=True, help="deprecated name of --check-duration"
     ),
     seed: int = typer.Option(
         0, "--seed", help="seed of the actuation noise and the random FK poses"
@@ -73,6 +77,10 @@ def check(
         typer.echo(f"error: {msg}", err=True)
         raise typer.Exit(2)
 
+    if old_duration is not None:
+        typer.secho("warning: --duration is deprecated; use --check-duration (the name `run` "
+                    "uses too)", fg=typer.colors.YELLOW, err=True)
+        duration = old_duration
     try:
         tol = Tolerances().updated(parse_tolerances(tolerance))
         skips = tuple(s.strip() for item in (skip or []) for s in item.split(",") if s.strip())

@@ -99,10 +99,10 @@ class CheckConfig:
         import math
 
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)):
-            raise CheckOptionError(f"--duration {self.duration}: give a finite number of seconds")
+            raise CheckOptionError(f"--check-duration {self.duration}: give a finite number of seconds")
         if self.duration <= 0:
             raise CheckOptionError(
-                f"--duration {self.duration:g}: the stability run needs a positive number of seconds"
+                f"--check-duration {self.duration:g}: the stability run needs a positive number of seconds"
             )
         if not (math.isfinite(self.pybullet_timeout) and self.pybullet_timeout > 0):
             raise CheckOptionError(f"pybullet_timeout {self.pybullet_timeout}: must be > 0 s")

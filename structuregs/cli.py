@@ -43,6 +43,7 @@ def _register() -> None:
     for name, fn in pipeline_cli.COMMANDS.items():
         app.command(name)(fn)
     app.add_typer(__import__("structuregs.batch.cli", fromlist=["app"]).app, name="batch")
+    app.add_typer(pipeline_cli.config_app, name="config")
 
 
 _register()

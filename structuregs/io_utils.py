@@ -38,6 +38,18 @@ def write_json(path: Path | str, data: Any) -> None:
     Path(path).write_text(json.dumps(data, indent=2, sort_keys=True, default=to_jsonable) + "\n")
 
 
+def write_text_atomic(path: Path | str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it and a rename: a reader
+    (or an interrupted run) never sees half a file."""
+    p = Path(path)
+    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, p)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
 def read_json(path: Path | str, what: str = "JSON file") -> Any:
     p = Path(path)
     if not p.is_file():

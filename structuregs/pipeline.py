@@ -13,6 +13,7 @@ rerun alone (``structuregs run CAPTURE --out OUT --from mesh`` reuses ``OUT/fit`
       nvs/                 held-out views: <view>_pred.png / <view>_gt.png (when held out)
       eval.json            metrics (when the capture has gt.json)
       report.html          self-contained visual report
+      config.toml          every setting of the run (structuregs.config), written first
       pipeline.json        resolved config, stage timings, paths
 """
 
@@ -21,13 +22,14 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, replace
+from collections.abc import Sequence
+from dataclasses import asdict, replace
 from pathlib import Path
-from typing import Optional, Sequence
 
 import numpy as np
 
 from structuregs.capture.types import Capture, StateCapture
+from structuregs.config import CONFIG_FILE, PipelineConfig, from_options, resolve_config  # noqa: F401
 from structuregs.errors import MissingDependencyError, StructureGSError
 from structuregs.io_utils import atomic_output_dir, check_separate, ensure_output_dir, write_json
 
@@ -39,7 +41,8 @@ STAGE_OUTPUTS = {
 }
 """What each stage writes under OUT (folders or files)."""
 
-RUN_LAYOUT = frozenset({n for names in STAGE_OUTPUTS.values() for n in names} | {"capture", "fit.partial"})
+RUN_LAYOUT = frozenset({n for names in STAGE_OUTPUTS.values() for n in names}
+                       | {"capture", "fit.partial", CONFIG_FILE})
 """Every name a run (or the demo) writes directly under OUT."""
 
 # (module, stages needing it, install hint); each is imported before the first stage runs, so a
@@ -61,41 +64,6 @@ STAGE_DEPENDENCIES = (
 # report renders the asset): without a display, glfw fails and the report loses its MuJoCo
 # section ("gladLoadGL error"). Headless EGL unless the user chose otherwise.
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-@dataclass(frozen=True)
-class PipelineConfig:
-    preset: str = "quick"
-    """training preset: quick (CPU, minutes) or paper (the paper's settings; GPU)"""
-    steps: Optional[int] = None
-    """override the preset's number of training steps"""
-    num_parts: Optional[int] = None
-    """total parts including the base (default: from the initialization's clusters)"""
-    seed: int = 0
-    device: str = "auto"
-    holdout_every: int = 0
-    """hold out every k-th view of each state from training for PSNR/SSIM (0 = none)"""
-    pivot_at: str = "box"
-    """joint origin: 'box' (the axis point nearest the part's box) or 'min_norm' (paper)"""
-    limit_pad_fraction: float = 0.0
-    """widen each joint range on both ends by this fraction of the observed motion"""
-    density: float = 500.0
-    """kg/m^3 for the parts' mass"""
-    mesh_image_size: Optional[int] = None
-    """longest image side used to render depth for TSDF fusion (default: the mesh preset's,
-    ``structuregs.mesh.mesh_preset(preset)``: quick 128, paper 512)"""
-    face_budget: Optional[int] = None
-    """triangles of each visual mesh (default: the mesh preset's: quick 5000, paper 20000)"""
-    max_hulls: Optional[int] = None
-    """most CoACD hulls per link (default: the collision preset's: quick 6, paper 16)"""
-    check_duration: float = 2.0
-    """seconds of the MuJoCo stability run in the sim check"""
-    skip_checks: tuple[str, ...] = ()
-    marker: Optional[str] = None
-    """photo input: ArUco marker DICT:ID:SIZE_M in the photos (scale and world frame)"""
-    object_height: Optional[float] = None
-    """photo input without a marker: the object's height in meters (scale)"""
-    progress: bool = True
 
 
 def split_holdout(capture: Capture, every: int) -> tuple[Capture, list[tuple[int, int]]]:
@@ -128,12 +96,11 @@ def _stage_timer(timings: dict, name: str):
 def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
     """Photos -> OUT/capture (``structuregs sfm``), reused while the photos, masks and options
     are unchanged (``sfm.json``'s fingerprint)."""
-    from structuregs.sfm import SfmConfig, run_sfm
+    from structuregs.sfm import run_sfm
     from structuregs.sfm.photos import scan_photos
     from structuregs.sfm.stage import REPORT_FILE, input_fingerprint
 
-    scfg = SfmConfig(marker=cfg.marker, object_height=cfg.object_height, seed=cfg.seed,
-                     progress=cfg.progress)
+    scfg = cfg.sfm
     scanned = scan_photos(photos)
     fingerprint = input_fingerprint(scanned, scfg, Path(photos) / "masks")
     rep = out_dir / REPORT_FILE
@@ -153,22 +120,18 @@ def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
 
 
 def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = False):
-    from structuregs.train.config import preset, with_steps
     from structuregs.train.trainer import fit_capture
 
-    tcfg = preset(cfg.preset)
-    if cfg.steps is not None:
-        tcfg = with_steps(tcfg, cfg.steps)
-    tcfg = replace(tcfg, seed=cfg.seed, device=cfg.device, num_parts=cfg.num_parts)
-    # a resumed fit keeps its saved config; --steps (cfg.steps) only changes its length
-    return fit_capture(capture, tcfg, out=out, resume=resume, resume_steps=cfg.steps, overwrite=True,
+    # a resumed fit keeps its saved config; train.steps only changes its length
+    return fit_capture(capture, cfg.train, out=out, init=cfg.init, resume=resume,
+                       resume_steps=cfg.train.steps if resume else None, overwrite=True,
                        progress=cfg.progress)
 
 
 def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig):
-    from structuregs.articulate import JointConfig, estimate_joints, write_joints
+    from structuregs.articulate import estimate_joints, write_joints
 
-    jcfg = JointConfig(pivot_at=cfg.pivot_at, pad_fraction=cfg.limit_pad_fraction)
+    jcfg = cfg.joints
     joints = estimate_joints(fit, jcfg)
     with atomic_output_dir(out_dir) as tmp:
         write_joints(tmp / "joints.json", joints, jcfg)
@@ -176,29 +139,13 @@ def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig):
 
 
 def mesh_config(cfg: PipelineConfig):
-    """The ``MeshConfig`` of the mesh stage: the mesh preset named like the training preset
-    (quick/paper), with ``mesh_image_size``/``face_budget`` overriding it when given."""
-    from structuregs.mesh import MESH_PRESETS, mesh_preset
-
-    mcfg = mesh_preset(cfg.preset if cfg.preset in MESH_PRESETS else "paper")
-    changes: dict = {"device": "cuda" if _cuda(cfg.device) else "cpu"}
-    if cfg.mesh_image_size is not None:
-        changes["max_image_size"] = int(cfg.mesh_image_size)
-    if cfg.face_budget is not None:
-        changes["face_budget"] = int(cfg.face_budget)
-    return replace(mcfg, **changes)
+    """The ``MeshConfig`` of the mesh stage: ``cfg.mesh`` rendering on the run's device."""
+    return replace(cfg.mesh, device="cuda" if _cuda(cfg.device) else "cpu")
 
 
 def collision_config(cfg: PipelineConfig):
-    """The CoACD settings of the export stage: ``exporters.collision.PRESETS['quick']`` for the
-    quick preset (a few hulls per link in seconds), ``'default'`` otherwise; ``max_hulls``
-    overrides the hull cap when given."""
-    from exporters.collision import PRESETS
-
-    ccfg = PRESETS["quick" if cfg.preset == "quick" else "default"]
-    if cfg.max_hulls is not None:
-        ccfg = replace(ccfg, max_convex_hull=int(cfg.max_hulls))
-    return ccfg
+    """The CoACD settings of the export stage (``cfg.collision``)."""
+    return cfg.collision
 
 
 def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
@@ -214,10 +161,10 @@ def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
 
 
 def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, name: str,
-                 extra_files: Optional[dict] = None, inputs: Sequence[Path | str | None] = ()):
+                 extra_files: dict | None = None, inputs: Sequence[Path | str | None] = ()):
     """Build the asset and write ``out_dir``; ``inputs`` (the fit folder, the capture) may not
     overlap ``out_dir``."""
-    from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
+    from exporters.build import JointSpec, PartMeshes, asset_from_parts
     from exporters.writer import write_asset
 
     check_separate(out_dir, inputs, what="asset folder")
@@ -236,7 +183,7 @@ def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, 
                                   lower=j.lower, upper=j.upper, effort=j.effort,
                                   velocity=j.velocity, damping=j.damping, armature=j.armature,
                                   name=j.name)))
-    bcfg = BuildConfig(name=name, density=cfg.density, collision=collision_config(cfg))
+    bcfg = replace(cfg.export, name=name, collision=collision_config(cfg))
     base_mesh = meshes[base.name]
     if fixed:
         import trimesh
@@ -251,13 +198,11 @@ def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, 
 
 
 def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
-    from sim_checks.config import CheckConfig
     from sim_checks.report import write_json_report, write_junit
     from sim_checks.runner import run_checks
 
     # our own exports are held to the house rules too (every joint limited, names, inertia)
-    report = run_checks(asset_dir, CheckConfig(duration=cfg.check_duration, seed=cfg.seed,
-                                               skip=tuple(cfg.skip_checks), strict=True))
+    report = run_checks(asset_dir, cfg.check)
     with atomic_output_dir(out_dir) as tmp:
         write_json_report(report, tmp / "report.json")
         write_junit(report, tmp / "junit.xml")
@@ -279,7 +224,7 @@ def nvs_stage(fit, capture: Capture, held: Sequence[tuple[int, int]], out_dir: P
             Image.fromarray(gt).save(tmp / f"{tag}_gt.png")
 
 
-def eval_stage(out: Path, capture: Capture) -> Optional[dict]:
+def eval_stage(out: Path, capture: Capture) -> dict | None:
     from structuregs.eval.evaluate import evaluate
     from structuregs.eval.io import read_prediction
 
@@ -292,7 +237,7 @@ def eval_stage(out: Path, capture: Capture) -> Optional[dict]:
     return data
 
 
-def report_stage(out: Path, capture: Optional[Capture], timings: dict, title: str) -> Path:
+def report_stage(out: Path, capture: Capture | None, timings: dict, title: str) -> Path:
     from structuregs.articulate import read_joints
     from structuregs.model.io import load_fit
     from structuregs.report.html import ReportInputs, build_report, load_json_if
@@ -377,10 +322,17 @@ def _cuda(device: str) -> bool:
     return torch.cuda.is_available()
 
 
-def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig = PipelineConfig(),
-                 from_stage: str = "fit", resume: bool = False, name: str = "object") -> dict:
-    """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status)."""
+def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig | None = None,
+                 from_stage: str = "fit", resume: bool = False, name: str | None = None) -> dict:
+    """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status).
+
+    ``cfg`` is written to ``OUT/config.toml`` before the first stage. A rerun (``from_stage``
+    after fit, or ``resume``) refuses settings that differ from that file's and would change
+    a stage it reuses. ``name``: the asset name (default ``cfg.export.name``)."""
     from structuregs.capture.io import read_capture
+    from structuregs.config import read_run_config, stale_changes, write_run_config
+
+    cfg = cfg or PipelineConfig()
     from structuregs.model.io import load_fit
 
     if from_stage not in STAGES:
@@ -398,12 +350,23 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
                                "choose a folder outside it")
     for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (["capture"] if photos else []):
         check_separate(out / output, [capture_dir], what=f"stage output {output}")
-    check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.skip_checks)
-    if not photos and (cfg.marker or cfg.object_height):
+    check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.check.skip)
+    if not photos and (cfg.sfm.marker or cfg.sfm.object_height):
         raise StructureGSError(f"--marker and --object-height apply to a folder of photos "
                                f"(start/, end/); {capture_path} is already a capture")
+    name = name or cfg.export.name
+    cfg = replace(cfg, export=replace(cfg.export, name=name))
+    saved_path = out / CONFIG_FILE
+    if (first > 0 or resume) and saved_path.is_file():
+        stale = stale_changes(read_run_config(saved_path), cfg, from_stage, STAGES, resume)
+        if stale:
+            how = "--resume keeps the fit's settings" if resume else f"--from {from_stage} reuses the earlier stages' outputs"
+            raise StructureGSError(
+                f"{saved_path}: {how}, made with other settings ({'; '.join(stale)}); rerun from "
+                "the stage they change, or leave them as the file has them")
     _adopt_run_folder(out)
     ensure_output_dir(out, kind="pipeline run")
+    write_run_config(saved_path, cfg)
     timings_sfm: dict[str, float] = {}
     if photos:
         with _stage_timer(timings_sfm, "sfm"):
@@ -482,7 +445,8 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         report_path = report_stage(out, capture_full, timings, title=f"structuregs: {name}")
     summary = {
         "capture": str(Path(capture_path).resolve()),
-        "config": asdict(cfg),
+        "config": cfg.to_dict(),
+        "config_file": str(saved_path),
         "resolved": {"mesh": mesh_config(cfg).to_dict(),
                      "collision": asdict(collision_config(cfg))},
         "timings": timings,

@@ -4,17 +4,28 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Optional
 
 import typer
 
 from structuregs.errors import StructureGSError
 
+SETTINGS_HELP = ("Settings come from the preset, then --config files, then the flags and "
+                 "--set (later wins); see `structuregs config show` and docs/configuration.md.")
 
-def _config(**kw):
-    from structuregs.pipeline import PipelineConfig
+CONFIG_OPTION = typer.Option(
+    [], "--config", help="TOML (or JSON) file of settings whose tables mirror the tree "
+    "([train], [mesh] ...); repeatable, later files win over earlier ones")
+SET_OPTION = typer.Option(
+    [], "--set", help="KEY=VALUE for any setting, e.g. train.steps=2000 or mesh.voxel_fraction=0.01 "
+    "(repeatable; wins over --config and the preset)")
 
-    return PipelineConfig(**{k: v for k, v in kw.items() if v is not None})
+
+def _resolve(preset: str | None, config: list[Path], sets: list[str], base=None,
+             defaults: dict | None = None, **flags):
+    from structuregs.config import resolve_config
+
+    return resolve_config(preset, files=config, sets=sets, flags=flags, base=base,
+                          defaults=defaults)
 
 
 def _print_summary(summary: dict) -> None:
@@ -34,37 +45,51 @@ def run(
     capture: Path = typer.Argument(..., help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
                                    "or a folder of photos with start/ and end/ (posed by SfM first)"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
-    preset: str = typer.Option("quick", help="training preset: quick (CPU) or paper (GPU)"),
-    steps: Optional[int] = typer.Option(None, help="override the preset's training steps"),
-    num_parts: Optional[int] = typer.Option(None, help="total parts including the base"),
-    seed: int = typer.Option(0, help="random seed"),
-    device: str = typer.Option("auto", help="auto, cpu or cuda"),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    preset: str | None = typer.Option(None, help="preset: quick (CPU, default) or paper (GPU)"),
+    steps: int | None = typer.Option(None, help="train.steps: training steps (the schedule "
+                                        "scales with them)"),
+    num_parts: int | None = typer.Option(None, help="total parts including the base"),
+    seed: int | None = typer.Option(None, help="random seed (default 0)"),
+    device: str | None = typer.Option(None, help="auto (default), cpu or cuda"),
     from_stage: str = typer.Option("fit", "--from",
                                    help="first stage to run: fit, articulate, mesh, export, "
-                                        "check, eval, report (earlier stages are read from OUT)"),
+                                        "check, eval, report (earlier stages are read from OUT, "
+                                        "settings from OUT/config.toml)"),
     resume: bool = typer.Option(False, help="resume training from OUT/fit.partial"),
-    holdout_every: int = typer.Option(0, help="hold out every k-th view for PSNR/SSIM (0: none)"),
-    name: str = typer.Option("object", help="asset name written into URDF/MJCF"),
-    check_duration: float = typer.Option(2.0, help="seconds of the MuJoCo stability check"),
-    mesh_image_size: Optional[int] = typer.Option(
-        None, help="longest side of the depth renders for TSDF fusion (default: the preset's)"),
-    face_budget: Optional[int] = typer.Option(
-        None, help="triangles per visual mesh (default: the preset's)"),
-    max_hulls: Optional[int] = typer.Option(
-        None, help="most convex hulls per link, CoACD (default: the preset's)"),
-    marker: Optional[str] = typer.Option(
-        None, help="photos: ArUco marker DICT:ID:SIZE_M in view (metric scale, world frame)"),
-    object_height: Optional[float] = typer.Option(
-        None, help="photos without a marker: the object's height in meters (scale)"),
+    holdout_every: int | None = typer.Option(
+        None, help="hold out every k-th view for PSNR/SSIM (default 0: none)"),
+    name: str | None = typer.Option(None, help="export.name: asset name in URDF/MJCF "
+                                       "(default: object)"),
+    check_duration: float | None = typer.Option(
+        None, help="check.duration: seconds of the MuJoCo stability check (default 2)"),
+    mesh_image_size: int | None = typer.Option(
+        None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"),
+    face_budget: int | None = typer.Option(
+        None, help="mesh.face_budget: triangles per visual mesh"),
+    max_hulls: int | None = typer.Option(
+        None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"),
+    marker: str | None = typer.Option(
+        None, help="sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"),
+    object_height: float | None = typer.Option(
+        None, help="sfm.object_height: photos without a marker, the object's height in meters"),
 ) -> None:
-    """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report."""
+    """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report.
+
+    Settings come from the preset, then --config files, then the flags and --set (later
+    wins); a rerun (--from, --resume) starts from OUT/config.toml instead of the preset."""
+    from structuregs.config import CONFIG_FILE, read_run_config
     from structuregs.pipeline import run_pipeline
 
-    cfg = _config(preset=preset, steps=steps, num_parts=num_parts, seed=seed, device=device,
-                  holdout_every=holdout_every, check_duration=check_duration,
-                  mesh_image_size=mesh_image_size, face_budget=face_budget, max_hulls=max_hulls,
-                  marker=marker, object_height=object_height)
-    summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume, name=name)
+    saved = Path(out) / CONFIG_FILE
+    base = read_run_config(saved) if (from_stage != "fit" or resume) and saved.is_file() else None
+    cfg = _resolve(preset, config, sets, base=base, steps=steps, num_parts=num_parts, seed=seed,
+                   device=device, holdout_every=holdout_every, name=name,
+                   check_duration=check_duration, mesh_image_size=mesh_image_size,
+                   face_budget=face_budget, max_hulls=max_hulls, marker=marker,
+                   object_height=object_height)
+    summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume)
     _print_summary(summary)
     if summary.get("check") == "fail":
         raise typer.Exit(1)
@@ -75,10 +100,13 @@ def demo(
     out: Path = typer.Option(Path("out/demo"), "--out", "-o", help="output folder"),
     views: int = typer.Option(40, help="views per state of the rendered capture"),
     size: int = typer.Option(160, help="image size (pixels) of the rendered capture"),
-    steps: Optional[int] = typer.Option(None, help="override the quick preset's steps"),
-    seed: int = typer.Option(0, help="random seed"),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    steps: int | None = typer.Option(None, help="train.steps: override the quick preset's steps"),
+    seed: int | None = typer.Option(None, help="random seed of the render and the run (default 0)"),
 ) -> None:
-    """Render a built-in object in two states, then run the whole pipeline on it (quick preset)."""
+    """Render a built-in object in two states, then run the whole pipeline on it (quick preset,
+    every 8th view held out; --config and --set change any setting)."""
     from structuregs.capture.builtins import list_builtins
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.io_utils import ensure_output_dir
@@ -86,13 +114,14 @@ def demo(
 
     if obj not in list_builtins():
         raise StructureGSError(f"unknown built-in object {obj!r}; choose one of {list_builtins()}")
+    cfg = _resolve("quick", config, sets, defaults={"holdout_every": 8, "name": obj},
+                   steps=steps, seed=seed)  # before the render: a bad setting fails at once
     check_stage_dependencies(STAGES)  # before the render and the fit, not after them
     out = ensure_output_dir(Path(out), kind="pipeline run")
     capture_dir = out / "capture"
     render_capture(f"builtin:{obj}", capture_dir,
-                   RenderConfig(views=views, width=size, height=size, seed=seed), overwrite=True)
-    cfg = _config(preset="quick", steps=steps, seed=seed, holdout_every=8)
-    summary = run_pipeline(capture_dir, out, cfg, name=obj)
+                   RenderConfig(views=views, width=size, height=size, seed=cfg.seed), overwrite=True)
+    summary = run_pipeline(capture_dir, out, cfg)
     _print_summary(summary)
     if summary.get("check") == "fail":
         raise typer.Exit(1)
@@ -101,29 +130,38 @@ def demo(
 def export(
     fit_dir: Path = typer.Argument(..., help="fit folder written by `structuregs fit`"),
     out: Path = typer.Option(..., "--out", "-o", help="asset folder to write"),
-    capture: Optional[Path] = typer.Option(None, help="capture the fit came from (default: the "
+    capture: Path | None = typer.Option(None, help="capture the fit came from (default: the "
                                                        "path recorded in the fit)"),
-    name: str = typer.Option("object", help="asset name written into URDF/MJCF"),
-    pivot_at: str = typer.Option("box", help="joint origin: box or min_norm"),
-    limit_pad_fraction: float = typer.Option(0.0, help="widen joint ranges by this fraction"),
-    density: float = typer.Option(500.0, help="kg/m^3"),
-    max_hulls: Optional[int] = typer.Option(
-        None, help="most convex hulls per link, CoACD (default: the preset's)"),
-    preset: str = typer.Option("quick", help="mesh and CoACD settings: quick (CPU) or paper"),
-    mesh_image_size: Optional[int] = typer.Option(
-        None, help="longest side of the depth renders for TSDF fusion (default: the preset's)"),
-    face_budget: Optional[int] = typer.Option(
-        None, help="triangles per visual mesh (default: the preset's)"),
-    device: str = typer.Option("auto", help="auto, cpu or cuda (depth renders)"),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    name: str | None = typer.Option(None, help="export.name: asset name in URDF/MJCF "
+                                       "(default: object)"),
+    pivot_at: str | None = typer.Option(None, help="joints.pivot_at: box (default) or min_norm"),
+    limit_pad_fraction: float | None = typer.Option(
+        None, help="joints.pad_fraction: widen joint ranges by this fraction (default 0)"),
+    density: float | None = typer.Option(None, help="export.density: kg/m^3 (default 500)"),
+    max_hulls: int | None = typer.Option(
+        None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"),
+    preset: str | None = typer.Option(None, help="mesh and CoACD settings: quick (default) "
+                                         "or paper"),
+    mesh_image_size: int | None = typer.Option(
+        None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"),
+    face_budget: int | None = typer.Option(
+        None, help="mesh.face_budget: triangles per visual mesh"),
+    device: str | None = typer.Option(None, help="auto (default), cpu or cuda (depth renders)"),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
-    from structuregs.capture.io import read_capture
-    from structuregs.model.io import load_fit
-    from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
     import tempfile
 
+    from structuregs.capture.io import read_capture
     from structuregs.io_utils import check_replaceable, check_separate
+    from structuregs.model.io import load_fit
+    from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
 
+    cfg = _resolve(preset, config, sets, pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction,
+                   density=density, max_hulls=max_hulls, mesh_image_size=mesh_image_size,
+                   face_budget=face_budget, device=device, name=name)
+    name = cfg.export.name
     check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
@@ -134,16 +172,14 @@ def export(
             f"{fit_dir}: the capture recorded in the fit ({cap_path}) is not found from "
             f"{Path.cwd()}; pass --capture CAPTURE_DIR")
     cap = read_capture(cap_path)
-    cfg = _config(pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction, density=density,
-                  max_hulls=max_hulls, preset=preset, mesh_image_size=mesh_image_size,
-                  face_budget=face_budget, device=device)
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
         joints = articulate_stage(fit, work / "articulate", cfg)
         meshes = mesh_stage(fit, cap, work / "mesh", cfg)
         export_stage(fit, joints, meshes, Path(out), cfg, name,
-                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]}},
+                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]},
+                                  "config.json": cfg.to_dict()},
                      inputs=[fit_dir, cap_path])
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:
@@ -177,6 +213,58 @@ def view(
     mujoco.viewer.launch(model)
 
 
-from structuregs.eval.cli import eval_cmd  # noqa: E402  (light: typer only)
+config_app = typer.Typer(
+    help="The settings tree: print it resolved (a start for a --config file) or list its keys.",
+    no_args_is_help=True)
+
+
+@config_app.command("show")
+def config_show(
+    preset: str | None = typer.Option(None, help="preset to start from: quick (default) or paper"),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    run_dir: Path | None = typer.Option(
+        None, "--run", help="start from a run folder's config.toml (what `run --from` reuses)"),
+    fmt: str = typer.Option("toml", "--format", help="toml or json"),
+) -> None:
+    """Print every setting, resolved as `run` would (preset < --config < --set)."""
+    import json
+
+    from structuregs.config import CONFIG_FILE, ConfigError, read_run_config, to_toml
+
+    if fmt not in ("toml", "json"):
+        raise ConfigError(f"--format {fmt!r}: choose toml or json")
+    base = None
+    if run_dir is not None:
+        if not (Path(run_dir) / CONFIG_FILE).is_file():
+            raise ConfigError(f"--run {run_dir}: no {CONFIG_FILE} inside (not a run folder, or "
+                              "written before settings were saved)")
+        base = read_run_config(Path(run_dir) / CONFIG_FILE)
+    cfg = _resolve(preset, config, sets, base=base)
+    typer.echo(json.dumps(cfg.to_dict(), indent=2) if fmt == "json" else to_toml(cfg), nl=fmt == "json")
+
+
+@config_app.command("keys")
+def config_keys(
+    section: str | None = typer.Argument(None, help="only the keys under this section, e.g. "
+                                            "train.lr or mesh"),
+    preset: str | None = typer.Option(None, help="preset whose values are shown"),
+) -> None:
+    """List every key of the tree with its type and the preset's value."""
+    from structuregs.config import SHORTCUTS, ConfigError, describe_keys
+
+    rows = [r for r in describe_keys(_resolve(preset, [], []))
+            if section is None or r[0] == section or r[0].startswith(section + ".")]
+    if not rows:
+        raise ConfigError(f"no setting under {section!r}; sections: preset-wide keys, sfm, init, "
+                          "train, joints, mesh, collision, export, check")
+    flags = {v: k for k, v in SHORTCUTS.items()}
+    width = max(len(r[0]) for r in rows)
+    for key, kind, value in rows:
+        flag = f"  (--{flags[key].replace('_', '-')})" if key in flags else ""
+        typer.echo(f"{key:<{width}}  {kind:<24} {value!r}{flag}")
+
+
+from structuregs.eval.cli import eval_cmd
 
 COMMANDS = {"export": export, "run": run, "demo": demo, "eval": eval_cmd, "view": view}

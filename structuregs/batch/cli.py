@@ -73,7 +73,10 @@ def check(
     skip: list[str] | None = typer.Option(  # noqa: B008
         None, "--skip", help="group or rule to leave out (repeatable), as in check"),
     duration: float | None = typer.Option(
-        None, "--duration", help="seconds of the MuJoCo stability run (default: the check's 3.0)"),
+        None, "--check-duration", help="seconds of the MuJoCo stability run (default: the "
+        "check's 3.0)"),
+    old_duration: float | None = typer.Option(
+        None, "--duration", hidden=True, help="deprecated name of --check-duration"),
     seed: int | None = typer.Option(None, "--seed", help="seed of the checks' random draws"),
     tolerance: list[str] | None = typer.Option(  # noqa: B008
         None, "--tolerance", help="NAME=VALUE, as in check (repeatable)"),
@@ -82,6 +85,10 @@ def check(
     """Check every URDF/MJCF asset under a folder (or listed in a manifest), each against its own
     expected-limits spec when it has one. Exit 0 all pass, 1 a check failed, 2 an asset could
     not be loaded or a task failed."""
+    if old_duration is not None:
+        typer.secho("warning: --duration is deprecated; use --check-duration", err=True,
+                    fg=typer.colors.YELLOW)
+        duration = old_duration
     defaults: dict = {}
     if skip:
         defaults["skip"] = [s.strip() for item in skip for s in item.split(",") if s.strip()]

@@ -91,9 +91,10 @@ def option_names(kind: str) -> set[str]:
         from sim_checks.config import CheckConfig
 
         return {f.name for f in fields(CheckConfig)} | set(_CHECK_EXTRA)
-    from structuregs.pipeline import PipelineConfig
+    from structuregs.config import SHORTCUTS, all_keys
 
-    return ({f.name for f in fields(PipelineConfig)} - {"progress"}) | {"name"}
+    # run-wide settings, any key of the tree (train.steps) and the flags' short names (steps)
+    return (set(all_keys()) - {"progress"}) | set(SHORTCUTS)
 
 
 def task_id(rel: Path | str) -> str:

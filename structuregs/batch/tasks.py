@@ -190,12 +190,9 @@ def _thumbnail(model: Path, dst: Path) -> bool:
 
 
 def pipeline_config(options: dict[str, Any]):
-    from structuregs.pipeline import PipelineConfig
+    from structuregs.config import from_options
 
-    opts = {k: v for k, v in options.items() if k != "name"}
-    if "skip_checks" in opts:
-        opts["skip_checks"] = tuple(opts["skip_checks"])
-    return PipelineConfig(**opts, progress=False)
+    return from_options(**{k: v for k, v in options.items() if k != "name"}, progress=False)
 
 
 def _run_task(task: Task, out: Path) -> dict[str, Any]:

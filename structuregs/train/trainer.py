@@ -56,17 +56,18 @@ def partial_dir(out: Path | str) -> Path:
     return out.parent / f"{out.name}.partial"
 
 
-def initial_boxes(capture: Capture, cfg: TrainConfig,
-                  save_to: Path | None = None) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
+def initial_boxes(capture: Capture, cfg: TrainConfig, save_to: Path | None = None,
+                  init=None) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
     OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
     motions measured on the point clouds ({part: T1}, only where accepted).
     ``save_to``: also write them, with the init's diagnostics, as an init file there (the format
     of ``structuregs init``, reusable with ``fit --init``).
+    ``init``: the ``InitConfig`` (default: its defaults); ``cfg.num_parts`` always applies.
     Raises FitError when ``cfg.num_parts`` exceeds the clusters found."""
     from structuregs.model.init import InitConfig, initialize_parts
 
-    res = initialize_parts(capture, InitConfig(num_parts=cfg.num_parts))
+    res = initialize_parts(capture, replace(init or InitConfig(), num_parts=cfg.num_parts))
     boxes = list(res.boxes)
     if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
         raise FitError(
@@ -448,13 +449,14 @@ def resolve_resume_config(cfg: TrainConfig, saved: TrainConfig, steps: int | Non
 
 
 def _train(capture: Capture, cfg: TrainConfig, device: torch.device, work: Path | None,
-           ckpt: dict | None, boxes, motions, progress: bool) -> tuple[Trainer, int, float]:
+           ckpt: dict | None, boxes, motions, progress: bool, init=None) -> tuple[Trainer, int, float]:
     """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
     state and the start time."""
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state, init_motions = initial_boxes(capture, cfg, work / INIT if work is not None else None)
+        boxes, init_state, init_motions = initial_boxes(capture, cfg, work / INIT if work is not None else None,
+                                                        init)
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
         if motions is None and ref == init_state:
             motions = init_motions
@@ -486,12 +488,14 @@ def fit_capture(
     overwrite: bool = False,
     inputs: Sequence[Path | str] = (),
     progress: bool = False,
+    init=None,
 ) -> FitResult:
     """Fit StructureGS parts to a two-state capture and return the FitResult (world, state 0).
 
     boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
     motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
     init); those parts skip the render-based motion search. Default: the init's, when it ran.
+    init: the ``InitConfig`` of that initialization (default: its defaults).
     out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints. It may
     replace only a fit folder structuregs wrote (``overwrite``), never the capture or a folder
     holding it (``structuregs.io_utils``); ``inputs``: other files the fit reads (an init file).
@@ -541,7 +545,7 @@ def fit_capture(
                 remove_output_dir(work)
         ensure_output_dir(work, kind="fit work folder")
     try:
-        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress)
+        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress, init)
     except BaseException:
         # a work folder without a checkpoint holds nothing worth resuming
         if work is not None and not (work / CHECKPOINT).is_file():

@@ -35,7 +35,7 @@ from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.eval.metrics import sample_surface
 from structuregs.model.io import load_fit, save_fit
-from structuregs.pipeline import PipelineConfig, run_pipeline
+from structuregs.pipeline import from_options, run_pipeline
 
 REPO = Path(__file__).resolve().parents[2]
 MICROWAVE = REPO.parent / "shared" / "assets" / "partnet" / "gensim2_microwave_7304" / "mobility.urdf"
@@ -53,8 +53,8 @@ COMPLETE_TOL_FRAC = 0.025
 # Gaussians, so it is the Gaussians' splatted depth at the opening plus that rule).
 ACCURATE_TOL_FRAC = {"drawer": 0.07, "laptop": 0.025, "microwave": 0.07}
 FK_TOL = 1e-6
-CFG = PipelineConfig(device="cpu", mesh_image_size=SIZE, face_budget=2000, max_hulls=4,
-                     check_duration=0.5, progress=False)
+CFG = from_options(device="cpu", mesh_image_size=SIZE, face_budget=2000, max_hulls=4,
+                   check_duration=0.5, progress=False)
 TIMINGS: dict[str, float] = {}
 
 
@@ -359,7 +359,7 @@ def test_from_eval_with_held_out_views_scores_nvs(tmp_path_factory):
     ref = get_run("laptop", tmp_path_factory)
     out = tmp_path_factory.mktemp("nvs") / "out"
     shutil.copytree(ref.out, out)
-    cfg = PipelineConfig(device="cpu", holdout_every=4, progress=False)
+    cfg = from_options(device="cpu", holdout_every=4, progress=False)
     run_pipeline(ref.capture_dir, out, cfg, from_stage="eval", name="laptop")
     preds = sorted((out / "nvs").glob("*_pred.png"))
     assert len(preds) == 2 * (VIEWS // 4)
@@ -433,20 +433,20 @@ def test_stage_settings_follow_the_preset(tmp_path_factory):
     from structuregs.mesh import mesh_preset
     from structuregs.pipeline import collision_config, mesh_config
 
-    q = PipelineConfig(device="cpu")
+    q = from_options(device="cpu")
     assert mesh_config(q).voxel_fraction == mesh_preset("quick").voxel_fraction
     assert mesh_config(q).max_image_size == mesh_preset("quick").max_image_size
     assert collision_config(q) == PRESETS["quick"]
-    p = PipelineConfig(preset="paper", device="cpu", mesh_image_size=200, face_budget=1234,
-                       max_hulls=3)
+    p = from_options(preset="paper", device="cpu", mesh_image_size=200, face_budget=1234,
+                     max_hulls=3)
     assert mesh_config(p).max_image_size == 200 and mesh_config(p).face_budget == 1234
     assert mesh_config(p).voxel_fraction == mesh_preset("paper").voxel_fraction
     assert collision_config(p).max_convex_hull == 3
-    assert collision_config(p).resolution == PRESETS["default"].resolution
+    assert collision_config(p).resolution == PRESETS["paper"].resolution
     ref = get_run("laptop", tmp_path_factory)
     resolved = json.loads((ref.out / "pipeline.json").read_text())["resolved"]
     assert resolved["mesh"]["max_image_size"] == SIZE
-    assert resolved["collision"]["max_convex_hull"] == CFG.max_hulls
+    assert resolved["collision"]["max_convex_hull"] == CFG.collision.max_convex_hull
     used = json.loads((ref.out / "mesh" / "meshes.json").read_text())["config"]
     assert used == resolved["mesh"]
 

@@ -19,7 +19,7 @@ from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import MissingDependencyError, StructureGSError
 from structuregs.io_utils import atomic_output_dir, ensure_output_dir
-from structuregs.pipeline import PipelineConfig, run_pipeline
+from structuregs.pipeline import PipelineConfig, from_options, run_pipeline
 from structuregs.train.config import QUICK, Schedule
 from structuregs.train.trainer import fit_capture
 
@@ -54,13 +54,14 @@ def test_run_from_a_stage_drops_the_stale_later_stages(fitted_run, monkeypatch, 
         raise StructureGSError("mesh stage failed")
 
     monkeypatch.setattr(pipeline, "mesh_stage", mesh_fails)
-    cfg = PipelineConfig(device="cpu", progress=False, pivot_at="box")
+    cfg = from_options(device="cpu", progress=False, pivot_at="box")
     with pytest.raises(StructureGSError, match="mesh stage failed"):
         run_pipeline(cap_dir, out, cfg, from_stage="articulate")
     said = capsys.readouterr().out
     assert "removed the previous run's mesh/, asset/, check/, nvs/, eval.json, report.html, pipeline.json" in said
     # what is left is one consistent run: the fit and the joints made from it, nothing older
-    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == ["articulate", "fit"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "articulate", "config.toml", "fit"]
     assert (out / "articulate" / "joints.json").is_file()
 
 

@@ -31,10 +31,10 @@ def _error_lines(res) -> list[str]:
 def test_bad_duration_is_a_bad_option(good_template, tmp_path, value):
     runner, app = _cli()
     out = tmp_path / "r.json"
-    res = runner.invoke(app, ["check", str(good_template), "--duration", value, "--json", str(out)])
+    res = runner.invoke(app, ["check", str(good_template), "--check-duration", value, "--json", str(out)])
     assert res.exit_code == 2, res.output
     lines = _error_lines(res)
-    assert len(lines) == 1 and lines[0].startswith("error: --duration"), lines
+    assert len(lines) == 1 and lines[0].startswith("error: --check-duration"), lines
     assert not out.exists()  # nothing ran, nothing written
     with pytest.raises(CheckOptionError):
         CheckConfig(duration=float(value))
