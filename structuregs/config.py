@@ -419,12 +419,14 @@ def shortcut_values(options: Mapping[str, Any]) -> dict[str, Any]:
 def resolve_config(preset: str | None = None, files: Sequence[Path | str] = (),
                    sets: Sequence[str] = (), flags: Mapping[str, Any] | None = None,
                    base: PipelineConfig | None = None,
-                   defaults: Mapping[str, Any] | None = None) -> PipelineConfig:
+                   defaults: Mapping[str, Any] | None = None,
+                   rescale_steps: bool = True) -> PipelineConfig:
     """The run's config: ``base`` (a run folder's saved config) or the named preset, then a
     command's own ``defaults`` (shortcut names), each config file in order, then ``flags``
     (shortcut names, ``None`` = not given), then ``--set`` items; later values win. A changed
     ``train.steps`` rescales the preset's schedule and densification steps (``with_steps``)
-    before any other ``train`` key is applied."""
+    before any other ``train`` key is applied, unless ``rescale_steps`` is False (a resumed
+    fit, which keeps its schedule and only changes its length)."""
     layers: dict[str, Any] = shortcut_values(defaults or {}) if base is None else {}
     for f in files:
         layers.update(load_config_file(f))
@@ -436,7 +438,9 @@ def resolve_config(preset: str | None = None, files: Sequence[Path | str] = (),
                           "preset; a rerun keeps it (start a new run folder for another preset)")
     cfg = base if base is not None else preset_config(name or "quick")
     steps = layers.pop("train.steps", None)
-    if steps is not None and steps != cfg.train.steps:
+    if steps is not None and steps != cfg.train.steps and not rescale_steps:
+        layers["train.steps"] = steps
+    elif steps is not None and steps != cfg.train.steps:
         try:
             cfg = replace(cfg, train=with_steps(cfg.train, steps))
         except StructureGSError as e:

@@ -331,10 +331,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     a stage it reuses. ``name``: the asset name (default ``cfg.export.name``)."""
     from structuregs.capture.io import read_capture
     from structuregs.config import read_run_config, stale_changes, write_run_config
-
-    cfg = cfg or PipelineConfig()
     from structuregs.model.io import load_fit
 
+    cfg = cfg or PipelineConfig()
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
     from structuregs.sfm import is_photo_folder

@@ -21,11 +21,11 @@ SET_OPTION = typer.Option(
 
 
 def _resolve(preset: str | None, config: list[Path], sets: list[str], base=None,
-             defaults: dict | None = None, **flags):
+             defaults: dict | None = None, rescale_steps: bool = True, **flags):
     from structuregs.config import resolve_config
 
     return resolve_config(preset, files=config, sets=sets, flags=flags, base=base,
-                          defaults=defaults)
+                          defaults=defaults, rescale_steps=rescale_steps)
 
 
 def _print_summary(summary: dict) -> None:
@@ -84,8 +84,9 @@ def run(
 
     saved = Path(out) / CONFIG_FILE
     base = read_run_config(saved) if (from_stage != "fit" or resume) and saved.is_file() else None
-    cfg = _resolve(preset, config, sets, base=base, steps=steps, num_parts=num_parts, seed=seed,
-                   device=device, holdout_every=holdout_every, name=name,
+    cfg = _resolve(preset, config, sets, base=base, rescale_steps=not resume, steps=steps,
+                   num_parts=num_parts, seed=seed, device=device, holdout_every=holdout_every,
+                   name=name,
                    check_duration=check_duration, mesh_image_size=mesh_image_size,
                    face_budget=face_budget, max_hulls=max_hulls, marker=marker,
                    object_height=object_height)
