@@ -323,12 +323,14 @@ def _cuda(device: str) -> bool:
 
 
 def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig | None = None,
-                 from_stage: str = "fit", resume: bool = False, name: str | None = None) -> dict:
+                 from_stage: str = "fit", resume: bool = False, name: str | None = None,
+                 changed_upstream: str = "warn") -> dict:
     """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status).
 
-    ``cfg`` is written to ``OUT/config.toml`` before the first stage. A rerun (``from_stage``
-    after fit, or ``resume``) refuses settings that differ from that file's and would change
-    a stage it reuses. ``name``: the asset name (default ``cfg.export.name``)."""
+    ``cfg`` is written to ``OUT/config.toml`` before the first stage. On a rerun (``from_stage``
+    after fit, or ``resume``), settings that differ from that file's and would change a stage
+    the rerun reuses are reported: ``changed_upstream`` "warn" prints them, "error" (the CLI)
+    refuses the run. ``name``: the asset name (default ``cfg.export.name``)."""
     from structuregs.capture.io import read_capture
     from structuregs.config import read_run_config, stale_changes, write_run_config
     from structuregs.model.io import load_fit
@@ -359,10 +361,13 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     if (first > 0 or resume) and saved_path.is_file():
         stale = stale_changes(read_run_config(saved_path), cfg, from_stage, STAGES, resume)
         if stale:
-            how = "--resume keeps the fit's settings" if resume else f"--from {from_stage} reuses the earlier stages' outputs"
-            raise StructureGSError(
-                f"{saved_path}: {how}, made with other settings ({'; '.join(stale)}); rerun from "
-                "the stage they change, or leave them as the file has them")
+            how = ("--resume keeps the fit's settings" if resume
+                   else f"--from {from_stage} reuses the earlier stages' outputs")
+            msg = f"{saved_path}: {how}, made with other settings ({'; '.join(stale)})"
+            if changed_upstream == "error":
+                raise StructureGSError(f"{msg}; rerun from the stage they change, or leave them "
+                                       "as the file has them")
+            print(f"[structuregs] warning: {msg}", flush=True)
     _adopt_run_folder(out)
     ensure_output_dir(out, kind="pipeline run")
     write_run_config(saved_path, cfg)

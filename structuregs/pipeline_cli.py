@@ -90,7 +90,8 @@ def run(
                    check_duration=check_duration, mesh_image_size=mesh_image_size,
                    face_budget=face_budget, max_hulls=max_hulls, marker=marker,
                    object_height=object_height)
-    summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume)
+    summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume,
+                           changed_upstream="error")
     _print_summary(summary)
     if summary.get("check") == "fail":
         raise typer.Exit(1)

@@ -180,7 +180,7 @@ def test_part_meshes_watertight_and_close_to_gt(run):
         mesh = trimesh.load(run.out / "mesh" / rec["file"], force="mesh", process=True)
         gt = trimesh.load(p.mesh, force="mesh", process=True)
         assert mesh.is_watertight and rec["watertight"], f"{p.name}: not watertight"
-        assert len(mesh.faces) <= CFG.face_budget * 1.1
+        assert len(mesh.faces) <= CFG.mesh.face_budget * 1.1
         diag = float(np.linalg.norm(gt.extents))
         acc, comp = surface_distance(mesh, gt)
         report[p.name] = (round(acc * 1000, 1), round(comp * 1000, 1), round(diag, 3))
@@ -293,8 +293,8 @@ def test_cli_run_from_articulate_matches_api(tmp_path_factory):
     shutil.copytree(ref.out / "fit", out / "fit")
     cmd = [sys.executable, "-m", "structuregs.cli", "run", str(ref.capture_dir), "--out", str(out),
            "--from", "articulate", "--device", "cpu", "--name", "laptop",
-           "--mesh-image-size", str(SIZE), "--face-budget", str(CFG.face_budget),
-           "--max-hulls", str(CFG.max_hulls), "--check-duration", str(CFG.check_duration)]
+           "--mesh-image-size", str(SIZE), "--face-budget", str(CFG.mesh.face_budget),
+           "--max-hulls", str(CFG.collision.max_convex_hull), "--check-duration", str(CFG.check.duration)]
     p = subprocess.run(cmd, check=False, capture_output=True, text=True, env=_env_headless(),
                        timeout=600)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-3000:]
@@ -384,7 +384,7 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
     res = CliRunner().invoke(app, [
         "export", str(ref.out / "fit"), "--out", str(asset), "--name", "laptop",
         "--device", "cpu", "--mesh-image-size", str(SIZE), "--face-budget",
-        str(CFG.face_budget), "--max-hulls", str(CFG.max_hulls)])
+        str(CFG.mesh.face_budget), "--max-hulls", str(CFG.collision.max_convex_hull)])
     assert res.exit_code == 0, (res.output, res.exception)
     assert "1 joints" in res.output
     for f in ("model.urdf", "model.xml", "scene.xml", "expected_limits.json", "joints.json"):

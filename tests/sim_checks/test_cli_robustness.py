@@ -158,3 +158,14 @@ def test_long_chain_scales_and_reports_progress(tmp_path):
         ("pass", ""), ("warn", "all@lower"), ("warn", "all@upper")
     }
     assert ("chain.urdf", "mujoco.reachability") in seen and ("chain.urdf", "static.tree") in seen
+
+
+def test_old_duration_flag_still_works_with_a_warning(good_template, tmp_path):
+    """`check --duration` is the deprecated name of --check-duration (the name `run` uses)."""
+    runner, app = _cli()
+    out = tmp_path / "r.json"
+    res = runner.invoke(app, ["check", str(good_template), "--duration", "0.25", "--skip",
+                              "pybullet", "--json", str(out), "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert "--duration is deprecated; use --check-duration" in res.output
+    assert json.loads(out.read_text())["config"]["duration"] == 0.25
