@@ -72,6 +72,9 @@ def test_run_settings_reach_the_stages_and_the_run_folder(capture_dir, tmp_path,
     q1 = j["amount"]
     assert j["upper"] - j["lower"] == pytest.approx(abs(q1) * 1.5, rel=1e-6)  # padded by 0.25 |q1|
 
+    code, shown, _ = run_main("config", "show", "--run", out, "--format", "json")
+    assert code == 0 and json.loads(shown)["train"]["steps"] == 3  # what a rerun starts from
+
     # a rerun starts from OUT/config.toml: a new pad changes the joints, the fit settings stay
     code, _, err = run_main("run", capture_dir, "--out", out, "--from", "articulate",
                             "--set", "joints.pad_fraction=0")

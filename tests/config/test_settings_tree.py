@@ -166,3 +166,16 @@ def test_reruns_refuse_settings_of_stages_they_reuse():
     assert stale_changes(saved, new, "fit", STAGES, resume=True) == ["train.lr.means: 0.016 -> 0.5"]
     with pytest.raises(ConfigError, match="made with the 'quick' preset"):
         resolve_config("paper", base=saved)
+
+
+def test_batch_options_take_short_names_and_tree_keys(tmp_path):
+    from structuregs.batch.inputs import BatchInputError, normalize_options
+    from structuregs.batch.tasks import pipeline_config
+
+    opts = normalize_options({"steps": 40, "train.lr.means": 0.03, "--check-duration": 0.5,
+                              "skip_checks": "pybullet", "name": "cab"}, "run", "m.yaml", tmp_path)
+    cfg = pipeline_config(opts)
+    assert cfg.train.steps == 40 and cfg.train.lr.means == 0.03 and cfg.check.duration == 0.5
+    assert cfg.check.skip == ("pybullet",) and not cfg.progress
+    with pytest.raises(BatchInputError, match="unknown option 'train.stepz' for batch run"):
+        normalize_options({"train.stepz": 1}, "run", "m.yaml", tmp_path)
