@@ -9,15 +9,13 @@ import typer
 
 from structuregs.errors import StructureGSError
 
-SETTINGS_HELP = ("Settings come from the preset, then --config files, then the flags and "
-                 "--set (later wins); see `structuregs config show` and docs/configuration.md.")
-
-CONFIG_OPTION = typer.Option(
-    [], "--config", help="TOML (or JSON) file of settings whose tables mirror the tree "
-    "([train], [mesh] ...); repeatable, later files win over earlier ones")
-SET_OPTION = typer.Option(
-    [], "--set", help="KEY=VALUE for any setting, e.g. train.steps=2000 or mesh.voxel_fraction=0.01 "
-    "(repeatable; wins over --config and the preset)")
+CONFIG_OPTION = typer.Option(  # noqa: B008
+    [], "--config", metavar="FILE", help="TOML (or JSON) file of settings, one table per section "
+    "of the tree (train, train.lr, mesh ...); repeatable, a later file wins over an earlier one")
+SET_OPTION = typer.Option(  # noqa: B008
+    [], "--set", metavar="KEY=VALUE", help="any setting, e.g. train.steps=2000 or "
+    "mesh.voxel_fraction=0.01 (repeatable; wins over --config and the preset; "
+    "`structuregs config keys` lists them)")
 
 
 def _resolve(preset: str | None, config: list[Path], sets: list[str], base=None,
