@@ -18,6 +18,15 @@ SET_OPTION = typer.Option(  # noqa: B008
     "`structuregs config keys` lists them)")
 
 
+# options `run` and `export` share (shortcuts for keys of the settings tree)
+NAME_OPTION = typer.Option(None, help="export.name: asset name in URDF/MJCF (default: object)")
+MESH_IMAGE_SIZE_OPTION = typer.Option(
+    None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion")
+FACE_BUDGET_OPTION = typer.Option(None, help="mesh.face_budget: triangles per visual mesh")
+MAX_HULLS_OPTION = typer.Option(
+    None, help="collision.max_convex_hull: most convex hulls per link (CoACD)")
+
+
 def _resolve(preset: str | None, config: list[Path], sets: list[str], base=None,
              defaults: dict | None = None, rescale_steps: bool = True, **flags):
     from structuregs.config import resolve_config
@@ -58,16 +67,12 @@ def run(
     resume: bool = typer.Option(False, help="resume training from OUT/fit.partial"),
     holdout_every: int | None = typer.Option(
         None, help="hold out every k-th view for PSNR/SSIM (default 0: none)"),
-    name: str | None = typer.Option(None, help="export.name: asset name in URDF/MJCF "
-                                       "(default: object)"),
+    name: str | None = NAME_OPTION,
     check_duration: float | None = typer.Option(
         None, help="check.duration: seconds of the MuJoCo stability check (default 2)"),
-    mesh_image_size: int | None = typer.Option(
-        None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"),
-    face_budget: int | None = typer.Option(
-        None, help="mesh.face_budget: triangles per visual mesh"),
-    max_hulls: int | None = typer.Option(
-        None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"),
+    mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
+    face_budget: int | None = FACE_BUDGET_OPTION,
+    max_hulls: int | None = MAX_HULLS_OPTION,
     marker: str | None = typer.Option(
         None, help="sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"),
     object_height: float | None = typer.Option(
@@ -134,20 +139,16 @@ def export(
                                                        "path recorded in the fit)"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    name: str | None = typer.Option(None, help="export.name: asset name in URDF/MJCF "
-                                       "(default: object)"),
+    name: str | None = NAME_OPTION,
     pivot_at: str | None = typer.Option(None, help="joints.pivot_at: box (default) or min_norm"),
     limit_pad_fraction: float | None = typer.Option(
         None, help="joints.pad_fraction: widen joint ranges by this fraction (default 0)"),
     density: float | None = typer.Option(None, help="export.density: kg/m^3 (default 500)"),
-    max_hulls: int | None = typer.Option(
-        None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"),
+    max_hulls: int | None = MAX_HULLS_OPTION,
     preset: str | None = typer.Option(None, help="mesh and CoACD settings: quick (default) "
                                          "or paper"),
-    mesh_image_size: int | None = typer.Option(
-        None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"),
-    face_budget: int | None = typer.Option(
-        None, help="mesh.face_budget: triangles per visual mesh"),
+    mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
+    face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = typer.Option(None, help="auto (default), cpu or cuda (depth renders)"),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""

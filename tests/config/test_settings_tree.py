@@ -4,10 +4,10 @@ line, errors that name the key, and the TOML written into run folders read back 
 from __future__ import annotations
 
 import json
-import tomllib
 from dataclasses import replace
 
 import pytest
+import tomllib
 
 from exporters.collision import PRESETS as COLLISION_PRESETS
 from structuregs.config import (
@@ -118,22 +118,20 @@ def test_steps_rescale_the_schedule_before_explicit_schedule_keys():
         resolve_config(sets=["train.steps=0"])
 
 
-def test_file_errors_name_the_file_and_key(tmp_path):
+@pytest.mark.parametrize("text, message", [
+    ("[mesh]\nvoxel_fraction = 'fine'\n", r"bad.toml: mesh.voxel_fraction = 'fine': expected float"),
+    ("[mesh]\nvoxel = 0.004\n",
+     r"bad.toml: unknown setting 'mesh.voxel'; valid keys of section \[mesh\]: voxel_fraction"),
+    ("train = 3\n", r"bad.toml: train is a section: write it as a table \[train\]"),
+    ("[mesh\n", r"config file .*bad.toml cannot be read"),
+    (None, r"config file .*bad.toml not found"),
+])
+def test_file_errors_name_the_file_and_key(tmp_path, text, message):
     bad = tmp_path / "bad.toml"
-    bad.write_text("[mesh]\nvoxel_fraction = 'fine'\n")
-    with pytest.raises(ConfigError, match=r"bad.toml: mesh.voxel_fraction = 'fine': expected float"):
+    if text is not None:
+        bad.write_text(text)
+    with pytest.raises(ConfigError, match=message):
         load_config_file(bad)
-    bad.write_text("[mesh]\nvoxel = 0.004\n")
-    with pytest.raises(ConfigError, match=r"bad.toml: unknown setting 'mesh.voxel'; valid keys of section \[mesh\]: voxel_fraction"):
-        load_config_file(bad)
-    bad.write_text("train = 3\n")
-    with pytest.raises(ConfigError, match=r"bad.toml: train is a section: write it as a table \[train\]"):
-        load_config_file(bad)
-    bad.write_text("[mesh\n")
-    with pytest.raises(ConfigError, match=r"config file .*bad.toml cannot be read"):
-        load_config_file(bad)
-    with pytest.raises(ConfigError, match="config file .*missing.toml not found"):
-        load_config_file(tmp_path / "missing.toml")
 
 
 @pytest.mark.parametrize("name", list(PRESETS))
