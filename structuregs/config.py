@@ -72,7 +72,7 @@ class PipelineConfig:
     """the complete preset the other values start from: quick (CPU, minutes) or paper (GPU)"""
     seed: int = 0
     """seeds the fit, the photo SfM and the sim check's random actuation"""
-    device: str = "auto"
+    device: Literal["auto", "cpu", "cuda"] = "auto"
     """auto (CUDA when available), cpu or cuda: the fit and the mesh stage's depth renders"""
     num_parts: int | None = None
     """total parts including the base (none: from the initialization's clusters)"""
@@ -88,6 +88,21 @@ class PipelineConfig:
     collision: CollisionConfig = field(default_factory=lambda: COLLISION_PRESETS["quick"])
     export: BuildConfig = field(default_factory=BuildConfig)
     check: CheckConfig = field(default_factory=lambda: CheckConfig(duration=2.0, strict=True))
+
+    def __post_init__(self) -> None:
+        # the leaves that repeat a run-wide setting follow it (OWNED), however the tree is built
+        owned = {
+            "sfm": {"seed": self.seed, "progress": self.progress},
+            "init": {"num_parts": self.num_parts},
+            "train": {"preset": self.preset, "seed": self.seed, "device": self.device,
+                      "num_parts": self.num_parts},
+            "export": {"collision": self.collision},
+            "check": {"seed": self.seed},
+        }
+        for section, values in owned.items():
+            leaf = getattr(self, section)
+            if any(getattr(leaf, k) != v for k, v in values.items()):
+                object.__setattr__(self, section, replace(leaf, **values))
 
     def to_dict(self) -> dict:
         """The settable tree as plain data (owned fields left out; ``None`` kept)."""
@@ -386,18 +401,6 @@ def _assign(cfg: Any, path: str, changes: dict[str, Any]) -> Any:
         raise ConfigError(f"[{path or 'top level'}] {e}") from None
 
 
-def _fill_owned(cfg: PipelineConfig) -> PipelineConfig:
-    return replace(
-        cfg,
-        sfm=replace(cfg.sfm, seed=cfg.seed, progress=cfg.progress),
-        init=replace(cfg.init, num_parts=cfg.num_parts),
-        train=replace(cfg.train, preset=cfg.preset, seed=cfg.seed, device=cfg.device,
-                      num_parts=cfg.num_parts),
-        export=replace(cfg.export, collision=cfg.collision),
-        check=replace(cfg.check, seed=cfg.seed),
-    )
-
-
 def preset_config(name: str) -> PipelineConfig:
     if name not in PRESETS:
         raise ConfigError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
@@ -445,7 +448,7 @@ def resolve_config(preset: str | None = None, files: Sequence[Path | str] = (),
             cfg = replace(cfg, train=with_steps(cfg.train, steps))
         except StructureGSError as e:
             raise ConfigError(f"train.steps = {steps}: {e}") from None
-    return _fill_owned(_assign(cfg, "", layers))
+    return _assign(cfg, "", layers)
 
 
 def from_options(**options: Any) -> PipelineConfig:
@@ -460,7 +463,7 @@ def config_from_dict(data: Mapping[str, Any], where: str) -> PipelineConfig:
     flat = flatten(data, where)
     cfg = preset_config(flat.pop("preset", "quick"))
     # the saved steps are the final ones: no rescaling of the saved schedule
-    return _fill_owned(_assign(cfg, "", flat))
+    return _assign(cfg, "", flat)
 
 
 def read_run_config(path: Path | str) -> PipelineConfig:

@@ -177,3 +177,12 @@ def test_batch_options_take_short_names_and_tree_keys(tmp_path):
     assert cfg.check.skip == ("pybullet",) and not cfg.progress
     with pytest.raises(BatchInputError, match="unknown option 'train.stepz' for batch run"):
         normalize_options({"train.stepz": 1}, "run", "m.yaml", tmp_path)
+
+
+def test_a_tree_built_directly_keeps_its_leaves_in_step():
+    cfg = PipelineConfig(seed=7, device="cpu", num_parts=3)
+    assert (cfg.train.seed, cfg.check.seed, cfg.sfm.seed) == (7, 7, 7)
+    assert cfg.train.device == "cpu" and cfg.train.num_parts == cfg.init.num_parts == 3
+    assert replace(cfg, seed=8).train.seed == 8
+    with pytest.raises(ConfigError, match=r"device = 'gpu': expected 'auto' \| 'cpu' \| 'cuda'"):
+        resolve_config(sets=["device=gpu"])
