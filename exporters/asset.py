@@ -26,6 +26,7 @@ import numpy as np
 import trimesh
 
 from structuregs.errors import ExportError
+from structuregs.geometry import project_to_rotation
 
 JOINT_TYPES = ("revolute", "prismatic", "fixed", "continuous")
 
@@ -306,9 +307,8 @@ def _validate_joint(joint: Joint) -> None:
         raise ExportError(
             f"{where}: origin last row must be [0, 0, 0, 1], got {origin[3].tolist()}"
         )
-    U, _, Vt = np.linalg.svd(R)
     origin = origin.copy()
-    origin[:3, :3] = U @ Vt
+    origin[:3, :3] = project_to_rotation(R)
     joint.origin = origin
     axis = _finite(joint.axis, f"{where} axis", (3,))
     norm = float(np.linalg.norm(axis))

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from structuregs.geometry import axis_angle_matrix, pose
+
 # Pieces smaller than this fraction of the link's hull volume are dropped (slivers).
 MIN_PIECE_FRACTION = 1e-4
 # When one piece of a carved hull keeps this fraction of its volume, only that piece is kept.
@@ -144,12 +146,8 @@ def _hinge_motion(origin_world: np.ndarray, axis_local: np.ndarray, q: float) ->
     """World transform turning the child subtree by q about the joint's axis line."""
     R0, p = origin_world[:3, :3], origin_world[:3, 3]
     a = R0 @ (axis_local / np.linalg.norm(axis_local))
-    T = np.eye(4)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    R = np.eye(3) + np.sin(q) * K + (1 - np.cos(q)) * K @ K
-    T[:3, :3] = R
-    T[:3, 3] = p - R @ p
-    return T
+    R = axis_angle_matrix(a, q)
+    return pose(R, p - R @ p)
 
 
 def _slide_box(points: np.ndarray, axis: np.ndarray, lower: float, upper: float) -> Box:

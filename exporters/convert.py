@@ -31,7 +31,7 @@ from exporters.asset import (
 )
 from exporters.clearance import carve_clearance
 from exporters.collision import CollisionConfig, CollisionReport, decompose_links
-from structuregs.transforms import pose, quat_to_matrix
+from structuregs.geometry import pose, quat_to_matrix
 from exporters.inertia import mass_properties
 from structuregs.errors import AssetError, ExportError, MissingDependencyError
 

@@ -15,7 +15,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from exporters.asset import ArticulatedAsset
-from structuregs.transforms import matrix_to_quat
+from structuregs.geometry import matrix_to_quat
 from exporters.inertia import fmt, fmt_vec, writable_inertia
 from exporters.meshfiles import MESH_DIR, LinkFiles
 

@@ -20,6 +20,7 @@ import numpy as np
 from sim_checks.config import CheckConfig
 from sim_checks.model_info import ModelInfo
 from sim_checks.report import FAIL, PASS, SKIP, CheckResult
+from structuregs.geometry import quat_to_matrix, quat_xyzw_to_wxyz
 
 RULES = (
     "pybullet.load",
@@ -353,7 +354,7 @@ def _judge_joints(info: ModelInfo, jd: dict, tol) -> list[CheckResult]:
             if np.all(np.isfinite(a)) and n > 0:
                 # getJointInfo gives the axis in the child's inertial frame, which PyBullet turns to
                 # the principal axes of a non-diagonal inertia: rotate it back into the link frame
-                R = _quat_xyzw_to_mat(*pj.get("inertial_orn", [0.0, 0.0, 0.0, 1.0]))
+                R = quat_to_matrix(quat_xyzw_to_wxyz(pj.get("inertial_orn", [0.0, 0.0, 0.0, 1.0])))
                 pb_axis = R @ np.asarray(pj["axis"], float)
                 ang = math.degrees(
                     math.acos(
@@ -484,22 +485,11 @@ def fk_from_worker(data: dict) -> list[dict[str, np.ndarray]] | None:
         d = {}
         for ln, (pos, q) in f.items():
             T = np.eye(4)
-            x, y, z, w = q
-            T[:3, :3] = _quat_xyzw_to_mat(x, y, z, w)
+            T[:3, :3] = quat_to_matrix(quat_xyzw_to_wxyz(q))
             T[:3, 3] = pos
             d[ln] = T
         out.append(d)
     return out
-
-
-def _quat_xyzw_to_mat(x, y, z, w) -> np.ndarray:
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
 
 
 def run_pybullet(info: ModelInfo, cfg: CheckConfig, fk_samples: list[dict[str, float]]):

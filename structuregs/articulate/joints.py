@@ -29,6 +29,7 @@ from typing import Any, Literal
 import numpy as np
 
 from structuregs.errors import FitError
+from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 
@@ -206,39 +207,6 @@ class JointEstimate:
 
 
 # ----------------------------------------------------------------------------- maths
-
-
-def project_to_rotation(R: np.ndarray) -> np.ndarray:
-    """Closest rotation matrix (Frobenius) to a 3x3 matrix: SVD with det fixed to +1."""
-    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=np.float64))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0])
-    return U @ D @ Vt
-
-
-def rotation_axis_angle(R: np.ndarray) -> tuple[np.ndarray, float]:
-    """Axis (unit [3]) and angle in [0, pi] of a rotation matrix, accurate near 0 and pi.
-
-    Uses the quaternion of R (Shepperd's method via scipy), whose vector part keeps full
-    precision near pi where (R - R^T) / 2 sin(theta) does not. At theta = 0 the axis is +z.
-    """
-    from scipy.spatial.transform import Rotation
-
-    rotvec = Rotation.from_matrix(project_to_rotation(R)).as_rotvec()
-    theta = float(np.linalg.norm(rotvec))
-    if theta < 1e-12:
-        return np.array([0.0, 0.0, 1.0]), 0.0
-    axis = rotvec / theta
-    if theta > math.pi:  # scipy keeps |rotvec| <= pi; guard rounding
-        theta, axis = 2 * math.pi - theta, -axis
-    return axis, theta
-
-
-def axis_angle_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rodrigues: rotation by ``angle`` (rad) about unit ``axis`` [3]."""
-    k = np.asarray(axis, dtype=np.float64)
-    k = k / np.linalg.norm(k)
-    Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * Kx + (1 - math.cos(angle)) * (Kx @ Kx)
 
 
 def joint_motion(jtype: str, axis: np.ndarray, pivot: np.ndarray, amount: float) -> RigidMotion:

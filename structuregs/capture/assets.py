@@ -34,7 +34,7 @@ import numpy as np
 from structuregs.capture.room import SCENE_PREFIX
 from structuregs.errors import AssetError
 from structuregs.io_utils import atomic_output_dir
-from structuregs.transforms import matrix_to_quat, rpy_to_matrix
+from structuregs.geometry import matrix_to_quat, rpy_to_matrix
 
 CONVERTER_VERSION = 8  # bump when the URDF -> MJCF conversion changes (invalidates the cache)
 DEFAULT_HINGE_RANGE = (0.0, np.pi / 2)  # used for hinges without limits (continuous)

@@ -55,7 +55,7 @@ import numpy as np
 
 from structuregs.capture.types import STATE_NAMES, Camera, Capture, StateCapture, View
 from structuregs.errors import CaptureError
-from structuregs.transforms import quat_to_matrix
+from structuregs.geometry import quat_to_matrix, rotation_between
 
 log = logging.getLogger(__name__)
 
@@ -278,17 +278,6 @@ def camera_matrix(model: str, params: np.ndarray, where: str) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
-def rotation_to_z(u: np.ndarray) -> np.ndarray:
-    """The smallest rotation [3, 3] taking the direction u to +z."""
-    u = np.asarray(u, dtype=np.float64) / np.linalg.norm(u)
-    z = np.array([0.0, 0.0, 1.0])
-    v, c = np.cross(u, z), float(u @ z)
-    if c < -1 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])  # half turn about x
-    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + V + V @ V / (1 + c)
-
-
 def auto_up(viewmats: list[np.ndarray]) -> tuple[Optional[np.ndarray], Optional[str]]:
     """The world's up direction from cameras held upright -> (unit [3] or None, method).
 
@@ -455,7 +444,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     elif up_v is not None:
         up_colmap = np.asarray(up_v, dtype=np.float64) / np.linalg.norm(up_v)
     if up_colmap is not None:
-        Rw = rotation_to_z(up_colmap)
+        Rw = rotation_between(up_colmap, [0.0, 0.0, 1.0])
     center = np.zeros(3)
     center_source = "none"
     if rec_v:

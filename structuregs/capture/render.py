@@ -23,7 +23,7 @@ import numpy as np
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
 from structuregs.io_utils import atomic_output_dir, write_json
-from structuregs.transforms import look_at  # noqa: F401  (re-exported)
+from structuregs.geometry import look_at  # noqa: F401  (re-exported)
 
 PARIS_WIDTH = 800
 PARIS_FOCAL = 1111.1  # pixels at 800 px: PARIS's Blender camera (fov ~39.6 deg)

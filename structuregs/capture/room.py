@@ -29,7 +29,7 @@ import numpy as np
 
 from structuregs.capture.types import Camera
 from structuregs.errors import CaptureError
-from structuregs.transforms import look_at
+from structuregs.geometry import look_at
 
 SCENE_PREFIX = "structuregs_scene_"  # names of the room's geoms (never part of the object)
 MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side

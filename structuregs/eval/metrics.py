@@ -15,6 +15,8 @@ from typing import Literal
 
 import numpy as np
 
+from structuregs.geometry import axis_angle_matrix, geodesic_angle
+
 ChamferMode = Literal["paris", "l1"]
 # Two axis directions closer than this (|d1 x d2| for unit vectors, i.e. ~1e-4 deg) are
 # treated as parallel; the skew-line formula divides by |d1 x d2| and loses all precision there.
@@ -58,9 +60,7 @@ def line_distance(o1: np.ndarray, d1: np.ndarray, o2: np.ndarray, d2: np.ndarray
 
 def rotation_matrix(axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues rotation matrix about ``axis`` by ``angle`` radians."""
-    k = _unit(axis, "axis")
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
+    return axis_angle_matrix(_unit(axis, "axis"), angle)
 
 
 def geodesic_error_deg(pred_R: np.ndarray, gt_R: np.ndarray) -> float:
@@ -69,12 +69,7 @@ def geodesic_error_deg(pred_R: np.ndarray, gt_R: np.ndarray) -> float:
     PARIS: ``rad2deg(acos(clip((tr(pred_R gt_R^T) - 1) / 2, -1, 1)))``; computed here through the
     rotation vector, which is the same number without acos's loss of precision near 0.
     """
-    from scipy.spatial.transform import Rotation
-
-    D = np.asarray(pred_R, dtype=np.float64) @ np.asarray(gt_R, dtype=np.float64).T
-    U, _, Vt = np.linalg.svd(D)
-    D = U @ np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt)) or 1.0]) @ Vt
-    return math.degrees(float(np.linalg.norm(Rotation.from_matrix(D).as_rotvec())))
+    return math.degrees(geodesic_angle(pred_R, gt_R))
 
 
 def revolute_motion_error_deg(pred_axis, pred_angle: float, gt_axis, gt_angle: float) -> float:

@@ -9,7 +9,7 @@ import numpy as np
 
 from structuregs.capture.types import Camera
 from structuregs.model.types import RigidMotion
-from structuregs.transforms import look_at
+from structuregs.geometry import look_at
 
 
 look_at_viewmat = look_at  # kept name for callers of structuregs.mesh

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from structuregs.errors import FitError
+from structuregs.geometry import project_to_rotation
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import OrientedBox, RigidMotion
 
@@ -78,8 +79,7 @@ def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
 def _rotation(path: Path, name: str, what: str, R: np.ndarray) -> np.ndarray:
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0:
         raise FitError(f"{path}: part {name!r} {what} is not a proper rotation matrix")
-    U, _, Vt = np.linalg.svd(R)
-    return U @ Vt
+    return project_to_rotation(R)
 
 
 def load_init(path: Path | str) -> InitFile:

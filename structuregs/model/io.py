@@ -16,7 +16,7 @@ import numpy as np
 
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import read_json, write_json
-from structuregs.model.rotations import quat_to_rotmat_np, rotmat_to_quat_np
+from structuregs.geometry import matrix_to_quat, quat_to_matrix
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians, RigidMotion
 
 PARTS_FILE = "parts.json"
@@ -32,14 +32,14 @@ def _covars_to_scale_rot(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     det = np.linalg.det(evecs)
     evecs[det < 0, :, 2] *= -1  # make the eigenvector frame a proper rotation
     log_scales = 0.5 * np.log(np.maximum(evals, _MIN_VAR))
-    quats = rotmat_to_quat_np(evecs) if len(evecs) else np.zeros((0, 4))
+    quats = matrix_to_quat(evecs) if len(evecs) else np.zeros((0, 4))
     return log_scales, quats
 
 
 def _scale_rot_to_covars(log_scales: np.ndarray, quats: np.ndarray) -> np.ndarray:
     if len(quats) == 0:
         return np.zeros((0, 3, 3))
-    R = quat_to_rotmat_np(quats)
+    R = quat_to_matrix(quats)
     L = R * np.exp(log_scales)[:, None, :]
     return L @ np.swapaxes(L, -1, -2)
 

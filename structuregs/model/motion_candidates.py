@@ -8,12 +8,7 @@ import math
 
 import torch
 
-
-def _axis_angle(axis: torch.Tensor, angle: float) -> torch.Tensor:  # [3] -> [3, 3]
-    a = axis / axis.norm()
-    K = torch.zeros(3, 3, dtype=a.dtype)
-    K[0, 1], K[0, 2], K[1, 0], K[1, 2], K[2, 0], K[2, 1] = -a[2], a[1], a[2], -a[0], -a[1], a[0]
-    return torch.eye(3, dtype=a.dtype) + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)
+from structuregs.model.rotations import axis_angle_matrix as _axis_angle
 
 
 def candidate_motions(center: torch.Tensor, rotation: torch.Tensor, half: torch.Tensor,

@@ -28,7 +28,8 @@ import numpy as np
 import torch
 
 from structuregs.errors import FitError
-from structuregs.model.rotations import proper_rotation_np, quat_to_rotmat, rotmat_to_quat_np
+from structuregs.geometry import matrix_to_quat, project_to_rotation
+from structuregs.model.rotations import quat_to_rotmat
 from structuregs.model.types import (
     FitResult,
     FittedPart,
@@ -142,9 +143,9 @@ class PartModel:
         }
         log_s, quat, trans = [], [], []
         for b in boxes:
-            R = proper_rotation_np(b.rotation)
+            R = project_to_rotation(b.rotation)
             log_s.append(np.log(np.maximum(np.asarray(b.half_extents, float), min_half_extent)))
-            quat.append(rotmat_to_quat_np(R))
+            quat.append(matrix_to_quat(R))
             trans.append(np.asarray(b.center, float))
         structure = {
             "box_log_scale": torch.tensor(np.array(log_s), dtype=torch.float32),
@@ -201,7 +202,7 @@ class PartModel:
         if not 1 <= k < self.num_parts:
             raise ValueError(f"part {k} is not a movable part (1..{self.num_parts - 1})")
         st = self.structure
-        q = rotmat_to_quat_np(proper_rotation_np(np.asarray(R, float)))
+        q = matrix_to_quat(project_to_rotation(np.asarray(R, float)))
         st["motion_quat"][k - 1] = torch.as_tensor(q, dtype=st["motion_quat"].dtype, device=st["motion_quat"].device)
         st["motion_trans"][k - 1] = torch.as_tensor(np.asarray(t, float), dtype=st["motion_trans"].dtype,
                                                     device=st["motion_trans"].device)

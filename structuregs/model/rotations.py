@@ -1,8 +1,11 @@
-"""Small rotation helpers (quaternions are wxyz), torch and numpy versions."""
+"""Rotations in torch for the differentiable code (quaternions wxyz), the twin of
+:mod:`structuregs.geometry` (numpy, scipy). Same conventions: wxyz quaternions (Hamilton),
+matrices acting on column vectors, radians."""
 
 from __future__ import annotations
 
-import numpy as np
+import math
+
 import torch
 
 
@@ -20,38 +23,19 @@ def quat_to_rotmat(q: torch.Tensor) -> torch.Tensor:
     ).reshape(q.shape[:-1] + (3, 3))
 
 
-def rotmat_to_quat_np(R: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] -> unit quaternions [..., 4] (wxyz, w >= 0)."""
-    R = np.asarray(R, dtype=np.float64)
-    flat = R.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for i, m in enumerate(flat):
-        tr = np.trace(m)
-        if tr > 0:
-            S = np.sqrt(tr + 1.0) * 2
-            q = [0.25 * S, (m[2, 1] - m[1, 2]) / S, (m[0, 2] - m[2, 0]) / S, (m[1, 0] - m[0, 1]) / S]
-        elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-            S = np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-            q = [(m[2, 1] - m[1, 2]) / S, 0.25 * S, (m[0, 1] + m[1, 0]) / S, (m[0, 2] + m[2, 0]) / S]
-        elif m[1, 1] > m[2, 2]:
-            S = np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-            q = [(m[0, 2] - m[2, 0]) / S, (m[0, 1] + m[1, 0]) / S, 0.25 * S, (m[1, 2] + m[2, 1]) / S]
-        else:
-            S = np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-            q = [(m[1, 0] - m[0, 1]) / S, (m[0, 2] + m[2, 0]) / S, (m[1, 2] + m[2, 1]) / S, 0.25 * S]
-        q = np.asarray(q)
-        q /= np.linalg.norm(q)
-        out[i] = q if q[0] >= 0 else -q
-    return out.reshape(R.shape[:-2] + (4,))
+def rotmat_to_quat(R: torch.Tensor) -> torch.Tensor:
+    """Rotation matrices [..., 3, 3] -> unit quaternions [..., 4] (wxyz, w >= 0), in R's dtype
+    and device. Not differentiated through (it goes through :func:`structuregs.geometry.matrix_to_quat`)."""
+    from structuregs.geometry import matrix_to_quat
+
+    q = matrix_to_quat(R.detach().cpu().double().numpy())
+    return torch.as_tensor(q, dtype=R.dtype, device=R.device)
 
 
-def quat_to_rotmat_np(q: np.ndarray) -> np.ndarray:
-    """Quaternions [..., 4] (wxyz) -> rotation matrices [..., 3, 3] (float64)."""
-    return quat_to_rotmat(torch.as_tensor(np.asarray(q, dtype=np.float64))).numpy()
-
-
-def proper_rotation_np(R: np.ndarray) -> np.ndarray:
-    """Nearest proper rotation to a 3x3 matrix (fixes reflections and drift)."""
-    U, _, Vt = np.linalg.svd(np.asarray(R, dtype=np.float64))
-    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
-    return U @ D @ Vt
+def axis_angle_matrix(axis: torch.Tensor, angle: float) -> torch.Tensor:  # [3] -> [3, 3]
+    """Rodrigues: rotation by ``angle`` (rad) about ``axis`` [3] (normalized here), in axis's dtype."""
+    a = axis / axis.norm()
+    K = torch.zeros(3, 3, dtype=a.dtype, device=a.device)
+    K[0, 1], K[0, 2], K[1, 0], K[1, 2], K[2, 0], K[2, 1] = -a[2], a[1], a[2], -a[0], -a[1], a[0]
+    eye = torch.eye(3, dtype=a.dtype, device=a.device)
+    return eye + math.sin(angle) * K + (1 - math.cos(angle)) * (K @ K)

@@ -16,29 +16,10 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from structuregs.model.rotations import quat_to_rotmat
+
 ALPHA_THRESHOLD = 1.0 / 255.0  # alphas below this are skipped (gsplat's ALPHA_THRESHOLD)
 MAX_EXTEND = 3.33  # radius in standard deviations of the blurred 2D covariance (gsplat)
-
-
-def quat_to_rotmat(quats: Tensor) -> Tensor:
-    """Rotation matrices of quaternions (wxyz, normalized here). [..., 4] -> [..., 3, 3]"""
-    q = torch.nn.functional.normalize(quats, p=2, dim=-1)
-    w, x, y, z = q.unbind(-1)
-    rot = torch.stack(
-        [
-            1 - 2 * (y * y + z * z),
-            2 * (x * y - w * z),
-            2 * (x * z + w * y),
-            2 * (x * y + w * z),
-            1 - 2 * (x * x + z * z),
-            2 * (y * z - w * x),
-            2 * (x * z - w * y),
-            2 * (y * z + w * x),
-            1 - 2 * (x * x + y * y),
-        ],
-        dim=-1,
-    )
-    return rot.reshape(q.shape[:-1] + (3, 3))
 
 
 def quat_scale_to_covar(

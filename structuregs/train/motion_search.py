@@ -34,12 +34,7 @@ import torch
 
 from structuregs.model.motion_candidates import candidate_motions
 from structuregs.model.parts import PartModel
-
-
-def _rotmat_to_quat(R: torch.Tensor) -> torch.Tensor:
-    from structuregs.model.rotations import rotmat_to_quat_np
-
-    return torch.tensor(rotmat_to_quat_np(R.numpy()), dtype=torch.float32)
+from structuregs.model.rotations import rotmat_to_quat
 
 
 def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
@@ -113,7 +108,7 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
                 cands = [(start, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), -1)]
                 every = candidate_motions(c, R0, h)
                 for n, (R, t) in budget_candidates(every, max_candidates):
-                    st["motion_quat"][k - 1] = _rotmat_to_quat(R).to(st["motion_quat"].device)
+                    st["motion_quat"][k - 1] = rotmat_to_quat(R).float().to(st["motion_quat"].device)
                     st["motion_trans"][k - 1] = t.float().to(st["motion_trans"].device)
                     cands.append((float(loss_fn()), st["motion_quat"][k - 1].clone(),
                                   st["motion_trans"][k - 1].clone(), n))

@@ -12,6 +12,7 @@ import trimesh
 from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
 from exporters.writer import write_asset
 from structuregs.errors import ExportError
+from structuregs.geometry import axis_angle_matrix
 
 from _export_helpers import TEST_COLLISION, colored_box
 
@@ -66,11 +67,6 @@ def built():
 def written(built, tmp_path_factory):
     out = tmp_path_factory.mktemp("rt") / "asset"
     return built, write_asset(built, out)
-
-
-def _rodrigues(axis, angle):
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def test_builder_frames(built):
@@ -170,7 +166,7 @@ def test_mujoco_round_trip_and_kinematics(written, fname):
     corner_world0 = np.array([0.32, 0.2, 0.8])
     corner_local = corner_world0 - DOOR_PIVOT
     got = data.xmat[bid].reshape(3, 3) @ corner_local + data.xpos[bid]
-    want = _rodrigues(np.array([0, 0, 1.0]), 0.7) @ (corner_world0 - DOOR_PIVOT) + DOOR_PIVOT
+    want = axis_angle_matrix(np.array([0, 0, 1.0]), 0.7) @ (corner_world0 - DOOR_PIVOT) + DOOR_PIVOT
     np.testing.assert_allclose(got, want, atol=1e-9)
     for _ in range(200):
         mujoco.mj_step(model, data)

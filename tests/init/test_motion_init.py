@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from structuregs.geometry import axis_angle_matrix
 from structuregs.model.init import fit_box
 from structuregs.model.motion_init import estimate_motions
 
@@ -24,11 +25,6 @@ def _box_surface(rng, n, lo, hi, skip_face=None):
             p[:, axis] = (lo, hi)[side][axis]
             pts.append(p)
     return np.concatenate(pts)
-
-
-def _rot_z(angle):
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
 
 
 def _scene(motion, rng):
@@ -56,7 +52,7 @@ def _line_distance(p, a, q, b):
 def test_door_angle_and_hinge_are_recovered(angle_deg):
     rng = np.random.default_rng(0)
     hinge = np.array([0.0, 0.0, 0.0])
-    R = _rot_z(-math.radians(angle_deg))  # swings outward (towards -y)
+    R = axis_angle_matrix([0.0, 0.0, 1.0], -math.radians(angle_deg))  # swings outward (towards -y)
     clouds, labels, boxes = _scene(lambda p: (p - hinge) @ R.T + hinge, rng)
     motions, report = estimate_motions(clouds, labels, boxes, moving_state=1, spacing=0.02)
     assert report[0]["accepted"], report
@@ -129,7 +125,7 @@ def test_motion_into_seen_empty_space_is_refused():
     """The door's closing motion is right by the points, but the other state's views saw empty
     space where it would put the door: refused (and ranked after any consistent motion)."""
     rng = np.random.default_rng(0)
-    R = _rot_z(-math.radians(40.0))
+    R = axis_angle_matrix([0.0, 0.0, 1.0], -math.radians(40.0))
     clouds, labels, boxes = _scene(lambda p: p @ R.T, rng)
     free_none = estimate_motions(clouds, labels, boxes, 1, spacing=0.02, free_space=lambda p: np.zeros(len(p), bool))
     assert free_none[1][0]["accepted"] and free_none[1][0]["free"] == 0.0

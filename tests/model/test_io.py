@@ -4,7 +4,7 @@ import torch
 
 from structuregs.model.io import load_fit, read_gaussians_ply, save_fit
 from structuregs.model.parts import PartModel
-from structuregs.model.rotations import rotmat_to_quat_np
+from structuregs.geometry import matrix_to_quat
 from structuregs.model.types import OrientedBox
 
 
@@ -21,7 +21,7 @@ def model():
         m.gaussians["shN"].normal_(0, 0.1, generator=g)
         m.gaussians["scales"].add_(torch.randn(50, 3, generator=g) * 0.3)
         m.gaussians["opacities"].normal_(0, 2, generator=g)
-        m.structure["motion_quat"][:] = torch.tensor(rotmat_to_quat_np(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])))
+        m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])))
         m.structure["motion_trans"][:] = torch.tensor([0.3, -0.1, 0.0])
     return m
 

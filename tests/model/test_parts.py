@@ -1,17 +1,11 @@
-import math
-
 import numpy as np
 import torch
 
 from structuregs.model.parts import PartModel
-from structuregs.model.rotations import quat_to_rotmat, rotmat_to_quat_np
+from structuregs.geometry import axis_angle_matrix as _rot
+from structuregs.geometry import matrix_to_quat
+from structuregs.model.rotations import quat_to_rotmat
 from structuregs.model.types import OrientedBox
-
-
-def _rot(axis, angle):
-    axis = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
 
 
 def _boxes():
@@ -24,7 +18,7 @@ def _boxes():
 def test_world_transform_follows_the_corrected_formula():
     m = PartModel.from_boxes(_boxes(), 7, sh_degree=1, generator=torch.Generator().manual_seed(0))
     with torch.no_grad():
-        m.structure["motion_quat"][:] = torch.tensor(rotmat_to_quat_np(_rot([0, 0, 1], 0.4)))
+        m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(_rot([0, 0, 1], 0.4)))
         m.structure["motion_trans"][:] = torch.tensor([0.1, -0.2, 0.05])
     s, R0, t0 = (x.detach().double() for x in m.box_transform())
     mu = torch.tanh(m.gaussians["means"]).detach().double()
@@ -70,7 +64,7 @@ def test_gradients_reach_T0_and_T1_through_a_render():
     m = PartModel.from_boxes(_boxes(), 60, sh_degree=0, generator=torch.Generator().manual_seed(1),
                              init_opacity=0.5)
     with torch.no_grad():
-        m.structure["motion_quat"][:] = torch.tensor(rotmat_to_quat_np(_rot([0, 1, 1], 0.2)))
+        m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(_rot([0, 1, 1], 0.2)))
         m.structure["motion_trans"][:] = torch.tensor([0.02, 0.01, -0.03])
         m.gaussians["sh0"].normal_(0, 1, generator=torch.Generator().manual_seed(2))
     f = 40.0
@@ -130,7 +124,7 @@ def test_export_from_a_model_trained_with_state1_as_reference():
     Rs = _rot([0.2, 0.1, 1.0], 0.7)
     ts = np.array([0.05, -0.1, 0.2])
     with torch.no_grad():  # the trained motion maps the capture's state 1 to its state 0
-        m.structure["motion_quat"][:] = torch.tensor(rotmat_to_quat_np(Rs))
+        m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(Rs))
         m.structure["motion_trans"][:] = torch.tensor(ts)
     fit = m.to_fit_result(reference_state=1)
     x1 = m.world(0)[0].detach().double().numpy()  # capture state 1
