@@ -21,6 +21,8 @@ ChamferMode = Literal["paris", "l1"]
 # Two axis directions closer than this (|d1 x d2| for unit vectors, i.e. ~1e-4 deg) are
 # treated as parallel; the skew-line formula divides by |d1 x d2| and loses all precision there.
 PARALLEL_EPS = 2e-6
+# SSIM's Gaussian window reaches this many sigmas (11 taps at sigma 1.5; scikit-image's default).
+SSIM_TRUNCATE = 3.5
 
 
 def _unit(v: np.ndarray, what: str) -> np.ndarray:
@@ -180,29 +182,22 @@ def ssim(
 ) -> float:
     """Mean SSIM (Wang et al. 2004), Gaussian window sigma 1.5 (11 taps), data range 1.
 
-    Per channel, reflect padding, population statistics, mean over the image without the
-    5-pixel border, then over channels: equals ``skimage.metrics.structural_similarity(...,
-    gaussian_weights=True, sigma=1.5, use_sample_covariance=False, data_range=1)``.
+    scikit-image's ``structural_similarity`` with ``gaussian_weights=True``,
+    ``use_sample_covariance=False`` (population statistics, as in the paper and PARIS): per
+    channel, reflect padding, mean over the image without the window's 5-pixel border, then
+    over channels.
     """
-    from scipy.ndimage import gaussian_filter
+    from skimage.metrics import structural_similarity
 
     p, g = _as_float_image(pred, "predicted image"), _as_float_image(gt, "ground-truth image")
     if p.shape != g.shape:
         raise ValueError(f"image shapes differ: predicted {p.shape}, ground truth {g.shape}")
-    truncate = 3.5
-    pad = int(truncate * sigma + 0.5)
+    pad = int(SSIM_TRUNCATE * sigma + 0.5)
     if min(p.shape[:2]) <= 2 * pad:
         raise ValueError(f"images of {p.shape[:2]} are too small for SSIM (need > {2 * pad} px)")
-    c1, c2 = k1**2, k2**2
-    vals = []
-    for c in range(p.shape[2]):
-        x, y = p[..., c], g[..., c]
-
-        def f(z):
-            return gaussian_filter(z, sigma=sigma, truncate=truncate, mode="reflect")
-
-        mx, my = f(x), f(y)
-        vx, vy, vxy = f(x * x) - mx * mx, f(y * y) - my * my, f(x * y) - mx * my
-        s = ((2 * mx * my + c1) * (2 * vxy + c2)) / ((mx * mx + my * my + c1) * (vx + vy + c2))
-        vals.append(float(s[pad:-pad, pad:-pad].mean()))
-    return float(np.mean(vals))
+    return float(
+        structural_similarity(
+            p, g, data_range=1.0, channel_axis=-1, gaussian_weights=True, sigma=sigma,
+            truncate=SSIM_TRUNCATE, use_sample_covariance=False, K1=k1, K2=k2,
+        )
+    )

@@ -88,9 +88,7 @@ def test_sample_surface_rejects_empty():
         M.sample_surface(trimesh.Trimesh(np.zeros((0, 3)), np.zeros((0, 3), int)), 10)
 
 
-def test_psnr_ssim_known_values_and_skimage():
-    from skimage.metrics import structural_similarity
-
+def test_psnr_ssim_known_values():
     rng = np.random.default_rng(0)
     gt = rng.random((32, 40, 3))
     assert M.psnr(gt, gt) == pytest.approx(100.0)
@@ -100,16 +98,26 @@ def test_psnr_ssim_known_values_and_skimage():
     assert M.psnr(noisy, gt) == pytest.approx(-10 * math.log10(mse))
     # uint8 input is scaled to [0, 1]
     assert M.psnr((gt * 255).astype(np.uint8), (gt * 255).astype(np.uint8)) == pytest.approx(100.0)
-    blurred = 0.5 * gt + 0.5 * gt.mean()
-    ref = structural_similarity(
-        blurred,
-        gt,
-        gaussian_weights=True,
-        sigma=1.5,
-        use_sample_covariance=False,
-        data_range=1.0,
-        channel_axis=-1,
-    )
-    assert M.ssim(blurred, gt) == pytest.approx(ref, abs=1e-9)
     with pytest.raises(ValueError, match="shapes differ"):
         M.psnr(gt, gt[:10])
+
+
+def test_ssim_closed_form_on_flat_images_and_ordering_of_degradations():
+    # Two flat images a, b: no variance, so SSIM = (2ab + C1) / (a^2 + b^2 + C1), C1 = (0.01 * 1)^2
+    # with data range 1 (a wrong range or constant would move it).
+    a, b, c1 = 0.6, 0.3, 0.01**2
+    flat = np.full((24, 24, 3), a), np.full((24, 24, 3), b)
+    assert M.ssim(*flat) == pytest.approx((2 * a * b + c1) / (a * a + b * b + c1), abs=1e-12)
+    rng = np.random.default_rng(1)
+    yy, xx = np.mgrid[0:48, 0:48] / 48.0
+    gt = np.stack([0.5 + 0.4 * np.sin(9 * xx) * np.cos(7 * yy)] * 3, axis=-1)
+    noise = rng.normal(size=gt.shape)
+    scores = [M.ssim(np.clip(gt + s * noise, 0, 1), gt) for s in (0.0, 0.02, 0.05, 0.1, 0.2)]
+    assert scores[0] == pytest.approx(1.0)
+    assert all(x > y for x, y in zip(scores, scores[1:]))  # more noise, lower SSIM
+    degraded = np.clip(gt + 0.05 * noise, 0, 1)
+    assert M.ssim(degraded, gt) == pytest.approx(M.ssim(gt, degraded), abs=1e-12)  # symmetric
+    # a change of contrast keeps the structure: it scores higher than a 3-pixel shift
+    assert M.ssim(0.5 + 0.8 * (gt - 0.5), gt) > M.ssim(np.roll(gt, 3, axis=1), gt)
+    with pytest.raises(ValueError, match="too small"):
+        M.ssim(gt[:10, :10], gt[:10, :10])
