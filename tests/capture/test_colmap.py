@@ -6,12 +6,13 @@ import shutil
 
 import numpy as np
 import pytest
-from _colmap_model import capture_to_colmap, look_at_rig, rotmat_to_qvec, similarity, write_model
+from helpers.colmap_model import capture_to_colmap, look_at_rig, similarity, write_model
 
 from structuregs.capture.colmap import read_colmap
 from structuregs.capture.io import detect_format, read_capture, write_capture
 from structuregs.capture.ply import read_points_ply, write_points_ply
 from structuregs.errors import CaptureError
+from structuregs.geometry import matrix_to_quat
 
 IDENTITY = {"up": None, "recenter": False, "scale": 1.0}
 
@@ -95,7 +96,7 @@ def test_up_auto_on_a_tilted_ring(tmp_path):
         Vc = V.copy()
         Vc[:3, :3] = V[:3, :3] @ tilt.T  # the world rotated by `tilt`
         name = f"{'start' if k % 2 else 'end'}/{k:02d}.png"
-        images[k] = (rotmat_to_qvec(Vc[:3, :3]), Vc[:3, 3], 1, name, [])
+        images[k] = (matrix_to_quat(Vc[:3, :3]), Vc[:3, 3], 1, name, [])
         _write_rgba(root / "images" / name, 16, 16)
     write_model(root / "sparse" / "0", {1: ("SIMPLE_PINHOLE", 16, 16, [20.0, 8.0, 8.0])}, images, {}, binary=False)
     cap = read_colmap(root, scale=1.0)

@@ -11,18 +11,10 @@ import numpy as np
 
 from structuregs.capture.io import save_rgba
 from structuregs.capture.types import STATE_NAMES, Capture
+from structuregs.geometry import look_at, matrix_to_quat
 from structuregs.model.visual_hull import backproject_depth
 
 MODEL_IDS = {"SIMPLE_PINHOLE": 0, "PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3, "OPENCV": 4, "FULL_OPENCV": 6}
-
-
-def rotmat_to_qvec(R: np.ndarray) -> np.ndarray:
-    """[3, 3] rotation -> unit quaternion wxyz (w >= 0)."""
-    from scipy.spatial.transform import Rotation
-
-    x, y, z, w = Rotation.from_matrix(R).as_quat()
-    q = np.array([w, x, y, z])
-    return q if q[0] >= 0 else -q
 
 
 def write_model(sparse: Path, cameras: dict, images: dict, points: dict, binary: bool) -> None:
@@ -75,13 +67,7 @@ def look_at_rig(n: int, polar_deg: float, radius: float) -> list[np.ndarray]:
     for i in range(n):
         az, pol = 2 * np.pi * i / n, np.radians(polar_deg)
         eye = radius * np.array([np.sin(pol) * np.cos(az), np.sin(pol) * np.sin(az), np.cos(pol)])
-        z = -eye / np.linalg.norm(eye)
-        x = np.cross(z, [0.0, 0.0, 1.0])
-        x /= np.linalg.norm(x)
-        V = np.eye(4)
-        V[:3, :3] = np.stack([x, np.cross(z, x), z])
-        V[:3, 3] = -V[:3, :3] @ eye
-        out.append(V)
+        out.append(look_at(eye, np.zeros(3)))
     return out
 
 
@@ -121,7 +107,7 @@ def capture_to_colmap(cap: Capture, out: Path, binary: bool = False, n_points: i
         cameras[k] = ("PINHOLE", v.width, v.height, [K[0, 0], K[1, 1], K[0, 2], K[1, 2]])
         R, t = v.camera.viewmat[:3, :3], v.camera.viewmat[:3, 3]
         Rc, tc = R @ Q.T, a * t - R @ Q.T @ b
-        images[k] = [rotmat_to_qvec(Rc), tc, k, name, []]
+        images[k] = [matrix_to_quat(Rc), tc, k, name, []]
         image_ids[(s, i)] = k
     # points: depth samples of every view, subsampled per state
     pts, cols = [], []

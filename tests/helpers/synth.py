@@ -8,22 +8,8 @@ import numpy as np
 import torch
 
 from structuregs.capture.types import Camera, Capture, GroundTruth, GTJoint, GTPart, StateCapture, View
+from structuregs.geometry import look_at
 from structuregs.model.types import OrientedBox
-
-
-def look_at(center: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """World-to-camera 4x4 (OpenCV: x right, y down, z forward) for a camera at ``center``."""
-    z = target - center
-    z = z / np.linalg.norm(z)
-    y = -np.asarray(up, float)
-    y = y - (y @ z) * z
-    y = y / np.linalg.norm(y)
-    x = np.cross(y, z)
-    R = np.stack([x, y, z], 1)  # camera-to-world rotation
-    V = np.eye(4)
-    V[:3, :3] = R.T
-    V[:3, 3] = -R.T @ center
-    return V
 
 
 def ring_cameras(n: int, radius: float, size: int, fov_deg: float = 40.0, seed: int = 0) -> list[Camera]:

@@ -6,20 +6,9 @@ from __future__ import annotations
 import numpy as np
 
 from structuregs.capture.types import Camera, Capture, StateCapture, View
+from structuregs.geometry import look_at
 from structuregs.model.types import OrientedBox
 from structuregs.model.visual_hull import convex_silhouette, pixel_rays
-
-
-def look_at(eye, target=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    V = np.eye(4)
-    V[:3, :3] = np.stack([x, np.cross(z, x), z])
-    V[:3, 3] = -V[:3, :3] @ eye
-    return V
 
 
 def sphere_cameras(n: int, target, radius: float, width: int = 64, height: int = 64,

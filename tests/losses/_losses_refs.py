@@ -12,20 +12,7 @@ import numpy as np
 import torch
 
 from structuregs.capture.types import Camera
-
-
-def look_at(eye, target=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """OpenCV world-to-camera 4x4 for a camera at ``eye`` looking at ``target``."""
-    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, up)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    V = np.eye(4)
-    V[:3, :3] = np.stack([x, y, z])
-    V[:3, 3] = -V[:3, :3] @ eye
-    return V
+from structuregs.geometry import look_at
 
 
 def orbit_cameras(n: int, radius: float = 3.0, width: int = 64, height: int = 64, fov_deg: float = 40.0,

@@ -6,16 +6,10 @@ Slow (about 5 minutes on 2 CPU cores): ``pytest -m slow tests/pipeline/test_colm
 """
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
-
-HERE = Path(__file__).parent
-sys.path.insert(0, str(HERE.parent / "capture"))
-sys.path.insert(0, str(HERE.parent / "train"))
-from _colmap_model import capture_to_colmap  # noqa: E402
-from joint_eval import joint_errors, joints_ok  # noqa: E402
+from helpers.colmap_model import capture_to_colmap
+from helpers.joint_eval import joint_errors, joints_ok
 
 
 @pytest.mark.slow

@@ -3,17 +3,14 @@ one, and a missing library fails the run before the first stage."""
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
-from _safety_helpers import run_main
-from synth import drawer_capture
+from helpers.safety import run_main
+from helpers.synth import drawer_capture
 
 from structuregs import pipeline
 from structuregs.capture.io import write_capture

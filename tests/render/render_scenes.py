@@ -6,22 +6,7 @@ import math
 
 import torch
 
-
-def look_at_viewmat(
-    eye, target=(0.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), dtype=torch.float32
-) -> torch.Tensor:
-    """World-to-camera 4x4 (OpenCV: x right, y down, z forward) of a camera at eye looking at target."""
-    eye_t = torch.tensor(eye, dtype=torch.float64)
-    fwd = torch.tensor(target, dtype=torch.float64) - eye_t
-    fwd = fwd / fwd.norm()
-    right = torch.linalg.cross(fwd, torch.tensor(up, dtype=torch.float64))
-    right = right / right.norm()
-    down = torch.linalg.cross(fwd, right)
-    rot = torch.stack([right, down, fwd])  # rows: camera axes in world
-    vm = torch.eye(4, dtype=torch.float64)
-    vm[:3, :3] = rot
-    vm[:3, 3] = -rot @ eye_t
-    return vm.to(dtype)
+from structuregs.geometry import look_at
 
 
 def intrinsics(width: int, height: int, fov_deg: float = 60.0, dtype=torch.float32) -> torch.Tensor:
@@ -48,7 +33,8 @@ def random_scene(
     vms, ks = [], []
     for c in range(n_cam):
         ang = 2 * math.pi * c / max(n_cam, 1) + 0.3
-        vms.append(look_at_viewmat((2.5 * math.cos(ang), 2.5 * math.sin(ang), 0.8), dtype=dtype))
+        eye = (2.5 * math.cos(ang), 2.5 * math.sin(ang), 0.8)
+        vms.append(torch.as_tensor(look_at(eye, (0.0, 0.0, 0.0))).to(dtype))
         ks.append(intrinsics(width, height, dtype=dtype))
     return {
         "means": means,

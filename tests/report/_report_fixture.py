@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from structuregs.capture.types import Camera, Capture, StateCapture, View
+from structuregs.geometry import look_at
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians, RigidMotion
 
 SIZE = 32
@@ -35,22 +36,9 @@ MJCF = f"""<mujoco model="tiny_door">
 """
 
 
-def look_at(eye, target=(0.0, 0.0, 0.2)) -> np.ndarray:  # [4, 4] OpenCV world-to-camera
-    eye, target = np.asarray(eye, float), np.asarray(target, float)
-    z = target - eye
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    V = np.eye(4)
-    V[:3, :3], V[:3, 3] = R, -R @ eye
-    return V
-
-
 def make_camera(eye) -> Camera:
     K = np.array([[40.0, 0, SIZE / 2], [0, 40.0, SIZE / 2], [0, 0, 1]])
-    return Camera(K=K, viewmat=look_at(eye), width=SIZE, height=SIZE)
+    return Camera(K=K, viewmat=look_at(eye, (0.0, 0.0, 0.2)), width=SIZE, height=SIZE)
 
 
 def make_capture() -> Capture:

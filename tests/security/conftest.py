@@ -3,19 +3,16 @@ two-state capture on disk."""
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
 @pytest.fixture
 def cli():
     """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...`` (see _safety_helpers.py)."""
-    from _safety_helpers import run_main
+    from helpers.safety import run_main
 
     return run_main
 
@@ -23,7 +20,7 @@ def cli():
 @pytest.fixture(scope="session")
 def capture_dir(tmp_path_factory) -> Path:
     """A tiny drawer capture (4 views per state, 20 px) written in our format."""
-    from synth import drawer_capture
+    from helpers.synth import drawer_capture
 
     from structuregs.capture.io import write_capture
 

@@ -3,15 +3,13 @@ with ``torch.load(weights_only=True)`` (tensors and plain types) and a crafted p
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
-from synth import drawer_capture
+from helpers.synth import drawer_capture
 
 from structuregs.errors import FitError
 from structuregs.train.config import QUICK, Schedule

@@ -14,7 +14,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from _safety_helpers import thesis
+from helpers.safety import thesis
 
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import (

@@ -7,15 +7,10 @@ pivot < 2 cm, travel/angle < 5 %, scale within 1 %.
 """
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
-
-HERE = Path(__file__).parent
-sys.path.insert(0, str(HERE.parent / "train"))
-from joint_eval import joint_errors, joints_ok  # noqa: E402
+from helpers.joint_eval import joint_errors, joints_ok
 
 MARKER = "DICT_4X4_50:0:0.2"
 

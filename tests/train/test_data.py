@@ -1,11 +1,8 @@
-import sys
-from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from helpers.synth import drawer_capture
 
 from structuregs.train.data import prepare_state  # noqa: E402
 

@@ -3,14 +3,12 @@
 Slow (minutes each on 2 CPU cores): run with ``pytest -m slow tests/train/test_e2e.py``.
 """
 
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from joint_eval import joint_errors, joints_ok  # noqa: E402
+from helpers.joint_eval import joint_errors, joints_ok
 
 VIEWS = 40
 SIZE = 160  # rendered size; the quick preset crops around the object and trains at 80 px

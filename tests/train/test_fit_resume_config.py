@@ -4,14 +4,11 @@ that could not recover any joint is refused up front."""
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture
+from helpers.synth import drawer_capture
 
 from structuregs.capture.io import write_capture
 from structuregs.cli import app

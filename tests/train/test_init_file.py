@@ -1,14 +1,11 @@
 """`structuregs init` writes init.json; `structuregs fit --init` starts from its boxes."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture
+from helpers.synth import drawer_capture
 
 from structuregs.errors import FitError
 from structuregs.model.init import InitConfig, initialize_parts

@@ -4,14 +4,11 @@ candidate motions, the default budgets score the whole set."""
 from __future__ import annotations
 
 import json
-import sys
 import time
-from pathlib import Path
 
 from typer.testing import CliRunner
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture
+from helpers.synth import drawer_capture
 
 from structuregs.capture.io import write_capture
 from structuregs.cli import app

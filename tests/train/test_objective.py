@@ -1,14 +1,11 @@
 """The batched step objective equals its per-state, per-part definition."""
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from helpers.synth import drawer_capture
 
 from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss  # noqa: E402
 from structuregs.model.parts import PartModel  # noqa: E402

@@ -1,15 +1,12 @@
 import csv
 import json
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
+from helpers.synth import drawer_capture
 
 from structuregs.capture.types import Capture, StateCapture, View  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
