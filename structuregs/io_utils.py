@@ -18,6 +18,12 @@ import numpy as np
 from structuregs.errors import StructureGSError
 
 
+def cache_dir() -> Path:
+    """Cache root: ``$STRUCTUREGS_CACHE`` or ``~/.cache/structuregs``."""
+    env = os.environ.get("STRUCTUREGS_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "structuregs"
+
+
 def to_jsonable(obj: Any) -> Any:
     """numpy scalars/arrays and paths -> JSON types (``json.dumps(default=...)``)."""
     if isinstance(obj, np.ndarray):

@@ -345,8 +345,7 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
 
 def materialize(name: str) -> Path:
     """Write built-in ``name`` into the cache (once) and return its model.urdf path."""
-    from structuregs.capture.assets import cache_dir
-    from structuregs.io_utils import atomic_output_dir
+    from structuregs.io_utils import atomic_output_dir, cache_dir
 
     obj = get_builtin(name)
     final = cache_dir() / "builtins" / f"{name}-v{BUILTIN_VERSION}"

@@ -383,7 +383,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     Raises CaptureError naming the file: no sparse model, an image outside ``start/``/``end/``,
     a missing image or mask, a distorted or unsupported camera model, a size mismatch.
     """
-    from structuregs.capture.io import MASK_THRESHOLD, _read_image, _read_mask
+    from structuregs.capture.images import MASK_THRESHOLD, read_image, read_mask
 
     root = Path(root)
     cfg = _load_config(root)
@@ -480,7 +480,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
             Vw[:3, :3] = V[:3, :3] @ Rw.T
             Vw[:3, 3] = s_v * (V[:3, :3] @ center + V[:3, 3])
             img_path = root / "images" / name.replace("\\", "/")
-            img = _read_image(img_path)
+            img = read_image(img_path)
             rgb_img = np.ascontiguousarray(img[..., :3])
             h, w = rgb_img.shape[:2]
             if (w, h) != (width, height):
@@ -491,7 +491,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
                 )
             mask_path = _mask_for(root, name)
             if mask_path is not None:
-                mask = _read_mask(mask_path, (h, w), img_path)
+                mask = read_mask(mask_path, (h, w), img_path)
             elif img.shape[-1] == 4:
                 mask = img[..., 3] > MASK_THRESHOLD
             else:

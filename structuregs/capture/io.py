@@ -30,6 +30,9 @@ from typing import Optional
 
 import numpy as np
 
+from structuregs.capture.images import MASK_THRESHOLD
+from structuregs.capture.images import read_image as _read_image
+from structuregs.capture.images import read_mask as _read_mask
 from structuregs.capture.ply import read_points_ply, write_points_ply
 from structuregs.capture.types import (
     STATE_NAMES,
@@ -47,7 +50,6 @@ from structuregs.io_utils import atomic_output_dir, write_json
 FORMAT_NAME = "structuregs-capture"
 FORMAT_VERSION = 1
 GT_FORMAT_NAME = "structuregs-gt"
-MASK_THRESHOLD = 127  # alpha / mask value above which a pixel is object
 POINTS_FILE = "points.ply"  # optional per-state 3D points (x y z [red green blue]), e.g. SfM points
 GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])  # flips camera y and z: OpenGL <-> OpenCV camera axes
 
@@ -121,35 +123,6 @@ def gl_c2w_to_cv_w2c(c2w_gl: np.ndarray) -> np.ndarray:  # [4, 4] -> [4, 4]
 
 def cv_w2c_to_gl_c2w(w2c_cv: np.ndarray) -> np.ndarray:  # [4, 4] -> [4, 4]
     return np.linalg.inv(np.asarray(w2c_cv, dtype=np.float64)) @ GL_TO_CV
-
-
-def _read_image(path: Path) -> np.ndarray:
-    from PIL import Image
-
-    if not path.is_file():
-        raise CaptureError(f"image not found: {path}")
-    try:
-        with Image.open(path) as im:
-            im.load()
-            if im.mode in ("RGBA", "LA", "PA") or (im.mode == "P" and "transparency" in im.info):
-                return np.asarray(im.convert("RGBA"))
-            return np.asarray(im.convert("RGB"))
-    except OSError as e:
-        raise CaptureError(f"cannot read image {path}: {e}") from e
-
-
-def _read_mask(path: Path, shape: tuple[int, int], image: Path) -> np.ndarray:
-    from PIL import Image
-
-    if not path.is_file():
-        raise CaptureError(f"mask not found: {path} (for image {image})")
-    with Image.open(path) as im:
-        m = np.asarray(im.convert("L"))
-    if m.shape != shape:
-        raise CaptureError(
-            f"mask {path} is {m.shape[1]}x{m.shape[0]} but its image {image} is {shape[1]}x{shape[0]}"
-        )
-    return m > MASK_THRESHOLD
 
 
 def _split_rgba(img: np.ndarray, path: Path, mask_path: Optional[Path]) -> tuple[np.ndarray, np.ndarray]:
