@@ -10,9 +10,9 @@ from pathlib import Path
 
 from sim_checks.config import CheckConfig
 from sim_checks.report import FAIL, SKIP, CheckReport, CheckResult
+from structuregs.asset_folder import EXPORTED_MODEL_NAMES as MODEL_NAMES
+from structuregs.asset_folder import find_model_files
 from structuregs.errors import AssetError, StructureGSError
-
-MODEL_NAMES = ("model.urdf", "model.xml")
 # rules whose failure means the simulators must not be handed the file (NaN/inf and numbers
 # that do not parse crash or silently corrupt MuJoCo and PyBullet)
 GATE_RULES = ("static.finite_numbers", "static.number_syntax")
@@ -67,16 +67,7 @@ def resolve_asset(path: Path | str) -> tuple[list[Path], Path | None]:
     if p.is_file():
         spec = p.parent / "expected_limits.json"
         return [p], spec if spec.is_file() else None
-    models = [p / n for n in MODEL_NAMES if (p / n).is_file()]
-    if not models:
-        urdfs = sorted(p.glob("*.urdf"))
-        if len(urdfs) == 1:
-            models = urdfs
-        else:
-            raise AssetError(
-                f"{p} holds no model.urdf or model.xml (found {[u.name for u in urdfs]}); "
-                "pass the model file itself"
-            )
+    models = find_model_files(p, MODEL_NAMES)
     spec = p / "expected_limits.json"
     return models, spec if spec.is_file() else None
 

@@ -155,14 +155,11 @@ def view(
     asset: Path = typer.Argument(..., help="asset folder (model.xml) or an MJCF/URDF file"),
 ) -> None:
     """Open an asset in MuJoCo's interactive viewer (joint sliders in the right panel)."""
+    from structuregs.asset_folder import VIEW_MODEL_NAMES, find_model_file
+
     path = Path(asset)
     if path.is_dir():
-        for candidate in ("scene.xml", "model.xml", "model.urdf"):
-            if (path / candidate).is_file():
-                path = path / candidate
-                break
-        else:
-            raise StructureGSError(f"{asset}: no scene.xml, model.xml or model.urdf inside")
+        path = find_model_file(path, VIEW_MODEL_NAMES)
     if not path.is_file():
         raise StructureGSError(f"{path} not found")
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):

@@ -27,13 +27,13 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from structuregs.asset_folder import EXPORTED_MODEL_NAMES as ASSET_FOLDER_MODELS
+from structuregs.asset_folder import is_mjcf
 from structuregs.errors import StructureGSError
 
 KINDS = ("check", "run")
 MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
-ASSET_FOLDER_MODELS = ("model.urdf", "model.xml")  # what `structuregs check FOLDER` reads
 SPEC_SUFFIXES = (".expect.json", ".expect.yaml", ".expect.yml")
-_MJCF_ROOT = re.compile(rb"<mujoco[\s>/]")
 _INCLUDE = re.compile(rb"<include\s[^>]*file\s*=\s*[\"']([^\"']+)[\"']")
 # check options a manifest entry may set, besides the CheckConfig fields
 _CHECK_EXTRA = ("tolerances",)
@@ -109,15 +109,6 @@ def _hidden(name: str) -> bool:
     return name.startswith(".") or name == "__pycache__"
 
 
-def _is_mjcf(path: Path) -> bool:
-    try:
-        with open(path, "rb") as f:
-            head = f.read(4096)
-    except OSError:
-        return False
-    return bool(_MJCF_ROOT.search(head))
-
-
 def _included_files(mjcf: Path) -> set[Path]:
     """Files an MJCF pulls in with <include file=...> (fragments, not models of their own).
     MuJoCo resolves them against the including model's folder."""
@@ -153,7 +144,7 @@ def find_assets(root: Path, skip: Path | None = None) -> list[tuple[str, Path]]:
                 continue
             if name.lower().endswith(".urdf"):
                 found.append((str(p.relative_to(root)), p))
-            elif name.lower().endswith(".xml") and _is_mjcf(p):
+            elif name.lower().endswith(".xml") and is_mjcf(p):
                 mjcf.append(p)
     included: set[Path] = set()
     for p in mjcf:

@@ -127,7 +127,7 @@ def test_principal_point_offset_and_cameras_file(tmp_path):
     """Cameras read from a file with cx, cy off center and fx != fy: GT vertices still land in
     the mask (this fixes the sign of MuJoCo's principal-point offset)."""
     from structuregs.capture.io import view_record
-    from structuregs.capture.render import look_at
+    from structuregs.geometry import look_at
     from structuregs.capture.types import Camera
 
     K = np.array([[70.0, 0, 30.0], [0, 60.0, 18.0], [0, 0, 1]])
@@ -184,7 +184,7 @@ def test_cli_render_and_errors(tmp_path):
 def test_obj_loader_keeps_uvs_of_mixed_files(tmp_path):
     """A material whose faces have vt next to one whose faces do not (as in PartNet); quads
     and negative indices."""
-    from structuregs.capture.assets import load_obj_groups
+    from structuregs.capture.obj_files import load_obj_groups
 
     p = tmp_path / "mixed.obj"
     p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
@@ -209,7 +209,7 @@ def test_partnet_cabinet_keeps_all_textures(partnet_dir):
 def test_paris_camera_file_drives_the_renderer(tmp_path):
     """--cameras with a PARIS camera_train.json: Blender c2w poses, image size 2 cx x 2 cy."""
     from structuregs.capture.io import cv_w2c_to_gl_c2w
-    from structuregs.capture.render import look_at
+    from structuregs.geometry import look_at
 
     K = [[40.0, 0, 24.0], [0, 40.0, 20.0], [0, 0, 1]]
     eyes = [(0.8, -0.6, 0.5), (-0.7, 0.5, 0.6)]
