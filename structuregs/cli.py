@@ -50,6 +50,9 @@ _register()
 
 def main() -> None:
     try:
+        from structuregs.threads import set_torch_threads_on_import
+
+        set_torch_threads_on_import()  # one thread unless STRUCTUREGS_THREADS says otherwise
         app()
     except StructureGSError as e:
         typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)

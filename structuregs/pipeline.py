@@ -382,7 +382,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status)."""
     from structuregs.capture.io import read_capture
     from structuregs.model.io import load_fit
+    from structuregs.threads import set_torch_threads_on_import
 
+    set_torch_threads_on_import()  # one unless STRUCTUREGS_THREADS says otherwise (structuregs.threads)
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
     from structuregs.sfm import is_photo_folder
