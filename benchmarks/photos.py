@@ -47,11 +47,12 @@ def mask_ious(got, true) -> list[float]:
 
 
 def run_one(obj: str, a, root: Path) -> dict:
+    from joint_eval import joint_errors
+
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.model.io import load_fit
     from structuregs.pipeline import PipelineConfig, run_pipeline
-    from joint_eval import joint_errors
 
     name = Path(obj).name.replace("builtin:", "")
     bed = root / name / "bed"

@@ -28,6 +28,7 @@ the result records and return markdown, so they are unit-tested on fabricated re
 from __future__ import annotations
 
 import argparse
+import contextlib
 import io
 import json
 import math
@@ -457,10 +458,8 @@ def _read_json(path: Path) -> dict | None:
 def machine_info(args) -> dict:
     info = {"machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
             "python": platform.python_version()}
-    try:
+    with contextlib.suppress(OSError):
         info["load average at start"] = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    except OSError:
-        pass
     try:
         import torch
 

@@ -53,8 +53,10 @@ def main(argv=None) -> int:
                 tr.train_step()
             times[n].append(1000 * (time.perf_counter() - t) / a.steps)
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"torch {torch.__version__}, {os.cpu_count()} cores, load {load:.1f}; preset {a.preset}, "
-          f"{tr.model.num_gaussians} Gaussians, step {start}, {a.rounds} rounds x {a.steps} steps")
+    print(
+        f"torch {torch.__version__}, {os.cpu_count()} cores, load {load:.1f}; preset {a.preset}, "
+        f"{tr.model.num_gaussians} Gaussians, step {start}, {a.rounds} rounds x {a.steps} steps"
+    )
     print("\n| torch threads | median ms / step | min | max |\n| --- | --- | --- | --- |")
     for n, ts in times.items():
         print(f"| {n} | {statistics.median(ts):.1f} | {min(ts):.1f} | {max(ts):.1f} |")

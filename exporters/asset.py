@@ -20,7 +20,7 @@ from __future__ import annotations
 import re
 import unicodedata
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -66,7 +66,7 @@ class Joint:
     child: str
     origin: np.ndarray = field(default_factory=lambda: np.eye(4))  # [4, 4] child in parent
     axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # [3] joint frame
-    limits: Optional[JointLimits] = None
+    limits: JointLimits | None = None
     dynamics: JointDynamics = field(default_factory=JointDynamics)
 
 
@@ -129,7 +129,7 @@ class ArticulatedAsset:
         children = {j.child for j in self.joints}
         return next(link.name for link in self.links if link.name not in children)
 
-    def parent_joint(self, link_name: str) -> Optional[Joint]:
+    def parent_joint(self, link_name: str) -> Joint | None:
         return next((j for j in self.joints if j.child == link_name), None)
 
     def child_joints(self, link_name: str) -> list[Joint]:

@@ -13,8 +13,8 @@ frames, decomposed with CoACD (per part) and given mass properties from the hull
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
 
 import numpy as np
 import trimesh
@@ -39,7 +39,7 @@ class PartMeshes:
 
     name: str
     mesh: trimesh.Trimesh  # world frame, state 0
-    mass: Optional[float] = None  # kg; None: density from the config
+    mass: float | None = None  # kg; None: density from the config
 
 
 @dataclass
@@ -60,7 +60,7 @@ class JointSpec:
     damping: float = 0.1
     armature: float = 0.01
     friction: float = 0.0
-    name: Optional[str] = None  # default: "joint_<part name>"
+    name: str | None = None  # default: "joint_<part name>"
 
 
 @dataclass(frozen=True)
@@ -194,5 +194,5 @@ def asset_from_parts(
     )
 
 
-def collision_report(asset: ArticulatedAsset) -> Optional[CollisionReport]:
+def collision_report(asset: ArticulatedAsset) -> CollisionReport | None:
     return asset.metadata.get("collision")

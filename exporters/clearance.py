@@ -36,7 +36,7 @@ class Box:
     axes: np.ndarray  # [3, 3] columns, world
     half: np.ndarray  # [3]
 
-    def moved(self, T: np.ndarray) -> "Box":
+    def moved(self, T: np.ndarray) -> Box:
         return Box(T[:3, :3] @ self.center + T[:3, 3], T[:3, :3] @ self.axes, self.half)
 
 

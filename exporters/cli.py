@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-from typing import List, Optional
-
 import typer
 
 from structuregs.errors import StructureGSError
 
 
-def _parse_masses(items: List[str]) -> tuple[tuple[str, float], ...]:
+def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
     out = []
     for item in items:
         name, sep, value = item.rpartition("=")
@@ -27,14 +25,14 @@ def convert(
     asset: str = typer.Argument(..., help="input URDF (.urdf) or MJCF (.xml)"),
     out: str = typer.Option(..., "--out", "-o", help="output asset folder"),
     density: float = typer.Option(500.0, help="kg/m^3 for links without --mass"),
-    mass: List[str] = typer.Option(
+    mass: list[str] = typer.Option(
         [], "--mass", help="target mass of a link, LINK=KG (repeatable)"
     ),
     preset: str = typer.Option("default", help="CoACD preset: quick, default or fine"),
-    max_hulls: Optional[int] = typer.Option(None, "--max-hulls", help="most convex hulls per link"),
-    max_hull_vertices: Optional[int] = typer.Option(None, help="most vertices per hull"),
-    threshold: Optional[float] = typer.Option(None, help="CoACD concavity threshold"),
-    timeout: Optional[float] = typer.Option(
+    max_hulls: int | None = typer.Option(None, "--max-hulls", help="most convex hulls per link"),
+    max_hull_vertices: int | None = typer.Option(None, help="most vertices per hull"),
+    threshold: float | None = typer.Option(None, help="CoACD concavity threshold"),
+    timeout: float | None = typer.Option(
         None, help="CoACD seconds per link before falling back"
     ),
     workers: int = typer.Option(2, help="links decomposed in parallel"),
@@ -49,7 +47,8 @@ def convert(
     import dataclasses
 
     from exporters.collision import PRESETS
-    from exporters.convert import ConvertConfig, convert as run_convert
+    from exporters.convert import ConvertConfig
+    from exporters.convert import convert as run_convert
 
     if preset not in PRESETS:
         raise StructureGSError(f"unknown --preset {preset!r}; choose from {sorted(PRESETS)}")

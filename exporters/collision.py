@@ -9,6 +9,7 @@ hull of its mesh and the report says so.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -18,7 +19,6 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import trimesh
@@ -62,7 +62,7 @@ class CollisionConfig:
     workers: int = 0
     """links decomposed in parallel (each in its own CoACD process); 0 = the cores given to this
     run (``structuregs.batch.cores.cores_given``: $STRUCTUREGS_CORES, else this process's CPUs)"""
-    cache_dir: Optional[str] = None
+    cache_dir: str | None = None
     """default: $STRUCTUREGS_COACD_CACHE or ~/.cache/structuregs/coacd"""
     use_cache: bool = True
     clearance: float = 0.002
@@ -280,10 +280,8 @@ def decompose(
         if not hulls:
             raise RuntimeError("CoACD returned no usable hull")
         if cfg.use_cache:
-            try:
+            with contextlib.suppress(OSError):  # a read-only cache only costs time
                 _save(path, hulls)
-            except OSError:
-                pass  # a read-only cache only costs time
         return LinkHulls(hulls, HullReport(name, "coacd", len(hulls), time.perf_counter() - t0))
     except subprocess.TimeoutExpired:
         message = f"CoACD timed out after {cfg.timeout_s:g} s"

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import trimesh
@@ -31,9 +30,9 @@ from exporters.asset import (
 )
 from exporters.clearance import carve_clearance
 from exporters.collision import CollisionConfig, CollisionReport, decompose_links
-from structuregs.geometry import pose, quat_to_matrix
 from exporters.inertia import mass_properties
 from structuregs.errors import AssetError, ExportError, MissingDependencyError
+from structuregs.geometry import pose, quat_to_matrix
 
 
 @dataclass(frozen=True)
@@ -113,7 +112,7 @@ def load_mesh_file(path: Path, where: str) -> list[trimesh.Trimesh]:
     return out
 
 
-def _primitive(geometry, where: str) -> Optional[trimesh.Trimesh]:
+def _primitive(geometry, where: str) -> trimesh.Trimesh | None:
     if geometry.box is not None:
         return trimesh.creation.box(extents=np.asarray(geometry.box.size, float))
     if geometry.cylinder is not None:
@@ -224,7 +223,7 @@ def read_urdf(path: str | Path) -> SourceModel:
 
 
 # ---- MJCF ------------------------------------------------------------------------------------
-def _mj_geom_mesh(model, g: int) -> Optional[trimesh.Trimesh]:
+def _mj_geom_mesh(model, g: int) -> trimesh.Trimesh | None:
     import mujoco
 
     t = model.geom_type[g]
@@ -366,7 +365,7 @@ def read_source(path: str | Path) -> SourceModel:
     raise AssetError(f"unsupported input {path.name}: expected .urdf, .xml or .mjcf")
 
 
-def _plain(meshes: list[trimesh.Trimesh]) -> Optional[trimesh.Trimesh]:
+def _plain(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh | None:
     """One untextured mesh of a link's geometry, with coincident vertices welded.
 
     Files keep a vertex per face corner (STL) or per UV/normal seam (textured OBJ, DAE), so a

@@ -11,8 +11,8 @@ needed (see :func:`writable_inertia`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Optional, Sequence
 
 import numpy as np
 import trimesh
@@ -49,8 +49,8 @@ class MassProperties:
 def mass_properties(
     hulls: list[trimesh.Trimesh],
     name: str,
-    density: Optional[float] = 1000.0,
-    mass: Optional[float] = None,
+    density: float | None = 1000.0,
+    mass: float | None = None,
 ) -> MassProperties:
     """Mass, center of mass and inertia of the solid union of ``hulls`` (link frame).
 
@@ -88,7 +88,7 @@ def mass_properties(
     return MassProperties(m, com, inertia, vol, method)
 
 
-def _union(hulls: list[trimesh.Trimesh]) -> tuple[Optional[trimesh.Trimesh], str]:
+def _union(hulls: list[trimesh.Trimesh]) -> tuple[trimesh.Trimesh | None, str]:
     if len(hulls) == 1:
         return hulls[0], "union"
     try:

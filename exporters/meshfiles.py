@@ -12,7 +12,6 @@ import hashlib
 import io
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import trimesh
@@ -29,8 +28,8 @@ COLOR_DIGITS = 4
 class VisualFile:
     file: str  # basename under meshes/
     rgba: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
-    texture: Optional[str] = None  # PNG basename under meshes/
-    mtl: Optional[str] = None
+    texture: str | None = None  # PNG basename under meshes/
+    mtl: str | None = None
     # MuJoCo ignores OBJ vertex colors: a vertex-colored mesh is also written split into a few
     # single-color pieces, (file, rgba) each, which model.xml uses instead of ``file``.
     color_parts: list[tuple[str, tuple[float, float, float, float]]] = field(default_factory=list)
@@ -62,10 +61,10 @@ def _texture_png(image) -> bytes:
 
 def obj_text(
     mesh: trimesh.Trimesh,
-    vertex_colors: Optional[np.ndarray] = None,
-    uv: Optional[np.ndarray] = None,
-    mtl: Optional[str] = None,
-    material: Optional[str] = None,
+    vertex_colors: np.ndarray | None = None,
+    uv: np.ndarray | None = None,
+    mtl: str | None = None,
+    material: str | None = None,
 ) -> str:
     """OBJ text with fixed precision; ``vertex_colors`` [V, 3] in 0..1, ``uv`` [V, 2]."""
     lines = ["# written by structuregs exporters"]

@@ -15,9 +15,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from exporters.asset import ArticulatedAsset
-from structuregs.geometry import matrix_to_quat
 from exporters.inertia import fmt, fmt_vec, writable_inertia
 from exporters.meshfiles import MESH_DIR, LinkFiles
+from structuregs.geometry import matrix_to_quat
 
 # Distance (m) under which two bodies count as touching at rest and get an <exclude>.
 TOUCH_MARGIN = 1e-3

@@ -14,9 +14,9 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from exporters.asset import ArticulatedAsset
-from structuregs.geometry import matrix_to_rpy
 from exporters.inertia import fmt, fmt_vec, writable_inertia
 from exporters.meshfiles import MESH_DIR, LinkFiles
+from structuregs.geometry import matrix_to_rpy
 
 
 def _origin(T: np.ndarray) -> str:
@@ -48,7 +48,7 @@ def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
                 f'iyy="{fmt(Iw[1, 1])}" iyz="{fmt(Iw[1, 2])}" izz="{fmt(Iw[2, 2])}"/>',
                 "    </inertial>",
             ]
-        for i, vf in enumerate(lf.visuals):
+        for vf in lf.visuals:
             stem = vf.file[:-4]
             out += [
                 f'    <visual name="{stem}">',

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -131,7 +131,7 @@ def write_asset(
     exclude_touching: bool = True,
     touch_margin: float = TOUCH_MARGIN,
     verify: bool = True,
-    extra_files: Optional[dict[str, Any]] = None,
+    extra_files: dict[str, Any] | None = None,
 ) -> WriteResult:
     """Write ``asset`` to ``out_dir`` (see module doc); returns paths and the excluded pairs.
 

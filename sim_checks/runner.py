@@ -13,6 +13,7 @@ from sim_checks.report import FAIL, SKIP, CheckReport, CheckResult
 from structuregs.asset_folder import EXPORTED_MODEL_NAMES as MODEL_NAMES
 from structuregs.asset_folder import find_model_files
 from structuregs.errors import AssetError, StructureGSError
+
 # rules whose failure means the simulators must not be handed the file (NaN/inf and numbers
 # that do not parse crash or silently corrupt MuJoCo and PyBullet)
 GATE_RULES = ("static.finite_numbers", "static.number_syntax")

@@ -30,8 +30,9 @@ def is_mjcf(path: Path) -> bool:
     return bool(_MJCF_ROOT.search(head))
 
 
-def find_model_files(folder: Path | str, names: tuple[str, ...] = EXPORTED_MODEL_NAMES,
-                     first: bool = False) -> list[Path]:
+def find_model_files(
+    folder: Path | str, names: tuple[str, ...] = EXPORTED_MODEL_NAMES, first: bool = False
+) -> list[Path]:
     """Model files of an asset folder: those of ``names`` it holds, in that order (only the first
     one with ``first``); failing that, its single ``.urdf`` or MJCF ``.xml`` file.
 

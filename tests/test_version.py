@@ -18,7 +18,10 @@ def test_pyproject_takes_the_version_from_the_package():
     assert cfg["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "structuregs.__version__"}
     from setuptools.config.pyprojecttoml import read_configuration
 
-    assert read_configuration(REPO / "pyproject.toml", expand=True)["project"]["version"] == structuregs.__version__
+    assert (
+        read_configuration(REPO / "pyproject.toml", expand=True)["project"]["version"]
+        == structuregs.__version__
+    )
     assert re.fullmatch(r"\d+\.\d+\.\d+", structuregs.__version__)
 
 

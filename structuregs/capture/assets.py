@@ -175,9 +175,9 @@ def load_asset(spec: str | Path, width: int = 800, height: int = 800, room=None,
         body_part[b] = body_joint.get(cur, 0)
     object_geom = np.ones(model.ngeom, dtype=bool)
     for g in range(model.ngeom):
-        if int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE or model.geom_group[g] > 2 or model.geom_rgba[g, 3] == 0:
-            object_geom[g] = False
-        elif (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(SCENE_PREFIX):
+        if (int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE or model.geom_group[g] > 2
+                or model.geom_rgba[g, 3] == 0
+                or (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(SCENE_PREFIX)):
             object_geom[g] = False
     part_names = ["base"] + [j.body_name for j in joints]
     cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAPTURE_CAMERA)

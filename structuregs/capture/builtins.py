@@ -16,9 +16,9 @@ tell the parts apart.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -312,7 +312,9 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
     mesh_dir, tex_dir = out / "meshes", out / "textures"
     mesh_dir.mkdir(parents=True, exist_ok=True)
     tex_dir.mkdir(parents=True, exist_ok=True)
-    f = lambda a: " ".join(f"{float(x):.9g}" for x in a)
+    def f(a) -> str:
+        return " ".join(f"{float(x):.9g}" for x in a)
+
     lines = ['<?xml version="1.0"?>', f'<robot name="{obj.name}">']
     for link in obj.links:
         panels = [p for part in link.parts for p in part.panels]

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
 from structuregs.errors import AssetError
 
 
-def parse_joint_values(items: List[str]) -> tuple[tuple[str, Optional[float], float], ...]:
+def parse_joint_values(items: list[str]) -> tuple[tuple[str, float | None, float], ...]:
     """``NAME=END`` or ``NAME=START:END`` (asset units: radians / meters) -> (name, start, end)."""
     out = []
     for item in items:
@@ -35,19 +34,19 @@ def render(
     sparse: bool = typer.Option(False, "--sparse", help="sparse setting: 10 views per state (overrides --views)"),
     width: int = typer.Option(800, help="image width in pixels"),
     height: int = typer.Option(800, help="image height in pixels"),
-    fx: Optional[float] = typer.Option(None, help="focal length x in pixels [default: 1111.1 * width / 800]"),
-    fy: Optional[float] = typer.Option(None, help="focal length y in pixels [default: fx]"),
+    fx: float | None = typer.Option(None, help="focal length x in pixels [default: 1111.1 * width / 800]"),
+    fy: float | None = typer.Option(None, help="focal length y in pixels [default: fx]"),
     radius: float = typer.Option(3.0, help="camera distance in bounding radii of the object"),
     seed: int = typer.Option(0, help="seed of the camera draws (end state uses seed + 1)"),
     same_cameras: bool = typer.Option(False, "--same-cameras", help="same cameras for both states"),
-    cameras: Optional[Path] = typer.Option(None, help="camera file: PARIS camera_<split>.json or our cameras.json (both states)"),
+    cameras: Path | None = typer.Option(None, help="camera file: PARIS camera_<split>.json or our cameras.json (both states)"),
     end_fraction: float = typer.Option(0.5, help="end value of each movable joint as a fraction of its range"),
-    joint: List[str] = typer.Option([], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"),
+    joint: list[str] = typer.Option([], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"),
     depth: bool = typer.Option(False, "--depth", help="also write depth/NNNN.npy (z-depth, meters)"),
     scene: str = typer.Option("none", help="none: the object alone on black; room: standing in a "
                               "textured room, hand-held camera walks, JPEG photos in OUT/photos "
                               "(a test bed for `structuregs sfm` / `run PHOTOS`)"),
-    marker: Optional[str] = typer.Option(None, help="room scene: ArUco marker DICT:ID:SIZE_M on "
+    marker: str | None = typer.Option(None, help="room scene: ArUco marker DICT:ID:SIZE_M on "
                                          "the floor at the world origin, e.g. DICT_4X4_50:0:0.15"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),

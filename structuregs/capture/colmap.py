@@ -49,7 +49,6 @@ import json
 import logging
 import struct
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -278,7 +277,7 @@ def camera_matrix(model: str, params: np.ndarray, where: str) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
-def auto_up(viewmats: list[np.ndarray]) -> tuple[Optional[np.ndarray], Optional[str]]:
+def auto_up(viewmats: list[np.ndarray]) -> tuple[np.ndarray | None, str | None]:
     """The world's up direction from cameras held upright -> (unit [3] or None, method).
 
     The mean of the cameras' up vectors (-y of OpenCV cameras) gives the side up. Its
@@ -301,7 +300,7 @@ def auto_up(viewmats: list[np.ndarray]) -> tuple[Optional[np.ndarray], Optional[
     return mean_up, "mean of the cameras' up vectors"
 
 
-def look_at_point(viewmats: list[np.ndarray]) -> Optional[np.ndarray]:
+def look_at_point(viewmats: list[np.ndarray]) -> np.ndarray | None:
     """The point closest (least squares) to all optical axes; None when they are nearly parallel."""
     A, b = np.zeros((3, 3)), np.zeros(3)
     for V in viewmats:
@@ -362,12 +361,12 @@ def _check_options(scale, up, recenter, where: str):
 # the reader
 
 
-def _state_of(name: str) -> Optional[int]:
+def _state_of(name: str) -> int | None:
     head = name.replace("\\", "/").split("/", 1)[0]
     return STATE_NAMES.index(head) if head in STATE_NAMES and "/" in name.replace("\\", "/") else None
 
 
-def _mask_for(root: Path, name: str) -> Optional[Path]:
+def _mask_for(root: Path, name: str) -> Path | None:
     rel = Path(name.replace("\\", "/"))
     for p in (root / "masks" / rel.with_suffix(".png"), root / "masks" / (str(rel) + ".png")):
         if p.is_file():
@@ -405,7 +404,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
 
     # group images by state, check names and cameras
     per_state: list[list] = [[], []]
-    for image_id, (q, t, cam_id, name) in imgs.items():
+    for image_id, (_q, _t, cam_id, name) in imgs.items():
         s = _state_of(name)
         if s is None:
             raise CaptureError(

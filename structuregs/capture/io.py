@@ -26,7 +26,6 @@ import json
 import math
 import shutil
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -125,7 +124,7 @@ def cv_w2c_to_gl_c2w(w2c_cv: np.ndarray) -> np.ndarray:  # [4, 4] -> [4, 4]
     return np.linalg.inv(np.asarray(w2c_cv, dtype=np.float64)) @ GL_TO_CV
 
 
-def _split_rgba(img: np.ndarray, path: Path, mask_path: Optional[Path]) -> tuple[np.ndarray, np.ndarray]:
+def _split_rgba(img: np.ndarray, path: Path, mask_path: Path | None) -> tuple[np.ndarray, np.ndarray]:
     rgb = np.ascontiguousarray(img[..., :3])
     if mask_path is not None:
         return rgb, _read_mask(mask_path, rgb.shape[:2], path)
@@ -134,9 +133,9 @@ def _split_rgba(img: np.ndarray, path: Path, mask_path: Optional[Path]) -> tuple
     raise CaptureError(f"image {path} has no alpha channel and no mask file; add masks/{path.stem}.png or use RGBA")
 
 
-def _make_view(name: str, img_path: Path, K, w2c, width: Optional[int], height: Optional[int],
-               mask_path: Optional[Path] = None, depth_path: Optional[Path] = None,
-               parts_path: Optional[Path] = None) -> View:
+def _make_view(name: str, img_path: Path, K, w2c, width: int | None, height: int | None,
+               mask_path: Path | None = None, depth_path: Path | None = None,
+               parts_path: Path | None = None) -> View:
     img = _read_image(img_path)
     rgb, mask = _split_rgba(img, img_path, mask_path)
     h, w = rgb.shape[:2]
@@ -167,8 +166,8 @@ def _make_view(name: str, img_path: Path, K, w2c, width: Optional[int], height: 
 # ground truth
 
 
-def gt_to_json(gt: GroundTruth, root: Optional[Path] = None) -> dict:
-    def rel(p: Optional[Path]) -> Optional[str]:
+def gt_to_json(gt: GroundTruth, root: Path | None = None) -> dict:
+    def rel(p: Path | None) -> str | None:
         if p is None:
             return None
         p = Path(p)
@@ -229,8 +228,8 @@ def read_gt(path: Path) -> GroundTruth:
 # our format
 
 
-def view_record(view_file: str, camera: Camera, depth_file: Optional[str] = None,
-                parts_file: Optional[str] = None, mask_file: Optional[str] = None) -> dict:
+def view_record(view_file: str, camera: Camera, depth_file: str | None = None,
+                parts_file: str | None = None, mask_file: str | None = None) -> dict:
     rec = {
         "file": view_file, "K": camera.K.tolist(), "world_to_camera": camera.viewmat.tolist(),
         "width": int(camera.width), "height": int(camera.height),
@@ -374,7 +373,7 @@ def read_paris_cameras(path: Path) -> tuple[np.ndarray, list[tuple[str, np.ndarr
     return K, frames
 
 
-def _find_paris_trans(root: Path, trans: Optional[Path]) -> Optional[Path]:
+def _find_paris_trans(root: Path, trans: Path | None) -> Path | None:
     if trans is not None:
         if not Path(trans).is_file():
             raise CaptureError(f"PARIS ground truth {trans} not found")
@@ -422,7 +421,7 @@ def read_paris_gt(path: Path) -> GroundTruth:
     return GroundTruth(joints=[joint], parts=parts, source=str(path))
 
 
-def read_paris(root: Path, split: str = "train", trans: Optional[Path] = None) -> Capture:
+def read_paris(root: Path, split: str = "train", trans: Path | None = None) -> Capture:
     root = Path(root)
     states = []
     for s in STATE_NAMES:
@@ -516,8 +515,8 @@ def detect_format(path: Path | str) -> str:
     )
 
 
-def read_capture(path: Path | str, split: str = "train", trans: Optional[Path] = None,
-                 colmap: Optional[dict] = None) -> Capture:
+def read_capture(path: Path | str, split: str = "train", trans: Path | None = None,
+                 colmap: dict | None = None) -> Capture:
     """Read a two-state capture, detecting its layout (ours, PARIS, NeRF-synthetic, COLMAP).
 
     ``split`` selects the PARIS/NeRF split; ``trans`` points to a PARIS trans.json kept elsewhere;

@@ -4,9 +4,9 @@ and a plain OBJ writer."""
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -29,15 +29,11 @@ def _parse_mtl(mtl_path: Path) -> dict[str, dict]:
         elif cur is None:
             continue
         elif key == "Kd":
-            try:
+            with contextlib.suppress(ValueError):
                 cur["Kd"] = [float(v) for v in rest.split()[:3]]
-            except ValueError:
-                pass
         elif key == "d":
-            try:
+            with contextlib.suppress(ValueError, IndexError):
                 cur["d"] = float(rest.split()[0])
-            except (ValueError, IndexError):
-                pass
         elif key == "map_Kd":
             # the file name is the last token (options such as -s may precede it)
             cur["map_Kd"] = (mtl_path.parent / rest.split()[-1]).resolve() if rest else None
@@ -53,7 +49,7 @@ def _obj_materials(obj_path: Path) -> dict[str, dict]:
     return mats
 
 
-def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray, uv: Optional[np.ndarray]) -> None:
+def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray, uv: np.ndarray | None) -> None:
     """Minimal OBJ: v, optional vt (same indexing as v), f. verts [V, 3], faces [F, 3], uv [V, 2]."""
     lines = [f"v {x:.8g} {y:.8g} {z:.8g}" for x, y, z in verts]
     if uv is not None:
@@ -68,11 +64,11 @@ def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray, uv: Optional[np
 class ObjGroup:
     """Triangles of one OBJ material (faces with and without texture coordinates kept apart)."""
 
-    material: Optional[str]
+    material: str | None
     verts: np.ndarray  # [V, 3]
-    uv: Optional[np.ndarray]  # [V, 2] or None
+    uv: np.ndarray | None  # [V, 2] or None
     faces: np.ndarray  # [F, 3] indices into verts
-    color: Optional[np.ndarray] = None  # [4] RGBA, for non-OBJ meshes with colors
+    color: np.ndarray | None = None  # [4] RGBA, for non-OBJ meshes with colors
 
 
 def load_obj_groups(path: Path) -> list[ObjGroup]:

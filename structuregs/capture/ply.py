@@ -5,14 +5,13 @@ written as binary little-endian with double coordinates (trimesh's own export wr
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from structuregs.errors import CaptureError
 
 
-def read_points_ply(path: Path | str) -> tuple[np.ndarray, Optional[np.ndarray]]:
+def read_points_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray | None]:
     """A PLY file's vertices -> (points [M, 3] float64, colors [M, 3] uint8 or None), read with
     trimesh (ASCII or binary; a mesh's faces are ignored; float colours in [0, 1] are scaled).
     Raises CaptureError naming the file when it is missing or not a readable PLY."""
@@ -40,7 +39,7 @@ def read_points_ply(path: Path | str) -> tuple[np.ndarray, Optional[np.ndarray]]
     return points, np.asarray(cols)[:, :3].astype(np.uint8)
 
 
-def write_points_ply(path: Path | str, points: np.ndarray, colors: Optional[np.ndarray] = None) -> None:
+def write_points_ply(path: Path | str, points: np.ndarray, colors: np.ndarray | None = None) -> None:
     """points [M, 3] (written as double), colors [M, 3] uint8 or None -> binary little-endian PLY."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]

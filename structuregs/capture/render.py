@@ -16,14 +16,13 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
-from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.geometry import look_at  # noqa: F401  (re-exported)
+from structuregs.io_utils import atomic_output_dir, write_json
 
 PARIS_WIDTH = 800
 PARIS_FOCAL = 1111.1  # pixels at 800 px: PARIS's Blender camera (fov ~39.6 deg)
@@ -37,9 +36,9 @@ class RenderConfig:
     """views per state (PARIS: 100; sparse: 10)"""
     width: int = 800
     height: int = 800
-    fx: Optional[float] = None
+    fx: float | None = None
     """focal length in pixels; None = 1111.1 * width / 800 (PARIS field of view at any size)"""
-    fy: Optional[float] = None
+    fy: float | None = None
     radius: float = 3.0
     """camera distance from the object center, in bounding-sphere radii of the object"""
     seed: int = 0
@@ -48,11 +47,11 @@ class RenderConfig:
     """cameras at polar angles (from +z) in this band, area-uniform on the sphere cap"""
     same_cameras: bool = False
     """use the same cameras for both states (default: independent draws, like separate photos)"""
-    cameras_file: Optional[str] = None
+    cameras_file: str | None = None
     """PARIS camera_<split>.json or our cameras.json: use its cameras for both states"""
     end_fraction: float = 0.5
     """end value of each movable joint = lower + end_fraction * (upper - lower)"""
-    joint_values: tuple[tuple[str, Optional[float], float], ...] = ()
+    joint_values: tuple[tuple[str, float | None, float], ...] = ()
     """(joint name, start value or None for the lower limit, end value) in the asset's units"""
     depth: bool = False
     part_labels: bool = True
@@ -61,7 +60,7 @@ class RenderConfig:
     """"none": the object alone on black (exact masks, PARIS-like); "room": the object on the
     floor of a textured room, hand-held camera walks, JPEG photos in ``photos/`` (a test bed
     for ``structuregs sfm``; see ``structuregs.capture.room``)"""
-    marker: Optional[str] = None
+    marker: str | None = None
     """room scene: an ArUco marker DICT:ID:SIZE_M on the floor at the world origin"""
     jpeg_quality: int = 92
     """room scene: quality of the JPEG photos"""

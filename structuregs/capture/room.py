@@ -23,7 +23,6 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -48,7 +47,7 @@ class MarkerSpec:
     size: float
 
     @classmethod
-    def parse(cls, text: str) -> "MarkerSpec":
+    def parse(cls, text: str) -> MarkerSpec:
         """``DICT:ID:SIZE_M``, e.g. ``DICT_4X4_50:0:0.15`` (the DICT_ prefix may be left out)."""
         parts = str(text).split(":")
         if len(parts) != 3:
@@ -107,11 +106,11 @@ class RoomLayout:
     object_offset: np.ndarray  # [3] translation applied to the asset (its world -> the scene's)
     object_center: np.ndarray  # [3] object's bounding-box centre in the scene frame
     object_radius: float
-    marker: Optional[MarkerSpec] = None
+    marker: MarkerSpec | None = None
 
 
 def room_layout(center: np.ndarray, radius: float, zmin: float,
-                marker: Optional[MarkerSpec]) -> RoomLayout:
+                marker: MarkerSpec | None) -> RoomLayout:
     """Place the object on the floor (z = 0) and the marker beside it at the origin."""
     offset = np.array([-center[0], -center[1], -zmin])
     if marker is not None:

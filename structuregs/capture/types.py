@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Optional
+from typing import Literal
 
 import numpy as np
 
@@ -77,8 +77,8 @@ class View:
     rgb: np.ndarray  # [H, W, 3] uint8
     mask: np.ndarray  # [H, W] bool
     camera: Camera
-    depth: Optional[np.ndarray] = None  # [H, W] float32, meters
-    part_labels: Optional[np.ndarray] = None  # [H, W] uint8, 0 = background
+    depth: np.ndarray | None = None  # [H, W] float32, meters
+    part_labels: np.ndarray | None = None  # [H, W] uint8, 0 = background
 
     @property
     def height(self) -> int:
@@ -100,8 +100,8 @@ class StateCapture:
 
     name: str
     views: list[View]
-    points: Optional[np.ndarray] = None  # [M, 3] float64, world frame, meters
-    point_colors: Optional[np.ndarray] = None  # [M, 3] uint8
+    points: np.ndarray | None = None  # [M, 3] float64, world frame, meters
+    point_colors: np.ndarray | None = None  # [M, 3] uint8
 
     def __post_init__(self) -> None:
         if self.points is not None:
@@ -136,8 +136,8 @@ class GTJoint:
     pivot: np.ndarray  # [3]
     amount: float
     child: str  # name of the movable part (link) it moves
-    lower: Optional[float] = None
-    upper: Optional[float] = None
+    lower: float | None = None
+    upper: float | None = None
 
 
 @dataclass
@@ -145,16 +145,16 @@ class GTPart:
     """Ground-truth part: a rigid group of links, its mesh (world frame, state 0) and its joint."""
 
     name: str
-    mesh: Optional[Path]  # absolute path once read; relative to the capture in gt.json
+    mesh: Path | None  # absolute path once read; relative to the capture in gt.json
     movable: bool
-    joint: Optional[str] = None  # GTJoint.name for movable parts
+    joint: str | None = None  # GTJoint.name for movable parts
 
 
 @dataclass
 class GroundTruth:
     joints: list[GTJoint]
     parts: list[GTPart]
-    source: Optional[str] = None  # e.g. the asset the capture was rendered from
+    source: str | None = None  # e.g. the asset the capture was rendered from
 
     def joint(self, name: str) -> GTJoint:
         for j in self.joints:
@@ -168,8 +168,8 @@ class Capture:
     """A two-state capture. ``states[0]`` is "start" (q = 0), ``states[1]`` is "end"."""
 
     states: tuple[StateCapture, StateCapture]
-    gt: Optional[GroundTruth] = None
-    root: Optional[Path] = None
+    gt: GroundTruth | None = None
+    root: Path | None = None
     meta: dict = field(default_factory=dict)
 
     @property

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -18,10 +17,10 @@ from structuregs.geometry import rpy_to_matrix
 class UrdfVisual:
     origin: np.ndarray  # [4, 4] visual frame in the link frame
     kind: str  # "mesh" | "box" | "cylinder" | "sphere"
-    filename: Optional[Path] = None
+    filename: Path | None = None
     scale: np.ndarray = field(default_factory=lambda: np.ones(3))
     size: np.ndarray = field(default_factory=lambda: np.zeros(3))  # box: full extents; cyl: r, length
-    rgba: Optional[np.ndarray] = None
+    rgba: np.ndarray | None = None
 
 
 @dataclass
@@ -32,8 +31,8 @@ class UrdfJoint:
     child: str
     origin: np.ndarray  # [4, 4] child frame in the parent frame at q = 0
     axis: np.ndarray  # [3] in the child (joint) frame
-    lower: Optional[float]
-    upper: Optional[float]
+    lower: float | None
+    upper: float | None
 
 
 @dataclass
@@ -45,7 +44,7 @@ class UrdfModel:
     root: str
 
 
-def _floats(text: Optional[str], n: int, default: float, where: str) -> np.ndarray:
+def _floats(text: str | None, n: int, default: float, where: str) -> np.ndarray:
     if text is None:
         return np.full(n, default, dtype=np.float64)
     try:

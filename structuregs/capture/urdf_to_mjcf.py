@@ -14,7 +14,6 @@ from __future__ import annotations
 import hashlib
 import re
 from pathlib import Path
-from typing import Optional
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -46,7 +45,7 @@ class _MeshConverter:
         self.asset_lines: list[str] = []
         self.n_mesh = 0
 
-    def texture(self, src: Path) -> Optional[str]:
+    def texture(self, src: Path) -> str | None:
         if src in self.textures:
             return self.textures[src]
         if not src.is_file():
@@ -61,7 +60,7 @@ class _MeshConverter:
         self.asset_lines.append(f'<texture name="{name}" type="2d" file="{name}.png"/>')
         return name
 
-    def material(self, tex: Optional[str], rgba) -> str:
+    def material(self, tex: str | None, rgba) -> str:
         name = f"mat{self.n_mesh}"
         tex_attr = f' texture="{tex}"' if tex else ""
         self.asset_lines.append(
@@ -143,7 +142,7 @@ def _urdf_cache_key(urdf: UrdfModel) -> str:
     return h.hexdigest()[:16]
 
 
-def urdf_to_mjcf(urdf_path: Path, out_root: Optional[Path] = None) -> Path:
+def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
     """Convert a URDF into an MJCF folder (cached); returns the path of its ``model.xml``.
 
     Bodies are named after links, joints after URDF joints; fixed joints become rigid nesting.
@@ -186,7 +185,7 @@ def urdf_to_mjcf(urdf_path: Path, out_root: Optional[Path] = None) -> Path:
                         f'{indent}<geom type="{v.kind}" size="{_fmt(size)}" rgba="{_fmt(rgba)}" {common}/>'
                     )
 
-        def body(joint: Optional[UrdfJoint], link: str, depth: int) -> None:
+        def body(joint: UrdfJoint | None, link: str, depth: int) -> None:
             ind = "  " * (depth + 2)
             if joint is None:
                 body_lines.append(f"{ind}<body name={quoteattr(link)}>")

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -29,7 +28,7 @@ class Alignment:
     scale: float = 1.0
     R: np.ndarray = field(default_factory=lambda: np.eye(3))
     t: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    camera_rmse: Optional[float] = None  # after alignment, meters (mode "cameras")
+    camera_rmse: float | None = None  # after alignment, meters (mode "cameras")
     cameras: int = 0
 
     def to_dict(self) -> dict:
@@ -74,7 +73,7 @@ def _cameras(capture_dir: Path) -> dict[str, np.ndarray]:
     return out
 
 
-def _pred_capture(out_dir: Path) -> Optional[Path]:
+def _pred_capture(out_dir: Path) -> Path | None:
     pj = out_dir / "pipeline.json"
     if pj.is_file():
         cap = json.loads(pj.read_text()).get("capture")

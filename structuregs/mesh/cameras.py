@@ -8,9 +8,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from structuregs.capture.types import Camera
-from structuregs.model.types import RigidMotion
 from structuregs.geometry import look_at
-
+from structuregs.model.types import RigidMotion
 
 look_at_viewmat = look_at  # kept name for callers of structuregs.mesh
 

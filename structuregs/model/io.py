@@ -10,13 +10,12 @@ rotation by eigen-decomposition; reading it back rebuilds them.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from structuregs.errors import StructureGSError
-from structuregs.io_utils import read_json, write_json
 from structuregs.geometry import matrix_to_quat, quat_to_matrix
+from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians, RigidMotion
 
 PARTS_FILE = "parts.json"
@@ -121,7 +120,7 @@ def read_gaussians_ply(path: Path | str) -> PartGaussians:
     return PartGaussians(means=means, covars=_scale_rot_to_covars(log_scales, quats), opacities=opac, sh=sh)
 
 
-def _part_record(p: FittedPart, ply: Optional[str]) -> dict:
+def _part_record(p: FittedPart, ply: str | None) -> dict:
     return {
         "id": int(p.id),
         "name": p.name,

@@ -205,7 +205,7 @@ def estimate_motions(
         sc = _Scorer(X, Y, U, d)
         cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
                                   torch.tensor(box.half_extents))
-        def ranked(R: np.ndarray, t: np.ndarray) -> float:
+        def ranked(R: np.ndarray, t: np.ndarray, sc=sc, X=X) -> float:
             # consistent motions (the moved part is not where the other state saw empty space)
             # first, by their score; the others after them
             if free_space is None:

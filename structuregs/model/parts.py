@@ -22,7 +22,7 @@ two dicts of tensors so that a densification strategy can edit the per-Gaussian 
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
@@ -82,7 +82,7 @@ class PartModel:
         gaussians: dict[str, torch.Tensor],
         structure: dict[str, torch.Tensor],
         sh_degree: int,
-        part_names: Optional[Sequence[str]] = None,
+        part_names: Sequence[str] | None = None,
     ) -> None:
         missing = [k for k in GAUSSIAN_KEYS if k not in gaussians]
         missing += [k for k in STRUCTURE_KEYS if k not in structure]
@@ -105,14 +105,14 @@ class PartModel:
         boxes: Sequence[OrientedBox],
         gaussians_per_part: int = 10_000,
         sh_degree: int = 3,
-        generator: Optional[torch.Generator] = None,
+        generator: torch.Generator | None = None,
         device: str | torch.device = "cpu",
         init_opacity: float = 0.1,
-        init_scale: Optional[float] = None,
+        init_scale: float | None = None,
         init_scale_factor: float = 0.6,
-        part_names: Optional[Sequence[str]] = None,
+        part_names: Sequence[str] | None = None,
         min_half_extent: float = 1e-3,
-    ) -> "PartModel":
+    ) -> PartModel:
         """Gaussians uniform in the canonical cube of each box; T1 = identity.
 
         boxes: world boxes at state 0, base first. init_scale: canonical std-dev of the
@@ -268,7 +268,7 @@ class PartModel:
         }
 
     @classmethod
-    def from_state_dict(cls, sd: dict, device: str | torch.device = "cpu") -> "PartModel":
+    def from_state_dict(cls, sd: dict, device: str | torch.device = "cpu") -> PartModel:
         return cls(
             {k: _param(v.to(device), k != "part_ids") for k, v in sd["gaussians"].items()},
             {k: _param(v.to(device)) for k, v in sd["structure"].items()},
@@ -277,7 +277,7 @@ class PartModel:
         )
 
     @torch.no_grad()
-    def to_fit_result(self, capture_path: Optional[str] = None, reference_state: int = 0) -> FitResult:
+    def to_fit_result(self, capture_path: str | None = None, reference_state: int = 0) -> FitResult:
         """Numpy hand-off: boxes and motions per part, Gaussians in the world frame at state 0.
 
         reference_state: the capture state the model was trained with as its "state 0". With 1

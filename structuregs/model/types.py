@@ -16,7 +16,6 @@ Fit folder layout written by ``structuregs.train`` and read by ``load_fit``:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 
@@ -46,7 +45,7 @@ class RigidMotion:
     t: np.ndarray  # [3]
 
     @staticmethod
-    def identity() -> "RigidMotion":
+    def identity() -> RigidMotion:
         return RigidMotion(np.eye(3), np.zeros(3))
 
     def apply(self, points: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
@@ -86,13 +85,13 @@ class FittedPart:
     is_base: bool
     box: OrientedBox  # state 0
     motion: RigidMotion  # state 0 -> state 1 (identity for the base)
-    gaussians: Optional[PartGaussians] = None
+    gaussians: PartGaussians | None = None
 
 
 @dataclass
 class FitResult:
     parts: list[FittedPart]
-    capture_path: Optional[str] = None
+    capture_path: str | None = None
 
     @property
     def base(self) -> FittedPart:

@@ -24,12 +24,20 @@ PACKAGES = ("structuregs", "exporters", "sim_checks")
 # one strongly connected component (a set of modules that import each other, directly or not);
 # a cycle among a subset of one entry is tolerated, so cutting it part-way keeps this test green.
 KNOWN_SIM_CHECKS_CYCLES: tuple[frozenset[str], ...] = (
-    frozenset({
-        "sim_checks.consistency", "sim_checks.expect", "sim_checks.model_info",
-        "sim_checks.mujoco_checks", "sim_checks.mujoco_contacts", "sim_checks.mujoco_dynamics",
-        "sim_checks.pybullet_checks", "sim_checks.runner", "sim_checks.static",
-        "sim_checks.urdf_checks",
-    }),
+    frozenset(
+        {
+            "sim_checks.consistency",
+            "sim_checks.expect",
+            "sim_checks.model_info",
+            "sim_checks.mujoco_checks",
+            "sim_checks.mujoco_contacts",
+            "sim_checks.mujoco_dynamics",
+            "sim_checks.pybullet_checks",
+            "sim_checks.runner",
+            "sim_checks.static",
+            "sim_checks.urdf_checks",
+        }
+    ),
 )
 
 
@@ -61,7 +69,9 @@ def import_graph() -> nx.DiGraph:
                     mod = ".".join(base + ([node.module] if node.module else []))
                 else:
                     mod = node.module or ""
-                targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in mods else mod for a in node.names]
+                targets = [
+                    f"{mod}.{a.name}" if f"{mod}.{a.name}" in mods else mod for a in node.names
+                ]
             for t in targets:
                 while t and t not in mods:  # `import a.b.c` of a non-module attribute path
                     t = t.rpartition(".")[0]
@@ -90,7 +100,9 @@ def test_no_import_cycles():
         " <-> ".join(c) for c in unexpected
     )
     stale = [sorted(k) for k in KNOWN_SIM_CHECKS_CYCLES if not any(set(c) <= k for c in cycles)]
-    assert not stale, f"these known cycles are gone, remove them from KNOWN_SIM_CHECKS_CYCLES: {stale}"
+    assert not stale, (
+        f"these known cycles are gone, remove them from KNOWN_SIM_CHECKS_CYCLES: {stale}"
+    )
 
 
 def test_a_new_cycle_is_found():

@@ -127,8 +127,8 @@ def test_principal_point_offset_and_cameras_file(tmp_path):
     """Cameras read from a file with cx, cy off center and fx != fy: GT vertices still land in
     the mask (this fixes the sign of MuJoCo's principal-point offset)."""
     from structuregs.capture.io import view_record
-    from structuregs.geometry import look_at
     from structuregs.capture.types import Camera
+    from structuregs.geometry import look_at
 
     K = np.array([[70.0, 0, 30.0], [0, 60.0, 18.0], [0, 0, 1]])
     recs = [view_record(f"images/{i:04d}.png", Camera(K, look_at(eye, (0, 0, 0.08)), 64, 40))

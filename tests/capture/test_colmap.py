@@ -6,8 +6,8 @@ import shutil
 
 import numpy as np
 import pytest
-from helpers.colmap_model import capture_to_colmap, look_at_rig, similarity, write_model
 
+from helpers.colmap_model import capture_to_colmap, look_at_rig, similarity, write_model
 from structuregs.capture.colmap import read_colmap
 from structuregs.capture.io import detect_format, read_capture, write_capture
 from structuregs.capture.ply import read_points_ply, write_points_ply
@@ -44,7 +44,7 @@ def test_read_back_cameras_masks_points(drawer, tmp_path, binary):
         assert (a.rgb == b.rgb).all()
     # state split: a point belongs to every state that has an image in its track
     ps = info["point_states"]
-    assert ps.any(1).all() and 0 < (ps[:, 0] & ~ps[:, 1]).sum() and 0 < (ps[:, 1] & ~ps[:, 0]).sum()
+    assert ps.any(1).all() and (ps[:, 0] & ~ps[:, 1]).sum() > 0 and (ps[:, 1] & ~ps[:, 0]).sum() > 0
     for s in (0, 1):
         assert np.abs(cap.states[s].points - info["points"][ps[:, s]]).max() < 1e-9
         assert (cap.states[s].point_colors == info["colors"][ps[:, s]]).all()

@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
+from _export_helpers import box_link
 
 from exporters.asset import ArticulatedAsset, Joint, JointLimits, Link, slugify
 from exporters.inertia import mass_properties
 from structuregs.errors import ExportError
-
-from _export_helpers import box_link
 
 
 def _joint(

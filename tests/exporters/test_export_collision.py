@@ -8,13 +8,12 @@ import xml.sax.saxutils  # noqa: F401
 import numpy as np
 import pytest
 import trimesh
+from _export_helpers import TEST_COLLISION
 
 from exporters import collision
 from exporters.collision import decompose, decompose_links
 from exporters.inertia import TRIANGLE_MARGIN, fmt, mass_properties, writable_inertia
 from structuregs.errors import ExportError
-
-from _export_helpers import TEST_COLLISION
 
 
 def _l_shape() -> trimesh.Trimesh:

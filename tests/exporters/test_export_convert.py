@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _export_helpers import TEST_COLLISION
 
 from exporters.convert import ConvertConfig, convert
-
-from _export_helpers import TEST_COLLISION
 
 # Same as tests/conftest.py (not importable from here under pytest's conftest handling).
 PARTNET = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "partnet"

@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _export_helpers import TEST_COLLISION
 
 from exporters.convert import ConvertConfig, convert, read_mjcf
 from structuregs.errors import AssetError
-
-from _export_helpers import TEST_COLLISION
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 KITCHEN = (

@@ -8,13 +8,12 @@ import os
 import numpy as np
 import pytest
 import trimesh
+from _export_helpers import TEST_COLLISION, colored_box
 
 from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
 from exporters.writer import write_asset
 from structuregs.errors import ExportError
 from structuregs.geometry import axis_angle_matrix
-
-from _export_helpers import TEST_COLLISION, colored_box
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -326,10 +325,9 @@ def test_parent_hulls_clear_children_over_their_range(written):
 def test_touching_siblings_are_excluded(tmp_path):
     """Bodies touching at q = 0 that are not parent/child get an <exclude> (found by MuJoCo)."""
     import mujoco
+    from _export_helpers import box_link
 
     from exporters.asset import ArticulatedAsset, Joint, JointLimits
-
-    from _export_helpers import box_link
 
     base = box_link("base", (0.4, 0.4, 0.1))
     left = box_link("left", (0.2, 0.4, 0.1), center=(-0.1, 0.0, 0.0))

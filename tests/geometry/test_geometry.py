@@ -63,7 +63,9 @@ def test_axis_angle_near_zero_and_pi():
 def test_geodesic_angle_is_the_angle_between_rotations():
     R = G.axis_angle_matrix([1, 2, 3], 0.7)
     assert G.geodesic_angle(R, R) == pytest.approx(0.0, abs=1e-12)
-    assert G.geodesic_angle(G.axis_angle_matrix([1, 2, 3], 0.75), R) == pytest.approx(0.05, abs=1e-12)
+    assert G.geodesic_angle(G.axis_angle_matrix([1, 2, 3], 0.75), R) == pytest.approx(
+        0.05, abs=1e-12
+    )
     assert G.rotation_angle(np.diag([1.0, -1.0, -1.0])) == pytest.approx(math.pi)
 
 
@@ -71,7 +73,9 @@ def test_projection_to_rotation_fixes_drift_and_reflections():
     rng = np.random.default_rng(0)
     noisy = ROTS + 1e-3 * rng.normal(size=ROTS.shape)
     P = G.project_to_rotation(noisy)
-    np.testing.assert_allclose(P @ np.swapaxes(P, -1, -2), np.broadcast_to(np.eye(3), P.shape), atol=1e-12)
+    np.testing.assert_allclose(
+        P @ np.swapaxes(P, -1, -2), np.broadcast_to(np.eye(3), P.shape), atol=1e-12
+    )
     np.testing.assert_allclose(np.linalg.det(P), 1.0, atol=1e-12)
     assert np.abs(P - ROTS).max() < 5e-3
     reflected = ROTS[0] @ np.diag([1.0, 1.0, -1.0])
@@ -79,7 +83,9 @@ def test_projection_to_rotation_fixes_drift_and_reflections():
     np.testing.assert_allclose(G.project_to_rotation(ROTS[5]), ROTS[5], atol=1e-14)
 
 
-@pytest.mark.parametrize("u", [[0.3, -0.2, 0.9], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+@pytest.mark.parametrize(
+    "u", [[0.3, -0.2, 0.9], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
+)
 def test_rotation_between_takes_u_to_v_by_the_smallest_angle(u):
     u = np.asarray(u) / np.linalg.norm(u)
     z = np.array([0.0, 0.0, 1.0])
@@ -106,13 +112,16 @@ def test_look_at_is_an_opencv_world_to_camera():
 
 def test_torch_twin_agrees_with_numpy():
     q = torch.randn(32, 4, generator=torch.Generator().manual_seed(1), dtype=torch.float64)
-    np.testing.assert_allclose(TR.quat_to_rotmat(q).numpy(), G.quat_to_matrix(q.numpy()), atol=1e-14)
+    np.testing.assert_allclose(
+        TR.quat_to_rotmat(q).numpy(), G.quat_to_matrix(q.numpy()), atol=1e-14
+    )
     R = torch.tensor(ROTS)
     np.testing.assert_allclose(TR.rotmat_to_quat(R).numpy(), G.matrix_to_quat(ROTS), atol=0)
     assert TR.rotmat_to_quat(R.float()).dtype == torch.float32
     axis = torch.tensor([0.1, 0.7, -0.3], dtype=torch.float64)
-    np.testing.assert_allclose(TR.axis_angle_matrix(axis, 1.3).numpy(),
-                               G.axis_angle_matrix(axis.numpy(), 1.3), atol=1e-15)
+    np.testing.assert_allclose(
+        TR.axis_angle_matrix(axis, 1.3).numpy(), G.axis_angle_matrix(axis.numpy(), 1.3), atol=1e-15
+    )
 
 
 def test_torch_quat_to_rotmat_is_differentiable():

@@ -7,7 +7,15 @@ import math
 import numpy as np
 import torch
 
-from structuregs.capture.types import Camera, Capture, GroundTruth, GTJoint, GTPart, StateCapture, View
+from structuregs.capture.types import (
+    Camera,
+    Capture,
+    GroundTruth,
+    GTJoint,
+    GTPart,
+    StateCapture,
+    View,
+)
 from structuregs.geometry import look_at
 from structuregs.model.types import OrientedBox
 
@@ -67,7 +75,6 @@ def drawer_capture(n_views: int = 16, size: int = 48, travel: float = 0.25, seed
     gen = torch.Generator().manual_seed(seed)
     base = OrientedBox(center=np.array([0.0, 0.0, 0.0]), rotation=np.eye(3), half_extents=np.array([0.3, 0.35, 0.3]))
     drawer = OrientedBox(center=np.array([0.25, 0.0, 0.1]), rotation=np.eye(3), half_extents=np.array([0.1, 0.25, 0.08]))
-    moved = OrientedBox(center=drawer.center + np.array([travel, 0, 0]), rotation=np.eye(3), half_extents=drawer.half_extents)
     b = box_gaussians(base, (0.8, 0.5, 0.2), n_gauss, gen)
     d0 = box_gaussians(drawer, (0.2, 0.4, 0.9), n_gauss // 2, gen)
     d1 = (d0[0] + torch.tensor([travel, 0.0, 0.0]), d0[1], d0[2])

@@ -186,7 +186,9 @@ def test_canonicalize_box_is_the_same_box():
     R = Rotation.from_rotvec([0.1, 2.5, -0.4]).as_matrix()
     box = OrientedBox(np.array([0.1, 0.2, 0.3]), R, np.array([0.1, 0.2, 0.3]))
     c = canonicalize_box(box)
-    key = lambda b: np.sort(np.round(b.corners(), 9).view("f8,f8,f8"), axis=0)
+    def key(b):
+        return np.sort(np.round(b.corners(), 9).view("f8,f8,f8"), axis=0)
+
     assert np.array_equal(key(c), key(box))
     assert np.trace(c.rotation) >= np.trace(R) - 1e-12
     assert np.allclose(canonicalize_box(c).rotation, c.rotation)

@@ -24,7 +24,9 @@ def true_distance(ci, Ri, hi, cj, Rj, hj) -> float:
 
 
 def sat_np(ci, Ri, hi, cj, Rj, hj) -> float:
-    t = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float64)
+    def t(a):
+        return torch.as_tensor(np.asarray(a), dtype=torch.float64)
+
     return sat_distance(t(ci), t(Ri), t(hi), t(cj), t(Rj), t(hj)).item()
 
 

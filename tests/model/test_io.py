@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import torch
 
+from structuregs.geometry import matrix_to_quat
 from structuregs.model.io import load_fit, read_gaussians_ply, save_fit
 from structuregs.model.parts import PartModel
-from structuregs.geometry import matrix_to_quat
 from structuregs.model.types import OrientedBox
 
 

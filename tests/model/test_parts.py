@@ -1,9 +1,9 @@
 import numpy as np
 import torch
 
-from structuregs.model.parts import PartModel
 from structuregs.geometry import axis_angle_matrix as _rot
 from structuregs.geometry import matrix_to_quat
+from structuregs.model.parts import PartModel
 from structuregs.model.rotations import quat_to_rotmat
 from structuregs.model.types import OrientedBox
 

@@ -8,6 +8,7 @@ Slow (about 5 minutes on 2 CPU cores): ``pytest -m slow tests/pipeline/test_colm
 import json
 
 import pytest
+
 from helpers.colmap_model import capture_to_colmap
 from helpers.joint_eval import joint_errors, joints_ok
 

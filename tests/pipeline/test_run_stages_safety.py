@@ -11,7 +11,6 @@ import pytest
 
 from helpers.safety import run_main
 from helpers.synth import drawer_capture
-
 from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import MissingDependencyError, StructureGSError

@@ -304,7 +304,7 @@ def test_sh_degree_zero_equals_plain_colors_and_degree_one_is_view_dependent():
     coeffs[0, 0] = -10.0
     colors, _, _ = _render(dict(s, colors=coeffs), sh_degree=1)
     assert colors.min().item() >= 0.0
-    assert SH_C0 == pytest.approx(0.5 / math.sqrt(math.pi))
+    assert pytest.approx(0.5 / math.sqrt(math.pi)) == SH_C0
 
 
 def test_means2d_retains_screen_space_gradients_for_densification():

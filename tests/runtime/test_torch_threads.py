@@ -46,7 +46,11 @@ def test_cli_entry_sets_threads_when_torch_loads(monkeypatch):
     """A fresh interpreter: the hook leaves torch unloaded, then sets the count on its import."""
     monkeypatch.setenv("STRUCTUREGS_THREADS", "2")
     monkeypatch.setenv("OMP_NUM_THREADS", "1")  # torch would start with 1 on its own
-    code = ("import sys; from structuregs.threads import set_torch_threads_on_import as f; f(); "
-            "loaded = 'torch' in sys.modules; import torch; print(loaded, torch.get_num_threads())")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300)
+    code = (
+        "import sys; from structuregs.threads import set_torch_threads_on_import as f; f(); "
+        "loaded = 'torch' in sys.modules; import torch; print(loaded, torch.get_num_threads())"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=300
+    )
     assert out.stdout.split() == ["False", "2"]

@@ -8,7 +8,6 @@ from pathlib import Path
 import pytest
 
 
-
 @pytest.fixture
 def cli():
     """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...`` (see _safety_helpers.py)."""
@@ -21,7 +20,6 @@ def cli():
 def capture_dir(tmp_path_factory) -> Path:
     """A tiny drawer capture (4 views per state, 20 px) written in our format."""
     from helpers.synth import drawer_capture
-
     from structuregs.capture.io import write_capture
 
     cap, _ = drawer_capture(n_views=4, size=20, n_gauss=400)

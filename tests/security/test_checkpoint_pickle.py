@@ -10,7 +10,6 @@ import pytest
 import torch
 
 from helpers.synth import drawer_capture
-
 from structuregs.errors import FitError
 from structuregs.train.config import QUICK, Schedule
 from structuregs.train.trainer import fit_capture, load_checkpoint

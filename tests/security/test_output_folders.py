@@ -14,8 +14,8 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from helpers.safety import thesis
 
+from helpers.safety import thesis
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import (
     OUTPUT_MARKER,

@@ -7,8 +7,8 @@ from scipy.spatial.transform import Rotation
 from structuregs.capture.room import MarkerSpec
 from structuregs.capture.types import Camera
 from structuregs.errors import CaptureError
-from structuregs.sfm.frame import marker_frame, plane_frame, similarity, support_plane
 from structuregs.geometry import look_at
+from structuregs.sfm.frame import marker_frame, plane_frame, similarity, support_plane
 
 rng = np.random.default_rng(0)
 R_TRUE = Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix()

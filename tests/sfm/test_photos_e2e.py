@@ -10,6 +10,7 @@ import json
 
 import numpy as np
 import pytest
+
 from helpers.joint_eval import joint_errors, joints_ok
 
 MARKER = "DICT_4X4_50:0:0.2"

@@ -3,7 +3,6 @@ import numpy as np
 import torch
 
 from helpers.synth import drawer_capture
-
 from structuregs.train.data import prepare_state  # noqa: E402
 
 

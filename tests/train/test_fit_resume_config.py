@@ -9,7 +9,6 @@ import pytest
 from typer.testing import CliRunner
 
 from helpers.synth import drawer_capture
-
 from structuregs.capture.io import write_capture
 from structuregs.cli import app
 from structuregs.errors import FitError

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from helpers.synth import drawer_capture
-
 from structuregs.errors import FitError
 from structuregs.model.init import InitConfig, initialize_parts
 from structuregs.model.init_io import load_init, save_init

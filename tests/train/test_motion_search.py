@@ -2,7 +2,6 @@
 import torch
 
 from helpers.synth import drawer_capture
-
 from structuregs.model.parts import PartModel  # noqa: E402
 from structuregs.train.data import prepare_state  # noqa: E402
 from structuregs.train.motion_search import candidate_motions, search_motions  # noqa: E402

@@ -9,7 +9,6 @@ import time
 from typer.testing import CliRunner
 
 from helpers.synth import drawer_capture
-
 from structuregs.capture.io import write_capture
 from structuregs.cli import app
 from structuregs.model.motion_candidates import candidate_motions

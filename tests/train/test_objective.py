@@ -6,14 +6,16 @@ import pytest
 import torch
 
 from helpers.synth import drawer_capture
-
 from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss  # noqa: E402
 from structuregs.model.parts import PartModel  # noqa: E402
 from structuregs.train.config import QUICK  # noqa: E402
 from structuregs.train.data import prepare_state  # noqa: E402
-from structuregs.train.objective import canonical_structure_points, render_rgb, render_rgb_states  # noqa: E402
-from structuregs.train.objective import structure_terms  # noqa: E402
-
+from structuregs.train.objective import (  # noqa: E402
+    canonical_structure_points,
+    render_rgb,
+    render_rgb_states,
+    structure_terms,  # noqa: E402
+)
 
 DEVICES = [
     "cpu",

@@ -7,11 +7,10 @@ import pytest
 import torch
 
 from helpers.synth import drawer_capture
-
 from structuregs.capture.types import Capture, StateCapture, View  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
 from structuregs.model.io import load_fit  # noqa: E402
-from structuregs.train.config import QUICK, PAPER, TrainConfig, Schedule, preset, with_steps  # noqa: E402
+from structuregs.train.config import PAPER, QUICK, Schedule, TrainConfig, preset, with_steps  # noqa: E402
 from structuregs.train.strategy import DensifyStrategy  # noqa: E402
 from structuregs.train.trainer import Trainer, fit_capture, partial_dir  # noqa: E402
 
