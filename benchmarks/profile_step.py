@@ -57,16 +57,22 @@ def run_steps(tr, n: int, sync) -> float:
     return (time.perf_counter() - t) / max(n, 1)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def add_trainer_args(ap: argparse.ArgumentParser, preset="paper", device="auto", num_parts=3,
+                     gaussians_per_part=10_000, start_step=1600) -> None:
+    """The options of :func:`build_trainer` (shared with torch_threads.py)."""
     ap.add_argument("capture")
     ap.add_argument("--init", default=None)
-    ap.add_argument("--preset", default="paper")
-    ap.add_argument("--device", default="auto")
-    ap.add_argument("--num-parts", type=int, default=3)
-    ap.add_argument("--gaussians-per-part", type=int, default=10_000)
+    ap.add_argument("--preset", default=preset)
+    ap.add_argument("--device", default=device)
+    ap.add_argument("--num-parts", type=int, default=num_parts)
+    ap.add_argument("--gaussians-per-part", type=int, default=gaussians_per_part)
     ap.add_argument("--structure-downscale", type=int, default=None)
-    ap.add_argument("--start-step", type=int, default=1600)
+    ap.add_argument("--start-step", type=int, default=start_step)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    add_trainer_args(ap)
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--top", type=int, default=25)

@@ -18,26 +18,18 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "benchmarks"))
+from profile_step import add_trainer_args, build_trainer  # noqa: E402
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("capture")
-    ap.add_argument("--init", default=None)
-    ap.add_argument("--preset", default="quick")
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--num-parts", type=int, default=2)
-    ap.add_argument("--gaussians-per-part", type=int, default=1000)
-    ap.add_argument("--structure-downscale", type=int, default=None)
-    ap.add_argument("--start-step", type=int, default=400)
+    add_trainer_args(ap, preset="quick", device="cpu", num_parts=2, gaussians_per_part=1000, start_step=400)
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--steps", type=int, default=20)
     a = ap.parse_args(argv)
 
     import torch
-    from profile_step import build_trainer
 
     tr, _ = build_trainer(a)
     start = tr.step
