@@ -20,12 +20,13 @@ from __future__ import annotations
 import re
 import unicodedata
 from dataclasses import dataclass, field
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import trimesh
 
 from structuregs.errors import ExportError
+from structuregs.geometry import project_to_rotation
 
 JOINT_TYPES = ("revolute", "prismatic", "fixed", "continuous")
 
@@ -65,7 +66,7 @@ class Joint:
     child: str
     origin: np.ndarray = field(default_factory=lambda: np.eye(4))  # [4, 4] child in parent
     axis: np.ndarray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))  # [3] joint frame
-    limits: Optional[JointLimits] = None
+    limits: JointLimits | None = None
     dynamics: JointDynamics = field(default_factory=JointDynamics)
 
 
@@ -128,7 +129,7 @@ class ArticulatedAsset:
         children = {j.child for j in self.joints}
         return next(link.name for link in self.links if link.name not in children)
 
-    def parent_joint(self, link_name: str) -> Optional[Joint]:
+    def parent_joint(self, link_name: str) -> Joint | None:
         return next((j for j in self.joints if j.child == link_name), None)
 
     def child_joints(self, link_name: str) -> list[Joint]:
@@ -306,9 +307,8 @@ def _validate_joint(joint: Joint) -> None:
         raise ExportError(
             f"{where}: origin last row must be [0, 0, 0, 1], got {origin[3].tolist()}"
         )
-    U, _, Vt = np.linalg.svd(R)
     origin = origin.copy()
-    origin[:3, :3] = U @ Vt
+    origin[:3, :3] = project_to_rotation(R)
     joint.origin = origin
     axis = _finite(joint.axis, f"{where} axis", (3,))
     norm = float(np.linalg.norm(axis))

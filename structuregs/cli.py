@@ -23,14 +23,14 @@ app = typer.Typer(
 
 
 def _register() -> None:
-    from structuregs.capture import cli as capture_cli
-    from structuregs.train import cli as train_cli
     from exporters import cli as exporters_cli
     from sim_checks import cli as checks_cli
     from structuregs import pipeline_cli
     from structuregs.articulate import cli as articulate_cli
+    from structuregs.capture import cli as capture_cli
     from structuregs.mesh import cli as mesh_cli
     from structuregs.sfm import cli as sfm_cli
+    from structuregs.train import cli as train_cli
 
     app.command("render")(capture_cli.render)
     app.command("sfm")(sfm_cli.sfm_cmd)
@@ -51,6 +51,9 @@ _register()
 
 def main() -> None:
     try:
+        from structuregs.threads import set_torch_threads_on_import
+
+        set_torch_threads_on_import()  # one thread unless STRUCTUREGS_THREADS says otherwise
         app()
     except StructureGSError as e:
         typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)

@@ -349,7 +349,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     from structuregs.capture.io import read_capture
     from structuregs.config import read_run_config, stale_changes, write_run_config
     from structuregs.model.io import load_fit
+    from structuregs.threads import set_torch_threads_on_import
 
+    set_torch_threads_on_import()  # one unless STRUCTUREGS_THREADS says otherwise (structuregs.threads)
     cfg = cfg or PipelineConfig()
     if from_stage not in STAGES:
         raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")

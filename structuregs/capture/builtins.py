@@ -16,9 +16,9 @@ tell the parts apart.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -374,7 +374,9 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
     mesh_dir, tex_dir = out / "meshes", out / "textures"
     mesh_dir.mkdir(parents=True, exist_ok=True)
     tex_dir.mkdir(parents=True, exist_ok=True)
-    f = lambda a: " ".join(f"{float(x):.9g}" for x in a)
+    def f(a) -> str:
+        return " ".join(f"{float(x):.9g}" for x in a)
+
     lines = ['<?xml version="1.0"?>', f'<robot name="{obj.name}">']
     for link in obj.links:
         panels = [p for part in link.parts for p in part.panels]
@@ -407,8 +409,7 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
 
 def materialize(name: str) -> Path:
     """Write built-in ``name`` into the cache (once) and return its model.urdf path."""
-    from structuregs.capture.assets import cache_dir
-    from structuregs.io_utils import atomic_output_dir
+    from structuregs.io_utils import atomic_output_dir, cache_dir
 
     obj = get_builtin(name)
     final = cache_dir() / "builtins" / f"{name}-v{BUILTIN_VERSION}"

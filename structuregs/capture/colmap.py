@@ -49,13 +49,12 @@ import json
 import logging
 import struct
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
 from structuregs.capture.types import STATE_NAMES, Camera, Capture, StateCapture, View
 from structuregs.errors import CaptureError
-from structuregs.transforms import quat_to_matrix
+from structuregs.geometry import quat_to_matrix, rotation_between
 
 log = logging.getLogger(__name__)
 
@@ -278,18 +277,7 @@ def camera_matrix(model: str, params: np.ndarray, where: str) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
-def rotation_to_z(u: np.ndarray) -> np.ndarray:
-    """The smallest rotation [3, 3] taking the direction u to +z."""
-    u = np.asarray(u, dtype=np.float64) / np.linalg.norm(u)
-    z = np.array([0.0, 0.0, 1.0])
-    v, c = np.cross(u, z), float(u @ z)
-    if c < -1 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])  # half turn about x
-    V = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-    return np.eye(3) + V + V @ V / (1 + c)
-
-
-def auto_up(viewmats: list[np.ndarray]) -> tuple[Optional[np.ndarray], Optional[str]]:
+def auto_up(viewmats: list[np.ndarray]) -> tuple[np.ndarray | None, str | None]:
     """The world's up direction from cameras held upright -> (unit [3] or None, method).
 
     The mean of the cameras' up vectors (-y of OpenCV cameras) gives the side up. Its
@@ -312,7 +300,7 @@ def auto_up(viewmats: list[np.ndarray]) -> tuple[Optional[np.ndarray], Optional[
     return mean_up, "mean of the cameras' up vectors"
 
 
-def look_at_point(viewmats: list[np.ndarray]) -> Optional[np.ndarray]:
+def look_at_point(viewmats: list[np.ndarray]) -> np.ndarray | None:
     """The point closest (least squares) to all optical axes; None when they are nearly parallel."""
     A, b = np.zeros((3, 3)), np.zeros(3)
     for V in viewmats:
@@ -373,12 +361,12 @@ def _check_options(scale, up, recenter, where: str):
 # the reader
 
 
-def _state_of(name: str) -> Optional[int]:
+def _state_of(name: str) -> int | None:
     head = name.replace("\\", "/").split("/", 1)[0]
     return STATE_NAMES.index(head) if head in STATE_NAMES and "/" in name.replace("\\", "/") else None
 
 
-def _mask_for(root: Path, name: str) -> Optional[Path]:
+def _mask_for(root: Path, name: str) -> Path | None:
     rel = Path(name.replace("\\", "/"))
     for p in (root / "masks" / rel.with_suffix(".png"), root / "masks" / (str(rel) + ".png")):
         if p.is_file():
@@ -394,7 +382,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     Raises CaptureError naming the file: no sparse model, an image outside ``start/``/``end/``,
     a missing image or mask, a distorted or unsupported camera model, a size mismatch.
     """
-    from structuregs.capture.io import MASK_THRESHOLD, _read_image, _read_mask
+    from structuregs.capture.images import MASK_THRESHOLD, read_image, read_mask
 
     root = Path(root)
     cfg = _load_config(root)
@@ -416,7 +404,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
 
     # group images by state, check names and cameras
     per_state: list[list] = [[], []]
-    for image_id, (q, t, cam_id, name) in imgs.items():
+    for image_id, (_q, _t, cam_id, name) in imgs.items():
         s = _state_of(name)
         if s is None:
             raise CaptureError(
@@ -455,7 +443,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     elif up_v is not None:
         up_colmap = np.asarray(up_v, dtype=np.float64) / np.linalg.norm(up_v)
     if up_colmap is not None:
-        Rw = rotation_to_z(up_colmap)
+        Rw = rotation_between(up_colmap, [0.0, 0.0, 1.0])
     center = np.zeros(3)
     center_source = "none"
     if rec_v:
@@ -491,7 +479,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
             Vw[:3, :3] = V[:3, :3] @ Rw.T
             Vw[:3, 3] = s_v * (V[:3, :3] @ center + V[:3, 3])
             img_path = root / "images" / name.replace("\\", "/")
-            img = _read_image(img_path)
+            img = read_image(img_path)
             rgb_img = np.ascontiguousarray(img[..., :3])
             h, w = rgb_img.shape[:2]
             if (w, h) != (width, height):
@@ -502,7 +490,7 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
                 )
             mask_path = _mask_for(root, name)
             if mask_path is not None:
-                mask = _read_mask(mask_path, (h, w), img_path)
+                mask = read_mask(mask_path, (h, w), img_path)
             elif img.shape[-1] == 4:
                 mask = img[..., 3] > MASK_THRESHOLD
             else:

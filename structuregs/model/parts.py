@@ -22,13 +22,14 @@ two dicts of tensors so that a densification strategy can edit the per-Gaussian 
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 import torch
 
 from structuregs.errors import FitError
-from structuregs.model.rotations import proper_rotation_np, quat_to_rotmat, rotmat_to_quat_np
+from structuregs.geometry import matrix_to_quat, project_to_rotation
+from structuregs.model.rotations import quat_to_rotmat
 from structuregs.model.types import (
     FitResult,
     FittedPart,
@@ -81,7 +82,7 @@ class PartModel:
         gaussians: dict[str, torch.Tensor],
         structure: dict[str, torch.Tensor],
         sh_degree: int,
-        part_names: Optional[Sequence[str]] = None,
+        part_names: Sequence[str] | None = None,
     ) -> None:
         missing = [k for k in GAUSSIAN_KEYS if k not in gaussians]
         missing += [k for k in STRUCTURE_KEYS if k not in structure]
@@ -104,14 +105,14 @@ class PartModel:
         boxes: Sequence[OrientedBox],
         gaussians_per_part: int = 10_000,
         sh_degree: int = 3,
-        generator: Optional[torch.Generator] = None,
+        generator: torch.Generator | None = None,
         device: str | torch.device = "cpu",
         init_opacity: float = 0.1,
-        init_scale: Optional[float] = None,
+        init_scale: float | None = None,
         init_scale_factor: float = 0.6,
-        part_names: Optional[Sequence[str]] = None,
+        part_names: Sequence[str] | None = None,
         min_half_extent: float = 1e-3,
-    ) -> "PartModel":
+    ) -> PartModel:
         """Gaussians uniform in the canonical cube of each box; T1 = identity.
 
         boxes: world boxes at state 0, base first. init_scale: canonical std-dev of the
@@ -142,9 +143,9 @@ class PartModel:
         }
         log_s, quat, trans = [], [], []
         for b in boxes:
-            R = proper_rotation_np(b.rotation)
+            R = project_to_rotation(b.rotation)
             log_s.append(np.log(np.maximum(np.asarray(b.half_extents, float), min_half_extent)))
-            quat.append(rotmat_to_quat_np(R))
+            quat.append(matrix_to_quat(R))
             trans.append(np.asarray(b.center, float))
         structure = {
             "box_log_scale": torch.tensor(np.array(log_s), dtype=torch.float32),
@@ -201,7 +202,7 @@ class PartModel:
         if not 1 <= k < self.num_parts:
             raise ValueError(f"part {k} is not a movable part (1..{self.num_parts - 1})")
         st = self.structure
-        q = rotmat_to_quat_np(proper_rotation_np(np.asarray(R, float)))
+        q = matrix_to_quat(project_to_rotation(np.asarray(R, float)))
         st["motion_quat"][k - 1] = torch.as_tensor(q, dtype=st["motion_quat"].dtype, device=st["motion_quat"].device)
         st["motion_trans"][k - 1] = torch.as_tensor(np.asarray(t, float), dtype=st["motion_trans"].dtype,
                                                     device=st["motion_trans"].device)
@@ -267,7 +268,7 @@ class PartModel:
         }
 
     @classmethod
-    def from_state_dict(cls, sd: dict, device: str | torch.device = "cpu") -> "PartModel":
+    def from_state_dict(cls, sd: dict, device: str | torch.device = "cpu") -> PartModel:
         return cls(
             {k: _param(v.to(device), k != "part_ids") for k, v in sd["gaussians"].items()},
             {k: _param(v.to(device)) for k, v in sd["structure"].items()},
@@ -276,7 +277,7 @@ class PartModel:
         )
 
     @torch.no_grad()
-    def to_fit_result(self, capture_path: Optional[str] = None, reference_state: int = 0) -> FitResult:
+    def to_fit_result(self, capture_path: str | None = None, reference_state: int = 0) -> FitResult:
         """Numpy hand-off: boxes and motions per part, Gaussians in the world frame at state 0.
 
         reference_state: the capture state the model was trained with as its "state 0". With 1

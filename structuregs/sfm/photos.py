@@ -11,7 +11,6 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -33,7 +32,7 @@ class Photo:
     width: int  # upright size (after the EXIF orientation)
     height: int
     camera: str  # "make model" from EXIF, "" when absent
-    focal_px: Optional[float]  # EXIF focal length in pixels of the upright full-size photo
+    focal_px: float | None  # EXIF focal length in pixels of the upright full-size photo
 
     @property
     def name(self) -> str:
@@ -41,7 +40,7 @@ class Photo:
         return f"{self.state}/{self.path.name}"
 
 
-def _exif_focal_px(exif, width: int, height: int) -> Optional[float]:
+def _exif_focal_px(exif, width: int, height: int) -> float | None:
     """Focal length in pixels from EXIF: the 35 mm equivalent (diagonal field of view), else the
     focal length in mm with the focal-plane resolution. None when neither is there."""
     ifd = exif.get_ifd(0x8769) if exif else {}

@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
 
 import numpy as np
 
@@ -82,7 +82,7 @@ def _bar(total: int, desc: str, unit: str, show: bool):
     return tqdm(total=total, desc=desc, unit=unit)
 
 
-def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: Optional[float],
+def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: float | None,
                timings: dict, progress: Callable[[str], None] = print) -> Reconstruction:
     """Features, matches and incremental mapping of ``names`` (relative to ``image_dir``)."""
     import pycolmap

@@ -26,7 +26,6 @@ import tempfile
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 
@@ -44,9 +43,9 @@ SHEET_FILE = "sfm/masks.jpg"
 class SfmConfig:
     """Options of ``structuregs sfm`` (each is a CLI option)."""
 
-    marker: Optional[str] = None
+    marker: str | None = None
     """ArUco marker DICT:ID:SIZE_M seen in the photos: scale and world frame from it"""
-    object_height: Optional[float] = None
+    object_height: float | None = None
     """without a marker: the object's height in meters (its top above the floor) sets the scale"""
     max_image_size: int = 1600
     """long side of the working photos (pixels); larger photos are downscaled"""
@@ -94,7 +93,7 @@ def input_fingerprint(photos: dict, cfg: SfmConfig, masks_dir: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def _user_mask(masks_dir: Path, state: str, photo_name: str, size: tuple[int, int]) -> Optional[np.ndarray]:
+def _user_mask(masks_dir: Path, state: str, photo_name: str, size: tuple[int, int]) -> np.ndarray | None:
     from PIL import Image
 
     stem = Path(photo_name).stem
@@ -149,7 +148,7 @@ def contact_sheet(images: dict[str, np.ndarray], masks: dict[str, np.ndarray],
 
 
 def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(),
-            overwrite: bool = False, photos: Optional[dict] = None) -> SfmResult:
+            overwrite: bool = False, photos: dict | None = None) -> SfmResult:
     """Photos of two states -> a capture folder in our format (see the module docstring).
 
     photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
@@ -260,7 +259,7 @@ def _add_depth(states: list[StateCapture], regions: dict, points: np.ndarray, cf
 
 
 def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmConfig, marker,
-                  focal: Optional[float], fingerprint: str, timings: dict, first
+                  focal: float | None, fingerprint: str, timings: dict, first
                   ) -> tuple[Capture, dict, dict, dict, set]:
     """A reconstruction -> (capture, report, images, masks, unreliable photo names): mixed
     tracks dropped, photos undistorted, world frame fixed, masks made."""

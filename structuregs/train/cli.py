@@ -61,7 +61,7 @@ def fit(
         # the resumed run reads its config (steps, schedule, sizes) from the saved checkpoint
         typer.secho(f"interrupted; resume with: structuregs fit {shlex.quote(capture)} --out {shlex.quote(out)} "
                     "--resume (continues with the saved config)", err=True)
-        raise typer.Exit(130)
+        raise typer.Exit(130) from None
     moved = ", ".join(
         f"{p.name}: |t1|={float((p.motion.t ** 2).sum() ** 0.5):.3f} m" for p in fit_res.movable
     )

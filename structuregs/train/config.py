@@ -10,7 +10,7 @@ the same schedule shape scaled to its length.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any, Optional
+from typing import Any
 
 from structuregs.errors import StructureGSError
 from structuregs.train.strategy import DensifyStrategy
@@ -84,9 +84,9 @@ class TrainConfig:
     seed: int = 0
     device: str = "auto"
     """"auto" (CUDA if available, else CPU), "cpu" or "cuda"."""
-    image_size: Optional[int] = None
+    image_size: int | None = None
     """Longest image side used for training (images are area-downscaled); None = full size."""
-    crop_margin: Optional[float] = None
+    crop_margin: float | None = None
     """Crop every view to a square window around its object mask, this fraction of the mask
     box added on each side, before resizing (None = use the whole image)."""
     views_per_step: int = 1
@@ -106,9 +106,9 @@ class TrainConfig:
     structure_downscale: int = 1
     """Structure images (coverage/margin) are rendered this many times smaller than the
     training images (their cost grows with the pixel count, not with structure_points)."""
-    structure_views: Optional[int] = None
+    structure_views: int | None = None
     """Views per state used for the structure images (None = views_per_step)."""
-    reference_state: Optional[int] = None
+    reference_state: int | None = None
     """Capture state trained as the model's state 0 (T0 boxes there, T1 from it to the other).
     None = the state the initialization took the movable boxes from (usually 1, where the
     opened part is visible); results are always written for the capture's state 0."""
@@ -117,7 +117,7 @@ class TrainConfig:
     (structuregs.model.motion_init) instead of refining it by gradient. ``quick`` keeps them: it
     trains at 80 px (~1.7 cm per pixel on a 1 m cabinet), and refining moved measured hinges by
     1-3 cm and axes by up to 11 deg (PartNet 40147, 45780); ``paper`` refines them at full size."""
-    num_parts: Optional[int] = None
+    num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
     """Background color composited behind the masked ground truth and the render."""
@@ -135,7 +135,7 @@ class TrainConfig:
         return asdict(self)
 
     @staticmethod
-    def from_dict(d: dict) -> "TrainConfig":
+    def from_dict(d: dict) -> TrainConfig:
         kinds = {"weights": LossWeights, "schedule": Schedule, "lr": LearningRates, "densify": DensifyStrategy}
         known = {f.name for f in fields(TrainConfig)}
         unknown = set(d) - known

@@ -19,8 +19,9 @@ owns (and checkpoints).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable, Optional
+from typing import Any
 
 import torch
 
@@ -35,7 +36,7 @@ def _update_params(
     optimizers: dict[str, torch.optim.Optimizer],
     param_fn: Callable[[str, torch.Tensor], torch.Tensor],
     optim_fn: Callable[[str, torch.Tensor], torch.Tensor],
-    names: Optional[list[str]] = None,
+    names: list[str] | None = None,
 ) -> None:
     """Replace params[name] by param_fn(name, p) and remap its Adam moments with optim_fn."""
     for name in names if names is not None else list(params):
@@ -71,7 +72,7 @@ def duplicate(params, optimizers, state, mask: torch.Tensor) -> None:  # mask [N
 
 
 @torch.no_grad()
-def split(params, optimizers, state, mask: torch.Tensor, generator: Optional[torch.Generator] = None) -> None:
+def split(params, optimizers, state, mask: torch.Tensor, generator: torch.Generator | None = None) -> None:
     """Replace each selected Gaussian by two children sampled from it, in canonical space."""
     sel = torch.where(mask)[0]
     rest = torch.where(~mask)[0]
@@ -180,7 +181,7 @@ class DensifyStrategy:
         step: int,
         infos: list[dict],
         world_scale_max: Callable[[], torch.Tensor],
-        generator: Optional[torch.Generator] = None,
+        generator: torch.Generator | None = None,
     ) -> dict[str, int]:
         """Update statistics from this step's renders and refine; returns counts of what changed.
 

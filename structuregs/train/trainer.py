@@ -33,7 +33,12 @@ from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.train.config import TrainConfig
 from structuregs.train.data import StateData, prepare_state, scene_scale, validate_capture
-from structuregs.train.objective import canonical_structure_points, render_rgb, render_rgb_states, structure_terms
+from structuregs.train.objective import (
+    canonical_structure_points,
+    render_rgb,
+    render_rgb_states,
+    structure_terms,
+)
 
 CHECKPOINT = "checkpoint.pt"
 LOSSES = "losses.csv"

@@ -5,17 +5,12 @@ the resolved tree; bad keys exit 2 with one line naming them."""
 from __future__ import annotations
 
 import json
-import sys
-from pathlib import Path
 
 import pytest
 import tomllib
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "train"))
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "security"))
-from _safety_helpers import run_main
-from synth import drawer_capture
-
+from helpers.safety import run_main
+from helpers.synth import drawer_capture
 from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import StructureGSError

@@ -11,9 +11,9 @@ from structuregs.capture.render import RenderConfig, render_capture
 
 
 def _run(photos, out, *extra):
-    from structuregs.cli import main  # turns project errors into exit 2
-
     import sys
+
+    from structuregs.cli import main  # turns project errors into exit 2
 
     argv = ["structuregs", "sfm", str(photos), "--out", str(out), "--quiet", *extra]
     old = sys.argv

@@ -1,22 +1,21 @@
 """The batched step objective equals its per-state, per-part definition."""
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
-
+from helpers.synth import drawer_capture
 from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss  # noqa: E402
 from structuregs.model.parts import PartModel  # noqa: E402
 from structuregs.train.config import QUICK  # noqa: E402
 from structuregs.train.data import prepare_state  # noqa: E402
-from structuregs.train.objective import canonical_structure_points, render_rgb, render_rgb_states  # noqa: E402
-from structuregs.train.objective import structure_terms  # noqa: E402
-
+from structuregs.train.objective import (  # noqa: E402
+    canonical_structure_points,
+    render_rgb,
+    render_rgb_states,
+    structure_terms,  # noqa: E402
+)
 
 DEVICES = [
     "cpu",

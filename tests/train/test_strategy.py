@@ -1,13 +1,11 @@
 import math
 
-import pytest
+import numpy as np
 import torch
 
 from structuregs.model.parts import PartModel
 from structuregs.model.types import OrientedBox
-from structuregs.train.strategy import DensifyStrategy, duplicate, remove, split
-
-import numpy as np
+from structuregs.train.strategy import DensifyStrategy, duplicate, split
 
 
 def _model(n=20, K=2, seed=0):

@@ -1,20 +1,16 @@
 import csv
 import json
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
-
+from helpers.synth import drawer_capture
 from structuregs.capture.types import Capture, StateCapture, View  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
 from structuregs.model.io import load_fit  # noqa: E402
-from structuregs.train.config import QUICK, PAPER, TrainConfig, Schedule, preset, with_steps  # noqa: E402
+from structuregs.train.config import PAPER, QUICK, Schedule, TrainConfig, preset, with_steps  # noqa: E402
 from structuregs.train.strategy import DensifyStrategy  # noqa: E402
 from structuregs.train.trainer import Trainer, fit_capture, partial_dir  # noqa: E402
 
@@ -62,7 +58,8 @@ def test_fit_writes_the_fit_folder_and_base_stays_fixed(tmp_path, tiny):
     assert np.array_equal(back.base.motion.R, np.eye(3)) and np.array_equal(back.base.motion.t, np.zeros(3))
     mov = back.movable[0].motion
     assert np.linalg.norm(mov.t) > 0  # the movable part did move (gradients reached T1)
-    rows = list(csv.DictReader(open(out / "losses.csv")))
+    with open(out / "losses.csv") as f:
+        rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == list(range(6))
     assert float(rows[0]["image"]) > 0 and float(rows[0]["coverage"]) > 0
     assert float(rows[0]["contact"]) >= 0 and float(rows[5]["extent"]) == 0.0  # extent off at step 4
