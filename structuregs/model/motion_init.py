@@ -28,6 +28,16 @@ where the other state has no moving points to explain, its landing term is at le
 otherwise T1 stays the identity and the trainer's render-based search (when on) handles that
 part.
 
+Joint type: a turn (at least ``PRISMATIC_MAX_DEG``) is accepted only when its landing term beats
+the best slide's by ``turn_margin``. The slide is searched apart from the candidates (along the
+box axes up to ``slide_reach`` box lengths, then ICP with the rotation held at the identity) and
+joins the part's options: hinge candidates outnumber slides among the best scored, and a drawer
+may be pulled out further than its box is long. gensim2 drawer 20453 (100 views at 96 px, depth;
+a slide of 0.288 m) lands 0.746 turned by 94 deg onto the cabinet's side and 0.588 slid: refused
+(it was accepted as a revolute joint). The turns accepted on the other benchmark objects beat
+the best slide by 0.50 (the built-in two door) to 0.84 (PartNet 45780, 40147, microwave 7304,
+stapler 103099).
+
 Free space: with the other state's views at hand (``free_space``, from
 structuregs.model.visual_hull.FreeSpace), a moved point that at least two of them see past
 (it projects onto background, or in front of the surface they saw) is in seen-empty space. A
@@ -85,6 +95,16 @@ class MotionInitConfig:
     max_free: float = 0.1
     """A motion is refused when more than this fraction of the moved points is in seen-empty
     space: the moved part must land where the other state's views allow matter."""
+    turn_margin: float = 0.25
+    """A turn (rotation of at least ``PRISMATIC_MAX_DEG``) is refused unless its landing term beats
+    the best slide's by at least this. A turn has twice a slide's freedom and finds some surface
+    to land on more easily: gensim2 drawer 20453's drawer (slid out 0.288 m) lands 0.746 turned
+    by 94 deg onto the cabinet's side, 0.158 above the best slide; the right turns of the
+    benchmark objects beat every slide by 0.50 or more (docs/losses_and_init.md). A slide needs
+    no margin over the turns: PartNet 40147's drawer (10 views) wins by 0.17."""
+    slide_reach: float = 2.0
+    """The slides tried as the prismatic alternative reach this many times the box's longest
+    extent along each box axis (a drawer pulled out further than its box is long)."""
     max_points: int = 4000
     """Subsample X, Y and U to at most this many points (seeded)."""
     seed: int = 0
@@ -109,6 +129,18 @@ def _landing(opt: dict, cfg: MotionInitConfig, with_color: bool = True) -> float
     and its seen-empty inconsistency."""
     color = (opt.get("color") or 0.0) if with_color else 0.0
     return opt["inlier"] - cfg.color_weight * color - _inconsistency(opt["free"], cfg)
+
+
+PRISMATIC_MAX_DEG = 5.0  # the joint-type rule of structuregs.articulate: a smaller turn is a slide
+SLIDE_STEPS = 16  # slides per direction for the prismatic alternative
+SLIDE_REFINED = 4  # of which the best this many are refined (translation-only ICP)
+
+
+def _slides(box: OrientedBox, reach: float) -> list[np.ndarray]:
+    """Translations along the box axes, both signs, up to ``reach`` x the longest extent."""
+    longest = 2.0 * float(np.max(box.half_extents))
+    steps = np.arange(1, SLIDE_STEPS + 1) / SLIDE_STEPS * reach * longest
+    return [sign * box.rotation[:, i] * f for i in range(3) for sign in (1.0, -1.0) for f in steps]
 
 
 def _angle_deg(R: np.ndarray) -> float:
@@ -164,6 +196,44 @@ class _Scorer:
             R, t = _kabsch(a, b)
         return R, t
 
+    def icp_translation(self, t: np.ndarray, iters: int) -> np.ndarray:
+        """ICP with the rotation held at the identity (the best slide near ``t``)."""
+        from scipy.spatial import cKDTree
+
+        for it in range(iters):
+            r = self.d * (4.0 - 3.0 * it / max(1, iters - 1))
+            moved = self.X + t
+            dist, j = self.treeY.query(moved, distance_upper_bound=r)
+            ok = dist < r
+            steps = [self.Y[j[ok]] - self.X[ok]]
+            if len(self.U):
+                dist2, i2 = cKDTree(moved).query(self.U, distance_upper_bound=r)
+                ok2 = dist2 < r
+                steps.append(self.U[ok2] - self.X[i2[ok2]])
+            step = np.concatenate(steps)
+            if len(step) < 3:
+                break
+            t = step.mean(0)
+        return t
+
+
+
+def _option(sc: _Scorer, colors: tuple, free_space, R: np.ndarray, t: np.ndarray, n: int, s0: float) -> dict:
+    """A refined motion of a part (the scorer's X) with its landing, moving-point, seen-empty and
+    colour terms; ``colors`` = (colours of X, colours of Y) or (None, None)."""
+    from scipy.spatial import cKDTree
+
+    CX, CY = colors
+    d = sc.d
+    moved = sc.X @ R.T + t
+    dist, j = sc.treeY.query(moved, distance_upper_bound=d)
+    du = _truncated(cKDTree(moved).query(sc.U, distance_upper_bound=d)[0], d) if len(sc.U) else np.zeros(0)
+    ok = dist < d
+    return {"R": R, "t": t, "inlier": 1.0 - float(_truncated(dist, d).mean()), "du": du,
+            "candidate": n, "candidate_score": s0,
+            "free": float(np.mean(free_space(moved))) if free_space is not None else 0.0,
+            "color": float(np.abs(CX[ok] - CY[j[ok]]).mean()) if CX is not None and ok.any() else None}
+
 
 def estimate_motions(
     clouds: tuple[np.ndarray, np.ndarray],
@@ -180,7 +250,6 @@ def estimate_motions(
     import itertools
 
     import torch
-    from scipy.spatial import cKDTree
 
     from structuregs.model.motion_candidates import candidate_motions
 
@@ -205,7 +274,7 @@ def estimate_motions(
         sc = _Scorer(X, Y, U, d)
         cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
                                   torch.tensor(box.half_extents))
-        def ranked(R: np.ndarray, t: np.ndarray) -> float:
+        def ranked(R: np.ndarray, t: np.ndarray, sc: _Scorer = sc, X: np.ndarray = X) -> float:
             # consistent motions (the moved part is not where the other state saw empty space)
             # first, by their score; the others after them
             if free_space is None:
@@ -213,19 +282,22 @@ def estimate_motions(
             return sc.score(R, t) - _inconsistency(float(np.mean(free_space(X @ R.T + t))), cfg)
 
         scored = sorted(((ranked(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
+
         opts = []
         for s0, neg_n in scored[: cfg.top_k]:  # best first; ties: the earlier (simpler) candidate
             n = -neg_n
-            R, t = sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters)
-            moved = X @ R.T + t
-            dist, j = sc.treeY.query(moved, distance_upper_bound=d)
-            inlier = 1.0 - float(_truncated(dist, d).mean())
-            du = _truncated(cKDTree(moved).query(U, distance_upper_bound=d)[0], d) if len(U) else np.zeros(0)
-            free = float(np.mean(free_space(moved))) if free_space is not None else 0.0
-            ok = dist < d
-            color = float(np.abs(CX[ok] - CY[j[ok]]).mean()) if CX is not None and ok.any() else None
-            opts.append({"R": R, "t": t, "inlier": inlier, "du": du, "candidate": n, "candidate_score": s0,
-                         "free": free, "color": color})
+            opts.append(_option(sc, (CX, CY), free_space,
+                                *sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters), n, s0))
+        # the best slide, searched further than the candidates go (a drawer pulled out further
+        # than its box is long) and refined without rotation: one more option, and the one a
+        # turn is judged against (hinge candidates outnumber slides among the best scored)
+        slides = _slides(box, cfg.slide_reach)
+        ranked_slides = sorted((-ranked(np.eye(3), t), n) for n, t in enumerate(slides))[:SLIDE_REFINED]
+        refined = [_option(sc, (CX, CY), free_space, np.eye(3), sc.icp_translation(slides[n], cfg.icp_iters),
+                           -1, -s0) for s0, n in ranked_slides]
+        consistent = [o for o in refined if o["free"] <= cfg.max_free]
+        if consistent:
+            opts.append(max(consistent, key=lambda o: o["inlier"]))
         options[k] = opts
         report[k] = {"part": k, "points": len(X),
                      "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
@@ -274,8 +346,13 @@ def estimate_motions(
                 accepted = opt["inlier"] >= cfg.min_landing_alone
             accepted = accepted and opt["free"] <= cfg.max_free
             angle = _angle_deg(R)
+            # a turn must land clearly better than the best slide
+            other = max([0.0] + [o["inlier"] for o in options[k]
+                                 if _angle_deg(o["R"]) < PRISMATIC_MAX_DEG and o["free"] <= cfg.max_free])
+            if angle >= PRISMATIC_MAX_DEG:
+                accepted = accepted and opt["inlier"] >= other + cfg.turn_margin
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
-                      "free": round(opt["free"], 4),
+                      "free": round(opt["free"], 4), "slide_inlier": round(other, 4),
                       "color": None if opt["color"] is None else round(opt["color"], 4),
                       "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
                       "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
