@@ -77,16 +77,22 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
 from structuregs.capture.types import STATE_NAMES, Capture, StateCapture
 from structuregs.errors import FitError
-from structuregs.model.types import OrientedBox, RigidMotion
 from structuregs.model.motion_init import MotionInitConfig
-from structuregs.model.visual_hull import _in_mask, backproject_depth, carve, estimate_bounds, visible_voxels
+from structuregs.model.types import OrientedBox, RigidMotion
+from structuregs.model.visual_hull import (
+    _in_mask,
+    backproject_depth,
+    carve,
+    estimate_bounds,
+    visible_voxels,
+)
 
 PointSource = Literal["auto", "hull", "depth", "hull+depth", "sfm", "hull+sfm"]
 POINT_SOURCES = ("auto", "hull", "depth", "hull+depth", "sfm", "hull+sfm")
@@ -638,7 +644,6 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         raise ValueError(f"motion_estimate must be auto, on or off, got {config.motion_estimate!r}")
     if use_motion and chosen in (0, 1):
         from structuregs.model.motion_init import estimate_motions
-
         from structuregs.model.visual_hull import FreeSpace
 
         free = FreeSpace(capture.states[1 - chosen].views, config.motion.inlier_units * unit,
@@ -650,8 +655,11 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         # scattered SfM points: a moved point's nearest neighbour in the other state is a few
         # spacings away even for the right motion; their unit is the clustering radius's
         motion_unit = eps / config.dbscan_eps_voxels if "sfm" in source else unit
+        motion_cfg = config.motion
+        if "sfm" in source:
+            motion_cfg = replace(motion_cfg, turn_margin=motion_cfg.turn_margin_sfm)
         motions, motion_report = estimate_motions((clouds[0], clouds[1]), (labels[0], labels[1]), boxes,
-                                                  chosen, motion_unit, config.motion, seen_empty,
+                                                  chosen, motion_unit, motion_cfg, seen_empty,
                                                   colors=(colors[0], colors[1]) if len(colors) == 2 else None)
 
     diagnostics = {

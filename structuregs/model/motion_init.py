@@ -28,15 +28,13 @@ where the other state has no moving points to explain, its landing term is at le
 otherwise T1 stays the identity and the trainer's render-based search (when on) handles that
 part.
 
-Joint type: a turn (at least ``PRISMATIC_MAX_DEG``) is accepted only when its landing term beats
-the best slide's by ``turn_margin``. The slide is searched apart from the candidates (along the
-box axes up to ``slide_reach`` box lengths, then ICP with the rotation held at the identity) and
-joins the part's options: hinge candidates outnumber slides among the best scored, and a drawer
-may be pulled out further than its box is long. gensim2 drawer 20453 (100 views at 96 px, depth;
-a slide of 0.288 m) lands 0.746 turned by 94 deg onto the cabinet's side and 0.588 slid: refused
-(it was accepted as a revolute joint). The turns accepted on the other benchmark objects beat
-the best slide by 0.50 (the built-in two door) to 0.84 (PartNet 45780, 40147, microwave 7304,
-stapler 103099).
+Joint type: where only the landing term is scored, a turn (at least ``PRISMATIC_MAX_DEG``) is
+accepted only when it beats the best slide's landing by ``turn_margin``. The slide is searched
+apart from the candidates (along the box axes up to ``slide_reach`` box lengths, then ICP with
+the rotation held at the identity) and joins the part's options: hinge candidates outnumber
+slides among the best scored, and a drawer may be pulled out further than its box is long.
+gensim2 drawer 20453 (100 views at 96 px, depth; a slide of 0.288 m) lands 0.746 turned by
+94 deg onto the cabinet's side and 0.588 slid: refused (it was accepted as a revolute joint).
 
 Free space: with the other state's views at hand (``free_space``, from
 structuregs.model.visual_hull.FreeSpace), a moved point that at least two of them see past
@@ -96,12 +94,19 @@ class MotionInitConfig:
     """A motion is refused when more than this fraction of the moved points is in seen-empty
     space: the moved part must land where the other state's views allow matter."""
     turn_margin: float = 0.25
-    """A turn (rotation of at least ``PRISMATIC_MAX_DEG``) is refused unless its landing term beats
-    the best slide's by at least this. A turn has twice a slide's freedom and finds some surface
-    to land on more easily: gensim2 drawer 20453's drawer (slid out 0.288 m) lands 0.746 turned
-    by 94 deg onto the cabinet's side, 0.158 above the best slide; the right turns of the
-    benchmark objects beat every slide by 0.50 or more (docs/losses_and_init.md). A slide needs
-    no margin over the turns: PartNet 40147's drawer (10 views) wins by 0.17."""
+    """Where only the landing term can be scored (the other state has fewer than
+    ``min_moving_points`` moving points), a turn (rotation of at least ``PRISMATIC_MAX_DEG``) is
+    refused unless its landing term beats the best slide's by at least this. A turn has twice a
+    slide's freedom and finds some surface to land on more easily: gensim2 drawer 20453's drawer
+    (slid out 0.288 m) lands 0.746 turned by 94 deg onto the cabinet's side, 0.158 above the
+    best slide; the right turns judged this way (microwave 7304, PartNet 40147's door) beat
+    every slide by 0.79 or more. Where moving points are explained too, the joint score decides:
+    the built-in two door's right turns beat the slides by 0.21-0.50 there (depth points)."""
+    turn_margin_sfm: float = 0.0
+    """``turn_margin`` for scattered SfM points (``structuregs.model.init`` passes it for the
+    "sfm" sources): every landing is lower on them, and the built-in two door's right turns beat
+    the best slide by only 0.14-0.17 (3000 points per state), as little as 20453's wrong turn on
+    depth points; so no margin is asked there."""
     slide_reach: float = 2.0
     """The slides tried as the prismatic alternative reach this many times the box's longest
     extent along each box axis (a drawer pulled out further than its box is long)."""
@@ -346,10 +351,10 @@ def estimate_motions(
                 accepted = opt["inlier"] >= cfg.min_landing_alone
             accepted = accepted and opt["free"] <= cfg.max_free
             angle = _angle_deg(R)
-            # a turn must land clearly better than the best slide
+            # judged on its landing alone, a turn must land clearly better than the best slide
             other = max([0.0] + [o["inlier"] for o in options[k]
                                  if _angle_deg(o["R"]) < PRISMATIC_MAX_DEG and o["free"] <= cfg.max_free])
-            if angle >= PRISMATIC_MAX_DEG:
+            if angle >= PRISMATIC_MAX_DEG and len(U) < cfg.min_moving_points:
                 accepted = accepted and opt["inlier"] >= other + cfg.turn_margin
             r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
                       "free": round(opt["free"], 4), "slide_inlier": round(other, 4),
