@@ -99,9 +99,9 @@ class MotionInitConfig:
     refused unless its landing term beats the best slide's by at least this. A turn has twice a
     slide's freedom and finds some surface to land on more easily: gensim2 drawer 20453's drawer
     (slid out 0.288 m) lands 0.746 turned by 94 deg onto the cabinet's side, 0.158 above the
-    best slide; the right turns judged this way (microwave 7304, PartNet 40147's door) beat
-    every slide by 0.79 or more. Where moving points are explained too, the joint score decides:
-    the built-in two door's right turns beat the slides by 0.21-0.50 there (depth points)."""
+    best slide; the right turn judged this way on the benchmark objects (microwave 7304) lands
+    0.79 with no consistent slide. Where moving points are explained too, the joint score
+    decides (the built-in two door's accepted turn beats the best slide by 0.50 there)."""
     turn_margin_sfm: float = 0.0
     """``turn_margin`` for scattered SfM points (``structuregs.model.init`` passes it for the
     "sfm" sources): every landing is lower on them, and the built-in two door's right turns beat
