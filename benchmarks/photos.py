@@ -24,7 +24,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "tests" / "train"))
+sys.path.insert(0, str(REPO / "tests"))
 
 
 def camera_errors(got, true) -> dict:
@@ -47,11 +47,11 @@ def mask_ious(got, true) -> list[float]:
 
 
 def run_one(obj: str, a, root: Path) -> dict:
+    from helpers.joint_eval import joint_errors
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import PipelineConfig, run_pipeline
-    from joint_eval import joint_errors
+    from structuregs.pipeline import from_options, run_pipeline
 
     name = Path(obj).name.replace("builtin:", "")
     bed = root / name / "bed"
@@ -66,7 +66,7 @@ def run_one(obj: str, a, root: Path) -> dict:
     for label, src, extra in (("photos", bed / "photos", {"marker": a.marker}),
                               ("true cameras", bed, {})):
         out = root / name / label.replace(" ", "_")
-        cfg = PipelineConfig(preset=a.preset, num_parts=a.num_parts, seed=a.seed, **extra)
+        cfg = from_options(preset=a.preset, num_parts=a.num_parts, seed=a.seed, **extra)
         t = time.perf_counter()
         summary = run_pipeline(src, out, cfg, name=name)
         wall = time.perf_counter() - t

@@ -18,6 +18,12 @@ import numpy as np
 from structuregs.errors import StructureGSError
 
 
+def cache_dir() -> Path:
+    """Cache root: ``$STRUCTUREGS_CACHE`` or ``~/.cache/structuregs``."""
+    env = os.environ.get("STRUCTUREGS_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "structuregs"
+
+
 def to_jsonable(obj: Any) -> Any:
     """numpy scalars/arrays and paths -> JSON types (``json.dumps(default=...)``)."""
     if isinstance(obj, np.ndarray):
@@ -36,6 +42,18 @@ def to_jsonable(obj: Any) -> Any:
 def write_json(path: Path | str, data: Any) -> None:
     """Deterministic JSON (sorted keys, fixed indent) so outputs can be diffed."""
     Path(path).write_text(json.dumps(data, indent=2, sort_keys=True, default=to_jsonable) + "\n")
+
+
+def write_text_atomic(path: Path | str, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file beside it and a rename: a reader
+    (or an interrupted run) never sees half a file."""
+    p = Path(path)
+    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, p)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 def read_json(path: Path | str, what: str = "JSON file") -> Any:

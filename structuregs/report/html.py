@@ -10,9 +10,10 @@ from __future__ import annotations
 import html
 import json
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -42,13 +43,13 @@ img{image-rendering:auto;border:1px solid #ddd}.muted{color:#777;font-size:13px}
 @dataclass
 class ReportInputs:
     title: str
-    capture: Optional[Capture] = None
-    fit: Optional[FitResult] = None
+    capture: Capture | None = None
+    fit: FitResult | None = None
     joints: Sequence[dict] = ()
-    losses_csv: Optional[Path] = None
-    asset_model: Optional[Path] = None  # MJCF to sweep (scene.xml or model.xml)
-    check: Optional[dict] = None
-    metrics: Optional[dict] = None
+    losses_csv: Path | None = None
+    asset_model: Path | None = None  # MJCF to sweep (scene.xml or model.xml)
+    check: dict | None = None
+    metrics: dict | None = None
     timings: dict = field(default_factory=dict)
     n_views: int = 4
 
@@ -67,7 +68,7 @@ def _fmt(v: Any) -> str:
     return _esc(v)
 
 
-def _table(rows: Sequence[dict], columns: Optional[Sequence[str]] = None) -> str:
+def _table(rows: Sequence[dict], columns: Sequence[str] | None = None) -> str:
     if not rows:
         return "<p class='muted'>(none)</p>"
     cols = list(columns or dict.fromkeys(k for r in rows for k in r))
@@ -184,7 +185,7 @@ def _sim_section(inp: ReportInputs) -> str:
             f"<figure>{strip}<figcaption>at lower and at upper limits</figcaption></figure></div>")
 
 
-def _check_section(check: Optional[dict]) -> str:
+def _check_section(check: dict | None) -> str:
     if not check:
         return "<p class='muted'>Sim checks were not run.</p>"
     rows = check.get("results") or check.get("checks") or []
@@ -195,7 +196,7 @@ def _check_section(check: Optional[dict]) -> str:
         [{k: r.get(k, "") for k in ("model", "name", "status", "subject", "message")} for r in rows])
 
 
-def _metrics_section(metrics: Optional[dict]) -> str:
+def _metrics_section(metrics: dict | None) -> str:
     """Summary (scalar metrics), per-part table, warnings; config keys left out."""
     if not metrics:
         return "<p class='muted'>No ground truth: metrics were not computed.</p>"
@@ -257,12 +258,23 @@ def _sfm_section(inp: ReportInputs) -> str:
     return "\n".join(parts)
 
 
+def _confidence_cells(conf: dict | None) -> dict:
+    """Report columns of a joint's confidence (``structuregs.articulate.confidence``)."""
+    if not conf:
+        return {}
+    return {"confidence": conf.get("score"),
+            "doubt": "DOUBTFUL: " + "; ".join(conf.get("reasons", [])) if conf.get("doubtful") else "no",
+            "moved (mm)": round(1000 * float(conf.get("max_displacement_m", 0.0)), 1),
+            "rotational share": conf.get("rotational_fraction"),
+            "seen": conf.get("seen_fraction")}
+
+
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
-    joint_rows = [{k: j.get(k) for k in ("name", "type", "parent", "child", "axis", "pivot",
-                                          "amount", "lower", "upper", "screw_residual")
-                   if k in j} for j in inp.joints]
+    joint_rows = [{**{k: j.get(k) for k in ("name", "type", "parent", "child", "axis", "pivot",
+                                             "amount", "lower", "upper", "screw_residual")
+                      if k in j}, **_confidence_cells(j.get("confidence"))} for j in inp.joints]
     losses = ("<p class='muted'>No loss curves.</p>" if inp.losses_csv is None
               or not Path(inp.losses_csv).is_file() else loss_curves_svg(read_loss_csv(inp.losses_csv)))
     timing_rows = [{"stage": k, "seconds": round(float(v), 2)} for k, v in inp.timings.items()]
@@ -286,5 +298,5 @@ def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     return out_html
 
 
-def load_json_if(path: Path) -> Optional[Any]:
+def load_json_if(path: Path) -> Any | None:
     return json.loads(path.read_text()) if path.is_file() else None

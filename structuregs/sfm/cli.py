@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -12,9 +11,9 @@ def sfm_cmd(
     photos: Path = typer.Argument(..., help="folder with start/ and end/ photos (JPEG/PNG); "
                                   "optional masks/start/NAME.png, masks/end/NAME.png"),
     out: Path = typer.Option(..., "--out", "-o", help="capture folder to write"),
-    marker: Optional[str] = typer.Option(None, help="ArUco marker in the photos, DICT:ID:SIZE_M "
+    marker: str | None = typer.Option(None, help="ArUco marker in the photos, DICT:ID:SIZE_M "
                                          "(e.g. DICT_4X4_50:0:0.15): metric scale and world frame"),
-    object_height: Optional[float] = typer.Option(
+    object_height: float | None = typer.Option(
         None, help="without a marker: the object's height in meters, for the scale"),
     max_image_size: int = typer.Option(1600, help="long side of the working photos (pixels)"),
     max_features: int = typer.Option(4096, help="SIFT features per photo"),

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import Optional
 
 import numpy as np
 
@@ -148,7 +147,7 @@ def marker_corners_3d(detections: dict[str, np.ndarray], cams: dict[str, tuple[n
 
 
 def marker_frame(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
-                 marker, n_photos: int, plane: Optional[tuple[np.ndarray, float]] = None) -> WorldFrame:
+                 marker, n_photos: int, plane: tuple[np.ndarray, float] | None = None) -> WorldFrame:
     """The similarity from the SfM frame to the marker's frame.
 
     plane: the support plane (n, d) in the SfM frame. The marker lies on it, and its normal,
@@ -230,7 +229,7 @@ def support_plane(points: np.ndarray, up: np.ndarray, centers: np.ndarray, thres
         "--marker with a printed ArUco marker on the floor")
 
 
-def plane_frame(n: np.ndarray, d: float, object_points: np.ndarray, object_height: Optional[float],
+def plane_frame(n: np.ndarray, d: float, object_points: np.ndarray, object_height: float | None,
                 details: dict) -> WorldFrame:
     """z = n, origin = the foot of the object's centre, x = its footprint's long side, scaled so
     the object's top is ``object_height`` meters above the plane (if given)."""

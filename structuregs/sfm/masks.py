@@ -115,7 +115,7 @@ def object_region(points: np.ndarray, look_at: np.ndarray, scene_scale: float, s
     idx = cand[keep]
     Q = points[idx]
     lo, hi = np.percentile(Q, 0.5, axis=0), np.percentile(Q, 99.5, axis=0)
-    core = Q[np.all((Q >= lo) & (Q <= hi), axis=1)]
+    core = Q[np.all((lo <= Q) & (hi >= Q), axis=1)]
     (cx, cy), (w, h), ang = cv2.minAreaRect(core[:, :2].astype(np.float32))
     a = np.deg2rad(ang)
     R = np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])

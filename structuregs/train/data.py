@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
 
 import numpy as np
 import torch
@@ -28,8 +27,8 @@ class StateData:
     Ks: torch.Tensor
     width: int
     height: int
-    struct_masks: Optional[torch.Tensor] = None  # [V, h, w] masks at the structure-image size
-    struct_Ks: Optional[torch.Tensor] = None  # [V, 3, 3]
+    struct_masks: torch.Tensor | None = None  # [V, h, w] masks at the structure-image size
+    struct_Ks: torch.Tensor | None = None  # [V, 3, 3]
     struct_width: int = 0
     struct_height: int = 0
 
@@ -99,8 +98,8 @@ def _crop(a: np.ndarray, x0: int, y0: int, S: int) -> np.ndarray:
 
 
 def prepare_state(
-    capture: Capture, state: int, image_size: Optional[int], device: torch.device | str,
-    background: tuple[float, float, float] = (0.0, 0.0, 0.0), crop_margin: Optional[float] = None,
+    capture: Capture, state: int, image_size: int | None, device: torch.device | str,
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0), crop_margin: float | None = None,
     structure_downscale: int = 1,
 ) -> StateData:
     """Stack one state's views; ground truth is composited on ``background`` with its mask.

@@ -33,7 +33,12 @@ from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.train.config import TrainConfig
 from structuregs.train.data import StateData, prepare_state, scene_scale, validate_capture
-from structuregs.train.objective import canonical_structure_points, render_rgb, render_rgb_states, structure_terms
+from structuregs.train.objective import (
+    canonical_structure_points,
+    render_rgb,
+    render_rgb_states,
+    structure_terms,
+)
 
 CHECKPOINT = "checkpoint.pt"
 LOSSES = "losses.csv"
@@ -56,17 +61,18 @@ def partial_dir(out: Path | str) -> Path:
     return out.parent / f"{out.name}.partial"
 
 
-def initial_boxes(capture: Capture, cfg: TrainConfig,
-                  save_to: Path | None = None) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
+def initial_boxes(capture: Capture, cfg: TrainConfig, save_to: Path | None = None,
+                  init=None) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
     OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
     motions measured on the point clouds ({part: T1}, only where accepted).
     ``save_to``: also write them, with the init's diagnostics, as an init file there (the format
     of ``structuregs init``, reusable with ``fit --init``).
+    ``init``: the ``InitConfig`` (default: its defaults); ``cfg.num_parts`` always applies.
     Raises FitError when ``cfg.num_parts`` exceeds the clusters found."""
     from structuregs.model.init import InitConfig, initialize_parts
 
-    res = initialize_parts(capture, InitConfig(num_parts=cfg.num_parts))
+    res = initialize_parts(capture, replace(init or InitConfig(), num_parts=cfg.num_parts))
     boxes = list(res.boxes)
     if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
         raise FitError(
@@ -182,7 +188,7 @@ class Trainer:
         use_contact = step < sch.contact_stop and w.contact > 0 and model.num_parts > 1
         use_extent = step < sch.extent_stop and w.extent > 0
         sh_degree = min(cfg.sh_degree, step // max(1, sch.sh_degree_interval))
-        search = sch.motion_search_step > 0 and bool(self.search_parts)
+        search = sch.motion_search_step > 0 and bool(self._parts_to_search())
         warmup = search and step < sch.motion_search_step
         if search and step == sch.motion_search_step:
             self._motion_search(sh_degree)
@@ -263,6 +269,13 @@ class Trainer:
         self.step += 1
         return row
 
+    def _parts_to_search(self) -> list[int]:
+        """The parts the motion search sets: those without a measured motion, and with
+        ``verify_measured_motions`` the measured ones too."""
+        if self.cfg.schedule.verify_measured_motions:
+            return list(range(1, self.model.num_parts))
+        return list(self.search_parts)
+
     def _motion_search(self, sh_degree: int) -> None:
         from structuregs.train.motion_search import search_motions
 
@@ -272,9 +285,13 @@ class Trainer:
 
         steps = self.cfg.steps
         self.search_report = search_motions(
-            self.model, self.data[1], render, parts=self.search_parts,
+            self.model, self.data[1], render, parts=self._parts_to_search(),
             max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
             refine_steps=min(20, steps // 50))
+        for rep in self.search_report:  # a measured motion that lost to a candidate is now free
+            if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
+                rep["replaced_measured_motion"] = True
+                self.search_parts.append(rep["part"])
         for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
             opt = self.optimizers[k]
             opt.state.clear()
@@ -448,13 +465,14 @@ def resolve_resume_config(cfg: TrainConfig, saved: TrainConfig, steps: int | Non
 
 
 def _train(capture: Capture, cfg: TrainConfig, device: torch.device, work: Path | None,
-           ckpt: dict | None, boxes, motions, progress: bool) -> tuple[Trainer, int, float]:
+           ckpt: dict | None, boxes, motions, progress: bool, init=None) -> tuple[Trainer, int, float]:
     """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
     state and the start time."""
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state, init_motions = initial_boxes(capture, cfg, work / INIT if work is not None else None)
+        boxes, init_state, init_motions = initial_boxes(capture, cfg, work / INIT if work is not None else None,
+                                                        init)
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
         if motions is None and ref == init_state:
             motions = init_motions
@@ -486,12 +504,14 @@ def fit_capture(
     overwrite: bool = False,
     inputs: Sequence[Path | str] = (),
     progress: bool = False,
+    init=None,
 ) -> FitResult:
     """Fit StructureGS parts to a two-state capture and return the FitResult (world, state 0).
 
     boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
     motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
     init); those parts skip the render-based motion search. Default: the init's, when it ran.
+    init: the ``InitConfig`` of that initialization (default: its defaults).
     out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints. It may
     replace only a fit folder structuregs wrote (``overwrite``), never the capture or a folder
     holding it (``structuregs.io_utils``); ``inputs``: other files the fit reads (an init file).
@@ -541,7 +561,7 @@ def fit_capture(
                 remove_output_dir(work)
         ensure_output_dir(work, kind="fit work folder")
     try:
-        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress)
+        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress, init)
     except BaseException:
         # a work folder without a checkpoint holds nothing worth resuming
         if work is not None and not (work / CHECKPOINT).is_file():

@@ -39,17 +39,17 @@ TINY = dict(views=4, width=48, height=48, progress=False, same_cameras=True)
 
 
 def test_list_builtins_and_resolve():
-    assert list_builtins() == ["drawer", "laptop", "lid_box", "two_door"]
+    assert list_builtins() == ["cabinet4", "drawer", "laptop", "lid_box", "two_door"]
     p = resolve_asset("builtin:drawer")
     assert p.name == "model.urdf" and p.is_file()
     assert resolve_asset("builtin:drawer") == p  # cached
-    with pytest.raises(AssetError, match=r"unknown built-in object 'fridge'; choose one of \['drawer', 'laptop', 'lid_box', 'two_door'\]"):
+    with pytest.raises(AssetError, match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'laptop', 'lid_box', 'two_door'\]"):
         resolve_asset("builtin:fridge")
     with pytest.raises(AssetError, match="not found"):
         resolve_asset("/nonexistent/asset.urdf")
 
 
-@pytest.mark.parametrize("name", ["drawer", "laptop", "lid_box", "two_door"])
+@pytest.mark.parametrize("name", ["cabinet4", "drawer", "laptop", "lid_box", "two_door"])
 def test_builtin_parts_touch_the_base_without_overlap(name):
     obj = get_builtin(name)
     links = {link.name: link for link in obj.links}
@@ -127,8 +127,8 @@ def test_principal_point_offset_and_cameras_file(tmp_path):
     """Cameras read from a file with cx, cy off center and fx != fy: GT vertices still land in
     the mask (this fixes the sign of MuJoCo's principal-point offset)."""
     from structuregs.capture.io import view_record
-    from structuregs.capture.render import look_at
     from structuregs.capture.types import Camera
+    from structuregs.geometry import look_at
 
     K = np.array([[70.0, 0, 30.0], [0, 60.0, 18.0], [0, 0, 1]])
     recs = [view_record(f"images/{i:04d}.png", Camera(K, look_at(eye, (0, 0, 0.08)), 64, 40))
@@ -184,7 +184,7 @@ def test_cli_render_and_errors(tmp_path):
 def test_obj_loader_keeps_uvs_of_mixed_files(tmp_path):
     """A material whose faces have vt next to one whose faces do not (as in PartNet); quads
     and negative indices."""
-    from structuregs.capture.assets import load_obj_groups
+    from structuregs.capture.obj_files import load_obj_groups
 
     p = tmp_path / "mixed.obj"
     p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
@@ -209,7 +209,7 @@ def test_partnet_cabinet_keeps_all_textures(partnet_dir):
 def test_paris_camera_file_drives_the_renderer(tmp_path):
     """--cameras with a PARIS camera_train.json: Blender c2w poses, image size 2 cx x 2 cy."""
     from structuregs.capture.io import cv_w2c_to_gl_c2w
-    from structuregs.capture.render import look_at
+    from structuregs.geometry import look_at
 
     K = [[40.0, 0, 24.0], [0, 40.0, 20.0], [0, 0, 1]]
     eyes = [(0.8, -0.6, 0.5), (-0.7, 0.5, 0.6)]

@@ -8,12 +8,12 @@ import os
 import numpy as np
 import pytest
 import trimesh
+from _export_helpers import TEST_COLLISION, colored_box
 
 from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
 from exporters.writer import write_asset
 from structuregs.errors import ExportError
-
-from _export_helpers import TEST_COLLISION, colored_box
+from structuregs.geometry import axis_angle_matrix
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -66,11 +66,6 @@ def built():
 def written(built, tmp_path_factory):
     out = tmp_path_factory.mktemp("rt") / "asset"
     return built, write_asset(built, out)
-
-
-def _rodrigues(axis, angle):
-    K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
 
 
 def test_builder_frames(built):
@@ -170,7 +165,7 @@ def test_mujoco_round_trip_and_kinematics(written, fname):
     corner_world0 = np.array([0.32, 0.2, 0.8])
     corner_local = corner_world0 - DOOR_PIVOT
     got = data.xmat[bid].reshape(3, 3) @ corner_local + data.xpos[bid]
-    want = _rodrigues(np.array([0, 0, 1.0]), 0.7) @ (corner_world0 - DOOR_PIVOT) + DOOR_PIVOT
+    want = axis_angle_matrix(np.array([0, 0, 1.0]), 0.7) @ (corner_world0 - DOOR_PIVOT) + DOOR_PIVOT
     np.testing.assert_allclose(got, want, atol=1e-9)
     for _ in range(200):
         mujoco.mj_step(model, data)
@@ -330,10 +325,9 @@ def test_parent_hulls_clear_children_over_their_range(written):
 def test_touching_siblings_are_excluded(tmp_path):
     """Bodies touching at q = 0 that are not parent/child get an <exclude> (found by MuJoCo)."""
     import mujoco
+    from _export_helpers import box_link
 
     from exporters.asset import ArticulatedAsset, Joint, JointLimits
-
-    from _export_helpers import box_link
 
     base = box_link("base", (0.4, 0.4, 0.1))
     left = box_link("left", (0.2, 0.4, 0.1), center=(-0.1, 0.0, 0.0))

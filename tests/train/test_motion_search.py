@@ -1,13 +1,7 @@
-import math
-import sys
-from pathlib import Path
 
-import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).parent))
-from synth import drawer_capture  # noqa: E402
-
+from helpers.synth import drawer_capture
 from structuregs.model.parts import PartModel  # noqa: E402
 from structuregs.train.data import prepare_state  # noqa: E402
 from structuregs.train.motion_search import candidate_motions, search_motions  # noqa: E402
@@ -41,7 +35,7 @@ def test_candidates_include_identity_slides_and_edge_hinges():
     c, R, h = torch.zeros(3), torch.eye(3), torch.tensor([0.1, 0.2, 0.3])
     cands = candidate_motions(c, R, h)
     assert len(cands) == 1 + 6 * 8 + 2 * 8 + 3 * 4 * 3 * 2 * 10  # x is thin: long slides too
-    for Rc, t in cands:
+    for Rc, _t in cands:
         assert torch.allclose(Rc @ Rc.T, torch.eye(3, dtype=Rc.dtype), atol=1e-9)
     # a hinge about +z through the edge (0.1, 0.2, *) leaves that edge in place
     p = torch.tensor([0.1, 0.2, 0.0], dtype=torch.float64)
@@ -67,3 +61,7 @@ def test_search_finds_the_drawer_slide():
     assert report[0]["candidate"] in (1 + 6, 1 + 7)  # +x by 7/8 or 8/8 of the depth, refined below
     assert torch.allclose(R1[1], torch.eye(3), atol=0.03)
     assert torch.allclose(t1[1], torch.tensor([travel, 0.0, 0.0]), atol=0.015)
+    # the photometric evidence per joint type: the slide beats every hinge before refinement
+    kinds = report[0]["best_score_per_kind"]
+    assert report[0]["chosen_kind"] == "prismatic"
+    assert kinds["prismatic"] < kinds["revolute"] <= report[0]["score_before"]

@@ -7,23 +7,17 @@ import math
 import numpy as np
 import torch
 
-from structuregs.capture.types import Camera, Capture, GroundTruth, GTJoint, GTPart, StateCapture, View
+from structuregs.capture.types import (
+    Camera,
+    Capture,
+    GroundTruth,
+    GTJoint,
+    GTPart,
+    StateCapture,
+    View,
+)
+from structuregs.geometry import look_at
 from structuregs.model.types import OrientedBox
-
-
-def look_at(center: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """World-to-camera 4x4 (OpenCV: x right, y down, z forward) for a camera at ``center``."""
-    z = target - center
-    z = z / np.linalg.norm(z)
-    y = -np.asarray(up, float)
-    y = y - (y @ z) * z
-    y = y / np.linalg.norm(y)
-    x = np.cross(y, z)
-    R = np.stack([x, y, z], 1)  # camera-to-world rotation
-    V = np.eye(4)
-    V[:3, :3] = R.T
-    V[:3, 3] = -R.T @ center
-    return V
 
 
 def ring_cameras(n: int, radius: float, size: int, fov_deg: float = 40.0, seed: int = 0) -> list[Camera]:
@@ -81,7 +75,6 @@ def drawer_capture(n_views: int = 16, size: int = 48, travel: float = 0.25, seed
     gen = torch.Generator().manual_seed(seed)
     base = OrientedBox(center=np.array([0.0, 0.0, 0.0]), rotation=np.eye(3), half_extents=np.array([0.3, 0.35, 0.3]))
     drawer = OrientedBox(center=np.array([0.25, 0.0, 0.1]), rotation=np.eye(3), half_extents=np.array([0.1, 0.25, 0.08]))
-    moved = OrientedBox(center=drawer.center + np.array([travel, 0, 0]), rotation=np.eye(3), half_extents=drawer.half_extents)
     b = box_gaussians(base, (0.8, 0.5, 0.2), n_gauss, gen)
     d0 = box_gaussians(drawer, (0.2, 0.4, 0.9), n_gauss // 2, gen)
     d1 = (d0[0] + torch.tensor([travel, 0.0, 0.0]), d0[1], d0[2])
