@@ -38,8 +38,10 @@ def _corpus(root: Path, n: int) -> Path:
         dst = assets / f"asset_{i:03d}"
         shutil.copytree(template, dst)
         if i % 2:
-            edit_xml(dst / "model.urdf",
-                     lambda r: find(r, "joint[@name='hinge']/limit").set("lower", "-2.0"))
+            edit_xml(
+                dst / "model.urdf",
+                lambda r: find(r, "joint[@name='hinge']/limit").set("lower", "-2.0"),
+            )
     return assets
 
 
@@ -48,9 +50,12 @@ def _captures(root: Path, objects: list[str], views: int, size: int) -> Path:
 
     caps = root / "captures"
     for name in objects:
-        render_capture(f"builtin:{name}", caps / name,
-                       RenderConfig(views=views, width=size, height=size, seed=0,
-                                    progress=False), overwrite=True)
+        render_capture(
+            f"builtin:{name}",
+            caps / name,
+            RenderConfig(views=views, width=size, height=size, seed=0, progress=False),
+            overwrite=True,
+        )
     return caps
 
 
@@ -59,13 +64,21 @@ def _one(kind: str, source: Path, out: Path, engine: str, jobs: int, options: di
 
     load0 = os.getloadavg()[0]
     t0 = time.perf_counter()
-    outcome = run_batch(kind, source, out, engine=engine, jobs=jobs, options=options,
-                        progress=False)
+    outcome = run_batch(
+        kind, source, out, engine=engine, jobs=jobs, options=options, progress=False
+    )
     wall = time.perf_counter() - t0
     per_task = [r["seconds"].get("total", 0.0) for r in outcome.rows]
-    return {"engine": engine, "jobs": jobs, "tasks": len(outcome.rows), "wall": wall,
-            "per_object": statistics.mean(per_task), "errors": outcome.totals["error"],
-            "load": (load0, os.getloadavg()[0]), "rows": comparable(outcome.rows)}
+    return {
+        "engine": engine,
+        "jobs": jobs,
+        "tasks": len(outcome.rows),
+        "wall": wall,
+        "per_object": statistics.mean(per_task),
+        "errors": outcome.totals["error"],
+        "load": (load0, os.getloadavg()[0]),
+        "rows": comparable(outcome.rows),
+    }
 
 
 def _parts(run: Path, workers: list[int]) -> None:
@@ -89,14 +102,18 @@ def _parts(run: Path, workers: list[int]) -> None:
     for w in workers:
         t0 = time.perf_counter()
         meshes = extract_part_meshes(fit, cams0, cams1, mesh_config(cfg), workers=w)
-        print(f"| TSDF, {len(meshes)} parts | {w} | {time.perf_counter() - t0:.1f} s | "
-              f"{os.getloadavg()[0]:.1f} |")
+        print(
+            f"| TSDF, {len(meshes)} parts | {w} | {time.perf_counter() - t0:.1f} s | "
+            f"{os.getloadavg()[0]:.1f} |"
+        )
     for w in workers:
         ccfg = replace(collision_config(cfg), workers=w, use_cache=False)
         t0 = time.perf_counter()
         decompose_links(meshes, ccfg)
-        print(f"| CoACD, {len(meshes)} links | {w} | {time.perf_counter() - t0:.1f} s | "
-              f"{os.getloadavg()[0]:.1f} |")
+        print(
+            f"| CoACD, {len(meshes)} links | {w} | {time.perf_counter() - t0:.1f} s | "
+            f"{os.getloadavg()[0]:.1f} |"
+        )
 
 
 def main() -> None:
@@ -144,16 +161,22 @@ def main() -> None:
                 ray.shutdown()
 
     unit, scale = ("assets/min", 60.0) if args.kind == "check" else ("captures/h", 3600.0)
-    print(f"cores: {os.cpu_count()}, affinity {len(os.sched_getaffinity(0))}; "
-          f"{results[0]['tasks']} tasks; options {options}"
-          + (f"; Ray start-up {ray_start:.1f} s" if ray_start is not None else ""))
-    print(f"| engine | tasks at once | wall | {unit} | mean time per object | task errors "
-          "| load average (start -> end) |")
+    print(
+        f"cores: {os.cpu_count()}, affinity {len(os.sched_getaffinity(0))}; "
+        f"{results[0]['tasks']} tasks; options {options}"
+        + (f"; Ray start-up {ray_start:.1f} s" if ray_start is not None else "")
+    )
+    print(
+        f"| engine | tasks at once | wall | {unit} | mean time per object | task errors "
+        "| load average (start -> end) |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- |")
     for r in results:
-        print(f"| {r['engine']} | {r['jobs']} | {r['wall']:.1f} s | "
-              f"{r['tasks'] * scale / r['wall']:.1f} | {r['per_object']:.1f} s | {r['errors']} | "
-              f"{r['load'][0]:.1f} -> {r['load'][1]:.1f} |")
+        print(
+            f"| {r['engine']} | {r['jobs']} | {r['wall']:.1f} s | "
+            f"{r['tasks'] * scale / r['wall']:.1f} | {r['per_object']:.1f} s | {r['errors']} | "
+            f"{r['load'][0]:.1f} -> {r['load'][1]:.1f} |"
+        )
     same = all(r["rows"] == results[0]["rows"] for r in results)
     print(f"same result rows in every configuration: {same}")
 

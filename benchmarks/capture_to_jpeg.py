@@ -37,7 +37,9 @@ def convert(src: Path, dst: Path, quality: int = 95) -> Path:
             with Image.open(src / state / v["file"]) as im:
                 rgba = np.asarray(im.convert("RGBA"))
             stem = Path(v["file"]).stem
-            Image.fromarray(rgba[..., :3]).save(tmp / state / "images" / f"{stem}.jpg", quality=quality)
+            Image.fromarray(rgba[..., :3]).save(
+                tmp / state / "images" / f"{stem}.jpg", quality=quality
+            )
             mask = ((rgba[..., 3] > 127) * 255).astype(np.uint8)
             Image.fromarray(mask).save(tmp / state / "masks" / f"{stem}.png", optimize=True)
             v["file"] = f"images/{stem}.jpg"

@@ -31,37 +31,99 @@ from pathlib import Path
 WHEELS = {"gymnasium": "1.4.0", "dm_control": "1.0.53"}
 
 PYBULLET_URDF = (
-    "TwoJointRobot_w_fixedJoints.urdf", "TwoJointRobot_wo_fixedJoints.urdf", "a1/a1.urdf",
-    "aliengo/aliengo.urdf", "bicycle/bike.urdf", "biped/biped2d_pybullet.urdf", "cartpole.urdf",
-    "cube.urdf", "duck_vhacd.urdf", "franka_panda/panda.urdf",
-    "gripper/wsg50_one_motor_gripper_left_finger.urdf", "humanoid/humanoid.urdf",
-    "husky/husky.urdf", "kuka_iiwa/model.urdf", "kuka_iiwa/model_free_base.urdf",
-    "laikago/laikago_toes_zup.urdf", "lego/lego.urdf", "mini_cheetah/mini_cheetah.urdf",
-    "objects/mug.urdf", "pendulum5.urdf", "plane.urdf", "pr2_gripper.urdf",
-    "quadruped/minitaur.urdf", "quadruped/spirit40.urdf", "quadruped/vision60.urdf",
-    "r2d2.urdf", "racecar/racecar.urdf", "racecar/racecar_differential.urdf", "sphere2.urdf",
-    "soccerball.urdf", "table/table.urdf", "table_square/table_square.urdf", "teddy_vhacd.urdf",
-    "tray/traybox.urdf", "xarm/xarm6_robot.urdf", "xarm/xarm6_with_gripper.urdf",
-    "spherical_joint_limit.urdf", "differential/diff_ring.urdf", "jenga/jenga.urdf",
+    "TwoJointRobot_w_fixedJoints.urdf",
+    "TwoJointRobot_wo_fixedJoints.urdf",
+    "a1/a1.urdf",
+    "aliengo/aliengo.urdf",
+    "bicycle/bike.urdf",
+    "biped/biped2d_pybullet.urdf",
+    "cartpole.urdf",
+    "cube.urdf",
+    "duck_vhacd.urdf",
+    "franka_panda/panda.urdf",
+    "gripper/wsg50_one_motor_gripper_left_finger.urdf",
+    "humanoid/humanoid.urdf",
+    "husky/husky.urdf",
+    "kuka_iiwa/model.urdf",
+    "kuka_iiwa/model_free_base.urdf",
+    "laikago/laikago_toes_zup.urdf",
+    "lego/lego.urdf",
+    "mini_cheetah/mini_cheetah.urdf",
+    "objects/mug.urdf",
+    "pendulum5.urdf",
+    "plane.urdf",
+    "pr2_gripper.urdf",
+    "quadruped/minitaur.urdf",
+    "quadruped/spirit40.urdf",
+    "quadruped/vision60.urdf",
+    "r2d2.urdf",
+    "racecar/racecar.urdf",
+    "racecar/racecar_differential.urdf",
+    "sphere2.urdf",
+    "soccerball.urdf",
+    "table/table.urdf",
+    "table_square/table_square.urdf",
+    "teddy_vhacd.urdf",
+    "tray/traybox.urdf",
+    "xarm/xarm6_robot.urdf",
+    "xarm/xarm6_with_gripper.urdf",
+    "spherical_joint_limit.urdf",
+    "differential/diff_ring.urdf",
+    "jenga/jenga.urdf",
     "domino/domino.urdf",
 )
 # pybullet_data's MJCF files that MuJoCo loads (the others use PyBullet's own dialect:
 # global coordinates, attributes MuJoCo has dropped)
 PYBULLET_MJCF = (
-    "ant.xml", "humanoid.xml", "humanoid_symmetric_no_ground.xml",
-    "inverted_double_pendulum.xml", "inverted_pendulum.xml", "pusher.xml", "reacher.xml",
-    "striker.xml", "thrower.xml", "hello_mjcf.xml", "capsule.xml", "cylinder.xml",
+    "ant.xml",
+    "humanoid.xml",
+    "humanoid_symmetric_no_ground.xml",
+    "inverted_double_pendulum.xml",
+    "inverted_pendulum.xml",
+    "pusher.xml",
+    "reacher.xml",
+    "striker.xml",
+    "thrower.xml",
+    "hello_mjcf.xml",
+    "capsule.xml",
+    "cylinder.xml",
 )
 GYMNASIUM = (
-    "ant.xml", "half_cheetah.xml", "hopper.xml", "humanoid.xml", "humanoidstandup.xml",
-    "inverted_double_pendulum.xml", "inverted_pendulum.xml", "point.xml", "pusher.xml",
-    "pusher_v5.xml", "reacher.xml", "swimmer.xml", "walker2d.xml", "walker2d_v5.xml",
+    "ant.xml",
+    "half_cheetah.xml",
+    "hopper.xml",
+    "humanoid.xml",
+    "humanoidstandup.xml",
+    "inverted_double_pendulum.xml",
+    "inverted_pendulum.xml",
+    "point.xml",
+    "pusher.xml",
+    "pusher_v5.xml",
+    "reacher.xml",
+    "swimmer.xml",
+    "walker2d.xml",
+    "walker2d_v5.xml",
 )
 DM_CONTROL = (
-    "acrobot.xml", "ball_in_cup.xml", "cartpole.xml", "cheetah.xml", "dog.xml", "finger.xml",
-    "fish.xml", "hopper.xml", "humanoid.xml", "humanoid_CMU.xml", "lqr.xml", "manipulator.xml",
-    "pendulum.xml", "point_mass.xml", "quadruped.xml", "reacher.xml", "stacker.xml",
-    "swimmer.xml", "walker.xml",
+    "acrobot.xml",
+    "ball_in_cup.xml",
+    "cartpole.xml",
+    "cheetah.xml",
+    "dog.xml",
+    "finger.xml",
+    "fish.xml",
+    "hopper.xml",
+    "humanoid.xml",
+    "humanoid_CMU.xml",
+    "lqr.xml",
+    "manipulator.xml",
+    "pendulum.xml",
+    "point_mass.xml",
+    "quadruped.xml",
+    "reacher.xml",
+    "stacker.xml",
+    "swimmer.xml",
+    "walker.xml",
 )
 # (model id) -> rules that must fail on it: real defects in the shipped files
 EXPECTED_FAIL: dict[str, tuple[str, ...]] = {
@@ -103,8 +165,17 @@ def fetch_wheel_models(cache: Path) -> dict[str, Path]:
         wheel = next(cache.glob(f"{pkg}-{version}-*.whl"), None)
         if wheel is None:
             subprocess.run(
-                [sys.executable, "-m", "pip", "download", "--no-deps", "-q",
-                 f"{pkg}=={version}", "-d", str(cache)],
+                [
+                    sys.executable,
+                    "-m",
+                    "pip",
+                    "download",
+                    "--no-deps",
+                    "-q",
+                    f"{pkg}=={version}",
+                    "-d",
+                    str(cache),
+                ],
                 check=True,
             )
             wheel = next(cache.glob(f"{pkg}-{version}-*.whl"))
@@ -133,24 +204,41 @@ def check_one(model_id: str, path: Path, extra: list[str]) -> dict:
         out = Path(tmp) / "report.json"
         t0 = time.perf_counter()
         proc = subprocess.run(
-            [sys.executable, "-m", "structuregs.cli", "check", str(path), "-q", "--json",
-             str(out), *extra],
-            capture_output=True, text=True, check=False,
+            [
+                sys.executable,
+                "-m",
+                "structuregs.cli",
+                "check",
+                str(path),
+                "-q",
+                "--json",
+                str(out),
+                *extra,
+            ],
+            capture_output=True,
+            text=True,
+            check=False,
         )
         wall = time.perf_counter() - t0
         rep = json.loads(out.read_text()) if out.is_file() else {}
     fails = [
         (r["name"], r["subject"], r["message"][:160])
-        for r in rep.get("results", []) if r["status"] == "fail"
+        for r in rep.get("results", [])
+        if r["status"] == "fail"
     ]
     warns = sorted({r["name"] for r in rep.get("results", []) if r["status"] == "warn"})
     rules: dict[str, float] = {}
     for r in rep.get("results", []):
         rules[r["name"]] = rules.get(r["name"], 0.0) + r.get("seconds", 0.0)
     return {
-        "model": model_id, "exit": proc.returncode, "seconds": wall, "failures": fails,
-        "warnings": warns, "load_error": rep.get("load_error"),
-        "check_seconds": rep.get("seconds"), "rule_seconds": rules,
+        "model": model_id,
+        "exit": proc.returncode,
+        "seconds": wall,
+        "failures": fails,
+        "warnings": warns,
+        "load_error": rep.get("load_error"),
+        "check_seconds": rep.get("seconds"),
+        "rule_seconds": rules,
         "tail": "" if rep else (proc.stdout + proc.stderr)[-300:],
     }
 
@@ -174,8 +262,11 @@ def main() -> None:
     with ThreadPoolExecutor(max_workers=args.jobs) as pool:
         rows = []
         for r in pool.map(lambda mp: check_one(mp[0], mp[1], args.check_args), models):
-            print(f"  {r['seconds']:6.1f} s exit {r['exit']}  {r['model']}", file=sys.stderr,
-                  flush=True)
+            print(
+                f"  {r['seconds']:6.1f} s exit {r['exit']}  {r['model']}",
+                file=sys.stderr,
+                flush=True,
+            )
             rows.append(r)
     n_ok = 0
     for r in rows:
@@ -186,10 +277,14 @@ def main() -> None:
             verdict = "caught" if ok else "MISSED"
         else:
             ok = r["exit"] == 0
-            verdict = "pass" if ok else {1: "FAIL", 2: "NOT LOADED"}.get(r["exit"], f"exit {r['exit']}")
+            verdict = (
+                "pass" if ok else {1: "FAIL", 2: "NOT LOADED"}.get(r["exit"], f"exit {r['exit']}")
+            )
         n_ok += ok
-        print(f"{verdict:<10} {r['seconds']:6.1f} s  {r['model']}"
-              + (f"  warn: {','.join(r['warnings'])}" if r["warnings"] else ""))
+        print(
+            f"{verdict:<10} {r['seconds']:6.1f} s  {r['model']}"
+            + (f"  warn: {','.join(r['warnings'])}" if r["warnings"] else "")
+        )
         for name, subj, msg in r["failures"][:4]:
             print(f"           {name}[{subj}]: {msg}")
         if r["load_error"]:
@@ -201,12 +296,16 @@ def main() -> None:
     good = [r for r in rows if r["model"] not in EXPECTED_FAIL]
     bad = [r for r in rows if r["model"] in EXPECTED_FAIL]
     n_pass = sum(r["exit"] == 0 for r in good)
-    n_caught = sum(r["exit"] == 1 and set(EXPECTED_FAIL[r["model"]]) <= {f[0] for f in r["failures"]}
-                   for r in bad)
-    print(f"\n{n_ok}/{len(rows)} as expected: {n_pass} of {len(good)} good models pass, "
-          f"{n_caught} of {len(bad)} known defects caught by their rule; "
-          f"median {statistics.median(secs):.1f} s, max {max(secs):.1f} s per model "
-          f"({os.cpu_count()} cores, load {load[0]:.2f}, {args.jobs} at once)")
+    n_caught = sum(
+        r["exit"] == 1 and set(EXPECTED_FAIL[r["model"]]) <= {f[0] for f in r["failures"]}
+        for r in bad
+    )
+    print(
+        f"\n{n_ok}/{len(rows)} as expected: {n_pass} of {len(good)} good models pass, "
+        f"{n_caught} of {len(bad)} known defects caught by their rule; "
+        f"median {statistics.median(secs):.1f} s, max {max(secs):.1f} s per model "
+        f"({os.cpu_count()} cores, load {load[0]:.2f}, {args.jobs} at once)"
+    )
     print("slowest models (wall s of a fresh process; the rules taking longest):")
     for r in sorted(rows, key=lambda r: -r["seconds"])[:5]:
         print(f"  {r['seconds']:6.1f} s  {r['model']}: {slowest_rules(r)}")

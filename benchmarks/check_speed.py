@@ -111,19 +111,36 @@ def chains(sizes: list[int], duration: float) -> None:
             out = Path(tmp) / f"chain_{n}.json"
             t0 = time.perf_counter()
             proc = subprocess.run(
-                [sys.executable, "-m", "structuregs.cli", "check", str(urdf), "-q",
-                 "--duration", str(duration), "--json", str(out)],
-                check=False, capture_output=True, text=True,
+                [
+                    sys.executable,
+                    "-m",
+                    "structuregs.cli",
+                    "check",
+                    str(urdf),
+                    "-q",
+                    "--duration",
+                    str(duration),
+                    "--json",
+                    str(out),
+                ],
+                check=False,
+                capture_output=True,
+                text=True,
             )
             wall = time.perf_counter() - t0
             per: dict[str, float] = defaultdict(float)
             for r in json.loads(out.read_text())["results"]:
                 per[r["name"].split(".")[0]] += r["seconds"]
-            print(f"{n:>6} {proc.returncode:>4} " + " ".join(f"{per[g]:9.2f}" for g in groups)
-                  + f" {wall:8.1f}")
+            print(
+                f"{n:>6} {proc.returncode:>4} "
+                + " ".join(f"{per[g]:9.2f}" for g in groups)
+                + f" {wall:8.1f}"
+            )
     load = os.getloadavg()
-    print(f"({os.cpu_count()} cores, load average {load[0]:.2f}; PyBullet's dynamic stages are "
-          "skipped beyond 100 joints)")
+    print(
+        f"({os.cpu_count()} cores, load average {load[0]:.2f}; PyBullet's dynamic stages are "
+        "skipped beyond 100 joints)"
+    )
 
 
 if __name__ == "__main__":

@@ -64,8 +64,14 @@ def main() -> int:
             wall = time.perf_counter() - t0
             carved = asset.metadata["clearance"].carved if asset.metadata.get("clearance") else {}
             for r in report.links.values():
-                extra = f" (carved for clearance: {carved[r.link][1]} hulls)" if r.link in carved else ""
-                print(f"{name:34s} {r.link:10s} {r.hull_count:5d} {r.seconds:8.2f}  {r.method}{extra}")
+                extra = (
+                    f" (carved for clearance: {carved[r.link][1]} hulls)"
+                    if r.link in carved
+                    else ""
+                )
+                print(
+                    f"{name:34s} {r.link:10s} {r.hull_count:5d} {r.seconds:8.2f}  {r.method}{extra}"
+                )
             print(
                 f"{name:34s} {'(all)':10s} {sum(r.hull_count for r in report.links.values()):5d} "
                 f"{report.seconds:8.2f}  CoACD wall; convert total {wall:.2f} s"

@@ -48,8 +48,12 @@ def main(argv=None) -> int:
     ap.add_argument("--image-size", type=int, default=None)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--init", default=None, help="init.json from `structuregs init`")
-    ap.add_argument("--motion-search-step", type=int, default=None,
-                    help="step of the coarse motion search (0 = off; default: the preset's, paper 0, quick 250)")
+    ap.add_argument(
+        "--motion-search-step",
+        type=int,
+        default=None,
+        help="step of the coarse motion search (0 = off; default: the preset's, paper 0, quick 250)",
+    )
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
@@ -81,30 +85,58 @@ def main(argv=None) -> int:
     t_read = time.time()
     cap = read_capture(a.capture)
     t_fit = time.time()
-    fit = fit_capture(cap, cfg, a.out, boxes=boxes, motions=motions, resume=a.resume, overwrite=not a.resume, progress=a.progress)
+    fit = fit_capture(
+        cap,
+        cfg,
+        a.out,
+        boxes=boxes,
+        motions=motions,
+        resume=a.resume,
+        overwrite=not a.resume,
+        progress=a.progress,
+    )
     fit_s = time.time() - t_fit
     info = json.loads((Path(a.out) / "train_info.json").read_text())
     joints = estimate_joints(fit)
     report = evaluate(joints, {}, cap.gt) if cap.gt is not None else None
     res = {
-        "capture": str(Path(a.capture).resolve()), "preset": a.preset, "device": device_name(a.device),
+        "capture": str(Path(a.capture).resolve()),
+        "preset": a.preset,
+        "device": device_name(a.device),
         "views": [len(s.views) for s in cap.states],
         "image_size": [cap.states[0].views[0].camera.width, cap.states[0].views[0].camera.height],
-        "train_image_size": cfg.image_size, "steps": info["steps"], "read_seconds": round(t_fit - t_read, 1),
-        "fit_seconds": round(fit_s, 1), "train_loop_seconds": info["wall_seconds"],
+        "train_image_size": cfg.image_size,
+        "steps": info["steps"],
+        "read_seconds": round(t_fit - t_read, 1),
+        "fit_seconds": round(fit_s, 1),
+        "train_loop_seconds": info["wall_seconds"],
         "steps_per_second": round(info["steps"] / max(info["wall_seconds"], 1e-9), 2),
-        "num_gaussians": info["num_gaussians"], "init": a.init,
-        "motion_search_step": cfg.schedule.motion_search_step, "motion_search": info.get("motion_search"),
-        "joints": [{"child": j.child, "type": j.type, "axis": list(map(float, j.axis)),
-                    "pivot": list(map(float, j.pivot)), "amount": float(j.amount)} for j in joints],
+        "num_gaussians": info["num_gaussians"],
+        "init": a.init,
+        "motion_search_step": cfg.schedule.motion_search_step,
+        "motion_search": info.get("motion_search"),
+        "joints": [
+            {
+                "child": j.child,
+                "type": j.type,
+                "axis": list(map(float, j.axis)),
+                "pivot": list(map(float, j.pivot)),
+                "amount": float(j.amount),
+            }
+            for j in joints
+        ],
         "eval": report.to_dict() if report is not None else None,
     }
     out_json = Path(a.json) if a.json else Path(str(a.out).rstrip("/") + ".json")
     out_json.write_text(json.dumps(res, indent=2) + "\n")
     print(f"device: {res['device']}")
-    print(f"capture: {res['views']} views at {res['image_size']}, trained at {cfg.image_size or 'full size'}")
-    print(f"fit: {info['steps']} steps in {info['wall_seconds']:.1f} s loop ({res['steps_per_second']} steps/s), "
-          f"{fit_s:.1f} s with data loading; gaussians {info['num_gaussians']}")
+    print(
+        f"capture: {res['views']} views at {res['image_size']}, trained at {cfg.image_size or 'full size'}"
+    )
+    print(
+        f"fit: {info['steps']} steps in {info['wall_seconds']:.1f} s loop ({res['steps_per_second']} steps/s), "
+        f"{fit_s:.1f} s with data loading; gaussians {info['num_gaussians']}"
+    )
     if report is not None:
         print(report.table())
     print(f"wrote {out_json}")

@@ -33,8 +33,14 @@ def camera_errors(got, true) -> dict:
     g = {f"{s.name}/{v.name}": v.camera for s in got.states for v in s.views}
     t = {f"{s.name}/{v.name}": v.camera for s in true.states for v in s.views}
     keys = sorted(set(g) & set(t))
-    rot = [np.degrees(np.arccos(np.clip((np.trace(g[k].viewmat[:3, :3] @ t[k].viewmat[:3, :3].T) - 1) / 2,
-                                        -1, 1))) for k in keys]
+    rot = [
+        np.degrees(
+            np.arccos(
+                np.clip((np.trace(g[k].viewmat[:3, :3] @ t[k].viewmat[:3, :3].T) - 1) / 2, -1, 1)
+            )
+        )
+        for k in keys
+    ]
     cen = [np.linalg.norm(g[k].center - t[k].center) for k in keys]
     return {"rotation_deg": float(np.median(rot)), "centre_m": float(np.median(cen))}
 
@@ -57,60 +63,102 @@ def run_one(obj: str, a, root: Path) -> dict:
     bed = root / name / "bed"
     t = time.perf_counter()
     if not bed.is_dir():
-        render_capture(obj, bed, RenderConfig(views=a.views, width=a.width, height=a.height,
-                                              scene="room", marker=a.marker, seed=a.seed,
-                                              progress=False))
+        render_capture(
+            obj,
+            bed,
+            RenderConfig(
+                views=a.views,
+                width=a.width,
+                height=a.height,
+                scene="room",
+                marker=a.marker,
+                seed=a.seed,
+                progress=False,
+            ),
+        )
     t_render = time.perf_counter() - t
     truth = read_capture(bed)
     rec = {"object": name, "render_s": t_render}
-    for label, src, extra in (("photos", bed / "photos", {"marker": a.marker}),
-                              ("true cameras", bed, {})):
+    for label, src, extra in (
+        ("photos", bed / "photos", {"marker": a.marker}),
+        ("true cameras", bed, {}),
+    ):
         out = root / name / label.replace(" ", "_")
         cfg = from_options(preset=a.preset, num_parts=a.num_parts, seed=a.seed, **extra)
         t = time.perf_counter()
         summary = run_pipeline(src, out, cfg, name=name)
         wall = time.perf_counter() - t
         rows = joint_errors(load_fit(out / "fit", with_gaussians=False), truth.gt)
-        r = {"wall_s": wall, "timings": summary["timings"], "check": summary["check"], "joints": rows}
+        r = {
+            "wall_s": wall,
+            "timings": summary["timings"],
+            "check": summary["check"],
+            "joints": rows,
+        }
         if label == "photos":
             cap = read_capture(out / "capture")
             sfm = json.loads((out / "capture" / "sfm.json").read_text())
-            r.update(registered=sfm["registered"], sfm_timings=sfm["timings"],
-                     reprojection_px=sfm["reprojection_error_px"]["mean"],
-                     cameras=camera_errors(cap, truth), masks=mask_ious(cap, truth),
-                     scale=sfm["frame"]["scale"])
+            r.update(
+                registered=sfm["registered"],
+                sfm_timings=sfm["timings"],
+                reprojection_px=sfm["reprojection_error_px"]["mean"],
+                cameras=camera_errors(cap, truth),
+                masks=mask_ious(cap, truth),
+                scale=sfm["frame"]["scale"],
+            )
         rec[label] = r
     return rec
 
 
 def table(recs: list[dict]) -> str:
-    lines = ["| object | run | registered | camera rot / centre | mask IoU mean / min | joint | type | "
-             "axis (deg) | pivot (mm) | amount err | wall (s) | check |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    lines = [
+        "| object | run | registered | camera rot / centre | mask IoU mean / min | joint | type | "
+        "axis (deg) | pivot (mm) | amount err | wall (s) | check |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for rec in recs:
         for label in ("photos", "true cameras"):
             r = rec[label]
-            reg = (", ".join(f"{a}/{b}" for a, b in r["registered"].values()) if "registered" in r else "-")
-            cam = (f"{r['cameras']['rotation_deg']:.3f} deg / {1000 * r['cameras']['centre_m']:.1f} mm"
-                   if "cameras" in r else "truth")
-            msk = f"{np.mean(r['masks']):.3f} / {np.min(r['masks']):.3f}" if "masks" in r else "truth"
+            reg = (
+                ", ".join(f"{a}/{b}" for a, b in r["registered"].values())
+                if "registered" in r
+                else "-"
+            )
+            cam = (
+                f"{r['cameras']['rotation_deg']:.3f} deg / {1000 * r['cameras']['centre_m']:.1f} mm"
+                if "cameras" in r
+                else "truth"
+            )
+            msk = (
+                f"{np.mean(r['masks']):.3f} / {np.min(r['masks']):.3f}" if "masks" in r else "truth"
+            )
             for j in r["joints"]:
                 piv = f"{1000 * j['pivot_err_m']:.1f}" if "pivot_err_m" in j else "-"
-                lines.append(f"| {rec['object']} | {label} | {reg} | {cam} | {msk} | {j['joint']} | "
-                             f"{j.get('type')} ({'ok' if j.get('type_ok') else 'WRONG'}) | "
-                             f"{j.get('axis_err_deg', float('nan')):.2f} | {piv} | "
-                             f"{100 * j.get('amount_rel_err', float('nan')):.1f} % | {r['wall_s']:.0f} | "
-                             f"{r['check']} |")
-    lines += ["", "| object | features | matching | mapping | frame | masks | sfm total | fit | "
-              "articulate | mesh | export | check | run total |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+                lines.append(
+                    f"| {rec['object']} | {label} | {reg} | {cam} | {msk} | {j['joint']} | "
+                    f"{j.get('type')} ({'ok' if j.get('type_ok') else 'WRONG'}) | "
+                    f"{j.get('axis_err_deg', float('nan')):.2f} | {piv} | "
+                    f"{100 * j.get('amount_rel_err', float('nan')):.1f} % | {r['wall_s']:.0f} | "
+                    f"{r['check']} |"
+                )
+    lines += [
+        "",
+        "| object | features | matching | mapping | frame | masks | sfm total | fit | "
+        "articulate | mesh | export | check | run total |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
     for rec in recs:
         r = rec["photos"]
         s, p = r["sfm_timings"], r["timings"]
-        cells = [s.get(k, 0) for k in ("features", "matching", "mapping", "frame", "masks", "total")]
+        cells = [
+            s.get(k, 0) for k in ("features", "matching", "mapping", "frame", "masks", "total")
+        ]
         cells += [p.get(k, 0) for k in ("fit", "articulate", "mesh", "export", "check")]
-        lines.append(f"| {rec['object']} | " + " | ".join(f"{c:.0f}" for c in cells)
-                     + f" | {r['wall_s']:.0f} |")
+        lines.append(
+            f"| {rec['object']} | "
+            + " | ".join(f"{c:.0f}" for c in cells)
+            + f" | {r['wall_s']:.0f} |"
+        )
     return "\n".join(lines)
 
 
@@ -131,9 +179,11 @@ def main(argv=None) -> int:
     root = Path(a.out)
     recs = [run_one(o.strip(), a, root) for o in a.objects.split(",") if o.strip()]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    head = (f"{time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
-            f"{os.cpu_count()} cores, load {load:.1f}; {a.views} photos per state at "
-            f"{a.width}x{a.height}, preset {a.preset}")
+    head = (
+        f"{time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, load {load:.1f}; {a.views} photos per state at "
+        f"{a.width}x{a.height}, preset {a.preset}"
+    )
     text = head + "\n\n" + table(recs)
     print(text)
     (root / "results.json").write_text(json.dumps(recs, indent=2, default=float))

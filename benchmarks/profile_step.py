@@ -30,7 +30,12 @@ def build_trainer(a):
     from structuregs.train.config import preset
     from structuregs.train.trainer import initial_boxes, new_trainer, resolve_device
 
-    cfg = replace(preset(a.preset), device=a.device, num_parts=a.num_parts, gaussians_per_part=a.gaussians_per_part)
+    cfg = replace(
+        preset(a.preset),
+        device=a.device,
+        num_parts=a.num_parts,
+        gaussians_per_part=a.gaussians_per_part,
+    )
     if a.structure_downscale is not None:
         cfg = replace(cfg, structure_downscale=a.structure_downscale)
     cap = read_capture(a.capture)
@@ -57,8 +62,14 @@ def run_steps(tr, n: int, sync) -> float:
     return (time.perf_counter() - t) / max(n, 1)
 
 
-def add_trainer_args(ap: argparse.ArgumentParser, preset="paper", device="auto", num_parts=3,
-                     gaussians_per_part=10_000, start_step=1600) -> None:
+def add_trainer_args(
+    ap: argparse.ArgumentParser,
+    preset="paper",
+    device="auto",
+    num_parts=3,
+    gaussians_per_part=10_000,
+    start_step=1600,
+) -> None:
     """The options of :func:`build_trainer` (shared with torch_threads.py)."""
     ap.add_argument("capture")
     ap.add_argument("--init", default=None)
@@ -87,8 +98,10 @@ def main(argv=None) -> int:
     name = torch.cuda.get_device_name(0) if cuda else f"CPU, {torch.get_num_threads()} threads"
     start = tr.step
     d0 = tr.data[0]
-    print(f"device: {name}; preset {a.preset}; {tr.model.num_gaussians} Gaussians; step {start}; "
-          f"train {d0.width}x{d0.height}, structure {d0.struct_width}x{d0.struct_height}")
+    print(
+        f"device: {name}; preset {a.preset}; {tr.model.num_gaussians} Gaussians; step {start}; "
+        f"train {d0.width}x{d0.height}, structure {d0.struct_width}x{d0.struct_height}"
+    )
     run_steps(tr, a.warmup, sync)
     rows = []
     for densify in (True, False):
@@ -97,7 +110,9 @@ def main(argv=None) -> int:
         ms = 1000 * run_steps(tr, a.steps, sync)
         rows.append((densify, ms, tr.model.num_gaussians))
     tr.strategy = replace(tr.strategy, enabled=True)
-    print("\n| densification | ms / step | steps / s | Gaussians after |\n| --- | --- | --- | --- |")
+    print(
+        "\n| densification | ms / step | steps / s | Gaussians after |\n| --- | --- | --- | --- |"
+    )
     for densify, ms, n in rows:
         print(f"| {'on' if densify else 'off'} | {ms:.1f} | {1000 / ms:.1f} | {n} |")
 
@@ -108,12 +123,18 @@ def main(argv=None) -> int:
     ev = prof.key_averages()
 
     def dev_time(e) -> float:
-        return float(getattr(e, "device_time_total", None) or getattr(e, "cuda_time_total", 0.0) or 0.0)
+        return float(
+            getattr(e, "device_time_total", None) or getattr(e, "cuda_time_total", 0.0) or 0.0
+        )
 
     sections = [e for e in ev if e.key.startswith("sgs/")]
-    print(f"\nsections over {a.steps} steps (ms per step):\n| section | CPU | device |\n| --- | --- | --- |")
+    print(
+        f"\nsections over {a.steps} steps (ms per step):\n| section | CPU | device |\n| --- | --- | --- |"
+    )
     for e in sorted(sections, key=lambda e: -(dev_time(e) if cuda else e.cpu_time_total)):
-        print(f"| {e.key} | {e.cpu_time_total / 1000 / a.steps:.2f} | {dev_time(e) / 1000 / a.steps:.2f} |")
+        print(
+            f"| {e.key} | {e.cpu_time_total / 1000 / a.steps:.2f} | {dev_time(e) / 1000 / a.steps:.2f} |"
+        )
 
     def table(sort_keys) -> None:  # the key's name differs between torch versions
         for key in sort_keys:

@@ -27,7 +27,9 @@ DEFAULT_ASSET = REPO.parent / "shared" / "assets" / "partnet" / "sapien_storage_
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     ap.add_argument("--asset", default=str(DEFAULT_ASSET))
     ap.add_argument("--views", type=int, default=100, help="views per state")
     ap.add_argument("--size", type=int, default=800, help="image width = height")
@@ -45,7 +47,9 @@ def main() -> None:
         t0 = time.perf_counter()
         load_asset(args.asset, args.size, args.size)
         t_load = time.perf_counter() - t0
-        cfg = RenderConfig(views=args.views, width=args.size, height=args.size, depth=args.depth, progress=False)
+        cfg = RenderConfig(
+            views=args.views, width=args.size, height=args.size, depth=args.depth, progress=False
+        )
         t0, c0 = time.perf_counter(), time.process_time()
         render_capture(args.asset, tmp / "capture", cfg)
         t_render, c_render = time.perf_counter() - t0, time.process_time() - c0
@@ -54,12 +58,18 @@ def main() -> None:
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     load = os.getloadavg() if hasattr(os, "getloadavg") else (float("nan"),) * 3
-    print(f"machine: {platform.machine()} {os.cpu_count()} cpus, MUJOCO_GL={os.environ['MUJOCO_GL']}, "
-          f"mujoco {mujoco.__version__}, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}")
-    print("| asset | views | size | depth | load+convert (s) | render wall (s) | render CPU (s) | wall per view (ms) | output (MB) |")
+    print(
+        f"machine: {platform.machine()} {os.cpu_count()} cpus, MUJOCO_GL={os.environ['MUJOCO_GL']}, "
+        f"mujoco {mujoco.__version__}, load average {load[0]:.1f} {load[1]:.1f} {load[2]:.1f}"
+    )
+    print(
+        "| asset | views | size | depth | load+convert (s) | render wall (s) | render CPU (s) | wall per view (ms) | output (MB) |"
+    )
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    print(f"| {Path(args.asset).name} | 2 x {args.views} | {args.size}x{args.size} | {args.depth} | "
-          f"{t_load:.1f} | {t_render:.1f} | {c_render:.1f} | {1000 * t_render / n:.0f} | {size_mb:.0f} |")
+    print(
+        f"| {Path(args.asset).name} | 2 x {args.views} | {args.size}x{args.size} | {args.depth} | "
+        f"{t_load:.1f} | {t_render:.1f} | {c_render:.1f} | {1000 * t_render / n:.0f} | {size_mb:.0f} |"
+    )
 
 
 if __name__ == "__main__":

@@ -75,8 +75,15 @@ METRIC_ROWS: tuple[tuple[str, str], ...] = (
 
 
 def _scene(ang, pos, geo, trans, cds, cdm, cdw) -> dict:
-    return {"axis_error_deg": ang, "pivot_error": pos, "geodesic_error_deg": geo,
-            "translation_error": trans, "cd_static": cds, "cd_movable": cdm, "cd_whole": cdw}
+    return {
+        "axis_error_deg": ang,
+        "pivot_error": pos,
+        "geodesic_error_deg": geo,
+        "translation_error": trans,
+        "cd_static": cds,
+        "cd_movable": cdm,
+        "cd_whole": cdw,
+    }
 
 
 PAPER: dict[str, dict[str, dict]] = {
@@ -92,13 +99,24 @@ PAPER: dict[str, dict[str, dict]] = {
         "PARIS Blade": _scene(0.292, None, None, 0.001, 0.311, 1.083, 0.175),
         "PARIS Storage": _scene(0.034, None, None, 0.000, 1.576, 1.113, 1.441),
         # DTA-Multi (Table 3), means over the two movable parts
-        "DTA Fridge": _scene((0.445 + 0.119) / 2, (0.003 + 0.002) / 2, (1.301 + 0.217) / 2, None,
-                             5.888, (0.736 + 1.078) / 2, 4.699),
-        "DTA Storage": _scene((2.165 + 0.542) / 2, 0.017, 0.292, None,
-                              3.336, (0.553 + 4.184) / 2, 3.238),
+        "DTA Fridge": _scene(
+            (0.445 + 0.119) / 2,
+            (0.003 + 0.002) / 2,
+            (1.301 + 0.217) / 2,
+            None,
+            5.888,
+            (0.736 + 1.078) / 2,
+            4.699,
+        ),
+        "DTA Storage": _scene(
+            (2.165 + 0.542) / 2, 0.017, 0.292, None, 3.336, (0.553 + 4.184) / 2, 3.238
+        ),
         # Table 2: means over the 10 PARIS synthetic scenes (8 revolute, 2 prismatic)
-        "PARIS mean": {**_scene(0.088, 0.001, 0.066, 0.001, 1.558, 1.400, 0.919),
-                       "psnr": 43.39, "ssim": 0.995},
+        "PARIS mean": {
+            **_scene(0.088, 0.001, 0.066, 0.001, 1.558, 1.400, 0.919),
+            "psnr": 43.39,
+            "ssim": 0.995,
+        },
     },
     "sparse": {
         "PARIS Foldchair": _scene(0.935, 0.001, 1.207, None, 3.483, 5.244, 1.560),
@@ -111,8 +129,11 @@ PAPER: dict[str, dict[str, dict]] = {
         "PARIS Washer": _scene(0.466, 0.014, 1.046, None, 5.046, 3.909, 3.935),
         "PARIS Blade": _scene(0.852, None, None, 0.080, 0.348, 0.967, 0.204),
         "PARIS Storage": _scene(1.786, None, None, 0.004, 2.606, 3.522, 2.462),
-        "PARIS mean": {**_scene(0.701, 0.007, 1.305, 0.042, 1.957, 1.982, 1.320),
-                       "psnr": 33.264, "ssim": 0.969},
+        "PARIS mean": {
+            **_scene(0.701, 0.007, 1.305, 0.042, 1.957, 1.982, 1.320),
+            "psnr": 33.264,
+            "ssim": 0.969,
+        },
     },
 }
 
@@ -158,8 +179,11 @@ def _cell(ours: float | None, paper: float | None) -> str:
     return fmt_value(ours) + ("" if paper is None else f" ({fmt_value(paper)})")
 
 
-MOTION_TYPE = {"pivot_error": "revolute", "geodesic_error_deg": "revolute",
-               "translation_error": "prismatic"}
+MOTION_TYPE = {
+    "pivot_error": "revolute",
+    "geodesic_error_deg": "revolute",
+    "translation_error": "prismatic",
+}
 """metrics scored only for matched parts of this ground-truth type with the right predicted type"""
 
 
@@ -167,8 +191,9 @@ def _wrong_type(r: dict, key: str) -> bool:
     """True where a metric is missing because a part of the type it needs was predicted with
     another joint type (the paper's 'F')."""
     need = MOTION_TYPE.get(key)
-    return bool(need) and any(p.get("gt_type") == need and not p.get("type_correct")
-                              for p in r.get("parts") or [])
+    return bool(need) and any(
+        p.get("gt_type") == need and not p.get("type_correct") for p in r.get("parts") or []
+    )
 
 
 def _status(r: dict) -> str:
@@ -181,9 +206,12 @@ def _short(name: str) -> str:
     return name.replace("builtin:", "") if name.startswith("builtin:") else name
 
 
-def metric_table(results: Sequence[dict], setting: str,
-                 paper: dict[str, dict[str, dict]] = PAPER,
-                 counterparts: dict[str, tuple[str, str]] = COUNTERPART) -> str:
+def metric_table(
+    results: Sequence[dict],
+    setting: str,
+    paper: dict[str, dict[str, dict]] = PAPER,
+    counterparts: dict[str, tuple[str, str]] = COUNTERPART,
+) -> str:
     """Markdown table of one setting: rows = metrics, columns = objects (in the order given) and
     the mean over objects that have the metric. Cells are ``ours (paper)`` where the paper has a
     number for the object's counterpart scene in this setting; the mean column shows the paper's Table 2
@@ -199,10 +227,12 @@ def metric_table(results: Sequence[dict], setting: str,
         heads.append(_short(r["object"]) + (f" (paper: {scene})" if scene else ""))
     pmean = ppr.get("PARIS mean")
     heads.append("mean" + (" (paper: PARIS mean)" if pmean else ""))
-    lines = ["| metric | " + " | ".join(heads) + " |",
-             "| --- |" + " --- |" * len(heads)]
-    lines.append("| status | " + " | ".join(_status(r) for r in rows)
-                 + f" | {sum(r.get('status') == 'ok' for r in rows)}/{len(rows)} ok |")
+    lines = ["| metric | " + " | ".join(heads) + " |", "| --- |" + " --- |" * len(heads)]
+    lines.append(
+        "| status | "
+        + " | ".join(_status(r) for r in rows)
+        + f" | {sum(r.get('status') == 'ok' for r in rows)}/{len(rows)} ok |"
+    )
     for key, label in METRIC_ROWS:
         cells = []
         for r, p in zip(rows, pcols):
@@ -211,7 +241,9 @@ def metric_table(results: Sequence[dict], setting: str,
             if m.get(key) is None and r.get("status") == "ok" and _wrong_type(r, key):
                 cell = "F" + cell[1:]  # '-' -> 'F': the joint type was wrong
             cells.append(cell)
-        ours_mean = _mean((r.get("metrics") or {}).get(key) for r in rows if r.get("status") == "ok")
+        ours_mean = _mean(
+            (r.get("metrics") or {}).get(key) for r in rows if r.get("status") == "ok"
+        )
         cells.append(_cell(ours_mean, (pmean or {}).get(key)))
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -228,10 +260,13 @@ def timing_table(results: Sequence[dict], setting: str) -> str:
     lines = ["| stage (s) | " + " | ".join(heads) + " |", "| --- |" + " --- |" * len(heads)]
     for st in stages:
         vals = [(r.get("timings") or {}).get(st) for r in rows]
-        lines.append(f"| {st} | " + " | ".join(_fmt_s(v) for v in vals) + f" | {_fmt_s(_mean(vals))} |")
+        lines.append(
+            f"| {st} | " + " | ".join(_fmt_s(v) for v in vals) + f" | {_fmt_s(_mean(vals))} |"
+        )
     totals = [sum((r.get("timings") or {}).values()) if r.get("timings") else None for r in rows]
-    lines.append("| **total** | " + " | ".join(_fmt_s(v) for v in totals)
-                 + f" | {_fmt_s(_mean(totals))} |")
+    lines.append(
+        "| **total** | " + " | ".join(_fmt_s(v) for v in totals) + f" | {_fmt_s(_mean(totals))} |"
+    )
     return "\n".join(lines)
 
 
@@ -239,9 +274,12 @@ def _fmt_s(v: float | None) -> str:
     return "-" if v is None else f"{float(v):.1f}"
 
 
-def build_markdown(results: Sequence[dict], meta: dict | None = None,
-                   paper: dict[str, dict[str, dict]] = PAPER,
-                   counterparts: dict[str, tuple[str, str]] = COUNTERPART) -> str:
+def build_markdown(
+    results: Sequence[dict],
+    meta: dict | None = None,
+    paper: dict[str, dict[str, dict]] = PAPER,
+    counterparts: dict[str, tuple[str, str]] = COUNTERPART,
+) -> str:
     """The whole benchmark page: machine/config header, then per setting the metric table, the
     failures (stage and message) and the timing table, then the notes on the paper columns."""
     meta = meta or {}
@@ -253,24 +291,35 @@ def build_markdown(results: Sequence[dict], meta: dict | None = None,
     for setting in order:
         rs = [r for r in results if r.get("setting") == setting]
         views = next((r.get("train_views") for r in rs if r.get("train_views")), None)
-        out += [f"## {setting}" + (f" ({views} training views per state)" if views else ""), "",
-                metric_table(results, setting, paper, counterparts), ""]
+        out += [
+            f"## {setting}" + (f" ({views} training views per state)" if views else ""),
+            "",
+            metric_table(results, setting, paper, counterparts),
+            "",
+        ]
         failed = [r for r in rs if r.get("status") != "ok"]
         if failed:
             out += ["Failures:", ""]
-            out += [f"- {r['object']}: stage `{r.get('failed_stage') or '?'}`: {r.get('error')}"
-                    for r in failed]
+            out += [
+                f"- {r['object']}: stage `{r.get('failed_stage') or '?'}`: {r.get('error')}"
+                for r in failed
+            ]
             out.append("")
         out += ["Wall time per stage:", "", timing_table(results, setting), ""]
     used = sorted({r["object"] for r in results if r["object"] in counterparts})
     if used:
-        out += [("Paper columns (in parentheses): the StructureGS paper's own numbers ('Ours') for a "
-                 "comparable scene, not for the same object: ours are renders of different "
-                 "PartNet-Mobility instances (or procedural objects) at our resolution, so the "
-                 "comparison is indicative only. Per-scene values are from the supplementary "
-                 "per-scene table (PARIS synthetic scenes) and Table 3 (DTA-Multi, dense only, "
-                 "averaged over its two parts); the mean column's paper values are Table 2's means "
-                 "over the 10 PARIS scenes. The paper reports PSNR/SSIM only as means."), ""]
+        out += [
+            (
+                "Paper columns (in parentheses): the StructureGS paper's own numbers ('Ours') for a "
+                "comparable scene, not for the same object: ours are renders of different "
+                "PartNet-Mobility instances (or procedural objects) at our resolution, so the "
+                "comparison is indicative only. Per-scene values are from the supplementary "
+                "per-scene table (PARIS synthetic scenes) and Table 3 (DTA-Multi, dense only, "
+                "averaged over its two parts); the mean column's paper values are Table 2's means "
+                "over the 10 PARIS scenes. The paper reports PSNR/SSIM only as means."
+            ),
+            "",
+        ]
         out += [f"- {o} ~ {counterparts[o][0]}: {counterparts[o][1]}" for o in used]
         out.append("")
     return "\n".join(out)
@@ -283,8 +332,11 @@ def build_markdown(results: Sequence[dict], meta: dict | None = None,
 def all_objects() -> list[str]:
     from structuregs.capture.builtins import list_builtins
 
-    partnet = sorted(p.name for p in PARTNET.iterdir() if (p / "mobility.urdf").is_file()) \
-        if PARTNET.is_dir() else []
+    partnet = (
+        sorted(p.name for p in PARTNET.iterdir() if (p / "mobility.urdf").is_file())
+        if PARTNET.is_dir()
+        else []
+    )
     return partnet + [f"builtin:{n}" for n in list_builtins()]
 
 
@@ -297,14 +349,17 @@ def asset_spec(obj: str) -> str:
     if p.is_dir():
         p = p / "mobility.urdf"
     if not p.is_file():
-        raise SystemExit(f"unknown object {obj!r}: not builtin:NAME, a PartNet folder name in "
-                         f"{PARTNET} or a URDF/MJCF path; choose from {all_objects()}")
+        raise SystemExit(
+            f"unknown object {obj!r}: not builtin:NAME, a PartNet folder name in "
+            f"{PARTNET} or a URDF/MJCF path; choose from {all_objects()}"
+        )
     return str(p)
 
 
 def slug(obj: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", Path(obj).stem if obj.endswith((".urdf", ".xml"))
-                  else obj)
+    return re.sub(
+        r"[^A-Za-z0-9_.-]+", "_", Path(obj).stem if obj.endswith((".urdf", ".xml")) else obj
+    )
 
 
 def views_to_render(train_views: int, holdout_every: int) -> int:
@@ -363,17 +418,33 @@ def run_one(obj: str, setting: str, args) -> dict:
     n_views = views_to_render(train_views, args.holdout_every)
     root = Path(args.out) / setting / slug(obj)
     cap_dir, run_dir = root / "capture", root / "run"
-    rec: dict[str, Any] = {"object": obj, "setting": setting, "train_views": train_views,
-                           "rendered_views": n_views, "size": args.size, "status": "error",
-                           "failed_stage": None, "error": None, "metrics": None, "check": None,
-                           "timings": {}, "out": str(run_dir)}
+    rec: dict[str, Any] = {
+        "object": obj,
+        "setting": setting,
+        "train_views": train_views,
+        "rendered_views": n_views,
+        "size": args.size,
+        "status": "error",
+        "failed_stage": None,
+        "error": None,
+        "metrics": None,
+        "check": None,
+        "timings": {},
+        "out": str(run_dir),
+    }
     prev = _read_json(root / "result.json") if args.reuse else None
     if prev and prev.get("config_key") != _config_key(args):
         prev = None  # fitted with other options: nothing to reuse beyond the capture
     root.mkdir(parents=True, exist_ok=True)
     (root / "error.txt").unlink(missing_ok=True)
-    rcfg = RenderConfig(views=n_views, width=args.size, height=args.size, seed=args.seed,
-                        progress=args.progress, depth=args.depth)
+    rcfg = RenderConfig(
+        views=n_views,
+        width=args.size,
+        height=args.size,
+        seed=args.seed,
+        progress=args.progress,
+        depth=args.depth,
+    )
     render_key = {"asset": asset_spec(obj), "views": n_views, "size": args.size, "seed": args.seed}
     if args.depth:
         render_key["depth"] = True
@@ -381,7 +452,12 @@ def run_one(obj: str, setting: str, args) -> dict:
     try:
         # ---- render
         rjson = _read_json(cap_dir / "render.json")
-        if args.reuse and rjson and rjson.get("key") == render_key and (cap_dir / "gt.json").is_file():
+        if (
+            args.reuse
+            and rjson
+            and rjson.get("key") == render_key
+            and (cap_dir / "gt.json").is_file()
+        ):
             rec["timings"]["render"] = rjson.get("seconds")
         else:
             rec["failed_stage"] = "render"
@@ -399,9 +475,16 @@ def run_one(obj: str, setting: str, args) -> dict:
         elif args.num_parts != "auto":
             num_parts = int(args.num_parts)
         rec["num_parts"] = num_parts
-        pcfg = from_options(preset=args.preset, steps=args.steps, seed=args.seed, num_parts=num_parts,
-                            device=args.device, holdout_every=args.holdout_every,
-                            check_duration=args.check_duration, progress=args.progress)
+        pcfg = from_options(
+            preset=args.preset,
+            steps=args.steps,
+            seed=args.seed,
+            num_parts=num_parts,
+            device=args.device,
+            holdout_every=args.holdout_every,
+            check_duration=args.check_duration,
+            progress=args.progress,
+        )
         done = _read_json(run_dir / "pipeline.json")
         if prev and prev.get("status") == "ok" and done:
             summary = done  # the whole run finished before with the same options
@@ -409,13 +492,18 @@ def run_one(obj: str, setting: str, args) -> dict:
             rec["timings"] = {**(prev.get("timings") or {}), **rec["timings"]}
         else:
             from_stage = "fit"
-            if prev and (run_dir / "fit" / "parts.json").is_file() and "fit" in prev.get("timings", {}):
+            if (
+                prev
+                and (run_dir / "fit" / "parts.json").is_file()
+                and "fit" in prev.get("timings", {})
+            ):
                 from_stage = "articulate"  # keep the fit, rerun the stages after it
                 rec["timings"]["fit"] = prev["timings"]["fit"]
             old_stdout, sys.stdout = sys.stdout, log
             try:
-                summary = run_pipeline(cap_dir, run_dir, pcfg, from_stage=from_stage,
-                                       name=slug(obj))
+                summary = run_pipeline(
+                    cap_dir, run_dir, pcfg, from_stage=from_stage, name=slug(obj)
+                )
             finally:
                 sys.stdout = old_stdout
         rec["timings"].update(summary.get("timings", {}))
@@ -423,8 +511,10 @@ def run_one(obj: str, setting: str, args) -> dict:
         ev = _read_json(run_dir / "eval.json")
         rec["metrics"] = (ev or {}).get("summary")
         rec["eval_warnings"] = (ev or {}).get("warnings", [])
-        rec["parts"] = [{k: pm.get(k) for k in ("pred_part", "gt_part", "pred_type", "gt_type",
-                                                 "type_correct")} for pm in (ev or {}).get("parts", [])]
+        rec["parts"] = [
+            {k: pm.get(k) for k in ("pred_part", "gt_part", "pred_type", "gt_type", "type_correct")}
+            for pm in (ev or {}).get("parts", [])
+        ]
         rec["status"] = "ok"
     except KeyboardInterrupt:
         raise
@@ -435,8 +525,9 @@ def run_one(obj: str, setting: str, args) -> dict:
         msg = str(e).strip().splitlines()
         rec["error"] = f"{type(e).__name__}: {msg[0][:300] if msg else ''}"
         (root / "error.txt").write_text("".join(traceback.format_exception(e)))
-        print(f"[suite] {obj} ({setting}) FAILED at {rec['failed_stage']}: {rec['error']}",
-              flush=True)
+        print(
+            f"[suite] {obj} ({setting}) FAILED at {rec['failed_stage']}: {rec['error']}", flush=True
+        )
     rec["config_key"] = _config_key(args)
     (root / "result.json").write_text(json.dumps(rec, indent=2, sort_keys=True))
     return rec
@@ -444,8 +535,10 @@ def run_one(obj: str, setting: str, args) -> dict:
 
 def _config_key(args) -> str:
     """What a reused fit must have been made with."""
-    return (f"{args.preset}|{args.steps}|{args.seed}|{args.holdout_every}|{args.device}"
-            f"|{args.num_parts}|{int(args.depth)}")
+    return (
+        f"{args.preset}|{args.steps}|{args.seed}|{args.holdout_every}|{args.device}"
+        f"|{args.num_parts}|{int(args.depth)}"
+    )
 
 
 def _read_json(path: Path) -> dict | None:
@@ -456,8 +549,10 @@ def _read_json(path: Path) -> dict | None:
 
 
 def machine_info(args) -> dict:
-    info = {"machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
-            "python": platform.python_version()}
+    info = {
+        "machine": f"{platform.node()} ({platform.machine()}, {os.cpu_count()} CPUs)",
+        "python": platform.python_version(),
+    }
     with contextlib.suppress(OSError):
         info["load average at start"] = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     try:
@@ -468,44 +563,71 @@ def machine_info(args) -> dict:
         info["device"] = torch.cuda.get_device_name(0) if dev == "cuda" else "CPU"
     except Exception as e:  # noqa: BLE001  (the header is informative only)
         info["torch"] = f"unavailable ({e})"
-    info["settings"] = (f"preset {args.preset}, steps {args.steps or 'preset default'}, "
-                        f"{args.size}x{args.size} px, holdout every {args.holdout_every}, "
-                        f"seed {args.seed}, depth {'yes' if args.depth else 'no'}, "
-                        f"num_parts {args.num_parts}")
+    info["settings"] = (
+        f"preset {args.preset}, steps {args.steps or 'preset default'}, "
+        f"{args.size}x{args.size} px, holdout every {args.holdout_every}, "
+        f"seed {args.seed}, depth {'yes' if args.depth else 'no'}, "
+        f"num_parts {args.num_parts}"
+    )
     info["date"] = time.strftime("%Y-%m-%d %H:%M:%S %Z")
     return info
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--objects", default="all",
-                    help="comma-separated: PartNet folder names under ../shared/assets/partnet, "
-                         "builtin:NAME, or URDF/MJCF paths (default: all shared + built-ins)")
+    ap = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--objects",
+        default="all",
+        help="comma-separated: PartNet folder names under ../shared/assets/partnet, "
+        "builtin:NAME, or URDF/MJCF paths (default: all shared + built-ins)",
+    )
     ap.add_argument("--settings", default="dense,sparse", help="comma-separated: dense, sparse")
     ap.add_argument("--size", type=int, default=128, help="image width = height in pixels")
     ap.add_argument("--preset", default="quick", choices=("quick", "paper"))
     ap.add_argument("--steps", type=int, default=None, help="override the preset's steps")
-    ap.add_argument("--holdout-every", type=int, default=8,
-                    help="hold out every k-th view for PSNR/SSIM (0: none, no PSNR/SSIM)")
+    ap.add_argument(
+        "--holdout-every",
+        type=int,
+        default=8,
+        help="hold out every k-th view for PSNR/SSIM (0: none, no PSNR/SSIM)",
+    )
     ap.add_argument("--device", default="auto", help="auto, cpu or cuda")
-    ap.add_argument("--depth", action="store_true",
-                    help="render depth maps too (the initialization then uses hull + depth points)")
-    ap.add_argument("--num-parts", default="auto",
-                    help="'auto' (from the initialization's clusters), 'gt' (the ground truth's part "
-                         "count, as PARIS-style benchmarks assume) or a number")
+    ap.add_argument(
+        "--depth",
+        action="store_true",
+        help="render depth maps too (the initialization then uses hull + depth points)",
+    )
+    ap.add_argument(
+        "--num-parts",
+        default="auto",
+        help="'auto' (from the initialization's clusters), 'gt' (the ground truth's part "
+        "count, as PARIS-style benchmarks assume) or a number",
+    )
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--check-duration", type=float, default=2.0,
-                    help="seconds of the MuJoCo stability run in the sim check")
+    ap.add_argument(
+        "--check-duration",
+        type=float,
+        default=2.0,
+        help="seconds of the MuJoCo stability run in the sim check",
+    )
     ap.add_argument("--out", default=str(REPO / "out" / "benchmark"), help="output folder")
     ap.add_argument("--md", default=None, help="markdown file to write (default OUT/benchmark.md)")
-    ap.add_argument("--reuse", action="store_true",
-                    help="skip rendering when the capture exists with the same options, and "
-                         "fitting (or the whole run) when it finished before with the same config")
+    ap.add_argument(
+        "--reuse",
+        action="store_true",
+        help="skip rendering when the capture exists with the same options, and "
+        "fitting (or the whole run) when it finished before with the same config",
+    )
     ap.add_argument("--progress", action="store_true", help="show render/training progress bars")
     args = ap.parse_args(argv)
 
-    objects = all_objects() if args.objects == "all" else [o.strip() for o in args.objects.split(",") if o.strip()]
+    objects = (
+        all_objects()
+        if args.objects == "all"
+        else [o.strip() for o in args.objects.split(",") if o.strip()]
+    )
     for o in objects:
         asset_spec(o)  # fail fast on a typo
     settings = [s.strip() for s in args.settings.split(",") if s.strip()]
@@ -519,8 +641,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"[suite] {setting}: {obj}", flush=True)
             results.append(run_one(obj, setting, args))
     out = Path(args.out)
-    (out / "results.json").write_text(json.dumps({"meta": meta, "results": results}, indent=2,
-                                                 sort_keys=True))
+    (out / "results.json").write_text(
+        json.dumps({"meta": meta, "results": results}, indent=2, sort_keys=True)
+    )
     md = build_markdown(results, meta)
     md_path = Path(args.md) if args.md else out / "benchmark.md"
     md_path.parent.mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,9 @@ from profile_step import add_trainer_args, build_trainer  # noqa: E402
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_trainer_args(ap, preset="quick", device="cpu", num_parts=2, gaussians_per_part=1000, start_step=400)
+    add_trainer_args(
+        ap, preset="quick", device="cpu", num_parts=2, gaussians_per_part=1000, start_step=400
+    )
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--steps", type=int, default=20)

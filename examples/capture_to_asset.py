@@ -24,8 +24,12 @@ out = Path("out/example")
 if len(sys.argv) > 1:
     capture_dir = Path(sys.argv[1])
 else:  # a small synthetic capture with exact ground truth
-    capture_dir = render_capture("builtin:laptop", out / "capture",
-                                 RenderConfig(views=24, width=96, height=96), overwrite=True)
+    capture_dir = render_capture(
+        "builtin:laptop",
+        out / "capture",
+        RenderConfig(views=24, width=96, height=96),
+        overwrite=True,
+    )
 
 capture = read_capture(capture_dir)
 cfg = from_options(preset="quick", seed=0)  # or resolve_config(files=["run.toml"], sets=[...])

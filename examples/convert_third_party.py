@@ -11,8 +11,11 @@ from pathlib import Path
 from exporters.collision import CollisionConfig
 from exporters.convert import ConvertConfig, convert
 
-src = Path(sys.argv[1] if len(sys.argv) > 1 else
-           "../shared/assets/partnet/gensim2_microwave_7304/mobility.urdf")
+src = Path(
+    sys.argv[1]
+    if len(sys.argv) > 1
+    else "../shared/assets/partnet/gensim2_microwave_7304/mobility.urdf"
+)
 out = Path("out/converted") / src.parent.name
 cfg = ConvertConfig(collision=CollisionConfig(max_convex_hull=8, seed=0))
 asset, written, hulls = convert(src, out, cfg, overwrite=True)

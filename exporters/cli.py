@@ -32,9 +32,7 @@ def convert(
     max_hulls: int | None = typer.Option(None, "--max-hulls", help="most convex hulls per link"),
     max_hull_vertices: int | None = typer.Option(None, help="most vertices per hull"),
     threshold: float | None = typer.Option(None, help="CoACD concavity threshold"),
-    timeout: float | None = typer.Option(
-        None, help="CoACD seconds per link before falling back"
-    ),
+    timeout: float | None = typer.Option(None, help="CoACD seconds per link before falling back"),
     workers: int = typer.Option(2, help="links decomposed in parallel"),
     clearance: float = typer.Option(
         0.002, help="m carved between parent hulls and moving parts over their range; <0: off"
@@ -67,8 +65,10 @@ def convert(
     asset_obj, result, report = run_convert(asset, out, cfg, overwrite=overwrite)
     typer.echo(f"wrote {result.out_dir} (model.urdf, model.xml, scene.xml, meshes/)")
     for link, (before, after) in asset_obj.metadata.get("simplified", {}).items():
-        typer.echo(f"  {link}: {before:,} faces simplified to {after:,} for collisions and mass "
-                   "(the visual mesh is unchanged)")
+        typer.echo(
+            f"  {link}: {before:,} faces simplified to {after:,} for collisions and mass "
+            "(the visual mesh is unchanged)"
+        )
     typer.echo(report.summary())
     carved = asset_obj.metadata.get("clearance")
     if carved is not None and carved.carved:

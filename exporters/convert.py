@@ -399,7 +399,8 @@ def _simplified(mesh: trimesh.Trimesh, name: str, max_faces: int) -> trimesh.Tri
         raise MissingDependencyError(
             f"link {name!r}: its mesh has {len(mesh.faces):,} faces, above the {max_faces:,} that "
             f"CoACD decomposes in reasonable time, and simplifying it needs fast-simplification "
-            f"({e}); pip install fast-simplification, or simplify the mesh yourself") from e
+            f"({e}); pip install fast-simplification, or simplify the mesh yourself"
+        ) from e
 
 
 def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) -> ArticulatedAsset:

@@ -51,11 +51,12 @@ def _run(p, req: dict, out) -> int:
         state_error = None
     except p.error as e:  # PyBullet's state buffers hold 128 links: beyond, every query fails
         state_error = f"{e}".strip()
-    emit(out, "load", {"body": body, "output": text[0], "state_error": state_error,
-                       "joints": nj})
+    emit(out, "load", {"body": body, "output": text[0], "state_error": state_error, "joints": nj})
     if state_error:
-        why = (f"PyBullet loads the {nj}-joint body but cannot report its state "
-               f"({state_error!r}: its state queries stop at 127 joints)")
+        why = (
+            f"PyBullet loads the {nj}-joint body but cannot report its state "
+            f"({state_error!r}: its state queries stop at 127 joints)"
+        )
         for stage in ("joints", "passive", "position", "fk"):
             emit(out, stage, {"skipped": why})
         p.disconnect(cid)
@@ -117,8 +118,10 @@ def _run(p, req: dict, out) -> int:
 
     big = nj > req.get("max_dynamic_joints", 100)
     if big:
-        why = (f"{nj} joints: PyBullet steps a model this size too slowly for its dynamic "
-               "checks (MuJoCo's reachability and stability cover the limits)")
+        why = (
+            f"{nj} joints: PyBullet steps a model this size too slowly for its dynamic "
+            "checks (MuJoCo's reachability and stability cover the limits)"
+        )
         emit(out, "passive", {"skipped": why, "range_seen": {}})
         emit(out, "position", {"skipped": why, "reach": []})
     # passive: motors off, gravity on, joints must stay within their limits
@@ -141,14 +144,17 @@ def _run(p, req: dict, out) -> int:
     limited = [j for j in movable if j["lower"] < j["upper"]]
 
     def tol(j):
-        return max(req.get("reach_frac", 0.02) * (j["upper"] - j["lower"]),
-                   req.get("reach_abs", 2e-3))
+        return max(
+            req.get("reach_frac", 0.02) * (j["upper"] - j["lower"]), req.get("reach_abs", 2e-3)
+        )
 
     def settled(group, side) -> bool:
         # within tolerance and moving less than the tolerance in 0.1 s
         states = p.getJointStates(body, [j["index"] for j in group])
-        return all(abs(st[0] - j[side]) <= tol(j) and abs(st[1]) * 0.1 <= tol(j)
-                   for j, st in zip(group, states))
+        return all(
+            abs(st[0] - j[side]) <= tol(j) and abs(st[1]) * 0.1 <= tol(j)
+            for j, st in zip(group, states)
+        )
 
     def drive(group, side):
         reset()
@@ -171,8 +177,13 @@ def _run(p, req: dict, out) -> int:
                 break
         states = p.getJointStates(body, [j["index"] for j in group])
         return [
-            {"index": j["index"], "name": j["name"], "side": side, "target": j[side],
-             "final": st[0]}
+            {
+                "index": j["index"],
+                "name": j["name"],
+                "side": side,
+                "target": j[side],
+                "final": st[0],
+            }
             for j, st in zip(group, states)
         ]
 
@@ -234,8 +245,9 @@ def drive_groups(limited: list[dict], joints: list[dict]) -> list[list[dict]]:
     if not limited:
         return []
     n_groups = -(-max(depth.values()) // MAX_DRIVEN_IN_SERIES)
-    groups = [[j for j in limited if (depth[j["index"]] - 1) % n_groups == g]
-              for g in range(n_groups)]
+    groups = [
+        [j for j in limited if (depth[j["index"]] - 1) % n_groups == g] for g in range(n_groups)
+    ]
     return [g for g in groups if g]
 
 
@@ -253,8 +265,9 @@ def damping_modes(p, body: int, joints: list[dict], rest: dict[int, float]) -> d
     if not dofs or not (damping > 0).any():
         return {"max_rate": 0.0, "unstable": []}
     try:
-        mass = np.asarray(p.calculateMassMatrix(body, [rest.get(j["index"], 0.0) for j in dofs]),
-                          dtype=float)
+        mass = np.asarray(
+            p.calculateMassMatrix(body, [rest.get(j["index"], 0.0) for j in dofs]), dtype=float
+        )
         chol_inv = np.linalg.inv(np.linalg.cholesky(mass))  # M = L L^T
     except (p.error, np.linalg.LinAlgError):
         return {}
@@ -267,8 +280,11 @@ def damping_modes(p, body: int, joints: list[dict], rest: dict[int, float]) -> d
         lead = int(np.argmax(np.abs(modes[:, k])))
         name = dofs[lead]["name"]
         if name not in unstable or unstable[name]["rate"] < rates[k]:
-            unstable[name] = {"name": name, "damping": float(damping[lead]),
-                              "rate": float(rates[k])}
+            unstable[name] = {
+                "name": name,
+                "damping": float(damping[lead]),
+                "rate": float(rates[k]),
+            }
     return {"max_rate": float(rates.max()), "unstable": list(unstable.values())}
 
 

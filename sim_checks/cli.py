@@ -32,8 +32,10 @@ def check(
         help="leave out a group (static, mujoco, pybullet, yourdfpy, expect, consistency) or a rule name; repeatable",
     ),
     duration: float = typer.Option(
-        3.0, "--check-duration", help="seconds of seeded random actuation in the stability run "
-        "(> 0); the same option as `run --check-duration` (setting check.duration)"
+        3.0,
+        "--check-duration",
+        help="seconds of seeded random actuation in the stability run "
+        "(> 0); the same option as `run --check-duration` (setting check.duration)",
     ),
     old_duration: float | None = typer.Option(
         None, "--duration", hidden=True, help="deprecated name of --check-duration"
@@ -78,8 +80,11 @@ def check(
         raise typer.Exit(2)
 
     if old_duration is not None:
-        typer.secho("warning: --duration is deprecated; use --check-duration (the name `run` "
-                    "uses too)", fg=typer.colors.YELLOW, err=True)
+        typer.secho(
+            "warning: --duration is deprecated; use --check-duration (the name `run` uses too)",
+            fg=typer.colors.YELLOW,
+            err=True,
+        )
         duration = old_duration
     try:
         tol = Tolerances().updated(parse_tolerances(tolerance))
@@ -118,7 +123,10 @@ def check(
         report = CheckReport(asset=asset, load_error=str(e))
     if progress is not None:
         typer.echo("\r\033[K", err=True, nl=False)
-    for opt, out, writer in (("--junit", junit, write_junit), ("--json", json_out, write_json_report)):
+    for opt, out, writer in (
+        ("--junit", junit, write_junit),
+        ("--json", json_out, write_json_report),
+    ):
         if out:
             try:
                 writer(report, out)

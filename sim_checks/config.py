@@ -99,7 +99,9 @@ class CheckConfig:
         import math
 
         if not (isinstance(self.duration, (int, float)) and math.isfinite(self.duration)):
-            raise CheckOptionError(f"--check-duration {self.duration}: give a finite number of seconds")
+            raise CheckOptionError(
+                f"--check-duration {self.duration}: give a finite number of seconds"
+            )
         if self.duration <= 0:
             raise CheckOptionError(
                 f"--check-duration {self.duration:g}: the stability run needs a positive number of seconds"

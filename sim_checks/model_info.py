@@ -254,8 +254,9 @@ def read_urdf(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> Mo
                         1.0,
                     ]
                     lk.meshes.append(
-                        MeshRef(fn, resolve_mesh(path.parent, fn, package_paths), name, role,
-                                tuple(sc))
+                        MeshRef(
+                            fn, resolve_mesh(path.parent, fn, package_paths), name, role, tuple(sc)
+                        )
                     )
         links.append(lk)
     joints: list[JointInfo] = []
@@ -294,8 +295,14 @@ def read_urdf(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> Mo
             )
         joints.append(j)
     return ModelInfo(
-        path=path, format="urdf", name=root.get("name", path.stem), links=links, joints=joints,
-        xml_notes=notes, package_paths=tuple(package_paths), tree_errors=bad,
+        path=path,
+        format="urdf",
+        name=root.get("name", path.stem),
+        links=links,
+        joints=joints,
+        xml_notes=notes,
+        package_paths=tuple(package_paths),
+        tree_errors=bad,
     )
 
 
@@ -390,7 +397,11 @@ def read_mjcf(path: Path) -> ModelInfo:
         for jn in bjoints:
             jt = _MJ_TYPES.get(str(jn.type).split("_")[-1].lower(), "unknown")
             j = JointInfo(
-                name=jn.name or f"joint#{jid}", type=jt, parent=parent, child=label, index=jid,
+                name=jn.name or f"joint#{jid}",
+                type=jt,
+                parent=parent,
+                child=label,
+                index=jid,
                 named=bool(jn.name),
             )
             jid += 1
@@ -412,7 +423,11 @@ def read_mjcf(path: Path) -> ModelInfo:
             joints.append(j)
     mesh_names = [m.name for m in spec.meshes]
     info = ModelInfo(
-        path=path, format="mjcf", name=spec.modelname or path.stem, links=links, joints=joints,
+        path=path,
+        format="mjcf",
+        name=spec.modelname or path.stem,
+        links=links,
+        joints=joints,
         xml_notes=notes,
     )
     info.mesh_asset_names = mesh_names  # type: ignore[attr-defined]

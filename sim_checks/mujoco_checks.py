@@ -256,7 +256,11 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     for j in info.joints:
         if j.type == "fixed" or j.type not in want_type:
             continue
-        jid = j.index if j.index is not None else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+        jid = (
+            j.index
+            if j.index is not None
+            else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+        )
         if jid >= m.njnt:
             jid = -1
         if jid < 0:
@@ -350,7 +354,11 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
     # masses and inertias
     moving = info.moving_links()
     for lk in info.links:
-        bid = lk.index if lk.index is not None else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk.name)
+        bid = (
+            lk.index
+            if lk.index is not None
+            else mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, lk.name)
+        )
         if bid >= m.nbody:
             bid = -1
         if bid < 0:

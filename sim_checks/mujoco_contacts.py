@@ -139,9 +139,12 @@ def _welded_parent_pair(m, b1: int, b2: int) -> bool:
     if m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT):
         return False  # the model asks for parent-child contacts everywhere
     w2 = int(m.body_weldid[b2])
-    return b1 > 0 and int(m.body_weldid[b1]) == 0 and w2 != 0 and int(
-        m.body_weldid[m.body_parentid[w2]]
-    ) == 0
+    return (
+        b1 > 0
+        and int(m.body_weldid[b1]) == 0
+        and w2 != 0
+        and int(m.body_weldid[m.body_parentid[w2]]) == 0
+    )
 
 
 def world_weld_reason(m, pair: Pair, urdf: bool) -> str:
@@ -150,15 +153,19 @@ def world_weld_reason(m, pair: Pair, urdf: bool) -> str:
 
     b1, b2 = (int(m.geom_bodyid[g]) for g in pair)
     if urdf and (m.body_weldid[b1] == 0 or m.body_weldid[b2] == 0):
-        return ("MuJoCo collides the world-welded base with the links on it (a URDF cannot "
-                "exclude the pair), PyBullet does not")
+        return (
+            "MuJoCo collides the world-welded base with the links on it (a URDF cannot "
+            "exclude the pair), PyBullet does not"
+        )
     for parent, child in ((b1, b2), (b2, b1)):
         if _welded_parent_pair(m, parent, child):
             pn, cn = element_name(m, "body", parent), element_name(m, "body", child)
-            return (f"MuJoCo collides {pn!r}, welded to the world, with its child {cn!r} (its "
-                    "parent filter skips bodies welded to the world); PyBullet loads such a root "
-                    "as a floating base and never collides a parent with its child; add "
-                    f'<exclude body1="{pn}" body2="{cn}"/> if MuJoCo should not either')
+            return (
+                f"MuJoCo collides {pn!r}, welded to the world, with its child {cn!r} (its "
+                "parent filter skips bodies welded to the world); PyBullet loads such a root "
+                "as a floating base and never collides a parent with its child; add "
+                f'<exclude body1="{pn}" body2="{cn}"/> if MuJoCo should not either'
+            )
     return ""
 
 

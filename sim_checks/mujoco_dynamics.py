@@ -186,16 +186,18 @@ def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[
             finite = bool(np.all(np.isfinite(q)))
             past = sign * (q[np.isfinite(q)] - target)
             best = float(past.max(initial=-np.inf))  # closest approach (> 0: past the limit)
-            out.append({
-                "final": float(q[-1]) if finite else float("nan"),
-                "closest": target + sign * best,
-                "overshoot": max(0.0, best),
-                "short": max(0.0, -best),
-                "finite": finite,
-                "targets": target,
-                "fmax": fmax,
-                "mii": mii,
-            })
+            out.append(
+                {
+                    "final": float(q[-1]) if finite else float("nan"),
+                    "closest": target + sign * best,
+                    "overshoot": max(0.0, best),
+                    "short": max(0.0, -best),
+                    "finite": finite,
+                    "targets": target,
+                    "fmax": fmax,
+                    "mii": mii,
+                }
+            )
     return out
 
 
@@ -285,8 +287,12 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                         f"{q:.4g}, blocked by contact {geom_label(m, g1)} / {geom_label(m, g2)} "
                         f"({depth * 1000:.2f} mm deep)" + (f"; {weld}" if weld else ""),
                         subject=jn,
-                        details={"target": target, "blocked_at": q, "depth": depth,
-                                 "contacts": [geom_label(m, g1), geom_label(m, g2)]},
+                        details={
+                            "target": target,
+                            "blocked_at": q,
+                            "depth": depth,
+                            "contacts": [geom_label(m, g1), geom_label(m, g2)],
+                        },
                     )
                 )
     saved = (m.opt.gravity.copy(), int(m.opt.disableflags))
@@ -587,12 +593,8 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
                     details=det,
                 )
             )
-        how = (
-            f"{m.nu} actuators within their ranges" if m.nu else "inertia-scaled joint forces"
-        )
-        base = (
-            f"{len(free_roots)} floating/sliding roots left free" if free_roots else "base still"
-        )
+        how = f"{m.nu} actuators within their ranges" if m.nu else "inertia-scaled joint forces"
+        base = f"{len(free_roots)} floating/sliding roots left free" if free_roots else "base still"
         return out or [
             CheckResult(
                 name,

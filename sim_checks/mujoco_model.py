@@ -85,7 +85,9 @@ def fk_frames(
         mujoco.mj_kinematics(m, d)
         T_root = body_pose(d.xpos[root], d.xmat[root])
         inv = np.linalg.inv(T_root)
-        out.append({ln: inv @ body_pose(d.xpos[b], d.xmat[b]) for ln, b in bodies.items() if b >= 0})
+        out.append(
+            {ln: inv @ body_pose(d.xpos[b], d.xmat[b]) for ln, b in bodies.items() if b >= 0}
+        )
     return out
 
 

@@ -176,11 +176,16 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
     if state_error and not stage:
         nj = data["load"].get("joints", 0)
         why = data["joints"]["skipped"]
-        out.append(CheckResult(
-            "pybullet.load", WARN,
-            f"{why}; its joint, dynamic and FK checks are skipped (MuJoCo's rules and "
-            "yourdfpy cover them)",
-            subject=info.path.name, details={"joints": nj, "state_error": state_error}))
+        out.append(
+            CheckResult(
+                "pybullet.load",
+                WARN,
+                f"{why}; its joint, dynamic and FK checks are skipped (MuJoCo's rules and "
+                "yourdfpy cover them)",
+                subject=info.path.name,
+                details={"joints": nj, "state_error": state_error},
+            )
+        )
         out += [CheckResult(r, SKIP, why) for r in RULES[1:]]
         return out
     if not crashed_here("pybullet.load"):
@@ -190,8 +195,11 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
         # note that it assumes 1 kg for it follows the same severity
         no_inertial = {lk.name for lk in info.links if lk.mass is None}
         warnings, benign = _warnings(text, static_links)
-        assumed = [w for w in warnings if BENIGN_NO_INERTIAL in w
-                   and w.rsplit("(", 1)[-1].rstrip(")") in no_inertial]
+        assumed = [
+            w
+            for w in warnings
+            if BENIGN_NO_INERTIAL in w and w.rsplit("(", 1)[-1].rstrip(")") in no_inertial
+        ]
         warnings = [w for w in warnings if w not in assumed]
         if assumed and not warnings:
             out.append(
@@ -486,11 +494,15 @@ def _judge_damping(jd: dict, status: str) -> list[CheckResult]:
         )
         for r in sorted(modes["unstable"], key=lambda r: -r["rate"])
     ]
-    return bad or [CheckResult(
-        name, PASS,
-        f"joint damping stable under PyBullet's explicit {dt:.4g} s step (largest "
-        f"damping x dt / inertia {modes['max_rate']:.3g} < {DAMPING_RATE_LIMIT:g})",
-        details=modes)]
+    return bad or [
+        CheckResult(
+            name,
+            PASS,
+            f"joint damping stable under PyBullet's explicit {dt:.4g} s step (largest "
+            f"damping x dt / inertia {modes['max_rate']:.3g} < {DAMPING_RATE_LIMIT:g})",
+            details=modes,
+        )
+    ]
 
 
 def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:

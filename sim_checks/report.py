@@ -255,7 +255,10 @@ def render_table(report: CheckReport, width: int | None = None, show_pass: bool 
     """
     out: list[str] = []
     if report.load_error:
-        out.append("LOAD ERROR  " + " | ".join(ln.strip() for ln in report.load_error.splitlines() if ln.strip()))
+        out.append(
+            "LOAD ERROR  "
+            + " | ".join(ln.strip() for ln in report.load_error.splitlines() if ln.strip())
+        )
     models: dict[str, list[CheckResult]] = {}
     for r in report.results:
         if show_pass or r.status in (FAIL, WARN):

@@ -18,6 +18,7 @@ from structuregs.errors import AssetError, StructureGSError
 # that do not parse crash or silently corrupt MuJoCo and PyBullet)
 GATE_RULES = ("static.finite_numbers", "static.number_syntax")
 
+
 def resolve_asset(path: Path | str) -> tuple[list[Path], Path | None]:
     """Model files to check and the expected_limits.json beside them (if any).
 
@@ -124,10 +125,16 @@ def check_model(
     if gate:
         # never hand NaN/inf or unparsed numbers to a simulator: MuJoCo can crash on them
         why = f"not run: {gate[0].name} failed ({gate[0].message[:120]})"
-        first_rule = {"mujoco": "mujoco.compile", "yourdfpy": "yourdfpy.validate",
-                      "pybullet": "pybullet.load"}
-        results += [CheckResult(rule, SKIP, why) for group, rule in first_rule.items()
-                    if group not in cfg.skip]
+        first_rule = {
+            "mujoco": "mujoco.compile",
+            "yourdfpy": "yourdfpy.validate",
+            "pybullet": "pybullet.load",
+        }
+        results += [
+            CheckResult(rule, SKIP, why)
+            for group, rule in first_rule.items()
+            if group not in cfg.skip
+        ]
         shared.setdefault("models", {})[info.format] = (info, None)
         return results + _expect_results(info, spec, cfg)
 

@@ -69,12 +69,43 @@ def check_finite_numbers(info: ModelInfo) -> list[CheckResult]:
 
 # URDF attributes that hold numbers, with how many (None: one or more)
 URDF_NUMERIC = {
-    "xyz": 3, "rpy": 3, "scale": 3, "size": 3, "value": 1, "radius": 1, "length": 1,
-    "ixx": 1, "ixy": 1, "ixz": 1, "iyy": 1, "iyz": 1, "izz": 1, "lower": 1, "upper": 1,
-    "effort": 1, "velocity": 1, "damping": 1, "friction": 1, "multiplier": 1, "offset": 1,
+    "xyz": 3,
+    "rpy": 3,
+    "scale": 3,
+    "size": 3,
+    "value": 1,
+    "radius": 1,
+    "length": 1,
+    "ixx": 1,
+    "ixy": 1,
+    "ixz": 1,
+    "iyy": 1,
+    "iyz": 1,
+    "izz": 1,
+    "lower": 1,
+    "upper": 1,
+    "effort": 1,
+    "velocity": 1,
+    "damping": 1,
+    "friction": 1,
+    "multiplier": 1,
+    "offset": 1,
 }
-URDF_NUMERIC_TAGS = {"origin", "axis", "mesh", "box", "mass", "sphere", "cylinder", "capsule",
-                     "inertia", "limit", "dynamics", "mimic", "safety_controller"}
+URDF_NUMERIC_TAGS = {
+    "origin",
+    "axis",
+    "mesh",
+    "box",
+    "mass",
+    "sphere",
+    "cylinder",
+    "capsule",
+    "inertia",
+    "limit",
+    "dynamics",
+    "mimic",
+    "safety_controller",
+}
 
 
 def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
@@ -100,14 +131,17 @@ def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
                 subj = owner.get("name", "") if owner is not None else el.tag
                 hint = " (an unexpanded xacro expression: run xacro first)" if "$(" in val else ""
                 key = (subj, el.tag, attr)
-                bad.setdefault(key, CheckResult(
-                    name,
-                    FAIL,
-                    f"{owner.tag if owner is not None else ''} {subj!r}: <{el.tag} {attr}={val!r}> "
-                    f"is not {want} number{'s' if want > 1 else ''}{hint}; write plain numbers",
-                    subject=subj,
-                    details={"tag": el.tag, "attribute": attr, "value": val},
-                ))
+                bad.setdefault(
+                    key,
+                    CheckResult(
+                        name,
+                        FAIL,
+                        f"{owner.tag if owner is not None else ''} {subj!r}: <{el.tag} {attr}={val!r}> "
+                        f"is not {want} number{'s' if want > 1 else ''}{hint}; write plain numbers",
+                        subject=subj,
+                        details={"tag": el.tag, "attribute": attr, "value": val},
+                    ),
+                )
     return _rule(name, list(bad.values()), "every numeric attribute parses")
 
 
@@ -224,8 +258,9 @@ def check_joint_limits(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
     bad = []
     if info.format == "mjcf":
         # unlimited hinges and slides are legal MJCF (a robot's root, a wheel)
-        free = [j.name for j in info.joints if j.type in ("continuous", "prismatic")
-                and not j.has_limit]
+        free = [
+            j.name for j in info.joints if j.type in ("continuous", "prismatic") and not j.has_limit
+        ]
         if free:
             bad.append(
                 CheckResult(

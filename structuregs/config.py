@@ -94,8 +94,12 @@ class PipelineConfig:
         owned = {
             "sfm": {"seed": self.seed, "progress": self.progress},
             "init": {"num_parts": self.num_parts},
-            "train": {"preset": self.preset, "seed": self.seed, "device": self.device,
-                      "num_parts": self.num_parts},
+            "train": {
+                "preset": self.preset,
+                "seed": self.seed,
+                "device": self.device,
+                "num_parts": self.num_parts,
+            },
             "export": {"collision": self.collision},
             "check": {"seed": self.seed},
         }
@@ -113,14 +117,21 @@ class PipelineConfig:
 # preset is one entry here (its sections may reuse the stage modules' own constants).
 PRESETS: dict[str, PipelineConfig] = {
     "quick": PipelineConfig(),
-    "paper": PipelineConfig(preset="paper", train=PAPER, mesh=MESH_PRESETS["paper"],
-                            collision=COLLISION_PRESETS["paper"]),
+    "paper": PipelineConfig(
+        preset="paper",
+        train=PAPER,
+        mesh=MESH_PRESETS["paper"],
+        collision=COLLISION_PRESETS["paper"],
+    ),
 }
 
 OWNED: dict[str, str] = {
-    "sfm.seed": "seed", "sfm.progress": "progress",
+    "sfm.seed": "seed",
+    "sfm.progress": "progress",
     "init.num_parts": "num_parts",
-    "train.preset": "preset", "train.seed": "seed", "train.device": "device",
+    "train.preset": "preset",
+    "train.seed": "seed",
+    "train.device": "device",
     "train.num_parts": "num_parts",
     "mesh.device": "device",
     "export.collision": "collision",
@@ -195,19 +206,27 @@ def _lookup(key: str) -> Any:
     for i, name in enumerate(parts):
         here = _join(path, name)
         if here in OWNED:
-            raise ConfigError(f"{here} follows the run's {OWNED[here]!r} setting; set "
-                              f"{OWNED[here]} instead")
+            raise ConfigError(
+                f"{here} follows the run's {OWNED[here]!r} setting; set {OWNED[here]} instead"
+            )
         kids = _children(cls, path)
         if name not in kids:
             where = f"section [{path}]" if path else "the top level"
-            hint = f" (the flag --{key.replace('_', '-')} is {SHORTCUTS[key]})" if key in SHORTCUTS else ""
-            raise ConfigError(f"unknown setting {key!r}{hint}; valid keys of {where}: "
-                              f"{', '.join(kids)}")
+            hint = (
+                f" (the flag --{key.replace('_', '-')} is {SHORTCUTS[key]})"
+                if key in SHORTCUTS
+                else ""
+            )
+            raise ConfigError(
+                f"unknown setting {key!r}{hint}; valid keys of {where}: {', '.join(kids)}"
+            )
         sub = _section_type(kids[name])
         if i == len(parts) - 1:
             if sub is not None:
-                raise ConfigError(f"{here} is a section, not a value; set one of its keys: "
-                                  f"{', '.join(_join(here, k) for k in _children(sub, here))}")
+                raise ConfigError(
+                    f"{here} is a section, not a value; set one of its keys: "
+                    f"{', '.join(_join(here, k) for k in _children(sub, here))}"
+                )
             return kids[name]
         if sub is None:
             raise ConfigError(f"{here} is a value, not a section (no key {key!r})")
@@ -261,7 +280,9 @@ def _coerce(value: Any, tp: Any) -> Any:
     if origin is Literal:
         choices = typing.get_args(inner)
         for c in choices:
-            if value == c or (isinstance(value, str) and not isinstance(c, str) and value == str(c)):
+            if value == c or (
+                isinstance(value, str) and not isinstance(c, str) and value == str(c)
+            ):
                 return c
         raise ValueError("")
     if inner is Any:
@@ -337,8 +358,9 @@ def parse_sets(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
-def flatten(data: Mapping[str, Any], where: str, cls: type = PipelineConfig,
-            path: str = "") -> dict[str, Any]:
+def flatten(
+    data: Mapping[str, Any], where: str, cls: type = PipelineConfig, path: str = ""
+) -> dict[str, Any]:
     """A nested mapping (a config file's tables) -> {dotted key: typed value}; ``where`` names
     the source in errors."""
     out: dict[str, Any] = {}
@@ -354,8 +376,10 @@ def flatten(data: Mapping[str, Any], where: str, cls: type = PipelineConfig,
             elif isinstance(value, Mapping):
                 out.update(flatten(value, where, sub, key))
             else:
-                raise ConfigError(f"{key} is a section: write it as a table [{key}] of its keys "
-                                  f"({', '.join(_children(sub, key))})")
+                raise ConfigError(
+                    f"{key} is a section: write it as a table [{key}] of its keys "
+                    f"({', '.join(_children(sub, key))})"
+                )
         except ConfigError as e:
             if str(e).startswith(where):
                 raise
@@ -419,11 +443,15 @@ def shortcut_values(options: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
-def resolve_config(preset: str | None = None, files: Sequence[Path | str] = (),
-                   sets: Sequence[str] = (), flags: Mapping[str, Any] | None = None,
-                   base: PipelineConfig | None = None,
-                   defaults: Mapping[str, Any] | None = None,
-                   rescale_steps: bool = True) -> PipelineConfig:
+def resolve_config(
+    preset: str | None = None,
+    files: Sequence[Path | str] = (),
+    sets: Sequence[str] = (),
+    flags: Mapping[str, Any] | None = None,
+    base: PipelineConfig | None = None,
+    defaults: Mapping[str, Any] | None = None,
+    rescale_steps: bool = True,
+) -> PipelineConfig:
     """The run's config: ``base`` (a run folder's saved config) or the named preset, then a
     command's own ``defaults`` (shortcut names), each config file in order, then ``flags``
     (shortcut names, ``None`` = not given), then ``--set`` items; later values win. A changed
@@ -437,8 +465,10 @@ def resolve_config(preset: str | None = None, files: Sequence[Path | str] = (),
     layers.update(parse_sets(sets))
     name = layers.pop("preset", None)
     if base is not None and name not in (None, base.preset):
-        raise ConfigError(f"preset {name!r}: this run folder was made with the {base.preset!r} "
-                          "preset; a rerun keeps it (start a new run folder for another preset)")
+        raise ConfigError(
+            f"preset {name!r}: this run folder was made with the {base.preset!r} "
+            "preset; a rerun keeps it (start a new run folder for another preset)"
+        )
     cfg = base if base is not None else preset_config(name or "quick")
     steps = layers.pop("train.steps", None)
     if steps is not None and steps != cfg.train.steps and not rescale_steps:
@@ -467,8 +497,12 @@ def config_from_dict(data: Mapping[str, Any], where: str) -> PipelineConfig:
 
 
 def read_run_config(path: Path | str) -> PipelineConfig:
-    return config_from_dict(tomllib.loads(Path(path).read_text()) if Path(path).suffix != ".json"
-                            else json.loads(Path(path).read_text()), str(path))
+    return config_from_dict(
+        tomllib.loads(Path(path).read_text())
+        if Path(path).suffix != ".json"
+        else json.loads(Path(path).read_text()),
+        str(path),
+    )
 
 
 # --------------------------------------------------------------------------- writing
@@ -476,8 +510,11 @@ def read_run_config(path: Path | str) -> PipelineConfig:
 
 def _plain(value: Any, path: str) -> Any:
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: _plain(getattr(value, f.name), _join(path, f.name))
-                for f in fields(value) if _join(path, f.name) not in OWNED}
+        return {
+            f.name: _plain(getattr(value, f.name), _join(path, f.name))
+            for f in fields(value)
+            if _join(path, f.name) not in OWNED
+        }
     if isinstance(value, Mapping):
         return {str(k): _plain(v, path) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -499,8 +536,10 @@ def _toml_ready(value: Any) -> Any:
 def to_toml(cfg: PipelineConfig) -> str:
     import tomli_w
 
-    head = ("# structuregs run configuration: tables mirror the settings tree; "
-            "'none' clears an optional value.\n")
+    head = (
+        "# structuregs run configuration: tables mirror the settings tree; "
+        "'none' clears an optional value.\n"
+    )
     return head + tomli_w.dumps(_toml_ready(cfg.to_dict()))
 
 
@@ -515,16 +554,28 @@ def write_run_config(path: Path | str, cfg: PipelineConfig) -> None:
 
 
 KEY_STAGE: dict[str, str] = {
-    "seed": "fit", "num_parts": "fit", "holdout_every": "fit", "init": "fit", "train": "fit",
-    "joints": "articulate", "mesh": "mesh", "collision": "export", "export": "export",
+    "seed": "fit",
+    "num_parts": "fit",
+    "holdout_every": "fit",
+    "init": "fit",
+    "train": "fit",
+    "joints": "articulate",
+    "mesh": "mesh",
+    "collision": "export",
+    "export": "export",
     "check": "check",
 }
 """First stage whose output a setting changes (the ones not listed change none: the sfm
 capture is reused by its own fingerprint, device and progress change no result)."""
 
 
-def stale_changes(saved: PipelineConfig, new: PipelineConfig, first_stage: str,
-                  stages: Sequence[str], resume: bool = False) -> list[str]:
+def stale_changes(
+    saved: PipelineConfig,
+    new: PipelineConfig,
+    first_stage: str,
+    stages: Sequence[str],
+    resume: bool = False,
+) -> list[str]:
     """Settings that differ between ``saved`` and ``new`` but change a stage before
     ``first_stage`` (which a rerun reuses), as ``key: old -> new``. A resumed fit keeps its
     saved training settings except its length."""

@@ -94,8 +94,12 @@ def mark_output_dir(folder: Path | str, kind: str) -> None:
     write_json(Path(folder) / OUTPUT_MARKER, {"written_by": "structuregs", "kind": kind})
 
 
-def check_separate(out: Path | str, inputs: Iterable[Path | str | None], what: str = "output",
-                   error: type[StructureGSError] = StructureGSError) -> None:
+def check_separate(
+    out: Path | str,
+    inputs: Iterable[Path | str | None],
+    what: str = "output",
+    error: type[StructureGSError] = StructureGSError,
+) -> None:
     """Raise StructureGSError if ``out`` equals, contains or is inside any of ``inputs``.
 
     ``inputs``: the files and folders the command reads (``None`` entries are skipped). Replacing
@@ -112,14 +116,20 @@ def check_separate(out: Path | str, inputs: Iterable[Path | str | None], what: s
         if i.is_relative_to(o):
             raise error(
                 f"the {what} {o} contains the input {i}; replacing it would delete the input. "
-                "Choose a folder outside the input")
+                "Choose a folder outside the input"
+            )
         if o.is_relative_to(i):
             raise error(
-                f"the {what} {o} is inside the input {i}; choose a folder outside the input")
+                f"the {what} {o} is inside the input {i}; choose a folder outside the input"
+            )
 
 
-def check_replaceable(out: Path | str, overwrite: bool, hint: str = "pass --overwrite",
-                      error: type[StructureGSError] = StructureGSError) -> bool:
+def check_replaceable(
+    out: Path | str,
+    overwrite: bool,
+    hint: str = "pass --overwrite",
+    error: type[StructureGSError] = StructureGSError,
+) -> bool:
     """Whether ``out`` exists; raise StructureGSError if it exists and may not be replaced.
 
     It may be replaced when ``overwrite`` is set and it is a folder that is empty or carries
@@ -130,8 +140,10 @@ def check_replaceable(out: Path | str, overwrite: bool, hint: str = "pass --over
     if not p.exists():
         base = next(a for a in p.parents if a.exists())  # checked up front, before hours of work
         if not (base.is_dir() and os.access(base, os.W_OK | os.X_OK)):
-            raise error(f"cannot write the output folder {p}: {base} is not a writable folder; "
-                        "choose a writable folder")
+            raise error(
+                f"cannot write the output folder {p}: {base} is not a writable folder; "
+                "choose a writable folder"
+            )
         return False
     if not p.is_dir():
         raise error(f"{p} exists and is not a folder; choose another output folder")
@@ -139,7 +151,8 @@ def check_replaceable(out: Path | str, overwrite: bool, hint: str = "pass --over
     if not (empty or is_tool_output(p)):
         raise error(
             f"{p} exists and was not written by structuregs (it has no {OUTPUT_MARKER}); "
-            "it is left as it is. Choose another output folder, or move its contents away first")
+            "it is left as it is. Choose another output folder, or move its contents away first"
+        )
     if not overwrite:
         raise error(f"output folder {p} exists; {hint} or choose another")
     return True
@@ -155,7 +168,9 @@ def remove_output_dir(folder: Path | str) -> None:
     shutil.rmtree(p)
 
 
-def ensure_output_dir(folder: Path | str, kind: str, inputs: Iterable[Path | str | None] = ()) -> Path:
+def ensure_output_dir(
+    folder: Path | str, kind: str, inputs: Iterable[Path | str | None] = ()
+) -> Path:
     """Create ``folder`` (marked) for a command that adds files to it over time (a pipeline run,
     a training work folder), or reuse it when structuregs wrote it. Raises StructureGSError for a
     folder that holds someone else's files, for a file in its place, for a folder that overlaps
@@ -168,7 +183,9 @@ def ensure_output_dir(folder: Path | str, kind: str, inputs: Iterable[Path | str
         if not is_tool_output(p):
             mark_output_dir(p, kind)
     except OSError as e:
-        raise StructureGSError(f"cannot write the output folder {p}: {e.strerror or e}; choose a writable folder") from e
+        raise StructureGSError(
+            f"cannot write the output folder {p}: {e.strerror or e}; choose a writable folder"
+        ) from e
     return p
 
 
@@ -191,7 +208,7 @@ def clean_stale_temps(out: Path | str) -> list[Path]:
         return removed
     for tag in _TEMP_TAGS:
         for p in out.parent.glob(f".{glob.escape(out.name)}{tag}*"):
-            pid = p.name[len(out.name) + 1 + len(tag):].split("-")[0]
+            pid = p.name[len(out.name) + 1 + len(tag) :].split("-")[0]
             if pid.isdigit() and not _pid_alive(int(pid)) and p.is_dir() and is_tool_output(p):
                 shutil.rmtree(p, ignore_errors=True)
                 removed.append(p)
@@ -199,8 +216,13 @@ def clean_stale_temps(out: Path | str) -> list[Path]:
 
 
 @contextlib.contextmanager
-def atomic_output_dir(out: Path | str, overwrite: bool = True, *, kind: str = "output",
-                      inputs: Iterable[Path | str | None] = ()) -> Iterator[Path]:
+def atomic_output_dir(
+    out: Path | str,
+    overwrite: bool = True,
+    *,
+    kind: str = "output",
+    inputs: Iterable[Path | str | None] = (),
+) -> Iterator[Path]:
     """Yield a temporary, marked folder beside ``out``; move it to ``out`` only if the block
     succeeds. The one way commands write an output folder.
 
@@ -223,7 +245,9 @@ def atomic_output_dir(out: Path | str, overwrite: bool = True, *, kind: str = "o
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
         mark_output_dir(tmp, kind)
     except OSError as e:
-        raise StructureGSError(f"cannot write the output folder {out}: {e.strerror or e}; choose a writable folder") from e
+        raise StructureGSError(
+            f"cannot write the output folder {out}: {e.strerror or e}; choose a writable folder"
+        ) from e
     try:
         yield tmp
         if out.exists():

@@ -36,13 +36,19 @@ from structuregs.io_utils import atomic_output_dir, check_separate, ensure_outpu
 STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
 
 STAGE_OUTPUTS = {
-    "fit": ("fit",), "articulate": ("articulate",), "mesh": ("mesh",), "export": ("asset",),
-    "check": ("check",), "eval": ("nvs", "eval.json"), "report": ("report.html", "pipeline.json"),
+    "fit": ("fit",),
+    "articulate": ("articulate",),
+    "mesh": ("mesh",),
+    "export": ("asset",),
+    "check": ("check",),
+    "eval": ("nvs", "eval.json"),
+    "report": ("report.html", "pipeline.json"),
 }
 """What each stage writes under OUT (folders or files)."""
 
-RUN_LAYOUT = frozenset({n for names in STAGE_OUTPUTS.values() for n in names}
-                       | {"capture", "fit.partial", CONFIG_FILE})
+RUN_LAYOUT = frozenset(
+    {n for names in STAGE_OUTPUTS.values() for n in names} | {"capture", "fit.partial", CONFIG_FILE}
+)
 """Every name a run (or the demo) writes directly under OUT."""
 
 # (module, stages needing it, install hint); each is imported before the first stage runs, so a
@@ -51,12 +57,22 @@ STAGE_DEPENDENCIES = (
     ("pycolmap", ("sfm",), "pip install pycolmap"),
     ("cv2", ("sfm",), "pip install opencv-python-headless"),
     ("torch", ("fit",), "pip install torch"),
-    ("open3d", ("mesh",), ("pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
-                           "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)")),
+    (
+        "open3d",
+        ("mesh",),
+        (
+            "pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
+            "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)"
+        ),
+    ),
     ("skimage", ("mesh",), "pip install scikit-image"),
     ("coacd", ("export",), "pip install coacd"),
     ("mujoco", ("export", "check"), "pip install mujoco"),
-    ("pybullet", ("check",), "pip install pybullet (or skip its checks with skip_checks=('pybullet',))"),
+    (
+        "pybullet",
+        ("check",),
+        "pip install pybullet (or skip its checks with skip_checks=('pybullet',))",
+    ),
     ("yourdfpy", ("check",), "pip install yourdfpy"),
 )
 
@@ -113,8 +129,10 @@ def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
             print(f"[structuregs] sfm: reusing {out_dir} (same photos and options)", flush=True)
             return out_dir
     if out_dir.exists() and not rep.is_file():
-        raise StructureGSError(f"{out_dir} exists and was not written by `structuregs sfm`; move "
-                               "it away or choose another --out")
+        raise StructureGSError(
+            f"{out_dir} exists and was not written by `structuregs sfm`; move "
+            "it away or choose another --out"
+        )
     run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists(), photos=scanned)
     return out_dir
 
@@ -123,13 +141,25 @@ def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = F
     from structuregs.train.trainer import fit_capture
 
     # a resumed fit keeps its saved config; train.steps only changes its length
-    return fit_capture(capture, cfg.train, out=out, init=cfg.init, resume=resume,
-                       resume_steps=cfg.train.steps if resume else None, overwrite=True,
-                       progress=cfg.progress)
+    return fit_capture(
+        capture,
+        cfg.train,
+        out=out,
+        init=cfg.init,
+        resume=resume,
+        resume_steps=cfg.train.steps if resume else None,
+        overwrite=True,
+        progress=cfg.progress,
+    )
 
 
-def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture | None = None,
-                     fit_dir: Path | None = None):
+def articulate_stage(
+    fit,
+    out_dir: Path,
+    cfg: PipelineConfig,
+    capture: Capture | None = None,
+    fit_dir: Path | None = None,
+):
     """Joints of ``fit`` into ``out_dir/joints.json``, each with its confidence (the capture's
     cameras and masks add the "seen" check, the fit folder's motion search the "photometric"
     one); doubtful joints are warned about."""
@@ -140,16 +170,22 @@ def articulate_stage(fit, out_dir: Path, cfg: PipelineConfig, capture: Capture |
     )
 
     jcfg = cfg.joints
-    views = None if capture is None else [([v.camera for v in st.views], [v.mask for v in st.views])
-                                          for st in capture.states]
+    views = (
+        None
+        if capture is None
+        else [([v.camera for v in st.views], [v.mask for v in st.views]) for st in capture.states]
+    )
     kinds = search_kind_scores(fit_dir, fit) if fit_dir is not None else None
     joints = estimate_joints(fit, jcfg, views=views, kind_scores=kinds)
     with atomic_output_dir(out_dir) as tmp:
         write_joints(tmp / "joints.json", joints, jcfg)
     for j in joints:
         if j.doubtful:
-            print(f"[structuregs] warning: joint {j.name!r} ({j.type}) is doubtful: "
-                  + "; ".join(j.confidence.reasons), flush=True)
+            print(
+                f"[structuregs] warning: joint {j.name!r} ({j.type}) is doubtful: "
+                + "; ".join(j.confidence.reasons),
+                flush=True,
+            )
     return joints
 
 
@@ -175,8 +211,16 @@ def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
     return meshes
 
 
-def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, name: str,
-                 extra_files: dict | None = None, inputs: Sequence[Path | str | None] = ()):
+def export_stage(
+    fit,
+    joints,
+    meshes: dict,
+    out_dir: Path,
+    cfg: PipelineConfig,
+    name: str,
+    extra_files: dict | None = None,
+    inputs: Sequence[Path | str | None] = (),
+):
     """Build the asset and write ``out_dir``; ``inputs`` (the fit folder, the capture) may not
     overlap ``out_dir``."""
     from exporters.build import JointSpec, PartMeshes, asset_from_parts
@@ -193,11 +237,23 @@ def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, 
         if j.type == "fixed":  # a part that does not move belongs to the base link
             fixed.append(meshes[j.child])
             continue
-        movable.append((PartMeshes(j.child, meshes[j.child]),
-                        JointSpec(type=j.type, axis=np.asarray(j.axis), pivot=np.asarray(j.pivot),
-                                  lower=j.lower, upper=j.upper, effort=j.effort,
-                                  velocity=j.velocity, damping=j.damping, armature=j.armature,
-                                  name=j.name)))
+        movable.append(
+            (
+                PartMeshes(j.child, meshes[j.child]),
+                JointSpec(
+                    type=j.type,
+                    axis=np.asarray(j.axis),
+                    pivot=np.asarray(j.pivot),
+                    lower=j.lower,
+                    upper=j.upper,
+                    effort=j.effort,
+                    velocity=j.velocity,
+                    damping=j.damping,
+                    armature=j.armature,
+                    name=j.name,
+                ),
+            )
+        )
     bcfg = replace(cfg.export, name=name, collision=collision_config(cfg))
     base_mesh = meshes[base.name]
     if fixed:
@@ -207,7 +263,8 @@ def export_stage(fit, joints, meshes: dict, out_dir: Path, cfg: PipelineConfig, 
     if not movable:
         raise StructureGSError(
             f"no movable part to export: every joint of {[j.child for j in joints]} is fixed "
-            "(their motions between the two states are below the static thresholds)")
+            "(their motions between the two states are below the static thresholds)"
+        )
     asset = asset_from_parts(PartMeshes(base.name, base_mesh), movable, bcfg)
     return write_asset(asset, out_dir, overwrite=True, extra_files=extra_files)
 
@@ -262,10 +319,17 @@ def report_stage(out: Path, capture: Capture | None, timings: dict, title: str) 
     joints = [j.to_dict() for j in read_joints(joints_path)] if joints_path.is_file() else []
     scene = out / "asset" / "scene.xml"
     model = scene if scene.is_file() else out / "asset" / "model.xml"
-    inp = ReportInputs(title=title, capture=capture, fit=fit, joints=joints,
-                       losses_csv=out / "fit" / "losses.csv", asset_model=model,
-                       check=load_json_if(out / "check" / "report.json"),
-                       metrics=load_json_if(out / "eval.json"), timings=timings)
+    inp = ReportInputs(
+        title=title,
+        capture=capture,
+        fit=fit,
+        joints=joints,
+        losses_csv=out / "fit" / "losses.csv",
+        asset_model=model,
+        check=load_json_if(out / "check" / "report.json"),
+        metrics=load_json_if(out / "eval.json"),
+        timings=timings,
+    )
     return build_report(inp, out / "report.html")
 
 
@@ -277,7 +341,9 @@ def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] =
 
     missing = []
     for module, used_by, hint in STAGE_DEPENDENCIES:
-        needed = [s for s in used_by if s in stages and not (s == "check" and module in skip_checks)]
+        needed = [
+            s for s in used_by if s in stages and not (s == "check" and module in skip_checks)
+        ]
         if not needed:
             continue
         if module == "pybullet":  # imported in a subprocess by the check; importing prints a banner
@@ -288,12 +354,14 @@ def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] =
                 importlib.import_module(module)
                 ok, reason = True, ""
             except (ImportError, OSError) as e:  # OSError: a missing shared library (libusb)
-                ok, reason = False, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                ok, reason = (
+                    False,
+                    str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__,
+                )
         if not ok:
             missing.append(f"{module} (stage {', '.join(needed)}: {reason}; {hint})")
     if missing:
-        raise MissingDependencyError(
-            "missing libraries, nothing was run: " + "; ".join(missing))
+        raise MissingDependencyError("missing libraries, nothing was run: " + "; ".join(missing))
 
 
 def _adopt_run_folder(out: Path) -> None:
@@ -305,8 +373,11 @@ def _adopt_run_folder(out: Path) -> None:
     if not out.is_dir() or is_tool_output(out):
         return
     names = [p.name for p in out.iterdir()]
-    ours = [n in RUN_LAYOUT or (n.startswith(".") and n[1:].split(".tmp-")[0].split(".old-")[0] in RUN_LAYOUT)
-            for n in names]
+    ours = [
+        n in RUN_LAYOUT
+        or (n.startswith(".") and n[1:].split(".tmp-")[0].split(".old-")[0] in RUN_LAYOUT)
+        for n in names
+    ]
     if names and all(ours):
         mark_output_dir(out, "pipeline run")
 
@@ -317,7 +388,7 @@ def _drop_stale(out: Path, after: str) -> list[str]:
     from structuregs.io_utils import remove_output_dir
 
     dropped = []
-    for stage in STAGES[STAGES.index(after) + 1:]:
+    for stage in STAGES[STAGES.index(after) + 1 :]:
         for name in STAGE_OUTPUTS[stage]:
             p = out / name
             if p.is_dir():
@@ -337,9 +408,15 @@ def _cuda(device: str) -> bool:
     return torch.cuda.is_available()
 
 
-def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig | None = None,
-                 from_stage: str = "fit", resume: bool = False, name: str | None = None,
-                 changed_upstream: str = "warn") -> dict:
+def run_pipeline(
+    capture_path: Path | str,
+    out: Path | str,
+    cfg: PipelineConfig | None = None,
+    from_stage: str = "fit",
+    resume: bool = False,
+    name: str | None = None,
+    changed_upstream: str = "warn",
+) -> dict:
     """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status).
 
     ``cfg`` is written to ``OUT/config.toml`` before the first stage. On a rerun (``from_stage``
@@ -364,26 +441,35 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
     # OUT may hold the capture (the demo renders it into OUT/capture, sfm writes it there) but no
     # stage may write over the input, and OUT may not be the input or lie inside it
     if out == capture_dir or out.is_relative_to(capture_dir):
-        raise StructureGSError(f"the output folder {out} is inside the input {capture_dir}; "
-                               "choose a folder outside it")
-    for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (["capture"] if photos else []):
+        raise StructureGSError(
+            f"the output folder {out} is inside the input {capture_dir}; choose a folder outside it"
+        )
+    for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (
+        ["capture"] if photos else []
+    ):
         check_separate(out / output, [capture_dir], what=f"stage output {output}")
     check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.check.skip)
     if not photos and (cfg.sfm.marker or cfg.sfm.object_height):
-        raise StructureGSError(f"--marker and --object-height apply to a folder of photos "
-                               f"(start/, end/); {capture_path} is already a capture")
+        raise StructureGSError(
+            f"--marker and --object-height apply to a folder of photos "
+            f"(start/, end/); {capture_path} is already a capture"
+        )
     name = name or cfg.export.name
     cfg = replace(cfg, export=replace(cfg.export, name=name))
     saved_path = out / CONFIG_FILE
     if (first > 0 or resume) and saved_path.is_file():
         stale = stale_changes(read_run_config(saved_path), cfg, from_stage, STAGES, resume)
         if stale:
-            how = ("--resume keeps the fit's settings" if resume
-                   else f"--from {from_stage} reuses the earlier stages' outputs")
+            how = (
+                "--resume keeps the fit's settings"
+                if resume
+                else f"--from {from_stage} reuses the earlier stages' outputs"
+            )
             msg = f"{saved_path}: {how}, made with other settings ({'; '.join(stale)})"
             if changed_upstream == "error":
-                raise StructureGSError(f"{msg}; rerun from the stage they change, or leave them "
-                                       "as the file has them")
+                raise StructureGSError(
+                    f"{msg}; rerun from the stage they change, or leave them as the file has them"
+                )
             print(f"[structuregs] warning: {msg}", flush=True)
     _adopt_run_folder(out)
     ensure_output_dir(out, kind="pipeline run")
@@ -404,22 +490,30 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         return STAGES.index(stage) >= first
 
     # a rerun from a later stage needs the earlier stages' folders: say which one is missing
-    for prev_stage, need in (("fit", out / "fit" / "parts.json"),
-                             ("articulate", out / "articulate" / "joints.json"),
-                             ("mesh", out / "mesh" / "meshes.json"),
-                             ("export", out / "asset" / "model.urdf")):
-        used = first > STAGES.index(prev_stage) and (prev_stage != "export" or from_stage == "check")
+    for prev_stage, need in (
+        ("fit", out / "fit" / "parts.json"),
+        ("articulate", out / "articulate" / "joints.json"),
+        ("mesh", out / "mesh" / "meshes.json"),
+        ("export", out / "asset" / "model.urdf"),
+    ):
+        used = first > STAGES.index(prev_stage) and (
+            prev_stage != "export" or from_stage == "check"
+        )
         if used and not need.is_file():
             raise StructureGSError(
                 f"--from {from_stage} reuses the {prev_stage} stage's output, but {need} is "
-                f"missing; run from {prev_stage!r} (or earlier) first")
+                f"missing; run from {prev_stage!r} (or earlier) first"
+            )
 
     def replaced(stage: str) -> None:
         """After ``stage`` rewrote its output, the later stages' old outputs are stale."""
         dropped = _drop_stale(out, stage)
         if dropped:
-            print(f"[structuregs] removed the previous run's {', '.join(dropped)} (made from the "
-                  f"{stage} output just replaced; the stages below write them again)", flush=True)
+            print(
+                f"[structuregs] removed the previous run's {', '.join(dropped)} (made from the "
+                f"{stage} output just replaced; the stages below write them again)",
+                flush=True,
+            )
 
     if todo("fit"):
         with _stage_timer(timings, "fit"):
@@ -429,8 +523,9 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         fit = load_fit(out / "fit")
     if todo("articulate"):
         with _stage_timer(timings, "articulate"):
-            joints = articulate_stage(fit, out / "articulate", cfg, capture=capture,
-                                      fit_dir=out / "fit")
+            joints = articulate_stage(
+                fit, out / "articulate", cfg, capture=capture, fit_dir=out / "fit"
+            )
         replaced("articulate")
     else:
         from structuregs.articulate import read_joints
@@ -455,8 +550,11 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
             check_status = "pass" if report.exit_code == 0 else "fail"
         replaced("check")
     elif (out / "check" / "report.json").is_file():  # --from eval/report: keep the last verdict
-        check_status = "pass" if json.loads(
-            (out / "check" / "report.json").read_text()).get("exit_code") == 0 else "fail"
+        check_status = (
+            "pass"
+            if json.loads((out / "check" / "report.json").read_text()).get("exit_code") == 0
+            else "fail"
+        )
     if todo("eval") and capture_full.gt is not None:
         with _stage_timer(timings, "eval"):
             if held:
@@ -469,16 +567,24 @@ def run_pipeline(capture_path: Path | str, out: Path | str, cfg: PipelineConfig 
         "capture": str(Path(capture_path).resolve()),
         "config": cfg.to_dict(),
         "config_file": str(saved_path),
-        "resolved": {"mesh": mesh_config(cfg).to_dict(),
-                     "collision": asdict(collision_config(cfg))},
+        "resolved": {
+            "mesh": mesh_config(cfg).to_dict(),
+            "collision": asdict(collision_config(cfg)),
+        },
         "timings": timings,
         "urdf": str((out / "asset" / "model.urdf").resolve()),
         "mjcf": str((out / "asset" / "model.xml").resolve()),
         "report": str(report_path.resolve()),
         "check": check_status,
-        "joints": [{"name": j.name, "type": j.type, "child": j.child,
-                    "confidence": j.confidence.to_dict() if j.confidence is not None else None}
-                   for j in joints],
+        "joints": [
+            {
+                "name": j.name,
+                "type": j.type,
+                "child": j.child,
+                "confidence": j.confidence.to_dict() if j.confidence is not None else None,
+            }
+            for j in joints
+        ],
     }
     write_json(out / "pipeline.json", summary)
     return summary

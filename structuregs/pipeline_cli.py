@@ -10,29 +10,53 @@ import typer
 from structuregs.errors import StructureGSError
 
 CONFIG_OPTION = typer.Option(  # noqa: B008
-    [], "--config", metavar="FILE", help="TOML (or JSON) file of settings, one table per section "
-    "of the tree (train, train.lr, mesh ...); repeatable, a later file wins over an earlier one")
+    [],
+    "--config",
+    metavar="FILE",
+    help="TOML (or JSON) file of settings, one table per section "
+    "of the tree (train, train.lr, mesh ...); repeatable, a later file wins over an earlier one",
+)
 SET_OPTION = typer.Option(  # noqa: B008
-    [], "--set", metavar="KEY=VALUE", help="any setting, e.g. train.steps=2000 or "
+    [],
+    "--set",
+    metavar="KEY=VALUE",
+    help="any setting, e.g. train.steps=2000 or "
     "mesh.voxel_fraction=0.01 (repeatable; wins over --config and the preset; "
-    "`structuregs config keys` lists them)")
+    "`structuregs config keys` lists them)",
+)
 
 
 # options `run` and `export` share (shortcuts for keys of the settings tree)
 NAME_OPTION = typer.Option(None, help="export.name: asset name in URDF/MJCF (default: object)")
 MESH_IMAGE_SIZE_OPTION = typer.Option(
-    None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion")
+    None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"
+)
 FACE_BUDGET_OPTION = typer.Option(None, help="mesh.face_budget: triangles per visual mesh")
 MAX_HULLS_OPTION = typer.Option(
-    None, help="collision.max_convex_hull: most convex hulls per link (CoACD)")
+    None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"
+)
 
 
-def _resolve(preset: str | None, config: list[Path], sets: list[str], base=None,
-             defaults: dict | None = None, rescale_steps: bool = True, **flags):
+def _resolve(
+    preset: str | None,
+    config: list[Path],
+    sets: list[str],
+    base=None,
+    defaults: dict | None = None,
+    rescale_steps: bool = True,
+    **flags,
+):
     from structuregs.config import resolve_config
 
-    return resolve_config(preset, files=config, sets=sets, flags=flags, base=base,
-                          defaults=defaults, rescale_steps=rescale_steps)
+    return resolve_config(
+        preset,
+        files=config,
+        sets=sets,
+        flags=flags,
+        base=base,
+        defaults=defaults,
+        rescale_steps=rescale_steps,
+    )
 
 
 def _print_summary(summary: dict) -> None:
@@ -51,8 +75,11 @@ def _print_summary(summary: dict) -> None:
         if conf is None:
             typer.echo(f"joint {j['name']}: {j['type']}")
         elif conf["doubtful"]:
-            typer.secho(f"warning: joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}, "
-                        f"DOUBTFUL: {'; '.join(conf['reasons'])}", fg=typer.colors.YELLOW)
+            typer.secho(
+                f"warning: joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}, "
+                f"DOUBTFUL: {'; '.join(conf['reasons'])}",
+                fg=typer.colors.YELLOW,
+            )
         else:
             typer.echo(f"joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}")
 
@@ -62,43 +89,57 @@ DOUBT_EXIT_CODE = 3
 
 
 def _doubtful(summary: dict) -> list[str]:
-    return [j["name"] for j in summary.get("joints", [])
-            if (j.get("confidence") or {}).get("doubtful")]
+    return [
+        j["name"] for j in summary.get("joints", []) if (j.get("confidence") or {}).get("doubtful")
+    ]
 
 
 def run(
-    capture: Path = typer.Argument(..., help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
-                                   "or a folder of photos with start/ and end/ (posed by SfM first)"),
+    capture: Path = typer.Argument(
+        ...,
+        help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
+        "or a folder of photos with start/ and end/ (posed by SfM first)",
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     preset: str | None = typer.Option(None, help="preset: quick (CPU, default) or paper (GPU)"),
-    steps: int | None = typer.Option(None, help="train.steps: training steps (the schedule "
-                                        "scales with them)"),
+    steps: int | None = typer.Option(
+        None, help="train.steps: training steps (the schedule scales with them)"
+    ),
     num_parts: int | None = typer.Option(None, help="total parts including the base"),
     seed: int | None = typer.Option(None, help="random seed (default 0)"),
     device: str | None = typer.Option(None, help="auto (default), cpu or cuda"),
-    from_stage: str = typer.Option("fit", "--from",
-                                   help="first stage to run: fit, articulate, mesh, export, "
-                                        "check, eval, report (earlier stages are read from OUT, "
-                                        "settings from OUT/config.toml)"),
+    from_stage: str = typer.Option(
+        "fit",
+        "--from",
+        help="first stage to run: fit, articulate, mesh, export, "
+        "check, eval, report (earlier stages are read from OUT, "
+        "settings from OUT/config.toml)",
+    ),
     resume: bool = typer.Option(False, help="resume training from OUT/fit.partial"),
     holdout_every: int | None = typer.Option(
-        None, help="hold out every k-th view for PSNR/SSIM (default 0: none)"),
+        None, help="hold out every k-th view for PSNR/SSIM (default 0: none)"
+    ),
     name: str | None = NAME_OPTION,
     check_duration: float | None = typer.Option(
-        None, help="check.duration: seconds of the MuJoCo stability check (default 2)"),
+        None, help="check.duration: seconds of the MuJoCo stability check (default 2)"
+    ),
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     max_hulls: int | None = MAX_HULLS_OPTION,
     marker: str | None = typer.Option(
-        None, help="sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"),
+        None, help="sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"
+    ),
     object_height: float | None = typer.Option(
-        None, help="sfm.object_height: photos without a marker, the object's height in meters"),
+        None, help="sfm.object_height: photos without a marker, the object's height in meters"
+    ),
     fail_on_doubt: bool = typer.Option(
-        False, help=f"exit with status {DOUBT_EXIT_CODE} when a joint is doubtful (its motion is "
-                    "tiny, both joint types fit, it sank into the base or was barely seen); "
-                    "without it a warning is printed"),
+        False,
+        help=f"exit with status {DOUBT_EXIT_CODE} when a joint is doubtful (its motion is "
+        "tiny, both joint types fit, it sank into the base or was barely seen); "
+        "without it a warning is printed",
+    ),
 ) -> None:
     """Photos -> checked asset: (sfm,) fit, articulate, mesh, export, check, eval, report.
 
@@ -109,20 +150,35 @@ def run(
 
     saved = Path(out) / CONFIG_FILE
     base = read_run_config(saved) if (from_stage != "fit" or resume) and saved.is_file() else None
-    cfg = _resolve(preset, config, sets, base=base, rescale_steps=not resume, steps=steps,
-                   num_parts=num_parts, seed=seed, device=device, holdout_every=holdout_every,
-                   name=name,
-                   check_duration=check_duration, mesh_image_size=mesh_image_size,
-                   face_budget=face_budget, max_hulls=max_hulls, marker=marker,
-                   object_height=object_height)
-    summary = run_pipeline(capture, out, cfg, from_stage=from_stage, resume=resume,
-                           changed_upstream="error")
+    cfg = _resolve(
+        preset,
+        config,
+        sets,
+        base=base,
+        rescale_steps=not resume,
+        steps=steps,
+        num_parts=num_parts,
+        seed=seed,
+        device=device,
+        holdout_every=holdout_every,
+        name=name,
+        check_duration=check_duration,
+        mesh_image_size=mesh_image_size,
+        face_budget=face_budget,
+        max_hulls=max_hulls,
+        marker=marker,
+        object_height=object_height,
+    )
+    summary = run_pipeline(
+        capture, out, cfg, from_stage=from_stage, resume=resume, changed_upstream="error"
+    )
     _print_summary(summary)
     if summary.get("check") == "fail":
         raise typer.Exit(1)
     if fail_on_doubt and _doubtful(summary):
-        typer.secho(f"doubtful joints {_doubtful(summary)} (--fail-on-doubt)", fg=typer.colors.RED,
-                    err=True)
+        typer.secho(
+            f"doubtful joints {_doubtful(summary)} (--fail-on-doubt)", fg=typer.colors.RED, err=True
+        )
         raise typer.Exit(DOUBT_EXIT_CODE)
 
 
@@ -145,13 +201,18 @@ def demo(
 
     if obj not in list_builtins():
         raise StructureGSError(f"unknown built-in object {obj!r}; choose one of {list_builtins()}")
-    cfg = _resolve("quick", config, sets, defaults={"holdout_every": 8, "name": obj},
-                   steps=steps, seed=seed)  # before the render: a bad setting fails at once
+    cfg = _resolve(
+        "quick", config, sets, defaults={"holdout_every": 8, "name": obj}, steps=steps, seed=seed
+    )  # before the render: a bad setting fails at once
     check_stage_dependencies(STAGES)  # before the render and the fit, not after them
     out = ensure_output_dir(Path(out), kind="pipeline run")
     capture_dir = out / "capture"
-    render_capture(f"builtin:{obj}", capture_dir,
-                   RenderConfig(views=views, width=size, height=size, seed=cfg.seed), overwrite=True)
+    render_capture(
+        f"builtin:{obj}",
+        capture_dir,
+        RenderConfig(views=views, width=size, height=size, seed=cfg.seed),
+        overwrite=True,
+    )
     summary = run_pipeline(capture_dir, out, cfg)
     _print_summary(summary)
     if summary.get("check") == "fail":
@@ -161,18 +222,21 @@ def demo(
 def export(
     fit_dir: Path = typer.Argument(..., help="fit folder written by `structuregs fit`"),
     out: Path = typer.Option(..., "--out", "-o", help="asset folder to write"),
-    capture: Path | None = typer.Option(None, help="capture the fit came from (default: the "
-                                                       "path recorded in the fit)"),
+    capture: Path | None = typer.Option(
+        None, help="capture the fit came from (default: the path recorded in the fit)"
+    ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     name: str | None = NAME_OPTION,
     pivot_at: str | None = typer.Option(None, help="joints.pivot_at: box (default) or min_norm"),
     limit_pad_fraction: float | None = typer.Option(
-        None, help="joints.pad_fraction: widen joint ranges by this fraction (default 0)"),
+        None, help="joints.pad_fraction: widen joint ranges by this fraction (default 0)"
+    ),
     density: float | None = typer.Option(None, help="export.density: kg/m^3 (default 500)"),
     max_hulls: int | None = MAX_HULLS_OPTION,
-    preset: str | None = typer.Option(None, help="mesh and CoACD settings: quick (default) "
-                                         "or paper"),
+    preset: str | None = typer.Option(
+        None, help="mesh and CoACD settings: quick (default) or paper"
+    ),
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = typer.Option(None, help="auto (default), cpu or cuda (depth renders)"),
@@ -185,9 +249,19 @@ def export(
     from structuregs.model.io import load_fit
     from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
 
-    cfg = _resolve(preset, config, sets, pivot_at=pivot_at, limit_pad_fraction=limit_pad_fraction,
-                   density=density, max_hulls=max_hulls, mesh_image_size=mesh_image_size,
-                   face_budget=face_budget, device=device, name=name)
+    cfg = _resolve(
+        preset,
+        config,
+        sets,
+        pivot_at=pivot_at,
+        limit_pad_fraction=limit_pad_fraction,
+        density=density,
+        max_hulls=max_hulls,
+        mesh_image_size=mesh_image_size,
+        face_budget=face_budget,
+        device=device,
+        name=name,
+    )
     name = cfg.export.name
     check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
     fit = load_fit(fit_dir)
@@ -197,21 +271,33 @@ def export(
     if capture is None and not Path(cap_path).exists():
         raise StructureGSError(
             f"{fit_dir}: the capture recorded in the fit ({cap_path}) is not found from "
-            f"{Path.cwd()}; pass --capture CAPTURE_DIR")
+            f"{Path.cwd()}; pass --capture CAPTURE_DIR"
+        )
     cap = read_capture(cap_path)
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
         joints = articulate_stage(fit, work / "articulate", cfg, capture=cap, fit_dir=Path(fit_dir))
         meshes = mesh_stage(fit, cap, work / "mesh", cfg)
-        export_stage(fit, joints, meshes, Path(out), cfg, name,
-                     extra_files={"joints.json": {"joints": [j.to_dict() for j in joints]},
-                                  "config.json": cfg.to_dict()},
-                     inputs=[fit_dir, cap_path])
+        export_stage(
+            fit,
+            joints,
+            meshes,
+            Path(out),
+            cfg,
+            name,
+            extra_files={
+                "joints.json": {"joints": [j.to_dict() for j in joints]},
+                "config.json": cfg.to_dict(),
+            },
+            inputs=[fit_dir, cap_path],
+        )
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:
-        typer.echo(f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
-                   f"range=[{j.lower:.4g}, {j.upper:.4g}]")
+        typer.echo(
+            f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
+            f"range=[{j.lower:.4g}, {j.upper:.4g}]"
+        )
 
 
 def view(
@@ -229,7 +315,8 @@ def view(
         raise StructureGSError(
             "no display found (DISPLAY/WAYLAND_DISPLAY unset): the interactive viewer needs a "
             f"desktop session. Open {path} on a machine with a screen, or look at report.html, "
-            "which shows the asset rendered offscreen at its joint limits.")
+            "which shows the asset rendered offscreen at its joint limits."
+        )
     import mujoco
     import mujoco.viewer
 
@@ -239,7 +326,8 @@ def view(
 
 config_app = typer.Typer(
     help="The settings tree: print it resolved (a start for a --config file) or list its keys.",
-    no_args_is_help=True)
+    no_args_is_help=True,
+)
 
 
 @config_app.command("show")
@@ -248,7 +336,8 @@ def config_show(
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     run_dir: Path | None = typer.Option(
-        None, "--run", help="start from a run folder's config.toml (what `run --from` reuses)"),
+        None, "--run", help="start from a run folder's config.toml (what `run --from` reuses)"
+    ),
     fmt: str = typer.Option("toml", "--format", help="toml or json"),
 ) -> None:
     """Print every setting, resolved as `run` would (preset < --config < --set)."""
@@ -261,27 +350,37 @@ def config_show(
     base = None
     if run_dir is not None:
         if not (Path(run_dir) / CONFIG_FILE).is_file():
-            raise ConfigError(f"--run {run_dir}: no {CONFIG_FILE} inside (not a run folder, or "
-                              "written before settings were saved)")
+            raise ConfigError(
+                f"--run {run_dir}: no {CONFIG_FILE} inside (not a run folder, or "
+                "written before settings were saved)"
+            )
         base = read_run_config(Path(run_dir) / CONFIG_FILE)
     cfg = _resolve(preset, config, sets, base=base)
-    typer.echo(json.dumps(cfg.to_dict(), indent=2) if fmt == "json" else to_toml(cfg), nl=fmt == "json")
+    typer.echo(
+        json.dumps(cfg.to_dict(), indent=2) if fmt == "json" else to_toml(cfg), nl=fmt == "json"
+    )
 
 
 @config_app.command("keys")
 def config_keys(
-    section: str | None = typer.Argument(None, help="only the keys under this section, e.g. "
-                                            "train.lr or mesh"),
+    section: str | None = typer.Argument(
+        None, help="only the keys under this section, e.g. train.lr or mesh"
+    ),
     preset: str | None = typer.Option(None, help="preset whose values are shown"),
 ) -> None:
     """List every key of the tree with its type and the preset's value."""
     from structuregs.config import SHORTCUTS, ConfigError, describe_keys
 
-    rows = [r for r in describe_keys(_resolve(preset, [], []))
-            if section is None or r[0] == section or r[0].startswith(section + ".")]
+    rows = [
+        r
+        for r in describe_keys(_resolve(preset, [], []))
+        if section is None or r[0] == section or r[0].startswith(section + ".")
+    ]
     if not rows:
-        raise ConfigError(f"no setting under {section!r}; sections: preset-wide keys, sfm, init, "
-                          "train, joints, mesh, collision, export, check")
+        raise ConfigError(
+            f"no setting under {section!r}; sections: preset-wide keys, sfm, init, "
+            "train, joints, mesh, collision, export, check"
+        )
     flags = {v: k for k, v in SHORTCUTS.items()}
     width = max(len(r[0]) for r in rows)
     for key, kind, value in rows:

@@ -9,7 +9,11 @@ REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / "shared"
 ASSETS = SHARED / "assets"
 PARTNET = ASSETS / "partnet"
-PARTNET_OBJECTS = sorted(p.name for p in PARTNET.iterdir() if (p / "mobility.urdf").is_file()) if PARTNET.is_dir() else []
+PARTNET_OBJECTS = (
+    sorted(p.name for p in PARTNET.iterdir() if (p / "mobility.urdf").is_file())
+    if PARTNET.is_dir()
+    else []
+)
 KITCHEN = ASSETS / "mjcf" / "gymrob_kitchen"
 
 

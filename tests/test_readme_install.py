@@ -23,4 +23,9 @@ def test_install_line_refreshes_lists_and_needs_no_sudo_as_root():
     prefix = line.split(";")[0]
     for uid, expected in (("0", ""), ("1000", "sudo")):
         probe = prefix.replace("$(id -u)", uid) + '; printf "%s" "$SUDO"'
-        assert subprocess.run(["bash", "-c", probe], capture_output=True, text=True, check=False).stdout == expected
+        assert (
+            subprocess.run(
+                ["bash", "-c", probe], capture_output=True, text=True, check=False
+            ).stdout
+            == expected
+        )

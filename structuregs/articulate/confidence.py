@@ -91,8 +91,13 @@ class JointConfidence:
 
     def to_dict(self) -> dict:
         d = asdict(self)
-        for k in ("score", "max_displacement_m", "motion_fraction", "rotational_fraction",
-                  "outside_base_fraction"):
+        for k in (
+            "score",
+            "max_displacement_m",
+            "motion_fraction",
+            "rotational_fraction",
+            "outside_base_fraction",
+        ):
             d[k] = round(float(d[k]), 6)
         if d["seen_fraction"] is not None:
             d["seen_fraction"] = round(float(d["seen_fraction"]), 6)
@@ -120,14 +125,15 @@ def rotational_fraction(points: np.ndarray, motion: RigidMotion) -> float:
     """RMS of the displacement left after removing its mean, over the RMS displacement
     (0: a pure translation; about 0.5 for a hinge at the part's edge). points: [N, 3]."""
     d = motion.apply(points) - points
-    rms = float(np.sqrt((d ** 2).sum(-1).mean()))
+    rms = float(np.sqrt((d**2).sum(-1).mean()))
     if rms <= 0.0:
         return 0.0
     return float(np.sqrt(((d - d.mean(0)) ** 2).sum(-1).mean())) / rms
 
 
-def seen_fraction(points: np.ndarray, cameras: Sequence, masks: Sequence[np.ndarray],
-                  min_views: int) -> float:
+def seen_fraction(
+    points: np.ndarray, cameras: Sequence, masks: Sequence[np.ndarray], min_views: int
+) -> float:
     """Fraction of ``points`` [N, 3] inside the mask of at least ``min_views`` of the views."""
     hits = np.zeros(len(points), dtype=np.int64)
     for cam, mask in zip(cameras, masks):
@@ -184,14 +190,18 @@ def joint_confidence(
     if jtype == "revolute":
         margins["type"] = rot / cfg.type_bound / cfg.type_band
         if margins["type"] < 1.0:
-            reasons.append(f"revolute about a line far from the part (rotational share {rot:.2f}, "
-                           f"a slide below {cfg.type_bound}): a slide explains it about as well")
+            reasons.append(
+                f"revolute about a line far from the part (rotational share {rot:.2f}, "
+                f"a slide below {cfg.type_bound}): a slide explains it about as well"
+            )
     elif jtype == "prismatic":
         margins["type"] = cfg.type_bound / max(rot, 1e-12) / cfg.type_band
         if margins["type"] < 1.0:
-            reasons.append(f"prismatic but the part's ends move differently (rotational share "
-                           f"{rot:.2f}, a hinge above {cfg.type_bound}): a hinge explains it "
-                           "about as well")
+            reasons.append(
+                f"prismatic but the part's ends move differently (rotational share "
+                f"{rot:.2f}, a hinge above {cfg.type_bound}): a hinge explains it "
+                "about as well"
+            )
     outside = 1.0
     out_state = 1
     if base_box is not None:
@@ -200,31 +210,50 @@ def joint_confidence(
         outside, out_state = (out1, 1) if out1 >= out0 else (out0, 0)
         margins["base"] = outside / cfg.min_outside_base
         if margins["base"] < 1.0:
-            reasons.append(f"inside the base's box in both states ({100 * outside:.0f} % outside "
-                           "at best): collapsed into the base")
+            reasons.append(
+                f"inside the base's box in both states ({100 * outside:.0f} % outside "
+                "at best): collapsed into the base"
+            )
     seen = None
     if views is not None:
         cams, masks = views[out_state]
         seen = seen_fraction(pts1 if out_state == 1 else pts0, cams, masks, cfg.min_views)
         margins["seen"] = seen / cfg.min_seen_fraction
         if margins["seen"] < 1.0:
-            reasons.append(f"little of it was seen ({100 * seen:.0f} % of the part inside the "
-                           f"masks of {cfg.min_views}+ views)")
+            reasons.append(
+                f"little of it was seen ({100 * seen:.0f} % of the part inside the "
+                f"masks of {cfg.min_views}+ views)"
+            )
     other = {"revolute": "prismatic", "prismatic": "revolute"}.get(jtype)
     if kind_scores and other and jtype in kind_scores and other in kind_scores:
         chosen = float(kind_scores[jtype])
         gap = (float(kind_scores[other]) - chosen) / max(chosen, 1e-12)
         margins["photometric"] = max(gap, 0.0) / cfg.min_photometric_gap
         if margins["photometric"] < 1.0:
-            reasons.append(f"the photos tell the two joint types apart poorly (best {other} "
-                           f"render {100 * gap:+.2f} % from the best {jtype})")
+            reasons.append(
+                f"the photos tell the two joint types apart poorly (best {other} "
+                f"render {100 * gap:+.2f} % from the best {jtype})"
+            )
     margins = {k: float(min(m, MAX_MARGIN)) for k, m in margins.items()}
     score = min((_score(k, m) for k, m in margins.items()), default=1.0)
-    return JointConfidence(score=score, doubtful=bool(reasons), reasons=reasons,
-                           max_displacement_m=d_max, motion_fraction=frac,
-                           rotational_fraction=rot, outside_base_fraction=outside,
-                           seen_fraction=seen, margins=margins)
+    return JointConfidence(
+        score=score,
+        doubtful=bool(reasons),
+        reasons=reasons,
+        max_displacement_m=d_max,
+        motion_fraction=frac,
+        rotational_fraction=rot,
+        outside_base_fraction=outside,
+        seen_fraction=seen,
+        margins=margins,
+    )
 
 
-__all__ = ["ConfidenceConfig", "JointConfidence", "box_grid", "joint_confidence",
-           "rotational_fraction", "seen_fraction"]
+__all__ = [
+    "ConfidenceConfig",
+    "JointConfidence",
+    "box_grid",
+    "joint_confidence",
+    "rotational_fraction",
+    "seen_fraction",
+]

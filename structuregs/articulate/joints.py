@@ -124,7 +124,8 @@ class JointConfig:
             raise JointConfigError(f"on_static must be 'error' or 'fixed', got {self.on_static!r}")
         if self.type_rule not in ("auto", "angle", "share"):
             raise JointConfigError(
-                f"type_rule must be 'auto', 'angle' or 'share', got {self.type_rule!r}")
+                f"type_rule must be 'auto', 'angle' or 'share', got {self.type_rule!r}"
+            )
         if self.pivot_at not in ("min_norm", "box"):
             raise JointConfigError(f"pivot_at must be 'min_norm' or 'box', got {self.pivot_at!r}")
         if not isinstance(self.overrides, Mapping):
@@ -134,7 +135,7 @@ class JointConfig:
         for key, ov in self.overrides.items():
             if not isinstance(ov, Mapping):
                 raise JointConfigError(
-                    f"override for {key!r} must be an object such as {{\"upper\": 1.2}}, got {ov!r}"
+                    f'override for {key!r} must be an object such as {{"upper": 1.2}}, got {ov!r}'
                 )
             bad = sorted(set(ov) - set(_OVERRIDE_KEYS))
             if bad:
@@ -220,7 +221,9 @@ class JointEstimate:
     @staticmethod
     def from_dict(d: Mapping[str, Any]) -> JointEstimate:
         optional = ("confidence",)  # absent in files written before it existed
-        missing = [f for f in JointEstimate.__dataclass_fields__ if f not in d and f not in optional]
+        missing = [
+            f for f in JointEstimate.__dataclass_fields__ if f not in d and f not in optional
+        ]
         if missing:
             raise JointEstimationError(f"joint entry {d.get('name', '?')!r} lacks fields {missing}")
         kw = {f: d[f] for f in JointEstimate.__dataclass_fields__ if f in d}
@@ -287,8 +290,14 @@ def _check_motion(motion: RigidMotion, child: str) -> tuple[np.ndarray, np.ndarr
     return project_to_rotation(R), t
 
 
-def _is_slide(R: np.ndarray, t: np.ndarray, rotation_deg: float, box: OrientedBox | None,
-              cfg: JointConfig, name: str) -> bool:
+def _is_slide(
+    R: np.ndarray,
+    t: np.ndarray,
+    rotation_deg: float,
+    box: OrientedBox | None,
+    cfg: JointConfig,
+    name: str,
+) -> bool:
     """The type rule of ``cfg`` (see the module doc): True for prismatic."""
     rule = cfg.type_rule
     if rule == "auto":
@@ -382,8 +391,15 @@ def estimate_joint(
         )
     confidence = None
     if box is not None and jtype != "fixed":
-        confidence = joint_confidence(jtype, RigidMotion(R, t), box, base_box, cfg.confidence,
-                                      views=views, kind_scores=kind_scores)
+        confidence = joint_confidence(
+            jtype,
+            RigidMotion(R, t),
+            box,
+            base_box,
+            cfg.confidence,
+            views=views,
+            kind_scores=kind_scores,
+        )
     return JointEstimate(
         name=name,
         type=jtype,
@@ -399,9 +415,12 @@ def estimate_joint(
     )
 
 
-def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
-                    views: Sequence | None = None,
-                    kind_scores: Mapping[str, dict] | None = None) -> list[JointEstimate]:
+def estimate_joints(
+    fit: FitResult,
+    cfg: JointConfig = JointConfig(),
+    views: Sequence | None = None,
+    kind_scores: Mapping[str, dict] | None = None,
+) -> list[JointEstimate]:
     """One joint per movable part of ``fit``, each with the base part as its parent.
 
     views: per capture state (0, 1), (cameras, masks) for the confidence's "seen" check.
@@ -426,8 +445,16 @@ def estimate_joints(fit: FitResult, cfg: JointConfig = JointConfig(),
             f"valid names: {known}"
         )
     return [
-        estimate_joint(p.motion, cfg, parent=base.name, child=p.name, box=p.box,
-                       base_box=base.box, views=views, kind_scores=(kind_scores or {}).get(p.name))
+        estimate_joint(
+            p.motion,
+            cfg,
+            parent=base.name,
+            child=p.name,
+            box=p.box,
+            base_box=base.box,
+            views=views,
+            kind_scores=(kind_scores or {}).get(p.name),
+        )
         for p in fit.movable
     ]
 
@@ -447,7 +474,6 @@ def search_kind_scores(fit_dir: Path | str, fit: FitResult) -> dict[str, dict]:
         if rep.get("best_score_per_kind") and rep.get("part") in by_id:
             out[by_id[rep["part"]]] = dict(rep["best_score_per_kind"])
     return out
-
 
 
 def write_joints(

@@ -13,11 +13,23 @@ Names are imported on first use, so that ``structuregs --help`` stays light.
 from importlib import import_module
 
 _EXPORTS = {
-    "run_batch": "runner", "BatchOutcome": "runner", "Task": "inputs", "collect_tasks": "inputs",
-    "execute_task": "tasks", "comparable": "results", "read_results": "results",
+    "run_batch": "runner",
+    "BatchOutcome": "runner",
+    "Task": "inputs",
+    "collect_tasks": "inputs",
+    "execute_task": "tasks",
+    "comparable": "results",
+    "read_results": "results",
 }
-__all__ = ["BatchOutcome", "Task", "collect_tasks", "comparable", "execute_task",
-           "read_results", "run_batch"]
+__all__ = [
+    "BatchOutcome",
+    "Task",
+    "collect_tasks",
+    "comparable",
+    "execute_task",
+    "read_results",
+    "run_batch",
+]
 
 
 def __getattr__(name: str):

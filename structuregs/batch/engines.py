@@ -68,17 +68,25 @@ class LocalEngine:
         self.resources = resources
         self.gpus = visible_gpus() if resources.gpus else []
         if resources.gpus and not self.gpus:
-            raise StructureGSError("GPU tasks were asked for (--device cuda) but no CUDA device "
-                                   "is visible; use --device cpu")
+            raise StructureGSError(
+                "GPU tasks were asked for (--device cuda) but no CUDA device "
+                "is visible; use --device cpu"
+            )
         default = len(self.gpus) if self.gpus else max(1, machine_cores() // resources.cpus)
         self.jobs = max(1, int(jobs or default))
         if self.gpus and self.jobs > len(self.gpus):
-            raise StructureGSError(f"--jobs {self.jobs}: one CUDA fit per GPU, and "
-                                   f"{len(self.gpus)} are visible ({','.join(self.gpus)})")
+            raise StructureGSError(
+                f"--jobs {self.jobs}: one CUDA fit per GPU, and "
+                f"{len(self.gpus)} are visible ({','.join(self.gpus)})"
+            )
 
     def describe(self) -> dict[str, Any]:
-        return {"engine": self.name, "jobs": self.jobs, "cpus_per_task": self.resources.cpus,
-                "gpus": self.gpus}
+        return {
+            "engine": self.name,
+            "jobs": self.jobs,
+            "cpus_per_task": self.resources.cpus,
+            "gpus": self.gpus,
+        }
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
         """Rows as tasks finish. A worker that dies (killed, out of memory, a crash in native
@@ -94,8 +102,12 @@ class LocalEngine:
             queue = ctx.Queue()
             for g in self.gpus[: self.jobs]:
                 queue.put(g)
-        pool = cf.ProcessPoolExecutor(max_workers=min(self.jobs, len(tasks)), mp_context=ctx,
-                                      initializer=_init_worker, initargs=(queue,))
+        pool = cf.ProcessPoolExecutor(
+            max_workers=min(self.jobs, len(tasks)),
+            mp_context=ctx,
+            initializer=_init_worker,
+            initargs=(queue,),
+        )
         futures = {pool.submit(execute_task, t, self.resources.cpus): t for t in tasks}
         broken: list[Task] = []
         cause: BaseException | None = None
@@ -124,9 +136,13 @@ class LocalEngine:
         again = []
         for task in sorted(broken, key=lambda t: t.id):
             if task.id in started:
-                yield error_row(task, RuntimeError(
-                    "the worker process running this task died (killed, out of memory or a "
-                    "crash in native code); run the batch again to retry it"))
+                yield error_row(
+                    task,
+                    RuntimeError(
+                        "the worker process running this task died (killed, out of memory or a "
+                        "crash in native code); run the batch again to retry it"
+                    ),
+                )
             else:
                 again.append(task)
         return again
@@ -155,22 +171,33 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, address: str | None = None, resources: Resources = Resources(),
-                 jobs: int | None = None, shared_disk: bool = True):
+    def __init__(
+        self,
+        address: str | None = None,
+        resources: Resources = Resources(),
+        jobs: int | None = None,
+        shared_disk: bool = True,
+    ):
         try:
             import ray  # noqa: F401
         except ImportError as e:
             raise MissingDependencyError(
-                f"--engine ray needs Ray ({e}); pip install 'structuregs[ray]' (or ray)") from e
+                f"--engine ray needs Ray ({e}); pip install 'structuregs[ray]' (or ray)"
+            ) from e
         self.address = address
         self.resources = resources
         self.jobs = jobs
         self.shared_disk = shared_disk
 
     def describe(self) -> dict[str, Any]:
-        return {"engine": self.name, "address": self.address, "cpus_per_task": self.resources.cpus,
-                "gpus_per_task": self.resources.gpus, "jobs": self.jobs,
-                "shared_disk": self.shared_disk}
+        return {
+            "engine": self.name,
+            "address": self.address,
+            "cpus_per_task": self.resources.cpus,
+            "gpus_per_task": self.resources.gpus,
+            "jobs": self.jobs,
+            "shared_disk": self.shared_disk,
+        }
 
     def run(self, tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
         import ray
@@ -182,7 +209,8 @@ class RayEngine:
             ray.init(address=self.address, include_dashboard=False, log_to_driver=False)
         fn = execute_task if self.shared_disk else execute_task_shipped
         remote = ray.remote(fn).options(
-            num_cpus=self.resources.cpus, num_gpus=self.resources.gpus, max_retries=0)
+            num_cpus=self.resources.cpus, num_gpus=self.resources.gpus, max_retries=0
+        )
         waiting = list(tasks)
         running: dict[Any, Task] = {}
         limit = self.jobs or len(tasks)  # Ray's own scheduler queues by resources
@@ -209,14 +237,21 @@ class RayEngine:
                 ray.shutdown()
 
 
-def make_engine(name: str, *, jobs: int | None = None, address: str | None = None,
-                resources: Resources = Resources(), shared_disk: bool = True):
+def make_engine(
+    name: str,
+    *,
+    jobs: int | None = None,
+    address: str | None = None,
+    resources: Resources = Resources(),
+    shared_disk: bool = True,
+):
     if name == "local":
         if address:
             raise StructureGSError("--address is for --engine ray")
         if not shared_disk:
-            raise StructureGSError("--no-shared-disk is for --engine ray (local workers share "
-                                   "this machine's disk)")
+            raise StructureGSError(
+                "--no-shared-disk is for --engine ray (local workers share this machine's disk)"
+            )
         return LocalEngine(jobs=jobs, resources=resources)
     if name == "ray":
         return RayEngine(address=address, resources=resources, jobs=jobs, shared_disk=shared_disk)

@@ -75,7 +75,8 @@ def normalize_options(raw: dict[str, Any], kind: str, where: str, base: Path) ->
         name = str(k).lstrip("-").replace("-", "_")
         if name not in valid:
             raise BatchInputError(
-                f"{where}: unknown option {k!r} for batch {kind}; valid: {', '.join(sorted(valid))}")
+                f"{where}: unknown option {k!r} for batch {kind}; valid: {', '.join(sorted(valid))}"
+            )
         if name == "expect" and v is not None:
             v = str((base / str(v)).resolve())
         if name in ("skip", "skip_checks") and isinstance(v, str):
@@ -133,8 +134,9 @@ def find_assets(root: Path, skip: Path | None = None) -> list[tuple[str, Path]]:
     skip = skip.resolve() if skip is not None else None
     for dirpath, dirnames, filenames in os.walk(root):
         here = Path(dirpath)
-        dirnames[:] = sorted(d for d in dirnames
-                             if not _hidden(d) and (skip is None or (here / d).resolve() != skip))
+        dirnames[:] = sorted(
+            d for d in dirnames if not _hidden(d) and (skip is None or (here / d).resolve() != skip)
+        )
         if any((here / m).is_file() for m in ASSET_FOLDER_MODELS):
             found.append((str(here.relative_to(root)) if here != root else ".", here))
             dirnames[:] = []
@@ -179,8 +181,9 @@ def find_captures(root: Path, skip: Path | None = None) -> list[tuple[str, Path]
             found.append((str(here.relative_to(root)) if here != root else ".", here))
             dirnames[:] = []
             continue
-        dirnames[:] = sorted(d for d in dirnames
-                             if not _hidden(d) and (skip is None or (here / d).resolve() != skip))
+        dirnames[:] = sorted(
+            d for d in dirnames if not _hidden(d) and (skip is None or (here / d).resolve() != skip)
+        )
     return sorted(found, key=lambda item: item[0])
 
 
@@ -215,16 +218,18 @@ def read_manifest(path: Path) -> dict[str, Any]:
     return data
 
 
-def collect_tasks(source: Path | str, kind: str, out: Path | str,
-                  defaults: dict[str, Any] | None = None) -> list[Task]:
+def collect_tasks(
+    source: Path | str, kind: str, out: Path | str, defaults: dict[str, Any] | None = None
+) -> list[Task]:
     """The tasks of ``batch check`` (kind "check") or ``batch run`` (kind "run") on a folder or a
     manifest file, sorted by id; ``defaults`` (CLI options) apply where an entry sets nothing."""
     if kind not in KINDS:
         raise BatchInputError(f"unknown batch kind {kind!r}; choose one of {list(KINDS)}")
     source, out = Path(source), Path(out).resolve()
     if not source.exists():
-        raise BatchInputError(f"{source} not found: pass a folder or a manifest file "
-                              f"({', '.join(MANIFEST_SUFFIXES)})")
+        raise BatchInputError(
+            f"{source} not found: pass a folder or a manifest file ({', '.join(MANIFEST_SUFFIXES)})"
+        )
     cli = normalize_options(defaults or {}, kind, "command line", Path.cwd())
     entries: list[tuple[str, Path, dict[str, Any]]] = []
     if source.is_dir():
@@ -241,16 +246,21 @@ def collect_tasks(source: Path | str, kind: str, out: Path | str,
     elif source.suffix.lower() in MANIFEST_SUFFIXES:
         entries = _manifest_entries(source, kind, cli)
     else:
-        raise BatchInputError(f"{source}: a batch takes a folder or a manifest file "
-                              f"({', '.join(MANIFEST_SUFFIXES)}), not a {source.suffix or 'bare'} file")
+        raise BatchInputError(
+            f"{source}: a batch takes a folder or a manifest file "
+            f"({', '.join(MANIFEST_SUFFIXES)}), not a {source.suffix or 'bare'} file"
+        )
     tasks, seen = [], {}
     for tid, path, opts in entries:
         if tid in seen:
-            raise BatchInputError(f"{source}: two entries have the id {tid!r} ({seen[tid]} and "
-                                  f"{path}); give one of them a 'name'")
+            raise BatchInputError(
+                f"{source}: two entries have the id {tid!r} ({seen[tid]} and "
+                f"{path}); give one of them a 'name'"
+            )
         seen[tid] = path
-        tasks.append(Task(id=tid, kind=kind, input=str(path.resolve()), options=opts,
-                          out=str(out / tid)))
+        tasks.append(
+            Task(id=tid, kind=kind, input=str(path.resolve()), options=opts, out=str(out / tid))
+        )
     return sorted(tasks, key=lambda t: t.id)
 
 
@@ -260,12 +270,17 @@ def _manifest_entries(path: Path, kind: str, cli: dict[str, Any]):
     other = "captures" if kind == "check" else "assets"
     items = data.get(key)
     if not isinstance(items, list) or not items:
-        hint = f" (it lists {other}: use batch {'run' if kind == 'check' else 'check'})" \
-            if data.get(other) else ""
+        hint = (
+            f" (it lists {other}: use batch {'run' if kind == 'check' else 'check'})"
+            if data.get(other)
+            else ""
+        )
         raise BatchInputError(f"manifest {path}: needs a non-empty '{key}' list{hint}")
     base = path.parent
-    shared = {**cli, **normalize_options(data.get("defaults") or {}, kind,
-                                         f"manifest {path} defaults", base)}
+    shared = {
+        **cli,
+        **normalize_options(data.get("defaults") or {}, kind, f"manifest {path} defaults", base),
+    }
     out = []
     for i, item in enumerate(items):
         where = f"manifest {path} {key}[{i}]"

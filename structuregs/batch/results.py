@@ -19,8 +19,22 @@ from typing import Any
 RESULTS_JSON = "results.json"
 RESULTS_CSV = "results.csv"
 RESULTS_FORMAT = "structuregs-batch-results"
-CSV_COLUMNS = ("id", "kind", "input", "status", "verdict", "exit_code", "error", "joints",
-               "joint_types", "passed", "failed", "warnings", "skipped", "failed_rules")
+CSV_COLUMNS = (
+    "id",
+    "kind",
+    "input",
+    "status",
+    "verdict",
+    "exit_code",
+    "error",
+    "joints",
+    "joint_types",
+    "passed",
+    "failed",
+    "warnings",
+    "skipped",
+    "failed_rules",
+)
 # per-row keys that are not results of the task (times, and the log of a failure)
 VOLATILE = ("seconds", "log_tail")
 
@@ -75,14 +89,19 @@ def csv_text(rows: Iterable[dict[str, Any]]) -> str:
     for r in rows:
         counts = r.get("counts") or {}
         flat = {
-            "id": r["id"], "kind": r["kind"], "input": r["input"], "status": r["status"],
+            "id": r["id"],
+            "kind": r["kind"],
+            "input": r["input"],
+            "status": r["status"],
             "verdict": r.get("verdict", ""),
             "exit_code": "" if r.get("exit_code") is None else r["exit_code"],
             "error": r.get("error", ""),
             "joints": ";".join(f"{j['name']}:{j['type']}" for j in r.get("joints", [])),
             "joint_types": ";".join(sorted({j["type"] for j in r.get("joints", [])})),
-            "passed": counts.get("pass", ""), "failed": counts.get("fail", ""),
-            "warnings": counts.get("warn", ""), "skipped": counts.get("skip", ""),
+            "passed": counts.get("pass", ""),
+            "failed": counts.get("fail", ""),
+            "warnings": counts.get("warn", ""),
+            "skipped": counts.get("skip", ""),
             "failed_rules": ";".join(r.get("failed_rules", [])),
         }
         flat.update({f"metric_{k}": v for k, v in r.get("metrics", {}).items()})
@@ -92,13 +111,19 @@ def csv_text(rows: Iterable[dict[str, Any]]) -> str:
     return buf.getvalue()
 
 
-def write_results(out: Path | str, rows: Iterable[dict[str, Any]],
-                  batch: dict[str, Any]) -> tuple[Path, Path]:
+def write_results(
+    out: Path | str, rows: Iterable[dict[str, Any]], batch: dict[str, Any]
+) -> tuple[Path, Path]:
     """Write (atomically) results.json and results.csv; returns their paths."""
     out = Path(out)
     rows = sorted_rows(rows)
-    doc = {"format": RESULTS_FORMAT, "version": 1, "batch": batch, "totals": totals(rows),
-           "tasks": rows}
+    doc = {
+        "format": RESULTS_FORMAT,
+        "version": 1,
+        "batch": batch,
+        "totals": totals(rows),
+        "tasks": rows,
+    }
     jpath, cpath = out / RESULTS_JSON, out / RESULTS_CSV
     atomic_write_text(jpath, json.dumps(doc, indent=2, sort_keys=True, default=str) + "\n")
     atomic_write_text(cpath, csv_text(rows))

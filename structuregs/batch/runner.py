@@ -59,8 +59,9 @@ def _batch_lock(out: Path) -> Iterator[None]:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise StructureGSError(f"another batch is writing into {out}; wait for it or choose "
-                                   "another --out") from None
+            raise StructureGSError(
+                f"another batch is writing into {out}; wait for it or choose another --out"
+            ) from None
         yield
 
 
@@ -75,8 +76,9 @@ def _remove_stale_partials(tasks: list[Task]) -> None:
                     shutil.rmtree(p, ignore_errors=True)
 
 
-def task_resources(kind: str, options: dict[str, Any], engine: str,
-                   cpus_per_task: int | None = None) -> Resources:
+def task_resources(
+    kind: str, options: dict[str, Any], engine: str, cpus_per_task: int | None = None
+) -> Resources:
     """CPU only for checks (and for runs on the CPU); one GPU for a run whose fit goes to CUDA
     (``device: cuda``, or ``auto`` with a GPU visible to the local engine)."""
     gpus = 0
@@ -87,10 +89,19 @@ def task_resources(kind: str, options: dict[str, Any], engine: str,
     return Resources(cpus=max(1, int(cpus_per_task or 1)), gpus=gpus)
 
 
-def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "local",
-              jobs: int | None = None, address: str | None = None,
-              options: dict[str, Any] | None = None, cpus_per_task: int | None = None,
-              shared_disk: bool = True, progress: bool = True) -> BatchOutcome:
+def run_batch(
+    kind: str,
+    source: Path | str,
+    out: Path | str,
+    *,
+    engine: str = "local",
+    jobs: int | None = None,
+    address: str | None = None,
+    options: dict[str, Any] | None = None,
+    cpus_per_task: int | None = None,
+    shared_disk: bool = True,
+    progress: bool = True,
+) -> BatchOutcome:
     """Check every asset (kind "check") or reconstruct every capture (kind "run") of ``source``
     (a folder or a manifest file) into ``out/<task id>/``; ``options`` are the command line's
     defaults for every task; ``shared_disk=False`` (Ray) brings each task's output back to this
@@ -102,11 +113,12 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
     devices = {t.options.get("device", "auto") for t in tasks}
     resources = {task_resources(kind, t.options, engine, cpus_per_task) for t in tasks}
     if len(resources) > 1:
-        raise StructureGSError(f"the tasks ask for different devices ({sorted(devices)}); run the "
-                               "CPU and the GPU captures as two batches")
+        raise StructureGSError(
+            f"the tasks ask for different devices ({sorted(devices)}); run the "
+            "CPU and the GPU captures as two batches"
+        )
     res = resources.pop()
-    runner = make_engine(engine, jobs=jobs, address=address, resources=res,
-                         shared_disk=shared_disk)
+    runner = make_engine(engine, jobs=jobs, address=address, resources=res, shared_disk=shared_disk)
     rows: dict[str, dict[str, Any]] = {}
     ran: list[str] = []
     meta = {"kind": kind, "source": str(Path(source).resolve()), **runner.describe()}
@@ -125,9 +137,14 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
         bar = _progress(len(tasks), len(reused), progress)
 
         def flush(final: bool) -> tuple[Path, Path, Path]:
-            batch = {**meta, "ran": len(ran), "reused": len(reused), "complete": final,
-                     "seconds": round(time.perf_counter() - t0, 3),
-                     "load_average": [round(x, 2) for x in os.getloadavg()]}
+            batch = {
+                **meta,
+                "ran": len(ran),
+                "reused": len(reused),
+                "complete": final,
+                "seconds": round(time.perf_counter() - t0, 3),
+                "load_average": [round(x, 2) for x in os.getloadavg()],
+            }
             jpath, cpath = write_results(out, rows.values(), batch)
             return jpath, cpath, write_summary(out, list(rows.values()), batch)
 
@@ -139,16 +156,26 @@ def run_batch(kind: str, source: Path | str, out: Path | str, *, engine: str = "
                 if bar is not None:
                     bar.update(1)
                     t = totals(rows.values())
-                    bar.set_postfix(passed=t["pass"], failed=t["fail"] + t["not_loaded"],
-                                    errors=t["error"], refresh=False)
+                    bar.set_postfix(
+                        passed=t["pass"],
+                        failed=t["fail"] + t["not_loaded"],
+                        errors=t["error"],
+                        refresh=False,
+                    )
         finally:
             if bar is not None:
                 bar.close()
             _remove_stale_partials(pending)  # tasks stopped by Ctrl-C leave nothing behind
             jpath, cpath, html = flush(final=len(rows) == len(tasks))
-    return BatchOutcome(rows=[rows[k] for k in sorted(rows)], ran=sorted(ran), reused=reused,
-                        results_json=jpath, results_csv=cpath, summary_html=html,
-                        seconds=time.perf_counter() - t0)
+    return BatchOutcome(
+        rows=[rows[k] for k in sorted(rows)],
+        ran=sorted(ran),
+        reused=reused,
+        results_json=jpath,
+        results_csv=cpath,
+        summary_html=html,
+        seconds=time.perf_counter() - t0,
+    )
 
 
 def _progress(total: int, done: int, enabled: bool):

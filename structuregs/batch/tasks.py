@@ -72,7 +72,8 @@ def execute_task(task: Task, cpus: int | None = None) -> dict[str, Any]:
         if final.exists() and read_result(final) is None:
             raise TaskOutputError(
                 f"{final} exists and was not written by structuregs batch; move it away or "
-                "choose another --out")
+                "choose another --out"
+            )
         handler = {"check": _check_task, "run": _run_task}[task.kind]
         with atomic_output_dir(final) as tmp:
             os.chmod(tmp, umask_mode(0o777))
@@ -85,8 +86,15 @@ def execute_task(task: Task, cpus: int | None = None) -> dict[str, Any]:
                 raise
             row["seconds"]["total"] = round(time.perf_counter() - t0, 3)
             fix_paths(tmp, tmp, final)
-            write_json(tmp / RESULT_FILE, {"format": RESULT_FORMAT, "version": RESULT_VERSION,
-                                           "task": task.key(), "row": row})
+            write_json(
+                tmp / RESULT_FILE,
+                {
+                    "format": RESULT_FORMAT,
+                    "version": RESULT_VERSION,
+                    "task": task.key(),
+                    "row": row,
+                },
+            )
         return row
     except Exception as e:  # noqa: BLE001  (any failure of one task is that task's result)
         return error_row(task, e, time.perf_counter() - t0)
@@ -98,17 +106,31 @@ def error_row(task: Task, exc: BaseException, seconds: float = 0.0) -> dict[str,
     row["error"] = message.strip().splitlines()[0] if message.strip() else type(exc).__name__
     tail = getattr(exc, "log_tail", None)
     if not isinstance(exc, StructureGSError):
-        tail = (tail or "") + "".join(traceback.format_exception(type(exc), exc, exc.__traceback__,
-                                                                 limit=6))
+        tail = (tail or "") + "".join(
+            traceback.format_exception(type(exc), exc, exc.__traceback__, limit=6)
+        )
     row["log_tail"] = tail or ""
     row["seconds"] = {"total": round(seconds, 3)}
     return row
 
 
 def base_row(task: Task, status: str) -> dict[str, Any]:
-    return {"id": task.id, "kind": task.kind, "input": task.input, "options": task.options,
-            "status": status, "verdict": "", "exit_code": None, "error": "", "joints": [],
-            "counts": {}, "failed_rules": [], "metrics": {}, "outputs": {}, "seconds": {}}
+    return {
+        "id": task.id,
+        "kind": task.kind,
+        "input": task.input,
+        "options": task.options,
+        "status": status,
+        "verdict": "",
+        "exit_code": None,
+        "error": "",
+        "joints": [],
+        "counts": {},
+        "failed_rules": [],
+        "metrics": {},
+        "outputs": {},
+        "seconds": {},
+    }
 
 
 # ----------------------------------------------------------------------------- check
@@ -209,22 +231,33 @@ def _run_task(task: Task, out: Path) -> dict[str, Any]:
         data = json.loads(report.read_text())
         row["exit_code"] = data.get("exit_code")
         row["counts"] = data.get("counts", {})
-        row["failed_rules"] = sorted({r["name"] for r in data.get("results", [])
-                                      if r.get("status") == "fail"})
+        row["failed_rules"] = sorted(
+            {r["name"] for r in data.get("results", []) if r.get("status") == "fail"}
+        )
     joints = out / "articulate" / "joints.json"
     if joints.is_file():
-        row["joints"] = [{"name": j["name"], "type": j["type"]}
-                         for j in json.loads(joints.read_text()).get("joints", [])]
+        row["joints"] = [
+            {"name": j["name"], "type": j["type"]}
+            for j in json.loads(joints.read_text()).get("joints", [])
+        ]
     row["metrics"] = _run_metrics(out)
-    row["outputs"] = {k: f"{task.id}/{v}" for k, v in
-                      (("report", "check/report.json"), ("html", "report.html"),
-                       ("urdf", "asset/model.urdf"), ("mjcf", "asset/model.xml"))
-                      if (out / v).is_file()}
+    row["outputs"] = {
+        k: f"{task.id}/{v}"
+        for k, v in (
+            ("report", "check/report.json"),
+            ("html", "report.html"),
+            ("urdf", "asset/model.urdf"),
+            ("mjcf", "asset/model.xml"),
+        )
+        if (out / v).is_file()
+    }
     t0 = time.perf_counter()
     if _thumbnail(_render_target(out / "asset"), out / THUMB_FILE):
         row["outputs"]["thumbnail"] = f"{task.id}/{THUMB_FILE}"
-    row["seconds"] = {**{k: round(float(v), 3) for k, v in summary["timings"].items()},
-                      "thumbnail": round(time.perf_counter() - t0, 3)}
+    row["seconds"] = {
+        **{k: round(float(v), 3) for k, v in summary["timings"].items()},
+        "thumbnail": round(time.perf_counter() - t0, 3),
+    }
     return row
 
 
@@ -302,8 +335,10 @@ def unpack_output(task: Task, archive: bytes) -> None:
         return
     final = Path(task.out)
     if final.exists() and read_result(final) is None:
-        raise TaskOutputError(f"{final} exists and was not written by structuregs batch; move "
-                              "it away or choose another --out")
+        raise TaskOutputError(
+            f"{final} exists and was not written by structuregs batch; move "
+            "it away or choose another --out"
+        )
     with atomic_output_dir(final) as tmp:
         os.chmod(tmp, umask_mode(0o777))
         with tarfile.open(fileobj=io.BytesIO(archive), mode="r:gz") as tar:

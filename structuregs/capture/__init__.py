@@ -23,6 +23,18 @@ from structuregs.capture.types import (
 )
 
 __all__ = [
-    "STATE_NAMES", "Camera", "Capture", "GroundTruth", "GTJoint", "GTPart", "StateCapture", "View",
-    "read_capture", "write_capture", "resolve_asset", "list_builtins", "RenderConfig", "render_capture",
+    "STATE_NAMES",
+    "Camera",
+    "Capture",
+    "GroundTruth",
+    "GTJoint",
+    "GTPart",
+    "StateCapture",
+    "View",
+    "read_capture",
+    "write_capture",
+    "resolve_asset",
+    "list_builtins",
+    "RenderConfig",
+    "render_capture",
 ]

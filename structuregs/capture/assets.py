@@ -43,7 +43,9 @@ def resolve_asset(spec: str | Path) -> Path:
     if not p.is_file():
         raise AssetError(f"asset {p} not found (give a .urdf/.xml path, a folder, or builtin:NAME)")
     if p.suffix.lower() not in (".urdf", ".xml", ".mjcf"):
-        raise AssetError(f"asset {p}: unknown file type {p.suffix!r}; expected .urdf or .xml (MJCF)")
+        raise AssetError(
+            f"asset {p}: unknown file type {p.suffix!r}; expected .urdf or .xml (MJCF)"
+        )
     return p
 
 
@@ -81,7 +83,9 @@ class LoadedAsset:
         for j in self.joints:
             if j.name == name:
                 return j
-        raise AssetError(f"{self.source}: unknown joint {name!r}; movable joints: {[j.name for j in self.joints]}")
+        raise AssetError(
+            f"{self.source}: unknown joint {name!r}; movable joints: {[j.name for j in self.joints]}"
+        )
 
     def geom_part(self) -> np.ndarray:  # [ngeom] part index (-1 = not object)
         part = self.body_part[np.asarray(self.model.geom_bodyid)]
@@ -106,8 +110,13 @@ def _add_render_extras(spec, width: int, height: int) -> None:
     for d, s in (((-0.3, -0.5, -1.0), 0.55), ((0.6, 0.4, -0.4), 0.30), ((-0.5, 0.7, -0.2), 0.20)):
         dv = np.array(d) / np.linalg.norm(d)
         spec.worldbody.add_light(
-            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, dir=dv.tolist(), pos=(-3 * dv).tolist(),
-            diffuse=[s, s, s], specular=[0.0, 0.0, 0.0], ambient=[0.0, 0.0, 0.0], castshadow=False,
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            dir=dv.tolist(),
+            pos=(-3 * dv).tolist(),
+            diffuse=[s, s, s],
+            specular=[0.0, 0.0, 0.0],
+            ambient=[0.0, 0.0, 0.0],
+            castshadow=False,
         )
 
 
@@ -118,8 +127,9 @@ def _move_object(spec, offset: np.ndarray) -> None:
         el.pos = (np.asarray(el.pos, float) + offset).tolist()
 
 
-def load_asset(spec: str | Path, width: int = 800, height: int = 800, room=None,
-               room_seed: int = 0) -> LoadedAsset:
+def load_asset(
+    spec: str | Path, width: int = 800, height: int = 800, room=None, room_seed: int = 0
+) -> LoadedAsset:
     """Resolve, convert (URDF) and compile an asset for rendering at up to width x height.
 
     room: a ``structuregs.capture.room.RoomLayout``: the object is moved by its offset and
@@ -160,7 +170,9 @@ def load_asset(spec: str | Path, width: int = 800, height: int = 800, room=None,
             lo, hi = (float(v) for v in model.jnt_range[jid])
         else:
             lo, hi = DEFAULT_HINGE_RANGE if kind == "revolute" else DEFAULT_SLIDE_RANGE
-        joints.append(MovableJoint(name, kind, jid, int(model.jnt_qposadr[jid]), bid, bname, lo, hi, limited))
+        joints.append(
+            MovableJoint(name, kind, jid, int(model.jnt_qposadr[jid]), bid, bname, lo, hi, limited)
+        )
         body_joint.setdefault(bid, len(joints))  # part index = 1 + joint index
     if not joints:
         raise AssetError(
@@ -175,9 +187,14 @@ def load_asset(spec: str | Path, width: int = 800, height: int = 800, room=None,
         body_part[b] = body_joint.get(cur, 0)
     object_geom = np.ones(model.ngeom, dtype=bool)
     for g in range(model.ngeom):
-        if (int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE or model.geom_group[g] > 2
-                or model.geom_rgba[g, 3] == 0
-                or (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(SCENE_PREFIX)):
+        if (
+            int(model.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE
+            or model.geom_group[g] > 2
+            or model.geom_rgba[g, 3] == 0
+            or (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith(
+                SCENE_PREFIX
+            )
+        ):
             object_geom[g] = False
     part_names = ["base"] + [j.body_name for j in joints]
     cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, CAPTURE_CAMERA)
@@ -206,10 +223,12 @@ def part_meshes(asset: LoadedAsset, data) -> dict[int, tuple[np.ndarray, np.ndar
             mid = int(m.geom_dataid[g])
             va, vn = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
             fa, fn = int(m.mesh_faceadr[mid]), int(m.mesh_facenum[mid])
-            if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MESH, mid) or "").endswith(DOUBLE_SIDED_SUFFIX):
+            if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_MESH, mid) or "").endswith(
+                DOUBLE_SIDED_SUFFIX
+            ):
                 vn, fn = vn // 2, fn // 2  # drop the reversed copy (see _MeshConverter.convert)
-            v = np.asarray(m.mesh_vert[va:va + vn], dtype=np.float64)
-            f = np.asarray(m.mesh_face[fa:fa + fn], dtype=np.int64)
+            v = np.asarray(m.mesh_vert[va : va + vn], dtype=np.float64)
+            f = np.asarray(m.mesh_face[fa : fa + fn], dtype=np.int64)
         elif gt == mujoco.mjtGeom.mjGEOM_BOX:
             t = trimesh.creation.box(extents=2 * size)
             v, f = t.vertices, t.faces

@@ -107,12 +107,26 @@ def _drawer() -> BuiltinObject:
         _box((-W / 2 + 0.002, -D / 2 - t, 0.002), (W / 2 - 0.002, -D / 2, H - 0.002)),  # front
     ]
     handle = [_box((-0.07, -D / 2 - t - 0.022, H / 2 - 0.012), (0.07, -D / 2 - t, H / 2 + 0.012))]
-    drawer = [PartSpec("drawer", drawer_box, (0.25, 0.45, 0.70), seed=12, stripes=0.3),
-              PartSpec("drawer_handle", handle, (0.15, 0.15, 0.17), seed=13)]
+    drawer = [
+        PartSpec("drawer", drawer_box, (0.25, 0.45, 0.70), seed=12, stripes=0.3),
+        PartSpec("drawer_handle", handle, (0.15, 0.15, 0.17), seed=13),
+    ]
     return BuiltinObject(
-        "drawer", "cabinet (0.40 x 0.35 x 0.30 m) with one prismatic drawer (0.28 m travel)",
+        "drawer",
+        "cabinet (0.40 x 0.35 x 0.30 m) with one prismatic drawer (0.28 m travel)",
         [LinkSpec("cabinet", [body]), LinkSpec("drawer", drawer)],
-        [JointSpec("drawer_slide", "prismatic", "cabinet", "drawer", (0, 0, 0), (0, -1, 0), 0.0, 0.8 * D)],
+        [
+            JointSpec(
+                "drawer_slide",
+                "prismatic",
+                "cabinet",
+                "drawer",
+                (0, 0, 0),
+                (0, -1, 0),
+                0.0,
+                0.8 * D,
+            )
+        ],
     )
 
 
@@ -126,13 +140,20 @@ def _lid_box() -> BuiltinObject:
         _box((-W / 2 + t, D / 2 - t, t), (W / 2 - t, D / 2, H)),
     ]
     hinge = np.array([0.0, D / 2, H])  # back top edge
-    lid_panels = [_box((-W / 2, -D / 2, H), (W / 2, D / 2, H + t)),
-                  _box((-0.04, -D / 2 - 0.02, H), (0.04, -D / 2, H + t))]  # front tab
+    lid_panels = [
+        _box((-W / 2, -D / 2, H), (W / 2, D / 2, H + t)),
+        _box((-0.04, -D / 2 - 0.02, H), (0.04, -D / 2, H + t)),
+    ]  # front tab
     lid_panels = [_box(np.array(p.lo) - hinge, np.array(p.hi) - hinge) for p in lid_panels]
     return BuiltinObject(
-        "lid_box", "box (0.35 x 0.25 x 0.15 m) with a revolute lid hinged at the back edge",
-        [LinkSpec("box", [PartSpec("box", walls, (0.80, 0.35, 0.25), seed=21, stripes=0.4)]),
-         LinkSpec("lid", [PartSpec("lid", lid_panels, (0.30, 0.62, 0.35), seed=22, stripes=0.2)])],
+        "lid_box",
+        "box (0.35 x 0.25 x 0.15 m) with a revolute lid hinged at the back edge",
+        [
+            LinkSpec("box", [PartSpec("box", walls, (0.80, 0.35, 0.25), seed=21, stripes=0.4)]),
+            LinkSpec(
+                "lid", [PartSpec("lid", lid_panels, (0.30, 0.62, 0.35), seed=22, stripes=0.2)]
+            ),
+        ],
         [JointSpec("lid_hinge", "revolute", "box", "lid", tuple(hinge), (-1, 0, 0), 0.0, 1.9)],
     )
 
@@ -140,47 +161,103 @@ def _lid_box() -> BuiltinObject:
 def _laptop() -> BuiltinObject:
     W, D, tb, ts = 0.32, 0.22, 0.022, 0.012
     base = [_box((-W / 2, -D / 2, 0), (W / 2, D / 2, tb))]
-    feet = [_box((sx * W / 2 - sx * 0.03 - 0.01, sy * D / 2 - sy * 0.03 - 0.01, -0.004),
-                 (sx * W / 2 - sx * 0.03 + 0.01, sy * D / 2 - sy * 0.03 + 0.01, 0.0))
-            for sx in (-1, 1) for sy in (-1, 1)]
+    feet = [
+        _box(
+            (sx * W / 2 - sx * 0.03 - 0.01, sy * D / 2 - sy * 0.03 - 0.01, -0.004),
+            (sx * W / 2 - sx * 0.03 + 0.01, sy * D / 2 - sy * 0.03 + 0.01, 0.0),
+        )
+        for sx in (-1, 1)
+        for sy in (-1, 1)
+    ]
     hinge = np.array([0.0, D / 2, tb])  # back top edge of the base
     screen = [_box((-W / 2, -D / 2, tb), (W / 2, D / 2, tb + ts))]  # closed, lying on the base
     screen = [_box(np.array(p.lo) - hinge, np.array(p.hi) - hinge) for p in screen]
     return BuiltinObject(
-        "laptop", "laptop (0.32 x 0.22 m, closed 3.4 cm) whose screen opens about the back edge",
-        [LinkSpec("base", [PartSpec("base", base, (0.35, 0.40, 0.55), seed=41, stripes=0.2),
-                           PartSpec("feet", feet, (0.10, 0.10, 0.10), seed=42)]),
-         LinkSpec("screen", [PartSpec("screen", screen, (0.75, 0.72, 0.62), seed=43, stripes=0.3)])],
-        [JointSpec("screen_hinge", "revolute", "base", "screen", tuple(hinge), (-1, 0, 0), 0.0, 2.0)],
+        "laptop",
+        "laptop (0.32 x 0.22 m, closed 3.4 cm) whose screen opens about the back edge",
+        [
+            LinkSpec(
+                "base",
+                [
+                    PartSpec("base", base, (0.35, 0.40, 0.55), seed=41, stripes=0.2),
+                    PartSpec("feet", feet, (0.10, 0.10, 0.10), seed=42),
+                ],
+            ),
+            LinkSpec(
+                "screen", [PartSpec("screen", screen, (0.75, 0.72, 0.62), seed=43, stripes=0.3)]
+            ),
+        ],
+        [
+            JointSpec(
+                "screen_hinge", "revolute", "base", "screen", tuple(hinge), (-1, 0, 0), 0.0, 2.0
+            )
+        ],
     )
 
 
 def _two_door() -> BuiltinObject:
     W, D, H, t, g = 0.50, 0.30, 0.60, 0.015, 0.002
-    panels = _carcass(W, D, H, t) + [_box((-W / 2 + t, -D / 2, H / 2 - t / 2), (W / 2 - t, D / 2 - t, H / 2 + t / 2))]
+    panels = _carcass(W, D, H, t) + [
+        _box((-W / 2 + t, -D / 2, H / 2 - t / 2), (W / 2 - t, D / 2 - t, H / 2 + t / 2))
+    ]
     body = PartSpec("cabinet", panels, (0.78, 0.70, 0.52), seed=31, stripes=0.6)
     doors, joints = [], []
-    for side, sign, hue, seed in (("left", -1, (0.62, 0.30, 0.22), 32), ("right", 1, (0.28, 0.50, 0.55), 34)):
-        hinge = np.array([sign * W / 2, -D / 2 - t, 0.0])  # outer front corner: the door swings clear
+    for side, sign, hue, seed in (
+        ("left", -1, (0.62, 0.30, 0.22), 32),
+        ("right", 1, (0.28, 0.50, 0.55), 34),
+    ):
+        hinge = np.array(
+            [sign * W / 2, -D / 2 - t, 0.0]
+        )  # outer front corner: the door swings clear
         # door in the hinge frame: extends toward the center (-sign x), behind the hinge line (+y)
         xa, xb = sorted((0.0, -sign * (W / 2 - g)))
         door = [_box((xa, 0.0, 0.002), (xb, t, H - 0.002))]
         hx = -sign * (W / 2 - g - 0.05)
-        handle = [_box((min(hx, hx - sign * 0.018), -0.022, H / 2 - 0.08), (max(hx, hx - sign * 0.018), 0.0, H / 2 + 0.08))]
-        doors.append(LinkSpec(f"{side}_door", [
-            PartSpec(f"{side}_door", door, hue, seed=seed, stripes=0.5),
-            PartSpec(f"{side}_handle", handle, (0.12, 0.12, 0.14), seed=seed + 1)]))
+        handle = [
+            _box(
+                (min(hx, hx - sign * 0.018), -0.022, H / 2 - 0.08),
+                (max(hx, hx - sign * 0.018), 0.0, H / 2 + 0.08),
+            )
+        ]
+        doors.append(
+            LinkSpec(
+                f"{side}_door",
+                [
+                    PartSpec(f"{side}_door", door, hue, seed=seed, stripes=0.5),
+                    PartSpec(f"{side}_handle", handle, (0.12, 0.12, 0.14), seed=seed + 1),
+                ],
+            )
+        )
         # opening outward (-y): left door about -z, right door about +z
-        joints.append(JointSpec(f"{side}_door_hinge", "revolute", "cabinet", f"{side}_door",
-                                tuple(hinge), (0, 0, -1 if sign < 0 else 1), 0.0, 1.7))
+        joints.append(
+            JointSpec(
+                f"{side}_door_hinge",
+                "revolute",
+                "cabinet",
+                f"{side}_door",
+                tuple(hinge),
+                (0, 0, -1 if sign < 0 else 1),
+                0.0,
+                1.7,
+            )
+        )
     return BuiltinObject(
-        "two_door", "cabinet (0.50 x 0.30 x 0.60 m) with a shelf and two revolute doors",
-        [LinkSpec("cabinet", [body])] + doors, joints,
+        "two_door",
+        "cabinet (0.50 x 0.30 x 0.60 m) with a shelf and two revolute doors",
+        [LinkSpec("cabinet", [body])] + doors,
+        joints,
     )
 
 
-def _drawer_link(name: str, x: tuple[float, float], z: tuple[float, float], y: tuple[float, float],
-                 front: tuple[tuple[float, float], tuple[float, float], float], hue, seed: int) -> LinkSpec:
+def _drawer_link(
+    name: str,
+    x: tuple[float, float],
+    z: tuple[float, float],
+    y: tuple[float, float],
+    front: tuple[tuple[float, float], tuple[float, float], float],
+    hue,
+    seed: int,
+) -> LinkSpec:
     """A drawer link (open box of 1 cm walls, a front panel and a handle), at q = 0.
 
     x, z: inner extent of its box; y: (front, back) of its box; front: ((x0, x1), (z0, z1), t)
@@ -196,8 +273,13 @@ def _drawer_link(name: str, x: tuple[float, float], z: tuple[float, float], y: t
     ]
     zc = 0.5 * (fz0 + fz1)
     handle = [_box((-0.07, y0 - ft - 0.022, zc - 0.012), (0.07, y0 - ft, zc + 0.012))]
-    return LinkSpec(name, [PartSpec(name, box, hue, seed=seed, stripes=0.3),
-                           PartSpec(f"{name}_handle", handle, (0.15, 0.15, 0.17), seed=seed + 1)])
+    return LinkSpec(
+        name,
+        [
+            PartSpec(name, box, hue, seed=seed, stripes=0.3),
+            PartSpec(f"{name}_handle", handle, (0.15, 0.15, 0.17), seed=seed + 1),
+        ],
+    )
 
 
 def _cabinet4() -> BuiltinObject:
@@ -208,35 +290,74 @@ def _cabinet4() -> BuiltinObject:
         _box((-W / 2 + t, -D / 2, zm - t / 2), (W / 2 - t, D / 2 - t, zm + t / 2)),  # divider
         _box((-W / 2 + t, -D / 2, zm / 2 - t / 2), (W / 2 - t, D / 2 - t, zm / 2 + t / 2)),  # rail
     ]
-    links = [LinkSpec("cabinet", [PartSpec("cabinet", panels, (0.76, 0.66, 0.50), seed=51, stripes=0.6)])]
+    links = [
+        LinkSpec("cabinet", [PartSpec("cabinet", panels, (0.76, 0.66, 0.50), seed=51, stripes=0.6)])
+    ]
     joints = []
-    for side, sign, hue, seed, upper in (("left", -1, (0.62, 0.30, 0.22), 52, 1.7),
-                                         ("right", 1, (0.28, 0.50, 0.55), 54, 1.4)):
+    for side, sign, hue, seed, upper in (
+        ("left", -1, (0.62, 0.30, 0.22), 52, 1.7),
+        ("right", 1, (0.28, 0.50, 0.55), 54, 1.4),
+    ):
         hinge = np.array([sign * W / 2, -D / 2 - t, 0.0])
         xa, xb = sorted((0.0, -sign * (W / 2 - g)))
         door = [_box((xa, 0.0, zm + g), (xb, t, H - 0.002))]
         hx = -sign * (W / 2 - g - 0.05)
         zc = 0.5 * (zm + H)
-        handle = [_box((min(hx, hx - sign * 0.018), -0.022, zc - 0.06),
-                       (max(hx, hx - sign * 0.018), 0.0, zc + 0.06))]
-        links.append(LinkSpec(f"{side}_door", [
-            PartSpec(f"{side}_door", door, hue, seed=seed, stripes=0.5),
-            PartSpec(f"{side}_door_handle", handle, (0.12, 0.12, 0.14), seed=seed + 1)]))
-        joints.append(JointSpec(f"{side}_door_hinge", "revolute", "cabinet", f"{side}_door",
-                                tuple(hinge), (0, 0, -1 if sign < 0 else 1), 0.0, upper))
+        handle = [
+            _box(
+                (min(hx, hx - sign * 0.018), -0.022, zc - 0.06),
+                (max(hx, hx - sign * 0.018), 0.0, zc + 0.06),
+            )
+        ]
+        links.append(
+            LinkSpec(
+                f"{side}_door",
+                [
+                    PartSpec(f"{side}_door", door, hue, seed=seed, stripes=0.5),
+                    PartSpec(f"{side}_door_handle", handle, (0.12, 0.12, 0.14), seed=seed + 1),
+                ],
+            )
+        )
+        joints.append(
+            JointSpec(
+                f"{side}_door_hinge",
+                "revolute",
+                "cabinet",
+                f"{side}_door",
+                tuple(hinge),
+                (0, 0, -1 if sign < 0 else 1),
+                0.0,
+                upper,
+            )
+        )
     xin = (-W / 2 + t + g, W / 2 - t - g)
     yin = (-D / 2, D / 2 - t - 0.01)
     for name, (zlo, zhi), hue, seed, upper in (
-            ("top_drawer", (zm / 2 + t / 2, zm - t / 2), (0.30, 0.55, 0.32), 56, 0.30),
-            ("bottom_drawer", (t, zm / 2 - t / 2), (0.25, 0.45, 0.70), 58, 0.24)):
-        links.append(_drawer_link(name, xin, (zlo + g, zhi - 0.03), yin,
-                                  ((-W / 2 + 0.002, W / 2 - 0.002), (zlo + 0.002, zhi - 0.002), t),
-                                  hue, seed))
-        joints.append(JointSpec(f"{name}_slide", "prismatic", "cabinet", name, (0, 0, 0), (0, -1, 0),
-                                0.0, upper))
+        ("top_drawer", (zm / 2 + t / 2, zm - t / 2), (0.30, 0.55, 0.32), 56, 0.30),
+        ("bottom_drawer", (t, zm / 2 - t / 2), (0.25, 0.45, 0.70), 58, 0.24),
+    ):
+        links.append(
+            _drawer_link(
+                name,
+                xin,
+                (zlo + g, zhi - 0.03),
+                yin,
+                ((-W / 2 + 0.002, W / 2 - 0.002), (zlo + 0.002, zhi - 0.002), t),
+                hue,
+                seed,
+            )
+        )
+        joints.append(
+            JointSpec(
+                f"{name}_slide", "prismatic", "cabinet", name, (0, 0, 0), (0, -1, 0), 0.0, upper
+            )
+        )
     return BuiltinObject(
-        "cabinet4", "cabinet (0.60 x 0.35 x 0.64 m) with two revolute doors over two prismatic "
-        "drawers (four movable parts)", links, joints,
+        "cabinet4",
+        "cabinet (0.60 x 0.35 x 0.64 m) with two revolute doors over two prismatic "
+        "drawers (four movable parts)",
+        links,
+        joints,
     )
 
 
@@ -274,13 +395,13 @@ def make_texture(hue, seed: int, stripes: float = 0.0, size: int = TEXTURE_SIZE)
     f = np.fft.fftfreq(size)
     fr = np.sqrt(f[:, None] ** 2 + f[None, :] ** 2)
     fr[0, 0] = 1.0
-    amp = 1.0 / fr ** 1.1
+    amp = 1.0 / fr**1.1
     amp[0, 0] = 0.0
 
     def noise(aniso=(1.0, 1.0)) -> np.ndarray:
         ff = np.sqrt((f[:, None] * aniso[0]) ** 2 + (f[None, :] * aniso[1]) ** 2)
         ff[0, 0] = 1.0
-        a = 1.0 / ff ** 1.1
+        a = 1.0 / ff**1.1
         a[0, 0] = 0.0
         spec = a * np.exp(2j * np.pi * rng.random((size, size)))
         n = np.real(np.fft.ifft2(spec))
@@ -299,7 +420,12 @@ def make_texture(hue, seed: int, stripes: float = 0.0, size: int = TEXTURE_SIZE)
 
 
 _FACES = [  # (axis, sign): the face of a box with outward normal sign * e_axis
-    (0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)
+    (0, -1),
+    (0, 1),
+    (1, -1),
+    (1, 1),
+    (2, -1),
+    (2, 1),
 ]
 
 
@@ -321,7 +447,9 @@ def box_mesh(panel: Panel, uv_offset: np.ndarray) -> tuple[np.ndarray, np.ndarra
             p[u_ax] = hi[u_ax] if du else lo[u_ax]
             p[v_ax] = hi[v_ax] if dv else lo[v_ax]
             verts.append(p)
-            uvs.append(np.array([p[u_ax], p[v_ax]]) * TEXELS_PER_METER / TEXTURE_SIZE + uv_offset[fi])
+            uvs.append(
+                np.array([p[u_ax], p[v_ax]]) * TEXELS_PER_METER / TEXTURE_SIZE + uv_offset[fi]
+            )
         faces += [[base, base + 1, base + 2], [base, base + 2, base + 3]]
     return np.array(verts), np.array(uvs), np.array(faces)
 
@@ -337,7 +465,9 @@ def _write_part(part: PartSpec, mesh_dir: Path, tex_dir: Path) -> str:
         V.append(v)
         UV.append(uv)
     V, UV, F = np.vstack(V), np.vstack(UV), np.vstack(F)
-    Image.fromarray(make_texture(part.hue, part.seed, part.stripes)).save(tex_dir / f"{part.name}.png")
+    Image.fromarray(make_texture(part.hue, part.seed, part.stripes)).save(
+        tex_dir / f"{part.name}.png"
+    )
     (mesh_dir / f"{part.name}.mtl").write_text(
         f"newmtl {part.name}\nKa 0 0 0\nKd 1 1 1\nKs 0.05 0.05 0.05\nNs 10\nd 1\n"
         f"map_Kd ../textures/{part.name}.png\n"
@@ -359,7 +489,11 @@ def _inertial(panels: list[Panel]) -> tuple[float, np.ndarray, np.ndarray]:
         m = WOOD_DENSITY * float(np.prod(e))
         ms.append(m)
         cs.append(0.5 * (np.asarray(p.hi) + np.asarray(p.lo)))
-        Is.append(m / 12.0 * np.diag([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2]))
+        Is.append(
+            m
+            / 12.0
+            * np.diag([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2])
+        )
     M = float(sum(ms))
     com = sum(m * c for m, c in zip(ms, cs)) / M
     I = np.zeros((3, 3))
@@ -374,6 +508,7 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
     mesh_dir, tex_dir = out / "meshes", out / "textures"
     mesh_dir.mkdir(parents=True, exist_ok=True)
     tex_dir.mkdir(parents=True, exist_ok=True)
+
     def f(a) -> str:
         return " ".join(f"{float(x):.9g}" for x in a)
 
@@ -382,24 +517,32 @@ def write_urdf(obj: BuiltinObject, out: Path) -> Path:
         panels = [p for part in link.parts for p in part.panels]
         M, com, I = _inertial(panels)
         lines.append(f'  <link name="{link.name}">')
-        lines.append(f'    <inertial><origin xyz="{f(com)}" rpy="0 0 0"/><mass value="{M:.9g}"/>'
-                     f'<inertia ixx="{I[0, 0]:.9g}" ixy="{I[0, 1]:.9g}" ixz="{I[0, 2]:.9g}" '
-                     f'iyy="{I[1, 1]:.9g}" iyz="{I[1, 2]:.9g}" izz="{I[2, 2]:.9g}"/></inertial>')
+        lines.append(
+            f'    <inertial><origin xyz="{f(com)}" rpy="0 0 0"/><mass value="{M:.9g}"/>'
+            f'<inertia ixx="{I[0, 0]:.9g}" ixy="{I[0, 1]:.9g}" ixz="{I[0, 2]:.9g}" '
+            f'iyy="{I[1, 1]:.9g}" iyz="{I[1, 2]:.9g}" izz="{I[2, 2]:.9g}"/></inertial>'
+        )
         for part in link.parts:
             mesh = _write_part(part, mesh_dir, tex_dir)
-            lines.append(f'    <visual name="{part.name}"><origin xyz="0 0 0" rpy="0 0 0"/>'
-                         f'<geometry><mesh filename="{mesh}"/></geometry></visual>')
+            lines.append(
+                f'    <visual name="{part.name}"><origin xyz="0 0 0" rpy="0 0 0"/>'
+                f'<geometry><mesh filename="{mesh}"/></geometry></visual>'
+            )
         for i, p in enumerate(panels):
             c = 0.5 * (np.asarray(p.hi) + np.asarray(p.lo))
             e = np.asarray(p.hi) - np.asarray(p.lo)
-            lines.append(f'    <collision name="{link.name}_{i}"><origin xyz="{f(c)}" rpy="0 0 0"/>'
-                         f'<geometry><box size="{f(e)}"/></geometry></collision>')
+            lines.append(
+                f'    <collision name="{link.name}_{i}"><origin xyz="{f(c)}" rpy="0 0 0"/>'
+                f'<geometry><box size="{f(e)}"/></geometry></collision>'
+            )
         lines.append("  </link>")
     for j in obj.joints:
         lines.append(f'  <joint name="{j.name}" type="{j.type}">')
         lines.append(f'    <parent link="{j.parent}"/><child link="{j.child}"/>')
         lines.append(f'    <origin xyz="{f(j.origin)}" rpy="0 0 0"/><axis xyz="{f(j.axis)}"/>')
-        lines.append(f'    <limit lower="{j.lower:.9g}" upper="{j.upper:.9g}" effort="10" velocity="1"/>')
+        lines.append(
+            f'    <limit lower="{j.lower:.9g}" upper="{j.upper:.9g}" effort="10" velocity="1"/>'
+        )
         lines.append("  </joint>")
     lines.append("</robot>")
     urdf = out / "model.urdf"

@@ -28,26 +28,47 @@ def parse_joint_values(items: list[str]) -> tuple[tuple[str, float | None, float
 
 
 def render(
-    asset: str = typer.Argument(..., help="URDF or MJCF file, an asset folder, or builtin:NAME (drawer, laptop, lid_box, two_door)"),
+    asset: str = typer.Argument(
+        ...,
+        help="URDF or MJCF file, an asset folder, or builtin:NAME (drawer, laptop, lid_box, two_door)",
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="output capture folder"),
     views: int = typer.Option(100, help="views per state (PARIS protocol: 100)"),
-    sparse: bool = typer.Option(False, "--sparse", help="sparse setting: 10 views per state (overrides --views)"),
+    sparse: bool = typer.Option(
+        False, "--sparse", help="sparse setting: 10 views per state (overrides --views)"
+    ),
     width: int = typer.Option(800, help="image width in pixels"),
     height: int = typer.Option(800, help="image height in pixels"),
-    fx: float | None = typer.Option(None, help="focal length x in pixels [default: 1111.1 * width / 800]"),
+    fx: float | None = typer.Option(
+        None, help="focal length x in pixels [default: 1111.1 * width / 800]"
+    ),
     fy: float | None = typer.Option(None, help="focal length y in pixels [default: fx]"),
     radius: float = typer.Option(3.0, help="camera distance in bounding radii of the object"),
     seed: int = typer.Option(0, help="seed of the camera draws (end state uses seed + 1)"),
     same_cameras: bool = typer.Option(False, "--same-cameras", help="same cameras for both states"),
-    cameras: Path | None = typer.Option(None, help="camera file: PARIS camera_<split>.json or our cameras.json (both states)"),
-    end_fraction: float = typer.Option(0.5, help="end value of each movable joint as a fraction of its range"),
-    joint: list[str] = typer.Option([], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"),
-    depth: bool = typer.Option(False, "--depth", help="also write depth/NNNN.npy (z-depth, meters)"),
-    scene: str = typer.Option("none", help="none: the object alone on black; room: standing in a "
-                              "textured room, hand-held camera walks, JPEG photos in OUT/photos "
-                              "(a test bed for `structuregs sfm` / `run PHOTOS`)"),
-    marker: str | None = typer.Option(None, help="room scene: ArUco marker DICT:ID:SIZE_M on "
-                                         "the floor at the world origin, e.g. DICT_4X4_50:0:0.15"),
+    cameras: Path | None = typer.Option(
+        None, help="camera file: PARIS camera_<split>.json or our cameras.json (both states)"
+    ),
+    end_fraction: float = typer.Option(
+        0.5, help="end value of each movable joint as a fraction of its range"
+    ),
+    joint: list[str] = typer.Option(
+        [], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"
+    ),
+    depth: bool = typer.Option(
+        False, "--depth", help="also write depth/NNNN.npy (z-depth, meters)"
+    ),
+    scene: str = typer.Option(
+        "none",
+        help="none: the object alone on black; room: standing in a "
+        "textured room, hand-held camera walks, JPEG photos in OUT/photos "
+        "(a test bed for `structuregs sfm` / `run PHOTOS`)",
+    ),
+    marker: str | None = typer.Option(
+        None,
+        help="room scene: ArUco marker DICT:ID:SIZE_M on "
+        "the floor at the world origin, e.g. DICT_4X4_50:0:0.15",
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
 ) -> None:
@@ -55,10 +76,21 @@ def render(
     from structuregs.capture.render import RenderConfig, render_capture
 
     cfg = RenderConfig(
-        views=10 if sparse else views, width=width, height=height, fx=fx, fy=fy, radius=radius,
-        seed=seed, same_cameras=same_cameras, cameras_file=str(cameras) if cameras else None,
-        end_fraction=end_fraction, joint_values=parse_joint_values(joint), depth=depth,
-        scene=scene, marker=marker, progress=not quiet,
+        views=10 if sparse else views,
+        width=width,
+        height=height,
+        fx=fx,
+        fy=fy,
+        radius=radius,
+        seed=seed,
+        same_cameras=same_cameras,
+        cameras_file=str(cameras) if cameras else None,
+        end_fraction=end_fraction,
+        joint_values=parse_joint_values(joint),
+        depth=depth,
+        scene=scene,
+        marker=marker,
+        progress=not quiet,
     )
     path = render_capture(asset, out, cfg, overwrite=overwrite)
     typer.echo(f"wrote {path}")

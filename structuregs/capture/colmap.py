@@ -64,19 +64,37 @@ DEFAULT = object()  # "not given": take the value from colmap.json, else the def
 
 # model id -> (name, number of parameters); COLMAP's numbering (src/colmap/sensor/models.h)
 CAMERA_MODELS = {
-    0: ("SIMPLE_PINHOLE", 3), 1: ("PINHOLE", 4), 2: ("SIMPLE_RADIAL", 4), 3: ("RADIAL", 5),
-    4: ("OPENCV", 8), 5: ("OPENCV_FISHEYE", 8), 6: ("FULL_OPENCV", 12), 7: ("FOV", 5),
-    8: ("SIMPLE_RADIAL_FISHEYE", 4), 9: ("RADIAL_FISHEYE", 5), 10: ("THIN_PRISM_FISHEYE", 12),
+    0: ("SIMPLE_PINHOLE", 3),
+    1: ("PINHOLE", 4),
+    2: ("SIMPLE_RADIAL", 4),
+    3: ("RADIAL", 5),
+    4: ("OPENCV", 8),
+    5: ("OPENCV_FISHEYE", 8),
+    6: ("FULL_OPENCV", 12),
+    7: ("FOV", 5),
+    8: ("SIMPLE_RADIAL_FISHEYE", 4),
+    9: ("RADIAL_FISHEYE", 5),
+    10: ("THIN_PRISM_FISHEYE", 12),
     11: ("RAD_TAN_THIN_PRISM_FISHEYE", 16),
 }
 _MODEL_NPARAMS = {name: n for name, n in CAMERA_MODELS.values()}
 # models read when their distortion is zero: name -> (fx, fy, cx, cy) parameter indices
 _PINHOLE_LIKE = {
-    "SIMPLE_PINHOLE": (0, 0, 1, 2), "PINHOLE": (0, 1, 2, 3), "SIMPLE_RADIAL": (0, 0, 1, 2),
-    "RADIAL": (0, 0, 1, 2), "OPENCV": (0, 1, 2, 3), "FULL_OPENCV": (0, 1, 2, 3),
+    "SIMPLE_PINHOLE": (0, 0, 1, 2),
+    "PINHOLE": (0, 1, 2, 3),
+    "SIMPLE_RADIAL": (0, 0, 1, 2),
+    "RADIAL": (0, 0, 1, 2),
+    "OPENCV": (0, 1, 2, 3),
+    "FULL_OPENCV": (0, 1, 2, 3),
 }
-_N_PINHOLE_PARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 3, "RADIAL": 3, "OPENCV": 4,
-                     "FULL_OPENCV": 4}
+_N_PINHOLE_PARAMS = {
+    "SIMPLE_PINHOLE": 3,
+    "PINHOLE": 4,
+    "SIMPLE_RADIAL": 3,
+    "RADIAL": 3,
+    "OPENCV": 4,
+    "FULL_OPENCV": 4,
+}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -101,8 +119,10 @@ def _model_files(sparse: Path) -> tuple[str, dict[str, Path]]:
         if files["cameras"].is_file():
             missing = [str(p) for p in files.values() if not p.is_file()]
             if missing:
-                raise CaptureError(f"COLMAP model {sparse}: missing {', '.join(missing)} (a model is cameras, "
-                                   f"images and points3D{ext})")
+                raise CaptureError(
+                    f"COLMAP model {sparse}: missing {', '.join(missing)} (a model is cameras, "
+                    f"images and points3D{ext})"
+                )
             return kind, files
     raise CaptureError(f"COLMAP model {sparse}: no cameras.bin or cameras.txt")
 
@@ -126,8 +146,10 @@ def read_cameras_text(path: Path) -> dict[int, tuple[str, int, int, np.ndarray]]
         try:
             cams[int(w[0])] = (w[1], int(w[2]), int(w[3]), np.array([float(x) for x in w[4:]]))
         except (IndexError, ValueError) as e:
-            raise CaptureError(f"{path}: bad camera line {line[:80]!r} ({e}); expected "
-                               "CAMERA_ID MODEL WIDTH HEIGHT PARAMS[]") from e
+            raise CaptureError(
+                f"{path}: bad camera line {line[:80]!r} ({e}); expected "
+                "CAMERA_ID MODEL WIDTH HEIGHT PARAMS[]"
+            ) from e
     return cams
 
 
@@ -145,8 +167,10 @@ def read_images_text(path: Path) -> dict[int, tuple[np.ndarray, np.ndarray, int,
             if not imgs[int(w[0])][3]:
                 raise ValueError("no NAME")
         except (IndexError, ValueError) as e:
-            raise CaptureError(f"{path}: bad image line {line[:80]!r} ({e}); expected "
-                               "IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME") from e
+            raise CaptureError(
+                f"{path}: bad image line {line[:80]!r} ({e}); expected "
+                "IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME"
+            ) from e
         next(lines, None)  # POINTS2D[] of that image
     return imgs
 
@@ -163,12 +187,18 @@ def read_points3d_text(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, 
             rgb.append([int(x) for x in w[4:7]])
             ids = [int(x) for x in w[8::2]]
         except (IndexError, ValueError) as e:
-            raise CaptureError(f"{path}: bad point line {line[:80]!r} ({e}); expected "
-                               "POINT3D_ID X Y Z R G B ERROR TRACK[]") from e
+            raise CaptureError(
+                f"{path}: bad point line {line[:80]!r} ({e}); expected "
+                "POINT3D_ID X Y Z R G B ERROR TRACK[]"
+            ) from e
         t_img += ids
         t_pt += [len(xyz) - 1] * len(ids)
-    return (np.array(xyz, dtype=np.float64).reshape(-1, 3), np.array(rgb, dtype=np.uint8).reshape(-1, 3),
-            np.array(t_pt, dtype=np.int64), np.array(t_img, dtype=np.int64))
+    return (
+        np.array(xyz, dtype=np.float64).reshape(-1, 3),
+        np.array(rgb, dtype=np.uint8).reshape(-1, 3),
+        np.array(t_pt, dtype=np.int64),
+        np.array(t_img, dtype=np.int64),
+    )
 
 
 class _Reader:
@@ -180,7 +210,9 @@ class _Reader:
     def take(self, fmt: str):
         n = struct.calcsize("<" + fmt)
         if self.pos + n > len(self.data):
-            raise CaptureError(f"{self.path}: file is truncated (needed {n} bytes at offset {self.pos})")
+            raise CaptureError(
+                f"{self.path}: file is truncated (needed {n} bytes at offset {self.pos})"
+            )
         out = struct.unpack_from("<" + fmt, self.data, self.pos)
         self.pos += n
         return out
@@ -194,7 +226,7 @@ class _Reader:
         end = self.data.find(b"\x00", self.pos)
         if end < 0:
             raise CaptureError(f"{self.path}: unterminated image name")
-        s = self.data[self.pos:end].decode("utf-8")
+        s = self.data[self.pos : end].decode("utf-8")
         self.pos = end + 1
         return s
 
@@ -232,12 +264,21 @@ def read_points3d_binary(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray
         vals = r.take("QdddBBBd")
         xyz[i], rgb[i] = vals[1:4], vals[4:7]
         k = r.take("Q")[0]
-        track = np.frombuffer(r.data, dtype="<i4", count=2 * k, offset=r.pos) if k else np.zeros(0, "<i4")
+        track = (
+            np.frombuffer(r.data, dtype="<i4", count=2 * k, offset=r.pos)
+            if k
+            else np.zeros(0, "<i4")
+        )
         r.skip(8 * k)
         t_img.append(track[0::2].astype(np.int64))
         t_pt.append(np.full(k, i, dtype=np.int64))
     empty = np.zeros(0, dtype=np.int64)
-    return xyz, rgb, (np.concatenate(t_pt) if t_pt else empty), (np.concatenate(t_img) if t_img else empty)
+    return (
+        xyz,
+        rgb,
+        (np.concatenate(t_pt) if t_pt else empty),
+        (np.concatenate(t_img) if t_img else empty),
+    )
 
 
 def read_model(sparse: Path) -> dict:
@@ -245,10 +286,20 @@ def read_model(sparse: Path) -> dict:
     (points = (xyz, rgb, track point index, track image id), see the readers above)."""
     kind, files = _model_files(sparse)
     if kind == "binary":
-        return {"format": kind, "files": files, "cameras": read_cameras_binary(files["cameras"]),
-                "images": read_images_binary(files["images"]), "points": read_points3d_binary(files["points3D"])}
-    return {"format": kind, "files": files, "cameras": read_cameras_text(files["cameras"]),
-            "images": read_images_text(files["images"]), "points": read_points3d_text(files["points3D"])}
+        return {
+            "format": kind,
+            "files": files,
+            "cameras": read_cameras_binary(files["cameras"]),
+            "images": read_images_binary(files["images"]),
+            "points": read_points3d_binary(files["points3D"]),
+        }
+    return {
+        "format": kind,
+        "files": files,
+        "cameras": read_cameras_text(files["cameras"]),
+        "images": read_images_text(files["images"]),
+        "points": read_points3d_text(files["points3D"]),
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -266,7 +317,7 @@ def camera_matrix(model: str, params: np.ndarray, where: str) -> np.ndarray:
     n = _MODEL_NPARAMS[model]
     if len(params) != n:
         raise CaptureError(f"{where}: camera model {model} has {n} parameters, got {len(params)}")
-    dist = params[_N_PINHOLE_PARAMS[model]:]
+    dist = params[_N_PINHOLE_PARAMS[model] :]
     if np.any(dist != 0):
         raise CaptureError(
             f"{where}: camera model {model} has nonzero distortion {dist.tolist()}; undistort the images "
@@ -323,7 +374,7 @@ def _load_config(root: Path) -> dict:
     except json.JSONDecodeError as e:
         raise CaptureError(f"{path} is not valid JSON: {e}") from e
     if not isinstance(cfg, dict):
-        raise CaptureError(f"{path}: expected an object like {{\"scale\": 0.01, \"up\": \"auto\"}}")
+        raise CaptureError(f'{path}: expected an object like {{"scale": 0.01, "up": "auto"}}')
     unknown = sorted(set(cfg) - set(_CONFIG_KEYS))
     if unknown:
         raise CaptureError(f"{path}: unknown key(s) {unknown}; allowed: {list(_CONFIG_KEYS)}")
@@ -332,7 +383,9 @@ def _load_config(root: Path) -> dict:
 
 def _check_options(scale, up, recenter, where: str):
     if scale is not None:
-        bad = CaptureError(f"{where}: scale must be a positive number (meters per COLMAP unit), got {scale!r}")
+        bad = CaptureError(
+            f"{where}: scale must be a positive number (meters per COLMAP unit), got {scale!r}"
+        )
         try:
             scale = float(scale)
         except (TypeError, ValueError) as e:
@@ -343,14 +396,16 @@ def _check_options(scale, up, recenter, where: str):
         if up.lower() in ("none", "null"):
             up = None
         elif up != "auto":
-            raise CaptureError(f"{where}: up must be \"auto\", [x, y, z] or null, got {up!r}")
+            raise CaptureError(f'{where}: up must be "auto", [x, y, z] or null, got {up!r}')
     elif up is not None:
         try:
             u = np.asarray(up, dtype=np.float64)
         except (TypeError, ValueError) as e:
-            raise CaptureError(f"{where}: up must be \"auto\", [x, y, z] or null, got {up!r}") from e
+            raise CaptureError(f'{where}: up must be "auto", [x, y, z] or null, got {up!r}') from e
         if u.shape != (3,) or not np.isfinite(u).all() or np.linalg.norm(u) < 1e-12:
-            raise CaptureError(f"{where}: up must be \"auto\", a nonzero [x, y, z] or null, got {up!r}")
+            raise CaptureError(
+                f'{where}: up must be "auto", a nonzero [x, y, z] or null, got {up!r}'
+            )
         up = u.tolist()
     if not isinstance(recenter, (bool, np.bool_)):
         raise CaptureError(f"{where}: recenter must be true or false, got {recenter!r}")
@@ -363,7 +418,9 @@ def _check_options(scale, up, recenter, where: str):
 
 def _state_of(name: str) -> int | None:
     head = name.replace("\\", "/").split("/", 1)[0]
-    return STATE_NAMES.index(head) if head in STATE_NAMES and "/" in name.replace("\\", "/") else None
+    return (
+        STATE_NAMES.index(head) if head in STATE_NAMES and "/" in name.replace("\\", "/") else None
+    )
 
 
 def _mask_for(root: Path, name: str) -> Path | None:
@@ -394,8 +451,12 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
 
     sparse = find_sparse_dir(root)
     if (root / "sparse" / "1").is_dir():
-        log.warning("%s has more than one COLMAP model (sparse/1 ...); reading %s only. Both states must be "
-                    "registered in one model to share a world frame.", root / "sparse", sparse)
+        log.warning(
+            "%s has more than one COLMAP model (sparse/1 ...); reading %s only. Both states must be "
+            "registered in one model to share a world frame.",
+            root / "sparse",
+            sparse,
+        )
     model = read_model(sparse)
     cams, imgs = model["cameras"], model["images"]
     images_txt = model["files"]["images"]
@@ -412,8 +473,10 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
                 f"{root / 'images' / 'start'} and of state 1 in {root / 'images' / 'end'} before running COLMAP"
             )
         if cam_id not in cams:
-            raise CaptureError(f"{images_txt}: image {name!r} refers to camera {cam_id}, not in "
-                               f"{model['files']['cameras']}")
+            raise CaptureError(
+                f"{images_txt}: image {name!r} refers to camera {cam_id}, not in "
+                f"{model['files']['cameras']}"
+            )
         per_state[s].append((name, image_id))
     for s in (0, 1):
         if not per_state[s]:
@@ -422,8 +485,11 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
                 f"{STATE_NAMES[s]}/); both states must be in one COLMAP model"
             )
     used = {c for _, _, c, _ in imgs.values()}  # COLMAP ignores cameras no image refers to
-    K_of = {cid: camera_matrix(m, p, f"{model['files']['cameras']}: camera {cid}") for cid, (m, _, _, p) in cams.items()
-            if cid in used}
+    K_of = {
+        cid: camera_matrix(m, p, f"{model['files']['cameras']}: camera {cid}")
+        for cid, (m, _, _, p) in cams.items()
+        if cid in used
+    }
 
     # world transform
     viewmats = {}
@@ -439,7 +505,9 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     if up_v == "auto":
         up_colmap, up_method = auto_up(list(viewmats.values()))
         if up_colmap is None:
-            warnings.append("up='auto': the cameras' up vectors cancel out; the COLMAP orientation is kept")
+            warnings.append(
+                "up='auto': the cameras' up vectors cancel out; the COLMAP orientation is kept"
+            )
     elif up_v is not None:
         up_colmap = np.asarray(up_v, dtype=np.float64) / np.linalg.norm(up_v)
     if up_colmap is not None:
@@ -456,8 +524,10 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
             center = np.mean([-V[:3, :3].T @ V[:3, 3] for V in viewmats.values()], 0)
             center_source = "mean camera center"
     if scale_v is None:
-        warnings.append(f"{root}: metric scale unknown, using 1 m per COLMAP unit; set \"scale\" (meters per "
-                        f"COLMAP unit) in {root / CONFIG_FILE} to get lengths in meters")
+        warnings.append(
+            f'{root}: metric scale unknown, using 1 m per COLMAP unit; set "scale" (meters per '
+            f"COLMAP unit) in {root / CONFIG_FILE} to get lengths in meters"
+        )
         s_v = 1.0
     else:
         s_v = scale_v
@@ -500,8 +570,14 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
                     "(8-bit, > 127 = object) or save the image as RGBA with the object mask as alpha"
                 )
             view_name = str(Path(name.replace("\\", "/").split("/", 1)[1]).with_suffix(""))
-            views.append(View(name=view_name, rgb=rgb_img, mask=mask,
-                              camera=Camera(K=K_of[cam_id], viewmat=Vw, width=w, height=h)))
+            views.append(
+                View(
+                    name=view_name,
+                    rgb=rgb_img,
+                    mask=mask,
+                    camera=Camera(K=K_of[cam_id], viewmat=Vw, width=w, height=h),
+                )
+            )
         states.append(views)
 
     # SfM points, per state by their tracks
@@ -515,20 +591,33 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
     capture_states = []
     for s in (0, 1):
         sel = seen[:, s]
-        capture_states.append(StateCapture(STATE_NAMES[s], states[s], points=world_xyz[sel],
-                                           point_colors=rgb[sel]))
+        capture_states.append(
+            StateCapture(STATE_NAMES[s], states[s], points=world_xyz[sel], point_colors=rgb[sel])
+        )
     meta = {
-        "format": "colmap", "reader": "colmap", "sparse": str(sparse), "model_format": model["format"],
+        "format": "colmap",
+        "reader": "colmap",
+        "sparse": str(sparse),
+        "model_format": model["format"],
         "colmap_to_world": M.tolist(),
         "world_transform": {
             "x_world": "scale * rotation @ (x_colmap - center)",
-            "scale": s_v, "scale_given": scale_v is not None, "up": up_v,
-            "up_colmap": None if up_colmap is None else up_colmap.tolist(), "up_method": up_method,
+            "scale": s_v,
+            "scale_given": scale_v is not None,
+            "up": up_v,
+            "up_colmap": None if up_colmap is None else up_colmap.tolist(),
+            "up_method": up_method,
             "rotation": Rw.tolist(),
-            "recenter": rec_v, "center_colmap": center.tolist(), "center_source": center_source,
+            "recenter": rec_v,
+            "center_colmap": center.tolist(),
+            "center_source": center_source,
         },
-        "n_points": {"start": int(seen[:, 0].sum()), "end": int(seen[:, 1].sum()), "both": int(seen.all(1).sum()),
-                     "total": int(len(xyz))},
+        "n_points": {
+            "start": int(seen[:, 0].sum()),
+            "end": int(seen[:, 1].sum()),
+            "both": int(seen.all(1).sum()),
+            "total": int(len(xyz)),
+        },
         "warnings": warnings,
     }
     return Capture(states=(capture_states[0], capture_states[1]), gt=None, root=root, meta=meta)
@@ -536,4 +625,8 @@ def read_colmap(root: Path | str, scale=DEFAULT, up=DEFAULT, recenter=DEFAULT) -
 
 def is_colmap_capture(root: Path) -> bool:
     """A folder that looks like a COLMAP capture (a sparse/ folder, colmap.json or images/start)."""
-    return (root / "sparse").is_dir() or (root / CONFIG_FILE).is_file() or (root / "images" / "start").is_dir()
+    return (
+        (root / "sparse").is_dir()
+        or (root / CONFIG_FILE).is_file()
+        or (root / "images" / "start").is_dir()
+    )

@@ -75,7 +75,9 @@ def _matrix(value, shape: tuple[int, int], where: str) -> np.ndarray:
         if shape == (4, 4) and M.shape == (3, 4):
             M = np.vstack([M, [0.0, 0.0, 0.0, 1.0]])
         else:
-            raise CaptureError(f"{where}: expected a {shape[0]}x{shape[1]} matrix, got shape {M.shape}")
+            raise CaptureError(
+                f"{where}: expected a {shape[0]}x{shape[1]} matrix, got shape {M.shape}"
+            )
     if not np.isfinite(M).all():
         raise CaptureError(f"{where}: matrix has non-finite entries")
     return M
@@ -108,10 +110,15 @@ def _read_depth(path: Path) -> np.ndarray:
     except (ValueError, OSError, EOFError) as e:
         raise CaptureError(
             f"depth map {path} is not a plain numeric .npy array ({e}); save it with "
-            "np.save(path, depth.astype(np.float32))") from e
-    if not isinstance(depth, np.ndarray) or not (np.issubdtype(depth.dtype, np.number) or depth.dtype == bool):
-        raise CaptureError(f"depth map {path} holds {getattr(depth, 'dtype', type(depth).__name__)}, not numbers; "
-                           "save it with np.save(path, depth.astype(np.float32))")
+            "np.save(path, depth.astype(np.float32))"
+        ) from e
+    if not isinstance(depth, np.ndarray) or not (
+        np.issubdtype(depth.dtype, np.number) or depth.dtype == bool
+    ):
+        raise CaptureError(
+            f"depth map {path} holds {getattr(depth, 'dtype', type(depth).__name__)}, not numbers; "
+            "save it with np.save(path, depth.astype(np.float32))"
+        )
     return depth.astype(np.float32)
 
 
@@ -124,18 +131,30 @@ def cv_w2c_to_gl_c2w(w2c_cv: np.ndarray) -> np.ndarray:  # [4, 4] -> [4, 4]
     return np.linalg.inv(np.asarray(w2c_cv, dtype=np.float64)) @ GL_TO_CV
 
 
-def _split_rgba(img: np.ndarray, path: Path, mask_path: Path | None) -> tuple[np.ndarray, np.ndarray]:
+def _split_rgba(
+    img: np.ndarray, path: Path, mask_path: Path | None
+) -> tuple[np.ndarray, np.ndarray]:
     rgb = np.ascontiguousarray(img[..., :3])
     if mask_path is not None:
         return rgb, _read_mask(mask_path, rgb.shape[:2], path)
     if img.shape[-1] == 4:
         return rgb, img[..., 3] > MASK_THRESHOLD
-    raise CaptureError(f"image {path} has no alpha channel and no mask file; add masks/{path.stem}.png or use RGBA")
+    raise CaptureError(
+        f"image {path} has no alpha channel and no mask file; add masks/{path.stem}.png or use RGBA"
+    )
 
 
-def _make_view(name: str, img_path: Path, K, w2c, width: int | None, height: int | None,
-               mask_path: Path | None = None, depth_path: Path | None = None,
-               parts_path: Path | None = None) -> View:
+def _make_view(
+    name: str,
+    img_path: Path,
+    K,
+    w2c,
+    width: int | None,
+    height: int | None,
+    mask_path: Path | None = None,
+    depth_path: Path | None = None,
+    parts_path: Path | None = None,
+) -> View:
     img = _read_image(img_path)
     rgb, mask = _split_rgba(img, img_path, mask_path)
     h, w = rgb.shape[:2]
@@ -149,8 +168,16 @@ def _make_view(name: str, img_path: Path, K, w2c, width: int | None, height: int
     if depth_path is not None:
         depth = _read_depth(depth_path)
         if depth.shape != (h, w):
-            raise CaptureError(f"depth {depth_path} has shape {depth.shape}, image {img_path} is {h}x{w}")
-    view = View(name=name, rgb=rgb, mask=mask, camera=Camera(K=K, viewmat=w2c, width=w, height=h), depth=depth)
+            raise CaptureError(
+                f"depth {depth_path} has shape {depth.shape}, image {img_path} is {h}x{w}"
+            )
+    view = View(
+        name=name,
+        rgb=rgb,
+        mask=mask,
+        camera=Camera(K=K, viewmat=w2c, width=w, height=h),
+        depth=depth,
+    )
     if parts_path is not None and parts_path.is_file():
         from PIL import Image
 
@@ -185,14 +212,21 @@ def gt_to_json(gt: GroundTruth, root: Path | None = None) -> dict:
         "source": gt.source,
         "joints": [
             {
-                "name": j.name, "type": j.type, "axis": np.asarray(j.axis, float).tolist(),
-                "pivot": np.asarray(j.pivot, float).tolist(), "amount": float(j.amount), "child": j.child,
+                "name": j.name,
+                "type": j.type,
+                "axis": np.asarray(j.axis, float).tolist(),
+                "pivot": np.asarray(j.pivot, float).tolist(),
+                "amount": float(j.amount),
+                "child": j.child,
                 "lower": None if j.lower is None else float(j.lower),
                 "upper": None if j.upper is None else float(j.upper),
             }
             for j in gt.joints
         ],
-        "parts": [{"name": p.name, "mesh": rel(p.mesh), "movable": bool(p.movable), "joint": p.joint} for p in gt.parts],
+        "parts": [
+            {"name": p.name, "mesh": rel(p.mesh), "movable": bool(p.movable), "joint": p.joint}
+            for p in gt.parts
+        ],
     }
 
 
@@ -209,7 +243,18 @@ def read_gt(path: Path) -> GroundTruth:
                 raise CaptureError(f"{where}: type must be 'revolute' or 'prismatic', got {jt!r}")
             axis = _matrix([j["axis"]], (1, 3), where + " axis")[0]
             pivot = _matrix([j["pivot"]], (1, 3), where + " pivot")[0]
-            joints.append(GTJoint(j["name"], jt, axis, pivot, float(j["amount"]), j["child"], j.get("lower"), j.get("upper")))
+            joints.append(
+                GTJoint(
+                    j["name"],
+                    jt,
+                    axis,
+                    pivot,
+                    float(j["amount"]),
+                    j["child"],
+                    j.get("lower"),
+                    j.get("upper"),
+                )
+            )
         except KeyError as e:
             raise CaptureError(f"{where}: missing key {e}") from e
     parts = []
@@ -228,11 +273,19 @@ def read_gt(path: Path) -> GroundTruth:
 # our format
 
 
-def view_record(view_file: str, camera: Camera, depth_file: str | None = None,
-                parts_file: str | None = None, mask_file: str | None = None) -> dict:
+def view_record(
+    view_file: str,
+    camera: Camera,
+    depth_file: str | None = None,
+    parts_file: str | None = None,
+    mask_file: str | None = None,
+) -> dict:
     rec = {
-        "file": view_file, "K": camera.K.tolist(), "world_to_camera": camera.viewmat.tolist(),
-        "width": int(camera.width), "height": int(camera.height),
+        "file": view_file,
+        "K": camera.K.tolist(),
+        "world_to_camera": camera.viewmat.tolist(),
+        "width": int(camera.width),
+        "height": int(camera.height),
     }
     if depth_file:
         rec["depth"] = depth_file
@@ -256,14 +309,20 @@ def _read_ours(root: Path) -> Capture:
     if (root / "capture.json").is_file():
         meta = _load_json(root / "capture.json", "capture file")
         if meta.get("format") != FORMAT_NAME:
-            raise CaptureError(f"{root / 'capture.json'}: format is {meta.get('format')!r}, expected {FORMAT_NAME!r}")
+            raise CaptureError(
+                f"{root / 'capture.json'}: format is {meta.get('format')!r}, expected {FORMAT_NAME!r}"
+            )
         if int(meta.get("version", 0)) > FORMAT_VERSION:
-            raise CaptureError(f"{root / 'capture.json'}: version {meta.get('version')} is newer than this reader ({FORMAT_VERSION})")
+            raise CaptureError(
+                f"{root / 'capture.json'}: version {meta.get('version')} is newer than this reader ({FORMAT_VERSION})"
+            )
     states = []
     for s in STATE_NAMES:
         cam_path = root / s / "cameras.json"
         if not (root / s).is_dir():
-            raise CaptureError(f"capture {root} has no '{s}' state folder (need both {list(STATE_NAMES)})")
+            raise CaptureError(
+                f"capture {root} has no '{s}' state folder (need both {list(STATE_NAMES)})"
+            )
         d = _load_json(cam_path, "camera file")
         recs = d["views"] if isinstance(d, dict) and "views" in d else d
         if not isinstance(recs, list):
@@ -279,11 +338,19 @@ def _read_ours(root: Path) -> Capture:
             mask_path = root / s / r["mask"] if r.get("mask") else None
             if mask_path is None and (root / s / "masks" / f"{Path(r['file']).stem}.png").is_file():
                 mask_path = root / s / "masks" / f"{Path(r['file']).stem}.png"
-            views.append(_make_view(
-                Path(r["file"]).stem, img_path, K, V, r.get("width"), r.get("height"), mask_path,
-                root / s / r["depth"] if r.get("depth") else None,
-                root / s / r["parts"] if r.get("parts") else None,
-            ))
+            views.append(
+                _make_view(
+                    Path(r["file"]).stem,
+                    img_path,
+                    K,
+                    V,
+                    r.get("width"),
+                    r.get("height"),
+                    mask_path,
+                    root / s / r["depth"] if r.get("depth") else None,
+                    root / s / r["parts"] if r.get("parts") else None,
+                )
+            )
         if not views:
             raise CaptureError(f"{cam_path}: no views")
         points = colors = None
@@ -321,7 +388,9 @@ def write_capture(capture: Capture, out_dir: Path | str, overwrite: bool = True)
 
                     (sdir / "parts").mkdir(exist_ok=True)
                     parts_file = f"parts/{stem}.png"
-                    Image.fromarray(np.asarray(v.part_labels, dtype=np.uint8), "L").save(sdir / parts_file)
+                    Image.fromarray(np.asarray(v.part_labels, dtype=np.uint8), "L").save(
+                        sdir / parts_file
+                    )
                 recs.append(view_record(f"images/{stem}.png", v.camera, depth_file, parts_file))
             write_json(sdir / "cameras.json", {"views": recs})
             if state.points is not None:
@@ -339,7 +408,9 @@ def write_capture(capture: Capture, out_dir: Path | str, overwrite: bool = True)
                     mesh = tmp / "gt_meshes" / f"{p.name}{Path(p.mesh).suffix or '.obj'}"
                     shutil.copyfile(p.mesh, mesh)
                 parts.append(GTPart(p.name, mesh, p.movable, p.joint))
-            write_json(tmp / "gt.json", gt_to_json(GroundTruth(gt.joints, parts, gt.source), root=tmp))
+            write_json(
+                tmp / "gt.json", gt_to_json(GroundTruth(gt.joints, parts, gt.source), root=tmp)
+            )
     return out_dir
 
 
@@ -378,7 +449,11 @@ def _find_paris_trans(root: Path, trans: Path | None) -> Path | None:
         if not Path(trans).is_file():
             raise CaptureError(f"PARIS ground truth {trans} not found")
         return Path(trans)
-    for p in (root / "trans.json", root / "textured_objs" / "trans.json", root / "gt" / "trans.json"):
+    for p in (
+        root / "trans.json",
+        root / "textured_objs" / "trans.json",
+        root / "gt" / "trans.json",
+    ):
         if p.is_file():
             return p
     return None
@@ -406,7 +481,16 @@ def read_paris_gt(path: Path) -> GroundTruth:
     a = a / n
     if mtype == "rotate":
         lo, hi = float(ti["rotate"]["l"]), float(ti["rotate"]["r"])
-        joint = GTJoint("joint_0", "revolute", a, o, float(np.deg2rad(hi - lo)), "dynamic", 0.0, float(np.deg2rad(hi - lo)))
+        joint = GTJoint(
+            "joint_0",
+            "revolute",
+            a,
+            o,
+            float(np.deg2rad(hi - lo)),
+            "dynamic",
+            0.0,
+            float(np.deg2rad(hi - lo)),
+        )
     elif mtype == "translate":
         lo, hi = float(ti["translate"]["l"]), float(ti["translate"]["r"])
         joint = GTJoint("joint_0", "prismatic", a, o, hi - lo, "dynamic", 0.0, hi - lo)
@@ -426,15 +510,24 @@ def read_paris(root: Path, split: str = "train", trans: Path | None = None) -> C
     states = []
     for s in STATE_NAMES:
         if not (root / s).is_dir():
-            raise CaptureError(f"PARIS capture {root} has no '{s}' folder (need both {list(STATE_NAMES)})")
+            raise CaptureError(
+                f"PARIS capture {root} has no '{s}' folder (need both {list(STATE_NAMES)})"
+            )
         cam_file = _paris_camera_file(root, s, split)
         K, frames = read_paris_cameras(cam_file)
-        views = [_make_view(name, root / s / split / f"{name}.png", K, w2c, None, None) for name, w2c in frames]
+        views = [
+            _make_view(name, root / s / split / f"{name}.png", K, w2c, None, None)
+            for name, w2c in frames
+        ]
         states.append(StateCapture(s, views))
     tp = _find_paris_trans(root, trans)
     gt = read_paris_gt(tp) if tp is not None else None
-    meta = {"format": "paris", "split": split, "reader": "paris",
-            "frame": "PARIS world (cameras converted from Blender/OpenGL c2w to OpenCV w2c)"}
+    meta = {
+        "format": "paris",
+        "split": split,
+        "reader": "paris",
+        "frame": "PARIS world (cameras converted from Blender/OpenGL c2w to OpenCV w2c)",
+    }
     return Capture(states=(states[0], states[1]), gt=gt, root=root, meta=meta)
 
 
@@ -450,7 +543,9 @@ def read_nerf(root: Path, split: str = "train") -> Capture:
     for s in STATE_NAMES:
         tf = root / s / f"transforms_{split}.json"
         if not (root / s).is_dir():
-            raise CaptureError(f"NeRF capture {root} has no '{s}' folder (need both {list(STATE_NAMES)})")
+            raise CaptureError(
+                f"NeRF capture {root} has no '{s}' folder (need both {list(STATE_NAMES)})"
+            )
         d = _load_json(tf, "NeRF transforms file")
         frames = d.get("frames")
         if not frames:
@@ -474,8 +569,12 @@ def read_nerf(root: Path, split: str = "train") -> Capture:
                 cx = _number(merged.get("cx", w / 2), f"{where} 'cx' (pixels)", -math.inf)
                 cy = _number(merged.get("cy", h / 2), f"{where} 'cy' (pixels)", -math.inf)
             elif "camera_angle_x" in d or "camera_angle_x" in fr:
-                ax = _number(fr.get("camera_angle_x", d.get("camera_angle_x")),
-                             f"{where} 'camera_angle_x' (horizontal field of view, radians)", 0.0, math.pi)
+                ax = _number(
+                    fr.get("camera_angle_x", d.get("camera_angle_x")),
+                    f"{where} 'camera_angle_x' (horizontal field of view, radians)",
+                    0.0,
+                    math.pi,
+                )
                 fx = fy = 0.5 * w / np.tan(0.5 * ax)
                 cx, cy = w / 2, h / 2
             else:
@@ -484,8 +583,12 @@ def read_nerf(root: Path, split: str = "train") -> Capture:
             c2w = _matrix(fr["transform_matrix"], (4, 4), where + " transform_matrix")
             views.append(_make_view(img_path.stem, img_path, K, gl_c2w_to_cv_w2c(c2w), w, h))
         states.append(StateCapture(s, views))
-    return Capture(states=(states[0], states[1]), gt=None, root=root,
-                   meta={"format": "nerf-synthetic", "split": split, "reader": "nerf"})
+    return Capture(
+        states=(states[0], states[1]),
+        gt=None,
+        root=root,
+        meta={"format": "nerf-synthetic", "split": split, "reader": "nerf"},
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -500,7 +603,10 @@ def detect_format(path: Path | str) -> str:
         raise CaptureError(f"capture folder {root} not found")
     if (root / "capture.json").is_file() or (root / "start" / "cameras.json").is_file():
         return "structuregs"
-    if any((root / s / "camera_train.json").is_file() for s in STATE_NAMES) or (root / "camera_train.json").is_file():
+    if (
+        any((root / s / "camera_train.json").is_file() for s in STATE_NAMES)
+        or (root / "camera_train.json").is_file()
+    ):
         return "paris"
     if any(root.glob("start/transforms_*.json")):
         return "nerf"
@@ -515,8 +621,9 @@ def detect_format(path: Path | str) -> str:
     )
 
 
-def read_capture(path: Path | str, split: str = "train", trans: Path | None = None,
-                 colmap: dict | None = None) -> Capture:
+def read_capture(
+    path: Path | str, split: str = "train", trans: Path | None = None, colmap: dict | None = None
+) -> Capture:
     """Read a two-state capture, detecting its layout (ours, PARIS, NeRF-synthetic, COLMAP).
 
     ``split`` selects the PARIS/NeRF split; ``trans`` points to a PARIS trans.json kept elsewhere;
@@ -529,8 +636,10 @@ def read_capture(path: Path | str, split: str = "train", trans: Path | None = No
         root = root.parent
     fmt = detect_format(root)
     if colmap and fmt != "colmap":
-        raise CaptureError(f"{root} is a {fmt!r} capture, not a COLMAP one: COLMAP options {sorted(colmap)} "
-                           "do not apply")
+        raise CaptureError(
+            f"{root} is a {fmt!r} capture, not a COLMAP one: COLMAP options {sorted(colmap)} "
+            "do not apply"
+        )
     if fmt == "colmap":
         from structuregs.capture.colmap import read_colmap
 

@@ -121,11 +121,15 @@ def load_obj_groups(path: Path) -> list[ObjGroup]:
     out = []
     for key in order:
         mat, has_uv = key
-        c = np.asarray([[(vi, ti if has_uv else 0) for vi, ti in t] for t in groups[key]], dtype=np.int64)  # [F, 3, 2]
+        c = np.asarray(
+            [[(vi, ti if has_uv else 0) for vi, ti in t] for t in groups[key]], dtype=np.int64
+        )  # [F, 3, 2]
         if c.size == 0:
             continue
         if c[..., 0].max() >= len(Va) or (has_uv and c[..., 1].max() >= len(VTa)):
             raise AssetError(f"mesh {path}: face index out of range")
         pairs, inv = np.unique(c.reshape(-1, 2), axis=0, return_inverse=True)
-        out.append(ObjGroup(mat, Va[pairs[:, 0]], VTa[pairs[:, 1]] if has_uv else None, inv.reshape(-1, 3)))
+        out.append(
+            ObjGroup(mat, Va[pairs[:, 0]], VTa[pairs[:, 1]] if has_uv else None, inv.reshape(-1, 3))
+        )
     return out

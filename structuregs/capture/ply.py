@@ -27,8 +27,10 @@ def read_points_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray | None]:
     try:
         geom = trimesh.load(path, file_type="ply", process=False)
     except Exception as e:  # trimesh's parser raises many kinds
-        raise CaptureError(f"{path}: cannot read this PLY ({type(e).__name__}: {e}); expected vertices with "
-                           "x y z and optional red green blue") from e
+        raise CaptureError(
+            f"{path}: cannot read this PLY ({type(e).__name__}: {e}); expected vertices with "
+            "x y z and optional red green blue"
+        ) from e
     points = np.asarray(geom.vertices, dtype=np.float64).reshape(-1, 3)
     if isinstance(geom, trimesh.PointCloud):
         cols = geom.colors
@@ -39,12 +41,20 @@ def read_points_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray | None]:
     return points, np.asarray(cols)[:, :3].astype(np.uint8)
 
 
-def write_points_ply(path: Path | str, points: np.ndarray, colors: np.ndarray | None = None) -> None:
+def write_points_ply(
+    path: Path | str, points: np.ndarray, colors: np.ndarray | None = None
+) -> None:
     """points [M, 3] (written as double), colors [M, 3] uint8 or None -> binary little-endian PLY."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     fields = [("x", "<f8"), ("y", "<f8"), ("z", "<f8")]
-    header = ["ply", "format binary_little_endian 1.0", f"element vertex {len(points)}",
-              "property double x", "property double y", "property double z"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        f"element vertex {len(points)}",
+        "property double x",
+        "property double y",
+        "property double z",
+    ]
     if colors is not None:
         colors = np.asarray(colors, dtype=np.uint8).reshape(-1, 3)
         if len(colors) != len(points):

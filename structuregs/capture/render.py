@@ -71,9 +71,17 @@ class RenderConfig:
 # cameras
 
 
-def hemisphere_cameras(n: int, center: np.ndarray, distance: float, K: np.ndarray, width: int,
-                       height: int, seed: int, min_polar_deg: float = 0.0,
-                       max_polar_deg: float = 85.0) -> list[Camera]:
+def hemisphere_cameras(
+    n: int,
+    center: np.ndarray,
+    distance: float,
+    K: np.ndarray,
+    width: int,
+    height: int,
+    seed: int,
+    min_polar_deg: float = 0.0,
+    max_polar_deg: float = 85.0,
+) -> list[Camera]:
     """n cameras on the upper cap around ``center`` (area-uniform in the polar band), seeded."""
     rng = np.random.default_rng(seed)
     cmin, cmax = np.cos(np.deg2rad(max_polar_deg)), np.cos(np.deg2rad(min_polar_deg))
@@ -156,7 +164,9 @@ def _joint_values(asset, cfg: RenderConfig) -> tuple[dict[str, float], dict[str,
         end[name] = float(e)
     same = [n for n in start if abs(end[n] - start[n]) < 1e-12]
     if len(same) == len(start):
-        raise AssetError(f"no joint moves between start and end (joints {list(start)}); set --joint NAME=VALUE")
+        raise AssetError(
+            f"no joint moves between start and end (joints {list(start)}); set --joint NAME=VALUE"
+        )
     return start, end
 
 
@@ -209,8 +219,12 @@ def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
-def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = RenderConfig(),
-                   overwrite: bool = False) -> Path:
+def render_capture(
+    asset: str | Path,
+    out_dir: str | Path,
+    cfg: RenderConfig = RenderConfig(),
+    overwrite: bool = False,
+) -> Path:
     """Render a two-state capture of ``asset`` (URDF, MJCF or builtin:NAME) into ``out_dir``.
 
     Returns ``out_dir``. Raises AssetError (no movable joint, unknown joint name, value out of
@@ -274,17 +288,41 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
         fx = cfg.fx if cfg.fx is not None else 0.85 * cfg.width  # a phone's ~60 deg field of view
         fy = cfg.fy if cfg.fy is not None else fx
         K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
-        cams = tuple(handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + k)
-                     for k in (0, 1))
+        cams = tuple(
+            handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + k)
+            for k in (0, 1)
+        )
     else:
         fx = cfg.fx if cfg.fx is not None else PARIS_FOCAL * cfg.width / PARIS_WIDTH
         fy = cfg.fy if cfg.fy is not None else fx
         K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
         dist = cfg.radius * bradius
-        c0 = hemisphere_cameras(cfg.views, center, dist, K, cfg.width, cfg.height, cfg.seed,
-                                cfg.min_polar_deg, cfg.max_polar_deg)
-        c1 = c0 if cfg.same_cameras else hemisphere_cameras(
-            cfg.views, center, dist, K, cfg.width, cfg.height, cfg.seed + 1, cfg.min_polar_deg, cfg.max_polar_deg)
+        c0 = hemisphere_cameras(
+            cfg.views,
+            center,
+            dist,
+            K,
+            cfg.width,
+            cfg.height,
+            cfg.seed,
+            cfg.min_polar_deg,
+            cfg.max_polar_deg,
+        )
+        c1 = (
+            c0
+            if cfg.same_cameras
+            else hemisphere_cameras(
+                cfg.views,
+                center,
+                dist,
+                K,
+                cfg.width,
+                cfg.height,
+                cfg.seed + 1,
+                cfg.min_polar_deg,
+                cfg.max_polar_deg,
+            )
+        )
         cams = (c0, c1)
 
     # ground truth at state 0, read from the compiled model (URDF and MJCF alike)
@@ -295,12 +333,18 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
         pivot = np.asarray(d0.xanchor[j.joint_id], float)
         if j.type == "prismatic":  # MuJoCo's anchor is before the slide: carry it with the part
             pivot = pivot + axis * (start_q[j.name] - float(m.qpos0[j.qpos_adr]))
-        gt_joints.append(GTJoint(
-            name=j.name, type=j.type, axis=axis, pivot=pivot,
-            amount=float(end_q[j.name] - start_q[j.name]), child=j.body_name,
-            lower=(j.lower - start_q[j.name]) if j.limited else None,
-            upper=(j.upper - start_q[j.name]) if j.limited else None,
-        ))
+        gt_joints.append(
+            GTJoint(
+                name=j.name,
+                type=j.type,
+                axis=axis,
+                pivot=pivot,
+                amount=float(end_q[j.name] - start_q[j.name]),
+                child=j.body_name,
+                lower=(j.lower - start_q[j.name]) if j.limited else None,
+                upper=(j.upper - start_q[j.name]) if j.limited else None,
+            )
+        )
     geom_part = la.geom_part()
     n_parts = len(la.part_names)
     lut = np.zeros(m.ngeom + 1, dtype=np.uint8)  # geom id + 1 -> label (0 = background)
@@ -317,7 +361,9 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
             if p in meshes:
                 mesh_path = tmp / "gt_meshes" / f"{la.part_names[p]}.obj"
                 _write_obj(mesh_path, *meshes[p])
-            parts.append(GTPart(la.part_names[p], mesh_path, p > 0, la.joints[p - 1].name if p > 0 else None))
+            parts.append(
+                GTPart(la.part_names[p], mesh_path, p > 0, la.joints[p - 1].name if p > 0 else None)
+            )
         gt = GroundTruth(joints=gt_joints, parts=parts, source=str(la.source))
         gtj = gt_to_json(gt, root=tmp)
         gtj["joint_values"] = {"start": start_q, "end": end_q}
@@ -360,7 +406,9 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
                     if layout is None:
                         rgb[~mask] = 0
                     else:  # the photo as a phone takes it; the capture keeps the true mask
-                        _save_photo(tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality)
+                        _save_photo(
+                            tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality
+                        )
                     save_rgba(sdir / "images" / f"{stem}.png", rgb, mask)
                     depth_file = parts_file = None
                     if cfg.depth:
@@ -382,14 +430,32 @@ def render_capture(asset: str | Path, out_dir: str | Path, cfg: RenderConfig = R
             if bar is not None:
                 bar.close()
         cfg_json = asdict(cfg)
-        write_json(tmp / "capture.json", {
-            "format": FORMAT_NAME, "version": FORMAT_VERSION, "states": list(STATE_NAMES),
-            "source": str(la.source), "renderer": "mujoco " + mujoco.__version__,
-            "render_config": cfg_json, "object_center": np.asarray(center).tolist(),
-            "object_radius": bradius, "part_names": la.part_names,
-            **({"floor_z": 0.0} if layout is not None else {}),
-            **({"scene": {"kind": "room", "object_offset": layout.object_offset.tolist(),
-                          "marker": str(marker) if marker else None,
-                          "photos": "photos", "floor_z": 0.0}} if layout is not None else {}),
-        })
+        write_json(
+            tmp / "capture.json",
+            {
+                "format": FORMAT_NAME,
+                "version": FORMAT_VERSION,
+                "states": list(STATE_NAMES),
+                "source": str(la.source),
+                "renderer": "mujoco " + mujoco.__version__,
+                "render_config": cfg_json,
+                "object_center": np.asarray(center).tolist(),
+                "object_radius": bradius,
+                "part_names": la.part_names,
+                **({"floor_z": 0.0} if layout is not None else {}),
+                **(
+                    {
+                        "scene": {
+                            "kind": "room",
+                            "object_offset": layout.object_offset.tolist(),
+                            "marker": str(marker) if marker else None,
+                            "photos": "photos",
+                            "floor_z": 0.0,
+                        }
+                    }
+                    if layout is not None
+                    else {}
+                ),
+            },
+        )
     return out_dir

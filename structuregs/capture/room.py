@@ -32,10 +32,25 @@ from structuregs.geometry import look_at
 
 SCENE_PREFIX = "structuregs_scene_"  # names of the room's geoms (never part of the object)
 MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side
-ARUCO_DICTS = ("DICT_4X4_50", "DICT_4X4_100", "DICT_4X4_250", "DICT_4X4_1000", "DICT_5X5_50",
-               "DICT_5X5_100", "DICT_5X5_250", "DICT_5X5_1000", "DICT_6X6_50", "DICT_6X6_100",
-               "DICT_6X6_250", "DICT_6X6_1000", "DICT_7X7_50", "DICT_7X7_100", "DICT_7X7_250",
-               "DICT_7X7_1000", "DICT_ARUCO_ORIGINAL")
+ARUCO_DICTS = (
+    "DICT_4X4_50",
+    "DICT_4X4_100",
+    "DICT_4X4_250",
+    "DICT_4X4_1000",
+    "DICT_5X5_50",
+    "DICT_5X5_100",
+    "DICT_5X5_250",
+    "DICT_5X5_1000",
+    "DICT_6X6_50",
+    "DICT_6X6_100",
+    "DICT_6X6_250",
+    "DICT_6X6_1000",
+    "DICT_7X7_50",
+    "DICT_7X7_100",
+    "DICT_7X7_250",
+    "DICT_7X7_1000",
+    "DICT_ARUCO_ORIGINAL",
+)
 
 
 @dataclass(frozen=True)
@@ -51,18 +66,23 @@ class MarkerSpec:
         """``DICT:ID:SIZE_M``, e.g. ``DICT_4X4_50:0:0.15`` (the DICT_ prefix may be left out)."""
         parts = str(text).split(":")
         if len(parts) != 3:
-            raise CaptureError(f"--marker {text!r}: expected DICT:ID:SIZE_M, e.g. DICT_4X4_50:0:0.15")
+            raise CaptureError(
+                f"--marker {text!r}: expected DICT:ID:SIZE_M, e.g. DICT_4X4_50:0:0.15"
+            )
         name = parts[0].strip().upper()
         if not name.startswith("DICT_"):
             name = "DICT_" + name
         if name not in ARUCO_DICTS:
-            raise CaptureError(f"--marker {text!r}: unknown ArUco dictionary {parts[0]!r}; choose one "
-                               f"of {', '.join(ARUCO_DICTS)}")
+            raise CaptureError(
+                f"--marker {text!r}: unknown ArUco dictionary {parts[0]!r}; choose one "
+                f"of {', '.join(ARUCO_DICTS)}"
+            )
         try:
             mid, size = int(parts[1]), float(parts[2])
         except ValueError as e:
-            raise CaptureError(f"--marker {text!r}: ID must be an integer and SIZE_M a number in "
-                               "meters") from e
+            raise CaptureError(
+                f"--marker {text!r}: ID must be an integer and SIZE_M a number in meters"
+            ) from e
         if not (np.isfinite(size) and size > 0):
             raise CaptureError(f"--marker {text!r}: SIZE_M must be a positive length in meters")
         d = aruco_dictionary(name)
@@ -93,8 +113,9 @@ def marker_image(marker: MarkerSpec, pixels: int = 480) -> np.ndarray:
     inner = int(round(pixels / (1 + 2 * MARKER_BORDER)))
     img = cv2.aruco.generateImageMarker(aruco_dictionary(marker.dictionary), marker.id, inner)
     pad = (pixels - inner) // 2
-    return cv2.copyMakeBorder(img, pad, pixels - inner - pad, pad, pixels - inner - pad,
-                              cv2.BORDER_CONSTANT, value=255)
+    return cv2.copyMakeBorder(
+        img, pad, pixels - inner - pad, pad, pixels - inner - pad, cv2.BORDER_CONSTANT, value=255
+    )
 
 
 @dataclass(frozen=True)
@@ -109,8 +130,9 @@ class RoomLayout:
     marker: MarkerSpec | None = None
 
 
-def room_layout(center: np.ndarray, radius: float, zmin: float,
-                marker: MarkerSpec | None) -> RoomLayout:
+def room_layout(
+    center: np.ndarray, radius: float, zmin: float, marker: MarkerSpec | None
+) -> RoomLayout:
     """Place the object on the floor (z = 0) and the marker beside it at the origin."""
     offset = np.array([-center[0], -center[1], -zmin])
     if marker is not None:
@@ -118,8 +140,14 @@ def room_layout(center: np.ndarray, radius: float, zmin: float,
         gap = radius + marker.size * (0.5 + MARKER_BORDER) + 0.1 * radius
         offset[1] += gap
     obj_center = np.asarray(center, float) + offset
-    return RoomLayout(half_size=6.0 * radius, height=4.0 * radius, object_offset=offset,
-                      object_center=obj_center, object_radius=float(radius), marker=marker)
+    return RoomLayout(
+        half_size=6.0 * radius,
+        height=4.0 * radius,
+        object_offset=offset,
+        object_center=obj_center,
+        object_radius=float(radius),
+        marker=marker,
+    )
 
 
 def room_texture(seed: int, hue, size: int = 1024) -> np.ndarray:
@@ -131,7 +159,7 @@ def room_texture(seed: int, hue, size: int = 1024) -> np.ndarray:
     f = np.fft.fftfreq(size)
     fr = np.sqrt(f[:, None] ** 2 + f[None, :] ** 2)
     fr[0, 0] = 1.0
-    spec = fr ** -1.2 * np.exp(2j * np.pi * rng.random((size, size)))
+    spec = fr**-1.2 * np.exp(2j * np.pi * rng.random((size, size)))
     spec[0, 0] = 0.0
     n = np.real(np.fft.ifft2(spec))
     val = 0.55 + 0.22 * (n - n.mean()) / (n.std() + 1e-12)
@@ -163,7 +191,11 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
             Image.fromarray(room_texture(tex_seed, hue)).save(tmp)
             tmp.replace(png)
         tex = spec.add_texture()
-        tex.name, tex.type, tex.file = SCENE_PREFIX + name + "_tex", mujoco.mjtTexture.mjTEXTURE_2D, str(png)
+        tex.name, tex.type, tex.file = (
+            SCENE_PREFIX + name + "_tex",
+            mujoco.mjtTexture.mjTEXTURE_2D,
+            str(png),
+        )
         mat = spec.add_material()
         mat.name = SCENE_PREFIX + name
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
@@ -196,7 +228,11 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         img = marker_image(layout.marker)
         Image.fromarray(img).convert("RGB").save(png)
         tex = spec.add_texture()
-        tex.name, tex.type, tex.file = SCENE_PREFIX + "marker_tex", mujoco.mjtTexture.mjTEXTURE_2D, str(png)
+        tex.name, tex.type, tex.file = (
+            SCENE_PREFIX + "marker_tex",
+            mujoco.mjtTexture.mjTEXTURE_2D,
+            str(png),
+        )
         mat = spec.add_material()
         mat.name = SCENE_PREFIX + "marker"
         mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
@@ -208,8 +244,9 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         m.contype = m.conaffinity = 0
 
 
-def handheld_cameras(n: int, layout: RoomLayout, K: np.ndarray, width: int, height: int,
-                     seed: int) -> list[Camera]:
+def handheld_cameras(
+    n: int, layout: RoomLayout, K: np.ndarray, width: int, height: int, seed: int
+) -> list[Camera]:
     """n photos of a walk around the object at two heights (first a low loop, then a high
     one), in shooting order, with hand-held jitter: distance 2.2-3.0 radii, height, aim within
     0.15 radii of the centre, roll within +-8 degrees."""
@@ -226,7 +263,9 @@ def handheld_cameras(n: int, layout: RoomLayout, K: np.ndarray, width: int, heig
         az = az0 + 2 * np.pi * (k + rng.uniform(-0.25, 0.25)) / m + (0.0 if low else np.pi / m)
         elev = np.deg2rad(rng.uniform(12, 22) if low else rng.uniform(35, 48))
         dist = r * rng.uniform(2.2, 3.0)
-        eye = c + dist * np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+        eye = c + dist * np.array(
+            [np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)]
+        )
         eye[2] = max(eye[2], 0.25 * r)
         target = c + rng.normal(0.0, 0.08 * r, 3)
         V = look_at(eye, target)

@@ -107,13 +107,17 @@ class StateCapture:
         if self.points is not None:
             pts = np.asarray(self.points, dtype=np.float64)
             if pts.ndim != 2 or pts.shape[1] != 3:
-                raise ValueError(f"state {self.name!r}: points must be [M, 3], got shape {pts.shape}")
+                raise ValueError(
+                    f"state {self.name!r}: points must be [M, 3], got shape {pts.shape}"
+                )
             self.points = pts
         if self.point_colors is not None:
             col = np.asarray(self.point_colors)
             if self.points is None or col.shape != self.points.shape:
-                raise ValueError(f"state {self.name!r}: point_colors must be [M, 3] like points, got shape "
-                                 f"{col.shape}")
+                raise ValueError(
+                    f"state {self.name!r}: point_colors must be [M, 3] like points, got shape "
+                    f"{col.shape}"
+                )
             self.point_colors = col.astype(np.uint8)
 
     def __len__(self) -> int:

@@ -19,7 +19,9 @@ class UrdfVisual:
     kind: str  # "mesh" | "box" | "cylinder" | "sphere"
     filename: Path | None = None
     scale: np.ndarray = field(default_factory=lambda: np.ones(3))
-    size: np.ndarray = field(default_factory=lambda: np.zeros(3))  # box: full extents; cyl: r, length
+    size: np.ndarray = field(
+        default_factory=lambda: np.zeros(3)
+    )  # box: full extents; cyl: r, length
     rgba: np.ndarray | None = None
 
 
@@ -70,7 +72,7 @@ def _origin(el, where: str) -> np.ndarray:
 def _resolve_mesh_path(urdf_dir: Path, filename: str) -> Path:
     f = filename
     if f.startswith("package://"):
-        f = f[len("package://"):]
+        f = f[len("package://") :]
         # package://pkg/rel -> try rel beside the URDF, then the full path
         parts = f.split("/", 1)
         cand = urdf_dir / parts[1] if len(parts) == 2 else urdf_dir / f
@@ -112,15 +114,36 @@ def parse_urdf(path: Path) -> UrdfModel:
                 mp = _resolve_mesh_path(path.parent, fn)
                 if not mp.is_file():
                     raise AssetError(f"{where}: mesh file {mp} not found")
-                vis.append(UrdfVisual(_origin(v, where), "mesh", filename=mp,
-                                      scale=_floats(g.get("scale"), 3, 1.0, where), rgba=rgba))
+                vis.append(
+                    UrdfVisual(
+                        _origin(v, where),
+                        "mesh",
+                        filename=mp,
+                        scale=_floats(g.get("scale"), 3, 1.0, where),
+                        rgba=rgba,
+                    )
+                )
             elif g.tag == "box":
-                vis.append(UrdfVisual(_origin(v, where), "box", size=_floats(g.get("size"), 3, 0.0, where), rgba=rgba))
+                vis.append(
+                    UrdfVisual(
+                        _origin(v, where),
+                        "box",
+                        size=_floats(g.get("size"), 3, 0.0, where),
+                        rgba=rgba,
+                    )
+                )
             elif g.tag == "cylinder":
                 size = np.array([float(g.get("radius", 0)), float(g.get("length", 0)), 0.0])
                 vis.append(UrdfVisual(_origin(v, where), "cylinder", size=size, rgba=rgba))
             elif g.tag == "sphere":
-                vis.append(UrdfVisual(_origin(v, where), "sphere", size=np.array([float(g.get("radius", 0)), 0, 0]), rgba=rgba))
+                vis.append(
+                    UrdfVisual(
+                        _origin(v, where),
+                        "sphere",
+                        size=np.array([float(g.get("radius", 0)), 0, 0]),
+                        rgba=rgba,
+                    )
+                )
         links[name] = vis
     joints = []
     for j in root.findall("joint"):
@@ -129,7 +152,9 @@ def parse_urdf(path: Path) -> UrdfModel:
         par, chi = j.find("parent"), j.find("child")
         if par is None or chi is None:
             raise AssetError(f"{where}: needs <parent> and <child>")
-        axis = _floats(j.find("axis").get("xyz") if j.find("axis") is not None else None, 3, 0.0, where)
+        axis = _floats(
+            j.find("axis").get("xyz") if j.find("axis") is not None else None, 3, 0.0, where
+        )
         if j.find("axis") is None:
             axis = np.array([1.0, 0.0, 0.0])
         if jtype in ("revolute", "prismatic", "continuous"):
@@ -141,7 +166,11 @@ def parse_urdf(path: Path) -> UrdfModel:
         lower = upper = None
         if lim is not None and jtype in ("revolute", "prismatic"):
             lower, upper = float(lim.get("lower", 0.0)), float(lim.get("upper", 0.0))
-        joints.append(UrdfJoint(name, jtype, par.get("link"), chi.get("link"), _origin(j, where), axis, lower, upper))
+        joints.append(
+            UrdfJoint(
+                name, jtype, par.get("link"), chi.get("link"), _origin(j, where), axis, lower, upper
+            )
+        )
     children = {j.child for j in joints}
     roots = [n for n in links if n not in children]
     if len(roots) != 1:

@@ -86,7 +86,11 @@ class _MeshConverter:
             color = None
             if getattr(m.visual, "kind", None) in ("face", "vertex"):
                 color = np.asarray(m.visual.main_color, dtype=np.float64) / 255.0
-            groups = [ObjGroup(None, np.asarray(m.vertices, float), None, np.asarray(m.faces, np.int64), color)]
+            groups = [
+                ObjGroup(
+                    None, np.asarray(m.vertices, float), None, np.asarray(m.faces, np.int64), color
+                )
+            ]
         out = []
         for grp in groups:
             if len(grp.faces) == 0:
@@ -119,9 +123,15 @@ class _MeshConverter:
             nv = len(verts)
             normals = trimesh.Trimesh(verts, faces, process=False).vertex_normals
             back = verts + BACK_FACE_OFFSET * np.asarray(normals)
-            _write_obj(self.out / "meshes" / f"{mesh_name}.obj", np.vstack([verts, back]),
-                       np.vstack([faces, faces[:, ::-1] + nv]), None if uv is None else np.vstack([uv, uv]))
-            self.asset_lines.append(f'<mesh name="{mesh_name}" file="{mesh_name}.obj" inertia="shell"/>')
+            _write_obj(
+                self.out / "meshes" / f"{mesh_name}.obj",
+                np.vstack([verts, back]),
+                np.vstack([faces, faces[:, ::-1] + nv]),
+                None if uv is None else np.vstack([uv, uv]),
+            )
+            self.asset_lines.append(
+                f'<mesh name="{mesh_name}" file="{mesh_name}.obj" inertia="shell"/>'
+            )
             mat = self.material(tex, rgba)
             self.n_mesh += 1
             out.append((mesh_name, mat))
@@ -161,7 +171,9 @@ def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
         by_parent: dict[str, list[UrdfJoint]] = {}
         for j in urdf.joints:
             if j.type in ("floating", "planar"):
-                raise AssetError(f"{urdf.path.name}: joint {j.name!r} has unsupported type {j.type!r}")
+                raise AssetError(
+                    f"{urdf.path.name}: joint {j.name!r} has unsupported type {j.type!r}"
+                )
             by_parent.setdefault(j.parent, []).append(j)
         body_lines: list[str] = []
 
@@ -169,10 +181,14 @@ def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
             for i, v in enumerate(urdf.links.get(link, [])):
                 where = f"{urdf.path.name}: link {link!r} visual {i}"
                 pos, quat = v.origin[:3, 3], matrix_to_quat(v.origin[:3, :3])
-                common = f'pos="{_fmt(pos)}" quat="{_fmt(quat)}" contype="0" conaffinity="0" group="1"'
+                common = (
+                    f'pos="{_fmt(pos)}" quat="{_fmt(quat)}" contype="0" conaffinity="0" group="1"'
+                )
                 if v.kind == "mesh":
                     for mesh, mat in conv.convert(v, where):
-                        body_lines.append(f'{indent}<geom type="mesh" mesh="{mesh}" material="{mat}" {common}/>')
+                        body_lines.append(
+                            f'{indent}<geom type="mesh" mesh="{mesh}" material="{mat}" {common}/>'
+                        )
                 else:
                     rgba = v.rgba if v.rgba is not None else np.array([0.7, 0.7, 0.7, 1.0])
                     if v.kind == "box":
@@ -194,7 +210,9 @@ def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
                 body_lines.append(
                     f'{ind}<body name={quoteattr(link)} pos="{_fmt(T[:3, 3])}" quat="{_fmt(matrix_to_quat(T[:3, :3]))}">'
                 )
-            body_lines.append(f'{ind}  <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>')
+            body_lines.append(
+                f'{ind}  <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'
+            )
             movable = joint is not None and joint.type in ("revolute", "prismatic", "continuous")
             if movable and joint.type != "continuous":
                 lo, hi = joint.lower, joint.upper

@@ -32,8 +32,14 @@ class Alignment:
     cameras: int = 0
 
     def to_dict(self) -> dict:
-        return {"mode": self.mode, "scale": self.scale, "R": self.R.tolist(), "t": self.t.tolist(),
-                "camera_rmse": self.camera_rmse, "cameras": self.cameras}
+        return {
+            "mode": self.mode,
+            "scale": self.scale,
+            "R": self.R.tolist(),
+            "t": self.t.tolist(),
+            "camera_rmse": self.camera_rmse,
+            "cameras": self.cameras,
+        }
 
     def apply_points(self, X: np.ndarray) -> np.ndarray:
         return self.scale * np.asarray(X, float) @ self.R.T + self.t
@@ -44,9 +50,14 @@ class Alignment:
         amount = j.amount * self.scale if j.type == "prismatic" else j.amount
         lower = j.lower * self.scale if j.type == "prismatic" else j.lower
         upper = j.upper * self.scale if j.type == "prismatic" else j.upper
-        return replace(j, axis=self.R @ np.asarray(j.axis, float),
-                       pivot=self.apply_points(np.asarray(j.pivot, float)[None])[0],
-                       amount=amount, lower=lower, upper=upper)
+        return replace(
+            j,
+            axis=self.R @ np.asarray(j.axis, float),
+            pivot=self.apply_points(np.asarray(j.pivot, float)[None])[0],
+            amount=amount,
+            lower=lower,
+            upper=upper,
+        )
 
     def apply_mesh(self, mesh):
         if self.mode in ("none", "marker"):
@@ -105,14 +116,17 @@ def alignment_for(out_dir: Path | str, gt_path: Path | str, mode: str = "auto") 
         return Alignment("marker")
     gt_dir = gt_path.parent if gt_path.is_file() else gt_path
     if cap is None:
-        raise StructureGSError(f"{out_dir}: the capture of this run is not found (pipeline.json "
-                               "or OUT/capture), so its cameras cannot be aligned to the truth")
+        raise StructureGSError(
+            f"{out_dir}: the capture of this run is not found (pipeline.json "
+            "or OUT/capture), so its cameras cannot be aligned to the truth"
+        )
     pred, true = _cameras(cap), _cameras(gt_dir)
     common = sorted(set(pred) & set(true))
     if len(common) < 3:
         raise StructureGSError(
             f"only {len(common)} photos of {cap} match cameras in {gt_dir} by state and name; "
-            "the similarity alignment needs 3 (give the capture the truth was rendered with)")
+            "the similarity alignment needs 3 (give the capture the truth was rendered with)"
+        )
     P, Q = np.stack([pred[k] for k in common]), np.stack([true[k] for k in common])
     s, R, t = similarity(P, Q)
     rmse = float(np.sqrt(np.mean(np.sum((s * P @ R.T + t - Q) ** 2, axis=1))))

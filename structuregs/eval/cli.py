@@ -25,9 +25,10 @@ def eval_cmd(
     ),
     seed: int = typer.Option(0, help="Sampling seed."),
     align: str = typer.Option(
-        "auto", help="Frame of the comparison: auto (none for rendered captures, the marker's "
+        "auto",
+        help="Frame of the comparison: auto (none for rendered captures, the marker's "
         "frame for SfM captures with a marker, else a similarity of the SfM cameras onto the "
-        "true ones), none, or cameras."
+        "true ones), none, or cameras.",
     ),
 ) -> None:
     """Score joints and part meshes against ground truth with the paper's metrics."""
@@ -52,9 +53,12 @@ def eval_cmd(
     )
     report.config["alignment"] = alignment.to_dict()
     typer.echo(report.table())
-    how = {"none": "the capture's own frame", "marker": "the marker's frame (no alignment)",
-           "cameras": f"a similarity of {alignment.cameras} SfM cameras onto the true ones "
-                      f"(scale {alignment.scale:.4g}, camera RMSE {alignment.camera_rmse or 0:.4g} m)"}
+    how = {
+        "none": "the capture's own frame",
+        "marker": "the marker's frame (no alignment)",
+        "cameras": f"a similarity of {alignment.cameras} SfM cameras onto the true ones "
+        f"(scale {alignment.scale:.4g}, camera RMSE {alignment.camera_rmse or 0:.4g} m)",
+    }
     typer.echo(f"compared in {how[alignment.mode]}")
     if json_out is not None:
         json_out.parent.mkdir(parents=True, exist_ok=True)

@@ -197,7 +197,15 @@ def ssim(
         raise ValueError(f"images of {p.shape[:2]} are too small for SSIM (need > {2 * pad} px)")
     return float(
         structural_similarity(
-            p, g, data_range=1.0, channel_axis=-1, gaussian_weights=True, sigma=sigma,
-            truncate=SSIM_TRUNCATE, use_sample_covariance=False, K1=k1, K2=k2,
+            p,
+            g,
+            data_range=1.0,
+            channel_axis=-1,
+            gaussian_weights=True,
+            sigma=sigma,
+            truncate=SSIM_TRUNCATE,
+            use_sample_covariance=False,
+            K1=k1,
+            K2=k2,
         )
     )

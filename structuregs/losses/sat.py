@@ -48,7 +48,9 @@ def _check_box(c: torch.Tensor, R: torch.Tensor, h: torch.Tensor, name: str) -> 
         raise ValueError(f"{name} half-extents must be [..., 3], got {tuple(h.shape)}")
 
 
-def box_corners(center: torch.Tensor, rotation: torch.Tensor, half_extents: torch.Tensor) -> torch.Tensor:
+def box_corners(
+    center: torch.Tensor, rotation: torch.Tensor, half_extents: torch.Tensor
+) -> torch.Tensor:
     """Corners of boxes. center [..., 3], rotation [..., 3, 3] (columns = axes), half_extents
     [..., 3] -> [..., 8, 3], in the order of ``OrientedBox.corners`` (signs (-,-,-), (-,-,+) ...)."""
     _check_box(center, rotation, half_extents, "box")
@@ -57,7 +59,9 @@ def box_corners(center: torch.Tensor, rotation: torch.Tensor, half_extents: torc
     return center.unsqueeze(-2) + local @ rotation.transpose(-1, -2)
 
 
-def sat_axes(R_i: torch.Tensor, R_j: torch.Tensor, eps: float = PARALLEL_EPS) -> tuple[torch.Tensor, torch.Tensor]:
+def sat_axes(
+    R_i: torch.Tensor, R_j: torch.Tensor, eps: float = PARALLEL_EPS
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The 15 SAT candidate axes, normalized. R_i, R_j [..., 3, 3] ->
     (axes [..., 15, 3] unit (degenerate ones arbitrary but finite), valid [..., 15] bool)."""
     Ri, Rj = torch.broadcast_tensors(R_i, R_j)

@@ -105,7 +105,9 @@ def _box_args(scale, R0, t0):
         )
     K = scale.shape[0]
     if R0.shape[0] != K or t0.shape[0] != K:
-        raise ValueError(f"scale/R0/t0 disagree on the number of boxes: {scale.shape[0]}, {R0.shape[0]}, {t0.shape[0]}")
+        raise ValueError(
+            f"scale/R0/t0 disagree on the number of boxes: {scale.shape[0]}, {R0.shape[0]}, {t0.shape[0]}"
+        )
     return single, scale, R0, t0
 
 
@@ -126,7 +128,9 @@ def box_points_world(
     if points_canon.dim() == 2:
         points_canon = points_canon.unsqueeze(0).expand(K, -1, -1)
     if points_canon.dim() != 3 or points_canon.shape[0] != K or points_canon.shape[-1] != 3:
-        raise ValueError(f"points_canon must be [N, 3] or [{K}, N, 3], got {tuple(points_canon.shape)}")
+        raise ValueError(
+            f"points_canon must be [N, 3] or [{K}, N, 3], got {tuple(points_canon.shape)}"
+        )
     x = (points_canon * scale[:, None, :]) @ R0.transpose(-1, -2) + t0[:, None, :]
     if (R1 is None) != (t1 is None):
         raise ValueError("give both R1 and t1 (state 1) or neither (state 0)")
@@ -134,7 +138,9 @@ def box_points_world(
         if R1.dim() == 2:
             R1, t1 = R1.expand(K, 3, 3), t1.expand(K, 3)
         if R1.shape != (K, 3, 3) or t1.shape != (K, 3):
-            raise ValueError(f"R1/t1 must be [{K}, 3, 3]/[{K}, 3], got {tuple(R1.shape)}/{tuple(t1.shape)}")
+            raise ValueError(
+                f"R1/t1 must be [{K}, 3, 3]/[{K}, 3], got {tuple(R1.shape)}/{tuple(t1.shape)}"
+            )
         x = x @ R1.transpose(-1, -2) + t1[:, None, :]
     return x[0] if single else x
 
@@ -187,15 +193,23 @@ def render_structure(
     """
     if rasterize_fn is None:
         rasterize_fn = _default_rasterizer()
-    parts = list(points_per_part) if not torch.is_tensor(points_per_part) else list(points_per_part.unbind(0))
+    parts = (
+        list(points_per_part)
+        if not torch.is_tensor(points_per_part)
+        else list(points_per_part.unbind(0))
+    )
     K = len(parts)
     if K == 0:
         raise ValueError("render_structure needs at least one part")
     per_part_cameras = viewmats.dim() == 4 and viewmats.shape[0] == K
     if viewmats.shape[-2:] != (4, 4) or not (viewmats.dim() == 3 or per_part_cameras):
-        raise ValueError(f"viewmats must be [C, 4, 4] or [{K}, C, 4, 4], got {tuple(viewmats.shape)}")
+        raise ValueError(
+            f"viewmats must be [C, 4, 4] or [{K}, C, 4, 4], got {tuple(viewmats.shape)}"
+        )
     if Ks.shape != (*viewmats.shape[:-2], 3, 3):
-        raise ValueError(f"Ks must be [{', '.join(map(str, viewmats.shape[:-2]))}, 3, 3], got {tuple(Ks.shape)}")
+        raise ValueError(
+            f"Ks must be [{', '.join(map(str, viewmats.shape[:-2]))}, 3, 3], got {tuple(Ks.shape)}"
+        )
     if (point_radius is None) == (point_covars is None):
         raise ValueError("give exactly one of point_radius and point_covars")
     if point_covars is not None and len(point_covars) != K:
@@ -215,7 +229,9 @@ def render_structure(
             cov = point_covars[k].to(pts)
             cov = cov.expand(N, 3, 3) if cov.dim() == 2 else cov
             if cov.shape != (N, 3, 3):
-                raise ValueError(f"part {k}: point_covars must be [3, 3] or [{N}, 3, 3], got {tuple(cov.shape)}")
+                raise ValueError(
+                    f"part {k}: point_covars must be [3, 3] or [{N}, 3, 3], got {tuple(cov.shape)}"
+                )
         else:
             cov = (radii[k] ** 2 * eye).expand(N, 3, 3)
         covs_all.append(cov)
@@ -232,9 +248,18 @@ def render_structure(
     def splat(pts, cov, vm, Kc):  # pts [..., N, 3], cov [..., N, 3, 3] -> alphas [..., C, H, W]
         ones = torch.ones(pts.shape[:-1], dtype=pts.dtype, device=pts.device)
         _, alphas, _ = rasterize_fn(
-            means=pts, quats=None, scales=None, opacities=opacity * ones, colors=ones[..., None],
-            viewmats=vm, Ks=Kc, width=int(width), height=int(height), covars=cov.contiguous(),
-            packed=False, **raster_kwargs,
+            means=pts,
+            quats=None,
+            scales=None,
+            opacities=opacity * ones,
+            colors=ones[..., None],
+            viewmats=vm,
+            Ks=Kc,
+            width=int(width),
+            height=int(height),
+            covars=cov.contiguous(),
+            packed=False,
+            **raster_kwargs,
         )
         return alphas[..., 0]
 
@@ -242,7 +267,9 @@ def render_structure(
         # all K parts in one call (batch dimension K: one launch on gsplat)
         struct_parts = splat(torch.stack(parts), torch.stack(covs_all), vm, Kc)
     else:
-        struct_parts = torch.stack([splat(*a) for a in zip(parts, covs_all, vm, Kc)], 0)  # [K, C, H, W]
+        struct_parts = torch.stack(
+            [splat(*a) for a in zip(parts, covs_all, vm, Kc)], 0
+        )  # [K, C, H, W]
     struct_all = 1.0 - torch.prod(1.0 - struct_parts, dim=0)
     return struct_parts, struct_all
 
@@ -274,8 +301,14 @@ def box_structure_images(
         R1 = R1.expand_as(R0)
     covs = box_point_covariances(scale, R0, sigma_c, R1)  # [K, 3, 3]
     return render_structure(
-        pts, viewmats, Ks, width, height, point_covars=list(covs.unbind(0)),
-        rasterize_fn=rasterize_fn, **raster_kwargs,
+        pts,
+        viewmats,
+        Ks,
+        width,
+        height,
+        point_covars=list(covs.unbind(0)),
+        rasterize_fn=rasterize_fn,
+        **raster_kwargs,
     )
 
 
@@ -283,7 +316,9 @@ def _mask_float(mask: torch.Tensor, like: torch.Tensor, name: str) -> torch.Tens
     if mask.dim() == like.dim() + 1 and mask.shape[-1] == 1:
         mask = mask[..., 0]
     if mask.shape != like.shape:
-        raise ValueError(f"{name}: mask {tuple(mask.shape)} must match the structure image {tuple(like.shape)}")
+        raise ValueError(
+            f"{name}: mask {tuple(mask.shape)} must match the structure image {tuple(like.shape)}"
+        )
     return mask.to(dtype=like.dtype, device=like.device)
 
 

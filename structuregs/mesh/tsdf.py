@@ -547,7 +547,9 @@ def extract_part_meshes(
             )
 
     def one(part: FittedPart):
-        views = render_fn(part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg)
+        views = render_fn(
+            part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg
+        )
         return mesh_from_views(views, part.box, cfg, part.name)
 
     # parts are independent: fuse them side by side, within the cores given to this run

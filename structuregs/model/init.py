@@ -167,7 +167,9 @@ class InitResult:
     @property
     def estimated_parts(self) -> list[int]:
         """Movable parts (1-based) whose motion was measured on the point clouds."""
-        return [int(r["part"]) for r in self.diagnostics.get("motion_estimate", []) if r.get("accepted")]
+        return [
+            int(r["part"]) for r in self.diagnostics.get("motion_estimate", []) if r.get("accepted")
+        ]
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,7 +183,9 @@ def _check_state(state: StateCapture, s: int) -> None:
     for view in state.views:
         mask = np.asarray(view.mask)
         if mask.ndim != 2:
-            raise FitError(f"state {name!r}, view {view.name!r}: mask must be [H, W], got {mask.shape}")
+            raise FitError(
+                f"state {name!r}, view {view.name!r}: mask must be [H, W], got {mask.shape}"
+            )
         if mask.shape != (view.camera.height, view.camera.width):
             raise FitError(
                 f"state {name!r}, view {view.name!r}: mask is {mask.shape[1]}x{mask.shape[0]} but its "
@@ -215,11 +219,15 @@ def _voxel_downsample(points: np.ndarray, origin: np.ndarray, voxel: float) -> n
     inv = inv.reshape(-1)
     n = inv.max() + 1
     counts = np.bincount(inv, minlength=n).astype(np.float64)
-    out = np.stack([np.bincount(inv, weights=points[:, d], minlength=n) for d in range(points.shape[1])], 1)
+    out = np.stack(
+        [np.bincount(inv, weights=points[:, d], minlength=n) for d in range(points.shape[1])], 1
+    )
     return out / counts[:, None]
 
 
-def _depth_points(state: StateCapture, origin: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
+def _depth_points(
+    state: StateCapture, origin: np.ndarray, voxel: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The state's depth points, one per voxel, and their mean colors ([M, 3] each)."""
     both = [np.concatenate(backproject_depth(v, with_colors=True), 1) for v in state.views]
     both = np.concatenate(both, 0) if both else np.zeros((0, 6))
@@ -237,7 +245,9 @@ def _sfm_points(state: StateCapture, origin: np.ndarray, voxel: float, fraction:
     keep = hits >= int(np.ceil(fraction * len(state.views) - 1e-9))
     if state.point_colors is None:
         return _voxel_downsample(pts[keep], origin, voxel), None, int(keep.sum())
-    both = np.concatenate([pts[keep], np.asarray(state.point_colors, dtype=np.float64)[keep] / 255.0], 1)
+    both = np.concatenate(
+        [pts[keep], np.asarray(state.point_colors, dtype=np.float64)[keep] / 255.0], 1
+    )
     out = _voxel_downsample(both, origin, voxel)
     return out[:, :3], out[:, 3:6], int(keep.sum())
 
@@ -259,7 +269,9 @@ def _resolve_source(capture: Capture, source: PointSource) -> str:
     if source not in POINT_SOURCES:
         raise ValueError(f"point_source must be one of {', '.join(POINT_SOURCES)}, got {source!r}")
     if "depth" in source and not has_depth:
-        missing = [f"{st.name}/{v.name}" for st in capture.states for v in st.views if v.depth is None]
+        missing = [
+            f"{st.name}/{v.name}" for st in capture.states for v in st.views if v.depth is None
+        ]
         raise FitError(f"point_source={source!r} but views have no depth maps: {missing[:5]}")
     if "sfm" in source and not has_points:
         missing = [st.name for st in capture.states if not _has_points(st)]
@@ -326,8 +338,11 @@ def _box_with_axes(points: np.ndarray, R: np.ndarray, pad: float) -> OrientedBox
         R[:, 2] *= -1
     local = points @ R
     lo, hi = local.min(0), local.max(0)
-    return OrientedBox(center=R @ (0.5 * (lo + hi)), rotation=R,
-                       half_extents=np.maximum(0.5 * (hi - lo) + pad, 1e-6))
+    return OrientedBox(
+        center=R @ (0.5 * (lo + hi)),
+        rotation=R,
+        half_extents=np.maximum(0.5 * (hi - lo) + pad, 1e-6),
+    )
 
 
 def _volume(box: OrientedBox) -> float:
@@ -338,7 +353,9 @@ SFM_EPS_FACTOR = 1.5
 """With SfM points, DBSCAN's eps is at least this times the median distance of a point to its
 ``dbscan_min_samples``-th neighbour (builtin drawer/two_door and PartNet 40147 with 3000 points
 per state: 1.0 split a drawer's sides into two clusters; 1.5, 2 and 3 gave the same boxes)."""
-UPRIGHT_RATIO = 1.25  # "auto" prefers a gravity-aligned box unless a tilted one is this much tighter
+UPRIGHT_RATIO = (
+    1.25  # "auto" prefers a gravity-aligned box unless a tilted one is this much tighter
+)
 
 
 def fit_box(points: np.ndarray, pad: float = 0.0, method: str = "auto") -> OrientedBox:
@@ -357,7 +374,9 @@ def fit_box(points: np.ndarray, pad: float = 0.0, method: str = "auto") -> Orien
     if points.ndim != 2 or points.shape[1] != 3 or len(points) == 0:
         raise FitError(f"cannot fit a box to points of shape {points.shape}")
     if method not in ("auto", "obb", "upright", "pca"):
-        raise ValueError(f"box fit method must be 'auto', 'obb', 'upright' or 'pca', got {method!r}")
+        raise ValueError(
+            f"box fit method must be 'auto', 'obb', 'upright' or 'pca', got {method!r}"
+        )
     candidates = []
     if method in ("auto", "obb"):
         R = _trimesh_rotation(points)
@@ -397,7 +416,9 @@ def _clusters_by_size(labels: np.ndarray) -> list[np.ndarray]:
 SPLIT_MAX_VOLUME_RATIO = 0.7  # a cluster is split only if two boxes need <= 70% of its box's volume
 
 
-def split_cluster(points: np.ndarray, min_points: int) -> tuple[np.ndarray, np.ndarray, float] | None:
+def split_cluster(
+    points: np.ndarray, min_points: int
+) -> tuple[np.ndarray, np.ndarray, float] | None:
     """Best cut of a cluster into two box-shaped pieces -> (index A, index B, volume ratio).
 
     In the frame of the cluster's own box, every axis-aligned cutting plane between sorted
@@ -432,8 +453,9 @@ def split_cluster(points: np.ndarray, min_points: int) -> tuple[np.ndarray, np.n
     return best[1], best[2], best[0] / parent
 
 
-def _split_until(points: np.ndarray, groups: list[np.ndarray], needed: int, min_points: int,
-                 log: list) -> list[np.ndarray]:
+def _split_until(
+    points: np.ndarray, groups: list[np.ndarray], needed: int, min_points: int, log: list
+) -> list[np.ndarray]:
     """Split the largest clusters (see :func:`split_cluster`) until ``needed`` exist, as long as
     each cut is a clear two-box one; ``log`` receives the volume ratio of each accepted cut."""
     groups = list(groups)
@@ -480,8 +502,12 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     if config.bounds is not None:
         lo, hi = (np.asarray(b, dtype=np.float64) for b in config.bounds)
     else:
-        b = [estimate_bounds(st.views, tolerance=_default_tolerance(len(st.views), config.hull_tolerance))
-             for st in capture.states]
+        b = [
+            estimate_bounds(
+                st.views, tolerance=_default_tolerance(len(st.views), config.hull_tolerance)
+            )
+            for st in capture.states
+        ]
         lo, hi = np.minimum(b[0][0], b[1][0]), np.maximum(b[0][1], b[1][1])
         # a capture that knows its floor (photos: the support plane is z = 0): cameras above it
         # cannot carve the space below, so the hull would grow a shadow under the object
@@ -503,7 +529,9 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
             )
         surface_pts = None
         if "sfm" in source:
-            surface_pts, sfm_rgb, n_in = _sfm_points(st, hull.origin, hull.voxel_size, config.sfm_mask_fraction)
+            surface_pts, sfm_rgb, n_in = _sfm_points(
+                st, hull.origin, hull.voxel_size, config.sfm_mask_fraction
+            )
             sfm_counts.append([len(st.points), n_in])
             if sfm_rgb is not None:
                 colors.append(sfm_rgb)
@@ -517,14 +545,18 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
             surface_pts, depth_rgb = _depth_points(st, hull.origin, hull.voxel_size)
             colors.append(depth_rgb)
             if len(surface_pts) == 0:
-                raise FitError(f"state {STATE_NAMES[s]!r}: depth maps hold no valid pixel inside the masks")
+                raise FitError(
+                    f"state {STATE_NAMES[s]!r}: depth maps hold no valid pixel inside the masks"
+                )
         if source == "hull":
             if config.hull_points == "visible":
                 clouds.append(hull.points[visible_voxels(hull, st.views)])
             elif config.hull_points == "all":
                 clouds.append(hull.points)
             else:
-                raise ValueError(f"hull_points must be 'visible' or 'all', got {config.hull_points!r}")
+                raise ValueError(
+                    f"hull_points must be 'visible' or 'all', got {config.hull_points!r}"
+                )
             refs.append(hull.points)
         elif source in ("depth", "sfm"):
             clouds.append(surface_pts)
@@ -541,7 +573,9 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     cue1, _ = cKDTree(refs[0]).query(clouds[1])
     # the working resolution: the voxel, or the points' own spacing when coarser (depth or
     # visible-surface points from low-resolution images are sparser than the grid)
-    spacing = max(float(np.median(cKDTree(c).query(c, k=2)[0][:, 1])) if len(c) > 1 else 0.0 for c in clouds)
+    spacing = max(
+        float(np.median(cKDTree(c).query(c, k=2)[0][:, 1])) if len(c) > 1 else 0.0 for c in clouds
+    )
     unit = max(voxel, spacing)
     diag = float(np.linalg.norm(clouds[0].max(0) - clouds[0].min(0)))
     tau = (
@@ -565,12 +599,16 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         # noise. The radius that holds min_samples neighbours for the median point is used
         # when larger (for grid-like depth points it is ~1.4 voxels, below the default).
         k = config.dbscan_min_samples
-        r_k = [float(np.median(cKDTree(c).query(c, k=k + 1)[0][:, k])) for c in clouds if len(c) > k]
+        r_k = [
+            float(np.median(cKDTree(c).query(c, k=k + 1)[0][:, k])) for c in clouds if len(c) > k
+        ]
         eps = max([eps] + [SFM_EPS_FACTOR * r for r in r_k])
     cand: dict = {}
     if config.moving_state == "both":
         pts = np.concatenate([clouds[0][moving[0]], clouds[1][moving[1]]], 0)
-        src = [(0, i) for i in np.nonzero(moving[0])[0]] + [(1, i) for i in np.nonzero(moving[1])[0]]
+        src = [(0, i) for i in np.nonzero(moving[0])[0]] + [
+            (1, i) for i in np.nonzero(moving[1])[0]
+        ]
         lab = _dbscan(pts, eps, config.dbscan_min_samples)
         cand["both"] = (pts, np.array(src, dtype=np.int64).reshape(-1, 2), _clusters_by_size(lab))
     else:
@@ -587,8 +625,13 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         groups = cand[key][2]
         if config.num_parts is not None:  # the largest, above the absolute minimum size only
             groups = [g for g in groups if len(g) >= config.min_cluster_points]
-            groups = _split_until(cand[key][0], groups, config.num_parts - 1, config.min_cluster_points,
-                                  splits.setdefault(str(key), []))
+            groups = _split_until(
+                cand[key][0],
+                groups,
+                config.num_parts - 1,
+                config.min_cluster_points,
+                splits.setdefault(str(key), []),
+            )
             return groups[: config.num_parts - 1] if len(groups) >= config.num_parts - 1 else []
         n_state = len(clouds[0]) + len(clouds[1]) if key == "both" else len(clouds[key])
         min_size = max(config.min_cluster_points, config.min_cluster_fraction * n_state)
@@ -603,7 +646,9 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     elif config.moving_state in (0, 1):
         chosen = int(config.moving_state) if kept(int(config.moving_state)) else None
     else:
-        raise ValueError(f"moving_state must be 'auto', 'both', 0 or 1, got {config.moving_state!r}")
+        raise ValueError(
+            f"moving_state must be 'auto', 'both', 0 or 1, got {config.moving_state!r}"
+        )
     if chosen is None:
         if config.num_parts is not None:
             raise FitError(
@@ -639,15 +684,19 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
     motions = [RigidMotion.identity() for _ in boxes]
     motion_report: list = []
     use_motion = config.motion_estimate == "on" or (
-        config.motion_estimate == "auto" and ("depth" in source or source == "hull+sfm"))
+        config.motion_estimate == "auto" and ("depth" in source or source == "hull+sfm")
+    )
     if config.motion_estimate not in ("auto", "on", "off"):
         raise ValueError(f"motion_estimate must be auto, on or off, got {config.motion_estimate!r}")
     if use_motion and chosen in (0, 1):
         from structuregs.model.motion_init import estimate_motions
         from structuregs.model.visual_hull import FreeSpace
 
-        free = FreeSpace(capture.states[1 - chosen].views, config.motion.inlier_units * unit,
-                         config.motion.free_space_pixels)
+        free = FreeSpace(
+            capture.states[1 - chosen].views,
+            config.motion.inlier_units * unit,
+            config.motion.free_space_pixels,
+        )
 
         def seen_empty(points: np.ndarray) -> np.ndarray:
             return free(points) >= config.motion.free_space_views
@@ -658,9 +707,16 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         motion_cfg = config.motion
         if "sfm" in source:
             motion_cfg = replace(motion_cfg, turn_margin=motion_cfg.turn_margin_sfm)
-        motions, motion_report = estimate_motions((clouds[0], clouds[1]), (labels[0], labels[1]), boxes,
-                                                  chosen, motion_unit, motion_cfg, seen_empty,
-                                                  colors=(colors[0], colors[1]) if len(colors) == 2 else None)
+        motions, motion_report = estimate_motions(
+            (clouds[0], clouds[1]),
+            (labels[0], labels[1]),
+            boxes,
+            chosen,
+            motion_unit,
+            motion_cfg,
+            seen_empty,
+            colors=(colors[0], colors[1]) if len(colors) == 2 else None,
+        )
 
     diagnostics = {
         "motion_estimate": motion_report,
@@ -670,7 +726,9 @@ def initialize_parts(capture: Capture, config: InitConfig = InitConfig()) -> Ini
         "point_spacing": spacing,
         "dbscan_eps": eps,
         "grid": list(hulls[0].occupancy.shape),
-        "hull_tolerance": [_default_tolerance(len(st.views), config.hull_tolerance) for st in capture.states],
+        "hull_tolerance": [
+            _default_tolerance(len(st.views), config.hull_tolerance) for st in capture.states
+        ],
         "n_points": [len(c) for c in clouds],
         "n_reference_points": [len(c) for c in refs],
         "n_hull_voxels": [len(h.points) for h in hulls],

@@ -44,26 +44,41 @@ class InitFile:
     """{movable part k >= 1: T1 from moving_state to the other state}, where the file has one"""
 
 
-def save_init(path: Path | str, boxes: Sequence[OrientedBox], moving_state: int,
-              diagnostics: dict | None = None, names: Sequence[str] | None = None,
-              motions: dict[int, RigidMotion] | None = None) -> Path:
+def save_init(
+    path: Path | str,
+    boxes: Sequence[OrientedBox],
+    moving_state: int,
+    diagnostics: dict | None = None,
+    names: Sequence[str] | None = None,
+    motions: dict[int, RigidMotion] | None = None,
+) -> Path:
     """Write ``init.json`` atomically (a temporary file beside it, then a rename)."""
     path = Path(path)
     if moving_state not in (0, 1):
         raise FitError(f"moving_state must be 0 or 1, got {moving_state!r}")
-    names = list(names) if names is not None else ["base"] + [f"part_{k}" for k in range(1, len(boxes))]
+    names = (
+        list(names) if names is not None else ["base"] + [f"part_{k}" for k in range(1, len(boxes))]
+    )
     data = {
-        "format": INIT_FORMAT, "version": 1, "moving_state": int(moving_state),
+        "format": INIT_FORMAT,
+        "version": 1,
+        "moving_state": int(moving_state),
         "parts": [
-            {"name": n, "center": np.round(np.asarray(b.center, float), 9),
-             "rotation": np.round(np.asarray(b.rotation, float), 9),
-             "half_extents": np.round(np.asarray(b.half_extents, float), 9)}
+            {
+                "name": n,
+                "center": np.round(np.asarray(b.center, float), 9),
+                "rotation": np.round(np.asarray(b.rotation, float), 9),
+                "half_extents": np.round(np.asarray(b.half_extents, float), 9),
+            }
             for n, b in zip(names, boxes)
         ],
         "diagnostics": diagnostics or {},
     }
     for k, m in (motions or {}).items():
-        data["parts"][k]["motion"] = {"R": np.round(np.asarray(m.R, float), 9), "t": np.round(np.asarray(m.t, float), 9)}
+        data["parts"][k]["motion"] = {
+            "R": np.round(np.asarray(m.R, float), 9),
+            "t": np.round(np.asarray(m.t, float), 9),
+        }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     os.close(fd)
@@ -87,15 +102,19 @@ def load_init(path: Path | str) -> InitFile:
     path = Path(path)
     d = read_json(path, "initialization file")
     if not isinstance(d, dict) or d.get("format") != INIT_FORMAT:
-        raise FitError(f"{path} is not a structuregs init file (expected \"format\": \"{INIT_FORMAT}\"); "
-                       "write one with `structuregs init CAPTURE --out init.json`")
+        raise FitError(
+            f'{path} is not a structuregs init file (expected "format": "{INIT_FORMAT}"); '
+            "write one with `structuregs init CAPTURE --out init.json`"
+        )
     state = d.get("moving_state")
     if state not in (0, 1):
         raise FitError(f"{path}: moving_state must be 0 or 1, got {state!r}")
     parts = d.get("parts")
     if not isinstance(parts, list) or len(parts) < 2:
-        raise FitError(f"{path}: needs a base box and at least one movable box under \"parts\", "
-                       f"got {0 if not isinstance(parts, list) else len(parts)}")
+        raise FitError(
+            f'{path}: needs a base box and at least one movable box under "parts", '
+            f"got {0 if not isinstance(parts, list) else len(parts)}"
+        )
     boxes: list[OrientedBox] = []
     motions: dict[int, RigidMotion] = {}
     for i, p in enumerate(parts):
@@ -105,13 +124,20 @@ def load_init(path: Path | str) -> InitFile:
             R = np.asarray(p["rotation"], float).reshape(3, 3)
             h = np.asarray(p["half_extents"], float).reshape(3)
         except (KeyError, TypeError, ValueError) as e:
-            raise FitError(f"{path}: part {name!r} needs center [3], rotation [3x3] and half_extents [3] ({e})") from e
+            raise FitError(
+                f"{path}: part {name!r} needs center [3], rotation [3x3] and half_extents [3] ({e})"
+            ) from e
         if not (np.isfinite(c).all() and np.isfinite(R).all() and np.isfinite(h).all()):
             raise FitError(f"{path}: part {name!r} has a non-finite number")
         if (h <= 0).any():
             raise FitError(f"{path}: part {name!r} has half_extents {h.tolist()}; all must be > 0")
-        boxes.append(OrientedBox(center=c, rotation=_rotation(path, name, "rotation (columns = box axes)", R),
-                                 half_extents=h))
+        boxes.append(
+            OrientedBox(
+                center=c,
+                rotation=_rotation(path, name, "rotation (columns = box axes)", R),
+                half_extents=h,
+            )
+        )
         if "motion" in p and i > 0:
             try:
                 Rm = np.asarray(p["motion"]["R"], float).reshape(3, 3)

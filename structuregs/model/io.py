@@ -117,7 +117,9 @@ def read_gaussians_ply(path: Path | str) -> PartGaussians:
     quats = np.stack([f(f"rot_{i}") for i in range(4)], -1)
     quats /= np.maximum(np.linalg.norm(quats, axis=-1, keepdims=True), 1e-12)
     opac = 1.0 / (1.0 + np.exp(-f("opacity")))
-    return PartGaussians(means=means, covars=_scale_rot_to_covars(log_scales, quats), opacities=opac, sh=sh)
+    return PartGaussians(
+        means=means, covars=_scale_rot_to_covars(log_scales, quats), opacities=opac, sh=sh
+    )
 
 
 def _part_record(p: FittedPart, ply: str | None) -> dict:
@@ -173,12 +175,16 @@ def load_fit(fit_dir: Path | str, with_gaussians: bool = True) -> FitResult:
                         rotation=np.asarray(r["box"]["rotation"], float),
                         half_extents=np.asarray(r["box"]["half_extents"], float),
                     ),
-                    motion=RigidMotion(R=np.asarray(r["motion"]["R"], float), t=np.asarray(r["motion"]["t"], float)),
+                    motion=RigidMotion(
+                        R=np.asarray(r["motion"]["R"], float), t=np.asarray(r["motion"]["t"], float)
+                    ),
                     gaussians=g,
                 )
             )
     except (KeyError, TypeError, ValueError) as e:
-        raise StructureGSError(f"{d / PARTS_FILE} is malformed ({e!r}); re-run `structuregs fit`") from e
+        raise StructureGSError(
+            f"{d / PARTS_FILE} is malformed ({e!r}); re-run `structuregs fit`"
+        ) from e
     if sum(p.is_base for p in parts) != 1:
         raise StructureGSError(f"{d / PARTS_FILE} must have exactly one base part")
     return FitResult(parts=parts, capture_path=meta.get("capture"))

@@ -175,10 +175,14 @@ class _Scorer:
         from scipy.spatial import cKDTree
 
         moved = self.X @ R.T + t
-        a = 1.0 - float(_truncated(self.treeY.query(moved, distance_upper_bound=self.d)[0], self.d).mean())
+        a = 1.0 - float(
+            _truncated(self.treeY.query(moved, distance_upper_bound=self.d)[0], self.d).mean()
+        )
         if len(self.U) == 0:
             return a
-        b = 1.0 - float(_truncated(cKDTree(moved).query(self.U, distance_upper_bound=self.d)[0], self.d).mean())
+        b = 1.0 - float(
+            _truncated(cKDTree(moved).query(self.U, distance_upper_bound=self.d)[0], self.d).mean()
+        )
         return 0.5 * (a + b)
 
     def icp(self, R: np.ndarray, t: np.ndarray, iters: int) -> tuple[np.ndarray, np.ndarray]:
@@ -222,8 +226,9 @@ class _Scorer:
         return t
 
 
-
-def _option(sc: _Scorer, colors: tuple, free_space, R: np.ndarray, t: np.ndarray, n: int, s0: float) -> dict:
+def _option(
+    sc: _Scorer, colors: tuple, free_space, R: np.ndarray, t: np.ndarray, n: int, s0: float
+) -> dict:
     """A refined motion of a part (the scorer's X) with its landing, moving-point, seen-empty and
     colour terms; ``colors`` = (colours of X, colours of Y) or (None, None)."""
     from scipy.spatial import cKDTree
@@ -232,12 +237,22 @@ def _option(sc: _Scorer, colors: tuple, free_space, R: np.ndarray, t: np.ndarray
     d = sc.d
     moved = sc.X @ R.T + t
     dist, j = sc.treeY.query(moved, distance_upper_bound=d)
-    du = _truncated(cKDTree(moved).query(sc.U, distance_upper_bound=d)[0], d) if len(sc.U) else np.zeros(0)
+    du = (
+        _truncated(cKDTree(moved).query(sc.U, distance_upper_bound=d)[0], d)
+        if len(sc.U)
+        else np.zeros(0)
+    )
     ok = dist < d
-    return {"R": R, "t": t, "inlier": 1.0 - float(_truncated(dist, d).mean()), "du": du,
-            "candidate": n, "candidate_score": s0,
-            "free": float(np.mean(free_space(moved))) if free_space is not None else 0.0,
-            "color": float(np.abs(CX[ok] - CY[j[ok]]).mean()) if CX is not None and ok.any() else None}
+    return {
+        "R": R,
+        "t": t,
+        "inlier": 1.0 - float(_truncated(dist, d).mean()),
+        "du": du,
+        "candidate": n,
+        "candidate_score": s0,
+        "free": float(np.mean(free_space(moved))) if free_space is not None else 0.0,
+        "color": float(np.abs(CX[ok] - CY[j[ok]]).mean()) if CX is not None and ok.any() else None,
+    }
 
 
 def estimate_motions(
@@ -277,8 +292,10 @@ def estimate_motions(
             report[k] = {"part": k, "accepted": False, "reason": f"{len(X)} points"}
             continue
         sc = _Scorer(X, Y, U, d)
-        cands = candidate_motions(torch.tensor(box.center), torch.tensor(box.rotation),
-                                  torch.tensor(box.half_extents))
+        cands = candidate_motions(
+            torch.tensor(box.center), torch.tensor(box.rotation), torch.tensor(box.half_extents)
+        )
+
         def ranked(R: np.ndarray, t: np.ndarray, sc: _Scorer = sc, X: np.ndarray = X) -> float:
             # consistent motions (the moved part is not where the other state saw empty space)
             # first, by their score; the others after them
@@ -286,31 +303,61 @@ def estimate_motions(
                 return sc.score(R, t)
             return sc.score(R, t) - _inconsistency(float(np.mean(free_space(X @ R.T + t))), cfg)
 
-        scored = sorted(((ranked(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True)
+        scored = sorted(
+            ((ranked(R.numpy(), t.numpy()), -n) for n, (R, t) in enumerate(cands)), reverse=True
+        )
 
         opts = []
         for s0, neg_n in scored[: cfg.top_k]:  # best first; ties: the earlier (simpler) candidate
             n = -neg_n
-            opts.append(_option(sc, (CX, CY), free_space,
-                                *sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters), n, s0))
+            opts.append(
+                _option(
+                    sc,
+                    (CX, CY),
+                    free_space,
+                    *sc.icp(cands[n][0].numpy(), cands[n][1].numpy(), cfg.icp_iters),
+                    n,
+                    s0,
+                )
+            )
         # the best slide, searched further than the candidates go (a drawer pulled out further
         # than its box is long) and refined without rotation: one more option, and the one a
         # turn is judged against (hinge candidates outnumber slides among the best scored)
         slides = _slides(box, cfg.slide_reach)
-        ranked_slides = sorted((-ranked(np.eye(3), t), n) for n, t in enumerate(slides))[:SLIDE_REFINED]
-        refined = [_option(sc, (CX, CY), free_space, np.eye(3), sc.icp_translation(slides[n], cfg.icp_iters),
-                           -1, -s0) for s0, n in ranked_slides]
+        ranked_slides = sorted((-ranked(np.eye(3), t), n) for n, t in enumerate(slides))[
+            :SLIDE_REFINED
+        ]
+        refined = [
+            _option(
+                sc,
+                (CX, CY),
+                free_space,
+                np.eye(3),
+                sc.icp_translation(slides[n], cfg.icp_iters),
+                -1,
+                -s0,
+            )
+            for s0, n in ranked_slides
+        ]
         consistent = [o for o in refined if o["free"] <= cfg.max_free]
         if consistent:
             opts.append(max(consistent, key=lambda o: o["inlier"]))
         options[k] = opts
-        report[k] = {"part": k, "points": len(X),
-                     "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
-                     "options": [{"rotation_deg": round(_angle_deg(o["R"]), 2),
-                                  "translation": np.round(o["t"], 4).tolist(),
-                                  "inlier": round(o["inlier"], 4), "free": round(o["free"], 4),
-                                  "color": None if o["color"] is None else round(o["color"], 4)}
-                                 for o in opts]}
+        report[k] = {
+            "part": k,
+            "points": len(X),
+            "identity_score": round(sc.score(np.eye(3), np.zeros(3)), 4),
+            "options": [
+                {
+                    "rotation_deg": round(_angle_deg(o["R"]), 2),
+                    "translation": np.round(o["t"], 4).tolist(),
+                    "inlier": round(o["inlier"], 4),
+                    "free": round(o["free"], 4),
+                    "color": None if o["color"] is None else round(o["color"], 4),
+                }
+                for o in opts
+            ],
+        }
 
     # 2. jointly: the combination whose moved parts land on the other state's surface and
     # together explain its moving points (two doors must not both explain one of them)
@@ -332,7 +379,9 @@ def estimate_motions(
             sel = [0] * len(parts)
             for _ in range(3):
                 for pi in range(len(parts)):
-                    sel[pi] = max(range(sizes[pi]), key=lambda i: joint(sel[:pi] + [i] + sel[pi + 1:]))
+                    sel[pi] = max(
+                        range(sizes[pi]), key=lambda i: joint(sel[:pi] + [i] + sel[pi + 1 :])
+                    )
             best_sel = tuple(sel)
     # acceptance is judged on the geometry alone (colours only choose among the options)
     total = joint(best_sel, with_color=False) if parts else 0.0
@@ -352,15 +401,30 @@ def estimate_motions(
             accepted = accepted and opt["free"] <= cfg.max_free
             angle = _angle_deg(R)
             # judged on its landing alone, a turn must land clearly better than the best slide
-            other = max([0.0] + [o["inlier"] for o in options[k]
-                                 if _angle_deg(o["R"]) < PRISMATIC_MAX_DEG and o["free"] <= cfg.max_free])
+            other = max(
+                [0.0]
+                + [
+                    o["inlier"]
+                    for o in options[k]
+                    if _angle_deg(o["R"]) < PRISMATIC_MAX_DEG and o["free"] <= cfg.max_free
+                ]
+            )
             if angle >= PRISMATIC_MAX_DEG and len(U) < cfg.min_moving_points:
                 accepted = accepted and opt["inlier"] >= other + cfg.turn_margin
-            r.update({"accepted": bool(accepted), "score": round(total, 4), "inlier": round(opt["inlier"], 4),
-                      "free": round(opt["free"], 4), "slide_inlier": round(other, 4),
-                      "color": None if opt["color"] is None else round(opt["color"], 4),
-                      "candidate": int(opt["candidate"]), "candidate_score": round(opt["candidate_score"], 4),
-                      "rotation_deg": round(angle, 2), "translation": np.round(t, 4).tolist()})
+            r.update(
+                {
+                    "accepted": bool(accepted),
+                    "score": round(total, 4),
+                    "inlier": round(opt["inlier"], 4),
+                    "free": round(opt["free"], 4),
+                    "slide_inlier": round(other, 4),
+                    "color": None if opt["color"] is None else round(opt["color"], 4),
+                    "candidate": int(opt["candidate"]),
+                    "candidate_score": round(opt["candidate_score"], 4),
+                    "rotation_deg": round(angle, 2),
+                    "translation": np.round(t, 4).tolist(),
+                }
+            )
             motions.append(RigidMotion(R=R, t=t) if accepted else RigidMotion.identity())
         else:
             motions.append(RigidMotion.identity())

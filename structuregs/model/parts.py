@@ -40,7 +40,12 @@ from structuregs.model.types import (
 
 GAUSSIAN_KEYS = ("means", "scales", "quats", "opacities", "sh0", "shN", "part_ids")
 STRUCTURE_KEYS = (
-    "box_log_scale", "box_quat", "box_trans", "motion_quat", "motion_trans", "extent_beta",
+    "box_log_scale",
+    "box_quat",
+    "box_trans",
+    "motion_quat",
+    "motion_trans",
+    "extent_beta",
 )
 # canonical positions are sampled slightly inside the cube: atanh(+-1) is infinite
 _CANONICAL_LIMIT = 0.99
@@ -63,9 +68,11 @@ def sym3_max_eigenvalue(A: torch.Tensor) -> torch.Tensor:
     p = torch.sqrt(p2 / 6.0)
     eye = torch.eye(3, dtype=A.dtype, device=A.device)
     B = (A - q[..., None, None] * eye) / torch.where(p > 0, p, torch.ones_like(p))[..., None, None]
-    det = (B[..., 0, 0] * (B[..., 1, 1] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 1])
-           - B[..., 0, 1] * (B[..., 1, 0] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 0])
-           + B[..., 0, 2] * (B[..., 1, 0] * B[..., 2, 1] - B[..., 1, 1] * B[..., 2, 0]))
+    det = (
+        B[..., 0, 0] * (B[..., 1, 1] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 1])
+        - B[..., 0, 1] * (B[..., 1, 0] * B[..., 2, 2] - B[..., 1, 2] * B[..., 2, 0])
+        + B[..., 0, 2] * (B[..., 1, 0] * B[..., 2, 1] - B[..., 1, 1] * B[..., 2, 0])
+    )
     r = (det / 2.0).clamp(-1.0, 1.0)  # cofactors, not torch.linalg (no solver library call)
     phi = torch.acos(r) / 3.0
     return torch.where(p > 0, q + 2.0 * p * torch.cos(phi), q).float()
@@ -92,8 +99,10 @@ class PartModel:
         self.structure = structure
         self.sh_degree = int(sh_degree)
         K = int(structure["box_trans"].shape[0])
-        self.part_names = list(part_names) if part_names is not None else (
-            ["base"] + [f"part_{k}" for k in range(1, K)]
+        self.part_names = (
+            list(part_names)
+            if part_names is not None
+            else (["base"] + [f"part_{k}" for k in range(1, K)])
         )
         if len(self.part_names) != K:
             raise ValueError(f"{len(self.part_names)} part names for {K} parts")
@@ -203,9 +212,12 @@ class PartModel:
             raise ValueError(f"part {k} is not a movable part (1..{self.num_parts - 1})")
         st = self.structure
         q = matrix_to_quat(project_to_rotation(np.asarray(R, float)))
-        st["motion_quat"][k - 1] = torch.as_tensor(q, dtype=st["motion_quat"].dtype, device=st["motion_quat"].device)
-        st["motion_trans"][k - 1] = torch.as_tensor(np.asarray(t, float), dtype=st["motion_trans"].dtype,
-                                                    device=st["motion_trans"].device)
+        st["motion_quat"][k - 1] = torch.as_tensor(
+            q, dtype=st["motion_quat"].dtype, device=st["motion_quat"].device
+        )
+        st["motion_trans"][k - 1] = torch.as_tensor(
+            np.asarray(t, float), dtype=st["motion_trans"].dtype, device=st["motion_trans"].device
+        )
 
     def part_affine(self, state: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Canonical -> world affine map per part at ``state``: A [K, 3, 3], b [K, 3]."""

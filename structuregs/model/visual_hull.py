@@ -222,7 +222,9 @@ def carve(
         occupancy[flat[alive]] = True
         misses_all[flat[alive]] = misses[alive]
     occ3 = occupancy.reshape(tuple(dims))
-    interior = ndimage.binary_erosion(occ3, structure=ndimage.generate_binary_structure(3, 1), border_value=0)
+    interior = ndimage.binary_erosion(
+        occ3, structure=ndimage.generate_binary_structure(3, 1), border_value=0
+    )
     surface3 = occ3 & ~interior
     idx = np.nonzero(occupancy)[0]
     ijk = np.stack(np.unravel_index(idx, dims), axis=1)
@@ -295,7 +297,14 @@ def estimate_bounds(
                 "(check the camera convention: OpenCV world-to-camera viewmats)"
             )
         occ = hull.occupancy
-        touches = occ[0].any() or occ[-1].any() or occ[:, 0].any() or occ[:, -1].any() or occ[:, :, 0].any() or occ[:, :, -1].any()
+        touches = (
+            occ[0].any()
+            or occ[-1].any()
+            or occ[:, 0].any()
+            or occ[:, -1].any()
+            or occ[:, :, 0].any()
+            or occ[:, :, -1].any()
+        )
         if not touches:
             break
         radius *= 2.0
@@ -303,8 +312,13 @@ def estimate_bounds(
     return hull.points.min(0) - pad, hull.points.max(0) + pad
 
 
-def visible_voxels(hull: VisualHull, views: Sequence[View], step: float = 0.5,
-                   ray_spacing: float = 1.0, block: int = 16) -> np.ndarray:
+def visible_voxels(
+    hull: VisualHull,
+    views: Sequence[View],
+    step: float = 0.5,
+    ray_spacing: float = 1.0,
+    block: int = 16,
+) -> np.ndarray:
     """[M] bool over ``hull.points``: voxels that some view sees first along one of its rays.
 
     Rays are cast through the views' object pixels, subsampled so that neighbouring rays are
@@ -368,6 +382,8 @@ def visible_voxels(hull: VisualHull, views: Sequence[View], step: float = 0.5,
 
         cand = np.nonzero(hull.surface & ~visible)[0]
         if len(cand):
-            gap, _ = cKDTree(hull.points[visible]).query(hull.points[cand], distance_upper_bound=0.75 * spacing)
+            gap, _ = cKDTree(hull.points[visible]).query(
+                hull.points[cand], distance_upper_bound=0.75 * spacing
+            )
             visible[cand[np.isfinite(gap)]] = True
     return visible

@@ -133,14 +133,47 @@ def rasterization(
     """
     if means is not None and means.dim() > 2:
         return _rasterization_batched(
-            means, quats, scales, opacities, colors, viewmats, Ks, width, height,
-            near_plane=near_plane, far_plane=far_plane, eps2d=eps2d, radius_clip=radius_clip,
-            sh_degree=sh_degree, backgrounds=backgrounds, render_mode=render_mode, covars=covars,
-            packed=packed, absgrad=absgrad, tile_size=tile_size, backend=backend,
-            rasterize_mode=rasterize_mode, max_pairs=max_pairs,
+            means,
+            quats,
+            scales,
+            opacities,
+            colors,
+            viewmats,
+            Ks,
+            width,
+            height,
+            near_plane=near_plane,
+            far_plane=far_plane,
+            eps2d=eps2d,
+            radius_clip=radius_clip,
+            sh_degree=sh_degree,
+            backgrounds=backgrounds,
+            render_mode=render_mode,
+            covars=covars,
+            packed=packed,
+            absgrad=absgrad,
+            tile_size=tile_size,
+            backend=backend,
+            rasterize_mode=rasterize_mode,
+            max_pairs=max_pairs,
         )
-    _validate(means, quats, scales, opacities, colors, viewmats, Ks, width, height, sh_degree, backgrounds,
-              render_mode, covars, packed, rasterize_mode)
+    _validate(
+        means,
+        quats,
+        scales,
+        opacities,
+        colors,
+        viewmats,
+        Ks,
+        width,
+        height,
+        sh_degree,
+        backgrounds,
+        render_mode,
+        covars,
+        packed,
+        rasterize_mode,
+    )
     device = means.device
 
     chosen = resolve_backend(backend, device, means.dtype)
@@ -199,8 +232,23 @@ def rasterization(
     )
 
 
-def _validate(means, quats, scales, opacities, colors, viewmats, Ks, width, height, sh_degree, backgrounds,
-              render_mode, covars, packed, rasterize_mode) -> None:
+def _validate(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmats,
+    Ks,
+    width,
+    height,
+    sh_degree,
+    backgrounds,
+    render_mode,
+    covars,
+    packed,
+    rasterize_mode,
+) -> None:
     """The argument checks of one (unbatched) ``rasterization`` call; RenderError names the argument."""
     if render_mode not in RENDER_MODES:
         raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
@@ -254,7 +302,9 @@ def _validate(means, quats, scales, opacities, colors, viewmats, Ks, width, heig
         )
 
 
-def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw):
+def _rasterization_batched(
+    means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw
+):
     """Leading batch dimensions (gsplat 1.5's ``[..., N, 3]`` / ``[..., C, 4, 4]`` layout): B
     independent scenes, each with its own Gaussians and cameras, rendered in one call.
 
@@ -288,33 +338,83 @@ def _rasterization_batched(means, quats, scales, opacities, colors, viewmats, Ks
         "backgrounds": per_batch("backgrounds", backgrounds, 2),
     }
     if colors is None or tuple(colors.shape[:nb]) != batch:
-        raise RenderError(f"colors must have the batch dimensions {list(batch)} of means in front, "
-                          f"got {None if colors is None else list(colors.shape)}")
+        raise RenderError(
+            f"colors must have the batch dimensions {list(batch)} of means in front, "
+            f"got {None if colors is None else list(colors.shape)}"
+        )
     flat["colors"] = colors.reshape(B, *colors.shape[nb:])
     device = means.device
     if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
         # the unbatched checks on the first scene, then gsplat gets the whole batch
         one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
-        _validate(one["means"], one["quats"], one["scales"], one["opacities"], one["colors"], one["viewmats"],
-                  one["Ks"], width, height, kw["sh_degree"], one["backgrounds"], kw["render_mode"], one["covars"],
-                  kw["packed"], kw["rasterize_mode"])
+        _validate(
+            one["means"],
+            one["quats"],
+            one["scales"],
+            one["opacities"],
+            one["colors"],
+            one["viewmats"],
+            one["Ks"],
+            width,
+            height,
+            kw["sh_degree"],
+            one["backgrounds"],
+            kw["render_mode"],
+            one["covars"],
+            kw["packed"],
+            kw["rasterize_mode"],
+        )
         from .gsplat_backend import rasterization_gsplat
 
-        args = {k: kw[k] for k in ("near_plane", "far_plane", "eps2d", "radius_clip", "sh_degree",
-                                   "render_mode", "absgrad", "tile_size", "rasterize_mode")}
+        args = {
+            k: kw[k]
+            for k in (
+                "near_plane",
+                "far_plane",
+                "eps2d",
+                "radius_clip",
+                "sh_degree",
+                "render_mode",
+                "absgrad",
+                "tile_size",
+                "rasterize_mode",
+            )
+        }
         colors_out, alphas, meta = rasterization_gsplat(
-            means, quats, scales, opacities, colors, viewmats, Ks, width, height,
-            backgrounds=backgrounds, covars=covars, **args,
+            means,
+            quats,
+            scales,
+            opacities,
+            colors,
+            viewmats,
+            Ks,
+            width,
+            height,
+            backgrounds=backgrounds,
+            covars=covars,
+            **args,
         )
         meta["backend"] = "gsplat"
         return colors_out, alphas, meta
     outs = []
     for i in range(B):
         one = {k: (v[i] if v is not None else None) for k, v in flat.items()}
-        outs.append(rasterization(
-            one["means"], one["quats"], one["scales"], one["opacities"], one["colors"], one["viewmats"],
-            one["Ks"], width, height, backgrounds=one["backgrounds"], covars=one["covars"], **kw,
-        ))
+        outs.append(
+            rasterization(
+                one["means"],
+                one["quats"],
+                one["scales"],
+                one["opacities"],
+                one["colors"],
+                one["viewmats"],
+                one["Ks"],
+                width,
+                height,
+                backgrounds=one["backgrounds"],
+                covars=one["covars"],
+                **kw,
+            )
+        )
     colors_out = torch.stack([o[0] for o in outs]).reshape(*batch, *outs[0][0].shape)
     alphas = torch.stack([o[1] for o in outs]).reshape(*batch, *outs[0][1].shape)
     meta = dict(outs[0][2])

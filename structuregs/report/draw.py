@@ -18,11 +18,29 @@ from structuregs.model.types import OrientedBox
 
 # Part colors (base first), chosen to stay distinct on wood and white surfaces.
 PART_COLORS = [
-    (90, 90, 90), (230, 60, 50), (40, 150, 230), (250, 180, 30),
-    (60, 190, 90), (170, 80, 220), (240, 120, 200), (20, 200, 200),
+    (90, 90, 90),
+    (230, 60, 50),
+    (40, 150, 230),
+    (250, 180, 30),
+    (60, 190, 90),
+    (170, 80, 220),
+    (240, 120, 200),
+    (20, 200, 200),
 ]
-_BOX_EDGES = [(0, 1), (0, 2), (0, 4), (1, 3), (1, 5), (2, 3), (2, 6), (3, 7), (4, 5), (4, 6),
-              (5, 7), (6, 7)]
+_BOX_EDGES = [
+    (0, 1),
+    (0, 2),
+    (0, 4),
+    (1, 3),
+    (1, 5),
+    (2, 3),
+    (2, 6),
+    (3, 7),
+    (4, 5),
+    (4, 6),
+    (5, 7),
+    (6, 7),
+]
 
 
 def part_color(k: int) -> tuple[int, int, int]:
@@ -44,8 +62,9 @@ def gif_data_uri(frames: Sequence[np.ndarray], duration_ms: int = 120) -> str:
     imgs = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
     seq = imgs + imgs[-2:0:-1]
     buf = io.BytesIO()
-    seq[0].save(buf, format="GIF", save_all=True, append_images=seq[1:], duration=duration_ms,
-                loop=0)
+    seq[0].save(
+        buf, format="GIF", save_all=True, append_images=seq[1:], duration=duration_ms, loop=0
+    )
     return "data:image/gif;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
 
 
@@ -127,8 +146,9 @@ def read_loss_csv(path: Path) -> dict[str, list[tuple[int, float]]]:
     return series
 
 
-def loss_curves_svg(series: dict[str, list[tuple[int, float]]], width: int = 720,
-                    height: int = 300) -> str:
+def loss_curves_svg(
+    series: dict[str, list[tuple[int, float]]], width: int = 720, height: int = 300
+) -> str:
     """One log-scale SVG plot of all loss terms (terms that are all zero are left out)."""
     pad_l, pad_r, pad_t, pad_b = 60, 150, 15, 35
     items = {k: v for k, v in series.items() if v and any(y > 0 for _, y in v)}
@@ -148,26 +168,42 @@ def loss_curves_svg(series: dict[str, list[tuple[int, float]]], width: int = 720
     def py(y: float) -> float:
         return pad_t + (1 - (math.log10(max(y, 10.0**ly0)) - ly0) / (ly1 - ly0)) * H
 
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
-           f'font-family="sans-serif" font-size="11">',
-           f'<rect x="{pad_l}" y="{pad_t}" width="{W}" height="{H}" fill="none" stroke="#999"/>']
+    out = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
+        f'font-family="sans-serif" font-size="11">',
+        f'<rect x="{pad_l}" y="{pad_t}" width="{W}" height="{H}" fill="none" stroke="#999"/>',
+    ]
     for e in range(ly0, ly1 + 1):
         y = py(10.0**e)
         out.append(f'<line x1="{pad_l}" x2="{pad_l + W}" y1="{y:.1f}" y2="{y:.1f}" stroke="#eee"/>')
         out.append(f'<text x="{pad_l - 5}" y="{y + 4:.1f}" text-anchor="end">1e{e}</text>')
     for s in np.linspace(x0, x1, 5):
-        out.append(f'<text x="{px(s):.1f}" y="{pad_t + H + 15}" text-anchor="middle">{int(s)}</text>')
+        out.append(
+            f'<text x="{px(s):.1f}" y="{pad_t + H + 15}" text-anchor="middle">{int(s)}</text>'
+        )
     out.append(f'<text x="{pad_l + W / 2}" y="{height - 4}" text-anchor="middle">step</text>')
-    palette = ["#d62728", "#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2",
-               "#17becf", "#7f7f7f", "#bcbd22"]
+    palette = [
+        "#d62728",
+        "#1f77b4",
+        "#2ca02c",
+        "#ff7f0e",
+        "#9467bd",
+        "#8c564b",
+        "#e377c2",
+        "#17becf",
+        "#7f7f7f",
+        "#bcbd22",
+    ]
     for i, (name, pts) in enumerate(sorted(items.items())):
         col = palette[i % len(palette)]
         stride = max(1, len(pts) // 400)
         poly = " ".join(f"{px(s):.1f},{py(y):.1f}" for s, y in pts[::stride] if y > 0)
         out.append(f'<polyline points="{poly}" fill="none" stroke="{col}" stroke-width="1.5"/>')
         ly = pad_t + 12 + 15 * i
-        out.append(f'<line x1="{pad_l + W + 10}" x2="{pad_l + W + 30}" y1="{ly - 4}" '
-                   f'y2="{ly - 4}" stroke="{col}" stroke-width="2"/>')
+        out.append(
+            f'<line x1="{pad_l + W + 10}" x2="{pad_l + W + 30}" y1="{ly - 4}" '
+            f'y2="{ly - 4}" stroke="{col}" stroke-width="2"/>'
+        )
         out.append(f'<text x="{pad_l + W + 35}" y="{ly}">{name}</text>')
     out.append("</svg>")
     return "\n".join(out)

@@ -34,12 +34,18 @@ def fit_gaussians_at_state(fit: FitResult, state: int):
         raise ValueError("the fit has no Gaussians to render")
     kmax = max(s.shape[1] for s in sh)
     sh = [np.pad(s, ((0, 0), (0, kmax - s.shape[1]), (0, 0))) for s in sh]
-    return (np.concatenate(means), np.concatenate(covars), np.concatenate(opac),
-            np.concatenate(sh), np.concatenate(ids))
+    return (
+        np.concatenate(means),
+        np.concatenate(covars),
+        np.concatenate(opac),
+        np.concatenate(sh),
+        np.concatenate(ids),
+    )
 
 
-def render_fit(fit: FitResult, cameras: Sequence[Camera], state: int,
-               background: float = 1.0) -> np.ndarray:
+def render_fit(
+    fit: FitResult, cameras: Sequence[Camera], state: int, background: float = 1.0
+) -> np.ndarray:
     """[C, H, W, 3] uint8 renders of the whole fitted object (all cameras must share a size)."""
     import torch
 
@@ -53,9 +59,15 @@ def render_fit(fit: FitResult, cameras: Sequence[Camera], state: int,
     with torch.no_grad():
         for cam in cameras:
             colors, _, _ = rasterization(
-                torch.as_tensor(means, **f32), None, None, torch.as_tensor(opac, **f32),
-                torch.as_tensor(sh, **f32), torch.as_tensor(cam.viewmat, **f32)[None],
-                torch.as_tensor(cam.K, **f32)[None], W, H,
+                torch.as_tensor(means, **f32),
+                None,
+                None,
+                torch.as_tensor(opac, **f32),
+                torch.as_tensor(sh, **f32),
+                torch.as_tensor(cam.viewmat, **f32)[None],
+                torch.as_tensor(cam.K, **f32)[None],
+                W,
+                H,
                 sh_degree=int(round(np.sqrt(sh.shape[1]))) - 1,
                 covars=torch.as_tensor(covars, **f32),
                 backgrounds=torch.full((1, 3), background, **f32),

@@ -81,8 +81,7 @@ def _table(rows: Sequence[dict], columns: Sequence[str] | None = None) -> str:
             cls = f" class='{v}'" if c == "status" and v in ("pass", "fail", "warn", "skip") else ""
             cells.append(f"<td{cls}>{_fmt(v)}</td>")
         body.append("<tr>" + "".join(cells) + "</tr>")
-    return (f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table>"
-            "</div>")
+    return f"<div style='overflow-x:auto'><table><tr>{head}</tr>{''.join(body)}</table></div>"
 
 
 def _pick_views(n_total: int, n: int) -> list[int]:
@@ -102,8 +101,10 @@ def _views_section(inp: ReportInputs) -> str:
 
             for s, state in enumerate(inp.capture.states):
                 idx = _pick_views(len(state.views), inp.n_views)
-                renders[s] = (idx, render_fit(inp.fit, [state.views[i].camera for i in idx], s,
-                                              background=0.0))
+                renders[s] = (
+                    idx,
+                    render_fit(inp.fit, [state.views[i].camera for i in idx], s, background=0.0),
+                )
         except Exception as e:  # the report must still be written without renders
             parts.append(f"<p class='warn'>Could not render the fit: {_esc(e)}</p>")
     for s, state in enumerate(inp.capture.states):
@@ -111,13 +112,19 @@ def _views_section(inp: ReportInputs) -> str:
         figs = []
         for j, i in enumerate(idx):
             v = state.views[i]
-            pair = (f"<figure><img src='{png_data_uri(v.rgb)}' width='200'>"
-                    f"<figcaption>input {_esc(v.name)}</figcaption></figure>")
+            pair = (
+                f"<figure><img src='{png_data_uri(v.rgb)}' width='200'>"
+                f"<figcaption>input {_esc(v.name)}</figcaption></figure>"
+            )
             if s in renders:
-                pair += (f"<figure><img src='{png_data_uri(renders[s][1][j])}' width='200'>"
-                         f"<figcaption>rendered</figcaption></figure>")
+                pair += (
+                    f"<figure><img src='{png_data_uri(renders[s][1][j])}' width='200'>"
+                    f"<figcaption>rendered</figcaption></figure>"
+                )
             figs.append(f"<div class='grid' style='gap:2px'>{pair}</div>")
-        parts.append(f"<h3>State {s} ({_esc(state.name)})</h3><div class='grid'>{''.join(figs)}</div>")
+        parts.append(
+            f"<h3>State {s} ({_esc(state.name)})</h3><div class='grid'>{''.join(figs)}</div>"
+        )
     return "".join(parts)
 
 
@@ -130,8 +137,10 @@ def _upscaled(rgb: np.ndarray, camera, target: int):
         return rgb, camera
     K = camera.K.copy()
     K[:2] *= f
-    return (np.repeat(np.repeat(rgb, f, axis=0), f, axis=1),
-            Camera(K, camera.viewmat, camera.width * f, camera.height * f))
+    return (
+        np.repeat(np.repeat(rgb, f, axis=0), f, axis=1),
+        Camera(K, camera.viewmat, camera.width * f, camera.height * f),
+    )
 
 
 def _overlay_section(inp: ReportInputs) -> str:
@@ -154,19 +163,22 @@ def _overlay_section(inp: ReportInputs) -> str:
             if s == 1:
                 from structuregs.model.types import OrientedBox
 
-                b = OrientedBox(p.motion.apply(b.center[None])[0], p.motion.R @ b.rotation,
-                                b.half_extents)
+                b = OrientedBox(
+                    p.motion.apply(b.center[None])[0], p.motion.R @ b.rotation, b.half_extents
+                )
             boxes.append(b)
         for i in _pick_views(len(state.views), 2):
             v = state.views[i]
             rgb, cam = _upscaled(v.rgb, v.camera, 300)
-            img = draw_overlay(rgb, cam, boxes, axes if s == 0 else (),
-                               axis_length=3.0 * extent)
-            figs.append(f"<figure><img src='{png_data_uri(img)}' width='300'><figcaption>state {s}"
-                        f", view {_esc(v.name)}</figcaption></figure>")
+            img = draw_overlay(rgb, cam, boxes, axes if s == 0 else (), axis_length=3.0 * extent)
+            figs.append(
+                f"<figure><img src='{png_data_uri(img)}' width='300'><figcaption>state {s}"
+                f", view {_esc(v.name)}</figcaption></figure>"
+            )
     legend = " ".join(
         f"<span style='color:rgb{part_color(p.id)}'>&#9632; {_esc(p.name)}</span>"
-        for p in inp.fit.parts)
+        for p in inp.fit.parts
+    )
     return f"<p>{legend}</p><div class='grid'>{''.join(figs)}</div>"
 
 
@@ -180,9 +192,11 @@ def _sim_section(inp: ReportInputs) -> str:
     except Exception as e:
         return f"<p class='fail'>MuJoCo could not render the asset: {_esc(e)}</p>"
     strip = "".join(f"<img src='{png_data_uri(f)}' width='160'>" for f in (frames[0], frames[-1]))
-    return (f"<div class='grid'><figure><img src='{gif_data_uri(frames)}' width='320'>"
-            f"<figcaption>lower &#8594; upper limit (MuJoCo)</figcaption></figure>"
-            f"<figure>{strip}<figcaption>at lower and at upper limits</figcaption></figure></div>")
+    return (
+        f"<div class='grid'><figure><img src='{gif_data_uri(frames)}' width='320'>"
+        f"<figcaption>lower &#8594; upper limit (MuJoCo)</figcaption></figure>"
+        f"<figure>{strip}<figcaption>at lower and at upper limits</figcaption></figure></div>"
+    )
 
 
 def _check_section(check: dict | None) -> str:
@@ -193,7 +207,8 @@ def _check_section(check: dict | None) -> str:
     if isinstance(check.get("counts"), dict):
         summary.update(check["counts"])
     return _table([summary]) + _table(
-        [{k: r.get(k, "") for k in ("model", "name", "status", "subject", "message")} for r in rows])
+        [{k: r.get(k, "") for k in ("model", "name", "status", "subject", "message")} for r in rows]
+    )
 
 
 def _metrics_section(metrics: dict | None) -> str:
@@ -202,22 +217,26 @@ def _metrics_section(metrics: dict | None) -> str:
         return "<p class='muted'>No ground truth: metrics were not computed.</p>"
     out = []
     summary = metrics.get("summary") if isinstance(metrics.get("summary"), dict) else None
-    scalars = summary or {k: v for k, v in metrics.items()
-                          if isinstance(v, (int, float)) and not isinstance(v, bool)}
+    scalars = summary or {
+        k: v for k, v in metrics.items() if isinstance(v, (int, float)) and not isinstance(v, bool)
+    }
     if scalars:
         out.append(_table([{"metric": k, "value": v} for k, v in scalars.items()]))
     for key in ("parts", "joints", "per_part"):
         rows = metrics.get(key)
         if isinstance(rows, list) and rows and isinstance(rows[0], dict):
             out.append(f"<h3>{_esc(key.replace('_', ' '))}</h3>")
-            out.append(_table([{k: v for k, v in r.items() if not isinstance(v, (dict, list))}
-                               for r in rows]))
+            out.append(
+                _table(
+                    [{k: v for k, v in r.items() if not isinstance(v, (dict, list))} for r in rows]
+                )
+            )
     warnings = metrics.get("warnings") or []
     if warnings:
-        out.append("<ul>" + "".join(f"<li class='warn'>{_esc(w)}</li>" for w in warnings)
-                   + "</ul>")
-    return "".join(out) or _table([{"metric": k, "value": v} for k, v in metrics.items()
-                                   if not isinstance(v, (dict, list))])
+        out.append("<ul>" + "".join(f"<li class='warn'>{_esc(w)}</li>" for w in warnings) + "</ul>")
+    return "".join(out) or _table(
+        [{"metric": k, "value": v} for k, v in metrics.items() if not isinstance(v, (dict, list))]
+    )
 
 
 def _sfm_section(inp: ReportInputs) -> str:
@@ -232,29 +251,43 @@ def _sfm_section(inp: ReportInputs) -> str:
     err = (rep.get("reprojection_error_px") or {}).get("mean")
     fr = rep.get("frame", {})
     masks = rep.get("masks", {})
-    rows = [{"registered photos": reg, "reprojection error (px)": err,
-             "matching": rep.get("matching"),
-             "mixed-state tracks dropped": (rep.get("mixed_tracks") or {}).get("dropped"),
-             "frame": fr.get("source"), "metric": fr.get("metric"), "scale": fr.get("scale"),
-             "masks": masks.get("method")}]
+    rows = [
+        {
+            "registered photos": reg,
+            "reprojection error (px)": err,
+            "matching": rep.get("matching"),
+            "mixed-state tracks dropped": (rep.get("mixed_tracks") or {}).get("dropped"),
+            "frame": fr.get("source"),
+            "metric": fr.get("metric"),
+            "scale": fr.get("scale"),
+            "masks": masks.get("method"),
+        }
+    ]
     depth = rep.get("depth") or {}
     if depth.get("mask_coverage"):
         rows[0]["depth maps (share of mask pixels)"] = ", ".join(
-            f"{s} {100 * c:.0f}%" for s, c in depth["mask_coverage"].items())
+            f"{s} {100 * c:.0f}%" for s, c in depth["mask_coverage"].items()
+        )
     parts = ["<h2>Capture from photos</h2>", _table(rows)]
     if not fr.get("metric"):
-        parts.append("<p class='fail'>No marker and no object height: the asset is in SfM units, "
-                     "not meters.</p>")
+        parts.append(
+            "<p class='fail'>No marker and no object height: the asset is in SfM units, "
+            "not meters.</p>"
+        )
     if not masks.get("reliable", True):
         bad = masks.get("unreliable_photos") or []
-        parts.append(f"<p class='warn'>Masks look unreliable: {len(bad)} photos disagree with the "
-                     f"others' visual hull ({', '.join(bad[:8])}{' ...' if len(bad) > 8 else ''}). "
-                     "Check the sheet below; masks/&lt;state&gt;/NAME.png beside the photos win.</p>")
+        parts.append(
+            f"<p class='warn'>Masks look unreliable: {len(bad)} photos disagree with the "
+            f"others' visual hull ({', '.join(bad[:8])}{' ...' if len(bad) > 8 else ''}). "
+            "Check the sheet below; masks/&lt;state&gt;/NAME.png beside the photos win.</p>"
+        )
     sheet = Path(root) / "sfm" / "masks.jpg"
     if sheet.is_file():
         uri = "data:image/jpeg;base64," + base64.b64encode(sheet.read_bytes()).decode()
-        parts.append(f"<p class='muted'>Masks (background tinted blue; IoU with the visual hull; "
-                     f"red: unreliable)</p><img src='{uri}' style='max-width:100%'>")
+        parts.append(
+            f"<p class='muted'>Masks (background tinted blue; IoU with the visual hull; "
+            f"red: unreliable)</p><img src='{uri}' style='max-width:100%'>"
+        )
     return "\n".join(parts)
 
 
@@ -262,38 +295,75 @@ def _confidence_cells(conf: dict | None) -> dict:
     """Report columns of a joint's confidence (``structuregs.articulate.confidence``)."""
     if not conf:
         return {}
-    return {"confidence": conf.get("score"),
-            "doubt": "DOUBTFUL: " + "; ".join(conf.get("reasons", [])) if conf.get("doubtful") else "no",
-            "moved (mm)": round(1000 * float(conf.get("max_displacement_m", 0.0)), 1),
-            "rotational share": conf.get("rotational_fraction"),
-            "seen": conf.get("seen_fraction")}
+    return {
+        "confidence": conf.get("score"),
+        "doubt": "DOUBTFUL: " + "; ".join(conf.get("reasons", []))
+        if conf.get("doubtful")
+        else "no",
+        "moved (mm)": round(1000 * float(conf.get("max_displacement_m", 0.0)), 1),
+        "rotational share": conf.get("rotational_fraction"),
+        "seen": conf.get("seen_fraction"),
+    }
 
 
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
-    joint_rows = [{**{k: j.get(k) for k in ("name", "type", "parent", "child", "axis", "pivot",
-                                             "amount", "lower", "upper", "screw_residual")
-                      if k in j}, **_confidence_cells(j.get("confidence"))} for j in inp.joints]
-    losses = ("<p class='muted'>No loss curves.</p>" if inp.losses_csv is None
-              or not Path(inp.losses_csv).is_file() else loss_curves_svg(read_loss_csv(inp.losses_csv)))
+    joint_rows = [
+        {
+            **{
+                k: j.get(k)
+                for k in (
+                    "name",
+                    "type",
+                    "parent",
+                    "child",
+                    "axis",
+                    "pivot",
+                    "amount",
+                    "lower",
+                    "upper",
+                    "screw_residual",
+                )
+                if k in j
+            },
+            **_confidence_cells(j.get("confidence")),
+        }
+        for j in inp.joints
+    ]
+    losses = (
+        "<p class='muted'>No loss curves.</p>"
+        if inp.losses_csv is None or not Path(inp.losses_csv).is_file()
+        else loss_curves_svg(read_loss_csv(inp.losses_csv))
+    )
     timing_rows = [{"stage": k, "seconds": round(float(v), 2)} for k, v in inp.timings.items()]
     body = [
         f"<h1>{_esc(inp.title)}</h1><p class='muted'>structuregs report, "
         f"{time.strftime('%Y-%m-%d %H:%M:%S')}</p>",
-        "<h2>Joints</h2>", _table(joint_rows),
+        "<h2>Joints</h2>",
+        _table(joint_rows),
         _sfm_section(inp),
-        "<h2>Input and rendered views</h2>", _views_section(inp),
-        "<h2>Fitted boxes and joint axes</h2>", _overlay_section(inp),
-        "<h2>Loss curves</h2>", losses,
-        "<h2>Exported asset in MuJoCo</h2>", _sim_section(inp),
-        "<h2>Sim checks</h2>", _check_section(inp.check),
-        "<h2>Metrics</h2>", _metrics_section(inp.metrics),
-        "<h2>Timings</h2>", _table(timing_rows),
+        "<h2>Input and rendered views</h2>",
+        _views_section(inp),
+        "<h2>Fitted boxes and joint axes</h2>",
+        _overlay_section(inp),
+        "<h2>Loss curves</h2>",
+        losses,
+        "<h2>Exported asset in MuJoCo</h2>",
+        _sim_section(inp),
+        "<h2>Sim checks</h2>",
+        _check_section(inp.check),
+        "<h2>Metrics</h2>",
+        _metrics_section(inp.metrics),
+        "<h2>Timings</h2>",
+        _table(timing_rows),
     ]
-    doc = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
-           f"{_esc(inp.title)}</title><style>{_CSS}</style></head><body>"
-           + "\n".join(body) + "</body></html>")
+    doc = (
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
+        f"{_esc(inp.title)}</title><style>{_CSS}</style></head><body>"
+        + "\n".join(body)
+        + "</body></html>"
+    )
     out_html.write_text(doc)
     return out_html
 

@@ -36,8 +36,13 @@ def _free_camera(model, data):
 
 
 def joint_sweep_frames(
-    model_path: Path | str, n_frames: int = 8, width: int = 320, height: int = 240,
-    azimuth: float = 135.0, elevation: float = -25.0, azimuth_from_motion: bool = True,
+    model_path: Path | str,
+    n_frames: int = 8,
+    width: int = 320,
+    height: int = 240,
+    azimuth: float = 135.0,
+    elevation: float = -25.0,
+    azimuth_from_motion: bool = True,
 ) -> list[np.ndarray]:
     """Frames [H, W, 3] uint8 with every limited hinge/slide joint moved together from its lower to
     its upper limit. With ``azimuth_from_motion`` the camera faces the side the parts move toward
@@ -51,9 +56,13 @@ def joint_sweep_frames(
     except Exception as e:  # mujoco raises ValueError with the compiler message
         raise AssetError(f"{path}: MuJoCo could not compile it for the report: {e}") from e
     data = mujoco.MjData(model)
-    movable = [j for j in range(model.njnt)
-               if int(model.jnt_type[j]) in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
-               and model.jnt_limited[j]]
+    movable = [
+        j
+        for j in range(model.njnt)
+        if int(model.jnt_type[j])
+        in (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+        and model.jnt_limited[j]
+    ]
     mujoco.mj_forward(model, data)
     cam = _free_camera(model, data)
     cam.azimuth, cam.elevation = azimuth, elevation

@@ -114,13 +114,16 @@ def triangulate(cams: list[tuple[np.ndarray, np.ndarray]], pixels: np.ndarray) -
         poses.append(np.ascontiguousarray(V[:3, :4]))
     X = pycolmap.triangulate_multi_view_point(poses, np.asarray(rays))
     if X is None:
-        raise CaptureError("the marker's corners could not be triangulated (too little parallax "
-                           "between the photos that see it); photograph it from more places")
+        raise CaptureError(
+            "the marker's corners could not be triangulated (too little parallax "
+            "between the photos that see it); photograph it from more places"
+        )
     return np.asarray(X, float).ravel()
 
 
-def _reprojection_errors(X: np.ndarray, cams: list[tuple[np.ndarray, np.ndarray]],
-                         pixels: np.ndarray) -> np.ndarray:  # [M]
+def _reprojection_errors(
+    X: np.ndarray, cams: list[tuple[np.ndarray, np.ndarray]], pixels: np.ndarray
+) -> np.ndarray:  # [M]
     out = []
     for (K, V), uv in zip(cams, pixels):
         c = V[:3, :3] @ X + V[:3, 3]
@@ -129,25 +132,43 @@ def _reprojection_errors(X: np.ndarray, cams: list[tuple[np.ndarray, np.ndarray]
     return np.asarray(out)
 
 
-def marker_corners_3d(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
-                      max_error_px: float = 2.0) -> tuple[np.ndarray, list[str]]:
+def marker_corners_3d(
+    detections: dict[str, np.ndarray],
+    cams: dict[str, tuple[np.ndarray, np.ndarray]],
+    max_error_px: float = 2.0,
+) -> tuple[np.ndarray, list[str]]:
     """The marker's corners [4, 3] in the SfM frame, triangulated from every photo that sees
     it; a photo whose corners reproject worse than ``max_error_px`` (a false or partial
     detection) is dropped, worst first, while two remain."""
     names = [n for n in sorted(detections) if n in cams]
     while True:
-        X = np.stack([triangulate([cams[n] for n in names], np.stack([detections[n][k] for n in names]))
-                      for k in range(4)])
-        err = np.max([_reprojection_errors(X[k], [cams[n] for n in names],
-                                           np.stack([detections[n][k] for n in names]))
-                      for k in range(4)], axis=0)
+        X = np.stack(
+            [
+                triangulate([cams[n] for n in names], np.stack([detections[n][k] for n in names]))
+                for k in range(4)
+            ]
+        )
+        err = np.max(
+            [
+                _reprojection_errors(
+                    X[k], [cams[n] for n in names], np.stack([detections[n][k] for n in names])
+                )
+                for k in range(4)
+            ],
+            axis=0,
+        )
         if err.max() <= max_error_px or len(names) <= MIN_MARKER_VIEWS:
             return X, names
         names.pop(int(np.argmax(err)))
 
 
-def marker_frame(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
-                 marker, n_photos: int, plane: tuple[np.ndarray, float] | None = None) -> WorldFrame:
+def marker_frame(
+    detections: dict[str, np.ndarray],
+    cams: dict[str, tuple[np.ndarray, np.ndarray]],
+    marker,
+    n_photos: int,
+    plane: tuple[np.ndarray, float] | None = None,
+) -> WorldFrame:
     """The similarity from the SfM frame to the marker's frame.
 
     plane: the support plane (n, d) in the SfM frame. The marker lies on it, and its normal,
@@ -160,7 +181,8 @@ def marker_frame(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.nda
         raise CaptureError(
             f"marker {marker} was found in {len(names)} of {n_photos} registered photos (at least "
             f"{MIN_MARKER_VIEWS} needed): check --marker (dictionary, id), print it larger or "
-            "keep it in view in more photos, flat on the floor beside the object")
+            "keep it in view in more photos, flat on the floor beside the object"
+        )
     sfm_corners, used = marker_corners_3d(detections, cams)
     s, R, t = similarity(sfm_corners, marker.corners())
     details = {"marker": str(marker), "photos_with_marker": len(names), "photos_used": len(used)}
@@ -183,8 +205,9 @@ def marker_frame(detections: dict[str, np.ndarray], cams: dict[str, tuple[np.nda
             log.warning("the marker is tilted %.1f deg to the floor plane: is it lying flat?", tilt)
     world = s * sfm_corners @ R.T + t
     details["corner_residual_m"] = float(np.linalg.norm(world - marker.corners(), axis=1).max())
-    details["marker_side_sfm_units"] = float(np.mean(
-        [np.linalg.norm(sfm_corners[k] - sfm_corners[(k + 1) % 4]) for k in range(4)]))
+    details["marker_side_sfm_units"] = float(
+        np.mean([np.linalg.norm(sfm_corners[k] - sfm_corners[(k + 1) % 4]) for k in range(4)])
+    )
     return WorldFrame(s, R, t, "marker", True, details)
 
 
@@ -198,8 +221,9 @@ def camera_up(viewmats: list[np.ndarray]) -> np.ndarray:
     return up / np.linalg.norm(up)
 
 
-def support_plane(points: np.ndarray, up: np.ndarray, centers: np.ndarray, threshold: float,
-                  seed: int) -> tuple[np.ndarray, float, np.ndarray]:
+def support_plane(
+    points: np.ndarray, up: np.ndarray, centers: np.ndarray, threshold: float, seed: int
+) -> tuple[np.ndarray, float, np.ndarray]:
     """(unit normal n pointing to the cameras, offset d with n.x + d = 0, inlier mask) of the
     largest near-horizontal plane (open3d RANSAC, planes tried in order of size)."""
     import open3d as o3d
@@ -210,8 +234,9 @@ def support_plane(points: np.ndarray, up: np.ndarray, centers: np.ndarray, thres
         if len(remaining) < 30:
             break
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[remaining]))
-        (a, b, c, d), inl = pcd.segment_plane(distance_threshold=float(threshold), ransac_n=3,
-                                              num_iterations=2000)
+        (a, b, c, d), inl = pcd.segment_plane(
+            distance_threshold=float(threshold), ransac_n=3, num_iterations=2000
+        )
         n = np.array([a, b, c], float)
         scale = np.linalg.norm(n)
         n, d = n / scale, d / scale
@@ -226,11 +251,13 @@ def support_plane(points: np.ndarray, up: np.ndarray, centers: np.ndarray, thres
     raise CaptureError(
         "no floor or table plane was found under the object among the SfM points: photograph "
         "the object standing on a textured floor or table with some of it in view, or pass "
-        "--marker with a printed ArUco marker on the floor")
+        "--marker with a printed ArUco marker on the floor"
+    )
 
 
-def plane_frame(n: np.ndarray, d: float, object_points: np.ndarray, object_height: float | None,
-                details: dict) -> WorldFrame:
+def plane_frame(
+    n: np.ndarray, d: float, object_points: np.ndarray, object_height: float | None, details: dict
+) -> WorldFrame:
     """z = n, origin = the foot of the object's centre, x = its footprint's long side, scaled so
     the object's top is ``object_height`` meters above the plane (if given)."""
     import cv2
@@ -251,8 +278,10 @@ def plane_frame(n: np.ndarray, d: float, object_points: np.ndarray, object_heigh
     top = float(np.percentile(heights, 99.5))
     if object_height is not None:
         if top <= 0:
-            raise CaptureError("the object's points do not rise above the support plane; "
-                               "--object-height cannot set the scale")
+            raise CaptureError(
+                "the object's points do not rise above the support plane; "
+                "--object-height cannot set the scale"
+            )
         s, source, metric = float(object_height) / top, "plane+height", True
     else:
         s, source, metric = 1.0, "plane", False

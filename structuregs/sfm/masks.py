@@ -56,15 +56,20 @@ class MaskReport:
 
     def to_dict(self) -> dict:
         vals = list(self.iou_with_hull.values())
-        return {"method": self.method, "reliable": self.reliable, "user_masks": self.user_masks,
-                "unreliable_photos": self.unreliable,
-                "iou_with_hull": {k: round(float(v), 4) for k, v in sorted(self.iou_with_hull.items())},
-                "iou_with_hull_mean": float(np.mean(vals)) if vals else None,
-                "iou_with_hull_min": float(np.min(vals)) if vals else None}
+        return {
+            "method": self.method,
+            "reliable": self.reliable,
+            "user_masks": self.user_masks,
+            "unreliable_photos": self.unreliable,
+            "iou_with_hull": {k: round(float(v), 4) for k, v in sorted(self.iou_with_hull.items())},
+            "iou_with_hull_mean": float(np.mean(vals)) if vals else None,
+            "iou_with_hull_min": float(np.min(vals)) if vals else None,
+        }
 
 
-def object_region(points: np.ndarray, look_at: np.ndarray, scene_scale: float, seed: int = 0
-                  ) -> ObjectRegion:
+def object_region(
+    points: np.ndarray, look_at: np.ndarray, scene_scale: float, seed: int = 0
+) -> ObjectRegion:
     """The object's SfM points and upright box. ``points`` in the world frame (floor at z = 0);
     ``scene_scale``: the cameras' median distance to the look-at point (sets the radii)."""
     import cv2
@@ -75,13 +80,15 @@ def object_region(points: np.ndarray, look_at: np.ndarray, scene_scale: float, s
     z_min = 0.01 * scene_scale
     foot = np.array([look_at[0], look_at[1]])
     horiz = np.linalg.norm(points[:, :2] - foot, axis=1)
-    cand = np.flatnonzero((points[:, 2] > z_min) & (horiz < 0.8 * scene_scale)
-                          & (points[:, 2] < 1.5 * scene_scale))
+    cand = np.flatnonzero(
+        (points[:, 2] > z_min) & (horiz < 0.8 * scene_scale) & (points[:, 2] < 1.5 * scene_scale)
+    )
     if len(cand) < 20:
         raise CaptureError(
             f"only {len(cand)} SfM points stand above the floor near the photos' centre: the "
             "object is not textured enough or not in the middle of the photos; keep the object "
-            "centred and fill a good part of each photo with it")
+            "centred and fill a good part of each photo with it"
+        )
     P = points[cand]
     # DBSCAN radius from the points' own spacing (8th neighbour), so it follows the SfM density
     from sklearn.neighbors import NearestNeighbors
@@ -100,8 +107,10 @@ def object_region(points: np.ndarray, look_at: np.ndarray, scene_scale: float, s
         if score < best_score:
             best, best_score = lab, score
     if best is None:
-        raise CaptureError("the SfM points near the photos' centre form no object cluster; "
-                           "photograph the object from closer, with more texture in view")
+        raise CaptureError(
+            "the SfM points near the photos' centre form no object cluster; "
+            "photograph the object from closer, with more texture in view"
+        )
     # parts of the object that DBSCAN split off (a sparse open drawer, a thin lid) join it when
     # they come within a few radii of it
     from scipy.spatial import cKDTree
@@ -170,7 +179,7 @@ def _grabcut(rgb: np.ndarray, seeds: np.ndarray, seed: int) -> np.ndarray:
     cv2.grabCut(np.ascontiguousarray(img[..., ::-1]), lab, None, bgd, fgd, 5, cv2.GC_INIT_WITH_MASK)
     cut = ((lab == cv2.GC_FGD) | (lab == cv2.GC_PR_FGD)).astype(np.uint8)
     if f < 1.0:
-        cut = (cv2.resize(cut.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5)
+        cut = cv2.resize(cut.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
     out = np.zeros((H, W), bool)
     out[y0:y1, x0:x1] = cut.astype(bool)
     return _clean(out)
@@ -196,8 +205,14 @@ def _clean(mask: np.ndarray) -> np.ndarray:
     return m
 
 
-def _seeds(shape, box_px: np.ndarray, obj_px: np.ndarray, obj_kp: np.ndarray, bg_kp: np.ndarray,
-           prior: np.ndarray | None) -> np.ndarray:
+def _seeds(
+    shape,
+    box_px: np.ndarray,
+    obj_px: np.ndarray,
+    obj_kp: np.ndarray,
+    bg_kp: np.ndarray,
+    prior: np.ndarray | None,
+) -> np.ndarray:
     import cv2
 
     H, W = shape
@@ -223,8 +238,9 @@ def _project(K: np.ndarray, V: np.ndarray, X: np.ndarray) -> tuple[np.ndarray, n
         return uv[:, :2] / uv[:, 2:3], z
 
 
-def _hull_silhouettes(region: ObjectRegion, views: list[tuple[np.ndarray, np.ndarray]],
-                      masks: list[np.ndarray]) -> list[np.ndarray]:
+def _hull_silhouettes(
+    region: ObjectRegion, views: list[tuple[np.ndarray, np.ndarray]], masks: list[np.ndarray]
+) -> list[np.ndarray]:
     """Voted visual hull over the region's box, re-projected into every view."""
     import cv2
 
@@ -267,10 +283,15 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.logical_and(a, b).sum() / u) if u else 1.0
 
 
-def auto_masks(images: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, np.ndarray]],
-               region: ObjectRegion, points: np.ndarray,
-               keypoints: dict[str, tuple[np.ndarray, np.ndarray]], seed: int = 0,
-               progress=None) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+def auto_masks(
+    images: dict[str, np.ndarray],
+    cams: dict[str, tuple[np.ndarray, np.ndarray]],
+    region: ObjectRegion,
+    points: np.ndarray,
+    keypoints: dict[str, tuple[np.ndarray, np.ndarray]],
+    seed: int = 0,
+    progress=None,
+) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Masks for the photos of ONE state -> ({name: mask [H, W] bool}, {name: IoU with the
     voted hull}). ``points``: world-frame SfM points; ``keypoints``: per photo (pixels [M, 2],
     point index [M]) of its observations."""
@@ -293,8 +314,9 @@ def auto_masks(images: dict[str, np.ndarray], cams: dict[str, tuple[np.ndarray, 
         obj_kp = xy[obj[idx]]
         bg_kp = xy[~obj[idx] & ~near[idx]]
         ctx[name] = (box_px, obj_px, obj_kp, bg_kp)
-        first[name] = _grabcut(img, _seeds(img.shape[:2], box_px, obj_px, obj_kp, bg_kp, None),
-                               seed + k)
+        first[name] = _grabcut(
+            img, _seeds(img.shape[:2], box_px, obj_px, obj_kp, bg_kp, None), seed + k
+        )
         if progress:
             progress(k + 1, 2 * len(names))
     views = [cams[n] for n in names]

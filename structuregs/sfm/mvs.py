@@ -66,8 +66,9 @@ def _centre(view: View) -> np.ndarray:
     return -V[:3, :3].T @ V[:3, 3]
 
 
-def select_neighbours(views: Sequence[View], target: np.ndarray, k: int, min_angle_deg: float,
-                      max_angle_deg: float) -> list[list[int]]:
+def select_neighbours(
+    views: Sequence[View], target: np.ndarray, k: int, min_angle_deg: float, max_angle_deg: float
+) -> list[list[int]]:
     """For each view, up to ``k`` other views whose direction to ``target`` is between the two
     angles from its own, closest to a moderate baseline first (a quarter of the way from the
     smallest to the largest angle allowed)."""
@@ -77,7 +78,9 @@ def select_neighbours(views: Sequence[View], target: np.ndarray, k: int, min_ang
     ideal = min_angle_deg + 0.25 * (max_angle_deg - min_angle_deg)
     out = []
     for i in range(len(views)):
-        ok = [j for j in range(len(views)) if j != i and min_angle_deg <= ang[i, j] <= max_angle_deg]
+        ok = [
+            j for j in range(len(views)) if j != i and min_angle_deg <= ang[i, j] <= max_angle_deg
+        ]
         ok.sort(key=lambda j: (abs(ang[i, j] - ideal), j))
         out.append(ok[:k])
     return out
@@ -112,8 +115,9 @@ def _stats(img: np.ndarray, win: int) -> tuple[np.ndarray, np.ndarray]:
     return m, cv2.sqrt(cv2.max(v, 0.0))
 
 
-def plane_sweep(ref: View, nbrs: Sequence[View], near: float, far: float,
-                cfg: MvsConfig = MvsConfig()) -> tuple[np.ndarray, np.ndarray]:
+def plane_sweep(
+    ref: View, nbrs: Sequence[View], near: float, far: float, cfg: MvsConfig = MvsConfig()
+) -> tuple[np.ndarray, np.ndarray]:
     """Depth [H, W] (0 = no reliable match) and the aggregated NCC [H, W] of one reference view.
 
     Only the mask's bounding box (plus the window) is swept."""
@@ -152,11 +156,21 @@ def plane_sweep(ref: View, nbrs: Sequence[View], near: float, far: float,
     for p, idp in enumerate(inv_d):
         for n, (g_n, Kn, R, t) in enumerate(warped):
             Hm = S_inv @ Kn @ (R + np.outer(t, normal) * idp) @ Kr_inv @ S_ref
-            wn = cv2.warpPerspective(g_n, Hm, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-            valid = cv2.warpPerspective(ones, Hm, (w, h), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-                                        borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+            wn = cv2.warpPerspective(
+                g_n, Hm, (w, h), flags=flags, borderMode=cv2.BORDER_CONSTANT, borderValue=0
+            )
+            valid = cv2.warpPerspective(
+                ones,
+                Hm,
+                (w, h),
+                flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT,
+                borderValue=0,
+            )
             m_n = cv2.boxFilter(wn, -1, box)
-            s_n = cv2.sqrt(cv2.max(cv2.boxFilter(cv2.multiply(wn, wn), -1, box) - cv2.multiply(m_n, m_n), 0.0))
+            s_n = cv2.sqrt(
+                cv2.max(cv2.boxFilter(cv2.multiply(wn, wn), -1, box) - cv2.multiply(m_n, m_n), 0.0)
+            )
             cov = cv2.boxFilter(cv2.multiply(g_ref, wn), -1, box) - cv2.multiply(m_r, m_n)
             c = 1.0 - cv2.divide(cov, cv2.max(cv2.multiply(s_r, s_n), 1e-3))
             bad = (valid == 0) | (s_n < cfg.min_texture)
@@ -202,8 +216,12 @@ def _backproject(view: View, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return np.stack([v, u], 1), world
 
 
-def consistency_filter(views: Sequence[View], depths: list[np.ndarray], nbrs: list[list[int]],
-                       cfg: MvsConfig = MvsConfig()) -> list[np.ndarray]:
+def consistency_filter(
+    views: Sequence[View],
+    depths: list[np.ndarray],
+    nbrs: list[list[int]],
+    cfg: MvsConfig = MvsConfig(),
+) -> list[np.ndarray]:
     """Keep a depth where at least ``cfg.min_consistent`` neighbours' depth maps agree."""
     out = []
     for i, view in enumerate(views):
@@ -230,8 +248,12 @@ def consistency_filter(views: Sequence[View], depths: list[np.ndarray], nbrs: li
     return out
 
 
-def depth_maps(views: Sequence[View], points: np.ndarray, cfg: MvsConfig = MvsConfig(),
-               tick: Callable[[int, int], None] | None = None) -> list[np.ndarray]:
+def depth_maps(
+    views: Sequence[View],
+    points: np.ndarray,
+    cfg: MvsConfig = MvsConfig(),
+    tick: Callable[[int, int], None] | None = None,
+) -> list[np.ndarray]:
     """Depth maps (float32, meters, 0 = unknown) for the views of one state, inside their masks.
 
     ``points``: [N, 3] points of the object in the world frame (its SfM points, or its box's
@@ -239,8 +261,9 @@ def depth_maps(views: Sequence[View], points: np.ndarray, cfg: MvsConfig = MvsCo
     ``tick(done, total)`` is called after each view's sweep (progress).
     """
     points = np.asarray(points, float).reshape(-1, 3)
-    nbrs = select_neighbours(views, np.median(points, axis=0), cfg.neighbours, cfg.min_angle_deg,
-                             cfg.max_angle_deg)
+    nbrs = select_neighbours(
+        views, np.median(points, axis=0), cfg.neighbours, cfg.min_angle_deg, cfg.max_angle_deg
+    )
     raw = []
     for i, view in enumerate(views):
         rng = _depth_range(view, points) if nbrs[i] and view.mask.any() else None

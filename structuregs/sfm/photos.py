@@ -64,13 +64,15 @@ def _read_photo(state: str, path: Path) -> Photo:
             exif = im.getexif()
             w, h = im.size
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
-        raise CaptureError(f"photo {path} cannot be read ({e}); remove it or export it again "
-                           "as JPEG/PNG") from e
+        raise CaptureError(
+            f"photo {path} cannot be read ({e}); remove it or export it again as JPEG/PNG"
+        ) from e
     if exif.get(0x0112, 1) in (5, 6, 7, 8):  # rotated by 90 degrees
         w, h = h, w
     make, model = str(exif.get(0x010F, "")).strip(), str(exif.get(0x0110, "")).strip()
-    return Photo(state, path, w, h, " ".join(x for x in (make, model) if x),
-                 _exif_focal_px(exif, w, h))
+    return Photo(
+        state, path, w, h, " ".join(x for x in (make, model) if x), _exif_focal_px(exif, w, h)
+    )
 
 
 def scan_photos(photos: Path | str) -> dict[str, list[Photo]]:
@@ -86,23 +88,37 @@ def scan_photos(photos: Path | str) -> dict[str, list[Photo]]:
     for state in STATE_NAMES:
         sdir = root / state
         if not sdir.is_dir():
-            raise CaptureError(f"{root} has no '{state}/' folder: put the photos of the closed "
-                               f"state in {root / 'start'} and of the open state in {root / 'end'}")
+            raise CaptureError(
+                f"{root} has no '{state}/' folder: put the photos of the closed "
+                f"state in {root / 'start'} and of the open state in {root / 'end'}"
+            )
         files = sorted(p for p in sdir.iterdir() if p.is_file() and not p.name.startswith("."))
         photos_ = [p for p in files if p.suffix.lower() in PHOTO_SUFFIXES]
         skipped = [p.name for p in files if p.suffix.lower() not in PHOTO_SUFFIXES]
         if skipped:
-            log.warning("%s: skipping %d file(s) that are not JPEG/PNG photos: %s", sdir,
-                        len(skipped), ", ".join(skipped[:5]))
+            log.warning(
+                "%s: skipping %d file(s) that are not JPEG/PNG photos: %s",
+                sdir,
+                len(skipped),
+                ", ".join(skipped[:5]),
+            )
         if not photos_:
-            raise CaptureError(f"{sdir} holds no JPEG/PNG photos; take {ADVISED_PHOTOS[0]}-"
-                               f"{ADVISED_PHOTOS[1]} photos of the object in this state")
+            raise CaptureError(
+                f"{sdir} holds no JPEG/PNG photos; take {ADVISED_PHOTOS[0]}-"
+                f"{ADVISED_PHOTOS[1]} photos of the object in this state"
+            )
         if len(photos_) < MIN_PHOTOS:
-            raise CaptureError(f"{sdir} holds {len(photos_)} photo(s); at least {MIN_PHOTOS} are "
-                               f"needed ({ADVISED_PHOTOS[0]}-{ADVISED_PHOTOS[1]} advised)")
+            raise CaptureError(
+                f"{sdir} holds {len(photos_)} photo(s); at least {MIN_PHOTOS} are "
+                f"needed ({ADVISED_PHOTOS[0]}-{ADVISED_PHOTOS[1]} advised)"
+            )
         if len(photos_) < ADVISED_PHOTOS[0]:
-            log.warning("%s: only %d photos; %d or more give reliable poses", sdir, len(photos_),
-                        ADVISED_PHOTOS[0])
+            log.warning(
+                "%s: only %d photos; %d or more give reliable poses",
+                sdir,
+                len(photos_),
+                ADVISED_PHOTOS[0],
+            )
         out[state] = [_read_photo(state, p) for p in photos_]
     every = out[STATE_NAMES[0]] + out[STATE_NAMES[1]]
     first = every[0]
@@ -112,7 +128,8 @@ def scan_photos(photos: Path | str) -> dict[str, list[Photo]]:
                 f"photos of different cameras are mixed: {first.path} ({first.width}x"
                 f"{first.height}, {first.camera or 'no EXIF camera'}) and {p.path} ({p.width}x"
                 f"{p.height}, {p.camera or 'no EXIF camera'}); take every photo with one camera, "
-                "the same zoom and the same orientation")
+                "the same zoom and the same orientation"
+            )
     return out
 
 

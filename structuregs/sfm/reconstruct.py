@@ -27,9 +27,11 @@ from structuregs.errors import CaptureError
 
 log = logging.getLogger(__name__)
 
-ADVICE = ("take more photos with more overlap (a step of 10-20 degrees between photos), keep a "
-          "textured background (a patterned floor, a rug, newspapers) in view, and photograph "
-          "both states from the same places")
+ADVICE = (
+    "take more photos with more overlap (a step of 10-20 degrees between photos), keep a "
+    "textured background (a patterned floor, a rug, newspapers) in view, and photograph "
+    "both states from the same places"
+)
 
 
 @dataclass
@@ -57,10 +59,10 @@ def _pairs(names: list[str], overlap: int, cross_stride: int) -> list[tuple[str,
     pairs: set[tuple[str, str]] = set()
     for items in by_state.values():
         for i, a in enumerate(items):
-            for b in items[i + 1:i + 1 + overlap]:
+            for b in items[i + 1 : i + 1 + overlap]:
                 pairs.add((a, b))
             # a walk that closes its loop: the last photos meet the first ones
-            for b in items[max(i + 1, len(items) - overlap // 2):]:
+            for b in items[max(i + 1, len(items) - overlap // 2) :]:
                 if i < overlap // 2:
                     pairs.add((a, b))
     s0, s1 = by_state[STATE_NAMES[0]], by_state[STATE_NAMES[1]]
@@ -82,8 +84,15 @@ def _bar(total: int, desc: str, unit: str, show: bool):
     return tqdm(total=total, desc=desc, unit=unit)
 
 
-def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: float | None,
-               timings: dict, progress: Callable[[str], None] = print) -> Reconstruction:
+def run_colmap(
+    image_dir: Path,
+    names: list[str],
+    work: Path,
+    cfg,
+    focal_px: float | None,
+    timings: dict,
+    progress: Callable[[str], None] = print,
+) -> Reconstruction:
     """Features, matches and incremental mapping of ``names`` (relative to ``image_dir``)."""
     import pycolmap
 
@@ -99,10 +108,17 @@ def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: flo
     with Image.open(image_dir / names[0]) as im:
         W, H = im.size
     if focal_px is not None:  # the EXIF prior, as COLMAP's own reader would take it
-        extra = {"SIMPLE_RADIAL": [0.0], "RADIAL": [0.0, 0.0], "SIMPLE_PINHOLE": [], "PINHOLE": None,
-                 "OPENCV": None}[cfg.camera_model]
+        extra = {
+            "SIMPLE_RADIAL": [0.0],
+            "RADIAL": [0.0, 0.0],
+            "SIMPLE_PINHOLE": [],
+            "PINHOLE": None,
+            "OPENCV": None,
+        }[cfg.camera_model]
         if extra is None:
-            params = [focal_px, focal_px, W / 2, H / 2] + ([0.0] * 4 if cfg.camera_model == "OPENCV" else [])
+            params = [focal_px, focal_px, W / 2, H / 2] + (
+                [0.0] * 4 if cfg.camera_model == "OPENCV" else []
+            )
         else:
             params = [focal_px, W / 2, H / 2] + extra
         reader.camera_params = ",".join(f"{v:.6f}" for v in params)
@@ -112,9 +128,15 @@ def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: flo
     extraction.use_gpu = False
     t = time.perf_counter()
     progress(f"features: {n} photos (SIFT, up to {cfg.max_features} per photo)")
-    pycolmap.extract_features(db, image_dir, image_names=names,
-                              camera_mode=pycolmap.CameraMode.SINGLE, reader_options=reader,
-                              extraction_options=extraction, device=pycolmap.Device.cpu)
+    pycolmap.extract_features(
+        db,
+        image_dir,
+        image_names=names,
+        camera_mode=pycolmap.CameraMode.SINGLE,
+        reader_options=reader,
+        extraction_options=extraction,
+        device=pycolmap.Device.cpu,
+    )
     timings["features"] = time.perf_counter() - t
 
     matching = pycolmap.FeatureMatchingOptions()
@@ -123,11 +145,13 @@ def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: flo
     t = time.perf_counter()
     if n <= cfg.exhaustive_max_images:
         scheme = "exhaustive"
-        pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
+        pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1 :]]
     else:
         pairs = _pairs(names, cfg.sequential_overlap, cfg.cross_stride)
-        scheme = (f"sequential (overlap {cfg.sequential_overlap}) + cross-state (every "
-                  f"{cfg.cross_stride}th photo)")
+        scheme = (
+            f"sequential (overlap {cfg.sequential_overlap}) + cross-state (every "
+            f"{cfg.cross_stride}th photo)"
+        )
     progress(f"matching: {scheme}, {len(pairs)} pairs")
     # in chunks, so that the progress bar shows a rate and an ETA (and Ctrl-C stops between them)
     bar = _bar(len(pairs), "match", "pair", cfg.progress)
@@ -135,10 +159,11 @@ def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: flo
     pair_file = work / "pairs.txt"
     pairing.match_list_path = str(pair_file)
     for k in range(0, len(pairs), MATCH_CHUNK):
-        chunk = pairs[k:k + MATCH_CHUNK]
+        chunk = pairs[k : k + MATCH_CHUNK]
         pair_file.write_text("".join(f"{a} {b}\n" for a, b in chunk))
-        pycolmap.match_image_pairs(db, matching_options=matching, pairing_options=pairing,
-                                   device=pycolmap.Device.cpu)
+        pycolmap.match_image_pairs(
+            db, matching_options=matching, pairing_options=pairing, device=pycolmap.Device.cpu
+        )
         if bar is not None:
             bar.update(len(chunk))
     if bar is not None:
@@ -156,21 +181,29 @@ def run_colmap(image_dir: Path, names: list[str], work: Path, cfg, focal_px: flo
     (work / "sparse").mkdir(exist_ok=True)
     bar = _bar(n, "map", "photo", cfg.progress)
     models = pycolmap.incremental_mapping(
-        db, image_dir, work / "sparse", options=opts,
-        next_image_callback=(lambda: bar.update(1)) if bar is not None else None)
+        db,
+        image_dir,
+        work / "sparse",
+        options=opts,
+        next_image_callback=(lambda: bar.update(1)) if bar is not None else None,
+    )
     if bar is not None:
         bar.close()
     timings["mapping"] = time.perf_counter() - t
     if not models:
-        raise CaptureError(f"structure-from-motion found no model in the {n} photos of "
-                           f"{image_dir}: too few matches; {ADVICE}")
+        raise CaptureError(
+            f"structure-from-motion found no model in the {n} photos of "
+            f"{image_dir}: too few matches; {ADVICE}"
+        )
     ranked = sorted(models.values(), key=lambda r: -r.num_reg_images())
     rec = ranked[0]
     big = [r for r in ranked if r.num_reg_images() >= max(3, 0.15 * n)]
     if len(big) > 1:
         sizes = ", ".join(_describe(r) for r in big)
-        raise CaptureError(f"the photos split into {len(big)} separate models ({sizes}) that share "
-                           f"no matches; {ADVICE}")
+        raise CaptureError(
+            f"the photos split into {len(big)} separate models ({sizes}) that share "
+            f"no matches; {ADVICE}"
+        )
     out = _from_pycolmap(rec, W, H)
     out.stats.update(matching=scheme, models=len(models), pairs=len(pairs))
     return out
@@ -200,8 +233,10 @@ def _intrinsics(cam) -> tuple[np.ndarray, np.ndarray]:
         fx, fy, cx, cy = p[:4]
         dist = np.array(list(p[4:8]) + [0.0] * (4 - len(p[4:8])))
     else:
-        raise CaptureError(f"camera model {model} is not supported here; use SIMPLE_RADIAL, "
-                           "RADIAL, OPENCV, PINHOLE or SIMPLE_PINHOLE")
+        raise CaptureError(
+            f"camera model {model} is not supported here; use SIMPLE_RADIAL, "
+            "RADIAL, OPENCV, PINHOLE or SIMPLE_PINHOLE"
+        )
     return np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), dist
 
 
@@ -229,9 +264,15 @@ def _from_pycolmap(rec, W: int, H: int) -> Reconstruction:
         cols.append(np.asarray(p.color, np.uint8))
         errs.append(float(p.error))
         obs.append(sorted({id_name[el.image_id] for el in p.track.elements}))
-    return Reconstruction(cams=cams, size=(W, H), points=np.asarray(pts).reshape(-1, 3),
-                          colors=np.asarray(cols, np.uint8).reshape(-1, 3),
-                          errors=np.asarray(errs, float), observers=obs, keypoints=keypoints)
+    return Reconstruction(
+        cams=cams,
+        size=(W, H),
+        points=np.asarray(pts).reshape(-1, 3),
+        colors=np.asarray(cols, np.uint8).reshape(-1, 3),
+        errors=np.asarray(errs, float),
+        observers=obs,
+        keypoints=keypoints,
+    )
 
 
 def filter_mixed_tracks(rec: Reconstruction, ratio: float = 2.5) -> int:
@@ -257,6 +298,7 @@ def filter_mixed_tracks(rec: Reconstruction, ratio: float = 2.5) -> int:
         for name, (xy, idx) in list(rec.keypoints.items()):
             new = remap[idx]
             rec.keypoints[name] = (xy[new >= 0], new[new >= 0])
-    rec.stats.update(mixed_tracks_dropped=int(bad.sum()), mixed_tracks_total=int(both.sum()),
-                     median_error_px=ref)
+    rec.stats.update(
+        mixed_tracks_dropped=int(bad.sum()), mixed_tracks_total=int(both.sum()), median_error_px=ref
+    )
     return int(bad.sum())

@@ -93,7 +93,9 @@ def input_fingerprint(photos: dict, cfg: SfmConfig, masks_dir: Path) -> str:
     return h.hexdigest()[:16]
 
 
-def _user_mask(masks_dir: Path, state: str, photo_name: str, size: tuple[int, int]) -> np.ndarray | None:
+def _user_mask(
+    masks_dir: Path, state: str, photo_name: str, size: tuple[int, int]
+) -> np.ndarray | None:
     from PIL import Image
 
     stem = Path(photo_name).stem
@@ -106,8 +108,10 @@ def _user_mask(masks_dir: Path, state: str, photo_name: str, size: tuple[int, in
                 raise CaptureError(f"mask {cand} cannot be read ({e})") from e
             arr = np.asarray(m) > 127
             if not arr.any():
-                raise CaptureError(f"mask {cand} is empty: every photo needs the object marked "
-                                   "white (> 127); remove the file to segment it automatically")
+                raise CaptureError(
+                    f"mask {cand} is empty: every photo needs the object marked "
+                    "white (> 127); remove the file to segment it automatically"
+                )
             return arr
     return None
 
@@ -119,9 +123,15 @@ def _load(path: Path) -> np.ndarray:
         return np.asarray(im.convert("RGB"))
 
 
-def contact_sheet(images: dict[str, np.ndarray], masks: dict[str, np.ndarray],
-                  scores: dict[str, float], unreliable: set[str], path: Path,
-                  thumb: int = 160, cols: int = 8) -> None:
+def contact_sheet(
+    images: dict[str, np.ndarray],
+    masks: dict[str, np.ndarray],
+    scores: dict[str, float],
+    unreliable: set[str],
+    path: Path,
+    thumb: int = 160,
+    cols: int = 8,
+) -> None:
     """Thumbnails with the background darkened and tinted blue; unreliable masks framed red."""
     import cv2
     from PIL import Image, ImageDraw
@@ -147,8 +157,13 @@ def contact_sheet(images: dict[str, np.ndarray], masks: dict[str, np.ndarray],
     sheet.save(path, quality=88)
 
 
-def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(),
-            overwrite: bool = False, photos: dict | None = None) -> SfmResult:
+def run_sfm(
+    photos_dir: Path | str,
+    out: Path | str,
+    cfg: SfmConfig = SfmConfig(),
+    overwrite: bool = False,
+    photos: dict | None = None,
+) -> SfmResult:
     """Photos of two states -> a capture folder in our format (see the module docstring).
 
     photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
@@ -163,8 +178,12 @@ def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(
         from structuregs.capture.room import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
-    if cfg.object_height is not None and not (np.isfinite(cfg.object_height) and cfg.object_height > 0):
-        raise CaptureError(f"--object-height must be a positive length in meters, got {cfg.object_height}")
+    if cfg.object_height is not None and not (
+        np.isfinite(cfg.object_height) and cfg.object_height > 0
+    ):
+        raise CaptureError(
+            f"--object-height must be a positive length in meters, got {cfg.object_height}"
+        )
     if out.exists() and not overwrite:
         raise CaptureError(f"output folder {out} exists; pass --overwrite or choose another")
     t_all = time.perf_counter()
@@ -189,9 +208,11 @@ def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(
                 raise CaptureError(
                     f"no photo of '{s}' ({photos_dir / s}) could be posed together with the other "
                     f"state's photos: photograph both states from the same places, keep the "
-                    f"static parts and a textured background in view")
+                    f"static parts and a textured background in view"
+                )
         capture, report, images, masks, unreliable = build_capture(
-            rec, img_dir, photos_dir, photos, cfg, marker, focal, fingerprint, timings, first)
+            rec, img_dir, photos_dir, photos, cfg, marker, focal, fingerprint, timings, first
+        )
         t = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="structuregs-sfm-cap-") as tmpcap:
             cap_dir = write_capture(capture, Path(tmpcap) / "capture")
@@ -200,13 +221,23 @@ def run_sfm(photos_dir: Path | str, out: Path | str, cfg: SfmConfig = SfmConfig(
                     shutil.move(str(item), tmp / item.name)
                 meta_path = tmp / "capture.json"
                 meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
-                meta.update(source="photos", sfm=REPORT_FILE, frame=report["frame"]["source"],
-                            metric=report["frame"]["metric"], floor_z=0.0)
+                meta.update(
+                    source="photos",
+                    sfm=REPORT_FILE,
+                    frame=report["frame"]["source"],
+                    metric=report["frame"]["metric"],
+                    floor_z=0.0,
+                )
                 write_json(meta_path, meta)
                 (tmp / "sfm").mkdir()
                 shutil.copytree(work / "sparse", tmp / "sfm" / "sparse")
-                contact_sheet(images, masks, report["masks"].get("iou_with_hull", {}), unreliable,
-                              tmp / SHEET_FILE)
+                contact_sheet(
+                    images,
+                    masks,
+                    report["masks"].get("iou_with_hull", {}),
+                    unreliable,
+                    tmp / SHEET_FILE,
+                )
                 timings["write"] = time.perf_counter() - t
                 timings["total"] = time.perf_counter() - t_all
                 report["timings"] = timings
@@ -234,7 +265,9 @@ def is_photo_folder(path: Path | str) -> bool:
     return True
 
 
-def _add_depth(states: list[StateCapture], regions: dict, points: np.ndarray, cfg: SfmConfig) -> dict:
+def _add_depth(
+    states: list[StateCapture], regions: dict, points: np.ndarray, cfg: SfmConfig
+) -> dict:
     """Plane-sweep depth maps (``structuregs.sfm.mvs``) into every view, in place -> a summary."""
     from structuregs.sfm.mvs import depth_maps
 
@@ -247,20 +280,37 @@ def _add_depth(states: list[StateCapture], regions: dict, points: np.ndarray, cf
     cover = {}
     for st in states:
         # the object's own SfM points set each photo's depth range
-        D = depth_maps(st.views, points[regions[st.name].point_index],
-                       tick=(lambda k, n: bar.update(1)) if bar else None)
+        D = depth_maps(
+            st.views,
+            points[regions[st.name].point_index],
+            tick=(lambda k, n: bar.update(1)) if bar else None,
+        )
         for v, d in zip(st.views, D):
             v.depth = d
-        cover[st.name] = float(np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, D)]))
+        cover[st.name] = float(
+            np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, D)])
+        )
     if bar is not None:
         bar.close()
-    _say("depth maps: " + ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items()))
+    _say(
+        "depth maps: "
+        + ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items())
+    )
     return {"method": "plane-sweep NCC", "mask_coverage": cover}
 
 
-def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmConfig, marker,
-                  focal: float | None, fingerprint: str, timings: dict, first
-                  ) -> tuple[Capture, dict, dict, dict, set]:
+def build_capture(
+    rec,
+    img_dir: Path,
+    photos_dir: Path,
+    photos: dict,
+    cfg: SfmConfig,
+    marker,
+    focal: float | None,
+    fingerprint: str,
+    timings: dict,
+    first,
+) -> tuple[Capture, dict, dict, dict, set]:
     """A reconstruction -> (capture, report, images, masks, unreliable photo names): mixed
     tracks dropped, photos undistorted, world frame fixed, masks made."""
     from structuregs.capture.colmap import look_at_point
@@ -278,10 +328,12 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
     registered = {s: sorted(n for n in rec.cams if n.startswith(s + "/")) for s in STATE_NAMES}
     dropped = filter_mixed_tracks(rec)
     errs = rec.errors
-    _say(f"registered start {len(registered['start'])}/{len(photos['start'])}, end "
-         f"{len(registered['end'])}/{len(photos['end'])}; {len(rec.points)} points, mean "
-         f"reprojection error {float(np.mean(errs)) if len(errs) else float('nan'):.2f} px; "
-         f"{dropped} mixed-state tracks dropped")
+    _say(
+        f"registered start {len(registered['start'])}/{len(photos['start'])}, end "
+        f"{len(registered['end'])}/{len(photos['end'])}; {len(rec.points)} points, mean "
+        f"reprojection error {float(np.mean(errs)) if len(errs) else float('nan'):.2f} px; "
+        f"{dropped} mixed-state tracks dropped"
+    )
 
     # undistort the working photos and keypoints (pinhole cameras from here on)
     import cv2
@@ -309,33 +361,41 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         look = np.median(rec.points, axis=0)
     scene_scale = float(np.median(np.linalg.norm(centers - look, axis=1)))
     up = fr.camera_up(Vs)
-    n_plane, d_plane, on_plane = fr.support_plane(rec.points, up, centers, 0.01 * scene_scale,
-                                                  cfg.seed)
-    plane_details = {"plane_inliers": int(on_plane.sum()),
-                     "plane_angle_to_camera_up_deg": float(np.degrees(np.arccos(
-                         np.clip(n_plane @ up, -1, 1))))}
+    n_plane, d_plane, on_plane = fr.support_plane(
+        rec.points, up, centers, 0.01 * scene_scale, cfg.seed
+    )
+    plane_details = {
+        "plane_inliers": int(on_plane.sum()),
+        "plane_angle_to_camera_up_deg": float(np.degrees(np.arccos(np.clip(n_plane @ up, -1, 1)))),
+    }
     if marker is not None:
         det = fr.detect_marker(images, marker)
         world = fr.marker_frame(det, pinhole, marker, len(pinhole), plane=(n_plane, d_plane))
         world.details.update(plane_details)
     else:
         # a first, plane-based frame (SfM units) to find the object's points
-        pre = fr.plane_frame(n_plane, d_plane, rec.points[~on_plane] if (~on_plane).any()
-                             else rec.points, None, {})
+        pre = fr.plane_frame(
+            n_plane, d_plane, rec.points[~on_plane] if (~on_plane).any() else rec.points, None, {}
+        )
         pre_look = pre.apply(look[None])[0]
         pre_region = object_region(pre.apply(rec.points), pre_look, scene_scale, cfg.seed)
-        world = fr.plane_frame(n_plane, d_plane, rec.points[pre_region.point_index],
-                               cfg.object_height, plane_details)
+        world = fr.plane_frame(
+            n_plane, d_plane, rec.points[pre_region.point_index], cfg.object_height, plane_details
+        )
         if not world.metric:
-            log.warning("no --marker and no --object-height: the asset is in SfM units, not "
-                        "meters (masses and joint travels are off by an unknown factor)")
+            log.warning(
+                "no --marker and no --object-height: the asset is in SfM units, not "
+                "meters (masses and joint travels are off by an unknown factor)"
+            )
             _say("WARNING: no marker and no --object-height: the asset is NOT in meters")
     pts_w = world.apply(rec.points)
     cams_w = {n: (K, world.camera(V)) for n, (K, V) in pinhole.items()}
     look_w = world.apply(look[None])[0]
     # the object per state: its shape changes between them (an open drawer sticks out)
-    seen_in = {s: np.array([any(o.startswith(s + "/") for o in ob) for ob in rec.observers], bool)
-               for s in STATE_NAMES}
+    seen_in = {
+        s: np.array([any(o.startswith(s + "/") for o in ob) for ob in rec.observers], bool)
+        for s in STATE_NAMES
+    }
     regions = {}
     for s in STATE_NAMES:
         sub = np.flatnonzero(seen_in[s])
@@ -343,9 +403,12 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         r.point_index = sub[r.point_index]
         regions[s] = r
     timings["frame"] = time.perf_counter() - t
-    _say(f"world frame from the {world.source}" + (f" (scale {world.scale:.4g} m per SfM "
-         "unit)" if world.metric else " (SfM units)") + "; object: " + ", ".join(
-         f"{len(regions[s].point_index)} points in {s}" for s in STATE_NAMES))
+    _say(
+        f"world frame from the {world.source}"
+        + (f" (scale {world.scale:.4g} m per SfM unit)" if world.metric else " (SfM units)")
+        + "; object: "
+        + ", ".join(f"{len(regions[s].point_index)} points in {s}" for s in STATE_NAMES)
+    )
 
     # masks
     t = time.perf_counter()
@@ -360,8 +423,10 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
     report_masks = MaskReport("user" if user == len(images) else "grabcut+hull", user_masks=user)
     missing = [n for n in images if n not in masks]
     if missing and not cfg.auto_masks:
-        raise CaptureError(f"{len(missing)} photos have no mask in {masks_dir} (e.g. "
-                           f"{missing[0]}) and automatic masks are off")
+        raise CaptureError(
+            f"{len(missing)} photos have no mask in {masks_dir} (e.g. "
+            f"{missing[0]}) and automatic masks are off"
+        )
     if missing:
         bar = None
         if cfg.progress:
@@ -379,8 +444,15 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
                     bar.update(k - done[0])
                 done[0] = k
 
-            got, scores = auto_masks({n: images[n] for n in todo}, cams_w, regions[s], pts_w,
-                                     keypoints, cfg.seed, progress=tick)
+            got, scores = auto_masks(
+                {n: images[n] for n in todo},
+                cams_w,
+                regions[s],
+                pts_w,
+                keypoints,
+                cfg.seed,
+                progress=tick,
+            )
             for n in todo:
                 masks[n] = got[n]
             report_masks.iou_with_hull.update(scores)
@@ -390,13 +462,20 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         report_masks.unreliable = low
         report_masks.reliable = len(low) <= UNRELIABLE_SHARE * max(1, len(missing))
         if not report_masks.reliable:
-            log.warning("%d of %d automatic masks disagree with the other photos (IoU with the "
-                        "visual hull < %.2f): check %s, or give masks for those photos", len(low),
-                        len(missing), RELIABLE_IOU, SHEET_FILE)
+            log.warning(
+                "%d of %d automatic masks disagree with the other photos (IoU with the "
+                "visual hull < %.2f): check %s, or give masks for those photos",
+                len(low),
+                len(missing),
+                RELIABLE_IOU,
+                SHEET_FILE,
+            )
     empty = [n for n, m in masks.items() if not m.any()]
     if empty:
-        raise CaptureError(f"the object could not be segmented in {len(empty)} photos (e.g. "
-                           f"{photos_dir / empty[0]}); give masks in {masks_dir}/<state>/NAME.png")
+        raise CaptureError(
+            f"the object could not be segmented in {len(empty)} photos (e.g. "
+            f"{photos_dir / empty[0]}); give masks in {masks_dir}/<state>/NAME.png"
+        )
     timings["masks"] = time.perf_counter() - t
 
     # the capture
@@ -409,8 +488,9 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
             K, V = cams_w[n]
             stem = Path(n).stem
             if stem in seen_stems:
-                raise CaptureError(f"two photos of '{s}' share the name {stem!r} "
-                                   f"({photos_dir / s}); rename one")
+                raise CaptureError(
+                    f"two photos of '{s}' share the name {stem!r} ({photos_dir / s}); rename one"
+                )
             seen_stems.add(stem)
             H, W = images[n].shape[:2]
             views.append(View(stem, images[n], masks[n], Camera(K=K, viewmat=V, width=W, height=H)))
@@ -428,25 +508,43 @@ def build_capture(rec, img_dir: Path, photos_dir: Path, photos: dict, cfg: SfmCo
         timings["depth"] = time.perf_counter() - t
     n_reg = {s: len(registered[s]) for s in STATE_NAMES}
     report = {
-        "photos": str(photos_dir.resolve()), "fingerprint": fingerprint,
+        "photos": str(photos_dir.resolve()),
+        "fingerprint": fingerprint,
         "registered": {s: [n_reg[s], len(photos[s])] for s in STATE_NAMES},
-        "unregistered": sorted(p.name for s in STATE_NAMES for p in photos[s]
-                               if p.name not in rec.cams),
+        "unregistered": sorted(
+            p.name for s in STATE_NAMES for p in photos[s] if p.name not in rec.cams
+        ),
         "points": len(rec.points),
         "object_points": {s: len(regions[s].point_index) for s in STATE_NAMES},
-        "reprojection_error_px": {"mean": float(np.mean(errs)) if len(errs) else None,
-                                  "median": float(np.median(errs)) if len(errs) else None},
-        "matching": rec.stats.get("matching"), "pairs": rec.stats.get("pairs"),
+        "reprojection_error_px": {
+            "mean": float(np.mean(errs)) if len(errs) else None,
+            "median": float(np.median(errs)) if len(errs) else None,
+        },
+        "matching": rec.stats.get("matching"),
+        "pairs": rec.stats.get("pairs"),
         "models": rec.stats.get("models"),
-        "mixed_tracks": {"dropped": rec.stats.get("mixed_tracks_dropped", 0),
-                         "seen_in_both_states": rec.stats.get("mixed_tracks_total", 0)},
-        "camera": {"model": cfg.camera_model, "exif_focal_px": focal,
-                   "focal_px": float(next(iter(rec.cams.values()))[0][0, 0]),
-                   "size": list(rec.size), "exif_camera": first.camera},
-        "frame": {"source": world.source, "metric": world.metric, "scale": world.scale,
-                  "sfm_to_world": world.matrix(), **world.details},
-        "object_box": {s: {"center": regions[s].center, "half_extents": regions[s].half,
-                           "axes": regions[s].R} for s in STATE_NAMES},
+        "mixed_tracks": {
+            "dropped": rec.stats.get("mixed_tracks_dropped", 0),
+            "seen_in_both_states": rec.stats.get("mixed_tracks_total", 0),
+        },
+        "camera": {
+            "model": cfg.camera_model,
+            "exif_focal_px": focal,
+            "focal_px": float(next(iter(rec.cams.values()))[0][0, 0]),
+            "size": list(rec.size),
+            "exif_camera": first.camera,
+        },
+        "frame": {
+            "source": world.source,
+            "metric": world.metric,
+            "scale": world.scale,
+            "sfm_to_world": world.matrix(),
+            **world.details,
+        },
+        "object_box": {
+            s: {"center": regions[s].center, "half_extents": regions[s].half, "axes": regions[s].R}
+            for s in STATE_NAMES
+        },
         "masks": report_masks.to_dict(),
         "depth": depth_report,
         "config": asdict(cfg),

@@ -136,11 +136,18 @@ class TrainConfig:
 
     @staticmethod
     def from_dict(d: dict) -> TrainConfig:
-        kinds = {"weights": LossWeights, "schedule": Schedule, "lr": LearningRates, "densify": DensifyStrategy}
+        kinds = {
+            "weights": LossWeights,
+            "schedule": Schedule,
+            "lr": LearningRates,
+            "densify": DensifyStrategy,
+        }
         known = {f.name for f in fields(TrainConfig)}
         unknown = set(d) - known
         if unknown:
-            raise StructureGSError(f"unknown training config keys {sorted(unknown)}; valid: {sorted(known)}")
+            raise StructureGSError(
+                f"unknown training config keys {sorted(unknown)}; valid: {sorted(known)}"
+            )
         kw: dict[str, Any] = {}
         for k, v in d.items():
             if k in kinds:
@@ -155,7 +162,9 @@ class TrainConfig:
 PAPER = TrainConfig(
     preset="paper",
     steps=10_000,
-    densify=DensifyStrategy(refine_start_iter=500, refine_stop_iter=15_000, refine_every=100, reset_every=3000),
+    densify=DensifyStrategy(
+        refine_start_iter=500, refine_stop_iter=15_000, refine_every=100, reset_every=3000
+    ),
 )
 
 QUICK = TrainConfig(
@@ -172,11 +181,20 @@ QUICK = TrainConfig(
     structure_downscale=2,
     structure_views=2,
     checkpoint_every=200,
-    schedule=Schedule(image_start=100, contact_stop=450, extent_stop=450, sh_degree_interval=1000,
-                      motion_search_step=250),
+    schedule=Schedule(
+        image_start=100,
+        contact_stop=450,
+        extent_stop=450,
+        sh_degree_interval=1000,
+        motion_search_step=250,
+    ),
     lr=LearningRates(structure_final=0.1),
     densify=DensifyStrategy(
-        refine_start_iter=300, refine_stop_iter=850, refine_every=100, reset_every=600, max_gaussians=6000
+        refine_start_iter=300,
+        refine_stop_iter=850,
+        refine_every=100,
+        reset_every=600,
+        max_gaussians=6000,
     ),
 )
 
@@ -197,19 +215,39 @@ def with_steps(cfg: TrainConfig, steps: int) -> TrainConfig:
     sc = lambda x: int(round(x * f))  # noqa: E731
     s, d = cfg.schedule, cfg.densify
     schedule = replace(
-        s, image_start=sc(s.image_start), contact_stop=sc(s.contact_stop), extent_stop=sc(s.extent_stop),
-        structure_stop=sc(s.structure_stop), sh_degree_interval=max(1, sc(s.sh_degree_interval)),
+        s,
+        image_start=sc(s.image_start),
+        contact_stop=sc(s.contact_stop),
+        extent_stop=sc(s.extent_stop),
+        structure_stop=sc(s.structure_stop),
+        sh_degree_interval=max(1, sc(s.sh_degree_interval)),
         motion_search_step=sc(s.motion_search_step),
     )
     densify = replace(
-        d, refine_start_iter=sc(d.refine_start_iter), refine_stop_iter=sc(d.refine_stop_iter),
-        refine_every=max(1, sc(d.refine_every)), reset_every=sc(d.reset_every) if d.reset_every > 0 else 0,
+        d,
+        refine_start_iter=sc(d.refine_start_iter),
+        refine_stop_iter=sc(d.refine_stop_iter),
+        refine_every=max(1, sc(d.refine_every)),
+        reset_every=sc(d.reset_every) if d.reset_every > 0 else 0,
     )
-    return replace(cfg, steps=steps, schedule=schedule, densify=densify,
-                   checkpoint_every=max(1, min(cfg.checkpoint_every, steps)))
+    return replace(
+        cfg,
+        steps=steps,
+        schedule=schedule,
+        densify=densify,
+        checkpoint_every=max(1, min(cfg.checkpoint_every, steps)),
+    )
 
 
 __all__ = [
-    "LossWeights", "Schedule", "LearningRates", "TrainConfig", "DensifyStrategy",
-    "PAPER", "QUICK", "PRESETS", "preset", "with_steps",
+    "LossWeights",
+    "Schedule",
+    "LearningRates",
+    "TrainConfig",
+    "DensifyStrategy",
+    "PAPER",
+    "QUICK",
+    "PRESETS",
+    "preset",
+    "with_steps",
 ]

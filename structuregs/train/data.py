@@ -40,7 +40,9 @@ def validate_capture(capture: Capture) -> None:
     """Raise FitError for captures that cannot be fitted (before any output is written)."""
     where = f" ({capture.root})" if capture.root else ""
     if len(capture.states) != 2:
-        raise FitError(f"a capture needs two states {STATE_NAMES}, got {len(capture.states)}{where}")
+        raise FitError(
+            f"a capture needs two states {STATE_NAMES}, got {len(capture.states)}{where}"
+        )
     for i, st in enumerate(capture.states):
         label = f"state {i} ({st.name or STATE_NAMES[i]!r})"
         if len(st.views) == 0:
@@ -55,7 +57,9 @@ def validate_capture(capture: Capture) -> None:
             )
         for v in st.views:
             if v.mask.shape != (v.height, v.width):
-                raise FitError(f"{label} view {v.name!r}: mask {v.mask.shape} does not match image {v.rgb.shape[:2]}")
+                raise FitError(
+                    f"{label} view {v.name!r}: mask {v.mask.shape} does not match image {v.rgb.shape[:2]}"
+                )
             if (v.camera.width, v.camera.height) != (v.width, v.height):
                 raise FitError(
                     f"{label} view {v.name!r}: camera is {v.camera.width}x{v.camera.height} but the image is "
@@ -83,7 +87,9 @@ def _crop_windows(masks: list[np.ndarray], margin: float) -> tuple[int, list[tup
         boxes.append((xs.min(), xs.max() + 1, ys.min(), ys.max() + 1))
     side = max(max(x1 - x0, y1 - y0) for x0, x1, y0, y1 in boxes)
     S = int(np.ceil(side * (1 + 2 * margin)))
-    corners = [(int(round((x0 + x1 - S) / 2)), int(round((y0 + y1 - S) / 2))) for x0, x1, y0, y1 in boxes]
+    corners = [
+        (int(round((x0 + x1 - S) / 2)), int(round((y0 + y1 - S) / 2))) for x0, x1, y0, y1 in boxes
+    ]
     return S, corners
 
 
@@ -93,13 +99,17 @@ def _crop(a: np.ndarray, x0: int, y0: int, S: int) -> np.ndarray:
     H, W = a.shape[:2]
     sx0, sy0, sx1, sy1 = max(x0, 0), max(y0, 0), min(x0 + S, W), min(y0 + S, H)
     if sx1 > sx0 and sy1 > sy0:
-        out[sy0 - y0:sy1 - y0, sx0 - x0:sx1 - x0] = a[sy0:sy1, sx0:sx1]
+        out[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = a[sy0:sy1, sx0:sx1]
     return out
 
 
 def prepare_state(
-    capture: Capture, state: int, image_size: int | None, device: torch.device | str,
-    background: tuple[float, float, float] = (0.0, 0.0, 0.0), crop_margin: float | None = None,
+    capture: Capture,
+    state: int,
+    image_size: int | None,
+    device: torch.device | str,
+    background: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    crop_margin: float | None = None,
     structure_downscale: int = 1,
 ) -> StateData:
     """Stack one state's views; ground truth is composited on ``background`` with its mask.

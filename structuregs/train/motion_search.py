@@ -73,7 +73,7 @@ def budget_candidates(cands: list, max_candidates: int | None) -> list[tuple[int
 
 
 def _kind(cands: list, n: int) -> str | None:
-    """"prismatic" or "revolute" for candidate ``n`` of the set (None for the starting motion)."""
+    """ "prismatic" or "revolute" for candidate ``n`` of the set (None for the starting motion)."""
     if n < 0:
         return None
     R = cands[n][0]
@@ -91,9 +91,17 @@ def _best_per_kind(scored: list, cands: list) -> dict:
     return out
 
 
-def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: int = 4,
-                   refine_steps: int = 20, refine_lr: float = 5e-3, parts=None,
-                   max_candidates: int | None = None) -> list[dict]:
+def search_motions(
+    model: PartModel,
+    data,
+    render_fn,
+    n_views: int = 8,
+    top_k: int = 4,
+    refine_steps: int = 20,
+    refine_lr: float = 5e-3,
+    parts=None,
+    max_candidates: int | None = None,
+) -> list[dict]:
     """Set each movable part's T1 to the best candidate for the other state; returns a report.
 
     Every candidate is scored once; the ``top_k`` best are then refined by ``refine_steps``
@@ -119,36 +127,65 @@ def search_motions(model: PartModel, data, render_fn, n_views: int = 8, top_k: i
     for v in list(model.gaussians.values()) + list(st.values()):
         v.requires_grad_(False)
     try:
-        for k in (range(1, model.num_parts) if parts is None else parts):
+        for k in range(1, model.num_parts) if parts is None else parts:
             t_start = time.perf_counter()
             c, R0, h = (x[k].detach() for x in model.boxes(0))
             with torch.no_grad():
                 start = float(loss_fn())
-                cands = [(start, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), -1)]
+                cands = [
+                    (start, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), -1)
+                ]
                 every = candidate_motions(c, R0, h)
                 for n, (R, t) in budget_candidates(every, max_candidates):
-                    st["motion_quat"][k - 1] = rotmat_to_quat(R).float().to(st["motion_quat"].device)
+                    st["motion_quat"][k - 1] = (
+                        rotmat_to_quat(R).float().to(st["motion_quat"].device)
+                    )
                     st["motion_trans"][k - 1] = t.float().to(st["motion_trans"].device)
-                    cands.append((float(loss_fn()), st["motion_quat"][k - 1].clone(),
-                                  st["motion_trans"][k - 1].clone(), n))
+                    cands.append(
+                        (
+                            float(loss_fn()),
+                            st["motion_quat"][k - 1].clone(),
+                            st["motion_trans"][k - 1].clone(),
+                            n,
+                        )
+                    )
             kind_best = _best_per_kind(cands, every)
             cands.sort(key=lambda c_: c_[0])
             best = None
             for score0, q, t, n in cands[: max(1, top_k)]:
                 with torch.no_grad():
                     st["motion_quat"][k - 1], st["motion_trans"][k - 1] = q, t
-                score = _refine(model, k, loss_fn, refine_steps, refine_lr) if refine_steps > 0 else score0
+                score = (
+                    _refine(model, k, loss_fn, refine_steps, refine_lr)
+                    if refine_steps > 0
+                    else score0
+                )
                 if best is None or score < best[0]:
-                    best = (score, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), n, score0)
+                    best = (
+                        score,
+                        st["motion_quat"][k - 1].clone(),
+                        st["motion_trans"][k - 1].clone(),
+                        n,
+                        score0,
+                    )
             with torch.no_grad():
                 st["motion_quat"][k - 1], st["motion_trans"][k - 1] = best[1], best[2]
-            report.append({"part": k, "score_before": start, "score": best[0], "candidate": best[3],
-                           "candidate_score": best[4], "candidates": len(cands) - 1,
-                           "candidates_in_set": len(every), "refine_steps": refine_steps,
-                           "seconds": round(time.perf_counter() - t_start, 2),
-                           "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]],
-                           "chosen_kind": _kind(every, best[3]),
-                           "best_score_per_kind": kind_best})
+            report.append(
+                {
+                    "part": k,
+                    "score_before": start,
+                    "score": best[0],
+                    "candidate": best[3],
+                    "candidate_score": best[4],
+                    "candidates": len(cands) - 1,
+                    "candidates_in_set": len(every),
+                    "refine_steps": refine_steps,
+                    "seconds": round(time.perf_counter() - t_start, 2),
+                    "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]],
+                    "chosen_kind": _kind(every, best[3]),
+                    "best_score_per_kind": kind_best,
+                }
+            )
     finally:
         for key, v in list(model.gaussians.items()) + list(st.items()):
             v.requires_grad_(frozen[key])

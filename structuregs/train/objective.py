@@ -31,8 +31,19 @@ def render_rgb(
     n_coeffs = (sh_degree + 1) ** 2
     C = viewmats.shape[0]
     return rasterization(
-        means, None, None, model.opacities(), sh[:, :n_coeffs], viewmats, Ks, width, height,
-        sh_degree=sh_degree, backgrounds=background.expand(C, 3), covars=covars, packed=False,
+        means,
+        None,
+        None,
+        model.opacities(),
+        sh[:, :n_coeffs],
+        viewmats,
+        Ks,
+        width,
+        height,
+        sh_degree=sh_degree,
+        backgrounds=background.expand(C, 3),
+        covars=covars,
+        packed=False,
         backend=backend,
     )
 
@@ -61,10 +72,20 @@ def render_rgb_states(
         sh = model.sh()[:, : (sh_degree + 1) ** 2]
         N = sh.shape[0]
         colors, _, meta = rasterization(
-            torch.stack([w[0] for w in world]), None, None, model.opacities().expand(S, N),
-            sh.expand(S, *sh.shape), torch.stack(viewmats), torch.stack(Ks), sizes[0][0], sizes[0][1],
-            sh_degree=sh_degree, backgrounds=background.expand(S, C, 3),
-            covars=torch.stack([w[1] for w in world]), packed=False, backend=backend,
+            torch.stack([w[0] for w in world]),
+            None,
+            None,
+            model.opacities().expand(S, N),
+            sh.expand(S, *sh.shape),
+            torch.stack(viewmats),
+            torch.stack(Ks),
+            sizes[0][0],
+            sizes[0][1],
+            sh_degree=sh_degree,
+            backgrounds=background.expand(S, C, 3),
+            covars=torch.stack([w[1] for w in world]),
+            packed=False,
+            backend=backend,
         )
         return list(colors.unbind(0)), [meta]
     out, metas = [], []
@@ -99,8 +120,10 @@ def structure_terms(
     from structuregs.render import rasterization
 
     if len(set(sizes)) > 1 or len({v.shape[0] for v in viewmats}) > 1:
-        per = [structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
-               for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)]
+        per = [
+            structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
+            for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)
+        ]
         return {k: sum(p[k] for p in per) for k in ("coverage", "margin")}
     # S states x K boxes as S * K boxes with cameras per box; state 0 takes T1 = identity (exact)
     s, R0, t0 = model.box_transform()
@@ -110,14 +133,22 @@ def structure_terms(
     cams = torch.cat([vm.expand(K, *vm.shape) for vm in viewmats])  # [S * K, C, 4, 4]
     intr = torch.cat([Kc.expand(K, *Kc.shape) for Kc in Ks])
     parts, _ = box_structure_images(
-        points, s.repeat(S, 1), R0.repeat(S, 1, 1), t0.repeat(S, 1), cams, intr, sizes[0][0], sizes[0][1],
+        points,
+        s.repeat(S, 1),
+        R0.repeat(S, 1, 1),
+        t0.repeat(S, 1),
+        cams,
+        intr,
+        sizes[0][0],
+        sizes[0][1],
         R1=torch.cat([R1 if st == 1 else eye for st in states]),
         t1=torch.cat([t1 if st == 1 else zero for st in states]),
-        rasterize_fn=rasterization, backend=cfg.backend,
+        rasterize_fn=rasterization,
+        backend=cfg.backend,
     )
     out = {"coverage": torch.zeros((), device=s.device), "margin": torch.zeros((), device=s.device)}
     for i, m in enumerate(masks):
-        p = parts[i * K:(i + 1) * K]  # [K, C, H, W]
+        p = parts[i * K : (i + 1) * K]  # [K, C, H, W]
         union = 1.0 - torch.prod(1.0 - p, dim=0)
         out["coverage"] = out["coverage"] + coverage_loss(union, m)
         out["margin"] = out["margin"] + margin_loss(p, m)

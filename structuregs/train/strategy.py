@@ -62,9 +62,12 @@ def _update_params(
 def duplicate(params, optimizers, state, mask: torch.Tensor) -> None:  # mask [N] bool
     sel = torch.where(mask)[0]
     _update_params(
-        params, optimizers,
+        params,
+        optimizers,
         lambda name, p: torch.cat([p, p[sel]]),
-        lambda k, v: torch.cat([v, torch.zeros((len(sel), *v.shape[1:]), device=v.device, dtype=v.dtype)]),
+        lambda k, v: torch.cat(
+            [v, torch.zeros((len(sel), *v.shape[1:]), device=v.device, dtype=v.dtype)]
+        ),
     )
     for k, v in state.items():
         if isinstance(v, torch.Tensor):
@@ -72,7 +75,9 @@ def duplicate(params, optimizers, state, mask: torch.Tensor) -> None:  # mask [N
 
 
 @torch.no_grad()
-def split(params, optimizers, state, mask: torch.Tensor, generator: torch.Generator | None = None) -> None:
+def split(
+    params, optimizers, state, mask: torch.Tensor, generator: torch.Generator | None = None
+) -> None:
     """Replace each selected Gaussian by two children sampled from it, in canonical space."""
     sel = torch.where(mask)[0]
     rest = torch.where(~mask)[0]
@@ -93,8 +98,12 @@ def split(params, optimizers, state, mask: torch.Tensor, generator: torch.Genera
         return torch.cat([p[rest], child])
 
     _update_params(
-        params, optimizers, param_fn,
-        lambda k, v: torch.cat([v[rest], torch.zeros((2 * len(sel), *v.shape[1:]), device=v.device, dtype=v.dtype)]),
+        params,
+        optimizers,
+        param_fn,
+        lambda k, v: torch.cat(
+            [v[rest], torch.zeros((2 * len(sel), *v.shape[1:]), device=v.device, dtype=v.dtype)]
+        ),
     )
     for k, v in state.items():
         if isinstance(v, torch.Tensor):
@@ -115,7 +124,8 @@ def reset_opacity(params, optimizers, value: float) -> None:
     """Clamp opacities to at most ``value`` (post-sigmoid) and zero their Adam moments."""
     logit = torch.logit(torch.tensor(float(value))).item()
     _update_params(
-        params, optimizers,
+        params,
+        optimizers,
         lambda n, p: p.clamp(max=logit),
         lambda k, v: torch.zeros_like(v),
         names=["opacities"],
@@ -200,7 +210,9 @@ class DensifyStrategy:
             and step % period >= self.pause_refine_after_reset
             and state["grad2d"] is not None
         ):
-            out["duplicated"], out["split"] = self._grow(params, optimizers, state, world_scale_max, generator)
+            out["duplicated"], out["split"] = self._grow(
+                params, optimizers, state, world_scale_max, generator
+            )
             out["pruned"] = self._prune(params, optimizers, state, step, world_scale_max)
             state["grad2d"].zero_()
             state["count"].zero_()
@@ -227,7 +239,9 @@ class DensifyStrategy:
         n_dupli, n_split = int(is_dupli.sum()), int(is_split.sum())
         if n_dupli:
             duplicate(params, optimizers, state, is_dupli)
-            is_split = torch.cat([is_split, torch.zeros(n_dupli, dtype=torch.bool, device=is_split.device)])
+            is_split = torch.cat(
+                [is_split, torch.zeros(n_dupli, dtype=torch.bool, device=is_split.device)]
+            )
         if n_split:
             split(params, optimizers, state, is_split, generator)
         return n_dupli, n_split

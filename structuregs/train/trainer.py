@@ -43,14 +43,25 @@ from structuregs.train.objective import (
 CHECKPOINT = "checkpoint.pt"
 LOSSES = "losses.csv"
 INIT = "init.json"
-LOSS_COLUMNS = ("step", "total", "image", "coverage", "margin", "contact", "extent", "num_gaussians")
+LOSS_COLUMNS = (
+    "step",
+    "total",
+    "image",
+    "coverage",
+    "margin",
+    "contact",
+    "extent",
+    "num_gaussians",
+)
 
 
 def resolve_device(name: str) -> torch.device:
     if name == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if name == "cuda" and not torch.cuda.is_available():
-        raise FitError("--device cuda was asked for but torch sees no CUDA device; use --device cpu")
+        raise FitError(
+            "--device cuda was asked for but torch sees no CUDA device; use --device cpu"
+        )
     if name not in ("cpu", "cuda"):
         raise FitError(f"unknown device {name!r}; choose auto, cpu or cuda")
     return torch.device(name)
@@ -61,8 +72,9 @@ def partial_dir(out: Path | str) -> Path:
     return out.parent / f"{out.name}.partial"
 
 
-def initial_boxes(capture: Capture, cfg: TrainConfig, save_to: Path | None = None,
-                  init=None) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
+def initial_boxes(
+    capture: Capture, cfg: TrainConfig, save_to: Path | None = None, init=None
+) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
     OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
     motions measured on the point clouds ({part: T1}, only where accepted).
@@ -121,8 +133,14 @@ def init_colors_from_views(model: PartModel, data: StateData, max_views: int = 1
 class Trainer:
     """Owns the model, its optimizers, the densification state and the loop state."""
 
-    def __init__(self, model: PartModel, data: Sequence[StateData], cfg: TrainConfig,
-                 scene_scale: float, device: torch.device) -> None:
+    def __init__(
+        self,
+        model: PartModel,
+        data: Sequence[StateData],
+        cfg: TrainConfig,
+        scene_scale: float,
+        device: torch.device,
+    ) -> None:
         self.model, self.data, self.cfg, self.device = model, list(data), cfg, device
         self.generator = torch.Generator().manual_seed(cfg.seed)
         self.strategy = cfg.densify
@@ -140,10 +158,18 @@ class Trainer:
     def _base_lrs(self) -> dict[str, float]:
         lr = self.cfg.lr
         return {
-            "means": lr.means, "scales": lr.scales, "quats": lr.quats, "opacities": lr.opacities,
-            "sh0": lr.sh0, "shN": lr.shN,
-            "box_log_scale": lr.box, "box_quat": lr.box, "box_trans": lr.box,
-            "motion_quat": lr.motion, "motion_trans": lr.motion, "extent_beta": lr.extent_beta,
+            "means": lr.means,
+            "scales": lr.scales,
+            "quats": lr.quats,
+            "opacities": lr.opacities,
+            "sh0": lr.sh0,
+            "shN": lr.shN,
+            "box_log_scale": lr.box,
+            "box_quat": lr.box,
+            "box_trans": lr.box,
+            "motion_quat": lr.motion,
+            "motion_trans": lr.motion,
+            "extent_beta": lr.extent_beta,
         }
 
     def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
@@ -157,9 +183,9 @@ class Trainer:
     def _set_lrs(self, step: int) -> None:
         frac = step / max(1, self.cfg.steps)
         lrs = self._base_lrs()
-        lrs["means"] *= self.cfg.lr.means_final ** frac
+        lrs["means"] *= self.cfg.lr.means_final**frac
         for k in ("box_log_scale", "box_quat", "box_trans", "motion_quat", "motion_trans"):
-            lrs[k] *= self.cfg.lr.structure_final ** frac
+            lrs[k] *= self.cfg.lr.structure_final**frac
         for k, opt in self.optimizers.items():
             for g in opt.param_groups:
                 g["lr"] = lrs[k]
@@ -184,7 +210,9 @@ class Trainer:
         model = self.model
         self._set_lrs(step)
         use_image = step >= sch.image_start and w.image > 0
-        use_structure = (sch.structure_stop <= 0 or step < sch.structure_stop) and (w.coverage > 0 or w.margin > 0)
+        use_structure = (sch.structure_stop <= 0 or step < sch.structure_stop) and (
+            w.coverage > 0 or w.margin > 0
+        )
         use_contact = step < sch.contact_stop and w.contact > 0 and model.num_parts > 1
         use_extent = step < sch.extent_stop and w.extent > 0
         sh_degree = min(cfg.sh_degree, step // max(1, sch.sh_degree_interval))
@@ -192,7 +220,10 @@ class Trainer:
         warmup = search and step < sch.motion_search_step
         if search and step == sch.motion_search_step:
             self._motion_search(sh_degree)
-        terms = {k: torch.zeros((), device=self.device) for k in ("image", "coverage", "margin", "contact", "extent")}
+        terms = {
+            k: torch.zeros((), device=self.device)
+            for k in ("image", "coverage", "margin", "contact", "extent")
+        }
         infos: list[dict] = []
         points = self._upload(canonical_structure_points(cfg.structure_points, self.generator))
         # the reference state only during the warm-up before the motion search
@@ -203,24 +234,37 @@ class Trainer:
 
             with record_function("sgs/render_rgb"):
                 renders, infos = render_rgb_states(
-                    model, states, [self.data[s].viewmats[views[s]] for s in states],
+                    model,
+                    states,
+                    [self.data[s].viewmats[views[s]] for s in states],
                     [self.data[s].Ks[views[s]] for s in states],
                     [(self.data[s].width, self.data[s].height) for s in states],
-                    sh_degree, self.background, cfg.backend,
+                    sh_degree,
+                    self.background,
+                    cfg.backend,
                 )
             for meta in infos:
                 self.strategy.step_pre_backward(meta)
             with record_function("sgs/image_loss"):
                 for s, colors in zip(states, renders):
-                    terms["image"] = terms["image"] + image_loss(colors[..., :3], self.data[s].images[views[s]], w.ssim)
+                    terms["image"] = terms["image"] + image_loss(
+                        colors[..., :3], self.data[s].images[views[s]], w.ssim
+                    )
         if use_structure:
-            sidx = {s: (views[s][: cfg.structure_views] if cfg.structure_views else views[s]) for s in states}
+            sidx = {
+                s: (views[s][: cfg.structure_views] if cfg.structure_views else views[s])
+                for s in states
+            }
             with record_function("sgs/structure"):
                 st = structure_terms(
-                    model, states, [self.data[s].viewmats[sidx[s]] for s in states],
+                    model,
+                    states,
+                    [self.data[s].viewmats[sidx[s]] for s in states],
                     [self.data[s].struct_Ks[sidx[s]] for s in states],
                     [(self.data[s].struct_width, self.data[s].struct_height) for s in states],
-                    [self.data[s].struct_masks[sidx[s]] for s in states], cfg, points,
+                    [self.data[s].struct_masks[sidx[s]] for s in states],
+                    cfg,
+                    points,
                 )
             terms["coverage"], terms["margin"] = st["coverage"], st["margin"]
         if use_contact:
@@ -233,8 +277,13 @@ class Trainer:
 
             s, _, _ = model.box_transform()
             terms["extent"] = extent_loss(s, model.structure["extent_beta"])
-        total = (w.image * terms["image"] + w.coverage * terms["coverage"] + w.margin * terms["margin"]
-                 + w.contact * terms["contact"] + w.extent * terms["extent"])
+        total = (
+            w.image * terms["image"]
+            + w.coverage * terms["coverage"]
+            + w.margin * terms["margin"]
+            + w.contact * terms["contact"]
+            + w.extent * terms["extent"]
+        )
         for opt in self.optimizers.values():
             opt.zero_grad(set_to_none=True)
         if total.requires_grad:
@@ -256,8 +305,13 @@ class Trainer:
         if infos:
             with record_function("sgs/densify"):
                 self.strategy.step_post_backward(
-                    model.gaussians, self.gaussian_optimizers(), self.strategy_state, step, infos,
-                    model.world_scale_max, self.generator,
+                    model.gaussians,
+                    self.gaussian_optimizers(),
+                    self.strategy_state,
+                    step,
+                    infos,
+                    model.world_scale_max,
+                    self.generator,
                 )
         row = {"step": step, "num_gaussians": model.num_gaussians}
         if step % max(1, cfg.log_every) == 0 or step == cfg.steps - 1:
@@ -280,14 +334,20 @@ class Trainer:
         from structuregs.train.motion_search import search_motions
 
         def render(model, state, vm, Ks, W, H):
-            colors, alphas, _ = render_rgb(model, state, vm, Ks, W, H, sh_degree, self.background, self.cfg.backend)
+            colors, alphas, _ = render_rgb(
+                model, state, vm, Ks, W, H, sh_degree, self.background, self.cfg.backend
+            )
             return colors, alphas
 
         steps = self.cfg.steps
         self.search_report = search_motions(
-            self.model, self.data[1], render, parts=self._parts_to_search(),
+            self.model,
+            self.data[1],
+            render,
+            parts=self._parts_to_search(),
             max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
-            refine_steps=min(20, steps // 50))
+            refine_steps=min(20, steps // 50),
+        )
         for rep in self.search_report:  # a measured motion that lost to a candidate is now free
             if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
                 rep["replaced_measured_motion"] = True
@@ -300,7 +360,10 @@ class Trainer:
     def checkpoint(self) -> dict:
         """The loop state: tensors and plain Python types only (``torch.load(weights_only=True)``
         reads it); the config goes to ``checkpoint.json`` beside it (see ``save_checkpoint``)."""
-        st = {k: (v.detach().cpu() if isinstance(v, torch.Tensor) else v) for k, v in self.strategy_state.items()}
+        st = {
+            k: (v.detach().cpu() if isinstance(v, torch.Tensor) else v)
+            for k, v in self.strategy_state.items()
+        }
         return {
             "step": self.step,
             "model": self.model.state_dict(),
@@ -325,14 +388,16 @@ class Trainer:
         tmp.replace(path)
 
     @classmethod
-    def from_checkpoint(cls, ckpt: dict, data: Sequence[StateData], cfg: TrainConfig,
-                        device: torch.device) -> Trainer:
+    def from_checkpoint(
+        cls, ckpt: dict, data: Sequence[StateData], cfg: TrainConfig, device: torch.device
+    ) -> Trainer:
         model = PartModel.from_state_dict(ckpt["model"], device=device)
         tr = cls(model, data, cfg, ckpt["strategy_state"].get("scene_scale", 1.0), device)
         for k, o in tr.optimizers.items():
             o.load_state_dict(ckpt["optimizers"][k])
         tr.strategy_state = {
-            k: (v.to(device) if isinstance(v, torch.Tensor) else v) for k, v in ckpt["strategy_state"].items()
+            k: (v.to(device) if isinstance(v, torch.Tensor) else v)
+            for k, v in ckpt["strategy_state"].items()
         }
         tr.generator.set_state(ckpt["generator"])
         tr.step = int(ckpt["step"])
@@ -358,21 +423,28 @@ def load_checkpoint(path: Path) -> tuple[dict, TrainConfig]:
         raise FitError(
             f"refusing to load the checkpoint {path}: it is not a plain tensor checkpoint written "
             f"by structuregs ({first}). A checkpoint that needs more than tensors and plain types "
-            "could run code when loaded; start a new fit without --resume") from e
+            "could run code when loaded; start a new fit without --resume"
+        ) from e
     if not isinstance(ckpt, dict) or "model" not in ckpt or "step" not in ckpt:
-        raise FitError(f"{path} is not a structuregs fit checkpoint; start a new fit without --resume")
+        raise FitError(
+            f"{path} is not a structuregs fit checkpoint; start a new fit without --resume"
+        )
     meta_path = path.with_suffix(".json")
     if meta_path.is_file():
         meta = read_json(meta_path, what="checkpoint config")
         if not isinstance(meta, dict) or int(meta.get("step", -1)) != int(ckpt["step"]):
-            raise FitError(f"{meta_path} does not match {path.name} (step {ckpt['step']}); "
-                           "the checkpoint pair is inconsistent, start a new fit without --resume")
+            raise FitError(
+                f"{meta_path} does not match {path.name} (step {ckpt['step']}); "
+                "the checkpoint pair is inconsistent, start a new fit without --resume"
+            )
         cfg_dict = meta.get("config")
     else:  # checkpoints of earlier versions kept the config inside
         cfg_dict = ckpt.get("config")
     if not isinstance(cfg_dict, dict):
-        raise FitError(f"{meta_path} is missing (the config of the checkpoint {path}); "
-                       "start a new fit without --resume")
+        raise FitError(
+            f"{meta_path} is missing (the config of the checkpoint {path}); "
+            "start a new fit without --resume"
+        )
     return ckpt, TrainConfig.from_dict(cfg_dict)
 
 
@@ -381,7 +453,9 @@ def write_losses_csv(path: Path, rows: list[dict]) -> None:
         wr = csv.writer(f)
         wr.writerow(LOSS_COLUMNS)
         for r in rows:
-            wr.writerow([r["step"]] + [f"{r[k]:.6g}" for k in LOSS_COLUMNS[1:-1]] + [r["num_gaussians"]])
+            wr.writerow(
+                [r["step"]] + [f"{r[k]:.6g}" for k in LOSS_COLUMNS[1:-1]] + [r["num_gaussians"]]
+            )
 
 
 def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
@@ -398,12 +472,22 @@ def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
                 bar.update(1)
                 if "total" in row:
                     bar.set_postfix(
-                        img=f"{row['image']:.3f}", cov=f"{row['coverage']:.3f}", mar=f"{row['margin']:.3f}",
-                        con=f"{row['contact']:.2g}", n=row["num_gaussians"], refresh=False,
+                        img=f"{row['image']:.3f}",
+                        cov=f"{row['coverage']:.3f}",
+                        mar=f"{row['margin']:.3f}",
+                        con=f"{row['contact']:.2g}",
+                        n=row["num_gaussians"],
+                        refresh=False,
                     )
             if "total" in row and not math.isfinite(row["total"]):  # read on logged steps only
-                raise FitError(f"the loss became {row['total']} by step {row['step']}; try a lower learning rate")
-            if ckpt_path is not None and tr.step % max(1, cfg.checkpoint_every) == 0 and tr.step < cfg.steps:
+                raise FitError(
+                    f"the loss became {row['total']} by step {row['step']}; try a lower learning rate"
+                )
+            if (
+                ckpt_path is not None
+                and tr.step % max(1, cfg.checkpoint_every) == 0
+                and tr.step < cfg.steps
+            ):
                 tr.save_checkpoint(ckpt_path)
                 write_losses_csv(ckpt_path.parent / LOSSES, tr.losses)
     except KeyboardInterrupt:
@@ -411,34 +495,61 @@ def _run_loop(tr: Trainer, progress: bool, ckpt_path: Path | None) -> None:
             tr.save_checkpoint(ckpt_path)
             write_losses_csv(ckpt_path.parent / LOSSES, tr.losses)
             if bar is not None:
-                bar.write(f"interrupted at step {tr.step}: checkpoint saved to {ckpt_path}; rerun with --resume")
+                bar.write(
+                    f"interrupted at step {tr.step}: checkpoint saved to {ckpt_path}; rerun with --resume"
+                )
         raise
     finally:
         if bar is not None:
             bar.close()
 
 
-def prepare_data(capture: Capture, cfg: TrainConfig, ref: int, device: torch.device) -> list[StateData]:
+def prepare_data(
+    capture: Capture, cfg: TrainConfig, ref: int, device: torch.device
+) -> list[StateData]:
     """Both states' training data, the reference state first (the model's state 0)."""
     order = (0, 1) if ref == 0 else (1, 0)
-    return [prepare_state(capture, s, cfg.image_size, device, cfg.background, cfg.crop_margin, cfg.structure_downscale)
-            for s in order]
+    return [
+        prepare_state(
+            capture,
+            s,
+            cfg.image_size,
+            device,
+            cfg.background,
+            cfg.crop_margin,
+            cfg.structure_downscale,
+        )
+        for s in order
+    ]
 
 
-def new_trainer(capture: Capture, cfg: TrainConfig, boxes: Sequence[OrientedBox],
-                motions: dict[int, RigidMotion] | None, ref: int, device: torch.device) -> Trainer:
+def new_trainer(
+    capture: Capture,
+    cfg: TrainConfig,
+    boxes: Sequence[OrientedBox],
+    motions: dict[int, RigidMotion] | None,
+    ref: int,
+    device: torch.device,
+) -> Trainer:
     """A fresh Trainer: Gaussians in ``boxes`` (at the capture's state ``ref``), the given T1 set
     (those parts skip the motion search), colors from the reference views when configured."""
     data = prepare_data(capture, cfg, ref, device)
     boxes = list(boxes)
     if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
-        raise FitError(f"--num-parts {cfg.num_parts} asked for, but only {len(boxes)} initial boxes")
+        raise FitError(
+            f"--num-parts {cfg.num_parts} asked for, but only {len(boxes)} initial boxes"
+        )
     if cfg.num_parts is not None:
         boxes = boxes[: cfg.num_parts]
     gen = torch.Generator().manual_seed(cfg.seed)
     model = PartModel.from_boxes(
-        boxes, cfg.gaussians_per_part, cfg.sh_degree, generator=gen, device=device,
-        init_opacity=cfg.init_opacity, init_scale_factor=cfg.init_scale_factor,
+        boxes,
+        cfg.gaussians_per_part,
+        cfg.sh_degree,
+        generator=gen,
+        device=device,
+        init_opacity=cfg.init_opacity,
+        init_scale_factor=cfg.init_scale_factor,
     )
     motions = {k: m for k, m in (motions or {}).items() if 1 <= k < len(boxes)}
     for k, m in motions.items():
@@ -455,7 +566,9 @@ def find_checkpoint(out: Path | str) -> Path | None:
     """The checkpoint a ``--resume`` of the fit folder ``out`` continues: the interrupted run's
     (``out.partial/checkpoint.pt``), else the finished fit's (``out/checkpoint.pt``)."""
     out_p = Path(out).resolve()
-    return next((c for c in (partial_dir(out_p) / CHECKPOINT, out_p / CHECKPOINT) if c.is_file()), None)
+    return next(
+        (c for c in (partial_dir(out_p) / CHECKPOINT, out_p / CHECKPOINT) if c.is_file()), None
+    )
 
 
 def resolve_resume_config(cfg: TrainConfig, saved: TrainConfig, steps: int | None) -> TrainConfig:
@@ -464,15 +577,25 @@ def resolve_resume_config(cfg: TrainConfig, saved: TrainConfig, steps: int | Non
     return replace(saved, steps=saved.steps if steps is None else int(steps), device=cfg.device)
 
 
-def _train(capture: Capture, cfg: TrainConfig, device: torch.device, work: Path | None,
-           ckpt: dict | None, boxes, motions, progress: bool, init=None) -> tuple[Trainer, int, float]:
+def _train(
+    capture: Capture,
+    cfg: TrainConfig,
+    device: torch.device,
+    work: Path | None,
+    ckpt: dict | None,
+    boxes,
+    motions,
+    progress: bool,
+    init=None,
+) -> tuple[Trainer, int, float]:
     """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
     state and the start time."""
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state, init_motions = initial_boxes(capture, cfg, work / INIT if work is not None else None,
-                                                        init)
+        boxes, init_state, init_motions = initial_boxes(
+            capture, cfg, work / INIT if work is not None else None, init
+        )
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
         if motions is None and ref == init_state:
             motions = init_motions
@@ -530,7 +653,8 @@ def fit_capture(
     if cfg.num_parts is not None and cfg.num_parts < 2:
         raise FitError(
             f"--num-parts {cfg.num_parts}: a fit needs the base and at least one moving part "
-            "(--num-parts 2 or more), otherwise there is no joint to recover")
+            "(--num-parts 2 or more), otherwise there is no joint to recover"
+        )
     device = resolve_device(cfg.device)
     out_p = Path(out).resolve() if out is not None else None
     work = partial_dir(out_p) if out_p is not None else None
@@ -546,18 +670,22 @@ def fit_capture(
             if found is None:
                 raise FitError(
                     f"--resume: there is no checkpoint to resume in {work} or {out_p}; "
-                    "run without --resume to start a new fit")
+                    "run without --resume to start a new fit"
+                )
             check_replaceable(out_p, overwrite=True, error=FitError)
             ckpt, saved = load_checkpoint(found)
             # a resumed run keeps its config; only its length (and the device) may change
             cfg = resolve_resume_config(cfg, saved, resume_steps)
         else:
-            check_replaceable(out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError)
+            check_replaceable(
+                out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError
+            )
             if work.exists():
                 if find_checkpoint(out_p) == work / CHECKPOINT and not overwrite:
                     raise FitError(
                         f"an interrupted fit is saved in {work}; pass --resume to continue it, "
-                        "--overwrite to start over, or choose another --out")
+                        "--overwrite to start over, or choose another --out"
+                    )
                 remove_output_dir(work)
         ensure_output_dir(work, kind="fit work folder")
     try:
@@ -567,11 +695,16 @@ def fit_capture(
         if work is not None and not (work / CHECKPOINT).is_file():
             remove_output_dir(work)
         raise
-    fit = tr.model.to_fit_result(capture_path=str(Path(capture.root).resolve()) if capture.root else None, reference_state=ref)
+    fit = tr.model.to_fit_result(
+        capture_path=str(Path(capture.root).resolve()) if capture.root else None,
+        reference_state=ref,
+    )
     if out_p is not None:
         from structuregs.model.io import save_fit
 
-        with atomic_output_dir(out_p, overwrite=True, kind="fit", inputs=[capture.root, *inputs]) as tmp:
+        with atomic_output_dir(
+            out_p, overwrite=True, kind="fit", inputs=[capture.root, *inputs]
+        ) as tmp:
             save_fit(tmp, fit)
             write_json(tmp / "config.json", cfg.to_dict())
             write_losses_csv(tmp / LOSSES, tr.losses)
@@ -581,10 +714,17 @@ def fit_capture(
             init_src = next((p for p in (work / INIT, out_p / INIT) if p.is_file()), None)
             if init_src is not None:
                 shutil.copy2(init_src, tmp / INIT)
-            write_json(tmp / "train_info.json", {
-                "steps": tr.step, "wall_seconds": round(time.time() - t0, 2), "device": str(device),
-                "num_gaussians": tr.model.counts(), "torch_threads": torch.get_num_threads(),
-                "reference_state": ref, "motion_search": tr.search_report,
-            })
+            write_json(
+                tmp / "train_info.json",
+                {
+                    "steps": tr.step,
+                    "wall_seconds": round(time.time() - t0, 2),
+                    "device": str(device),
+                    "num_gaussians": tr.model.counts(),
+                    "torch_threads": torch.get_num_threads(),
+                    "reference_state": ref,
+                    "motion_search": tr.search_report,
+                },
+            )
         remove_output_dir(work)
     return fit

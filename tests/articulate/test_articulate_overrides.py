@@ -22,14 +22,18 @@ from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMot
 def _fit() -> FitResult:
     box = OrientedBox(np.zeros(3), np.eye(3), np.ones(3) * 0.1)
     R = axis_angle_matrix([0, 0, 1], math.radians(60))
-    return FitResult([
-        FittedPart(0, "base", True, box, RigidMotion.identity()),
-        FittedPart(1, "door", False, box, RigidMotion(R, np.zeros(3))),
-    ])
+    return FitResult(
+        [
+            FittedPart(0, "base", True, box, RigidMotion.identity()),
+            FittedPart(1, "door", False, box, RigidMotion(R, np.zeros(3))),
+        ]
+    )
 
 
 def test_unknown_override_name_is_an_error_listing_the_valid_names():
-    with pytest.raises(JointEstimationError, match=r"\['dor'\].*valid names: \['door', 'joint_door'\]"):
+    with pytest.raises(
+        JointEstimationError, match=r"\['dor'\].*valid names: \['door', 'joint_door'\]"
+    ):
         estimate_joints(_fit(), JointConfig(overrides={"dor": {"upper": 1.0}}))
     with pytest.raises(JointEstimationError, match="base"):  # the base has no joint to override
         estimate_joints(_fit(), JointConfig(overrides={"base": {"upper": 1.0}}))
@@ -49,8 +53,16 @@ def test_cli_reports_override_errors_and_writes_nothing(tmp_path):
     app.command()(articulate_cmd)
     for doc in ({"drawer": {"upper": 0.3}}, {"door": {"upper": "wide"}}, ["door"], {"door": 1.0}):
         (tmp_path / "ov.json").write_text(json.dumps(doc))
-        r = CliRunner().invoke(app, [str(tmp_path / "fit"), "--out", str(tmp_path / "art"),
-                                     "--overrides", str(tmp_path / "ov.json")])
+        r = CliRunner().invoke(
+            app,
+            [
+                str(tmp_path / "fit"),
+                "--out",
+                str(tmp_path / "art"),
+                "--overrides",
+                str(tmp_path / "ov.json"),
+            ],
+        )
         assert isinstance(r.exception, StructureGSError), (doc, r.exception)
         assert not (tmp_path / "art").exists()
     # the stage folder may not be its input

@@ -36,8 +36,10 @@ def door_motion(deg: float) -> RigidMotion:
 
 
 def slide(m: float, tilt_deg: float = 0.0) -> RigidMotion:
-    return RigidMotion(axis_angle_matrix(np.array([0.0, 0.0, 1.0]), math.radians(tilt_deg)),
-                       np.array([0.0, -m, 0.0]))
+    return RigidMotion(
+        axis_angle_matrix(np.array([0.0, 0.0, 1.0]), math.radians(tilt_deg)),
+        np.array([0.0, -m, 0.0]),
+    )
 
 
 def conf(motion: RigidMotion, box: OrientedBox, **kw):
@@ -45,9 +47,16 @@ def conf(motion: RigidMotion, box: OrientedBox, **kw):
     return j, j.confidence
 
 
-@pytest.mark.parametrize("motion, box", [(door_motion(90), DOOR), (door_motion(30), DOOR),
-                                         (slide(0.28), DRAWER), (slide(0.10, tilt_deg=2.0), DRAWER)],
-                         ids=["door 90 deg", "door 30 deg", "drawer 28 cm", "drawer 10 cm, 2 deg tilt"])
+@pytest.mark.parametrize(
+    "motion, box",
+    [
+        (door_motion(90), DOOR),
+        (door_motion(30), DOOR),
+        (slide(0.28), DRAWER),
+        (slide(0.10, tilt_deg=2.0), DRAWER),
+    ],
+    ids=["door 90 deg", "door 30 deg", "drawer 28 cm", "drawer 10 cm, 2 deg tilt"],
+)
 def test_clean_motions_are_trusted(motion, box):
     _, c = conf(motion, box)
     assert not c.doubtful, c.reasons
@@ -134,11 +143,13 @@ def test_unseen_part_is_flagged():
 
 
 def test_confidence_survives_joints_json(tmp_path):
-    fit = FitResult(parts=[
-        FittedPart(0, "base", True, BASE, RigidMotion.identity()),
-        FittedPart(1, "door", False, DOOR, door_motion(1.0)),
-        FittedPart(2, "drawer", False, DRAWER, slide(0.28)),
-    ])
+    fit = FitResult(
+        parts=[
+            FittedPart(0, "base", True, BASE, RigidMotion.identity()),
+            FittedPart(1, "door", False, DOOR, door_motion(1.0)),
+            FittedPart(2, "drawer", False, DRAWER, slide(0.28)),
+        ]
+    )
     joints = estimate_joints(fit, JointConfig())
     write_joints(tmp_path / "joints.json", joints, JointConfig())
     back = read_joints(tmp_path / "joints.json")
@@ -185,8 +196,18 @@ def _render(asset: str, out, joint_values=()):
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
 
-    render_capture(asset, out, RenderConfig(views=6, width=32, height=32, seed=0, part_labels=False,
-                                            joint_values=tuple(joint_values)))
+    render_capture(
+        asset,
+        out,
+        RenderConfig(
+            views=6,
+            width=32,
+            height=32,
+            seed=0,
+            part_labels=False,
+            joint_values=tuple(joint_values),
+        ),
+    )
     return read_capture(out)
 
 
@@ -199,9 +220,11 @@ def test_builtin_ground_truth_joints_are_trusted(name, tmp_path):
         assert j.confidence.seen_fraction > 0.5
 
 
-@pytest.mark.parametrize("joint, end, why", [("drawer_slide", 0.002, "barely moves"),
-                                             ("screen_hinge", math.radians(1.0), "barely moves")],
-                         ids=["drawer by 2 mm", "laptop screen by 1 deg"])
+@pytest.mark.parametrize(
+    "joint, end, why",
+    [("drawer_slide", 0.002, "barely moves"), ("screen_hinge", math.radians(1.0), "barely moves")],
+    ids=["drawer by 2 mm", "laptop screen by 1 deg"],
+)
 def test_builtin_moved_a_little_is_flagged(joint, end, why, tmp_path):
     asset = "builtin:drawer" if joint == "drawer_slide" else "builtin:laptop"
     capture = _render(asset, tmp_path / "cap", joint_values=[(joint, None, end)])
@@ -230,12 +253,23 @@ def test_kind_scores_read_from_the_fit_folder(tmp_path):
 
     from structuregs.articulate import search_kind_scores
 
-    fit = FitResult(parts=[FittedPart(0, "base", True, BASE, RigidMotion.identity()),
-                           FittedPart(1, "door", False, DOOR, door_motion(90)),
-                           FittedPart(2, "drawer", False, DRAWER, slide(0.28))])
-    (tmp_path / "train_info.json").write_text(json.dumps({"motion_search": [
-        {"part": 1, "best_score_per_kind": {"revolute": 0.0353, "prismatic": 0.03537}},
-        {"part": 2, "candidate": 3}]}))  # part 2: a report written before the scores existed
+    fit = FitResult(
+        parts=[
+            FittedPart(0, "base", True, BASE, RigidMotion.identity()),
+            FittedPart(1, "door", False, DOOR, door_motion(90)),
+            FittedPart(2, "drawer", False, DRAWER, slide(0.28)),
+        ]
+    )
+    (tmp_path / "train_info.json").write_text(
+        json.dumps(
+            {
+                "motion_search": [
+                    {"part": 1, "best_score_per_kind": {"revolute": 0.0353, "prismatic": 0.03537}},
+                    {"part": 2, "candidate": 3},
+                ]
+            }
+        )
+    )  # part 2: a report written before the scores existed
     kinds = search_kind_scores(tmp_path, fit)
     assert kinds == {"door": {"revolute": 0.0353, "prismatic": 0.03537}}
     door, drawer = estimate_joints(fit, JointConfig(), kind_scores=kinds)

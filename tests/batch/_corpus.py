@@ -36,16 +36,19 @@ def write_corpus(root: Path) -> Path:
     spec = json.loads((good / "expected_limits.json").read_text())
     spec["joints"]["hinge"]["upper"] = HINGE_LIMITS[1] + 0.3
     (loose / "flap.expect.json").write_text(json.dumps(spec))
-    (loose / "broken.xml").write_text('<mujoco model="broken"><worldbody><body name="a">'
-                                      '<joint type="hinge"/></body></worldbody')
+    (loose / "broken.xml").write_text(
+        '<mujoco model="broken"><worldbody><body name="a"><joint type="hinge"/></body></worldbody'
+    )
     (loose / "parts").mkdir()
     (loose / "parts" / "body.xml").write_text(
         '<mujoco><body name="lid" pos="0 0 0.2"><joint name="lid_hinge" type="hinge" axis="0 1 0" '
         'range="-1 0" limited="true"/><geom type="box" size="0.1 0.1 0.01" mass="0.2"/></body>'
-        "</mujoco>\n")
+        "</mujoco>\n"
+    )
     (loose / "wrap.xml").write_text(
         '<mujoco model="wrap"><worldbody><geom type="box" size="0.2 0.2 0.05" pos="0 0 0.05"/>'
-        '<include file="parts/body.xml"/></worldbody></mujoco>\n')
+        '<include file="parts/body.xml"/></worldbody></mujoco>\n'
+    )
     (root / ".hidden").mkdir()
     shutil.copy(good / "model.urdf", root / ".hidden" / "ignored.urdf")
     return root

@@ -40,14 +40,15 @@ def _assert_expected(rows):
 
 def _csv_without_times(path: Path) -> list[dict]:
     with open(path, newline="") as f:
-        return [{k: v for k, v in row.items() if not k.startswith("seconds_")}
-                for row in csv.DictReader(f)]
+        return [
+            {k: v for k, v in row.items() if not k.startswith("seconds_")}
+            for row in csv.DictReader(f)
+        ]
 
 
 def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
     ray = pytest.importorskip("ray")
-    local = run_batch("check", corpus, tmp_path / "local", jobs=2, options=OPTIONS,
-                      progress=False)
+    local = run_batch("check", corpus, tmp_path / "local", jobs=2, options=OPTIONS, progress=False)
     _assert_expected(local.rows)
     assert local.exit_code == 2  # an asset could not be loaded
     good = next(r for r in local.rows if r["id"] == "cabinets__good")
@@ -58,11 +59,19 @@ def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
 
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        remote = run_batch("check", corpus, tmp_path / "ray", engine="ray", options=OPTIONS,
-                           progress=False)
+        remote = run_batch(
+            "check", corpus, tmp_path / "ray", engine="ray", options=OPTIONS, progress=False
+        )
         # workers without the driver's disk: outputs come back through Ray's object store
-        shipped = run_batch("check", corpus, tmp_path / "shipped", engine="ray", options=OPTIONS,
-                            shared_disk=False, progress=False)
+        shipped = run_batch(
+            "check",
+            corpus,
+            tmp_path / "shipped",
+            engine="ray",
+            options=OPTIONS,
+            shared_disk=False,
+            progress=False,
+        )
     finally:
         ray.shutdown()
     assert comparable(remote.rows) == comparable(local.rows)
@@ -70,10 +79,15 @@ def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
     for r in shipped.rows:
         for rel in r["outputs"].values():
             assert (tmp_path / "shipped" / rel).is_file(), rel
-    assert json.loads((tmp_path / "shipped" / "cabinets__good" / "report.json").read_text()) \
-        ["exit_code"] == 0
-    assert _csv_without_times(tmp_path / "ray" / "results.csv") == \
-        _csv_without_times(tmp_path / "local" / "results.csv")
+    assert (
+        json.loads((tmp_path / "shipped" / "cabinets__good" / "report.json").read_text())[
+            "exit_code"
+        ]
+        == 0
+    )
+    assert _csv_without_times(tmp_path / "ray" / "results.csv") == _csv_without_times(
+        tmp_path / "local" / "results.csv"
+    )
     assert read_results(tmp_path / "ray")["batch"]["engine"] == "ray"
     html = (tmp_path / "ray" / "index.html").read_text()
     assert html.count("<tr>") == len(EXPECTED) + 1  # header + one row per asset
@@ -82,19 +96,41 @@ def test_local_and_ray_give_the_same_manifest(corpus, tmp_path):
 
 def _task_folders(out: Path) -> dict[str, float]:
     """Complete task folders -> mtime of their result.json."""
-    return {p.name: (p / "result.json").stat().st_mtime for p in out.iterdir()
-            if p.is_dir() and not p.name.startswith(".") and (p / "result.json").is_file()}
+    return {
+        p.name: (p / "result.json").stat().st_mtime
+        for p in out.iterdir()
+        if p.is_dir() and not p.name.startswith(".") and (p / "result.json").is_file()
+    }
 
 
 def _start_batch(corpus: Path, out: Path, jobs: int) -> subprocess.Popen:
     """`structuregs batch check` in its own process group, with SIGINT at its default (a shell
     started without job control ignores SIGINT in its children)."""
-    cmd = [sys.executable, "-m", "structuregs.cli", "batch", "check", str(corpus), "--out",
-           str(out), "--jobs", str(jobs), "--duration", "3", "--quiet"]
-    return subprocess.Popen(cmd, cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                            start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # noqa: PLW1509
+    cmd = [
+        sys.executable,
+        "-m",
+        "structuregs.cli",
+        "batch",
+        "check",
+        str(corpus),
+        "--out",
+        str(out),
+        "--jobs",
+        str(jobs),
+        "--duration",
+        "3",
+        "--quiet",
+    ]
+    return subprocess.Popen(
+        cmd,
+        cwd=REPO,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # noqa: PLW1509
 
 
 def _wait_for(condition, seconds: float = 120.0) -> None:
@@ -195,19 +231,24 @@ def test_changed_options_redo_only_that_task_and_foreign_folders_are_kept(corpus
     manifest = tmp_path / "assets.yaml"
     manifest.write_text(
         "defaults: {duration: 1.0}\nassets:\n  - assets/cabinets/good\n"  # beside the manifest
-        f"  - path: {corpus}/loose/wrap.xml\n    name: lid\n")
+        f"  - path: {corpus}/loose/wrap.xml\n    name: lid\n"
+    )
     first = run_batch("check", manifest, out, jobs=1, progress=False)
     assert [r["id"] for r in first.rows] == ["assets__cabinets__good", "lid"]
     (out / "elsewhere").mkdir()
 
-    manifest.write_text(manifest.read_text() + "    skip: [pybullet]\n"
-                        f"  - path: {corpus}/loose/flap.urdf\n    name: elsewhere\n")
+    manifest.write_text(
+        manifest.read_text() + "    skip: [pybullet]\n"
+        f"  - path: {corpus}/loose/flap.urdf\n    name: elsewhere\n"
+    )
     second = run_batch("check", manifest, out, jobs=1, progress=False)
     assert second.reused == ["assets__cabinets__good"] and second.ran == ["elsewhere", "lid"]
     rows = {r["id"]: r for r in second.rows}
     assert rows["lid"]["options"]["skip"] == ["pybullet"]
-    assert "pybullet" not in {r["name"].split(".")[0] for r in json.loads(
-        (out / "lid" / "report.json").read_text())["results"]}
+    assert "pybullet" not in {
+        r["name"].split(".")[0]
+        for r in json.loads((out / "lid" / "report.json").read_text())["results"]
+    }
     assert rows["elsewhere"]["status"] == "error"
     assert "was not written by structuregs batch" in rows["elsewhere"]["error"]
     assert list((out / "elsewhere").iterdir()) == []  # left as it was
@@ -218,12 +259,30 @@ def test_cli_exit_code_and_outputs(corpus, tmp_path):
     good_only = tmp_path / "good_only"
     shutil.copytree(corpus / "cabinets" / "good", good_only / "good")
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "structuregs.cli", "batch", "check",
-                           str(good_only), "--out", str(out), "--duration", "1", "--quiet"],
-                          cwd=REPO, env=dict(os.environ, PYTHONPATH=str(REPO)),
-                          capture_output=True, text=True, timeout=300, check=False)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "structuregs.cli",
+            "batch",
+            "check",
+            str(good_only),
+            "--out",
+            str(out),
+            "--duration",
+            "1",
+            "--quiet",
+        ],
+        cwd=REPO,
+        env=dict(os.environ, PYTHONPATH=str(REPO)),
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "1 passed, 0 failed" in proc.stdout
     rows = _csv_without_times(out / "results.csv")
-    assert [(r["id"], r["verdict"], r["joint_types"]) for r in rows] == \
-        [("good", "pass", "prismatic;revolute")]
+    assert [(r["id"], r["verdict"], r["joint_types"]) for r in rows] == [
+        ("good", "pass", "prismatic;revolute")
+    ]

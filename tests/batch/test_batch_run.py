@@ -21,13 +21,33 @@ def test_batch_run_three_builtin_captures(tmp_path):
     captures = tmp_path / "captures"
     env = dict(os.environ, PYTHONPATH=str(REPO))
     for name in OBJECTS:
-        subprocess.run([sys.executable, "-m", "structuregs.cli", "render", f"builtin:{name}",
-                        "--out", str(captures / name), "--views", "12", "--width", "64",
-                        "--height", "64", "--quiet"], cwd=REPO, env=env, check=True,
-                       capture_output=True)
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "structuregs.cli",
+                "render",
+                f"builtin:{name}",
+                "--out",
+                str(captures / name),
+                "--views",
+                "12",
+                "--width",
+                "64",
+                "--height",
+                "64",
+                "--quiet",
+            ],
+            cwd=REPO,
+            env=env,
+            check=True,
+            capture_output=True,
+        )
     manifest = tmp_path / "captures.yaml"
-    manifest.write_text("defaults: {preset: quick, steps: 300, device: cpu, check_duration: 1.0}\n"
-                        "captures:\n" + "".join(f"  - captures/{n}\n" for n in OBJECTS))
+    manifest.write_text(
+        "defaults: {preset: quick, steps: 300, device: cpu, check_duration: 1.0}\n"
+        "captures:\n" + "".join(f"  - captures/{n}\n" for n in OBJECTS)
+    )
     out = tmp_path / "out"
     outcome = run_batch("run", manifest, out, jobs=2, progress=False)
 

@@ -20,8 +20,13 @@ def test_find_assets_takes_folders_files_and_skips_fragments_hidden_and_out(corp
     (corpus / "out" / "old" / "model.urdf").write_text("<robot name='x'/>")
     (corpus / "loose" / "notes.xml").write_text("<notes>not a model</notes>")
     found = [rel for rel, _ in find_assets(corpus, skip=corpus / "out")]
-    assert found == ["cabinets/good", "cabinets/wide_hinge", "loose/broken.xml",
-                     "loose/flap.urdf", "loose/wrap.xml"]
+    assert found == [
+        "cabinets/good",
+        "cabinets/wide_hinge",
+        "loose/broken.xml",
+        "loose/flap.urdf",
+        "loose/wrap.xml",
+    ]
     assert sorted(task_id(r) for r in found) == sorted(EXPECTED)
 
 
@@ -37,23 +42,39 @@ def test_manifest_options_cli_spelling_defaults_and_overrides(tmp_path):
         (tmp_path / "caps" / name / "start").mkdir(parents=True)
         (tmp_path / "caps" / name / "start" / "cameras.json").write_text('{"views": []}')
     manifest = tmp_path / "m.json"
-    manifest.write_text(json.dumps({
-        "defaults": {"--steps": 50, "seed": 3},
-        "captures": ["caps/a", {"path": "caps/b", "--num-parts": 3, "seed": 7, "name": "bee"}]}))
+    manifest.write_text(
+        json.dumps(
+            {
+                "defaults": {"--steps": 50, "seed": 3},
+                "captures": [
+                    "caps/a",
+                    {"path": "caps/b", "--num-parts": 3, "seed": 7, "name": "bee"},
+                ],
+            }
+        )
+    )
     tasks = collect_tasks(manifest, "run", tmp_path / "out", {"steps": 10, "preset": "quick"})
     assert [t.id for t in tasks] == ["bee", "caps__a"]
-    assert tasks[0].options == {"name": "bee", "num_parts": 3, "preset": "quick", "seed": 7,
-                                "steps": 50}
+    assert tasks[0].options == {
+        "name": "bee",
+        "num_parts": 3,
+        "preset": "quick",
+        "seed": 7,
+        "steps": 50,
+    }
     assert tasks[1].options == {"preset": "quick", "seed": 3, "steps": 50}
 
 
-@pytest.mark.parametrize("text, message", [
-    ('{"captures": [{"path": "caps/a", "num_part": 4}]}', "unknown option 'num_part'"),
-    ('{"captures": [{"path": "missing"}]}', "not found"),
-    ('{"captures": ["caps/a", {"path": "caps/a"}]}', "two entries have the id 'caps__a'"),
-    ('{"assets": ["caps/a"]}', "it lists assets: use batch check"),
-    ('{"captures": [', "does not parse"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('{"captures": [{"path": "caps/a", "num_part": 4}]}', "unknown option 'num_part'"),
+        ('{"captures": [{"path": "missing"}]}', "not found"),
+        ('{"captures": ["caps/a", {"path": "caps/a"}]}', "two entries have the id 'caps__a'"),
+        ('{"assets": ["caps/a"]}', "it lists assets: use batch check"),
+        ('{"captures": [', "does not parse"),
+    ],
+)
 def test_manifest_errors_name_the_entry_and_the_fix(tmp_path, text, message):
     (tmp_path / "caps" / "a" / "start").mkdir(parents=True)
     (tmp_path / "caps" / "a" / "start" / "cameras.json").write_text('{"views": []}')

@@ -59,11 +59,20 @@ def _two_part_fit():
     lid = trimesh.creation.box([0.2, 0.2, 0.04])
     lid.apply_translation([0, 0, 0.16])
     parts = []
-    for k, (name, mesh, color) in enumerate((("base", base, (0.3, 0.3, 0.9)),
-                                             ("lid", lid, (0.9, 0.2, 0.2)))):
+    for k, (name, mesh, color) in enumerate(
+        (("base", base, (0.3, 0.3, 0.9)), ("lid", lid, (0.9, 0.2, 0.2)))
+    ):
         box = OrientedBox(mesh.bounds.mean(0), np.eye(3), (mesh.extents / 2) * 1.03)
-        parts.append(FittedPart(k, name, k == 0, box, RigidMotion.identity(),
-                                gaussians_on_mesh(mesh, 1200, color, seed=k)))
+        parts.append(
+            FittedPart(
+                k,
+                name,
+                k == 0,
+                box,
+                RigidMotion.identity(),
+                gaussians_on_mesh(mesh, 1200, color, seed=k),
+            )
+        )
     return FitResult(parts)
 
 
@@ -81,8 +90,9 @@ def test_tsdf_parts_in_parallel_match_one_at_a_time():
 
 
 def test_coacd_links_in_parallel_match_one_at_a_time():
-    cross = trimesh.boolean.union([trimesh.creation.box([0.3, 0.04, 0.04]),
-                                     trimesh.creation.box([0.04, 0.3, 0.04])])
+    cross = trimesh.boolean.union(
+        [trimesh.creation.box([0.3, 0.04, 0.04]), trimesh.creation.box([0.04, 0.3, 0.04])]
+    )
     meshes = {"arm": cross, "knob": trimesh.creation.cylinder(0.03, 0.05, sections=16)}
     cfg = replace(PRESETS["quick"], threshold=0.05, use_cache=False)
     serial, _ = decompose_links(meshes, replace(cfg, workers=1))

@@ -43,7 +43,10 @@ def test_list_builtins_and_resolve():
     p = resolve_asset("builtin:drawer")
     assert p.name == "model.urdf" and p.is_file()
     assert resolve_asset("builtin:drawer") == p  # cached
-    with pytest.raises(AssetError, match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'laptop', 'lid_box', 'two_door'\]"):
+    with pytest.raises(
+        AssetError,
+        match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'laptop', 'lid_box', 'two_door'\]",
+    ):
         resolve_asset("builtin:fridge")
     with pytest.raises(AssetError, match="not found"):
         resolve_asset("/nonexistent/asset.urdf")
@@ -69,7 +72,6 @@ def test_builtin_parts_touch_the_base_without_overlap(name):
     assert 0.25 <= sizes.max() <= 0.65  # furniture-like, small
 
 
-
 def test_builtin_textures_are_distinct_and_textured():
     a = make_texture((0.7, 0.5, 0.3), seed=1, stripes=0.5, size=128).astype(float)
     b = make_texture((0.3, 0.5, 0.7), seed=2, size=128).astype(float)
@@ -88,11 +90,16 @@ def test_asset_without_movable_joint(tmp_path):
 
 def test_unknown_joint_name_lists_valid_joints(tmp_path):
     cfg = RenderConfig(**TINY, joint_values=(("door", None, 0.3),))
-    with pytest.raises(AssetError, match=r"unknown joint 'door'; movable joints: \['left_door_hinge', 'right_door_hinge'\]"):
+    with pytest.raises(
+        AssetError,
+        match=r"unknown joint 'door'; movable joints: \['left_door_hinge', 'right_door_hinge'\]",
+    ):
         render_capture("builtin:two_door", tmp_path / "out", cfg)
     assert not (tmp_path / "out").exists()
     cfg = RenderConfig(**TINY, joint_values=(("lid_hinge", None, 5.0),))
-    with pytest.raises(AssetError, match=r"joint 'lid_hinge': end value 5.0 is outside its range \[0.0, 1.9\]"):
+    with pytest.raises(
+        AssetError, match=r"joint 'lid_hinge': end value 5.0 is outside its range \[0.0, 1.9\]"
+    ):
         render_capture("builtin:lid_box", tmp_path / "out", cfg)
 
 
@@ -106,7 +113,11 @@ def test_mjcf_asset_with_primitives_and_joint_values(tmp_path):
     assert j["name"] == "flap_hinge" and j["type"] == "revolute" and j["child"] == "flap"
     np.testing.assert_allclose(j["axis"], [1, 0, 0], atol=1e-12)
     np.testing.assert_allclose(j["pivot"], [0, 0.1, 0.2], atol=1e-12)
-    assert abs(j["amount"] - 1.0) < 1e-12 and abs(j["lower"] + 0.2) < 1e-12 and abs(j["upper"] - 1.3) < 1e-12
+    assert (
+        abs(j["amount"] - 1.0) < 1e-12
+        and abs(j["lower"] + 0.2) < 1e-12
+        and abs(j["upper"] - 1.3) < 1e-12
+    )
     cap = read_capture(out)
     # the floor plane is not part of the object: background stays background
     for v in cap.start.views:
@@ -131,11 +142,15 @@ def test_principal_point_offset_and_cameras_file(tmp_path):
     from structuregs.geometry import look_at
 
     K = np.array([[70.0, 0, 30.0], [0, 60.0, 18.0], [0, 0, 1]])
-    recs = [view_record(f"images/{i:04d}.png", Camera(K, look_at(eye, (0, 0, 0.08)), 64, 40))
-            for i, eye in enumerate([(0.9, -0.5, 0.6), (-0.6, -0.7, 0.5), (0.1, 0.9, 0.8)])]
+    recs = [
+        view_record(f"images/{i:04d}.png", Camera(K, look_at(eye, (0, 0, 0.08)), 64, 40))
+        for i, eye in enumerate([(0.9, -0.5, 0.6), (-0.6, -0.7, 0.5), (0.1, 0.9, 0.8)])
+    ]
     cams = tmp_path / "cameras.json"
     cams.write_text(json.dumps({"views": recs}))
-    out = render_capture("builtin:lid_box", tmp_path / "cap", RenderConfig(cameras_file=str(cams), progress=False))
+    out = render_capture(
+        "builtin:lid_box", tmp_path / "cap", RenderConfig(cameras_file=str(cams), progress=False)
+    )
     cap = read_capture(out)
     import trimesh
     from scipy.ndimage import binary_dilation
@@ -165,8 +180,23 @@ def _app() -> typer.Typer:
 def test_cli_render_and_errors(tmp_path):
     runner = CliRunner()
     out = tmp_path / "cli"
-    args = ["render", "builtin:drawer", "--out", str(out), "--sparse", "--width", "32", "--height", "32",
-            "--joint", "drawer_slide=0.05:0.2", "--depth", "--quiet", "--seed", "3"]
+    args = [
+        "render",
+        "builtin:drawer",
+        "--out",
+        str(out),
+        "--sparse",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--joint",
+        "drawer_slide=0.05:0.2",
+        "--depth",
+        "--quiet",
+        "--seed",
+        "3",
+    ]
     r = runner.invoke(_app(), args)
     assert r.exit_code == 0, r.output
     cap = read_capture(out)
@@ -176,8 +206,12 @@ def test_cli_render_and_errors(tmp_path):
     assert abs(gt["joints"][0]["amount"] - 0.15) < 1e-12
     r = runner.invoke(_app(), args)  # exists, no --overwrite
     assert r.exit_code != 0 and "exists" in str(r.exception)
-    r = runner.invoke(_app(), ["render", "builtin:drawer", "--out", str(tmp_path / "x"), "--joint", "slide=0.1"])
-    assert isinstance(r.exception, AssetError) and "movable joints: ['drawer_slide']" in str(r.exception)
+    r = runner.invoke(
+        _app(), ["render", "builtin:drawer", "--out", str(tmp_path / "x"), "--joint", "slide=0.1"]
+    )
+    assert isinstance(r.exception, AssetError) and "movable joints: ['drawer_slide']" in str(
+        r.exception
+    )
     assert not (tmp_path / "x").exists()
 
 
@@ -187,11 +221,15 @@ def test_obj_loader_keeps_uvs_of_mixed_files(tmp_path):
     from structuregs.capture.obj_files import load_obj_groups
 
     p = tmp_path / "mixed.obj"
-    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
-                 "usemtl wood\nf 1/1 2/2 3/3 4/4\nusemtl paint\nf 1 2 5\nusemtl wood\nf -5/-4 -1/-1 -2/-2\n")
+    p.write_text(
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+        "usemtl wood\nf 1/1 2/2 3/3 4/4\nusemtl paint\nf 1 2 5\nusemtl wood\nf -5/-4 -1/-1 -2/-2\n"
+    )
     groups = {g.material: g for g in load_obj_groups(p)}
     wood, paint = groups["wood"], groups["paint"]
-    assert len(wood.faces) == 3 and wood.uv is not None and paint.uv is None and len(paint.faces) == 1
+    assert (
+        len(wood.faces) == 3 and wood.uv is not None and paint.uv is None and len(paint.faces) == 1
+    )
     # every wood corner keeps its own (vertex, uv) pair
     np.testing.assert_allclose(wood.uv[wood.faces[0]], [[0, 0], [1, 0], [1, 1]])
     np.testing.assert_allclose(wood.verts[wood.faces[2]], [[0, 0, 0], [0, 0, 1], [0, 1, 0]])
@@ -203,7 +241,11 @@ def test_partnet_cabinet_keeps_all_textures(partnet_dir):
     a = load_asset(partnet_dir / "sapien_storage_40147")
     textured = sum(int(a.model.mat_texid[i].max() >= 0) for i in range(a.model.nmat))
     assert a.model.nmesh == 97 and textured == 55
-    assert [j.name for j in a.joints] == ["joint_0", "joint_1"] and a.part_names == ["base", "link_0", "link_1"]
+    assert [j.name for j in a.joints] == ["joint_0", "joint_1"] and a.part_names == [
+        "base",
+        "link_0",
+        "link_1",
+    ]
 
 
 def test_paris_camera_file_drives_the_renderer(tmp_path):
@@ -218,8 +260,11 @@ def test_paris_camera_file_drives_the_renderer(tmp_path):
         cams[f"{i:04d}"] = cv_w2c_to_gl_c2w(look_at(eye, (0, 0, 0.1))).tolist()
     f = tmp_path / "camera_train.json"
     f.write_text(json.dumps(cams))
-    cap = read_capture(render_capture("builtin:lid_box", tmp_path / "cap",
-                                      RenderConfig(cameras_file=str(f), progress=False)))
+    cap = read_capture(
+        render_capture(
+            "builtin:lid_box", tmp_path / "cap", RenderConfig(cameras_file=str(f), progress=False)
+        )
+    )
     assert len(cap.start) == len(cap.end) == 2
     for v, eye in zip(cap.start.views, eyes):
         assert v.rgb.shape == (40, 48, 3) and v.mask.sum() > 100

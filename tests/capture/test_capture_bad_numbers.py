@@ -18,21 +18,35 @@ def _nerf(root, **extra):
         frames = []
         for i, eye in enumerate(EYES):
             Image.fromarray(_rgba(5 + si + i), "RGBA").save(root / state / "train" / f"r_{i}.png")
-            frames.append({"file_path": f"./train/r_{i}", "transform_matrix": _gl_c2w(eye, (0, 0, 0)).tolist()})
+            frames.append(
+                {
+                    "file_path": f"./train/r_{i}",
+                    "transform_matrix": _gl_c2w(eye, (0, 0, 0)).tolist(),
+                }
+            )
         doc = {"camera_angle_x": 0.8, "frames": frames, **extra}
         (root / state / "transforms_train.json").write_text(json.dumps(doc))
     return root
 
 
-@pytest.mark.parametrize("extra, words", [
-    ({"camera_angle_x": 0}, "'camera_angle_x' (horizontal field of view, radians) must be a finite number in (0, 3.14159)"),
-    ({"camera_angle_x": "0.8"}, "'camera_angle_x' (horizontal field of view, radians) must be a number, got '0.8'"),
-    ({"camera_angle_x": 4.0}, "'camera_angle_x'"),
-    ({"w": "16"}, "'w' must be a number, got '16'"),
-    ({"w": -16}, "'w' must be a finite number in (0, inf)"),
-    ({"h": 12.5}, "'h' must be a whole number of pixels"),
-    ({"fl_x": "20"}, "'fl_x' (pixels) must be a number"),
-])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (
+            {"camera_angle_x": 0},
+            "'camera_angle_x' (horizontal field of view, radians) must be a finite number in (0, 3.14159)",
+        ),
+        (
+            {"camera_angle_x": "0.8"},
+            "'camera_angle_x' (horizontal field of view, radians) must be a number, got '0.8'",
+        ),
+        ({"camera_angle_x": 4.0}, "'camera_angle_x'"),
+        ({"w": "16"}, "'w' must be a number, got '16'"),
+        ({"w": -16}, "'w' must be a finite number in (0, inf)"),
+        ({"h": 12.5}, "'h' must be a whole number of pixels"),
+        ({"fl_x": "20"}, "'fl_x' (pixels) must be a number"),
+    ],
+)
 def test_bad_nerf_camera_numbers(tmp_path, extra, words):
     root = _nerf(tmp_path / "nerf", **extra)
     with pytest.raises(CaptureError) as e:
@@ -57,19 +71,27 @@ def test_string_width_and_object_depth_in_our_format(tmp_path):
     cams.write_text(good)
     depth_file = out / "start" / json.loads(good)["views"][0]["depth"]
     np.save(depth_file, np.array([{"depth": 1.0}], dtype=object), allow_pickle=True)
-    with pytest.raises(CaptureError, match=r"depth map .*0000.npy is not a plain numeric .npy array"):
+    with pytest.raises(
+        CaptureError, match=r"depth map .*0000.npy is not a plain numeric .npy array"
+    ):
         read_capture(out)
     np.save(depth_file, np.array([["a", "b"]]))
     with pytest.raises(CaptureError, match="holds <U1, not numbers"):
         read_capture(out)
 
 
-@pytest.mark.parametrize("option", [("--width", "-5"), ("--height", "0"), ("--fx", "-100"), ("--radius", "nan")])
+@pytest.mark.parametrize(
+    "option", [("--width", "-5"), ("--height", "0"), ("--fx", "-100"), ("--radius", "nan")]
+)
 def test_render_rejects_non_positive_sizes(tmp_path, option):
     from typer.testing import CliRunner
 
     from structuregs.cli import app
 
-    r = CliRunner().invoke(app, ["render", "builtin:drawer", "--out", str(tmp_path / "cap"), "--views", "2", *option])
-    assert isinstance(r.exception, CaptureError) and f"{option[0]} must be a positive number" in str(r.exception)
+    r = CliRunner().invoke(
+        app, ["render", "builtin:drawer", "--out", str(tmp_path / "cap"), "--views", "2", *option]
+    )
+    assert isinstance(
+        r.exception, CaptureError
+    ) and f"{option[0]} must be a positive number" in str(r.exception)
     assert not (tmp_path / "cap").exists()

@@ -63,12 +63,21 @@ def paris_dir(tmp_path) -> Path:
         (root / state / "train").mkdir(parents=True)
         for i, eye in enumerate(EYES):
             cams[f"{i:04d}"] = _gl_c2w(eye, (0, 0, 0)).tolist()
-            Image.fromarray(_rgba(10 * si + i), "RGBA").save(root / state / "train" / f"{i:04d}.png")
+            Image.fromarray(_rgba(10 * si + i), "RGBA").save(
+                root / state / "train" / f"{i:04d}.png"
+            )
         (root / state / "camera_train.json").write_text(json.dumps(cams))
-    (root / "trans.json").write_text(json.dumps({
-        "input": {"motion": {"type": "rotate"}},
-        "trans_info": {"axis": {"o": [0.1, 0.2, 0.3], "d": [0, 0, 2.0]}, "rotate": {"l": 0.0, "r": 30.0}},
-    }))
+    (root / "trans.json").write_text(
+        json.dumps(
+            {
+                "input": {"motion": {"type": "rotate"}},
+                "trans_info": {
+                    "axis": {"o": [0.1, 0.2, 0.3], "d": [0, 0, 2.0]},
+                    "rotate": {"l": 0.0, "r": 30.0},
+                },
+            }
+        )
+    )
     return root
 
 
@@ -118,8 +127,15 @@ def test_nerf_reader(tmp_path):
         frames = []
         for i, eye in enumerate(EYES):
             Image.fromarray(_rgba(5 + si + i), "RGBA").save(root / state / "train" / f"r_{i}.png")
-            frames.append({"file_path": f"./train/r_{i}", "transform_matrix": _gl_c2w(eye, (0, 0, 0)).tolist()})
-        (root / state / "transforms_train.json").write_text(json.dumps({"camera_angle_x": angle, "frames": frames}))
+            frames.append(
+                {
+                    "file_path": f"./train/r_{i}",
+                    "transform_matrix": _gl_c2w(eye, (0, 0, 0)).tolist(),
+                }
+            )
+        (root / state / "transforms_train.json").write_text(
+            json.dumps({"camera_angle_x": angle, "frames": frames})
+        )
     assert detect_format(root) == "nerf"
     cap = read_capture(root)
     v = cap.end.views[1]
@@ -135,10 +151,17 @@ def test_paris_translate_gt_and_nerf_focal_keys(tmp_path, paris_dir):
     (paris_dir / "trans.json").unlink()
     gt_dir = tmp_path / "data" / "textured_objs"
     gt_dir.mkdir(parents=True)
-    (gt_dir / "trans.json").write_text(json.dumps({
-        "input": {"motion": {"type": "translate"}},
-        "trans_info": {"axis": {"o": [0, 0, 0], "d": [0, -3.0, 0]}, "translate": {"l": 0.1, "r": 0.5}},
-    }))
+    (gt_dir / "trans.json").write_text(
+        json.dumps(
+            {
+                "input": {"motion": {"type": "translate"}},
+                "trans_info": {
+                    "axis": {"o": [0, 0, 0], "d": [0, -3.0, 0]},
+                    "translate": {"l": 0.1, "r": 0.5},
+                },
+            }
+        )
+    )
     assert read_capture(paris_dir).gt is None
     j = read_capture(paris_dir, trans=gt_dir / "trans.json").gt.joints[0]
     assert j.type == "prismatic" and abs(j.amount - 0.4) < 1e-12
@@ -148,9 +171,22 @@ def test_paris_translate_gt_and_nerf_focal_keys(tmp_path, paris_dir):
     for s in ("start", "end"):
         (root / s).mkdir(parents=True)
         Image.fromarray(_rgba(1), "RGBA").save(root / s / "a.png")
-        (root / s / "transforms_train.json").write_text(json.dumps({
-            "fl_x": 30.0, "fl_y": 31.0, "cx": 7.5, "cy": 6.5,
-            "frames": [{"file_path": "a.png", "transform_matrix": _gl_c2w(EYES[0], (0, 0, 0)).tolist()}]}))
+        (root / s / "transforms_train.json").write_text(
+            json.dumps(
+                {
+                    "fl_x": 30.0,
+                    "fl_y": 31.0,
+                    "cx": 7.5,
+                    "cy": 6.5,
+                    "frames": [
+                        {
+                            "file_path": "a.png",
+                            "transform_matrix": _gl_c2w(EYES[0], (0, 0, 0)).tolist(),
+                        }
+                    ],
+                }
+            )
+        )
     v = read_capture(root).start.views[0]
     np.testing.assert_allclose(v.camera.K, [[30, 0, 7.5], [0, 31, 6.5], [0, 0, 1]])
 
@@ -165,12 +201,32 @@ def _tiny_capture(tmp_path) -> Capture:
         for i, eye in enumerate(EYES):
             img = _rgba(100 + 10 * si + i)
             depth = np.where(img[..., 3] > 0, 2.0 + i, 0.0).astype(np.float32)
-            views.append(View(f"{i:04d}", img[..., :3].copy(), img[..., 3] > 0,
-                              Camera(K, gl_c2w_to_cv_w2c(_gl_c2w(eye, (0, 0, 0))), W, H), depth))
+            views.append(
+                View(
+                    f"{i:04d}",
+                    img[..., :3].copy(),
+                    img[..., 3] > 0,
+                    Camera(K, gl_c2w_to_cv_w2c(_gl_c2w(eye, (0, 0, 0))), W, H),
+                    depth,
+                )
+            )
         states.append(StateCapture(s, views))
     gt = GroundTruth(
-        [GTJoint("hinge", "prismatic", np.array([0, 1.0, 0]), np.array([0.5, 0, 0]), 0.2, "door", 0.0, 0.4)],
-        [GTPart("base", None, False), GTPart("door", mesh, True, "hinge")], source="test")
+        [
+            GTJoint(
+                "hinge",
+                "prismatic",
+                np.array([0, 1.0, 0]),
+                np.array([0.5, 0, 0]),
+                0.2,
+                "door",
+                0.0,
+                0.4,
+            )
+        ],
+        [GTPart("base", None, False), GTPart("door", mesh, True, "hinge")],
+        source="test",
+    )
     return Capture((states[0], states[1]), gt=gt, meta={"note": "tiny"})
 
 
@@ -184,7 +240,9 @@ def test_write_read_round_trip(tmp_path):
         for va, vb in zip(a.views, b.views):
             assert np.array_equal(va.rgb, vb.rgb) and np.array_equal(va.mask, vb.mask)
             assert np.array_equal(va.depth, vb.depth)
-            assert np.array_equal(va.camera.K, vb.camera.K) and np.array_equal(va.camera.viewmat, vb.camera.viewmat)
+            assert np.array_equal(va.camera.K, vb.camera.K) and np.array_equal(
+                va.camera.viewmat, vb.camera.viewmat
+            )
     j = back.gt.joint("hinge")
     assert j.type == "prismatic" and j.amount == 0.2 and j.lower == 0.0 and j.upper == 0.4
     np.testing.assert_array_equal(j.axis, [0, 1, 0])
@@ -227,7 +285,10 @@ def test_camera_matrix_of_wrong_shape(tmp_path):
     cams = json.loads((out / "start/cameras.json").read_text())
     cams["views"][1]["K"] = [[1, 0], [0, 1]]
     (out / "start/cameras.json").write_text(json.dumps(cams))
-    with pytest.raises(CaptureError, match=r"start/cameras\.json: views\[1\] K: expected a 3x3 matrix, got shape \(2, 2\)"):
+    with pytest.raises(
+        CaptureError,
+        match=r"start/cameras\.json: views\[1\] K: expected a 3x3 matrix, got shape \(2, 2\)",
+    ):
         read_capture(out)
 
 
@@ -243,7 +304,10 @@ def test_mask_size_mismatch(tmp_path):
     out = write_capture(_tiny_capture(tmp_path), tmp_path / "cap")
     (out / "start/masks").mkdir()
     Image.fromarray(np.zeros((H + 1, W), np.uint8), "L").save(out / "start/masks/0000.png")
-    with pytest.raises(CaptureError, match=r"mask .*start/masks/0000\.png is 16x13 but its image .*0000\.png is 16x12"):
+    with pytest.raises(
+        CaptureError,
+        match=r"mask .*start/masks/0000\.png is 16x13 but its image .*0000\.png is 16x12",
+    ):
         read_capture(out)
 
 

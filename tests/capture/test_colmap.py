@@ -21,8 +21,13 @@ IDENTITY = {"up": None, "recenter": False, "scale": 1.0}
 def drawer(tmp_path_factory):
     render = pytest.importorskip("structuregs.capture.render")
     out = tmp_path_factory.mktemp("colmap_drawer") / "capture"
-    render.render_capture("builtin:drawer", out, render.RenderConfig(
-        views=8, width=48, height=48, progress=False, depth=True, part_labels=False))
+    render.render_capture(
+        "builtin:drawer",
+        out,
+        render.RenderConfig(
+            views=8, width=48, height=48, progress=False, depth=True, part_labels=False
+        ),
+    )
     return read_capture(out)
 
 
@@ -32,7 +37,9 @@ def _views(cap):
 
 @pytest.mark.parametrize("binary", [False, True], ids=["text", "binary"])
 def test_read_back_cameras_masks_points(drawer, tmp_path, binary):
-    info = capture_to_colmap(drawer, tmp_path / "c", binary=binary, n_points=1500, masks_as_files=binary)
+    info = capture_to_colmap(
+        drawer, tmp_path / "c", binary=binary, n_points=1500, masks_as_files=binary
+    )
     assert detect_format(tmp_path / "c") == "colmap"
     cap = read_capture(tmp_path / "c", colmap=IDENTITY)
     assert cap.meta["model_format"] == ("binary" if binary else "text")
@@ -70,7 +77,9 @@ def test_world_transform_is_recorded(drawer, tmp_path):
     G = M @ T  # our original world -> the new one
     g = np.cbrt(np.linalg.det(G[:3, :3]))
     assert abs(g - 1.0) < 1e-9  # the scale was given
-    assert np.abs(G[:3, :3] @ [0, 0, 1] - [0, 0, 1]).max() < 1e-6  # z is up again (cameras without roll)
+    assert (
+        np.abs(G[:3, :3] @ [0, 0, 1] - [0, 0, 1]).max() < 1e-6
+    )  # z is up again (cameras without roll)
     S = np.diag([g, g, g, 1.0])
     for a, b in zip(_views(drawer), _views(cap)):
         assert np.abs(np.linalg.inv(S) @ b.camera.viewmat @ G - a.camera.viewmat).max() < 1e-6
@@ -98,7 +107,13 @@ def test_up_auto_on_a_tilted_ring(tmp_path):
         name = f"{'start' if k % 2 else 'end'}/{k:02d}.png"
         images[k] = (matrix_to_quat(Vc[:3, :3]), Vc[:3, 3], 1, name, [])
         _write_rgba(root / "images" / name, 16, 16)
-    write_model(root / "sparse" / "0", {1: ("SIMPLE_PINHOLE", 16, 16, [20.0, 8.0, 8.0])}, images, {}, binary=False)
+    write_model(
+        root / "sparse" / "0",
+        {1: ("SIMPLE_PINHOLE", 16, 16, [20.0, 8.0, 8.0])},
+        images,
+        {},
+        binary=False,
+    )
     cap = read_colmap(root, scale=1.0)
     R = np.asarray(cap.meta["world_transform"]["rotation"])
     assert np.abs(R @ tilt @ [0, 0, 1] - [0, 0, 1]).max() < 1e-9
@@ -133,11 +148,19 @@ def test_scale_warning_and_config(drawer, tmp_path, caplog):
     with caplog.at_level(logging.WARNING, logger="structuregs.capture.colmap"):
         cap = read_capture(tmp_path / "c")
     assert any("metric scale unknown" in r.message for r in caplog.records)
-    assert cap.meta["world_transform"]["scale"] == 1.0 and not cap.meta["world_transform"]["scale_given"]
-    (tmp_path / "c" / "colmap.json").write_text(json.dumps({"scale": 0.5, "up": None, "recenter": False}))
+    assert (
+        cap.meta["world_transform"]["scale"] == 1.0
+        and not cap.meta["world_transform"]["scale_given"]
+    )
+    (tmp_path / "c" / "colmap.json").write_text(
+        json.dumps({"scale": 0.5, "up": None, "recenter": False})
+    )
     cap = read_capture(tmp_path / "c")
     a, b = drawer.states[1].views[3].camera.viewmat, cap.states[1].views[3].camera.viewmat
-    assert np.abs(b[:3, :3] - a[:3, :3]).max() < 1e-9 and np.abs(b[:3, 3] - 0.5 * a[:3, 3]).max() < 1e-9
+    assert (
+        np.abs(b[:3, :3] - a[:3, :3]).max() < 1e-9
+        and np.abs(b[:3, 3] - 0.5 * a[:3, 3]).max() < 1e-9
+    )
     (tmp_path / "c" / "colmap.json").write_text(json.dumps({"scale": -1}))
     with pytest.raises(CaptureError, match=r"colmap\.json: scale must be a positive number"):
         read_capture(tmp_path / "c")
@@ -153,8 +176,14 @@ def _write_rgba(path, w, h):
     Image.fromarray(np.full((h, w, 4), 255, np.uint8), "RGBA").save(path)
 
 
-def _tiny_model(root, model="PINHOLE", params=(20.0, 20.0, 8.0, 8.0), names=("start/a.png", "end/b.png"),
-                binary=False, rgba=True):
+def _tiny_model(
+    root,
+    model="PINHOLE",
+    params=(20.0, 20.0, 8.0, 8.0),
+    names=("start/a.png", "end/b.png"),
+    binary=False,
+    rgba=True,
+):
     images = {}
     for k, name in enumerate(names, start=1):
         images[k] = (np.array([1.0, 0, 0, 0]), np.array([0.0, 0.0, 2.0 + k]), 1, name, [])
@@ -165,8 +194,13 @@ def _tiny_model(root, model="PINHOLE", params=(20.0, 20.0, 8.0, 8.0), names=("st
 
             (root / "images" / name).parent.mkdir(parents=True, exist_ok=True)
             Image.fromarray(np.zeros((16, 16, 3), np.uint8)).save(root / "images" / name)
-    write_model(root / "sparse", {1: (model, 16, 16, list(params))}, images,
-                {1: (np.zeros(3), np.array([10, 20, 30]), 0.1, [(1, 0), (2, 0)])}, binary=binary)
+    write_model(
+        root / "sparse",
+        {1: (model, 16, 16, list(params))},
+        images,
+        {1: (np.zeros(3), np.array([10, 20, 30]), 0.1, [(1, 0), (2, 0)])},
+        binary=binary,
+    )
     return root
 
 
@@ -174,25 +208,46 @@ def test_camera_models(tmp_path):
     root = _tiny_model(tmp_path / "a", "OPENCV", (20.0, 21.0, 8.0, 7.5, 0, 0, 0, 0), binary=True)
     cap = read_colmap(root, **IDENTITY)
     assert np.allclose(cap.states[0].views[0].camera.K, [[20, 0, 8], [0, 21, 7.5], [0, 0, 1]])
-    cap = read_colmap(_tiny_model(tmp_path / "b", "SIMPLE_RADIAL", (20.0, 8.0, 8.0, 0.0)), **IDENTITY)
+    cap = read_colmap(
+        _tiny_model(tmp_path / "b", "SIMPLE_RADIAL", (20.0, 8.0, 8.0, 0.0)), **IDENTITY
+    )
     assert np.allclose(cap.states[1].views[0].camera.K, [[20, 0, 8], [0, 20, 8], [0, 0, 1]])
-    assert cap.states[0].points.shape == (1, 3) and cap.states[1].points.shape == (1, 3)  # seen in both
+    assert cap.states[0].points.shape == (1, 3) and cap.states[1].points.shape == (
+        1,
+        3,
+    )  # seen in both
     assert (cap.states[1].point_colors == [[10, 20, 30]]).all()
-    with pytest.raises(CaptureError, match=r"cameras\.bin: camera 1: camera model OPENCV has nonzero distortion.*"
-                                           r"colmap image_undistorter"):
-        read_colmap(_tiny_model(tmp_path / "c", "OPENCV", (20.0, 20.0, 8.0, 8.0, 0.01, 0, 0, 0), binary=True))
-    with pytest.raises(CaptureError, match=r"cameras\.txt: camera 1: camera model OPENCV_FISHEYE is not supported"):
-        read_colmap(_tiny_model(tmp_path / "d", "OPENCV_FISHEYE", (20.0, 20.0, 8.0, 8.0, 0, 0, 0, 0)))
+    with pytest.raises(
+        CaptureError,
+        match=r"cameras\.bin: camera 1: camera model OPENCV has nonzero distortion.*"
+        r"colmap image_undistorter",
+    ):
+        read_colmap(
+            _tiny_model(
+                tmp_path / "c", "OPENCV", (20.0, 20.0, 8.0, 8.0, 0.01, 0, 0, 0), binary=True
+            )
+        )
+    with pytest.raises(
+        CaptureError, match=r"cameras\.txt: camera 1: camera model OPENCV_FISHEYE is not supported"
+    ):
+        read_colmap(
+            _tiny_model(tmp_path / "d", "OPENCV_FISHEYE", (20.0, 20.0, 8.0, 8.0, 0, 0, 0, 0))
+        )
 
 
 def test_errors_name_the_file(tmp_path):
-    with pytest.raises(CaptureError, match=r"images\.txt: image 'other/b\.png' is not under start/ or end/"):
+    with pytest.raises(
+        CaptureError, match=r"images\.txt: image 'other/b\.png' is not under start/ or end/"
+    ):
         read_colmap(_tiny_model(tmp_path / "a", names=("start/a.png", "other/b.png")))
     with pytest.raises(CaptureError, match=r"no registered image of state 'end'"):
         read_colmap(_tiny_model(tmp_path / "b", names=("start/a.png", "start/b.png")))
     root = _tiny_model(tmp_path / "c", rgba=False)
-    with pytest.raises(CaptureError, match=r"images/start/a\.png has no alpha channel and no mask; "
-                                           r"add .*masks/start/a\.png"):
+    with pytest.raises(
+        CaptureError,
+        match=r"images/start/a\.png has no alpha channel and no mask; "
+        r"add .*masks/start/a\.png",
+    ):
         read_colmap(root)
     _write_rgba(root / "masks" / "start" / "a.png", 16, 16)
     _write_rgba(root / "masks" / "end" / "b.png.png", 16, 16)  # COLMAP's own mask naming works too
@@ -206,7 +261,10 @@ def test_errors_name_the_file(tmp_path):
     with pytest.raises(CaptureError, match=r"image not found: .*images/end/b\.png"):
         read_colmap(root)
     _write_rgba(root / "images" / "end" / "b.png", 32, 16)  # resized after COLMAP ran
-    with pytest.raises(CaptureError, match=r"images/end/b\.png is 32x16 but COLMAP camera 1 .*cameras\.txt\) is 16x16"):
+    with pytest.raises(
+        CaptureError,
+        match=r"images/end/b\.png is 32x16 but COLMAP camera 1 .*cameras\.txt\) is 16x16",
+    ):
         read_colmap(root)
     with pytest.raises(CaptureError, match=r"not a COLMAP one"):
         read_capture(_ours(tmp_path), colmap={"scale": 1.0})
@@ -236,10 +294,12 @@ def test_points_in_our_format(drawer, tmp_path):
     train, held = split_holdout(back, 4)
     assert len(held) == 4 and (train.states[1].points == back.states[1].points).all()
     # ASCII PLY with float colours (e.g. from another tool) reads too
-    (tmp_path / "a.ply").write_text("ply\nformat ascii 1.0\ncomment x\nelement vertex 2\nproperty float x\n"
-                                    "property float y\nproperty float z\nproperty float red\nproperty float green\n"
-                                    "property float blue\nelement face 0\nproperty list uchar int vertex_indices\n"
-                                    "end_header\n0 0 1 1 0.5 0\n1 2 3 0 0 1\n")
+    (tmp_path / "a.ply").write_text(
+        "ply\nformat ascii 1.0\ncomment x\nelement vertex 2\nproperty float x\n"
+        "property float y\nproperty float z\nproperty float red\nproperty float green\n"
+        "property float blue\nelement face 0\nproperty list uchar int vertex_indices\n"
+        "end_header\n0 0 1 1 0.5 0\n1 2 3 0 0 1\n"
+    )
     p, c = read_points_ply(tmp_path / "a.ply")
     assert np.allclose(p, [[0, 0, 1], [1, 2, 3]]) and (c == [[255, 128, 0], [0, 0, 255]]).all()
     write_points_ply(tmp_path / "b.ply", p)
@@ -259,9 +319,12 @@ def test_cli_init_on_a_colmap_capture(drawer, tmp_path):
     from structuregs.model.init_io import load_init
 
     capture_to_colmap(drawer, tmp_path / "c", binary=True, n_points=3000, noise=0.002)
-    (tmp_path / "c" / "colmap.json").write_text(json.dumps(IDENTITY))  # keep the world: compare with GT
-    res = CliRunner().invoke(app, ["init", str(tmp_path / "c"), "--out", str(tmp_path / "init.json"),
-                                   "--num-parts", "2"])
+    (tmp_path / "c" / "colmap.json").write_text(
+        json.dumps(IDENTITY)
+    )  # keep the world: compare with GT
+    res = CliRunner().invoke(
+        app, ["init", str(tmp_path / "c"), "--out", str(tmp_path / "init.json"), "--num-parts", "2"]
+    )
     assert res.exit_code == 0, res.output
     assert "points: hull+sfm" in res.output
     f = load_init(tmp_path / "init.json")
@@ -270,6 +333,8 @@ def test_cli_init_on_a_colmap_capture(drawer, tmp_path):
     # the drawer (0.36 m wide) pulled 0.14 m out along -y: its box is in front of the cabinet (y < -0.175)
     assert box.center[1] < -0.2 and abs(box.center[0]) < 0.05
     assert 0.12 < 2 * box.half_extents[0] < 0.5
-    res = CliRunner().invoke(app, ["init", str(tmp_path / "c"), "--out", str(tmp_path / "x.json"),
-                                   "--point-source", "nope"])
+    res = CliRunner().invoke(
+        app,
+        ["init", str(tmp_path / "c"), "--out", str(tmp_path / "x.json"), "--point-source", "nope"],
+    )
     assert res.exit_code != 0 and "hull+sfm" in str(res.exception)

@@ -16,7 +16,9 @@ from tests.conftest import PARTNET, PARTNET_OBJECTS
 
 ASSETS = [f"partnet:{n}" for n in PARTNET_OBJECTS] + [f"builtin:{n}" for n in list_builtins()]
 N_VIEWS, SIZE = 8, 64
-CFG = RenderConfig(views=N_VIEWS, width=SIZE, height=SIZE, depth=True, same_cameras=True, progress=False)
+CFG = RenderConfig(
+    views=N_VIEWS, width=SIZE, height=SIZE, depth=True, same_cameras=True, progress=False
+)
 GT_TOL = 1e-6  # the brief's tolerance: exact kinematics up to float printing
 BASE_TOL = 2.0  # 8-bit levels: base pixels away from moving edges must not change
 BASE_OUTLIERS = 0.005  # fraction allowed above 10 levels: sub-pixel parts seen edge-on are missed
@@ -67,7 +69,9 @@ def test_renders_both_states_with_masks_and_motion(rendered, name):
     assert n_changed / n_moving > 0.3, f"only {n_changed}/{n_moving} moving-part pixels changed"
     base = np.concatenate(base_diffs)
     assert base.size > 50  # the closed laptop hides most of its base
-    assert np.quantile(base, 0.99) <= BASE_TOL, f"base pixels changed: 99% quantile {np.quantile(base, 0.99)}"
+    assert np.quantile(base, 0.99) <= BASE_TOL, (
+        f"base pixels changed: 99% quantile {np.quantile(base, 0.99)}"
+    )
     assert (base > 10).mean() <= BASE_OUTLIERS
 
 
@@ -75,8 +79,12 @@ def _yourdfpy_joints(urdf_path: Path, start: dict, end: dict) -> dict:
     """Independent GT: joint axis and origin in the URDF world at the start configuration."""
     import yourdfpy
 
-    robot = yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_collision_scene_graph=False,
-                               load_collision_meshes=False)
+    robot = yourdfpy.URDF.load(
+        str(urdf_path),
+        load_meshes=False,
+        build_collision_scene_graph=False,
+        load_collision_meshes=False,
+    )
     cfg = {n: start.get(n, 0.0) for n in robot.actuated_joint_names}
     robot.update_cfg(cfg)
     out = {}
@@ -87,8 +95,15 @@ def _yourdfpy_joints(urdf_path: Path, start: dict, end: dict) -> dict:
         # a prismatic joint it is the joint origin carried by the moving part
         T = robot.get_transform(j.child, robot.base_link)
         axis = T[:3, :3] @ (np.asarray(j.axis) / np.linalg.norm(j.axis))
-        out[name] = dict(type=j.type, axis=axis, pivot=T[:3, 3], child=j.child, amount=end[name] - start[name],
-                         lower=j.limit.lower - start[name], upper=j.limit.upper - start[name])
+        out[name] = dict(
+            type=j.type,
+            axis=axis,
+            pivot=T[:3, 3],
+            child=j.child,
+            amount=end[name] - start[name],
+            lower=j.limit.lower - start[name],
+            upper=j.limit.upper - start[name],
+        )
     return out
 
 
@@ -125,8 +140,15 @@ def test_round_trip_cameras_and_projection(rendered, name, tmp_path):
     # cameras read back equal the ones the renderer drew (recomputed here from the same seed)
     fx = 1111.1 * SIZE / 800
     K = np.array([[fx, 0, SIZE / 2], [0, fx, SIZE / 2], [0, 0, 1.0]])
-    cams = hemisphere_cameras(N_VIEWS, np.array(meta["object_center"]), CFG.radius * meta["object_radius"],
-                              K, SIZE, SIZE, seed=CFG.seed)
+    cams = hemisphere_cameras(
+        N_VIEWS,
+        np.array(meta["object_center"]),
+        CFG.radius * meta["object_radius"],
+        K,
+        SIZE,
+        SIZE,
+        seed=CFG.seed,
+    )
     for v, c in zip(cap.start.views, cams):
         np.testing.assert_allclose(v.camera.K, c.K, atol=1e-12)
         np.testing.assert_allclose(v.camera.viewmat, c.viewmat, atol=1e-9)
@@ -147,19 +169,26 @@ def test_round_trip_cameras_and_projection(rendered, name, tmp_path):
             total += int(ok.sum())
     assert total > 1000 and inside >= 0.998 * total, (inside, total)
     # rendered depth back-projects onto the GT surface
-    surface = cKDTree(np.vstack([trimesh.sample.sample_surface(m, 50000, seed=0)[0] for m in meshes]))
+    surface = cKDTree(
+        np.vstack([trimesh.sample.sample_surface(m, 50000, seed=0)[0] for m in meshes])
+    )
     for v in cap.start.views[:2]:
         ys, xs = np.nonzero(v.mask)
         z = v.depth[ys, xs].astype(np.float64)
         rays = np.stack([xs + 0.5, ys + 0.5, np.ones_like(xs)], 1) @ np.linalg.inv(v.camera.K).T
         pts = (rays * z[:, None] - v.camera.viewmat[:3, 3]) @ v.camera.viewmat[:3, :3]
         dist = surface.query(pts)[0] / meta["object_radius"]
-        assert np.median(dist) < 0.01 and np.quantile(dist, 0.95) < 0.03, (np.median(dist), np.quantile(dist, 0.95))
+        assert np.median(dist) < 0.01 and np.quantile(dist, 0.95) < 0.03, (
+            np.median(dist),
+            np.quantile(dist, 0.95),
+        )
     # write_capture(read_capture(x)) reproduces images, masks, depth and cameras exactly
     again = read_capture(write_capture(cap, tmp_path / "copy"))
     for a, b in zip(cap.end.views, again.end.views):
         assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.mask, b.mask)
         assert np.array_equal(a.depth, b.depth) and np.array_equal(a.part_labels, b.part_labels)
-        assert np.array_equal(a.camera.viewmat, b.camera.viewmat) and np.array_equal(a.camera.K, b.camera.K)
+        assert np.array_equal(a.camera.viewmat, b.camera.viewmat) and np.array_equal(
+            a.camera.K, b.camera.K
+        )
     assert [j.name for j in again.gt.joints] == [j.name for j in cap.gt.joints]
     np.testing.assert_array_equal(again.gt.joints[0].axis, cap.gt.joints[0].axis)

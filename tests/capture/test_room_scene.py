@@ -19,8 +19,11 @@ MARKER = "DICT_4X4_50:3:0.2"
 @pytest.fixture(scope="module")
 def room(tmp_path_factory):
     out = tmp_path_factory.mktemp("room") / "cap"
-    render_capture("builtin:two_door", out, RenderConfig(views=6, width=480, height=360, scene="room",
-                                                         marker=MARKER, progress=False))
+    render_capture(
+        "builtin:two_door",
+        out,
+        RenderConfig(views=6, width=480, height=360, scene="room", marker=MARKER, progress=False),
+    )
     return out
 
 
@@ -74,13 +77,21 @@ def test_object_stands_on_the_floor_and_masks_exclude_the_room(room):
 
 def test_marker_spec_errors():
     assert str(MarkerSpec.parse("4x4_50:1:0.1")) == "DICT_4X4_50:1:0.1"
-    for bad in ("DICT_4X4_50:1", "DICT_9X9_50:1:0.1", "DICT_4X4_50:x:0.1", "DICT_4X4_50:60:0.1",
-                "DICT_4X4_50:1:-2"):
+    for bad in (
+        "DICT_4X4_50:1",
+        "DICT_9X9_50:1:0.1",
+        "DICT_4X4_50:x:0.1",
+        "DICT_4X4_50:60:0.1",
+        "DICT_4X4_50:1:-2",
+    ):
         with pytest.raises(CaptureError, match="--marker"):
             MarkerSpec.parse(bad)
 
 
 def test_marker_needs_the_room(tmp_path):
     with pytest.raises(CaptureError, match="--scene room"):
-        render_capture("builtin:drawer", tmp_path / "c", RenderConfig(views=2, width=64, height=64,
-                                                                      marker=MARKER, progress=False))
+        render_capture(
+            "builtin:drawer",
+            tmp_path / "c",
+            RenderConfig(views=2, width=64, height=64, marker=MARKER, progress=False),
+        )

@@ -16,9 +16,22 @@ from structuregs.capture.io import write_capture
 from structuregs.errors import StructureGSError
 
 # a fit of a few seconds: 3 steps, 40 Gaussians a part, a coarse init grid
-TINY = ["--set", "train.steps=3", "--set", "train.gaussians_per_part=40",
-        "--set", "train.structure_points=128", "--set", "train.image_size=none",
-        "--num-parts", "2", "--device", "cpu", "--set", "progress=false"]
+TINY = [
+    "--set",
+    "train.steps=3",
+    "--set",
+    "train.gaussians_per_part=40",
+    "--set",
+    "train.structure_points=128",
+    "--set",
+    "train.image_size=none",
+    "--num-parts",
+    "2",
+    "--device",
+    "cpu",
+    "--set",
+    "progress=false",
+]
 
 
 class _StopAfterJoints(StructureGSError):
@@ -35,6 +48,7 @@ def capture_dir(tmp_path_factory):
 def _stop_at_mesh(monkeypatch):
     """The stages up to articulate run for real; the mesh stage stops the run (the later stages
     are covered by the pipeline tests)."""
+
     def stop(*a, **k):
         raise _StopAfterJoints("stopped before the mesh stage")
 
@@ -45,10 +59,23 @@ def test_run_settings_reach_the_stages_and_the_run_folder(capture_dir, tmp_path,
     _stop_at_mesh(monkeypatch)
     out = tmp_path / "out"
     conf = tmp_path / "run.toml"
-    conf.write_text("[init]\nresolution = 24\n[joints]\npivot_at = 'min_norm'\n"
-                    "threshold_deg = 4.0\n[train.lr]\nmeans = 0.02\n[mesh]\nface_budget = 999\n")
-    code, _, err = run_main("run", capture_dir, "--out", out, "--config", conf, *TINY,
-                            "--set", "joints.pad_fraction=0.25", "--face-budget", "1234")
+    conf.write_text(
+        "[init]\nresolution = 24\n[joints]\npivot_at = 'min_norm'\n"
+        "threshold_deg = 4.0\n[train.lr]\nmeans = 0.02\n[mesh]\nface_budget = 999\n"
+    )
+    code, _, err = run_main(
+        "run",
+        capture_dir,
+        "--out",
+        out,
+        "--config",
+        conf,
+        *TINY,
+        "--set",
+        "joints.pad_fraction=0.25",
+        "--face-budget",
+        "1234",
+    )
     assert code == 2 and "stopped before the mesh stage" in err, err
     saved = tomllib.loads((out / "config.toml").read_text())
     assert saved["train"]["steps"] == 3 and saved["train"]["lr"]["means"] == 0.02
@@ -71,8 +98,9 @@ def test_run_settings_reach_the_stages_and_the_run_folder(capture_dir, tmp_path,
     assert code == 0 and json.loads(shown)["train"]["steps"] == 3  # what a rerun starts from
 
     # a rerun starts from OUT/config.toml: a new pad changes the joints, the fit settings stay
-    code, _, err = run_main("run", capture_dir, "--out", out, "--from", "articulate",
-                            "--set", "joints.pad_fraction=0")
+    code, _, err = run_main(
+        "run", capture_dir, "--out", out, "--from", "articulate", "--set", "joints.pad_fraction=0"
+    )
     assert code == 2 and "stopped before the mesh stage" in err, err
     again = tomllib.loads((out / "config.toml").read_text())
     assert again["train"]["steps"] == 3 and again["init"]["resolution"] == 24
@@ -82,7 +110,9 @@ def test_run_settings_reach_the_stages_and_the_run_folder(capture_dir, tmp_path,
 
     # a setting of the reused fit cannot change on a rerun: one line naming it, nothing touched
     before = (out / "config.toml").read_text()
-    code, _, err = run_main("run", capture_dir, "--out", out, "--from", "articulate", "--steps", "5")
+    code, _, err = run_main(
+        "run", capture_dir, "--out", out, "--from", "articulate", "--steps", "5"
+    )
     assert code == 2
     assert err.strip().count("\n") == 0 and "train.steps: 3 -> 5" in err, err
     assert (out / "config.toml").read_text() == before
@@ -99,7 +129,9 @@ def test_bad_setting_exits_2_before_anything_runs(capture_dir, tmp_path):
 
 
 def test_config_show_prints_a_file_that_run_accepts(tmp_path):
-    code, text, err = run_main("config", "show", "--preset", "paper", "--set", "mesh.face_budget=777")
+    code, text, err = run_main(
+        "config", "show", "--preset", "paper", "--set", "mesh.face_budget=777"
+    )
     assert code == 0, err
     tree = tomllib.loads(text)
     assert tree["preset"] == "paper" and tree["train"]["steps"] == 10_000

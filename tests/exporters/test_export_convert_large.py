@@ -26,8 +26,10 @@ def _ball_urdf(tmp_path, subdivisions: int):
 
 
 def _convert(src, out, max_faces):
-    cfg = ConvertConfig(max_collision_faces=max_faces,
-                        collision=dataclasses.replace(TEST_COLLISION, use_cache=False))
+    cfg = ConvertConfig(
+        max_collision_faces=max_faces,
+        collision=dataclasses.replace(TEST_COLLISION, use_cache=False),
+    )
     t0 = time.perf_counter()
     asset, _, _ = convert(src, out, cfg)
     return asset, time.perf_counter() - t0
@@ -51,7 +53,10 @@ def test_cli_reports_the_simplification(tmp_path):
     from structuregs.cli import app
 
     src = _ball_urdf(tmp_path, 6)
-    r = CliRunner().invoke(app, ["convert", str(src), "--out", str(tmp_path / "out"), "--preset", "quick", "--no-cache"])
+    r = CliRunner().invoke(
+        app,
+        ["convert", str(src), "--out", str(tmp_path / "out"), "--preset", "quick", "--no-cache"],
+    )
     assert r.exit_code == 0, r.output + repr(r.exception)
     assert "base: 81,920 faces simplified to 10,000 for collisions and mass" in r.output
 

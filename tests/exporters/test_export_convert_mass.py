@@ -44,7 +44,9 @@ def test_closed_cube_mass_within_half_a_percent(tmp_path, ext):
     assert sum(len(g.vertices) for g in loaded.geometry.values()) > 8  # seams/corners kept
     urdf = tmp_path / "cube.urdf"
     urdf.write_text(URDF.format(mesh=mesh_file.name))
-    cfg = ConvertConfig(density=500.0, collision=dataclasses.replace(TEST_COLLISION, use_cache=False))
+    cfg = ConvertConfig(
+        density=500.0, collision=dataclasses.replace(TEST_COLLISION, use_cache=False)
+    )
     asset, _, _ = convert(urdf, tmp_path / "out", cfg)
     base = next(link for link in asset.links if link.name == "base")
     assert abs(base.mass - 500.0) / 500.0 < MASS_TOL, (ext, base.mass)

@@ -14,7 +14,14 @@ from structuregs.capture.types import STATE_NAMES, Capture
 from structuregs.geometry import look_at, matrix_to_quat
 from structuregs.model.visual_hull import backproject_depth
 
-MODEL_IDS = {"SIMPLE_PINHOLE": 0, "PINHOLE": 1, "SIMPLE_RADIAL": 2, "RADIAL": 3, "OPENCV": 4, "FULL_OPENCV": 6}
+MODEL_IDS = {
+    "SIMPLE_PINHOLE": 0,
+    "PINHOLE": 1,
+    "SIMPLE_RADIAL": 2,
+    "RADIAL": 3,
+    "OPENCV": 4,
+    "FULL_OPENCV": 6,
+}
 
 
 def write_model(sparse: Path, cameras: dict, images: dict, points: dict, binary: bool) -> None:
@@ -44,21 +51,38 @@ def write_model(sparse: Path, cameras: dict, images: dict, points: dict, binary:
                     f.write(struct.pack("<ii", iid, idx))
         return
     with open(sparse / "cameras.txt", "w") as f:
-        f.write("# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n")
+        f.write(
+            "# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+        )
         for cid, (model, w, h, params) in cameras.items():
-            f.write(" ".join([str(cid), model, str(w), str(h)] + [repr(float(p)) for p in params]) + "\n")
+            f.write(
+                " ".join([str(cid), model, str(w), str(h)] + [repr(float(p)) for p in params])
+                + "\n"
+            )
     with open(sparse / "images.txt", "w") as f:
         f.write("# Image list with two lines of data per image:\n")
-        f.write("#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n#   POINTS2D[] as (X, Y, POINT3D_ID)\n")
+        f.write(
+            "#   IMAGE_ID, QW, QX, QY, QZ, TX, TY, TZ, CAMERA_ID, NAME\n#   POINTS2D[] as (X, Y, POINT3D_ID)\n"
+        )
         for iid, (q, t, cid, name, p2d) in images.items():
-            f.write(" ".join([str(iid)] + [repr(float(v)) for v in (*q, *t)] + [str(cid), name]) + "\n")
+            f.write(
+                " ".join([str(iid)] + [repr(float(v)) for v in (*q, *t)] + [str(cid), name]) + "\n"
+            )
             f.write(" ".join(f"{x!r} {y!r} {pid}" for x, y, pid in p2d) + "\n")
     with open(sparse / "points3D.txt", "w") as f:
         f.write("# 3D point list with one line of data per point:\n")
         f.write("#   POINT3D_ID, X, Y, Z, R, G, B, ERROR, TRACK[] as (IMAGE_ID, POINT2D_IDX)\n")
         for pid, (xyz, rgb, err, track) in points.items():
-            f.write(" ".join([str(pid)] + [repr(float(v)) for v in xyz] + [str(int(c)) for c in rgb] + [repr(err)]
-                             + [f"{i} {j}" for i, j in track]) + "\n")
+            f.write(
+                " ".join(
+                    [str(pid)]
+                    + [repr(float(v)) for v in xyz]
+                    + [str(int(c)) for c in rgb]
+                    + [repr(err)]
+                    + [f"{i} {j}" for i, j in track]
+                )
+                + "\n"
+            )
 
 
 def look_at_rig(n: int, polar_deg: float, radius: float) -> list[np.ndarray]:
@@ -78,9 +102,17 @@ def similarity(scale: float = 1.0, R=None, t=None) -> np.ndarray:
     return T
 
 
-def capture_to_colmap(cap: Capture, out: Path, binary: bool = False, n_points: int = 2000, seed: int = 0,
-                      to_colmap: np.ndarray | None = None, masks_as_files: bool = False,
-                      depth_tol: float = 0.01, noise: float = 0.0) -> dict:
+def capture_to_colmap(
+    cap: Capture,
+    out: Path,
+    binary: bool = False,
+    n_points: int = 2000,
+    seed: int = 0,
+    to_colmap: np.ndarray | None = None,
+    masks_as_files: bool = False,
+    depth_tol: float = 0.01,
+    noise: float = 0.0,
+) -> dict:
     """Write ``cap`` (views with depth) as a COLMAP capture in ``out``; the COLMAP world is
     ``to_colmap @ x`` (a 4x4 similarity, default identity). Returns what was written:
     {"image_ids": {(state, view index): id}, "points": [N, 3] in cap's world, "tracks": list of
@@ -138,8 +170,17 @@ def capture_to_colmap(cap: Capture, out: Path, binary: bool = False, n_points: i
     keep = [j for j in range(len(pts)) if tracks[j]]
     for j in keep:
         points[j + 1] = (pts_c[j], np.round(cols[j] * 255).astype(np.uint8), 0.5, tracks[j])
-    write_model(out / "sparse" / "0", cameras, {k: tuple(v) for k, v in images.items()}, points, binary)
+    write_model(
+        out / "sparse" / "0", cameras, {k: tuple(v) for k, v in images.items()}, points, binary
+    )
     state_of = {k: s for (s, _), k in image_ids.items()}
-    point_states = np.array([[any(state_of[k] == s for k, _ in tracks[j]) for s in (0, 1)] for j in keep])
-    return {"image_ids": image_ids, "points": pts[keep], "colors": np.round(cols[keep] * 255).astype(np.uint8),
-            "tracks": [tracks[j] for j in keep], "point_states": point_states.reshape(-1, 2)}
+    point_states = np.array(
+        [[any(state_of[k] == s for k, _ in tracks[j]) for s in (0, 1)] for j in keep]
+    )
+    return {
+        "image_ids": image_ids,
+        "points": pts[keep],
+        "colors": np.round(cols[keep] * 255).astype(np.uint8),
+        "tracks": [tracks[j] for j in keep],
+        "point_states": point_states.reshape(-1, 2),
+    }

@@ -35,7 +35,9 @@ def joint_errors(fit: FitResult, gt: GroundTruth) -> list[dict]:
 
     est = []
     for p in fit.movable:
-        est.append(estimate_joint(p.motion, JointConfig(on_static="fixed"), child=p.name, box=p.box))
+        est.append(
+            estimate_joint(p.motion, JointConfig(on_static="fixed"), child=p.name, box=p.box)
+        )
     rows = []
     used: set[int] = set()
     for j in gt.joints:
@@ -51,13 +53,21 @@ def joint_errors(fit: FitResult, gt: GroundTruth) -> list[dict]:
             axis_err = float(np.degrees(np.arccos(np.clip(a @ a_gt, -1, 1))))
             rel = abs(amount - j.amount) / max(abs(j.amount), 1e-9)
             row = {
-                "joint": j.name, "part": fit.movable[i].name, "gt_type": j.type, "type": e.type,
-                "type_ok": e.type == j.type, "axis_err_deg": axis_err, "amount": amount,
-                "gt_amount": float(j.amount), "amount_rel_err": float(rel),
+                "joint": j.name,
+                "part": fit.movable[i].name,
+                "gt_type": j.type,
+                "type": e.type,
+                "type_ok": e.type == j.type,
+                "axis_err_deg": axis_err,
+                "amount": amount,
+                "gt_amount": float(j.amount),
+                "amount_rel_err": float(rel),
                 "rotation_deg": float(e.rotation_deg),
             }
             if j.type == "revolute" and e.type == "revolute":
-                row["pivot_err_m"] = _line_line_distance(np.asarray(j.pivot, float), a_gt, np.asarray(e.pivot, float), a)
+                row["pivot_err_m"] = _line_line_distance(
+                    np.asarray(j.pivot, float), a_gt, np.asarray(e.pivot, float), a
+                )
             score = axis_err + 100 * rel + (0 if row["type_ok"] else 1000)
             if best is None or score < best[0]:
                 best = (score, i, row)
@@ -69,7 +79,9 @@ def joint_errors(fit: FitResult, gt: GroundTruth) -> list[dict]:
     return rows
 
 
-def joints_ok(rows: list[dict], axis_deg: float = 2.0, pivot_m: float = 0.02, rel: float = 0.05) -> bool:
+def joints_ok(
+    rows: list[dict], axis_deg: float = 2.0, pivot_m: float = 0.02, rel: float = 0.05
+) -> bool:
     for r in rows:
         if not r.get("type_ok") or r["axis_err_deg"] >= axis_deg or r["amount_rel_err"] >= rel:
             return False

@@ -20,7 +20,9 @@ from structuregs.geometry import look_at
 from structuregs.model.types import OrientedBox
 
 
-def ring_cameras(n: int, radius: float, size: int, fov_deg: float = 40.0, seed: int = 0) -> list[Camera]:
+def ring_cameras(
+    n: int, radius: float, size: int, fov_deg: float = 40.0, seed: int = 0
+) -> list[Camera]:
     rng = np.random.default_rng(seed)
     f = 0.5 * size / math.tan(math.radians(fov_deg) / 2)
     K = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1.0]])
@@ -28,7 +30,9 @@ def ring_cameras(n: int, radius: float, size: int, fov_deg: float = 40.0, seed: 
     for i in range(n):
         az = 2 * math.pi * (i + rng.uniform(-0.3, 0.3)) / n
         el = math.radians(rng.uniform(15, 55))
-        c = radius * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        c = radius * np.array(
+            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+        )
         cams.append(Camera(K=K, viewmat=look_at(c, np.zeros(3)), width=size, height=size))
     return cams
 
@@ -60,8 +64,19 @@ def render_views(parts, cams, background=(0.0, 0.0, 0.0)):
     Ks = torch.tensor(np.stack([c.K for c in cams]), dtype=torch.float32)
     W, H = cams[0].width, cams[0].height
     with torch.no_grad():
-        img, alpha, _ = rast(means, None, None, torch.full((len(means),), 0.95), cols, vm, Ks, W, H,
-                             covars=covs, backgrounds=torch.tensor(background).expand(len(cams), 3))
+        img, alpha, _ = rast(
+            means,
+            None,
+            None,
+            torch.full((len(means),), 0.95),
+            cols,
+            vm,
+            Ks,
+            W,
+            H,
+            covars=covs,
+            backgrounds=torch.tensor(background).expand(len(cams), 3),
+        )
     views = []
     for i, c in enumerate(cams):
         rgb = (img[i].clamp(0, 1).numpy() * 255).round().astype(np.uint8)
@@ -69,12 +84,21 @@ def render_views(parts, cams, background=(0.0, 0.0, 0.0)):
     return views
 
 
-def drawer_capture(n_views: int = 16, size: int = 48, travel: float = 0.25, seed: int = 0,
-                   n_gauss: int = 3000) -> tuple[Capture, list[OrientedBox]]:
+def drawer_capture(
+    n_views: int = 16, size: int = 48, travel: float = 0.25, seed: int = 0, n_gauss: int = 3000
+) -> tuple[Capture, list[OrientedBox]]:
     """A cabinet body (base) and a drawer sliding along +x by ``travel``; returns (capture, gt boxes)."""
     gen = torch.Generator().manual_seed(seed)
-    base = OrientedBox(center=np.array([0.0, 0.0, 0.0]), rotation=np.eye(3), half_extents=np.array([0.3, 0.35, 0.3]))
-    drawer = OrientedBox(center=np.array([0.25, 0.0, 0.1]), rotation=np.eye(3), half_extents=np.array([0.1, 0.25, 0.08]))
+    base = OrientedBox(
+        center=np.array([0.0, 0.0, 0.0]),
+        rotation=np.eye(3),
+        half_extents=np.array([0.3, 0.35, 0.3]),
+    )
+    drawer = OrientedBox(
+        center=np.array([0.25, 0.0, 0.1]),
+        rotation=np.eye(3),
+        half_extents=np.array([0.1, 0.25, 0.08]),
+    )
     b = box_gaussians(base, (0.8, 0.5, 0.2), n_gauss, gen)
     d0 = box_gaussians(drawer, (0.2, 0.4, 0.9), n_gauss // 2, gen)
     d1 = (d0[0] + torch.tensor([travel, 0.0, 0.0]), d0[1], d0[2])
@@ -83,7 +107,11 @@ def drawer_capture(n_views: int = 16, size: int = 48, travel: float = 0.25, seed
     s0 = StateCapture("start", render_views([b, d0], cams0))
     s1 = StateCapture("end", render_views([b, d1], cams1))
     gt = GroundTruth(
-        joints=[GTJoint("drawer_joint", "prismatic", np.array([1.0, 0, 0]), drawer.center, travel, "drawer")],
+        joints=[
+            GTJoint(
+                "drawer_joint", "prismatic", np.array([1.0, 0, 0]), drawer.center, travel, "drawer"
+            )
+        ],
         parts=[GTPart("base", None, False), GTPart("drawer", None, True, "drawer_joint")],
     )
     cap = Capture(states=(s0, s1), gt=gt, meta={"gaussians": [b, d0]})

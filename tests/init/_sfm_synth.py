@@ -25,7 +25,11 @@ def with_sfm_points(cap: Capture, n: int = 3000, noise: float = 0.002, seed: int
         sel = rng.choice(len(p), size=min(n, len(p)), replace=False)
         pts = p[sel] + rng.normal(0.0, noise, size=(len(sel), 3))
         views = [replace(v, depth=None) for v in st.views]
-        states.append(StateCapture(st.name, views, points=pts, point_colors=np.round(c[sel] * 255).astype(np.uint8)))
+        states.append(
+            StateCapture(
+                st.name, views, points=pts, point_colors=np.round(c[sel] * 255).astype(np.uint8)
+            )
+        )
     return replace(cap, states=(states[0], states[1]))
 
 
@@ -35,7 +39,9 @@ def gt_part_state1(cap: Capture, name: str, samples: int = 4000) -> np.ndarray:
 
     part = next(p for p in cap.gt.parts if p.name == name)
     joint = cap.gt.joint(part.joint)
-    v = np.asarray(trimesh.sample.sample_surface(trimesh.load(part.mesh, force="mesh"), samples, seed=0)[0])
+    v = np.asarray(
+        trimesh.sample.sample_surface(trimesh.load(part.mesh, force="mesh"), samples, seed=0)[0]
+    )
     if joint.type == "prismatic":
         return v + joint.amount * joint.axis
     R = Rotation.from_rotvec(joint.amount * joint.axis).as_matrix()

@@ -40,8 +40,14 @@ def test_drawer_from_hull(drawer_hull):
     base, part = res.boxes
     # base ~ cabinet in x-y (the bottom is loose: no camera looks from below)
     assert np.all(base.contains(CABINET.corners(), pad=1e-9 + vox))
-    assert np.abs(np.diff(np.abs(base.corners()[:, :2] - CABINET.center[:2]).max(0)
-                          - CABINET.half_extents[:2])).max() < 4 * vox
+    assert (
+        np.abs(
+            np.diff(
+                np.abs(base.corners()[:, :2] - CABINET.center[:2]).max(0) - CABINET.half_extents[:2]
+            )
+        ).max()
+        < 4 * vox
+    )
     assert np.abs(base.half_extents[:2] - CABINET.half_extents[:2]).max() < 4 * vox
     # part ~ the protruding piece of the drawer at state 1, upright
     drawer1 = moved(DRAWER, np.eye(3), DRAWER_TRAVEL)
@@ -81,7 +87,9 @@ def test_drawer_from_depth_has_no_phantom_bottom():
     assert part.center[1] < -0.2 and abs(part.rotation[2, 2]) > 0.999
     # all hull voxels give a taller base (the phantom under the object); depth, or keeping only
     # the hull voxels that cameras see, remove most of it
-    hull_all = initialize_parts(cap, InitConfig(resolution=48, point_source="hull", hull_points="all"))
+    hull_all = initialize_parts(
+        cap, InitConfig(resolution=48, point_source="hull", hull_points="all")
+    )
     hull_vis = initialize_parts(cap, InitConfig(resolution=48, point_source="hull"))
     assert hull_all.boxes[0].half_extents[2] > base.half_extents[2] + 2 * vox
     assert hull_vis.boxes[0].half_extents[2] < hull_all.boxes[0].half_extents[2] - vox
@@ -110,16 +118,25 @@ def test_two_drawers_and_num_parts():
     bottom = aabb((-0.18, -0.175, 0.04), (0.18, 0.15, 0.28))
     body = aabb((-0.2, -0.175, 0.0), (0.2, 0.175, 0.6))
     out = np.array([0.0, -0.22, 0.0])
-    cap = box_capture([body, top, bottom], [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), 0.8 * out)],
-                      n_views=16, size=64, depth=True)
+    cap = box_capture(
+        [body, top, bottom],
+        [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), 0.8 * out)],
+        n_views=16,
+        size=64,
+        depth=True,
+    )
     res = initialize_parts(cap, InitConfig(resolution=48))
     assert res.num_parts == 3
     zs = sorted(b.center[2] for b in res.boxes[1:])
     assert zs[0] < 0.3 < zs[1]
     assert initialize_parts(cap, InitConfig(resolution=48, num_parts=3)).num_parts == 3
     two = initialize_parts(cap, InitConfig(resolution=48, num_parts=2))  # keeps the largest cluster
-    assert two.num_parts == 2 and two.diagnostics["cluster_sizes"][0] == max(res.diagnostics["cluster_sizes"])
-    with pytest.raises(FitError, match=r"num_parts=4 asks for 3 movable.*2 moving cluster\(s\) in state 1"):
+    assert two.num_parts == 2 and two.diagnostics["cluster_sizes"][0] == max(
+        res.diagnostics["cluster_sizes"]
+    )
+    with pytest.raises(
+        FitError, match=r"num_parts=4 asks for 3 movable.*2 moving cluster\(s\) in state 1"
+    ):
         initialize_parts(cap, InitConfig(resolution=48, num_parts=4))
 
 
@@ -127,7 +144,13 @@ def test_bad_inputs_are_clear_errors(drawer_hull):
     cap, _ = drawer_hull
     v = cap.end.views[3]
     empty = dataclasses.replace(v, mask=np.zeros_like(v.mask))
-    bad = dataclasses.replace(cap, states=(cap.start, dataclasses.replace(cap.end, views=cap.end.views[:3] + [empty] + cap.end.views[4:])))
+    bad = dataclasses.replace(
+        cap,
+        states=(
+            cap.start,
+            dataclasses.replace(cap.end, views=cap.end.views[:3] + [empty] + cap.end.views[4:]),
+        ),
+    )
     with pytest.raises(FitError, match=r"state 'end', view '0003': the object mask is empty"):
         initialize_parts(bad)
     same = dataclasses.replace(cap, states=(cap.start, cap.start))
@@ -148,7 +171,9 @@ def test_moving_state_options(drawer_hull):
     cap, auto = drawer_hull
     both = initialize_parts(cap, InitConfig(resolution=48, moving_state="both"))
     assert both.num_parts == 2 and both.diagnostics["moving_state"] == "both"
-    assert np.allclose(both.boxes[1].center, auto.boxes[1].center, atol=2 * auto.diagnostics["voxel_size"])
+    assert np.allclose(
+        both.boxes[1].center, auto.boxes[1].center, atol=2 * auto.diagnostics["voxel_size"]
+    )
     with pytest.raises(FitError, match="no moving part found"):
         initialize_parts(cap, InitConfig(resolution=32, moving_state=0))  # hidden at state 0
 
@@ -186,6 +211,7 @@ def test_canonicalize_box_is_the_same_box():
     R = Rotation.from_rotvec([0.1, 2.5, -0.4]).as_matrix()
     box = OrientedBox(np.array([0.1, 0.2, 0.3]), R, np.array([0.1, 0.2, 0.3]))
     c = canonicalize_box(box)
+
     def key(b):
         return np.sort(np.round(b.corners(), 9).view("f8,f8,f8"), axis=0)
 
@@ -219,8 +245,12 @@ def test_num_parts_splits_merged_hull_clusters():
     bottom = aabb((-0.18, -0.175, 0.04), (0.18, 0.15, 0.28))
     body = aabb((-0.2, -0.175, 0.0), (0.2, 0.175, 0.6))
     out = np.array([0.0, -0.24, 0.0])
-    cap = box_capture([body, top, bottom], [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), 0.45 * out)],
-                      n_views=16, size=64)
+    cap = box_capture(
+        [body, top, bottom],
+        [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), 0.45 * out)],
+        n_views=16,
+        size=64,
+    )
     auto = initialize_parts(cap, InitConfig(resolution=48))
     assert auto.num_parts == 2  # merged
     res = initialize_parts(cap, InitConfig(resolution=48, num_parts=3))
@@ -233,7 +263,11 @@ def test_num_parts_splits_merged_hull_clusters():
     # the far end of the top drawer is in one of the two boxes
     far = np.array([0.0, top.center[1] - top.half_extents[1] + out[1] + vox, top.center[2]])
     assert any(b.contains(far[None], pad=vox)[0] for b in res.boxes[1:])
-    same = box_capture([body, top, bottom], [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), out)],
-                       n_views=12, size=48)
+    same = box_capture(
+        [body, top, bottom],
+        [body, moved(top, np.eye(3), out), moved(bottom, np.eye(3), out)],
+        n_views=12,
+        size=48,
+    )
     with pytest.raises(FitError, match="num_parts=3 asks for 2 movable"):
         initialize_parts(same, InitConfig(resolution=40, num_parts=3))

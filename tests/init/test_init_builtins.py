@@ -12,8 +12,13 @@ def _render(tmp_path_factory, name: str, depth: bool = False):
     from structuregs.capture.io import read_capture
 
     out = tmp_path_factory.mktemp(name) / "capture"
-    render.render_capture(f"builtin:{name}", out, render.RenderConfig(
-        views=20, width=64, height=64, progress=False, depth=depth, part_labels=False))
+    render.render_capture(
+        f"builtin:{name}",
+        out,
+        render.RenderConfig(
+            views=20, width=64, height=64, progress=False, depth=depth, part_labels=False
+        ),
+    )
     return read_capture(out)
 
 
@@ -24,7 +29,11 @@ def _gt_state1_vertices(cap, part_name: str, samples: int = 0) -> np.ndarray:
     part = next(p for p in cap.gt.parts if p.name == part_name)
     joint = cap.gt.joint(part.joint)
     mesh = trimesh.load(part.mesh, force="mesh")
-    v = np.asarray(mesh.vertices) if not samples else np.asarray(trimesh.sample.sample_surface(mesh, samples, seed=0)[0])
+    v = (
+        np.asarray(mesh.vertices)
+        if not samples
+        else np.asarray(trimesh.sample.sample_surface(mesh, samples, seed=0)[0])
+    )
     if joint.type == "prismatic":
         return v + joint.amount * joint.axis
     R = Rotation.from_rotvec(joint.amount * joint.axis).as_matrix()
@@ -42,7 +51,11 @@ def test_builtin_drawer(drawer):
     assert res.num_parts == 2 and d["moving_state"] == 1
     vox = d["voxel_size"]
     v1 = _gt_state1_vertices(drawer, "drawer")
-    base_v = np.asarray(trimesh.load(next(p for p in drawer.gt.parts if p.name == "base").mesh, force="mesh").vertices)
+    base_v = np.asarray(
+        trimesh.load(
+            next(p for p in drawer.gt.parts if p.name == "base").mesh, force="mesh"
+        ).vertices
+    )
     front = base_v[:, 1].min()
     # the part's box covers the drawer where it sticks out of the cabinet at state 1
     out = v1[v1[:, 1] < front - d["motion_threshold"]]
@@ -75,14 +88,21 @@ def test_partnet_storage_40147_with_depth(tmp_path_factory, partnet_dir):
     from structuregs.capture.io import read_capture
 
     out = tmp_path_factory.mktemp("pn40147") / "capture"
-    render.render_capture(partnet_dir / "sapien_storage_40147" / "mobility.urdf", out, render.RenderConfig(
-        views=30, width=128, height=128, progress=False, depth=True, part_labels=False))
+    render.render_capture(
+        partnet_dir / "sapien_storage_40147" / "mobility.urdf",
+        out,
+        render.RenderConfig(
+            views=30, width=128, height=128, progress=False, depth=True, part_labels=False
+        ),
+    )
     cap = read_capture(out)
     res = initialize_parts(cap, InitConfig(num_parts=3))
     vox = res.diagnostics["voxel_size"]
     gt = {p.name: _gt_state1_vertices(cap, p.name, samples=3000) for p in cap.gt.parts if p.movable}
     joint_type = {p.name: cap.gt.joint(p.joint).type for p in cap.gt.parts if p.movable}
-    cover = {n: [float(b.contains(v, pad=vox).mean()) for b in res.boxes[1:]] for n, v in gt.items()}
+    cover = {
+        n: [float(b.contains(v, pad=vox).mean()) for b in res.boxes[1:]] for n, v in gt.items()
+    }
     door = next(n for n, t in joint_type.items() if t == "revolute")
     drawer = next(n for n, t in joint_type.items() if t == "prismatic")
     # one box per part (the drawer's box covers the part that sticks out: about half of it)

@@ -12,7 +12,9 @@ from structuregs.model.init import InitConfig, initialize_parts
 
 
 def _opaque(state):
-    return dataclasses.replace(state, views=[dataclasses.replace(v, mask=np.ones_like(v.mask)) for v in state.views])
+    return dataclasses.replace(
+        state, views=[dataclasses.replace(v, mask=np.ones_like(v.mask)) for v in state.views]
+    )
 
 
 def test_all_opaque_masks_are_an_error_naming_the_state():
@@ -21,7 +23,9 @@ def test_all_opaque_masks_are_an_error_naming_the_state():
         states = list(cap.states)
         states[s] = _opaque(states[s])
         bad = dataclasses.replace(cap, states=tuple(states))
-        with pytest.raises(FitError, match=f"state '{name}': the object mask covers the whole image in all 8 views"):
+        with pytest.raises(
+            FitError, match=f"state '{name}': the object mask covers the whole image in all 8 views"
+        ):
             initialize_parts(bad, InitConfig(resolution=24))
     # one opaque view among real masks is still carved by the others
     views = list(cap.end.views)

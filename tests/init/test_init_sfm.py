@@ -17,8 +17,13 @@ def _render(tmp_path_factory, asset: str, name: str, views: int = 20, size: int 
     from structuregs.capture.io import read_capture
 
     out = tmp_path_factory.mktemp(name) / "capture"
-    render.render_capture(asset, out, render.RenderConfig(
-        views=views, width=size, height=size, progress=False, depth=True, part_labels=False))
+    render.render_capture(
+        asset,
+        out,
+        render.RenderConfig(
+            views=views, width=size, height=size, progress=False, depth=True, part_labels=False
+        ),
+    )
     return read_capture(out)
 
 
@@ -28,11 +33,19 @@ def _scores(cap, res) -> dict:
     gt = {p.name: gt_part_state1(cap, p.name) for p in cap.gt.parts if p.movable}
     boxes = {n: aabb_box(v) for n, v in gt.items()}
     names = sorted(gt)
-    perm = max(itertools.permutations(range(1, res.num_parts), len(names)),
-               key=lambda p: sum(box_iou(res.boxes[k], boxes[n]) for k, n in zip(p, names)))
+    perm = max(
+        itertools.permutations(range(1, res.num_parts), len(names)),
+        key=lambda p: sum(box_iou(res.boxes[k], boxes[n]) for k, n in zip(p, names)),
+    )
     vox = res.diagnostics["voxel_size"]
-    return {n: (box_iou(res.boxes[k], boxes[n]), float(np.linalg.norm(res.boxes[k].center - boxes[n].center)),
-                float(res.boxes[k].contains(gt[n], pad=vox).mean())) for n, k in zip(names, perm)}
+    return {
+        n: (
+            box_iou(res.boxes[k], boxes[n]),
+            float(np.linalg.norm(res.boxes[k].center - boxes[n].center)),
+            float(res.boxes[k].contains(gt[n], pad=vox).mean()),
+        )
+        for n, k in zip(names, perm)
+    }
 
 
 def _angle(R) -> float:
@@ -43,14 +56,16 @@ def test_drawer_hull_vs_hull_sfm(tmp_path_factory):
     """The drawer is easy for the hull; hull+sfm finds it as well (measured IoU 0.35-0.36 over
     seeds 0-2 against 0.377 for the hull, centre errors 0.117-0.118 m against 0.109 m: the GT box
     is the whole drawer, of which only the part pulled out is seen moving)."""
-    cap = with_sfm_points(_render(tmp_path_factory, "builtin:drawer", "sfm_drawer"), n=3000, noise=0.002, seed=0)
+    cap = with_sfm_points(
+        _render(tmp_path_factory, "builtin:drawer", "sfm_drawer"), n=3000, noise=0.002, seed=0
+    )
     assert all(v.depth is None for st in cap.states for v in st.views)
     hull = initialize_parts(cap, InitConfig(num_parts=2, point_source="hull"))
     sfm = initialize_parts(cap, InitConfig(num_parts=2))  # auto: no depth, points in both states
     assert sfm.diagnostics["point_source"] == "hull+sfm" and sfm.diagnostics["moving_state"] == 1
     assert sfm.diagnostics["n_sfm_points"][1][1] > 0.9 * 3000  # nearly all inside the masks
-    (iou_h, err_h, cov_h), = _scores(cap, hull).values()
-    (iou_s, err_s, cov_s), = _scores(cap, sfm).values()
+    ((iou_h, err_h, cov_h),) = _scores(cap, hull).values()
+    ((iou_s, err_s, cov_s),) = _scores(cap, sfm).values()
     assert iou_s > 0.3 and err_s < 0.13 and cov_s > 0.4
     assert iou_s > iou_h - 0.04 and err_s < err_h + 0.02
     # the estimate (0.137 m along +y, from state 1 back to 0) is right but, as with depth points
@@ -62,16 +77,24 @@ def test_drawer_hull_vs_hull_sfm(tmp_path_factory):
 def test_two_doors_need_the_points(tmp_path_factory):
     """Two doors opened 0.85 rad: their hull fills the space between them (one cluster, so
     num_parts=3 fails), the SfM points keep them apart and measure both turns."""
-    cap = with_sfm_points(_render(tmp_path_factory, "builtin:two_door", "sfm_two_door"), n=3000, noise=0.002, seed=1)
+    cap = with_sfm_points(
+        _render(tmp_path_factory, "builtin:two_door", "sfm_two_door"), n=3000, noise=0.002, seed=1
+    )
     with pytest.raises(FitError, match="only 0 moving cluster.* 1 moving cluster"):
         initialize_parts(cap, InitConfig(num_parts=3, point_source="hull"))
     res = initialize_parts(cap, InitConfig(num_parts=3, point_source="hull+sfm"))
     scores = _scores(cap, res)
-    for name, (iou, err, cover) in scores.items():  # measured: left 0.22 / 0.068 m / 0.66, right 0.29 / 0.029 m / 0.85
+    for name, (
+        iou,
+        err,
+        cover,
+    ) in scores.items():  # measured: left 0.22 / 0.068 m / 0.66, right 0.29 / 0.029 m / 0.85
         assert iou > 0.15 and err < 0.1 and cover > 0.5, (name, scores)
     angles = sorted(_angle(res.motions[k].R) for k in res.estimated_parts)
     assert len(angles) == 2, res.diagnostics["motion_estimate"]
-    assert all(abs(a - math.degrees(0.85)) < 4.0 for a in angles), res.diagnostics["motion_estimate"]
+    assert all(abs(a - math.degrees(0.85)) < 4.0 for a in angles), res.diagnostics[
+        "motion_estimate"
+    ]
 
 
 def test_sfm_source_errors(tmp_path_factory):
@@ -79,14 +102,25 @@ def test_sfm_source_errors(tmp_path_factory):
 
     from structuregs.capture.types import StateCapture
 
-    cap = with_sfm_points(_render(tmp_path_factory, "builtin:drawer", "sfm_err", views=8, size=32), n=500)
+    cap = with_sfm_points(
+        _render(tmp_path_factory, "builtin:drawer", "sfm_err", views=8, size=32), n=500
+    )
     no_pts = replace(cap, states=(StateCapture("start", cap.states[0].views), cap.states[1]))
     assert initialize_parts(no_pts, InitConfig(resolution=24)).diagnostics["point_source"] == "hull"
-    with pytest.raises(FitError, match=r"point_source='hull\+sfm' but state\(s\) \['start'\] have no 3D points"):
+    with pytest.raises(
+        FitError, match=r"point_source='hull\+sfm' but state\(s\) \['start'\] have no 3D points"
+    ):
         initialize_parts(no_pts, InitConfig(point_source="hull+sfm"))
-    far = replace(cap, states=(StateCapture("start", cap.states[0].views, points=cap.states[0].points + 5.0),
-                               cap.states[1]))
-    with pytest.raises(FitError, match=r"state 'start': none of its 500 3D points projects inside the object mask"):
+    far = replace(
+        cap,
+        states=(
+            StateCapture("start", cap.states[0].views, points=cap.states[0].points + 5.0),
+            cap.states[1],
+        ),
+    )
+    with pytest.raises(
+        FitError, match=r"state 'start': none of its 500 3D points projects inside the object mask"
+    ):
         initialize_parts(far, InitConfig(point_source="sfm", resolution=24))
 
 
@@ -95,8 +129,18 @@ def test_partnet_40147_hull_vs_hull_sfm(tmp_path_factory, partnet_dir):
     cluster holds both (one box over the door and drawer, the other box on nothing: IoU 0.466
     and 0.0); hull+sfm gives each its own box and both motions (door 44-48 deg, drawer 0.29-0.32 m
     over seeds 0-1)."""
-    cap = with_sfm_points(_render(tmp_path_factory, str(partnet_dir / "sapien_storage_40147"), "sfm_40147",
-                                  views=30, size=128), n=3000, noise=0.002, seed=0)
+    cap = with_sfm_points(
+        _render(
+            tmp_path_factory,
+            str(partnet_dir / "sapien_storage_40147"),
+            "sfm_40147",
+            views=30,
+            size=128,
+        ),
+        n=3000,
+        noise=0.002,
+        seed=0,
+    )
     kinds = {p.name: cap.gt.joint(p.joint).type for p in cap.gt.parts if p.movable}
     door = next(n for n, t in kinds.items() if t == "revolute")
     drawer = next(n for n, t in kinds.items() if t == "prismatic")

@@ -13,8 +13,11 @@ from structuregs.model.visual_hull import (
     visible_voxels,
 )
 
-BOX = OrientedBox(np.array([0.1, -0.05, 0.2]), Rotation.from_rotvec([0.0, 0.0, 0.5]).as_matrix(),
-                  np.array([0.2, 0.12, 0.08]))
+BOX = OrientedBox(
+    np.array([0.1, -0.05, 0.2]),
+    Rotation.from_rotvec([0.0, 0.0, 0.5]).as_matrix(),
+    np.array([0.2, 0.12, 0.08]),
+)
 
 
 @pytest.fixture(scope="module")

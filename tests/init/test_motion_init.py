@@ -34,8 +34,10 @@ def _scene(motion, rng):
     front = _plate(rng, 1500)
     front1 = motion(front)
     clouds = (np.concatenate([base, front]), np.concatenate([base, front1]))
-    labels = (np.r_[np.zeros(len(base), int), -np.ones(len(front), int)],
-              np.r_[np.zeros(len(base), int), np.ones(len(front), int)])
+    labels = (
+        np.r_[np.zeros(len(base), int), -np.ones(len(front), int)],
+        np.r_[np.zeros(len(base), int), np.ones(len(front), int)],
+    )
     boxes = [fit_box(base), fit_box(front1, pad=0.01)]
     return clouds, labels, boxes
 
@@ -83,7 +85,9 @@ def test_unexplained_motion_is_not_accepted():
     clouds, labels, boxes = _scene(lambda p: p + [0.0, -0.35, 0.0], rng)
     far = rng.uniform(3, 4, (1500, 3))  # the other state's moved points are elsewhere, shapeless
     c0 = np.concatenate([clouds[0][labels[0] == 0], far])
-    motions, report = estimate_motions((c0, clouds[1]), (labels[0], labels[1]), boxes, 1, spacing=0.02)
+    motions, report = estimate_motions(
+        (c0, clouds[1]), (labels[0], labels[1]), boxes, 1, spacing=0.02
+    )
     assert not report[0]["accepted"] and report[0]["score"] < 0.5
     assert np.allclose(motions[1].R, np.eye(3)) and np.allclose(motions[1].t, 0)
 
@@ -95,7 +99,9 @@ def test_nothing_to_explain_needs_a_close_landing():
     clouds, labels, boxes = _scene(lambda p: p + [0.0, -0.35, 0.0], rng)
     far = rng.uniform(3, 4, (1500, 3))
     c0 = np.concatenate([clouds[0][labels[0] == 0], far])
-    motions, report = estimate_motions((c0, clouds[1]), (np.zeros(len(c0), int), labels[1]), boxes, 1, spacing=0.02)
+    motions, report = estimate_motions(
+        (c0, clouds[1]), (np.zeros(len(c0), int), labels[1]), boxes, 1, spacing=0.02
+    )
     assert not report[0]["accepted"] and np.allclose(motions[1].t, 0)
 
 
@@ -113,10 +119,18 @@ def test_free_space_counts_points_seen_through():
     view = View(name="v", rgb=np.zeros((64, 64, 3), np.uint8), mask=mask, camera=cam, depth=depth)
     free = FreeSpace([view], depth_tol=0.05, pixel_tol=2)
     x = -0.4  # left half (u = 22)
-    pts = np.array([[x, 0, 1.0], [x, 0, 1.97], [x, 0, 2.0], [x, 0, 3.0],  # front, on (within tol), on, behind
-                    [0.4, 0, 2.0],  # right half: background
-                    [0.01, 0, 2.0],  # one pixel right of the mask edge: within the slack
-                    [5.0, 0, 1.0], [x, 0, -1.0]])  # outside the image; behind the camera
+    pts = np.array(
+        [
+            [x, 0, 1.0],
+            [x, 0, 1.97],
+            [x, 0, 2.0],
+            [x, 0, 3.0],  # front, on (within tol), on, behind
+            [0.4, 0, 2.0],  # right half: background
+            [0.01, 0, 2.0],  # one pixel right of the mask edge: within the slack
+            [5.0, 0, 1.0],
+            [x, 0, -1.0],
+        ]
+    )  # outside the image; behind the camera
     assert free(pts).tolist() == [1, 0, 0, 0, 1, 0, 0, 0]
     assert FreeSpace([view], 0.05, pixel_tol=0)(pts[5:6]).tolist() == [1]
 
@@ -127,13 +141,17 @@ def test_motion_into_seen_empty_space_is_refused():
     rng = np.random.default_rng(0)
     R = axis_angle_matrix([0.0, 0.0, 1.0], -math.radians(40.0))
     clouds, labels, boxes = _scene(lambda p: p @ R.T, rng)
-    free_none = estimate_motions(clouds, labels, boxes, 1, spacing=0.02, free_space=lambda p: np.zeros(len(p), bool))
+    free_none = estimate_motions(
+        clouds, labels, boxes, 1, spacing=0.02, free_space=lambda p: np.zeros(len(p), bool)
+    )
     assert free_none[1][0]["accepted"] and free_none[1][0]["free"] == 0.0
 
     def seen_empty_at_front(p):  # "the views saw through the cabinet's front plane"
         return np.abs(p[:, 1]) < 0.05
 
-    motions, report = estimate_motions(clouds, labels, boxes, 1, spacing=0.02, free_space=seen_empty_at_front)
+    motions, report = estimate_motions(
+        clouds, labels, boxes, 1, spacing=0.02, free_space=seen_empty_at_front
+    )
     assert not report[0]["accepted"] and np.allclose(motions[1].t, 0), report
     closing = [o for o in report[0]["options"] if abs(o["rotation_deg"] - 40.0) < 1.0]
     assert closing and all(o["free"] == 1.0 for o in closing)

@@ -19,8 +19,11 @@ def _angle(R):
 
 
 def test_sparse_40147_door_is_not_flipped(tmp_path, partnet_dir):
-    cap_dir = render_capture(str(partnet_dir / "sapien_storage_40147"), tmp_path / "cap",
-                             RenderConfig(views=11, width=160, height=160, seed=0, depth=True, progress=False))
+    cap_dir = render_capture(
+        str(partnet_dir / "sapien_storage_40147"),
+        tmp_path / "cap",
+        RenderConfig(views=11, width=160, height=160, seed=0, depth=True, progress=False),
+    )
     cap, _ = split_holdout(read_capture(cap_dir), 8)
     assert len(cap.states[0].views) == 10
     res = initialize_parts(cap, InitConfig(num_parts=3))

@@ -15,15 +15,24 @@ from structuregs.capture.types import Camera
 from structuregs.geometry import look_at
 
 
-def orbit_cameras(n: int, radius: float = 3.0, width: int = 64, height: int = 64, fov_deg: float = 40.0,
-                  elevations=(0.5, -0.3), target=(0.0, 0.0, 0.0)) -> list[Camera]:
+def orbit_cameras(
+    n: int,
+    radius: float = 3.0,
+    width: int = 64,
+    height: int = 64,
+    fov_deg: float = 40.0,
+    elevations=(0.5, -0.3),
+    target=(0.0, 0.0, 0.0),
+) -> list[Camera]:
     f = 0.5 * width / np.tan(np.radians(fov_deg) / 2)
     K = np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
     cams = []
     for i in range(n):
         az = 2 * np.pi * i / n + 0.3
         el = elevations[i % len(elevations)]
-        eye = np.asarray(target) + radius * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
+        eye = np.asarray(target) + radius * np.array(
+            [np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)]
+        )
         cams.append(Camera(K=K, viewmat=look_at(eye, target), width=width, height=height))
     return cams
 
@@ -34,13 +43,30 @@ def cams_to_torch(cams, dtype=torch.float64):
     return V, K
 
 
-def dense_rasterization(means, quats, scales, opacities, colors, viewmats, Ks, width, height,
-                        covars=None, near_plane=0.01, eps2d=0.3, packed=False, **_):
+def dense_rasterization(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmats,
+    Ks,
+    width,
+    height,
+    covars=None,
+    near_plane=0.01,
+    eps2d=0.3,
+    packed=False,
+    **_,
+):
     """Alpha-only reference with gsplat's signature; returns (colors, alphas [C, H, W, 1], meta)."""
     assert covars is not None
     C = viewmats.shape[0]
-    ys, xs = torch.meshgrid(torch.arange(height, dtype=means.dtype) + 0.5,
-                            torch.arange(width, dtype=means.dtype) + 0.5, indexing="ij")
+    ys, xs = torch.meshgrid(
+        torch.arange(height, dtype=means.dtype) + 0.5,
+        torch.arange(width, dtype=means.dtype) + 0.5,
+        indexing="ij",
+    )
     pix = torch.stack([xs, ys], -1).reshape(-1, 2)  # [P, 2]
     alphas = []
     for c in range(C):
@@ -52,8 +78,13 @@ def dense_rasterization(means, quats, scales, opacities, colors, viewmats, Ks, w
         x, y, z = x[keep], y[keep], z[keep]
         cov_c = R @ covars[keep] @ R.T
         zero = torch.zeros_like(z)
-        J = torch.stack([torch.stack([fx / z, zero, -fx * x / z**2], -1),
-                         torch.stack([zero, fy / z, -fy * y / z**2], -1)], -2)  # [N, 2, 3]
+        J = torch.stack(
+            [
+                torch.stack([fx / z, zero, -fx * x / z**2], -1),
+                torch.stack([zero, fy / z, -fy * y / z**2], -1),
+            ],
+            -2,
+        )  # [N, 2, 3]
         cov2d = J @ cov_c @ J.transpose(-1, -2) + eps2d * torch.eye(2, dtype=means.dtype)
         inv = torch.linalg.inv(cov2d)
         m2d = torch.stack([fx * x / z + cx, fy * y / z + cy], -1)  # [N, 2]

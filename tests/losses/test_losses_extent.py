@@ -8,7 +8,9 @@ from structuregs.losses.extent import extent_loss
 
 def test_extent_loss_value_and_gradients():
     s = torch.tensor([[1.0, 2.0, 4.0], [0.5, 0.5, 0.5]], dtype=torch.float64, requires_grad=True)
-    beta = torch.tensor([[0.0, 0.0, 0.0], [1.0, 0.0, -1.0]], dtype=torch.float64, requires_grad=True)
+    beta = torch.tensor(
+        [[0.0, 0.0, 0.0], [1.0, 0.0, -1.0]], dtype=torch.float64, requires_grad=True
+    )
     L = extent_loss(s, beta)
     w1 = torch.softmax(beta[1].detach(), 0)
     expect = -(math.log(1) + math.log(2) + math.log(4)) / 3 - (w1 * math.log(0.5)).sum().item()

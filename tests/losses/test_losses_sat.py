@@ -116,7 +116,9 @@ def test_gradients_finite_for_parallel_boxes_and_gradcheck():
     R = torch.eye(3, dtype=torch.float64, requires_grad=True)
     c = torch.tensor([1.5, 0.1, 0.0], dtype=torch.float64, requires_grad=True)
     h = torch.tensor([0.5, 0.5, 0.5], dtype=torch.float64, requires_grad=True)
-    d = sat_distance(torch.zeros(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64), h, c, R, h)
+    d = sat_distance(
+        torch.zeros(3, dtype=torch.float64), torch.eye(3, dtype=torch.float64), h, c, R, h
+    )
     d.backward()
     assert d.item() == pytest.approx(0.5)
     for t in (R, c, h):
@@ -127,9 +129,11 @@ def test_gradients_finite_for_parallel_boxes_and_gradcheck():
     Ri = torch.tensor(Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix())
     Rj = torch.tensor(Rotation.from_rotvec([-0.4, 0.7, 0.1]).as_matrix())
     args = (
-        torch.tensor([0.1, 0.2, -0.1], dtype=torch.float64, requires_grad=True), Ri,
+        torch.tensor([0.1, 0.2, -0.1], dtype=torch.float64, requires_grad=True),
+        Ri,
         torch.tensor([0.4, 0.3, 0.2], dtype=torch.float64, requires_grad=True),
-        torch.tensor([1.4, 0.5, 0.3], dtype=torch.float64, requires_grad=True), Rj,
+        torch.tensor([1.4, 0.5, 0.3], dtype=torch.float64, requires_grad=True),
+        Rj,
         torch.tensor([0.3, 0.2, 0.25], dtype=torch.float64, requires_grad=True),
     )
     assert torch.autograd.gradcheck(sat_distance, args)
@@ -139,7 +143,9 @@ def test_contact_loss_penalizes_separation_only():
     I = torch.eye(3, dtype=torch.float64).expand(3, 3, 3)
     h = torch.full((3, 3), 0.5, dtype=torch.float64)
     # base at the origin, part 1 overlapping it (drawer inside), part 2 separated by 0.2 along y
-    c = torch.tensor([[0.0, 0, 0], [0.3, 0, 0], [0.0, 1.2, 0]], dtype=torch.float64, requires_grad=True)
+    c = torch.tensor(
+        [[0.0, 0, 0], [0.3, 0, 0], [0.0, 1.2, 0]], dtype=torch.float64, requires_grad=True
+    )
     L = contact_loss(c, I, h)
     assert L.item() == pytest.approx(0.2**2)
     L.backward()

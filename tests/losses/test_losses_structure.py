@@ -58,7 +58,9 @@ def scene():
     R0 = torch.tensor(Rotation.from_rotvec([0.1, -0.2, 0.4]).as_matrix(), dtype=torch.float32)[None]
     t0 = torch.tensor([[0.1, -0.05, 0.05]])
     corners = box_corners(t0, R0, s)[0].double().numpy()
-    masks = torch.tensor(np.stack([convex_silhouette(corners, c) for c in cams]), dtype=torch.float32)
+    masks = torch.tensor(
+        np.stack([convex_silhouette(corners, c) for c in cams]), dtype=torch.float32
+    )
     g = torch.Generator().manual_seed(0)
     pts = sample_canonical_points(N_POINTS, g, inset=default_inset(N_POINTS))
     return {"cams": cams, "V": V, "K": K, "s": s, "R0": R0, "t0": t0, "masks": masks, "pts": pts}
@@ -66,8 +68,17 @@ def scene():
 
 def _losses(sc, scale, R0=None, t0=None, R1=None, t1=None, fn=None):
     parts, union = box_structure_images(
-        sc["pts"], scale, sc["R0"] if R0 is None else R0, sc["t0"] if t0 is None else t0,
-        sc["V"], sc["K"], W, H, R1=R1, t1=t1, rasterize_fn=fn or _rasterizer(),
+        sc["pts"],
+        scale,
+        sc["R0"] if R0 is None else R0,
+        sc["t0"] if t0 is None else t0,
+        sc["V"],
+        sc["K"],
+        W,
+        H,
+        R1=R1,
+        t1=t1,
+        rasterize_fn=fn or _rasterizer(),
     )
     return coverage_loss(union, sc["masks"]), margin_loss(parts, sc["masks"]), parts, union
 
@@ -81,7 +92,11 @@ def test_exact_fit_is_near_zero_and_wrong_sizes_are_not(scene):
     # the interior of the silhouette is solid: pixels deep inside the mask are ~1
     from scipy import ndimage
 
-    inner = torch.tensor(ndimage.binary_erosion(scene["masks"].numpy() > 0, iterations=2, structure=np.ones((1, 3, 3))))
+    inner = torch.tensor(
+        ndimage.binary_erosion(
+            scene["masks"].numpy() > 0, iterations=2, structure=np.ones((1, 3, 3))
+        )
+    )
     assert inner.sum() > 50
     assert union[inner].min().item() > 0.98
     cov_s, mar_s, _, _ = _losses(scene, scene["s"] * 0.8)
@@ -132,7 +147,9 @@ def test_state1_equals_moved_box(scene):
     t0b = (R1 @ scene["t0"][..., None])[..., 0] + t1
     _, _, p0, _ = _losses(scene, scene["s"], R0=R0b, t0=t0b)
     assert (p1 - p0).abs().max().item() < 1e-4
-    pts = box_points_world(scene["pts"][:5], scene["s"][0], scene["R0"][0], scene["t0"][0], R1[0], t1[0])
+    pts = box_points_world(
+        scene["pts"][:5], scene["s"][0], scene["R0"][0], scene["t0"][0], R1[0], t1[0]
+    )
     mu = scene["pts"][:5]
     expect = (R1[0] @ (scene["R0"][0] @ (scene["s"][0] * mu).T + scene["t0"][0][:, None])).T + t1[0]
     assert torch.allclose(pts, expect, atol=1e-6)
@@ -142,15 +159,18 @@ def test_union_of_two_boxes_and_per_part_images(scene):
     s = torch.tensor([[0.3, 0.3, 0.3], [0.3, 0.3, 0.3]])
     R0 = torch.eye(3).expand(2, 3, 3)
     t0 = torch.tensor([[-0.55, 0.0, 0.0], [0.55, 0.0, 0.0]])
-    parts, union = box_structure_images(scene["pts"], s, R0, t0, scene["V"], scene["K"], W, H,
-                                        rasterize_fn=_rasterizer())
+    parts, union = box_structure_images(
+        scene["pts"], s, R0, t0, scene["V"], scene["K"], W, H, rasterize_fn=_rasterizer()
+    )
     assert parts.shape == (2, 3, H, W) and union.shape == (3, H, W)
     assert (union >= parts.max(0).values - 1e-6).all()
     assert torch.allclose(union, 1 - (1 - parts[0]) * (1 - parts[1]))
     # each box's own mask explains its own image
     for k in range(2):
         corners = box_corners(t0[k], R0[k], s[k]).double().numpy()
-        mk = torch.tensor(np.stack([convex_silhouette(corners, c) for c in scene["cams"]]), dtype=torch.float32)
+        mk = torch.tensor(
+            np.stack([convex_silhouette(corners, c) for c in scene["cams"]]), dtype=torch.float32
+        )
         assert margin_loss(parts[k : k + 1], mk).item() < EXACT_MARGIN_TOL * boundary_fraction(mk)
         assert coverage_loss(parts[k], mk).item() < EXACT_COVERAGE_TOL * boundary_fraction(mk)
 
@@ -160,13 +180,19 @@ def test_isotropic_points_and_reference_rasterizer_agree(scene):
     s = torch.full((1, 3), 0.3)
     pts_w = box_points_world(scene["pts"][:1024], s, torch.eye(3)[None], torch.zeros(1, 3))
     radius = canonical_sigma(1024) * 0.3
-    p_iso, _ = render_structure(pts_w, scene["V"], scene["K"], W, H, point_radius=radius, rasterize_fn=_rasterizer())
-    p_ref, _ = render_structure(pts_w, scene["V"], scene["K"], W, H, point_radius=radius, rasterize_fn=dense_rasterization)
+    p_iso, _ = render_structure(
+        pts_w, scene["V"], scene["K"], W, H, point_radius=radius, rasterize_fn=_rasterizer()
+    )
+    p_ref, _ = render_structure(
+        pts_w, scene["V"], scene["K"], W, H, point_radius=radius, rasterize_fn=dense_rasterization
+    )
     # the reference has no 3-sigma footprint cut (gsplat's radius), hence small local differences
     assert (p_iso - p_ref).abs().max().item() < 2e-2
     assert (p_iso - p_ref).abs().mean().item() < 1e-3
     corners = box_corners(torch.zeros(3), torch.eye(3), s[0]).double().numpy()
-    mk = torch.tensor(np.stack([convex_silhouette(corners, c) for c in scene["cams"]]), dtype=torch.float32)
+    mk = torch.tensor(
+        np.stack([convex_silhouette(corners, c) for c in scene["cams"]]), dtype=torch.float32
+    )
     assert coverage_loss(p_iso[0], mk).item() < EXACT_COVERAGE_TOL * boundary_fraction(mk)
 
 
@@ -174,7 +200,15 @@ def test_shape_checks(scene):
     with pytest.raises(ValueError, match="exactly one"):
         render_structure([scene["pts"]], scene["V"], scene["K"], W, H, rasterize_fn=_rasterizer())
     with pytest.raises(ValueError, match="Ks"):
-        render_structure([scene["pts"]], scene["V"], scene["K"][:1], W, H, point_radius=0.01, rasterize_fn=_rasterizer())
+        render_structure(
+            [scene["pts"]],
+            scene["V"],
+            scene["K"][:1],
+            W,
+            H,
+            point_radius=0.01,
+            rasterize_fn=_rasterizer(),
+        )
     with pytest.raises(ValueError, match="must match"):
         coverage_loss(torch.zeros(3, H, W), torch.zeros(3, H, W + 1))
     with pytest.raises(ValueError, match=r"\[K, C, H, W\]"):
@@ -190,9 +224,15 @@ def test_fit_losses_alone_pull_a_wrong_box_onto_its_masks():
     shifted: the box moves onto the object (32 px, 4 views, 1024 points resampled each step)."""
     cams = orbit_cameras(4, radius=3.0, width=32, height=32, elevations=(0.6, -0.2))
     V, K = cams_to_torch(cams, torch.float32)
-    s_true, t_true, R0 = torch.tensor([[0.5, 0.3, 0.2]]), torch.tensor([[0.1, -0.05, 0.05]]), torch.eye(3)[None]
+    s_true, t_true, R0 = (
+        torch.tensor([[0.5, 0.3, 0.2]]),
+        torch.tensor([[0.1, -0.05, 0.05]]),
+        torch.eye(3)[None],
+    )
     corners = box_corners(t_true, R0, s_true)[0].double().numpy()
-    masks = torch.tensor(np.stack([convex_silhouette(corners, c) for c in cams]), dtype=torch.float32)
+    masks = torch.tensor(
+        np.stack([convex_silhouette(corners, c) for c in cams]), dtype=torch.float32
+    )
     log_s = torch.log(torch.tensor([[0.3, 0.45, 0.3]])).requires_grad_(True)
     t0 = torch.tensor([[-0.1, 0.1, -0.05]], requires_grad=True)
     err0 = ((log_s.exp() - s_true).norm().item(), (t0 - t_true).norm().item())
@@ -200,7 +240,9 @@ def test_fit_losses_alone_pull_a_wrong_box_onto_its_masks():
     g = torch.Generator().manual_seed(0)
     for _ in range(30):
         pts = sample_canonical_points(1024, g, inset=default_inset(1024))
-        parts, union = box_structure_images(pts, log_s.exp(), R0, t0, V, K, 32, 32, rasterize_fn=_rasterizer())
+        parts, union = box_structure_images(
+            pts, log_s.exp(), R0, t0, V, K, 32, 32, rasterize_fn=_rasterizer()
+        )
         loss = 100 * coverage_loss(union, masks) + 50 * margin_loss(parts, masks)
         opt.zero_grad()
         loss.backward()

@@ -12,7 +12,9 @@ from structuregs.model.types import OrientedBox
 def model():
     boxes = [
         OrientedBox(np.zeros(3), np.eye(3), np.array([0.3, 0.2, 0.25])),
-        OrientedBox(np.array([0.35, 0.0, 0.1]), np.eye(3)[:, [1, 2, 0]], np.array([0.05, 0.15, 0.1])),
+        OrientedBox(
+            np.array([0.35, 0.0, 0.1]), np.eye(3)[:, [1, 2, 0]], np.array([0.05, 0.15, 0.1])
+        ),
     ]
     m = PartModel.from_boxes(boxes, 25, sh_degree=1, generator=torch.Generator().manual_seed(0))
     g = torch.Generator().manual_seed(1)
@@ -21,7 +23,9 @@ def model():
         m.gaussians["shN"].normal_(0, 0.1, generator=g)
         m.gaussians["scales"].add_(torch.randn(50, 3, generator=g) * 0.3)
         m.gaussians["opacities"].normal_(0, 2, generator=g)
-        m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]])))
+        m.structure["motion_quat"][:] = torch.tensor(
+            matrix_to_quat(np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1.0]]))
+        )
         m.structure["motion_trans"][:] = torch.tensor([0.3, -0.1, 0.0])
     return m
 
@@ -37,7 +41,9 @@ def test_save_load_round_trip(tmp_path, model):
         assert np.allclose(a.box.center, b.box.center, atol=1e-8)
         assert np.allclose(a.box.rotation, b.box.rotation, atol=1e-8)
         assert np.allclose(a.box.half_extents, b.box.half_extents, atol=1e-8)
-        assert np.allclose(a.motion.R, b.motion.R, atol=1e-8) and np.allclose(a.motion.t, b.motion.t, atol=1e-8)
+        assert np.allclose(a.motion.R, b.motion.R, atol=1e-8) and np.allclose(
+            a.motion.t, b.motion.t, atol=1e-8
+        )
         ga, gb = a.gaussians, b.gaussians
         assert np.allclose(ga.means, gb.means, atol=1e-6)
         rel = np.abs(ga.covars - gb.covars).max() / np.abs(ga.covars).max()
@@ -53,7 +59,19 @@ def test_ply_is_a_standard_3dgs_file_readable_by_trimesh(tmp_path, model):
     save_fit(tmp_path, model.to_fit_result())
     ply = tmp_path / "gaussians" / "part_1.ply"
     header = ply.read_bytes().split(b"end_header")[0].decode()
-    for name in ["x", "y", "z", "f_dc_0", "f_dc_2", "f_rest_8", "opacity", "scale_0", "scale_2", "rot_0", "rot_3"]:
+    for name in [
+        "x",
+        "y",
+        "z",
+        "f_dc_0",
+        "f_dc_2",
+        "f_rest_8",
+        "opacity",
+        "scale_0",
+        "scale_2",
+        "rot_0",
+        "rot_3",
+    ]:
         assert f"property float {name}\n" in header
     assert "f_rest_9" not in header  # degree 1: 3 rest coefficients x 3 channels
     pc = trimesh.load(ply)

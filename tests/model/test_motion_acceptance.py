@@ -28,12 +28,17 @@ def _pulled_front(seen_fraction):
     cabinet's side)."""
     rng = np.random.default_rng(0)
     wall = np.stack([np.zeros(6000), rng.uniform(-1.45, -0.3, 6000), rng.uniform(0, 1, 6000)], 1)
-    base = np.concatenate([_box_surface(rng, 1500, np.zeros(3), np.ones(3), skip_face=(1, 0)), wall])
+    base = np.concatenate(
+        [_box_surface(rng, 1500, np.zeros(3), np.ones(3), skip_face=(1, 0)), wall]
+    )
     front = np.stack([rng.uniform(0, 1, 1500), np.zeros(1500), rng.uniform(0, 1, 1500)], 1)
     seen = front[front[:, 0] <= seen_fraction]
     pulled = front + [0.0, -0.35, 0.0]
     clouds = (np.concatenate([base, seen]), np.concatenate([base, pulled]))
-    labels = (np.zeros(len(clouds[0]), int), np.r_[np.zeros(len(base), int), np.ones(len(pulled), int)])
+    labels = (
+        np.zeros(len(clouds[0]), int),
+        np.r_[np.zeros(len(base), int), np.ones(len(pulled), int)],
+    )
     return clouds, labels, [fit_box(base), fit_box(pulled, pad=0.01)]
 
 

@@ -61,8 +61,9 @@ def test_gradients_reach_T0_and_T1_through_a_render():
     from structuregs.render import rasterization
 
     rast = rasterization
-    m = PartModel.from_boxes(_boxes(), 60, sh_degree=0, generator=torch.Generator().manual_seed(1),
-                             init_opacity=0.5)
+    m = PartModel.from_boxes(
+        _boxes(), 60, sh_degree=0, generator=torch.Generator().manual_seed(1), init_opacity=0.5
+    )
     with torch.no_grad():
         m.structure["motion_quat"][:] = torch.tensor(matrix_to_quat(_rot([0, 1, 1], 0.2)))
         m.structure["motion_trans"][:] = torch.tensor([0.02, 0.01, -0.03])
@@ -75,7 +76,9 @@ def test_gradients_reach_T0_and_T1_through_a_render():
     loss = 0.0
     for state in (0, 1):
         means, covs = m.world(state)
-        img, alpha, _ = rast(means, None, None, m.opacities(), m.sh()[:, 0] * 0.28 + 0.5, V, K, 32, 32, covars=covs)
+        img, alpha, _ = rast(
+            means, None, None, m.opacities(), m.sh()[:, 0] * 0.28 + 0.5, V, K, 32, 32, covars=covs
+        )
         loss = loss + (img - target).abs().mean() + alpha.mean()
     loss.backward()
     st = m.structure

@@ -34,8 +34,9 @@ def obb_of(mesh: trimesh.Trimesh) -> OrientedBox:
     return OrientedBox(center=pose[:3, 3].copy(), rotation=R, half_extents=np.asarray(extents) / 2)
 
 
-def _colors_from_images(capture: Capture, means: np.ndarray, label: int,
-                        fallback: np.ndarray) -> np.ndarray:  # [N, 3] in [0, 1]
+def _colors_from_images(
+    capture: Capture, means: np.ndarray, label: int, fallback: np.ndarray
+) -> np.ndarray:  # [N, 3] in [0, 1]
     """Mean color of each point over the state-0 views whose GT part label at its pixel is the
     point's part (a cheap visibility test); ``fallback`` where no view sees it."""
     acc = np.zeros((len(means), 3))
@@ -45,7 +46,13 @@ def _colors_from_images(capture: Capture, means: np.ndarray, label: int,
             continue
         pix, z = v.camera.project(means)
         ij = np.floor(pix).astype(int)
-        ok = (z > 0) & (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < v.width) & (ij[:, 1] < v.height)
+        ok = (
+            (z > 0)
+            & (ij[:, 0] >= 0)
+            & (ij[:, 1] >= 0)
+            & (ij[:, 0] < v.width)
+            & (ij[:, 1] < v.height)
+        )
         idx = np.nonzero(ok)[0]
         lab = v.part_labels[ij[idx, 1], ij[idx, 0]]
         idx = idx[lab == label]
@@ -57,8 +64,9 @@ def _colors_from_images(capture: Capture, means: np.ndarray, label: int,
     return out
 
 
-def oracle_fit(capture: Capture, gaussians_per_part: int = 3000, seed: int = 0,
-               tangent_scale: float = 0.6) -> FitResult:
+def oracle_fit(
+    capture: Capture, gaussians_per_part: int = 3000, seed: int = 0, tangent_scale: float = 0.6
+) -> FitResult:
     """FitResult from ``capture.gt`` (see module doc). Part ids follow gt.json's part order
     (the renderer puts the base first); label k + 1 in the part-label images is part k."""
     gt = capture.gt
@@ -68,8 +76,9 @@ def oracle_fit(capture: Capture, gaussians_per_part: int = 3000, seed: int = 0,
     for pid, k in enumerate(order):
         p = gt.parts[k]
         mesh = trimesh.load(p.mesh, force="mesh", process=True)
-        g = gaussians_on_mesh(mesh, gaussians_per_part, seed=seed + pid, opacity=OPACITY,
-                              tangent_scale=tangent_scale)
+        g = gaussians_on_mesh(
+            mesh, gaussians_per_part, seed=seed + pid, opacity=OPACITY, tangent_scale=tangent_scale
+        )
         rgb = _colors_from_images(capture, g.means, k + 1, fallback=np.array([0.6, 0.6, 0.6]))
         g.sh[:, 0] = (rgb - 0.5) / SH_C0
         if p.movable:
@@ -77,7 +86,15 @@ def oracle_fit(capture: Capture, gaussians_per_part: int = 3000, seed: int = 0,
             motion = joint_motion(j.type, j.axis, j.pivot, j.amount)
         else:
             motion = RigidMotion.identity()
-        parts.append(FittedPart(id=pid, name=p.name, is_base=not p.movable, box=obb_of(mesh),
-                                motion=motion, gaussians=g))
+        parts.append(
+            FittedPart(
+                id=pid,
+                name=p.name,
+                is_base=not p.movable,
+                box=obb_of(mesh),
+                motion=motion,
+                gaussians=g,
+            )
+        )
     root = str(Path(capture.root).resolve()) if capture.root is not None else None
     return FitResult(parts=parts, capture_path=root)

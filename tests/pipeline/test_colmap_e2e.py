@@ -26,16 +26,36 @@ def test_run_on_a_colmap_capture_of_two_doors(tmp_path):
     from structuregs.model.init import _resolve_source
     from structuregs.model.io import load_fit
 
-    rendered = read_capture(render_capture("builtin:two_door", tmp_path / "render",
-                                           RenderConfig(views=40, width=160, height=160, progress=False, depth=True)))
+    rendered = read_capture(
+        render_capture(
+            "builtin:two_door",
+            tmp_path / "render",
+            RenderConfig(views=40, width=160, height=160, progress=False, depth=True),
+        )
+    )
     capture_to_colmap(rendered, tmp_path / "colmap", binary=True, n_points=4000, noise=0.002)
     # keep COLMAP's world as the rendered one, so that the fit compares with the ground truth
-    (tmp_path / "colmap" / "colmap.json").write_text(json.dumps({"scale": 1.0, "up": None, "recenter": False}))
+    (tmp_path / "colmap" / "colmap.json").write_text(
+        json.dumps({"scale": 1.0, "up": None, "recenter": False})
+    )
     cap = read_capture(tmp_path / "colmap")
-    assert cap.meta["format"] == "colmap" and all(v.depth is None for st in cap.states for v in st.views)
+    assert cap.meta["format"] == "colmap" and all(
+        v.depth is None for st in cap.states for v in st.views
+    )
     assert _resolve_source(cap, "auto") == "hull+sfm"
-    res = CliRunner().invoke(app, ["run", str(tmp_path / "colmap"), "--out", str(tmp_path / "out"),
-                                   "--preset", "quick", "--num-parts", "3"])
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(tmp_path / "colmap"),
+            "--out",
+            str(tmp_path / "out"),
+            "--preset",
+            "quick",
+            "--num-parts",
+            "3",
+        ],
+    )
     assert res.exit_code == 0, res.output
     rows = joint_errors(load_fit(tmp_path / "out" / "fit", with_gaussians=False), rendered.gt)
     print(*rows, sep="\n")

@@ -38,7 +38,9 @@ from structuregs.model.io import load_fit, save_fit
 from structuregs.pipeline import from_options, run_pipeline
 
 REPO = Path(__file__).resolve().parents[2]
-MICROWAVE = REPO.parent / "shared" / "assets" / "partnet" / "gensim2_microwave_7304" / "mobility.urdf"
+MICROWAVE = (
+    REPO.parent / "shared" / "assets" / "partnet" / "gensim2_microwave_7304" / "mobility.urdf"
+)
 OBJECTS = {"drawer": "builtin:drawer", "laptop": "builtin:laptop", "microwave": str(MICROWAVE)}
 
 VIEWS, SIZE, GAUSSIANS = 16, 64, 2000
@@ -53,8 +55,14 @@ COMPLETE_TOL_FRAC = 0.025
 # Gaussians, so it is the Gaussians' splatted depth at the opening plus that rule).
 ACCURATE_TOL_FRAC = {"drawer": 0.07, "laptop": 0.025, "microwave": 0.07}
 FK_TOL = 1e-6
-CFG = from_options(device="cpu", mesh_image_size=SIZE, face_budget=2000, max_hulls=4,
-                   check_duration=0.5, progress=False)
+CFG = from_options(
+    device="cpu",
+    mesh_image_size=SIZE,
+    face_budget=2000,
+    max_hulls=4,
+    check_duration=0.5,
+    progress=False,
+)
 TIMINGS: dict[str, float] = {}
 
 
@@ -89,8 +97,12 @@ def _capture(name: str, root: Path) -> Path:
         pytest.skip(f"shared asset not found: {MICROWAVE}")
     cap = root / "capture"
     if not (cap / "gt.json").is_file():
-        render_capture(OBJECTS[name], cap, RenderConfig(views=VIEWS, width=SIZE, height=SIZE,
-                                                        seed=0, progress=False), overwrite=True)
+        render_capture(
+            OBJECTS[name],
+            cap,
+            RenderConfig(views=VIEWS, width=SIZE, height=SIZE, seed=0, progress=False),
+            overwrite=True,
+        )
     return cap
 
 
@@ -105,8 +117,10 @@ def get_run(name: str, tmp_path_factory) -> Run:
         summary = run_pipeline(cap, out, CFG, from_stage="articulate", name=name)
         _RUNS[name] = Run(name, cap, out, summary, time.perf_counter() - t0)
         TIMINGS[name] = _RUNS[name].seconds
-        print(f"\n[oracle {name}] {_RUNS[name].seconds:.1f} s, stages "
-              f"{ {k: round(v, 1) for k, v in summary['timings'].items()} }")
+        print(
+            f"\n[oracle {name}] {_RUNS[name].seconds:.1f} s, stages "
+            f"{ {k: round(v, 1) for k, v in summary['timings'].items()} }"
+        )
     return _RUNS[name]
 
 
@@ -153,8 +167,10 @@ def test_joints_recover_ground_truth(run):
     (j,), (g,) = joints, run.gt.joints
     assert j["child"] == g.child or j["child"] in [p.name for p in run.gt.parts if p.movable]
     assert j["type"] == g.type
-    assert _angle_deg(_signed_axis(j["axis"], j["amount"]),
-                      _signed_axis(g.axis, g.amount)) < AXIS_TOL_DEG
+    assert (
+        _angle_deg(_signed_axis(j["axis"], j["amount"]), _signed_axis(g.axis, g.amount))
+        < AXIS_TOL_DEG
+    )
     if g.type == "revolute":
         assert _line_distance(j["pivot"], j["axis"], g.pivot, g.axis) < PIVOT_TOL_M
     assert abs(abs(j["amount"]) - abs(g.amount)) < RANGE_TOL_FRAC * abs(g.amount)
@@ -174,7 +190,8 @@ def test_part_meshes_watertight_and_close_to_gt(run):
     assert sorted(by_name) == sorted(p.name for p in run.gt.parts)
     report = {}
     cavity_free = {"drawer", "link_1", "screen", "base"} - {"base"} | (
-        {"base"} if run.name == "laptop" else set())
+        {"base"} if run.name == "laptop" else set()
+    )
     for p in run.gt.parts:
         rec = by_name[p.name]
         mesh = trimesh.load(run.out / "mesh" / rec["file"], force="mesh", process=True)
@@ -233,8 +250,9 @@ def test_asset_files_compile_and_reproduce_gt_motion(run):
 
 def test_sim_check_passes(run):
     rep = json.loads((run.out / "check" / "report.json").read_text())
-    failed = [(r["model"], r["name"], r["message"]) for r in rep["results"]
-              if r["status"] == "fail"]
+    failed = [
+        (r["model"], r["name"], r["message"]) for r in rep["results"] if r["status"] == "fail"
+    ]
     assert rep["exit_code"] == 0 and not failed, failed
     assert rep["counts"]["pass"] >= 30
     assert run.summary["check"] == "pass"
@@ -253,8 +271,9 @@ def test_eval_near_zero_joint_errors(run):
     assert not ev["unmatched_gt"] and not ev["unmatched_pred"]
     # Chamfer (PARIS convention: squared distances x 1000) of a TSDF mesh against the GT mesh;
     # bounded by the mesh test's tolerance: (2 % of the diagonal)^2 x 1000 per side.
-    diag = max(float(np.linalg.norm(trimesh.load(p.mesh, force="mesh").extents))
-               for p in run.gt.parts)
+    diag = max(
+        float(np.linalg.norm(trimesh.load(p.mesh, force="mesh").extents)) for p in run.gt.parts
+    )
     bound = 2 * (ACCURATE_TOL_FRAC[run.name] * diag) ** 2 * 1000
     for k in ("cd_static", "cd_movable", "cd_whole"):
         assert s[k] is not None and 0 <= s[k] < bound, (k, s[k], bound)
@@ -263,8 +282,9 @@ def test_eval_near_zero_joint_errors(run):
 def test_report_self_contained_with_joints_table(run):
     html = (run.out / "report.html").read_text()
     refs = re.findall(r"""(?:src|href)\s*=\s*['"]?([^'" >]+)""", html)
-    assert refs and all(r.startswith(("data:", "#")) for r in refs), \
-        [r[:60] for r in refs if not r.startswith("data:")]
+    assert refs and all(r.startswith(("data:", "#")) for r in refs), [
+        r[:60] for r in refs if not r.startswith("data:")
+    ]
     assert not re.search(r"https?://(?!www\.w3\.org/2000/svg)", html)
     joints_section = html.split("<h2>Joints</h2>", 1)[1].split("<h2>", 1)[0]
     j = run.joints()[0]
@@ -278,8 +298,11 @@ def test_report_self_contained_with_joints_table(run):
 
 
 def _env_headless() -> dict:
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PYOPENGL_PLATFORM")
+    }
     env["PYTHONPATH"] = str(REPO) + os.pathsep + env.get("PYTHONPATH", "")
     return env
 
@@ -291,17 +314,38 @@ def test_cli_run_from_articulate_matches_api(tmp_path_factory):
     ref = get_run("laptop", tmp_path_factory)
     out = tmp_path_factory.mktemp("cli_run") / "out"
     shutil.copytree(ref.out / "fit", out / "fit")
-    cmd = [sys.executable, "-m", "structuregs.cli", "run", str(ref.capture_dir), "--out", str(out),
-           "--from", "articulate", "--device", "cpu", "--name", "laptop",
-           "--mesh-image-size", str(SIZE), "--face-budget", str(CFG.mesh.face_budget),
-           "--max-hulls", str(CFG.collision.max_convex_hull), "--check-duration", str(CFG.check.duration)]
-    p = subprocess.run(cmd, check=False, capture_output=True, text=True, env=_env_headless(),
-                       timeout=600)
+    cmd = [
+        sys.executable,
+        "-m",
+        "structuregs.cli",
+        "run",
+        str(ref.capture_dir),
+        "--out",
+        str(out),
+        "--from",
+        "articulate",
+        "--device",
+        "cpu",
+        "--name",
+        "laptop",
+        "--mesh-image-size",
+        str(SIZE),
+        "--face-budget",
+        str(CFG.mesh.face_budget),
+        "--max-hulls",
+        str(CFG.collision.max_convex_hull),
+        "--check-duration",
+        str(CFG.check.duration),
+    ]
+    p = subprocess.run(
+        cmd, check=False, capture_output=True, text=True, env=_env_headless(), timeout=600
+    )
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-3000:]
     for key in ("URDF:", "MJCF:", "report:", "sim check: pass"):
         assert key in p.stdout, p.stdout
-    assert (out / "articulate" / "joints.json").read_text() == \
-        (ref.out / "articulate" / "joints.json").read_text()
+    assert (out / "articulate" / "joints.json").read_text() == (
+        ref.out / "articulate" / "joints.json"
+    ).read_text()
     for f in ("model.urdf", "model.xml"):
         assert (out / "asset" / f).read_bytes() == (ref.out / "asset" / f).read_bytes(), f
     html = (out / "report.html").read_text()
@@ -381,10 +425,25 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 
     ref = get_run("laptop", tmp_path_factory)
     asset = tmp_path_factory.mktemp("export_cli") / "asset"
-    res = CliRunner().invoke(app, [
-        "export", str(ref.out / "fit"), "--out", str(asset), "--name", "laptop",
-        "--device", "cpu", "--mesh-image-size", str(SIZE), "--face-budget",
-        str(CFG.mesh.face_budget), "--max-hulls", str(CFG.collision.max_convex_hull)])
+    res = CliRunner().invoke(
+        app,
+        [
+            "export",
+            str(ref.out / "fit"),
+            "--out",
+            str(asset),
+            "--name",
+            "laptop",
+            "--device",
+            "cpu",
+            "--mesh-image-size",
+            str(SIZE),
+            "--face-budget",
+            str(CFG.mesh.face_budget),
+            "--max-hulls",
+            str(CFG.collision.max_convex_hull),
+        ],
+    )
     assert res.exit_code == 0, (res.output, res.exception)
     assert "1 joints" in res.output
     for f in ("model.urdf", "model.xml", "scene.xml", "expected_limits.json", "joints.json"):
@@ -411,15 +470,27 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 def test_view_without_display_exits_2(tmp_path_factory):
     ref = get_run("laptop", tmp_path_factory)
     view = [sys.executable, "-m", "structuregs.cli", "view"]
-    p = subprocess.run(view + [str(ref.out / "asset")], check=False, capture_output=True,
-                       text=True, env=_env_headless(), timeout=120)
+    p = subprocess.run(
+        view + [str(ref.out / "asset")],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=_env_headless(),
+        timeout=120,
+    )
     assert p.returncode == 2, (p.stdout, p.stderr)
     assert "no display found" in p.stderr and "scene.xml" in p.stderr
     assert "report.html" in p.stderr
     # a folder without a model is reported before the display
     empty = tmp_path_factory.mktemp("empty_asset")
-    p = subprocess.run(view + [str(empty)], check=False, capture_output=True, text=True,
-                       env=_env_headless(), timeout=120)
+    p = subprocess.run(
+        view + [str(empty)],
+        check=False,
+        capture_output=True,
+        text=True,
+        env=_env_headless(),
+        timeout=120,
+    )
     assert p.returncode == 2 and "no scene.xml, model.xml or model.urdf" in p.stderr
 
 
@@ -437,8 +508,9 @@ def test_stage_settings_follow_the_preset(tmp_path_factory):
     assert mesh_config(q).voxel_fraction == mesh_preset("quick").voxel_fraction
     assert mesh_config(q).max_image_size == mesh_preset("quick").max_image_size
     assert collision_config(q) == PRESETS["quick"]
-    p = from_options(preset="paper", device="cpu", mesh_image_size=200, face_budget=1234,
-                     max_hulls=3)
+    p = from_options(
+        preset="paper", device="cpu", mesh_image_size=200, face_budget=1234, max_hulls=3
+    )
     assert mesh_config(p).max_image_size == 200 and mesh_config(p).face_budget == 1234
     assert mesh_config(p).voxel_fraction == mesh_preset("paper").voxel_fraction
     assert collision_config(p).max_convex_hull == 3
@@ -471,8 +543,9 @@ def test_export_stage_merges_fixed_parts_into_the_base(tmp_path_factory):
     extra = meshes["screen"].copy()
     extra.apply_translation([0.0, 0.0, -0.05])
     meshes["stand"] = extra
-    fixed = dataclasses.replace(real, name="joint_stand", child="stand", type="fixed",
-                                lower=0.0, upper=0.0, amount=0.0)
+    fixed = dataclasses.replace(
+        real, name="joint_stand", child="stand", type="fixed", lower=0.0, upper=0.0, amount=0.0
+    )
     out = tmp_path_factory.mktemp("fixed") / "asset"
     export_stage(fit, [real, fixed], meshes, out, CFG, "laptop")
     m = mujoco.MjModel.from_xml_path(str(out / "model.xml"))

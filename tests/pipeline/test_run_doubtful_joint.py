@@ -29,15 +29,36 @@ def test_fail_on_doubt_exit_status_and_warning(tmp_path, _coacd_cache):
     from structuregs.cli import app
     from structuregs.pipeline_cli import DOUBT_EXIT_CODE
 
-    cap = render_capture("builtin:drawer", tmp_path / "cap",
-                         RenderConfig(views=12, width=48, height=48, seed=0,
-                                      joint_values=(("drawer_slide", None, 0.002),)))
+    cap = render_capture(
+        "builtin:drawer",
+        tmp_path / "cap",
+        RenderConfig(
+            views=12, width=48, height=48, seed=0, joint_values=(("drawer_slide", None, 0.002),)
+        ),
+    )
     out = tmp_path / "out"
     save_fit(out / "fit", oracle_fit(read_capture(cap), gaussians_per_part=1500))
-    res = CliRunner().invoke(app, [
-        "run", str(cap), "--out", str(out), "--from", "articulate", "--fail-on-doubt",
-        "--mesh-image-size", "48", "--face-budget", "1000", "--max-hulls", "2",
-        "--check-duration", "0.3"], env={**os.environ, "MUJOCO_GL": "egl"})
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(cap),
+            "--out",
+            str(out),
+            "--from",
+            "articulate",
+            "--fail-on-doubt",
+            "--mesh-image-size",
+            "48",
+            "--face-budget",
+            "1000",
+            "--max-hulls",
+            "2",
+            "--check-duration",
+            "0.3",
+        ],
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     assert res.exit_code == DOUBT_EXIT_CODE, res.output
     assert "sim check: pass" in res.output  # the asset itself is fine: only the joint is in doubt
     assert "joint_drawer: prismatic, confidence 0.00, DOUBTFUL: barely moves (2.0 mm" in res.output
@@ -51,7 +72,10 @@ def test_fail_on_doubt_exit_status_and_warning(tmp_path, _coacd_cache):
     assert "DOUBTFUL: barely moves" in html and "<th>confidence</th>" in html
 
     # without --fail-on-doubt: the same joint is a warning and the run succeeds
-    res = CliRunner().invoke(app, ["run", str(cap), "--out", str(out), "--from", "report"],
-                             env={**os.environ, "MUJOCO_GL": "egl"})
+    res = CliRunner().invoke(
+        app,
+        ["run", str(cap), "--out", str(out), "--from", "report"],
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     assert res.exit_code == 0, res.output
     assert "warning: joint joint_drawer" in res.output

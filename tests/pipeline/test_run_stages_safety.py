@@ -28,8 +28,15 @@ def fitted_run(tmp_path_factory):
     cap.meta = {}
     cap_dir = write_capture(cap, root / "capture")
     out = ensure_output_dir(root / "out", kind="pipeline run")
-    cfg = replace(QUICK, steps=4, image_size=None, gaussians_per_part=40, structure_points=128,
-                  device="cpu", schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2))
+    cfg = replace(
+        QUICK,
+        steps=4,
+        image_size=None,
+        gaussians_per_part=40,
+        structure_points=128,
+        device="cpu",
+        schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2),
+    )
     fit_capture(cap, cfg, out / "fit", boxes=boxes)
     return cap_dir, out
 
@@ -54,10 +61,16 @@ def test_run_from_a_stage_drops_the_stale_later_stages(fitted_run, monkeypatch, 
     with pytest.raises(StructureGSError, match="mesh stage failed"):
         run_pipeline(cap_dir, out, cfg, from_stage="articulate")
     said = capsys.readouterr().out
-    assert "removed the previous run's mesh/, asset/, check/, nvs/, eval.json, report.html, pipeline.json" in said
+    assert (
+        "removed the previous run's mesh/, asset/, check/, nvs/, eval.json, report.html, pipeline.json"
+        in said
+    )
     # what is left is one consistent run: the fit and the joints made from it, nothing older
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
-        "articulate", "config.toml", "fit"]
+        "articulate",
+        "config.toml",
+        "fit",
+    ]
     assert (out / "articulate" / "joints.json").is_file()
 
 
@@ -68,12 +81,16 @@ def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch):
 
     def no_open3d(name, *a, **k):
         if name == "open3d":
-            raise OSError("libusb-1.0.so.0: cannot open shared object file: No such file or directory")
+            raise OSError(
+                "libusb-1.0.so.0: cannot open shared object file: No such file or directory"
+            )
         return real(name, *a, **k)
 
     monkeypatch.setattr(importlib, "import_module", no_open3d)
     t0 = time.perf_counter()
-    with pytest.raises(MissingDependencyError, match="open3d .stage mesh: libusb-1.0.so.0.*apt-get update"):
+    with pytest.raises(
+        MissingDependencyError, match="open3d .stage mesh: libusb-1.0.so.0.*apt-get update"
+    ):
         run_pipeline("does-not-matter", tmp_path / "out", PipelineConfig(device="cpu"))
     assert not (tmp_path / "out").exists()
     # demo: before rendering the capture or fitting anything

@@ -242,15 +242,36 @@ def test_batched_scenes_match_on_gsplat(gs):
     out = {}
     for backend in ("gsplat", "torch"):
         c, a, meta = rasterization(
-            stack("means"), None, None, stack("opacities"), stack("colors"), stack("viewmats"), stack("Ks"),
-            scenes[0]["width"], scenes[0]["height"], covars=torch.stack(covs), render_mode="RGB+ED",
+            stack("means"),
+            None,
+            None,
+            stack("opacities"),
+            stack("colors"),
+            stack("viewmats"),
+            stack("Ks"),
+            scenes[0]["width"],
+            scenes[0]["height"],
+            covars=torch.stack(covs),
+            render_mode="RGB+ED",
             backend=backend,
         )
         assert c.shape[:2] == (2, 2) and meta["means2d"].shape == (2, 2, 1500, 2)
         out[backend] = (c, a)
     for i, s in enumerate(scenes):
-        c1, a1, _ = rasterization(s["means"], None, None, s["opacities"], s["colors"], s["viewmats"], s["Ks"],
-                                  s["width"], s["height"], covars=covs[i], render_mode="RGB+ED", backend="gsplat")
+        c1, a1, _ = rasterization(
+            s["means"],
+            None,
+            None,
+            s["opacities"],
+            s["colors"],
+            s["viewmats"],
+            s["Ks"],
+            s["width"],
+            s["height"],
+            covars=covs[i],
+            render_mode="RGB+ED",
+            backend="gsplat",
+        )
         _close(f"batched gsplat rgb {i}", out["gsplat"][0][i, ..., :3], c1[..., :3], **IMG_TOL)
         _close(f"batched gsplat alpha {i}", out["gsplat"][1][i], a1, **IMG_TOL)
         _close(f"batched torch alpha {i}", out["torch"][1][i], a1, rtol=1e-3, atol=1e-3)

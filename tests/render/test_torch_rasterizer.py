@@ -495,11 +495,23 @@ def test_batched_scenes_match_one_by_one(sh):
     a, b, covs, colors = _two_scenes(sh)
     kw = {"sh_degree": 1 if sh else None, "render_mode": "RGB+ED", "backend": "torch"}
     bgs = torch.tensor([[0.2, 0.1, 0.0], [0.0, 0.3, 0.1]])
-    leaves = [torch.stack([a["means"], b["means"]]).requires_grad_(), torch.stack(colors).requires_grad_()]
+    leaves = [
+        torch.stack([a["means"], b["means"]]).requires_grad_(),
+        torch.stack(colors).requires_grad_(),
+    ]
     c, al, meta = rasterization(
-        leaves[0], None, None, torch.stack([a["opacities"], b["opacities"]]), leaves[1],
-        torch.stack([a["viewmats"], b["viewmats"]]), torch.stack([a["Ks"], b["Ks"]]), 24, 20,
-        covars=torch.stack(covs), backgrounds=torch.stack([bgs, bgs]), **kw,
+        leaves[0],
+        None,
+        None,
+        torch.stack([a["opacities"], b["opacities"]]),
+        leaves[1],
+        torch.stack([a["viewmats"], b["viewmats"]]),
+        torch.stack([a["Ks"], b["Ks"]]),
+        24,
+        20,
+        covars=torch.stack(covs),
+        backgrounds=torch.stack([bgs, bgs]),
+        **kw,
     )
     assert c.shape == (2, 2, 20, 24, 4) and al.shape == (2, 2, 20, 24, 1)
     assert meta["means2d"].shape == (2, 2, 300, 2) and meta["radii"].shape == (2, 2, 300, 2)
@@ -510,8 +522,20 @@ def test_batched_scenes_match_one_by_one(sh):
     for i, s in enumerate((a, b)):
         m = s["means"].clone().requires_grad_()
         col = colors[i].clone().requires_grad_()
-        c1, a1, meta1 = rasterization(m, None, None, s["opacities"], col, s["viewmats"], s["Ks"], 24, 20,
-                                      covars=covs[i], backgrounds=bgs, **kw)
+        c1, a1, meta1 = rasterization(
+            m,
+            None,
+            None,
+            s["opacities"],
+            col,
+            s["viewmats"],
+            s["Ks"],
+            24,
+            20,
+            covars=covs[i],
+            backgrounds=bgs,
+            **kw,
+        )
         torch.testing.assert_close(c[i], c1)
         torch.testing.assert_close(al[i], a1)
         torch.testing.assert_close(meta["radii"][i], meta1["radii"])
@@ -524,6 +548,15 @@ def test_batched_scenes_reject_mismatched_batch():
     a, b, covs, colors = _two_scenes()
     with pytest.raises(RenderError, match="viewmats must have the batch dimensions"):
         rasterization(
-            torch.stack([a["means"], b["means"]]), None, None, torch.stack([a["opacities"], b["opacities"]]),
-            torch.stack(colors), a["viewmats"], a["Ks"], 24, 20, covars=torch.stack(covs), backend="torch",
+            torch.stack([a["means"], b["means"]]),
+            None,
+            None,
+            torch.stack([a["opacities"], b["opacities"]]),
+            torch.stack(colors),
+            a["viewmats"],
+            a["Ks"],
+            24,
+            20,
+            covars=torch.stack(covs),
+            backend="torch",
         )

@@ -74,37 +74,93 @@ def make_fit() -> FitResult:
     R = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
     pivot = np.array([0.2, -0.1, 0.0])
     motion = RigidMotion(R, pivot - R @ pivot)
-    return FitResult(parts=[
-        FittedPart(0, "base", True, base, RigidMotion.identity(), _gaussians(base, (0.5, 0.5, 0.5), 150, 1)),
-        FittedPart(1, "door", False, door, motion, _gaussians(door, (0.9, 0.2, 0.1), 100, 2)),
-    ])
+    return FitResult(
+        parts=[
+            FittedPart(
+                0,
+                "base",
+                True,
+                base,
+                RigidMotion.identity(),
+                _gaussians(base, (0.5, 0.5, 0.5), 150, 1),
+            ),
+            FittedPart(1, "door", False, door, motion, _gaussians(door, (0.9, 0.2, 0.1), 100, 2)),
+        ]
+    )
 
 
-JOINTS = [{"name": HINGE, "type": "revolute", "parent": "base", "child": "door",
-           "axis": [0.0, 0.0, 1.0], "pivot": [0.2, -0.1, 0.2], "amount": 0.8,
-           "lower": LOWER, "upper": UPPER, "screw_residual": 0.001}]
+JOINTS = [
+    {
+        "name": HINGE,
+        "type": "revolute",
+        "parent": "base",
+        "child": "door",
+        "axis": [0.0, 0.0, 1.0],
+        "pivot": [0.2, -0.1, 0.2],
+        "amount": 0.8,
+        "lower": LOWER,
+        "upper": UPPER,
+        "screw_residual": 0.001,
+    }
+]
 
 # the shape of sim_checks' report.json (CheckReport.to_dict())
-CHECK = {"asset": "tiny_door", "models": ["model.xml"], "exit_code": 0, "load_error": None,
-         "counts": {"pass": 1, "warn": 1, "fail": 0, "skip": 0}, "seconds": 0.5,
-         "config": {"duration": 2.0}, "results": [
-    {"model": "mujoco", "name": "stability", "status": "pass", "subject": "model",
-     "message": "no NaN, max speed 1e-4 m/s"},
-    {"model": "pybullet", "name": "joint_limits", "status": "warn", "subject": HINGE,
-     "message": "limit reached in 0.1 s"},
-]}
+CHECK = {
+    "asset": "tiny_door",
+    "models": ["model.xml"],
+    "exit_code": 0,
+    "load_error": None,
+    "counts": {"pass": 1, "warn": 1, "fail": 0, "skip": 0},
+    "seconds": 0.5,
+    "config": {"duration": 2.0},
+    "results": [
+        {
+            "model": "mujoco",
+            "name": "stability",
+            "status": "pass",
+            "subject": "model",
+            "message": "no NaN, max speed 1e-4 m/s",
+        },
+        {
+            "model": "pybullet",
+            "name": "joint_limits",
+            "status": "warn",
+            "subject": HINGE,
+            "message": "limit reached in 0.1 s",
+        },
+    ],
+}
+
 
 def make_metrics() -> dict:
     """An eval.json as the pipeline writes it (EvalReport.to_dict()), with one warning."""
     from structuregs.eval.evaluate import EvalReport, PartMetrics
 
-    part = PartMetrics(pred_part="door", gt_part="link_0", pred_joint=HINGE, gt_joint="joint_0",
-                       pred_type="revolute", gt_type="revolute", type_correct=True,
-                       axis_error_deg=0.25, pivot_error=0.004, motion_error=1.5,
-                       motion_error_unit="deg", cd_movable=2.5)
-    rep = EvalReport(parts=[part], cd_whole=0.75, cd_static=1.25, psnr=31.5, ssim=0.95, n_views=2,
-                     warnings=["part count differs: ground truth has 2 movable part(s)"],
-                     unmatched_gt=["link_1"], config={"n_points": 10000, "chamfer": "paris"})
+    part = PartMetrics(
+        pred_part="door",
+        gt_part="link_0",
+        pred_joint=HINGE,
+        gt_joint="joint_0",
+        pred_type="revolute",
+        gt_type="revolute",
+        type_correct=True,
+        axis_error_deg=0.25,
+        pivot_error=0.004,
+        motion_error=1.5,
+        motion_error_unit="deg",
+        cd_movable=2.5,
+    )
+    rep = EvalReport(
+        parts=[part],
+        cd_whole=0.75,
+        cd_static=1.25,
+        psnr=31.5,
+        ssim=0.95,
+        n_views=2,
+        warnings=["part count differs: ground truth has 2 movable part(s)"],
+        unmatched_gt=["link_1"],
+        config={"n_points": 10000, "chamfer": "paris"},
+    )
     return rep.to_dict()
 
 
@@ -113,11 +169,21 @@ def write_inputs(tmp: Path) -> dict:
     steps = np.arange(0, 200, 10)
     lines = ["step,total,image,coverage,sat,zero"]
     for s in steps:
-        lines.append(f"{s},{2.0 * np.exp(-s / 50) + 0.01:.6f},{np.exp(-s / 60):.6f},"
-                     f"{0.1 * np.exp(-s / 30) + 1e-4:.6f},{0.01:.6f},0")
+        lines.append(
+            f"{s},{2.0 * np.exp(-s / 50) + 0.01:.6f},{np.exp(-s / 60):.6f},"
+            f"{0.1 * np.exp(-s / 30) + 1e-4:.6f},{0.01:.6f},0"
+        )
     (tmp / "losses.csv").write_text("\n".join(lines) + "\n")
     (tmp / "model.xml").write_text(MJCF)
-    return {"title": "tiny door report", "capture": make_capture(), "fit": make_fit(),
-            "joints": JOINTS, "losses_csv": tmp / "losses.csv", "asset_model": tmp / "model.xml",
-            "check": CHECK, "metrics": make_metrics(), "timings": {"fit": 12.5, "mesh": 3.25},
-            "n_views": 2}
+    return {
+        "title": "tiny door report",
+        "capture": make_capture(),
+        "fit": make_fit(),
+        "joints": JOINTS,
+        "losses_csv": tmp / "losses.csv",
+        "asset_model": tmp / "model.xml",
+        "check": CHECK,
+        "metrics": make_metrics(),
+        "timings": {"fit": 12.5, "mesh": 3.25},
+        "n_views": 2,
+    }

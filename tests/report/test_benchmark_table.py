@@ -22,9 +22,21 @@ def suite():
 
 
 def _metrics(**kw):
-    base = {k: None for k in ("axis_error_deg", "pivot_error", "geodesic_error_deg",
-                              "translation_error", "cd_static", "cd_movable", "cd_whole", "psnr",
-                              "ssim", "type_accuracy")}
+    base = {
+        k: None
+        for k in (
+            "axis_error_deg",
+            "pivot_error",
+            "geodesic_error_deg",
+            "translation_error",
+            "cd_static",
+            "cd_movable",
+            "cd_whole",
+            "psnr",
+            "ssim",
+            "type_accuracy",
+        )
+    }
     base.update(kw)
     return base
 
@@ -32,24 +44,63 @@ def _metrics(**kw):
 @pytest.fixture()
 def results():
     return [
-        {"object": "gensim2_stapler_press_103099", "setting": "dense", "train_views": 100,
-         "status": "ok", "check": "pass",
-         "metrics": _metrics(axis_error_deg=1.23456, pivot_error=0.0123, geodesic_error_deg=2.5,
-                             cd_static=12.346, cd_movable=123.456, cd_whole=0.5, psnr=30.0,
-                             ssim=0.9, type_accuracy=1.0),
-         "timings": {"render": 10.0, "fit": 100.0, "mesh": 5.26}},
-        {"object": "builtin:drawer", "setting": "dense", "train_views": 100, "status": "ok",
-         "check": "fail",
-         "metrics": _metrics(axis_error_deg=3.0, translation_error=0.02, cd_static=2.0,
-                             cd_movable=4.0, cd_whole=1.0, psnr=20.0, ssim=0.7,
-                             type_accuracy=1.0),
-         "parts": [{"gt_type": "prismatic", "pred_type": "prismatic", "type_correct": True}],
-         "timings": {"render": 20.0, "fit": 50.0, "mesh": 1.0}},
-        {"object": "my_thing", "setting": "dense", "train_views": 100, "status": "error",
-         "failed_stage": "mesh", "error": "MeshError: part 'link_1' has no surface",
-         "metrics": None, "timings": {"render": 3.0, "fit": 7.0}},
-        {"object": "builtin:drawer", "setting": "sparse", "train_views": 10, "status": "ok",
-         "check": "pass", "metrics": _metrics(axis_error_deg=9.0), "timings": {"fit": 1.0}},
+        {
+            "object": "gensim2_stapler_press_103099",
+            "setting": "dense",
+            "train_views": 100,
+            "status": "ok",
+            "check": "pass",
+            "metrics": _metrics(
+                axis_error_deg=1.23456,
+                pivot_error=0.0123,
+                geodesic_error_deg=2.5,
+                cd_static=12.346,
+                cd_movable=123.456,
+                cd_whole=0.5,
+                psnr=30.0,
+                ssim=0.9,
+                type_accuracy=1.0,
+            ),
+            "timings": {"render": 10.0, "fit": 100.0, "mesh": 5.26},
+        },
+        {
+            "object": "builtin:drawer",
+            "setting": "dense",
+            "train_views": 100,
+            "status": "ok",
+            "check": "fail",
+            "metrics": _metrics(
+                axis_error_deg=3.0,
+                translation_error=0.02,
+                cd_static=2.0,
+                cd_movable=4.0,
+                cd_whole=1.0,
+                psnr=20.0,
+                ssim=0.7,
+                type_accuracy=1.0,
+            ),
+            "parts": [{"gt_type": "prismatic", "pred_type": "prismatic", "type_correct": True}],
+            "timings": {"render": 20.0, "fit": 50.0, "mesh": 1.0},
+        },
+        {
+            "object": "my_thing",
+            "setting": "dense",
+            "train_views": 100,
+            "status": "error",
+            "failed_stage": "mesh",
+            "error": "MeshError: part 'link_1' has no surface",
+            "metrics": None,
+            "timings": {"render": 3.0, "fit": 7.0},
+        },
+        {
+            "object": "builtin:drawer",
+            "setting": "sparse",
+            "train_views": 10,
+            "status": "ok",
+            "check": "pass",
+            "metrics": _metrics(axis_error_deg=9.0),
+            "timings": {"fit": 1.0},
+        },
     ]
 
 
@@ -75,9 +126,12 @@ def test_metric_table_cells_paper_and_mean(suite, results):
     t = suite.metric_table(results, "dense")
     header = t.splitlines()[0]
     # objects in the given order, paper counterparts named, then the mean
-    assert header.index("gensim2_stapler_press_103099 (paper: PARIS Stapler)") \
-        < header.index("drawer (paper: PARIS Storage)") < header.index("my_thing") \
+    assert (
+        header.index("gensim2_stapler_press_103099 (paper: PARIS Stapler)")
+        < header.index("drawer (paper: PARIS Storage)")
+        < header.index("my_thing")
         < header.index("mean (paper: PARIS mean)")
+    )
     assert "my_thing (paper" not in header
     ang = _row(t, "Ang Err (deg)")
     assert ang == ["1.235 (0.128)", "3.000 (0.034)", "-", "2.117 (0.088)"]
@@ -101,10 +155,20 @@ def test_metric_table_cells_paper_and_mean(suite, results):
 
 
 def test_metric_table_sparse_has_no_dta(suite):
-    recs = [{"object": "sapien_storage_40147", "setting": "sparse", "status": "ok",
-             "metrics": _metrics(axis_error_deg=1.0)},
-            {"object": "sapien_storage_40147", "setting": "dense", "status": "ok",
-             "metrics": _metrics(axis_error_deg=1.0)}]
+    recs = [
+        {
+            "object": "sapien_storage_40147",
+            "setting": "sparse",
+            "status": "ok",
+            "metrics": _metrics(axis_error_deg=1.0),
+        },
+        {
+            "object": "sapien_storage_40147",
+            "setting": "dense",
+            "status": "ok",
+            "metrics": _metrics(axis_error_deg=1.0),
+        },
+    ]
     sparse = suite.metric_table(recs, "sparse")
     assert "DTA" not in sparse.splitlines()[0]  # the paper has DTA-Multi in one setting only
     assert _row(sparse, "Ang Err (deg)") == ["1.000", "1.000 (0.701)"]
@@ -114,9 +178,15 @@ def test_metric_table_sparse_has_no_dta(suite):
 
 
 def test_wrong_joint_type_shows_F(suite):
-    recs = [{"object": "builtin:drawer", "setting": "dense", "status": "ok",
-             "metrics": _metrics(axis_error_deg=80.87, type_accuracy=0.0),
-             "parts": [{"gt_type": "prismatic", "pred_type": "revolute", "type_correct": False}]}]
+    recs = [
+        {
+            "object": "builtin:drawer",
+            "setting": "dense",
+            "status": "ok",
+            "metrics": _metrics(axis_error_deg=80.87, type_accuracy=0.0),
+            "parts": [{"gt_type": "prismatic", "pred_type": "revolute", "type_correct": False}],
+        }
+    ]
     t = suite.metric_table(recs, "dense")
     assert _row(t, "Ang Err (deg)")[0] == "80.87 (0.034)"
     assert _row(t, "Trans Err (m, prismatic)")[0] == "F (0.000)"
@@ -164,9 +234,20 @@ def test_stage_log_records_current_and_done(suite):
 
 
 def _args(suite, tmp_path, **kw):
-    ns = suite.argparse.Namespace(out=str(tmp_path), size=16, seed=0, holdout_every=8,
-                                  preset="quick", steps=5, device="cpu", check_duration=0.1,
-                                  progress=False, reuse=False, depth=False, num_parts="auto")
+    ns = suite.argparse.Namespace(
+        out=str(tmp_path),
+        size=16,
+        seed=0,
+        holdout_every=8,
+        preset="quick",
+        steps=5,
+        device="cpu",
+        check_duration=0.1,
+        progress=False,
+        reuse=False,
+        depth=False,
+        num_parts="auto",
+    )
     for k, v in kw.items():
         setattr(ns, k, v)
     return ns
@@ -235,7 +316,9 @@ def test_reuse_skips_render_and_fit(suite, tmp_path, monkeypatch):
             raise RuntimeError("mesh broke")  # first run: fit done, mesh failed
         summary = {"timings": timings, "check": "pass"}
         (out / "pipeline.json").write_text(json.dumps(summary))
-        (out / "eval.json").write_text(json.dumps({"summary": {"axis_error_deg": 0.5}, "parts": []}))
+        (out / "eval.json").write_text(
+            json.dumps({"summary": {"axis_error_deg": 0.5}, "parts": []})
+        )
         return summary
 
     monkeypatch.setattr(render_mod, "render_capture", fake_render)

@@ -13,8 +13,16 @@ import pytest
 from _report_fixture import HINGE, LOWER, SIZE, UPPER, write_inputs
 from PIL import Image
 
-SECTIONS = ["Joints", "Input and rendered views", "Fitted boxes and joint axes", "Loss curves",
-            "Exported asset in MuJoCo", "Sim checks", "Metrics", "Timings"]
+SECTIONS = [
+    "Joints",
+    "Input and rendered views",
+    "Fitted boxes and joint axes",
+    "Loss curves",
+    "Exported asset in MuJoCo",
+    "Sim checks",
+    "Metrics",
+    "Timings",
+]
 SVG_NS = "http://www.w3.org/2000/svg"  # a namespace name, never fetched
 
 
@@ -148,7 +156,9 @@ def test_sim_sweep_moves_the_door(report):
 
 def test_loss_curves_checks_metrics_timings(report):
     text, doc = report
-    assert text.count("<polyline") == 4  # total, image, coverage, sat; the all-zero term is left out
+    assert (
+        text.count("<polyline") == 4
+    )  # total, image, coverage, sat; the all-zero term is left out
     assert ">zero<" not in text
     checks = doc.tables["Sim checks"]
     assert ["mujoco", "stability", "pass", "model", "no NaN, max speed 1e-4 m/s"] in checks
@@ -166,6 +176,12 @@ def test_report_without_inputs_says_so(tmp_path):
     from structuregs.report.html import ReportInputs, build_report
 
     text = build_report(ReportInputs(title="empty"), tmp_path / "r.html").read_text()
-    for msg in ("No capture available", "No fit available", "No loss curves", "No exported asset",
-                "Sim checks were not run", "metrics were not computed"):
+    for msg in (
+        "No capture available",
+        "No fit available",
+        "No loss curves",
+        "No exported asset",
+        "Sim checks were not run",
+        "metrics were not computed",
+    ):
         assert msg in text

@@ -16,8 +16,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _load_script():
-    spec = importlib.util.spec_from_file_location("screenshot_report",
-                                                  REPO / "benchmarks" / "screenshot_report.py")
+    spec = importlib.util.spec_from_file_location(
+        "screenshot_report", REPO / "benchmarks" / "screenshot_report.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     sys.modules["screenshot_report"] = mod
     spec.loader.exec_module(mod)
@@ -25,17 +26,28 @@ def _load_script():
 
 
 shot = _load_script()
-needs_chromium = pytest.mark.skipif(shot.find_chromium() is None,
-                                    reason="Chromium not installed (apt-get install -y chromium)")
+needs_chromium = pytest.mark.skipif(
+    shot.find_chromium() is None, reason="Chromium not installed (apt-get install -y chromium)"
+)
 
 
 def test_command_is_offline_and_headless(tmp_path):
-    cmd = shot.chromium_command("chromium", tmp_path / "r.html", tmp_path / "o.png", tmp_path / "u",
-                                1280, 4000)
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", "--no-first-run",
-                 "--window-size=1280,4000", f"--screenshot={tmp_path / 'o.png'}",
-                 f"--user-data-dir={tmp_path / 'u'}", "--host-resolver-rules=MAP * ~NOTFOUND"):
+    cmd = shot.chromium_command(
+        "chromium", tmp_path / "r.html", tmp_path / "o.png", tmp_path / "u", 1280, 4000
+    )
+    for flag in (
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        "--window-size=1280,4000",
+        f"--screenshot={tmp_path / 'o.png'}",
+        f"--user-data-dir={tmp_path / 'u'}",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+    ):
         assert flag in cmd
     assert cmd[-1] == (tmp_path / "r.html").resolve().as_uri()
 

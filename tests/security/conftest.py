@@ -25,4 +25,3 @@ def capture_dir(tmp_path_factory) -> Path:
     cap, _ = drawer_capture(n_views=4, size=20, n_gauss=400)
     cap.meta = {}
     return write_capture(cap, tmp_path_factory.mktemp("capture") / "cap")
-

@@ -26,9 +26,18 @@ class WritesSentinel:
 
 
 def _tiny_cfg():
-    return replace(QUICK, steps=3, image_size=None, views_per_step=1, gaussians_per_part=30,
-                   structure_points=64, checkpoint_every=1, log_every=1, device="cpu",
-                   schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2))
+    return replace(
+        QUICK,
+        steps=3,
+        image_size=None,
+        views_per_step=1,
+        gaussians_per_part=30,
+        structure_points=64,
+        checkpoint_every=1,
+        log_every=1,
+        device="cpu",
+        schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -51,12 +60,29 @@ def test_crafted_checkpoint_does_not_execute_on_resume(tmp_path, tiny, cli, capt
 
     # the same through the command line: a one-line error, exit 2, nothing executed
     cli_out = tmp_path / "cli_fit"
-    code, _, err = cli("fit", capture_dir, "--out", cli_out, "--steps", "2", "--device", "cpu",
-                       "--no-progress", "--image-size", "16")
+    code, _, err = cli(
+        "fit",
+        capture_dir,
+        "--out",
+        cli_out,
+        "--steps",
+        "2",
+        "--device",
+        "cpu",
+        "--no-progress",
+        "--image-size",
+        "16",
+    )
     assert code == 0, err
     torch.save({"step": 2, "model": WritesSentinel(sentinel)}, cli_out / "checkpoint.pt")
-    code, _, err = cli("fit", capture_dir, "--out", cli_out, "--resume", "--device", "cpu", "--no-progress")
-    assert code == 2 and "refusing to load the checkpoint" in err and len(err.strip().splitlines()) == 1
+    code, _, err = cli(
+        "fit", capture_dir, "--out", cli_out, "--resume", "--device", "cpu", "--no-progress"
+    )
+    assert (
+        code == 2
+        and "refusing to load the checkpoint" in err
+        and len(err.strip().splitlines()) == 1
+    )
     assert not sentinel.exists()
 
     # control: the payload is live, an unrestricted load runs it
@@ -81,4 +107,6 @@ def test_checkpoint_holds_only_tensors_and_the_config_is_json_beside_it(tmp_path
     with zipfile.ZipFile(out / "checkpoint.pt") as z:
         data = z.read(next(n for n in z.namelist() if n.endswith("data.pkl")))
     globals_ = {arg for op, arg, _ in pickletools.genops(data) if op.name == "GLOBAL"}
-    assert globals_ and all(g.split()[0] in ("torch", "torch._utils", "collections") for g in globals_), globals_
+    assert globals_ and all(
+        g.split()[0] in ("torch", "torch._utils", "collections") for g in globals_
+    ), globals_

@@ -30,7 +30,9 @@ FIT = ("--steps", "2", "--device", "cpu", "--no-progress", "--image-size", "16")
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
 
 
 def _one_line_error(code: int, err: str, *words: str) -> None:
@@ -45,8 +47,10 @@ def _one_line_error(code: int, err: str, *words: str) -> None:
 def test_helper_replaces_only_marked_folders(tmp_path):
     user = tmp_path / "user"
     keep = thesis(user)
-    with pytest.raises(StructureGSError, match="not written by structuregs"), \
-            atomic_output_dir(user, overwrite=True) as tmp:
+    with (
+        pytest.raises(StructureGSError, match="not written by structuregs"),
+        atomic_output_dir(user, overwrite=True) as tmp,
+    ):
         (tmp / "x").write_text("new")
     assert keep.is_file() and not (user / "x").exists()
     with pytest.raises(StructureGSError, match="not written by structuregs"):
@@ -59,8 +63,10 @@ def test_helper_replaces_only_marked_folders(tmp_path):
     with atomic_output_dir(ours, kind="test") as tmp:
         (tmp / "a").write_text("1")
     assert is_tool_output(ours) and (ours / "a").read_text() == "1"
-    with pytest.raises(StructureGSError, match="exists; pass --overwrite"), \
-            atomic_output_dir(ours, overwrite=False):
+    with (
+        pytest.raises(StructureGSError, match="exists; pass --overwrite"),
+        atomic_output_dir(ours, overwrite=False),
+    ):
         pass
     with atomic_output_dir(ours, overwrite=True) as tmp:
         (tmp / "b").write_text("2")
@@ -73,7 +79,10 @@ def test_helper_replaces_only_marked_folders(tmp_path):
     assert (ours / "b").is_file() and not (ours / "c").exists()
     # a file where a folder should go, and an empty folder (nothing to lose)
     (tmp_path / "file").write_text("x")
-    with pytest.raises(StructureGSError, match="not a folder"), atomic_output_dir(tmp_path / "file"):
+    with (
+        pytest.raises(StructureGSError, match="not a folder"),
+        atomic_output_dir(tmp_path / "file"),
+    ):
         pass
     (tmp_path / "empty").mkdir()
     with atomic_output_dir(tmp_path / "empty") as tmp:
@@ -84,8 +93,12 @@ def test_helper_replaces_only_marked_folders(tmp_path):
 def test_helper_refuses_outputs_overlapping_inputs(tmp_path):
     cap = tmp_path / "data" / "cap"
     cap.mkdir(parents=True)
-    for out, word in ((cap, "is the input"), (tmp_path / "data", "contains the input"),
-                      (tmp_path, "contains the input"), (cap / "fit", "is inside the input")):
+    for out, word in (
+        (cap, "is the input"),
+        (tmp_path / "data", "contains the input"),
+        (tmp_path, "contains the input"),
+        (cap / "fit", "is inside the input"),
+    ):
         with pytest.raises(StructureGSError, match=word):
             check_separate(out, [cap])
         with pytest.raises(StructureGSError, match=word), atomic_output_dir(out, inputs=[cap]):
@@ -106,7 +119,9 @@ def test_killed_writer_leaves_no_temporary_folder_behind(tmp_path):
         (tmp / "model.urdf").write_text("half written")
         os.kill(os.getpid(), signal.SIGKILL)
     """)
-    proc = subprocess.run([sys.executable, "-c", code], env=dict(os.environ), capture_output=True, check=False)
+    proc = subprocess.run(
+        [sys.executable, "-c", code], env=dict(os.environ), capture_output=True, check=False
+    )
     assert proc.returncode == -signal.SIGKILL
     left = [p.name for p in tmp_path.iterdir()]
     assert len(left) == 1 and left[0].startswith(".asset.tmp-") and not out.exists()
@@ -205,7 +220,19 @@ def test_unwritable_out_fails_up_front_for_every_command(tmp_path, cli, capture_
     src = tmp_path / "box.urdf"
     src.write_text(CUBE_URDF)
     args = {
-        "render": ("render", "builtin:drawer", "--out", out, "--views", "2", "--width", "16", "--height", "16", "--quiet"),
+        "render": (
+            "render",
+            "builtin:drawer",
+            "--out",
+            out,
+            "--views",
+            "2",
+            "--width",
+            "16",
+            "--height",
+            "16",
+            "--quiet",
+        ),
         "convert": ("convert", src, "--out", out, "--preset", "quick"),
         "articulate": ("articulate", tmp_path / "no_fit", "--out", out),
         "run": ("run", capture_dir, "--out", out, "--device", "cpu"),
@@ -218,9 +245,17 @@ def test_unwritable_out_fails_up_front_for_every_command(tmp_path, cli, capture_
         from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
 
         box = OrientedBox(np.zeros(3), np.eye(3), np.ones(3) * 0.1)
-        save_fit(tmp_path / "no_fit", FitResult([
-            FittedPart(0, "base", True, box, RigidMotion.identity()),
-            FittedPart(1, "lid", False, box, RigidMotion(np.eye(3), np.array([0.0, 0.0, 0.2])))]))
+        save_fit(
+            tmp_path / "no_fit",
+            FitResult(
+                [
+                    FittedPart(0, "base", True, box, RigidMotion.identity()),
+                    FittedPart(
+                        1, "lid", False, box, RigidMotion(np.eye(3), np.array([0.0, 0.0, 0.2]))
+                    ),
+                ]
+            ),
+        )
     code, _, err = cli(*args)
     _one_line_error(code, err, "cannot write the output folder", str(out))
     assert blocker.read_text() == "not a folder"

@@ -72,8 +72,11 @@ def test_marker_seen_in_one_photo_is_an_error():
 def _scene():
     """Floor (z = 0), a wall (x = -2) with more points than the floor, a 0.5 m box on the floor."""
     floor = np.c_[rng.uniform(-1.5, 1.5, (800, 2)), rng.normal(0, 0.002, 800)]
-    wall = np.c_[np.full(1500, -2.0) + rng.normal(0, 0.002, 1500), rng.uniform(-2, 2, 1500),
-                 rng.uniform(0, 2, 1500)]
+    wall = np.c_[
+        np.full(1500, -2.0) + rng.normal(0, 0.002, 1500),
+        rng.uniform(-2, 2, 1500),
+        rng.uniform(0, 2, 1500),
+    ]
     box = rng.uniform([-0.3, -0.2, 0.0], [0.3, 0.2, 0.5], (400, 3))
     centers = np.array([[1.5 * np.cos(a), 1.5 * np.sin(a), 0.9] for a in np.linspace(0, 6, 8)])
     return floor, wall, box, centers

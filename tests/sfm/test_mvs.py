@@ -41,15 +41,21 @@ def _view(name: str, V: np.ndarray, tex: np.ndarray) -> tuple[View, np.ndarray]:
     S = np.array([[1, 0, 0.5], [0, 1, 0.5], [0, 0, 1.0]])
     Hp = K @ np.column_stack([V[:3, 0], V[:3, 1], V[:3, 3]]) @ T @ S
     Hi = np.linalg.inv(S) @ Hp  # to OpenCV's integer pixel centres
-    rgb = cv2.warpPerspective(tex, Hi, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-    inside = cv2.warpPerspective(np.ones((TEX, TEX), np.uint8), Hi, (W, H), flags=cv2.INTER_NEAREST) > 0
+    rgb = cv2.warpPerspective(
+        tex, Hi, (W, H), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
+    inside = (
+        cv2.warpPerspective(np.ones((TEX, TEX), np.uint8), Hi, (W, H), flags=cv2.INTER_NEAREST) > 0
+    )
     # true z-depth: the pixel's ray meets z = 0
     v, u = np.indices((H, W))
     rays = np.stack([u + 0.5, v + 0.5, np.ones_like(u, float)], -1) @ np.linalg.inv(K).T
     R, C = V[:3, :3], -V[:3, :3].T @ V[:3, 3]
     d_world = rays @ R  # R^T ray
     depth = (-C[2] / d_world[..., 2]).astype(np.float32)
-    return View(name, rgb, inside, Camera(K=K, viewmat=V, width=W, height=H)), np.where(inside, depth, 0)
+    return View(name, rgb, inside, Camera(K=K, viewmat=V, width=W, height=H)), np.where(
+        inside, depth, 0
+    )
 
 
 @pytest.fixture(scope="module")

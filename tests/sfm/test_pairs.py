@@ -10,7 +10,10 @@ def test_sequential_and_cross_state_pairs():
     within = [(a, b) for a, b in pairs if a.split("/")[0] == b.split("/")[0]]
     cross = [(a, b) for a, b in pairs if a.split("/")[0] != b.split("/")[0]]
     # each photo meets its 8 successors in its own walk, and the walk's loop is closed
-    assert ("start/000.jpg", "start/008.jpg") in within and ("start/000.jpg", "start/009.jpg") not in within
+    assert ("start/000.jpg", "start/008.jpg") in within and (
+        "start/000.jpg",
+        "start/009.jpg",
+    ) not in within
     assert ("start/000.jpg", "start/059.jpg") in within
     # every third photo of each state meets every photo of the other
     assert ("start/003.jpg", "end/041.jpg") in cross and ("start/041.jpg", "end/003.jpg") in cross

@@ -48,14 +48,17 @@ def test_rotated_photos_are_read_upright(tmp_path):
     assert Image.open(tmp_path / "w" / "start" / "IMG_0000.jpg").size == (24, 32)
 
 
-@pytest.mark.parametrize("case, message", [
-    ("no_end", "has no 'end/' folder"),
-    ("empty_state", "holds no JPEG/PNG photos"),
-    ("too_few", "at least 3 are needed"),
-    ("corrupt", "cannot be read"),
-    ("mixed_size", "photos of different cameras are mixed"),
-    ("mixed_camera", "photos of different cameras are mixed"),
-])
+@pytest.mark.parametrize(
+    "case, message",
+    [
+        ("no_end", "has no 'end/' folder"),
+        ("empty_state", "holds no JPEG/PNG photos"),
+        ("too_few", "at least 3 are needed"),
+        ("corrupt", "cannot be read"),
+        ("mixed_size", "photos of different cameras are mixed"),
+        ("mixed_camera", "photos of different cameras are mixed"),
+    ],
+)
 def test_bad_folders(tmp_path, case, message):
     root = _folder(tmp_path / "p")
     if case == "no_end":

@@ -28,10 +28,26 @@ def photo_run(tmp_path_factory):
     from structuregs.cli import app
 
     root = tmp_path_factory.mktemp("photos_e2e")
-    truth = render_capture("builtin:drawer", root / "truth", RenderConfig(
-        views=30, width=480, height=360, scene="room", marker=MARKER, progress=False))
-    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(root / "out"),
-                                   "--preset", "quick", "--marker", MARKER, "--num-parts", "2"])
+    truth = render_capture(
+        "builtin:drawer",
+        root / "truth",
+        RenderConfig(views=30, width=480, height=360, scene="room", marker=MARKER, progress=False),
+    )
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(truth / "photos"),
+            "--out",
+            str(root / "out"),
+            "--preset",
+            "quick",
+            "--marker",
+            MARKER,
+            "--num-parts",
+            "2",
+        ],
+    )
     assert res.exit_code == 0, res.output
     return truth, root / "out", res.output
 
@@ -60,8 +76,11 @@ def test_masks_match_the_true_masks(photo_run):
 
     truth, out, _ = photo_run
     got, true = read_capture(out / "capture"), read_capture(truth)
-    ious = [iou(a.mask, b.mask) for sa, sb in zip(got.states, true.states)
-            for a, b in zip(sa.views, sb.views)]
+    ious = [
+        iou(a.mask, b.mask)
+        for sa, sb in zip(got.states, true.states)
+        for a, b in zip(sa.views, sb.views)
+    ]
     print(f"mask IoU mean {np.mean(ious):.3f} min {np.min(ious):.3f}")
     assert np.mean(ious) > 0.9 and np.min(ious) > 0.7
     assert (out / "capture" / "sfm" / "masks.jpg").is_file()
@@ -85,8 +104,10 @@ def test_eval_compares_in_the_marker_frame(photo_run):
     from structuregs.cli import app
 
     truth, out, _ = photo_run
-    res = CliRunner().invoke(app, ["eval", str(out), "--gt", str(truth / "gt.json"),
-                                   "--json", str(out / "eval_cli.json")])
+    res = CliRunner().invoke(
+        app,
+        ["eval", str(out), "--gt", str(truth / "gt.json"), "--json", str(out / "eval_cli.json")],
+    )
     assert res.exit_code == 0, res.output
     assert "marker's frame" in res.output
     d = json.loads((out / "eval_cli.json").read_text())
@@ -106,25 +127,35 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
 
     truth, out, _ = photo_run
     before = (out / "capture" / "sfm.json").stat().st_mtime_ns
-    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(out), "--from",
-                                   "report", "--marker", MARKER])
+    res = CliRunner().invoke(
+        app,
+        ["run", str(truth / "photos"), "--out", str(out), "--from", "report", "--marker", MARKER],
+    )
     assert res.exit_code == 0, res.output
     assert "reusing" in res.output
     assert (out / "capture" / "sfm.json").stat().st_mtime_ns == before
     # a marker id that is not in the photos: a clear error naming the marker
     cap = read_capture(out / "capture")
-    images = {f"{st.name}/{v.name}": np.asarray(Image.open(truth / "photos" / st.name / f"{v.name}.jpg"))
-              for st in cap.states for v in st.views}
-    cams = {f"{st.name}/{v.name}": (v.camera.K, v.camera.viewmat) for st in cap.states for v in st.views}
+    images = {
+        f"{st.name}/{v.name}": np.asarray(Image.open(truth / "photos" / st.name / f"{v.name}.jpg"))
+        for st in cap.states
+        for v in st.views
+    }
+    cams = {
+        f"{st.name}/{v.name}": (v.camera.K, v.camera.viewmat) for st in cap.states for v in st.views
+    }
     wrong = MarkerSpec.parse("DICT_4X4_50:7:0.2")
     with pytest.raises(CaptureError, match="DICT_4X4_50:7:0.2 was found in 0 of 60"):
         marker_frame(detect_marker(images, wrong), cams, wrong, len(cams))
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="poses, masks and joint types are right (plane-sweep depth separates "
-                          "door and drawer), but at the quick preset the door's pivot is 3.9 cm off "
-                          "and the drawer's axis 4.9 deg, its travel 16 %", strict=False)
+@pytest.mark.xfail(
+    reason="poses, masks and joint types are right (plane-sweep depth separates "
+    "door and drawer), but at the quick preset the door's pivot is 3.9 cm off "
+    "and the drawer's axis 4.9 deg, its travel 16 %",
+    strict=False,
+)
 def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     """PartNet cabinet 40147 (a door and a drawer) as 30 + 30 phone-like photos: the same
     acceptance bounds as the built-in."""
@@ -136,10 +167,26 @@ def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     from structuregs.model.io import load_fit
 
     marker = "DICT_4X4_50:0:0.3"
-    truth = render_capture(partnet_dir / "sapien_storage_40147", tmp_path / "truth", RenderConfig(
-        views=30, width=480, height=360, scene="room", marker=marker, progress=False))
-    res = CliRunner().invoke(app, ["run", str(truth / "photos"), "--out", str(tmp_path / "out"),
-                                   "--preset", "quick", "--marker", marker, "--num-parts", "3"])
+    truth = render_capture(
+        partnet_dir / "sapien_storage_40147",
+        tmp_path / "truth",
+        RenderConfig(views=30, width=480, height=360, scene="room", marker=marker, progress=False),
+    )
+    res = CliRunner().invoke(
+        app,
+        [
+            "run",
+            str(truth / "photos"),
+            "--out",
+            str(tmp_path / "out"),
+            "--preset",
+            "quick",
+            "--marker",
+            marker,
+            "--num-parts",
+            "3",
+        ],
+    )
     assert res.exit_code == 0, res.output
     rep = json.loads((tmp_path / "out" / "capture" / "sfm.json").read_text())
     assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}

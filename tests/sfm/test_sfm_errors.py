@@ -29,8 +29,11 @@ def _run(photos, out, *extra):
 @pytest.fixture(scope="module")
 def small_room(tmp_path_factory):
     root = tmp_path_factory.mktemp("sfm_err")
-    a = render_capture("builtin:drawer", root / "a", RenderConfig(
-        views=8, width=320, height=240, scene="room", seed=0, progress=False))
+    a = render_capture(
+        "builtin:drawer",
+        root / "a",
+        RenderConfig(views=8, width=320, height=240, scene="room", seed=0, progress=False),
+    )
     return root, a
 
 
@@ -56,7 +59,9 @@ def test_a_state_that_does_not_register(small_room, tmp_path, capsys):
     rng = np.random.default_rng(0)
     exif = Image.open(photos / "start" / "0000.jpg").getexif()  # the same phone
     for i in range(8):
-        img = np.full((240, 320, 3), 128, np.uint8) + rng.integers(0, 3, (240, 320, 3), dtype=np.uint8)
+        img = np.full((240, 320, 3), 128, np.uint8) + rng.integers(
+            0, 3, (240, 320, 3), dtype=np.uint8
+        )
         Image.fromarray(img).save(photos / "end" / f"{i:04d}.jpg", exif=exif)
     assert _run(photos, tmp_path / "cap") == 2
     err = capsys.readouterr().err
@@ -67,8 +72,11 @@ def test_a_state_that_does_not_register(small_room, tmp_path, capsys):
 def test_photos_that_do_not_overlap(small_room, tmp_path, capsys):
     """Start and end photographed in two different rooms: two models, or one state unposed."""
     root, a = small_room
-    b = render_capture("builtin:laptop", root / "b", RenderConfig(
-        views=8, width=320, height=240, scene="room", seed=7, progress=False))
+    b = render_capture(
+        "builtin:laptop",
+        root / "b",
+        RenderConfig(views=8, width=320, height=240, scene="room", seed=7, progress=False),
+    )
     photos = tmp_path / "photos"
     shutil.copytree(a / "photos" / "start", photos / "start")
     shutil.copytree(b / "photos" / "end", photos / "end")

@@ -209,7 +209,9 @@ CASES = [
 # (PyBullet does not): overlaps with the base are house rules, failed under --strict, which is
 # how our own exports are checked
 BASE_CONTACT_CASES = {
-    "child_overlaps_parent_at_rest", "limit_blocked_by_collision", "hull_overlaps_at_limit"
+    "child_overlaps_parent_at_rest",
+    "limit_blocked_by_collision",
+    "hull_overlaps_at_limit",
 }
 
 
@@ -376,8 +378,16 @@ def test_self_exciting_actuator_fails_the_energy_rule(good_asset):
     def pump(root):
         find(root, ".//joint[@name='slide']").set("stiffness", "20")
         act = etree.SubElement(root, "actuator")
-        etree.SubElement(act, "general", name="pump", joint="slide", gaintype="fixed", gainprm="1",
-                         biastype="affine", biasprm="0 0 1.2")
+        etree.SubElement(
+            act,
+            "general",
+            name="pump",
+            joint="slide",
+            gaintype="fixed",
+            gainprm="1",
+            biastype="affine",
+            biasprm="0 0 1.2",
+        )
 
     edit_xml(good_asset / "model.xml", pump)
     report = run_checks(good_asset, CheckConfig(duration=1.0, skip=("pybullet",)))
@@ -463,8 +473,11 @@ def test_mesh_basename_clash_and_unsupported_format(good_asset):
     assert "only .obj/.stl" in msgs["meshes/drawer.ply"]
     # a visual sharing a basename with a collision mesh: only MuJoCo loading URDF visuals (off
     # by default there) would mix them up, so a warning
-    warned = {r.subject: r.message for r in report.results
-              if r.name == "static.mesh_paths" and r.status == "warn"}
+    warned = {
+        r.subject: r.message
+        for r in report.results
+        if r.name == "static.mesh_paths" and r.status == "warn"
+    }
     assert "basename 'door.obj' is used by two files" in warned["meshes/other/door.obj"]
 
 

@@ -31,7 +31,9 @@ def _error_lines(res) -> list[str]:
 def test_bad_duration_is_a_bad_option(good_template, tmp_path, value):
     runner, app = _cli()
     out = tmp_path / "r.json"
-    res = runner.invoke(app, ["check", str(good_template), "--check-duration", value, "--json", str(out)])
+    res = runner.invoke(
+        app, ["check", str(good_template), "--check-duration", value, "--json", str(out)]
+    )
     assert res.exit_code == 2, res.output
     lines = _error_lines(res)
     assert len(lines) == 1 and lines[0].startswith("error: --check-duration"), lines
@@ -63,12 +65,20 @@ def test_report_write_failure_after_a_pass_is_exit_2(good_template, tmp_path, mo
     runner, app = _cli()
     res = runner.invoke(
         app,
-        ["check", str(good_template / "model.xml"), "--skip", "mujoco", "--json",
-         str(tmp_path / "r.json")],
+        [
+            "check",
+            str(good_template / "model.xml"),
+            "--skip",
+            "mujoco",
+            "--json",
+            str(tmp_path / "r.json"),
+        ],
     )
     assert res.exit_code == 2, res.output
     lines = _error_lines(res)
-    assert lines == [f"error: --json {tmp_path / 'r.json'}: cannot write the report (Permission denied)"]
+    assert lines == [
+        f"error: --json {tmp_path / 'r.json'}: cannot write the report (Permission denied)"
+    ]
     assert res.exception is None or isinstance(res.exception, SystemExit)
 
 
@@ -108,9 +118,21 @@ def test_nan_in_mjcf_fails_statically_and_reports_are_written(tmp_path):
     xml.write_text(NAN_MJCF)
     out_json, out_xml = tmp_path / "r.json", tmp_path / "r.xml"
     proc = subprocess.run(
-        [sys.executable, "-m", "structuregs.cli", "check", str(xml), "--json", str(out_json),
-         "--junit", str(out_xml)],
-        capture_output=True, text=True, timeout=120, check=False,
+        [
+            sys.executable,
+            "-m",
+            "structuregs.cli",
+            "check",
+            str(xml),
+            "--json",
+            str(out_json),
+            "--junit",
+            str(out_xml),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 1, proc.stdout + proc.stderr
     data = json.loads(out_json.read_text())
@@ -118,7 +140,10 @@ def test_nan_in_mjcf_fails_statically_and_reports_are_written(tmp_path):
     assert by["static.finite_numbers"]["status"] == "fail"
     assert "'nan 1 0'" in by["static.finite_numbers"]["message"]
     # nothing non-finite is handed to MuJoCo
-    assert by["mujoco.compile"]["status"] == "skip" and "finite_numbers" in by["mujoco.compile"]["message"]
+    assert (
+        by["mujoco.compile"]["status"] == "skip"
+        and "finite_numbers" in by["mujoco.compile"]["message"]
+    )
     assert ET.parse(out_xml).getroot().get("failures") != "0"
 
 
@@ -145,7 +170,8 @@ def test_long_chain_scales_and_reports_progress(tmp_path):
     urdf.write_text(chain_urdf_text(40))
     seen: list[tuple[str, str]] = []
     rep = run_checks(
-        urdf, CheckConfig(duration=0.5, fk_samples=2, skip=("pybullet",)),
+        urdf,
+        CheckConfig(duration=0.5, fk_samples=2, skip=("pybullet",)),
         progress=lambda model, rule: seen.append((model, rule)),
     )
     assert rep.exit_code == 0, [(r.name, r.subject, r.message) for r in rep.failures()]
@@ -155,7 +181,9 @@ def test_long_chain_scales_and_reports_progress(tmp_path):
     # onto itself) are reported, as the house-rule warning they are
     lim = rep.by_name("mujoco.limit_penetration")
     assert {(r.status, r.subject) for r in lim} <= {
-        ("pass", ""), ("warn", "all@lower"), ("warn", "all@upper")
+        ("pass", ""),
+        ("warn", "all@lower"),
+        ("warn", "all@upper"),
     }
     assert ("chain.urdf", "mujoco.reachability") in seen and ("chain.urdf", "static.tree") in seen
 
@@ -164,8 +192,20 @@ def test_old_duration_flag_still_works_with_a_warning(good_template, tmp_path):
     """`check --duration` is the deprecated name of --check-duration (the name `run` uses)."""
     runner, app = _cli()
     out = tmp_path / "r.json"
-    res = runner.invoke(app, ["check", str(good_template), "--duration", "0.25", "--skip",
-                              "pybullet", "--json", str(out), "--quiet"])
+    res = runner.invoke(
+        app,
+        [
+            "check",
+            str(good_template),
+            "--duration",
+            "0.25",
+            "--skip",
+            "pybullet",
+            "--json",
+            str(out),
+            "--quiet",
+        ],
+    )
     assert res.exit_code == 0, res.output
     assert "--duration is deprecated; use --check-duration" in res.output
     assert json.loads(out.read_text())["config"]["duration"] == 0.25

@@ -44,8 +44,9 @@ def import_graph(package: Path) -> dict[str, set[str]]:
                 else:
                     mod = node.module or ""
                 # `from pkg import sub` imports the submodule when there is one
-                targets = [f"{mod}.{a.name}" if f"{mod}.{a.name}" in modules else mod
-                           for a in node.names]
+                targets = [
+                    f"{mod}.{a.name}" if f"{mod}.{a.name}" in modules else mod for a in node.names
+                ]
             for t in targets:
                 if t.split(".")[0] == top and t in modules and t != name:
                     graph[name].add(t)
@@ -62,7 +63,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(n)
         for m in sorted(graph[n]):
             if state.get(m) == 1:
-                return stack[stack.index(m):] + [m]
+                return stack[stack.index(m) :] + [m]
             if m not in state and (c := visit(m)):
                 return c
         stack.pop()
@@ -94,8 +95,14 @@ def test_rule_modules_do_not_import_the_runner():
     [
         # a function-level import back into the importer is a cycle too
         ({"a.py": "import pkg.b\n", "b.py": "def f():\n    from pkg.a import x\n"}, True),
-        ({"a.py": "from pkg import b\n", "b.py": "from . import c\n", "c.py": "from .a import y\n"},
-         True),
+        (
+            {
+                "a.py": "from pkg import b\n",
+                "b.py": "from . import c\n",
+                "c.py": "from .a import y\n",
+            },
+            True,
+        ),
         ({"a.py": "from pkg.b import f\n", "b.py": "import os\n"}, False),
     ],
 )

@@ -58,8 +58,9 @@ def test_chain_with_a_weak_and_an_inverted_joint_fails_on_those_joints(tmp_path)
     # joint_30's motor can barely move it (1e-5 N m against damping 5e-4: 0.02 rad/s at most)
     text = re.sub(r'(<joint name="joint_30".*?)effort="5"', r'\1effort="1e-5"', text)
     # joint_41's limits swapped
-    text = re.sub(r'(<joint name="joint_41".*?)lower="-0.5" upper="0.5"',
-                  r'\1lower="0.5" upper="-0.5"', text)
+    text = re.sub(
+        r'(<joint name="joint_41".*?)lower="-0.5" upper="0.5"', r'\1lower="0.5" upper="-0.5"', text
+    )
     urdf = tmp_path / "broken.urdf"
     urdf.write_text(text)
     rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco.stability", "mujoco.reachability")))
@@ -92,8 +93,7 @@ def test_drive_groups_bound_the_joints_in_series():
 
     # a 20-joint serial chain (joint i on link i - 1), then two 5-joint legs on link 19
     joints = [{"index": i, "parent_index": i - 1} for i in range(20)]
-    joints += [{"index": 20 + k, "parent_index": 19 if k in (0, 5) else 19 + k}
-               for k in range(10)]
+    joints += [{"index": 20 + k, "parent_index": 19 if k in (0, 5) else 19 + k} for k in range(10)]
     groups = drive_groups(joints, joints)
     assert sorted(j["index"] for g in groups for j in g) == list(range(30))
     assert len(groups) == 4  # depth 25 -> ceil(25 / 8) groups

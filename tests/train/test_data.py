@@ -1,4 +1,3 @@
-
 import numpy as np
 import torch
 
@@ -29,7 +28,9 @@ def test_crop_and_resize_keep_cameras_consistent_with_pixels():
         m_crop = crop.masks[i, int(vc), int(uc)]
         assert m_full > 0.99 and m_crop > 0.9
         assert crop.struct_masks[i, int(vs), int(us)] > 0.9
-        assert torch.allclose(full.images[i, int(v), int(u)], crop.images[i, int(vc), int(uc)], atol=0.15)
+        assert torch.allclose(
+            full.images[i, int(v), int(u)], crop.images[i, int(vc), int(uc)], atol=0.15
+        )
     # the crop keeps the whole object: mask area scales with the pixel area
     frac = crop.masks.sum() / full.masks.sum()
     assert 0.15 < float(frac) < 1.0

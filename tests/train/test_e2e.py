@@ -22,8 +22,11 @@ def _fit(asset: str, tmp_path: Path, num_parts=None, depth=False):
     from structuregs.train.config import preset
     from structuregs.train.trainer import fit_capture
 
-    cap_dir = render_capture(asset, tmp_path / "cap", RenderConfig(views=VIEWS, width=SIZE, height=SIZE,
-                                                                   progress=False, depth=depth))
+    cap_dir = render_capture(
+        asset,
+        tmp_path / "cap",
+        RenderConfig(views=VIEWS, width=SIZE, height=SIZE, progress=False, depth=depth),
+    )
     cap = read_capture(cap_dir)
     cfg = replace(preset("quick"), device="cpu", num_parts=num_parts)
     t = time.time()
@@ -46,8 +49,12 @@ def test_quick_preset_recovers_builtin_joints(asset, tmp_path):
 def storage_40147_rows(tmp_path_factory, partnet_dir):
     """Door + drawer, rendered with depth: the init separates the parts and measures both
     motions on the depth points (structuregs.model.motion_init)."""
-    return _fit(str(partnet_dir / "sapien_storage_40147"), tmp_path_factory.mktemp("pn40147"), num_parts=3,
-                depth=True)
+    return _fit(
+        str(partnet_dir / "sapien_storage_40147"),
+        tmp_path_factory.mktemp("pn40147"),
+        num_parts=3,
+        depth=True,
+    )
 
 
 @pytest.mark.slow

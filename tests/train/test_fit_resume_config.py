@@ -24,8 +24,19 @@ def cap_dir(tmp_path_factory):
 
 def test_following_the_interrupt_hint_resumes_the_saved_20_step_run(tmp_path, cap_dir, monkeypatch):
     out = tmp_path / "fit"
-    args = ["fit", str(cap_dir), "--out", str(out), "--steps", "20", "--device", "cpu",
-            "--no-progress", "--image-size", "16"]
+    args = [
+        "fit",
+        str(cap_dir),
+        "--out",
+        str(out),
+        "--steps",
+        "20",
+        "--device",
+        "cpu",
+        "--no-progress",
+        "--image-size",
+        "16",
+    ]
     original = Trainer.train_step
 
     def interrupted(self):
@@ -57,7 +68,21 @@ def test_following_the_interrupt_hint_resumes_the_saved_20_step_run(tmp_path, ca
 
 
 def test_one_part_fit_is_refused(tmp_path, cap_dir):
-    r = CliRunner().invoke(app, ["fit", str(cap_dir), "--out", str(tmp_path / "fit"), "--num-parts", "1",
-                                 "--steps", "2", "--device", "cpu", "--no-progress"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "fit",
+            str(cap_dir),
+            "--out",
+            str(tmp_path / "fit"),
+            "--num-parts",
+            "1",
+            "--steps",
+            "2",
+            "--device",
+            "cpu",
+            "--no-progress",
+        ],
+    )
     assert isinstance(r.exception, FitError) and "--num-parts 2 or more" in str(r.exception)
     assert not (tmp_path / "fit").exists() and not (tmp_path / "fit.partial").exists()

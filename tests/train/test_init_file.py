@@ -21,8 +21,13 @@ def _box(c, h=(0.1, 0.2, 0.3), angle=0.3):
 def test_round_trip_keeps_boxes_and_state(tmp_path):
     boxes = [_box([0, 0, 0]), _box([0.5, -0.2, 0.1], angle=-1.0)]
     R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])
-    p = save_init(tmp_path / "init.json", boxes, 1, diagnostics={"note": np.float32(1.5)},
-                  motions={1: RigidMotion(R=R, t=np.array([0.1, 0.2, 0.3]))})
+    p = save_init(
+        tmp_path / "init.json",
+        boxes,
+        1,
+        diagnostics={"note": np.float32(1.5)},
+        motions={1: RigidMotion(R=R, t=np.array([0.1, 0.2, 0.3]))},
+    )
     f = load_init(p)
     back, state = f.boxes, f.moving_state
     assert state == 1 and len(back) == 2 and set(f.motions) == {1}
@@ -35,16 +40,26 @@ def test_round_trip_keeps_boxes_and_state(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == ["init.json"]  # no temporary file left
 
 
-@pytest.mark.parametrize("edit,match", [
-    (lambda d: d.update(format="other"), "not a structuregs init file"),
-    (lambda d: d.update(moving_state=2), "moving_state"),
-    (lambda d: d["parts"].pop(), "at least one movable box"),
-    (lambda d: d["parts"][1].update(half_extents=[0.1, 0.0, 0.1]), "'part_1' has half_extents"),
-    (lambda d: d["parts"][0].update(rotation=[[2, 0, 0], [0, 1, 0], [0, 0, 1]]), "'base' rotation"),
-    (lambda d: d["parts"][1].pop("center"), "'part_1' needs center"),
-    (lambda d: d["parts"][1].update(motion={"R": [[1, 0, 0], [0, 1, 0], [0, 0, -1]], "t": [0, 0, 0]}),
-     "'part_1' motion R"),
-])
+@pytest.mark.parametrize(
+    "edit,match",
+    [
+        (lambda d: d.update(format="other"), "not a structuregs init file"),
+        (lambda d: d.update(moving_state=2), "moving_state"),
+        (lambda d: d["parts"].pop(), "at least one movable box"),
+        (lambda d: d["parts"][1].update(half_extents=[0.1, 0.0, 0.1]), "'part_1' has half_extents"),
+        (
+            lambda d: d["parts"][0].update(rotation=[[2, 0, 0], [0, 1, 0], [0, 0, 1]]),
+            "'base' rotation",
+        ),
+        (lambda d: d["parts"][1].pop("center"), "'part_1' needs center"),
+        (
+            lambda d: d["parts"][1].update(
+                motion={"R": [[1, 0, 0], [0, 1, 0], [0, 0, -1]], "t": [0, 0, 0]}
+            ),
+            "'part_1' motion R",
+        ),
+    ],
+)
 def test_bad_init_files_name_the_file_and_part(tmp_path, edit, match):
     p = save_init(tmp_path / "init.json", [_box([0, 0, 0]), _box([1, 0, 0])], 0)
     d = json.loads(p.read_text())
@@ -74,12 +89,16 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     np.testing.assert_allclose(boxes[1].center, ref.boxes[1].center, atol=1e-8)
     r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(init)])
     assert r.exit_code != 0 and "exists" in str(r.exception)
-    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(tmp_path / "x.json"), "--motion-estimate", "yes"])
+    r = CliRunner().invoke(
+        app, ["init", str(cdir), "--out", str(tmp_path / "x.json"), "--motion-estimate", "yes"]
+    )
     assert r.exit_code != 0 and "--motion-estimate" in str(r.exception)
     assert not (tmp_path / "x.json").exists()
     # hull points only: "auto" measures no motion, "on" does (and reports its score)
     assert "motions from the points" not in auto.output
-    r = CliRunner().invoke(app, ["init", str(cdir), "--out", str(tmp_path / "on.json"), "--motion-estimate", "on"])
+    r = CliRunner().invoke(
+        app, ["init", str(cdir), "--out", str(tmp_path / "on.json"), "--motion-estimate", "on"]
+    )
     assert r.exit_code == 0, r.output + repr(r.exception)
     assert "motions from the points: part 1" in r.output and "score" in r.output
 
@@ -89,17 +108,38 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     d["moving_state"] = 0
     init.write_text(json.dumps(d))
     out = tmp_path / "fit"
-    r = CliRunner().invoke(app, ["fit", str(cdir), "--out", str(out), "--init", str(init), "--steps", "1",
-                                 "--device", "cpu", "--no-progress", "--image-size", "24"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "fit",
+            str(cdir),
+            "--out",
+            str(out),
+            "--init",
+            str(init),
+            "--steps",
+            "1",
+            "--device",
+            "cpu",
+            "--no-progress",
+            "--image-size",
+            "24",
+        ],
+    )
     assert r.exit_code == 0, r.output + repr(r.exception)
     parts = json.loads((out / "parts.json").read_text())["parts"]
     assert len(parts) == 2
-    assert np.linalg.norm(np.asarray(parts[1]["box"]["center"]) - np.asarray(d["parts"][1]["center"])) < 0.03
+    assert (
+        np.linalg.norm(np.asarray(parts[1]["box"]["center"]) - np.asarray(d["parts"][1]["center"]))
+        < 0.03
+    )
     assert json.loads((out / "config.json").read_text())["reference_state"] == 0
 
     bad = tmp_path / "missing.json"
     out2 = tmp_path / "fit2"
-    r = CliRunner().invoke(app, ["fit", str(cdir), "--out", str(out2), "--init", str(bad), "--device", "cpu"])
+    r = CliRunner().invoke(
+        app, ["fit", str(cdir), "--out", str(out2), "--init", str(bad), "--device", "cpu"]
+    )
     assert r.exit_code != 0 and "initialization file not found" in str(r.exception)
     assert not out2.exists()
 
@@ -113,10 +153,21 @@ def test_given_motions_are_kept_or_refined(tmp_path, keep):
 
     cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
     t = np.array([0.03, -0.02, 0.01])
-    cfg = replace(QUICK, steps=4, image_size=None, views_per_step=2, gaussians_per_part=40, structure_points=128,
-                  device="cpu", reference_state=0, keep_measured_motions=keep,
-                  schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2))
-    fit = fit_capture(cap, cfg, tmp_path / "fit", boxes=boxes, motions={1: RigidMotion(R=np.eye(3), t=t)})
+    cfg = replace(
+        QUICK,
+        steps=4,
+        image_size=None,
+        views_per_step=2,
+        gaussians_per_part=40,
+        structure_points=128,
+        device="cpu",
+        reference_state=0,
+        keep_measured_motions=keep,
+        schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2),
+    )
+    fit = fit_capture(
+        cap, cfg, tmp_path / "fit", boxes=boxes, motions={1: RigidMotion(R=np.eye(3), t=t)}
+    )
     moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
     if keep:
         assert moved < 1e-6  # and no render search replaced it (motion_search_step=2 is skipped)

@@ -1,4 +1,3 @@
-
 import torch
 
 from helpers.synth import drawer_capture
@@ -16,7 +15,9 @@ def _model_from_scene(cap, boxes):
         b = boxes[k]
         mu = (pts.double().numpy() - b.center) @ b.rotation / b.half_extents
         means.append(torch.atanh(torch.tensor(mu).clamp(-0.999, 0.999)).float())
-        scales.append(torch.log(sigma / torch.tensor(b.half_extents, dtype=torch.float32)).expand(len(pts), 3))
+        scales.append(
+            torch.log(sigma / torch.tensor(b.half_extents, dtype=torch.float32)).expand(len(pts), 3)
+        )
         sh0.append(((col - 0.5) / 0.28209479177387814).unsqueeze(1))
         pids.append(torch.full((len(pts),), k))
     n = sum(len(x) for x in means)
@@ -39,8 +40,13 @@ def test_candidates_include_identity_slides_and_edge_hinges():
         assert torch.allclose(Rc @ Rc.T, torch.eye(3, dtype=Rc.dtype), atol=1e-9)
     # a hinge about +z through the edge (0.1, 0.2, *) leaves that edge in place
     p = torch.tensor([0.1, 0.2, 0.0], dtype=torch.float64)
-    hinges = [(Rc, t) for Rc, t in cands if not torch.allclose(Rc, torch.eye(3, dtype=Rc.dtype))
-              and torch.allclose(Rc @ p + t, p) and abs(float(Rc[2, 2]) - 1) < 1e-9]
+    hinges = [
+        (Rc, t)
+        for Rc, t in cands
+        if not torch.allclose(Rc, torch.eye(3, dtype=Rc.dtype))
+        and torch.allclose(Rc @ p + t, p)
+        and abs(float(Rc[2, 2]) - 1) < 1e-9
+    ]
     assert len(hinges) == 20  # +-z, 10 angles
 
 

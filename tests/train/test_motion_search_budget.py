@@ -22,14 +22,32 @@ def test_short_fit_scores_few_candidates(tmp_path):
     cap_dir = write_capture(cap, tmp_path / "cap")
     out = tmp_path / "fit"
     t0 = time.perf_counter()
-    r = CliRunner().invoke(app, ["fit", str(cap_dir), "--out", str(out), "--steps", "5",
-                                 "--device", "cpu", "--no-progress", "--image-size", "24"])
+    r = CliRunner().invoke(
+        app,
+        [
+            "fit",
+            str(cap_dir),
+            "--out",
+            str(out),
+            "--steps",
+            "5",
+            "--device",
+            "cpu",
+            "--no-progress",
+            "--image-size",
+            "24",
+        ],
+    )
     seconds = time.perf_counter() - t0
     assert r.exit_code == 0, r.output + repr(r.exception)
     search = json.loads((out / "train_info.json").read_text())["motion_search"]
     assert search, "the quick preset searches the movable part's motion"
     for part in search:
-        assert part["candidates"] == 5 and part["candidates_in_set"] > 500 and part["refine_steps"] == 0
+        assert (
+            part["candidates"] == 5
+            and part["candidates_in_set"] > 500
+            and part["refine_steps"] == 0
+        )
     assert seconds < 60, seconds
 
 
@@ -42,7 +60,12 @@ def test_default_budgets_score_every_candidate():
         assert cfg.schedule.motion_search_per_step * cfg.steps >= len(every)
     assert len(budget_candidates(every, None)) == len(every)
     picked = budget_candidates(every, 5)
-    assert [i for i, _ in picked] == [0, round((len(every) - 1) / 4), round((len(every) - 1) / 2),
-                                      round(3 * (len(every) - 1) / 4), len(every) - 1]
+    assert [i for i, _ in picked] == [
+        0,
+        round((len(every) - 1) / 4),
+        round((len(every) - 1) / 2),
+        round(3 * (len(every) - 1) / 4),
+        len(every) - 1,
+    ]
     short = with_steps(QUICK, 5)
     assert short.schedule.motion_search_per_step == QUICK.schedule.motion_search_per_step

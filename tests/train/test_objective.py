@@ -1,6 +1,5 @@
 """The batched step objective equals its per-state, per-part definition."""
 
-
 import numpy as np
 import pytest
 import torch
@@ -19,14 +18,22 @@ from structuregs.train.objective import (  # noqa: E402
 
 DEVICES = [
     "cpu",
-    pytest.param("cuda", marks=[pytest.mark.gpu, pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")]),
+    pytest.param(
+        "cuda",
+        marks=[
+            pytest.mark.gpu,
+            pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA"),
+        ],
+    ),
 ]
 
 
 def _setup(device):
     cap, boxes = drawer_capture(n_views=4, size=24, n_gauss=300)
     data = [prepare_state(cap, s, None, device) for s in (0, 1)]
-    model = PartModel.from_boxes(boxes, 60, 1, generator=torch.Generator().manual_seed(0), device=device)
+    model = PartModel.from_boxes(
+        boxes, 60, 1, generator=torch.Generator().manual_seed(0), device=device
+    )
     th = 0.3  # a motion that is not the identity, so the two states differ
     R = np.array([[np.cos(th), -np.sin(th), 0], [np.sin(th), np.cos(th), 0], [0, 0, 1.0]])
     model.set_motion(1, R, np.array([0.05, -0.02, 0.01]))
@@ -41,17 +48,31 @@ def test_batched_structure_terms_equal_per_state_per_part_renders(device):
     pts = canonical_structure_points(256, torch.Generator().manual_seed(1)).to(device)
     views = [torch.tensor([0, 2], device=device), torch.tensor([1, 3], device=device)]
     got = structure_terms(
-        model, [0, 1], [d.viewmats[v] for d, v in zip(data, views)], [d.struct_Ks[v] for d, v in zip(data, views)],
-        [(d.struct_width, d.struct_height) for d in data], [d.struct_masks[v] for d, v in zip(data, views)],
-        QUICK, pts,
+        model,
+        [0, 1],
+        [d.viewmats[v] for d, v in zip(data, views)],
+        [d.struct_Ks[v] for d, v in zip(data, views)],
+        [(d.struct_width, d.struct_height) for d in data],
+        [d.struct_masks[v] for d, v in zip(data, views)],
+        QUICK,
+        pts,
     )
     s, R0, t0 = model.box_transform()
     R1, t1 = model.motion()
     want = {"coverage": 0.0, "margin": 0.0}
     for st, (d, v) in enumerate(zip(data, views)):
         parts, union = box_structure_images(
-            pts, s, R0, t0, d.viewmats[v], d.struct_Ks[v], d.struct_width, d.struct_height,
-            R1=R1 if st else None, t1=t1 if st else None, batch_parts=False,
+            pts,
+            s,
+            R0,
+            t0,
+            d.viewmats[v],
+            d.struct_Ks[v],
+            d.struct_width,
+            d.struct_height,
+            R1=R1 if st else None,
+            t1=t1 if st else None,
+            batch_parts=False,
         )
         want["coverage"] += float(coverage_loss(union, d.struct_masks[v]))
         want["margin"] += float(margin_loss(parts, d.struct_masks[v]))

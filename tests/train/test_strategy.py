@@ -10,7 +10,9 @@ from structuregs.train.strategy import DensifyStrategy, duplicate, split
 
 def _model(n=20, K=2, seed=0):
     boxes = [OrientedBox(np.zeros(3) + k, np.eye(3), np.array([0.2, 0.3, 0.1])) for k in range(K)]
-    return PartModel.from_boxes(boxes, n, sh_degree=1, generator=torch.Generator().manual_seed(seed))
+    return PartModel.from_boxes(
+        boxes, n, sh_degree=1, generator=torch.Generator().manual_seed(seed)
+    )
 
 
 def _opts(params):
@@ -72,8 +74,13 @@ def test_split_samples_children_in_canonical_space_of_the_parent():
 def _info(n, grad_value, width=32, height=32):
     means2d = torch.zeros(1, n, 2, requires_grad=True)
     (means2d * grad_value).sum().backward()
-    return {"means2d": means2d, "radii": torch.ones(1, n, 2, dtype=torch.int32), "width": width,
-            "height": height, "n_cameras": 1}
+    return {
+        "means2d": means2d,
+        "radii": torch.ones(1, n, 2, dtype=torch.int32),
+        "width": width,
+        "height": height,
+        "n_cameras": 1,
+    }
 
 
 def test_opacity_reset_fires_at_the_configured_step():
@@ -113,8 +120,14 @@ def test_pruning_removes_transparent_gaussians_but_keeps_the_rest():
 
 
 def test_high_gradient_gaussians_grow_and_max_gaussians_caps_growth():
-    strat = DensifyStrategy(refine_start_iter=0, refine_every=1, reset_every=0, grow_grad2d=1e-3,
-                            grow_scale3d=1.0, max_gaussians=45)
+    strat = DensifyStrategy(
+        refine_start_iter=0,
+        refine_every=1,
+        reset_every=0,
+        grow_grad2d=1e-3,
+        grow_scale3d=1.0,
+        max_gaussians=45,
+    )
     m = _model()
     opts = _opts(m.gaussians)
     state = strat.initialize_state(1.0)

@@ -22,11 +22,24 @@ def tiny():
 
 def _tiny_cfg(**kw) -> TrainConfig:
     cfg = replace(
-        QUICK, steps=6, image_size=None, views_per_step=2, gaussians_per_part=40, structure_points=128,
-        checkpoint_every=2, log_every=1, device="cpu",
+        QUICK,
+        steps=6,
+        image_size=None,
+        views_per_step=2,
+        gaussians_per_part=40,
+        structure_points=128,
+        checkpoint_every=2,
+        log_every=1,
+        device="cpu",
         schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4),
-        densify=DensifyStrategy(refine_start_iter=1, refine_every=2, reset_every=4, refine_stop_iter=100,
-                                grow_grad2d=1e-6, max_gaussians=200),
+        densify=DensifyStrategy(
+            refine_start_iter=1,
+            refine_every=2,
+            reset_every=4,
+            refine_stop_iter=100,
+            grow_grad2d=1e-6,
+            max_gaussians=200,
+        ),
     )
     return replace(cfg, **kw)
 
@@ -35,14 +48,29 @@ def test_presets_follow_the_paper_and_round_trip_through_json():
     p = preset("paper")
     assert p.steps == 10_000 and p.gaussians_per_part == 10_000 and p.image_size is None
     w = p.weights
-    assert (w.image, w.ssim, w.coverage, w.margin, w.contact, w.extent) == (10.0, 0.2, 100.0, 50.0, 0.1, 0.01)
-    assert (p.schedule.image_start, p.schedule.contact_stop, p.schedule.extent_stop) == (400, 1500, 1500)
+    assert (w.image, w.ssim, w.coverage, w.margin, w.contact, w.extent) == (
+        10.0,
+        0.2,
+        100.0,
+        50.0,
+        0.1,
+        0.01,
+    )
+    assert (p.schedule.image_start, p.schedule.contact_stop, p.schedule.extent_stop) == (
+        400,
+        1500,
+        1500,
+    )
     assert (p.lr.means, p.lr.box, p.lr.motion) == (1.6e-2, 1e-2, 1e-2)
     assert p.densify.reset_every == 3000 and p.densify.refine_every == 100
     for cfg in (PAPER, QUICK):
         assert TrainConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
     short = with_steps(PAPER, 1000)
-    assert (short.schedule.image_start, short.schedule.contact_stop, short.densify.reset_every) == (40, 150, 300)
+    assert (short.schedule.image_start, short.schedule.contact_stop, short.densify.reset_every) == (
+        40,
+        150,
+        300,
+    )
     with pytest.raises(Exception, match="unknown preset"):
         preset("fast")
 
@@ -51,18 +79,29 @@ def test_fit_writes_the_fit_folder_and_base_stays_fixed(tmp_path, tiny):
     cap, boxes = tiny
     out = tmp_path / "fit"
     fit = fit_capture(cap, _tiny_cfg(), out, boxes=boxes)
-    for name in ("parts.json", "config.json", "losses.csv", "checkpoint.pt", "gaussians/part_0.ply", "gaussians/part_1.ply"):
+    for name in (
+        "parts.json",
+        "config.json",
+        "losses.csv",
+        "checkpoint.pt",
+        "gaussians/part_0.ply",
+        "gaussians/part_1.ply",
+    ):
         assert (out / name).is_file(), name
     assert not partial_dir(out).exists()
     back = load_fit(out)
-    assert np.array_equal(back.base.motion.R, np.eye(3)) and np.array_equal(back.base.motion.t, np.zeros(3))
+    assert np.array_equal(back.base.motion.R, np.eye(3)) and np.array_equal(
+        back.base.motion.t, np.zeros(3)
+    )
     mov = back.movable[0].motion
     assert np.linalg.norm(mov.t) > 0  # the movable part did move (gradients reached T1)
     with open(out / "losses.csv") as f:
         rows = list(csv.DictReader(f))
     assert [int(r["step"]) for r in rows] == list(range(6))
     assert float(rows[0]["image"]) > 0 and float(rows[0]["coverage"]) > 0
-    assert float(rows[0]["contact"]) >= 0 and float(rows[5]["extent"]) == 0.0  # extent off at step 4
+    assert (
+        float(rows[0]["contact"]) >= 0 and float(rows[5]["extent"]) == 0.0
+    )  # extent off at step 4
     assert TrainConfig.from_dict(json.loads((out / "config.json").read_text())) == _tiny_cfg()
     assert sum(len(p.gaussians) for p in fit.parts) == int(rows[-1]["num_gaussians"])
 
@@ -92,7 +131,9 @@ def test_resume_after_interrupt_equals_an_uninterrupted_run(tmp_path, tiny, monk
         assert len(a.gaussians) == len(b.gaussians)
         assert np.allclose(a.gaussians.means, b.gaussians.means, atol=1e-6)
         assert np.allclose(a.gaussians.opacities, b.gaussians.opacities, atol=1e-6)
-        assert np.allclose(a.motion.t, b.motion.t, atol=1e-7) and np.allclose(a.box.center, b.box.center, atol=1e-7)
+        assert np.allclose(a.motion.t, b.motion.t, atol=1e-7) and np.allclose(
+            a.box.center, b.box.center, atol=1e-7
+        )
     ra = (tmp_path / "a" / "losses.csv").read_text()
     assert ra == (out / "losses.csv").read_text()
 
@@ -148,7 +189,19 @@ def test_cli_fit_writes_outputs_and_refuses_to_overwrite(tmp_path):
     cap.meta = {}  # the synthetic scene's tensors are not part of a capture folder
     cdir = write_capture(cap, tmp_path / "cap")
     out = tmp_path / "fit"
-    args = ["fit", str(cdir), "--out", str(out), "--steps", "2", "--device", "cpu", "--no-progress", "--image-size", "24"]
+    args = [
+        "fit",
+        str(cdir),
+        "--out",
+        str(out),
+        "--steps",
+        "2",
+        "--device",
+        "cpu",
+        "--no-progress",
+        "--image-size",
+        "24",
+    ]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output + repr(r.exception)
     assert (out / "parts.json").is_file() and (out / "gaussians" / "part_1.ply").is_file()
@@ -170,9 +223,15 @@ def test_end_state_as_reference_with_motion_search(tmp_path, tiny):
     from structuregs.model.types import OrientedBox
 
     travel = cap.gt.joints[0].amount
-    end_boxes = [boxes[0], OrientedBox(boxes[1].center + [travel, 0, 0], boxes[1].rotation, boxes[1].half_extents)]
-    cfg = _tiny_cfg(reference_state=1, steps=5,
-                    schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=3))
+    end_boxes = [
+        boxes[0],
+        OrientedBox(boxes[1].center + [travel, 0, 0], boxes[1].rotation, boxes[1].half_extents),
+    ]
+    cfg = _tiny_cfg(
+        reference_state=1,
+        steps=5,
+        schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=3),
+    )
     out = tmp_path / "fit"
     fit = fit_capture(cap, cfg, out, boxes=end_boxes)
     info = json.loads((out / "train_info.json").read_text())
