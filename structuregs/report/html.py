@@ -267,7 +267,7 @@ def _sfm_section(inp: ReportInputs) -> str:
     if depth.get("mask_coverage"):
         rows[0]["depth maps (share of mask pixels)"] = ", ".join(
             f"{s} {100 * c:.0f}%" for s, c in depth["mask_coverage"].items()
-        )
+        ) + ("" if depth.get("used", True) else " (too sparse: not used)")
     parts = ["<h2>Capture from photos</h2>", _table(rows)]
     if not fr.get("metric"):
         parts.append(

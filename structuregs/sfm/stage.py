@@ -36,6 +36,8 @@ from structuregs.io_utils import atomic_output_dir, write_json
 log = logging.getLogger(__name__)
 
 REPORT_FILE = "sfm.json"
+MIN_DEPTH_COVERAGE = 0.02
+"""Depth maps are kept only if every state's cover at least this share of its mask pixels."""
 SHEET_FILE = "sfm/masks.jpg"
 
 
@@ -296,7 +298,20 @@ def _add_depth(
         "depth maps: "
         + ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items())
     )
-    return {"method": "plane-sweep NCC", "mask_coverage": cover}
+    used = min(cover.values()) >= MIN_DEPTH_COVERAGE
+    if not used:
+        # too little texture for stereo: the initialization falls back to the visual hull
+        for st in states:
+            for v in st.views:
+                v.depth = None
+        log.warning(
+            "depth maps cover under %.0f%% of the object in a state (%s): not written; the "
+            "initialization uses the visual hull alone (a textured object or background helps)",
+            100 * MIN_DEPTH_COVERAGE,
+            ", ".join(f"{s} {100 * c:.1f}%" for s, c in cover.items()),
+        )
+        _say("depth maps too sparse: not used (the visual hull alone starts the fit)")
+    return {"method": "plane-sweep NCC", "mask_coverage": cover, "used": used}
 
 
 def build_capture(

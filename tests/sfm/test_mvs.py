@@ -107,3 +107,31 @@ def test_neighbours_are_within_the_angle_band(floor_scene):
     nb = select_neighbours(views, np.zeros(3), 2, min_angle_deg=4, max_angle_deg=9)
     assert sorted(nb[2]) == [1, 3]
     assert nb[0] == [1]  # the only view 4-9 deg from the first
+
+
+def test_too_sparse_depth_is_not_used(floor_scene):
+    """A capture whose photos give stereo nothing (no texture) keeps no depth maps, so the
+    initialization falls back to the visual hull instead of failing on empty depth."""
+    from types import SimpleNamespace
+
+    from structuregs.capture.types import StateCapture
+    from structuregs.sfm.stage import SfmConfig, _add_depth
+
+    views, _ = floor_scene
+    textured = StateCapture("start", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
+    flat = StateCapture(
+        "end", [View(v.name, np.full_like(v.rgb, 128), v.mask, v.camera) for v in views]
+    )
+    regions = {
+        "start": SimpleNamespace(point_index=np.arange(8)),
+        "end": SimpleNamespace(point_index=np.arange(8)),
+    }
+    rep = _add_depth([textured, flat], regions, BOX, SfmConfig(progress=False))
+    assert rep["mask_coverage"]["start"] > 0.5 and rep["mask_coverage"]["end"] == 0.0
+    assert rep["used"] is False
+    assert all(v.depth is None for st in (textured, flat) for v in st.views)
+    # textured in both states: kept
+    again = StateCapture("end", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
+    first = StateCapture("start", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
+    rep = _add_depth([first, again], regions, BOX, SfmConfig(progress=False))
+    assert rep["used"] is True and all(v.depth is not None for v in again.views)
