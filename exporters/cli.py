@@ -1,4 +1,7 @@
-"""`structuregs export` (placeholder, the lead's glue) / `structuregs convert`."""
+"""`structuregs convert`: a third-party URDF/MJCF asset -> our asset layout.
+
+`structuregs export` lives in `structuregs/pipeline_cli.py`.
+"""
 
 from __future__ import annotations
 

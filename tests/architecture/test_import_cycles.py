@@ -20,11 +20,6 @@ import networkx as nx
 REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("structuregs", "exporters", "sim_checks")
 
-# Known cycles in sim_checks, to be cut there; empty this once that work lands. Each entry is
-# one strongly connected component (a set of modules that import each other, directly or not);
-# a cycle among a subset of one entry is tolerated, so cutting it part-way keeps this test green.
-KNOWN_SIM_CHECKS_CYCLES: tuple[frozenset[str], ...] = ()
-
 
 def _module_name(path: Path) -> str:
     parts = path.relative_to(REPO).with_suffix("").parts
@@ -79,15 +74,19 @@ def test_graph_sees_imports_of_every_kind():
 
 
 def test_no_import_cycles():
-    cycles = import_cycles(import_graph())
-    unexpected = sorted(c for c in cycles if not any(set(c) <= k for k in KNOWN_SIM_CHECKS_CYCLES))
-    assert not unexpected, "import cycles (cut them by moving the shared code down):\n" + "\n".join(
-        " <-> ".join(c) for c in unexpected
+    cycles = sorted(import_cycles(import_graph()))
+    assert not cycles, "import cycles (cut them by moving the shared code down):\n" + "\n".join(
+        " <-> ".join(c) for c in cycles
     )
-    stale = [sorted(k) for k in KNOWN_SIM_CHECKS_CYCLES if not any(set(c) <= k for c in cycles)]
-    assert not stale, (
-        f"these known cycles are gone, remove them from KNOWN_SIM_CHECKS_CYCLES: {stale}"
-    )
+
+
+def test_sim_checks_rule_modules_do_not_import_the_runner():
+    """Shared rule helpers live in sim_checks.rules and sim_checks.mujoco_model, below the runner."""
+    g = import_graph()
+    assert {"sim_checks.runner", "sim_checks.rules", "sim_checks.mujoco_model"} <= set(g)
+    for mod in g:
+        if mod.startswith("sim_checks.") and mod not in ("sim_checks.runner", "sim_checks.cli"):
+            assert not g.has_edge(mod, "sim_checks.runner"), mod
 
 
 def test_a_new_cycle_is_found():

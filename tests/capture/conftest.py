@@ -8,7 +8,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 @pytest.fixture(scope="session", autouse=True)
 def capture_cache(tmp_path_factory):
-    """A private asset cache for this session: conversions are tested from scratch, and the
+    """A private asset cache for this test run: conversions are tested from scratch, and the
     user's ~/.cache is left alone."""
     old = os.environ.get("STRUCTUREGS_CACHE")
     path = tmp_path_factory.mktemp("structuregs_cache")

@@ -1,4 +1,4 @@
-"""`structuregs convert` through its typer function (registered by the lead in structuregs/cli.py)."""
+"""`structuregs convert` through its typer function (registered in structuregs/cli.py)."""
 
 from __future__ import annotations
 

@@ -68,7 +68,7 @@ TIMINGS: dict[str, float] = {}
 
 @pytest.fixture(scope="session", autouse=True)
 def _cold_coacd_cache(tmp_path_factory):
-    """A CoACD cache of this session only: timings are cold-cache, nothing shared is touched."""
+    """A CoACD cache of this test run only: timings are cold-cache, nothing shared is touched."""
     old = os.environ.get("STRUCTUREGS_COACD_CACHE")
     os.environ["STRUCTUREGS_COACD_CACHE"] = str(tmp_path_factory.mktemp("coacd_cache"))
     yield
