@@ -585,7 +585,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--settings", default="dense,sparse", help="comma-separated: dense, sparse")
     ap.add_argument("--size", type=int, default=128, help="image width = height in pixels")
-    ap.add_argument("--preset", default="quick", choices=("quick", "paper"))
+    ap.add_argument("--preset", default="quick", choices=("quick", "fine", "paper"))
     ap.add_argument("--steps", type=int, default=None, help="override the preset's steps")
     ap.add_argument(
         "--holdout-every",

@@ -45,7 +45,7 @@ from structuregs.errors import StructureGSError
 from structuregs.mesh.tsdf import MESH_PRESETS, MeshConfig
 from structuregs.model.init import InitConfig
 from structuregs.sfm.stage import SfmConfig
-from structuregs.train.config import PAPER, QUICK, TrainConfig, with_steps
+from structuregs.train.config import FINE, PAPER, QUICK, TrainConfig, with_steps
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -117,6 +117,12 @@ class PipelineConfig:
 # preset is one entry here (its sections may reuse the stage modules' own constants).
 PRESETS: dict[str, PipelineConfig] = {
     "quick": PipelineConfig(),
+    "fine": PipelineConfig(
+        preset="fine",
+        train=FINE,
+        mesh=MESH_PRESETS["fine"],
+        collision=COLLISION_PRESETS["quick"],
+    ),
     "paper": PipelineConfig(
         preset="paper",
         train=PAPER,

@@ -165,6 +165,7 @@ def articulate_stage(
     one); doubtful joints are warned about."""
     from structuregs.articulate import (
         estimate_joints,
+        refine_joints,
         search_kind_scores,
         write_joints,
     )
@@ -177,6 +178,17 @@ def articulate_stage(
     )
     kinds = search_kind_scores(fit_dir, fit) if fit_dir is not None else None
     joints = estimate_joints(fit, jcfg, views=views, kind_scores=kinds)
+    if capture is not None:
+        joints = refine_joints(
+            joints,
+            fit,
+            [st.views for st in capture.states],
+            jcfg,
+            views=views,
+            kind_scores=kinds,
+            seed=cfg.seed,
+        )
+        _print_refinement(joints)
     with atomic_output_dir(out_dir) as tmp:
         write_joints(tmp / "joints.json", joints, jcfg)
     for j in joints:
@@ -187,6 +199,13 @@ def articulate_stage(
                 flush=True,
             )
     return joints
+
+
+def _print_refinement(joints) -> None:
+    """One line per joint the depth refinement looked at."""
+    for j in joints:
+        if j.refinement is not None:
+            print(f"[structuregs] joint {j.name!r} {j.refinement.summary()}", flush=True)
 
 
 def mesh_config(cfg: PipelineConfig):
@@ -582,6 +601,7 @@ def run_pipeline(
                 "type": j.type,
                 "child": j.child,
                 "confidence": j.confidence.to_dict() if j.confidence is not None else None,
+                "refinement": j.refinement.to_dict() if j.refinement is not None else None,
             }
             for j in joints
         ],

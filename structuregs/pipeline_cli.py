@@ -72,16 +72,22 @@ def _print_summary(summary: dict) -> None:
     typer.echo(f"timings: {times}")
     for j in summary.get("joints", []):
         conf = j.get("confidence")
+        ref = j.get("refinement") or {}
+        refined = (
+            ", refined against depth"
+            if ref.get("used")
+            else (f", not refined: {ref['reason']}" if ref.get("reason") else "")
+        )
         if conf is None:
-            typer.echo(f"joint {j['name']}: {j['type']}")
+            typer.echo(f"joint {j['name']}: {j['type']}{refined}")
         elif conf["doubtful"]:
             typer.secho(
                 f"warning: joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}, "
-                f"DOUBTFUL: {'; '.join(conf['reasons'])}",
+                f"DOUBTFUL: {'; '.join(conf['reasons'])}{refined}",
                 fg=typer.colors.YELLOW,
             )
         else:
-            typer.echo(f"joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}")
+            typer.echo(f"joint {j['name']}: {j['type']}, confidence {conf['score']:.2f}{refined}")
 
 
 DOUBT_EXIT_CODE = 3
@@ -103,7 +109,9 @@ def run(
     out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    preset: str | None = typer.Option(None, help="preset: quick (CPU, default) or paper (GPU)"),
+    preset: str | None = typer.Option(
+        None, help="preset: quick (CPU, default), fine (CPU, about an hour) or paper (GPU)"
+    ),
     steps: int | None = typer.Option(
         None, help="train.steps: training steps (the schedule scales with them)"
     ),

@@ -13,6 +13,7 @@ from structuregs.articulate.joints import (  # noqa: F401
     joint_motion,
     read_joint_config,
     read_joints,
+    refine_joints,
     revolute_pivot,
     rotation_axis_angle,
     search_kind_scores,

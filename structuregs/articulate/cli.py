@@ -40,6 +40,15 @@ def articulate_cmd(
         None,
         help='JSON {"part or joint name": {"lower"|"upper"|"effort"|"velocity"|"damping"|"armature": value}}.',
     ),
+    capture: Path | None = typer.Option(
+        None,
+        "--capture",
+        help="The fit's capture: its masks add the confidence's 'seen' check and, when every "
+        "view has a depth map, each joint is refined against the depth.",
+    ),
+    refine: bool = typer.Option(
+        True, "--refine/--no-refine", help="Refine joints against the capture's depth maps."
+    ),
 ) -> None:
     """Classify each movable part's joint and write joints.json."""
     from structuregs.articulate.joints import JointConfig, estimate_joints, write_joints
@@ -51,8 +60,25 @@ def articulate_cmd(
         on_static=on_static, pivot_at=pivot_at, canonical_axis=canonical_axis,
         overrides=read_json(overrides, what="joint overrides file") if overrides else {},
     )  # fmt: skip
-    joints = estimate_joints(load_fit(fit_dir, with_gaussians=False), cfg)
-    with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides]) as tmp:
+    fit = load_fit(fit_dir, with_gaussians=False)
+    if capture is None:
+        joints = estimate_joints(fit, cfg)
+    else:
+        from dataclasses import replace
+
+        from structuregs.articulate.joints import refine_joints, search_kind_scores
+        from structuregs.capture.io import read_capture
+
+        cap = read_capture(capture)
+        views = [([v.camera for v in st.views], [v.mask for v in st.views]) for st in cap.states]
+        kinds = search_kind_scores(fit_dir, fit)
+        if not refine:
+            cfg = replace(cfg, refine=replace(cfg.refine, mode="off"))
+        joints = estimate_joints(fit, cfg, views=views, kind_scores=kinds)
+        joints = refine_joints(
+            joints, fit, [st.views for st in cap.states], cfg, views=views, kind_scores=kinds
+        )
+    with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides, capture]) as tmp:
         write_joints(tmp / "joints.json", joints, cfg)
     for j in joints:
         unit = "m" if j.type == "prismatic" else "rad"
@@ -61,4 +87,6 @@ def articulate_cmd(
             f"q1 {j.amount:.4f} {unit}, range [{j.lower:.4f}, {j.upper:.4f}], screw residual {j.screw_residual:.2e} m"
             + (f", {j.confidence.summary()}" if j.confidence is not None else "")
         )
+        if j.refinement is not None:
+            typer.echo(f"  {j.refinement.summary()}")
     typer.echo(f"joints: {Path(out) / 'joints.json'}")

@@ -28,13 +28,20 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
 from structuregs.articulate.confidence import ConfidenceConfig, JointConfidence, joint_confidence
+from structuregs.articulate.refine import (
+    RefineConfig,
+    Refinement,
+    depth_clouds,
+    has_depth,
+    refine_joint_motion,
+)
 from structuregs.errors import FitError
 from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
@@ -96,6 +103,8 @@ class JointConfig:
     overrides: per part name or joint name, a mapping of any of
         lower, upper, effort, velocity, damping, armature -> value; applied last.
     confidence: bounds of the per-joint confidence checks (``structuregs.articulate.confidence``).
+    refine: the refinement of each joint against the capture's depth maps
+        (``structuregs.articulate.refine``; ``refine_joints``).
     """
 
     threshold_deg: float = 5.0
@@ -112,6 +121,7 @@ class JointConfig:
     prismatic: JointDynamics = PRISMATIC_DYNAMICS
     overrides: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
     confidence: ConfidenceConfig = field(default_factory=ConfidenceConfig)
+    refine: RefineConfig = field(default_factory=RefineConfig)
 
     def __post_init__(self) -> None:
         if not (0.0 < self.threshold_deg < 180.0):
@@ -161,6 +171,8 @@ class JointConfig:
                 d[k] = JointDynamics(**d[k])
         if isinstance(d.get("confidence"), Mapping):
             d["confidence"] = ConfidenceConfig(**d["confidence"])
+        if isinstance(d.get("refine"), Mapping):
+            d["refine"] = RefineConfig(**d["refine"])
         return JointConfig(**d)
 
 
@@ -194,6 +206,7 @@ class JointEstimate:
     damping: float
     armature: float
     confidence: JointConfidence | None = None
+    refinement: Refinement | None = None
 
     @property
     def doubtful(self) -> bool:
@@ -202,6 +215,7 @@ class JointEstimate:
     def to_dict(self) -> dict:
         d = asdict(self)
         d["confidence"] = self.confidence.to_dict() if self.confidence is not None else None
+        d["refinement"] = self.refinement.to_dict() if self.refinement is not None else None
         d["axis"] = [float(x) for x in self.axis]
         d["pivot"] = [float(x) for x in self.pivot]
         for k in (
@@ -220,7 +234,7 @@ class JointEstimate:
 
     @staticmethod
     def from_dict(d: Mapping[str, Any]) -> JointEstimate:
-        optional = ("confidence",)  # absent in files written before it existed
+        optional = ("confidence", "refinement")  # absent in files written before they existed
         missing = [
             f for f in JointEstimate.__dataclass_fields__ if f not in d and f not in optional
         ]
@@ -229,6 +243,8 @@ class JointEstimate:
         kw = {f: d[f] for f in JointEstimate.__dataclass_fields__ if f in d}
         if isinstance(kw.get("confidence"), Mapping):
             kw["confidence"] = JointConfidence.from_dict(kw["confidence"])
+        if isinstance(kw.get("refinement"), Mapping):
+            kw["refinement"] = Refinement.from_dict(dict(kw["refinement"]))
         kw["axis"] = np.asarray(kw["axis"], dtype=np.float64).reshape(3)
         kw["pivot"] = np.asarray(kw["pivot"], dtype=np.float64).reshape(3)
         return JointEstimate(**kw)
@@ -459,6 +475,73 @@ def estimate_joints(
     ]
 
 
+def refine_joints(
+    joints: Sequence[JointEstimate],
+    fit: FitResult,
+    states: Sequence[Sequence],
+    cfg: JointConfig = JointConfig(),
+    views: Sequence | None = None,
+    kind_scores: Mapping[str, dict] | None = None,
+    seed: int = 0,
+) -> list[JointEstimate]:
+    """``joints`` (from ``estimate_joints(fit, cfg)``) refined against the depth maps of
+    ``states`` (per capture state, its views), each keeping its type; a joint whose refinement
+    is refused keeps the fit's parameters. Each returned joint carries its ``refinement``
+    record. Without depth in every view, or with ``cfg.refine.mode == "off"``, ``joints`` are
+    returned unchanged."""
+    if cfg.refine.mode == "off" or not has_depth(states):
+        return list(joints)
+    clouds = depth_clouds(states, cfg.refine, seed=seed)
+    parts = {p.name: p for p in fit.parts}
+    base = fit.base
+    out = []
+    for j in joints:
+        part = parts.get(j.child)
+        if j.type == "fixed" or part is None:
+            out.append(j)
+            continue
+        if clouds is None:
+            out.append(replace(j, refinement=Refinement(used=False, reason="no depth pixels")))
+            continue
+        motion, rec = refine_joint_motion(
+            clouds, j.type, j.axis, j.pivot, j.amount, part.box, cfg.refine
+        )
+        new = j
+        if motion is not None:
+            new = estimate_joint(
+                motion,
+                cfg,
+                name=j.name,
+                parent=j.parent,
+                child=j.child,
+                box=part.box,
+                base_box=base.box,
+                views=views,
+                kind_scores=(kind_scores or {}).get(part.name),
+            )
+            if new.type != j.type:
+                rec.used, rec.reason = False, f"the refined motion reads as {new.type}"
+                new = j
+        if rec.contradicts(cfg.refine) and new.confidence is not None:
+            conf = replace(
+                new.confidence,
+                doubtful=True,
+                reasons=[
+                    *new.confidence.reasons,
+                    f"the depth maps do not show this motion (at most "
+                    f"{max(rec.inliers, rec.inliers_before):.0%} of the part's moved depth points "
+                    "land on the other state's surface)",
+                ],
+                margins={
+                    **new.confidence.margins,
+                    "depth": max(rec.inliers, rec.inliers_before) / cfg.refine.min_inliers,
+                },
+            )
+            new = replace(new, confidence=conf)
+        out.append(replace(new, refinement=rec))
+    return out
+
+
 # ----------------------------------------------------------------------------- files
 
 
@@ -523,6 +606,7 @@ __all__ = [
     "project_to_rotation",
     "read_joint_config",
     "read_joints",
+    "refine_joints",
     "revolute_pivot",
     "rotation_axis_angle",
     "search_kind_scores",

@@ -564,11 +564,15 @@ MESH_PRESETS: dict[str, MeshConfig] = {
     "quick": MeshConfig(
         voxel_fraction=1.0 / 64.0, max_image_size=128, max_views_per_state=12, face_budget=5000
     ),
+    # the `fine` CPU preset: ~96 voxels across a part, 256 px renders, 24 views per state
+    "fine": MeshConfig(
+        voxel_fraction=1.0 / 96.0, max_image_size=256, max_views_per_state=24, face_budget=10000
+    ),
 }
 
 
 def mesh_preset(name: str) -> MeshConfig:
-    """The named ``MeshConfig`` ("paper" or "quick"); override fields with dataclasses.replace."""
+    """The named ``MeshConfig`` ("paper", "fine" or "quick"); override fields with dataclasses.replace."""
     if name not in MESH_PRESETS:
         raise ValueError(f"unknown mesh preset {name!r}; choose one of {sorted(MESH_PRESETS)}")
     return MESH_PRESETS[name]

@@ -306,6 +306,20 @@ def _confidence_cells(conf: dict | None) -> dict:
     }
 
 
+def _refinement_cells(ref: dict | None) -> dict:
+    """Report columns of a joint's depth refinement (``structuregs.articulate.refine``)."""
+    if not ref:
+        return {}
+    if not ref.get("used"):
+        return {"depth refinement": f"not used: {ref.get('reason', '')}"}
+    return {
+        "depth refinement": (
+            f"axis {ref['axis_change_deg']:.2f} deg, shift {1000 * ref['shift_m']:.1f} mm, "
+            f"residual {1000 * ref['score_before']:.2f} -> {1000 * ref['score_after']:.2f} mm"
+        )
+    }
+
+
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
@@ -328,6 +342,7 @@ def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
                 if k in j
             },
             **_confidence_cells(j.get("confidence")),
+            **_refinement_cells(j.get("refinement")),
         }
         for j in inp.joints
     ]

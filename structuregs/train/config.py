@@ -198,7 +198,35 @@ QUICK = TrainConfig(
     ),
 )
 
-PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "quick": QUICK}
+# Between the two, for a CPU user who can wait about an hour: twice the training size (160 px),
+# three times the steps and Gaussians, SH degree 1; measured motions still kept (the depth
+# refinement of the joints sharpens them at full resolution).
+FINE = replace(
+    QUICK,
+    preset="fine",
+    steps=3000,
+    image_size=160,
+    gaussians_per_part=3000,
+    sh_degree=1,
+    structure_points=2048,
+    checkpoint_every=500,
+    schedule=Schedule(
+        image_start=300,
+        contact_stop=1350,
+        extent_stop=1350,
+        sh_degree_interval=1000,
+        motion_search_step=750,
+    ),
+    densify=DensifyStrategy(
+        refine_start_iter=900,
+        refine_stop_iter=2550,
+        refine_every=100,
+        reset_every=1800,
+        max_gaussians=20000,
+    ),
+)
+
+PRESETS: dict[str, TrainConfig] = {"paper": PAPER, "fine": FINE, "quick": QUICK}
 
 
 def preset(name: str) -> TrainConfig:

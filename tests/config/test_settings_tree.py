@@ -121,7 +121,9 @@ def test_a_section_check_names_the_section():
         ConfigError, match=r"\[mesh\] voxel_fraction must be in \(0, 0.5\], got 2.0"
     ):
         resolve_config(sets=["mesh.voxel_fraction=2"])
-    with pytest.raises(ConfigError, match=r"unknown preset 'fast'; choose one of quick, paper"):
+    with pytest.raises(
+        ConfigError, match=r"unknown preset 'fast'; choose one of quick, fine, paper"
+    ):
         resolve_config("fast")
 
 

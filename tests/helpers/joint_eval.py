@@ -38,6 +38,11 @@ def joint_errors(fit: FitResult, gt: GroundTruth) -> list[dict]:
         est.append(
             estimate_joint(p.motion, JointConfig(on_static="fixed"), child=p.name, box=p.box)
         )
+    return estimate_errors(est, gt)
+
+
+def estimate_errors(est: list, gt: GroundTruth) -> list[dict]:
+    """``joint_errors`` of joint estimates (e.g. a run's ``articulate/joints.json``)."""
     rows = []
     used: set[int] = set()
     for j in gt.joints:
@@ -54,7 +59,7 @@ def joint_errors(fit: FitResult, gt: GroundTruth) -> list[dict]:
             rel = abs(amount - j.amount) / max(abs(j.amount), 1e-9)
             row = {
                 "joint": j.name,
-                "part": fit.movable[i].name,
+                "part": e.child,
                 "gt_type": j.type,
                 "type": e.type,
                 "type_ok": e.type == j.type,

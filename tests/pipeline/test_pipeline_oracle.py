@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from _pipeline_oracle import oracle_fit
 
+from helpers.oracle import oracle_fit
 from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.eval.metrics import sample_surface

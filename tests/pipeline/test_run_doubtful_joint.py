@@ -12,9 +12,9 @@ import json
 import os
 
 import pytest
-from _pipeline_oracle import oracle_fit
 from typer.testing import CliRunner
 
+from helpers.oracle import oracle_fit
 from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.model.io import save_fit

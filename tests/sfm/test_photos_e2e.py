@@ -11,7 +11,7 @@ import json
 import numpy as np
 import pytest
 
-from helpers.joint_eval import joint_errors, joints_ok
+from helpers.joint_eval import estimate_errors, joints_ok
 
 MARKER = "DICT_4X4_50:0:0.2"
 
@@ -88,13 +88,16 @@ def test_masks_match_the_true_masks(photo_run):
 
 
 def test_joints_within_bounds(photo_run):
+    """The run's joints (refined against the photos' depth maps) against the truth."""
+    from structuregs.articulate import read_joints
     from structuregs.capture.io import read_capture
-    from structuregs.model.io import load_fit
 
     truth, out, _ = photo_run
     gt = read_capture(truth).gt
-    rows = joint_errors(load_fit(out / "fit", with_gaussians=False), gt)
-    print(*rows, sep="\n")
+    joints = read_joints(out / "articulate" / "joints.json")
+    rows = estimate_errors(joints, gt)
+    print(*rows, *(j.refinement for j in joints), sep="\n")
+    assert all(j.refinement is not None and j.refinement.used for j in joints), joints
     assert len(rows) == len(gt.joints) and joints_ok(rows), rows
 
 
@@ -161,10 +164,10 @@ def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     acceptance bounds as the built-in."""
     from typer.testing import CliRunner
 
+    from structuregs.articulate import read_joints
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.cli import app
-    from structuregs.model.io import load_fit
 
     marker = "DICT_4X4_50:0:0.3"
     truth = render_capture(
@@ -191,6 +194,6 @@ def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     rep = json.loads((tmp_path / "out" / "capture" / "sfm.json").read_text())
     assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}
     gt = read_capture(truth).gt
-    rows = joint_errors(load_fit(tmp_path / "out" / "fit", with_gaussians=False), gt)
+    rows = estimate_errors(read_joints(tmp_path / "out" / "articulate" / "joints.json"), gt)
     print(*rows, sep="\n")
     assert len(rows) == 2 and joints_ok(rows), rows

@@ -1,0 +1,534 @@
+"""Joint refinement against the capture's depth maps: millimetre pivots from a low-resolution fit.
+
+The fit trains at a reduced image size (80-160 px on a CPU), where one pixel spans about a
+centimetre of the object, so its part motions carry errors of that order: the axes come out
+well (a direction is averaged over the whole part) but pivots and travels are often 5-10 mm
+off. The capture's depth maps (rendered, or from multi-view stereo on photos) are at full
+resolution and measure both states directly. This module re-estimates each joint from them,
+keeping the fit's joint type:
+
+1. Each state's depth maps are back-projected (a bounded number of pixels per view), merged
+   into one cloud, thinned on a voxel grid (``voxel_fraction`` of the object's diagonal) and
+   given PCA normals.
+2. The part's evidence is what moved: the state-0 points inside the part's box that are no
+   longer there in state 1 (farther than ``moved_voxels`` from the state-1 cloud), and the
+   state-1 points inside the box carried by the fit's motion that were not there in state 0.
+   Static surfaces inside a box (a frame around a door) drop out by construction.
+3. The joint's own parameters are solved by ICP in both directions at once: the moved state-0
+   points carried by the joint onto the state-1 moved surface (the state-1 points that state 0
+   does not explain), and the moved state-1 points carried back onto the state-0 moved surface.
+   A static surface is no target: a drawer's side wall pushed back into the cabinet would
+   otherwise stick to the cabinet's own wall a few millimetres away. The residual is
+   point-to-plane plus a small point-to-point term under a soft-L1 loss, with correspondences
+   gated at a distance that shrinks over the iterations. Revolute joints solve
+   axis (2), pivot (2, across the axis) and angle; prismatic ones axis (2) and travel. A weak
+   prior towards the fit's joint pins the directions the surfaces leave free (a flat door
+   panel sliding in its own plane).
+4. The result is used only when it explains the evidence better (the truncated mean distance
+   of the moved points to the other state's moved surface drops) and stays near the fit's joint
+   (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``); otherwise the fit's
+   joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
+   what happened.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+from structuregs.errors import FitError
+from structuregs.geometry import axis_angle_matrix
+from structuregs.model.types import OrientedBox, RigidMotion
+
+
+class RefineConfigError(FitError, ValueError):
+    """An invalid ``joints.refine`` option."""
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Options of the depth refinement of joints (``joints.refine.*``).
+
+    mode: "auto" refines when every view of both states has a depth map, "off" never.
+    voxel_fraction: the clouds' voxel size as a fraction of the object's diagonal.
+    points_per_view: at most this many depth pixels per view are back-projected.
+    moved_voxels: a point counts as moved when it is farther than this many voxels from the
+        other state's cloud.
+    gate_voxels: the correspondence gate of the first ICP iteration (voxels); it shrinks to a
+        third of it by the last one.
+    iterations: ICP iterations (correspondences recomputed each time).
+    point_weight: weight of the point-to-point residual next to the point-to-plane one.
+    prior_deg / prior_fraction: the weak prior's scale for angles (deg) and positions (fraction
+        of the object's diagonal).
+    min_points: fewer moved points than this in either state: the joint is not refined.
+    visibility_views: views per state (evenly spread) of the visibility test: a point carried
+        into the other state is matched only where that state's depth maps could see it.
+    min_inliers: the refined joint must carry at least this share of the moved points onto the
+        other state's surface (else the depth does not show the motion and the fit's joint stays).
+    max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
+        the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
+        (relative) by more than this is refused.
+    """
+
+    mode: Literal["auto", "off"] = "auto"
+    voxel_fraction: float = 1.0 / 250.0
+    points_per_view: int = 6000
+    moved_voxels: float = 2.0
+    gate_voxels: float = 6.0
+    iterations: int = 20
+    point_weight: float = 0.3
+    prior_deg: float = 3.0
+    prior_fraction: float = 0.1
+    min_points: int = 150
+    min_inliers: float = 0.5
+    visibility_views: int = 40
+    max_axis_change_deg: float = 5.0
+    max_shift_fraction: float = 0.05
+    max_amount_change: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("auto", "off"):
+            raise RefineConfigError(
+                f"joints.refine.mode must be 'auto' or 'off', got {self.mode!r}"
+            )
+        for name in ("voxel_fraction", "moved_voxels", "gate_voxels", "prior_deg"):
+            if not getattr(self, name) > 0:
+                raise RefineConfigError(
+                    f"joints.refine.{name} must be > 0, got {getattr(self, name)}"
+                )
+        if self.iterations < 1 or self.points_per_view < 10 or self.min_points < 3:
+            raise RefineConfigError(
+                "joints.refine: iterations >= 1, points_per_view >= 10 and min_points >= 3 "
+                f"are needed (got {self.iterations}, {self.points_per_view}, {self.min_points})"
+            )
+
+
+@dataclass
+class Refinement:
+    """What the refinement did to one joint (joints.json's ``refinement`` entry).
+
+    used: the refined joint replaced the fit's. reason: why not, when not used.
+    points: moved points of state 0 and state 1 that carried the evidence.
+    score_before / score_after: truncated mean distance (m) of the moved points to the other
+        state's cloud under the fit's joint and under the refined one.
+    inliers / inliers_before: the share of moved points within two voxels of the other state's
+        cloud under the refined joint / the fit's.
+
+    ``contradicts`` says whether the depth maps speak against the joint altogether.
+    axis_change_deg / shift_m / amount_change: how far the refined joint is from the fit's
+        (shift: distance between the axis lines at the part, or the change of a slide's
+        travel vector; amount_change in rad or m).
+    """
+
+    used: bool
+    reason: str
+    points: tuple[int, int] = (0, 0)
+    voxel_m: float = 0.0
+    score_before: float = math.nan
+    score_after: float = math.nan
+    inliers: float = 0.0
+    inliers_before: float = 0.0
+    axis_change_deg: float = 0.0
+    shift_m: float = 0.0
+    amount_change: float = 0.0
+
+    def summary(self) -> str:
+        """One line for the CLI."""
+        if not self.used:
+            return f"kept the fit's values: {self.reason}"
+        return (
+            f"refined against depth: axis {self.axis_change_deg:.2f} deg, shift "
+            f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
+            f"{self.score_after * 1000:.2f} mm over {sum(self.points)} points"
+        )
+
+    def contradicts(self, cfg: RefineConfig) -> bool:
+        """The moved points were found but neither the fit's joint nor the refined one carries
+        enough of them onto the other state's surface."""
+        return math.isfinite(self.score_before) and (
+            max(self.inliers, self.inliers_before) < cfg.min_inliers
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["points"] = [int(x) for x in self.points]
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> Refinement:
+        kw = {k: d[k] for k in Refinement.__dataclass_fields__ if k in d}
+        for k in ("score_before", "score_after"):
+            if kw.get(k) is None:
+                kw[k] = math.nan
+        kw["points"] = tuple(int(x) for x in kw.get("points", (0, 0)))
+        return Refinement(**kw)
+
+
+@dataclass
+class DepthClouds:
+    """Both states' merged depth clouds, thinned, with normals and search trees."""
+
+    points: tuple[np.ndarray, np.ndarray]  # [N_s, 3]
+    normals: tuple[np.ndarray, np.ndarray]  # [N_s, 3]
+    trees: tuple[cKDTree, cKDTree]
+    voxel: float
+    # per state, (K, world-to-camera, depth map) of the views the visibility test uses
+    depth_views: tuple[list, list] | None = None
+    _moved: tuple | None = None
+
+    def moved_surface(
+        self, state: int, moved_voxels: float
+    ) -> tuple[np.ndarray, np.ndarray, cKDTree]:
+        """The points of ``state`` that the other state's cloud does not explain (farther than
+        ``moved_voxels`` voxels from it), their normals and a search tree: what a moving part
+        can land on. A surface present in both states is static, and a moved point carried onto
+        it (a drawer's side wall pushed into the cabinet's own wall) is not a match."""
+        if self._moved is None or self._moved[0] != moved_voxels:
+            out = []
+            for s in (0, 1):
+                d, _ = self.trees[1 - s].query(self.points[s], k=1)
+                keep = d > moved_voxels * self.voxel
+                pts = self.points[s][keep] if keep.any() else self.points[s][:1]
+                nrm = self.normals[s][keep] if keep.any() else self.normals[s][:1]
+                out.append((pts, nrm, cKDTree(pts)))
+            self._moved = (moved_voxels, tuple(out))
+        return self._moved[1][state]
+
+    def seen(self, points: np.ndarray, state: int, tol: float) -> np.ndarray:
+        """[N] bool: the points match a depth pixel (within ``tol`` along the ray) in at least
+        one view of ``state``. A point hidden behind that state's surfaces in every view that
+        sees its pixel is not seen, and cannot be matched against that state's cloud: the
+        inside of a drawer carried back into its closed cabinet. All True without views."""
+        return self._test(points, state, tol, hidden=False)
+
+    def exposed(self, points: np.ndarray, state: int, tol: float) -> np.ndarray:
+        """[N] bool: in at least one view of ``state`` the points are not behind the observed
+        surface (in front of it, on it, or where the depth is unknown): a camera of that state
+        would have seen them. All True without views."""
+        return self._test(points, state, tol, hidden=True)
+
+    def _test(self, points: np.ndarray, state: int, tol: float, hidden: bool) -> np.ndarray:
+        if self.depth_views is None:
+            return np.ones(len(points), dtype=bool)
+        ok = np.zeros(len(points), dtype=bool)
+        for K, w2c, depth in self.depth_views[state]:
+            cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+            z = cam[:, 2]
+            front = z > 1e-6
+            pix = np.zeros((len(points), 2))
+            pix[front] = (cam[front] @ K.T)[:, :2] / z[front, None]
+            u = np.floor(pix[:, 0]).astype(np.int64)
+            v = np.floor(pix[:, 1]).astype(np.int64)
+            h, w = depth.shape
+            inside = front & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+            d = np.zeros(len(points))
+            d[inside] = depth[v[inside], u[inside]]
+            if hidden:
+                ok |= inside & ((d <= 0) | (z < d + tol))
+            else:
+                ok |= inside & (d > 0) & (np.abs(z - d) < tol)
+        return ok
+
+
+def has_depth(states: Sequence[Sequence]) -> bool:
+    """Whether every view of every state has a depth map."""
+    return all(len(views) > 0 and all(v.depth is not None for v in views) for views in states)
+
+
+def _voxel_thin(points: np.ndarray, voxel: float) -> np.ndarray:
+    """One point (the mean) per occupied voxel."""
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    sums = np.zeros((counts.size, 3))
+    np.add.at(sums, inverse, points)
+    return sums / counts[:, None]
+
+
+def _pca_normals(points: np.ndarray, tree: cKDTree, k: int = 12) -> np.ndarray:
+    """Unit normals from the smallest principal direction of each point's k neighbours."""
+    k = min(k, len(points))
+    _, idx = tree.query(points, k=k)
+    nb = points[idx] - points[idx].mean(axis=1, keepdims=True)
+    cov = np.einsum("nki,nkj->nij", nb, nb)
+    _, vecs = np.linalg.eigh(cov)
+    return vecs[:, :, 0]
+
+
+def depth_clouds(
+    states: Sequence[Sequence], cfg: RefineConfig, seed: int = 0
+) -> DepthClouds | None:
+    """The two states' clouds from their views' depth maps (``None`` when a state has no depth
+    pixel at all)."""
+    from structuregs.model.visual_hull import backproject_depth
+
+    rng = np.random.default_rng(seed)
+    raw = []
+    for views in states:
+        chunks = []
+        for v in views:
+            p = backproject_depth(v)
+            if len(p) > cfg.points_per_view:
+                p = p[rng.choice(len(p), cfg.points_per_view, replace=False)]
+            chunks.append(p)
+        pts = np.concatenate(chunks) if chunks else np.zeros((0, 3))
+        if len(pts) < 3:
+            return None
+        raw.append(pts)
+    clouds = clouds_from_points(raw[0], raw[1], cfg)
+    clouds.depth_views = tuple(  # type: ignore[assignment]
+        [
+            (v.camera.K, v.camera.viewmat, np.where(v.mask, v.depth, 0.0).astype(np.float32))
+            for v in _spread(views, cfg.visibility_views)
+        ]
+        for views in states
+    )
+    return clouds
+
+
+def _spread(items: Sequence, n: int) -> list:
+    """At most ``n`` of ``items``, evenly spaced."""
+    if len(items) <= n:
+        return list(items)
+    return [items[i] for i in np.linspace(0, len(items) - 1, n).round().astype(int)]
+
+
+def clouds_from_points(
+    points0: np.ndarray, points1: np.ndarray, cfg: RefineConfig = RefineConfig()
+) -> DepthClouds:
+    """``DepthClouds`` of two states' raw points [N, 3] (voxel size from their joint extent)."""
+    raw = (np.asarray(points0, float).reshape(-1, 3), np.asarray(points1, float).reshape(-1, 3))
+    both = np.concatenate(raw)
+    lo, hi = np.percentile(both, 1, axis=0), np.percentile(both, 99, axis=0)
+    voxel = float(np.linalg.norm(hi - lo)) * cfg.voxel_fraction
+    pts = tuple(_voxel_thin(p, voxel) for p in raw)
+    trees = tuple(cKDTree(p) for p in pts)
+    normals = tuple(_pca_normals(p, t) for p, t in zip(pts, trees, strict=True))
+    return DepthClouds(points=pts, normals=normals, trees=trees, voxel=voxel)  # type: ignore[arg-type]
+
+
+# ----------------------------------------------------------------------------- joint maths
+
+
+def _tangent_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
+
+
+class _JointParams:
+    """A joint of fixed type as a small parameter vector around a starting joint.
+
+    revolute: [a, b, c, d, dq] -> axis = exp(a e1 + b e2) u0, pivot = p0 + c e1 + d e2,
+    angle = q0 + dq. prismatic: [a, b, ds] -> axis as above, travel = s0 + ds."""
+
+    def __init__(self, jtype: str, axis: np.ndarray, pivot: np.ndarray, amount: float) -> None:
+        self.jtype = jtype
+        self.u0 = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.p0 = np.asarray(pivot, float)
+        self.q0 = float(amount)
+        self.e1, self.e2 = _tangent_basis(self.u0)
+        self.size = 5 if jtype == "revolute" else 3
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        u = Rotation.from_rotvec(x[0] * self.e1 + x[1] * self.e2).apply(self.u0)
+        if self.jtype == "revolute":
+            return u, self.p0 + x[2] * self.e1 + x[3] * self.e2, self.q0 + x[4]
+        return u, self.p0, self.q0 + x[2]
+
+    def motion(self, x: np.ndarray) -> RigidMotion:
+        u, p, q = self.unpack(x)
+        if self.jtype == "revolute":
+            R = axis_angle_matrix(u, q)
+            return RigidMotion(R, p - R @ p)
+        return RigidMotion(np.eye(3), q * u)
+
+
+def _inverse(m: RigidMotion) -> RigidMotion:
+    return RigidMotion(m.R.T, -m.R.T @ m.t)
+
+
+def _moved_points(
+    clouds: DepthClouds, state: int, box: OrientedBox, pad: float, cfg: RefineConfig
+) -> np.ndarray:
+    """Points of ``state`` inside ``box`` that the other state's cloud does not explain."""
+    pts = clouds.points[state]
+    inside = pts[box.contains(pts, pad=pad)]
+    if len(inside) == 0:
+        return inside
+    d, _ = clouds.trees[1 - state].query(inside, k=1)
+    return inside[d > cfg.moved_voxels * clouds.voxel]
+
+
+def _moved_box(box: OrientedBox, m: RigidMotion) -> OrientedBox:
+    return OrientedBox(
+        center=m.apply(box.center[None])[0],
+        rotation=m.R @ box.rotation,
+        half_extents=np.asarray(box.half_extents, float),
+    )
+
+
+def _score(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    m: RigidMotion,
+    cap: float,
+    cfg: RefineConfig,
+) -> tuple[float, float]:
+    """Truncated mean distance of the moved points carried by ``m`` (forward for state 0's,
+    backward for state 1's) to the other state's moved surface, and the share of them within
+    ``cap``; points that the other state's cameras could not have seen (hidden behind its
+    surfaces in every view) do not count."""
+    dist = []
+    for s, mm in ((0, m), (1, _inverse(m))):
+        carried = mm.apply(src[s])
+        carried = carried[clouds.exposed(carried, 1 - s, cap)]
+        tree = clouds.moved_surface(1 - s, cfg.moved_voxels)[2]
+        dist.append(tree.query(carried, k=1)[0])
+    d = np.concatenate(dist)
+    if len(d) == 0:
+        return math.inf, 0.0
+    return float(np.mean(np.minimum(d, cap))), float(np.mean(d < cap))
+
+
+def refine_joint_motion(
+    clouds: DepthClouds,
+    jtype: str,
+    axis: np.ndarray,
+    pivot: np.ndarray,
+    amount: float,
+    box: OrientedBox,
+    cfg: RefineConfig = RefineConfig(),
+) -> tuple[RigidMotion | None, Refinement]:
+    """The joint (of type ``jtype``, starting at ``axis``/``pivot``/``amount``) of the part
+    whose state-0 box is ``box``, refined against ``clouds``. Returns the refined motion (None
+    when refused) and the record of what happened."""
+    voxel = clouds.voxel
+    start = _JointParams(jtype, axis, pivot, amount)
+    m0 = start.motion(np.zeros(start.size))
+    pad = 3.0 * voxel
+    src = (
+        _moved_points(clouds, 0, box, pad, cfg),
+        _moved_points(clouds, 1, _moved_box(box, m0), pad, cfg),
+    )
+    counts = (len(src[0]), len(src[1]))
+    if min(counts) < cfg.min_points:
+        return None, Refinement(
+            used=False,
+            reason=f"too few moved depth points ({counts[0]} and {counts[1]}, "
+            f"{cfg.min_points} needed)",
+            points=counts,
+            voxel_m=voxel,
+        )
+    diag = float(np.linalg.norm(box.half_extents)) * 2.0
+    obj = voxel / cfg.voxel_fraction
+    sig_a = math.radians(cfg.prior_deg)
+    sig_p = cfg.prior_fraction * obj
+    prior_scale = np.array(
+        [sig_a, sig_a, sig_p, sig_p, sig_a] if jtype == "revolute" else [sig_a, sig_a, sig_p]
+    )
+    x = np.zeros(start.size)
+    n_tot = float(sum(counts))
+    w_pt = cfg.point_weight
+    for it in range(cfg.iterations):
+        frac = it / max(cfg.iterations - 1, 1)
+        gate = voxel * cfg.gate_voxels * (1.0 - frac * 2.0 / 3.0)
+        m = start.motion(x)
+        inv = _inverse(m)
+        pairs = []
+        for s, (pts, mm) in enumerate(((src[0], m), (src[1], inv))):
+            moved = mm.apply(pts)
+            tgt_pts, tgt_nrm, tgt_tree = clouds.moved_surface(1 - s, cfg.moved_voxels)
+            d, idx = tgt_tree.query(moved, k=1, distance_upper_bound=gate)
+            ok = np.isfinite(d)
+            ok[ok] = clouds.seen(moved[ok], 1 - s, gate)
+            pairs.append((pts[ok], tgt_pts[idx[ok]], tgt_nrm[idx[ok]]))
+        if sum(len(p[0]) for p in pairs) < cfg.min_points:
+            break
+
+        def residuals(xv: np.ndarray, pairs=pairs) -> np.ndarray:
+            mv = start.motion(xv)
+            out = []
+            for s, (pts, tgt, nrm) in enumerate(pairs):
+                mm = mv if s == 0 else _inverse(mv)
+                diff = mm.apply(pts) - tgt
+                plane = np.einsum("ij,ij->i", diff, nrm)
+                out.append(plane / voxel)
+                out.append((w_pt / voxel) * diff.reshape(-1))
+            data = np.concatenate(out) / math.sqrt(n_tot)
+            return np.concatenate([data, xv / prior_scale])
+
+        sol = least_squares(
+            residuals,
+            x,
+            loss="soft_l1",
+            f_scale=1.0 / math.sqrt(n_tot),
+            x_scale=prior_scale,
+            max_nfev=50,
+        )
+        step = np.abs(sol.x - x) / prior_scale
+        x = sol.x
+        if it > 3 and step.max() < 1e-4:
+            break
+    m1 = start.motion(x)
+    cap = 2.0 * voxel
+    (before, inliers_before), (after, inliers) = (
+        _score(clouds, src, m0, cap, cfg),
+        _score(clouds, src, m1, cap, cfg),
+    )
+    u1, p1, q1 = start.unpack(x)
+    axis_change = math.degrees(math.acos(min(1.0, abs(float(u1 @ start.u0)))))
+    if jtype == "revolute":
+        c = np.asarray(box.center, float)
+        # distance between the two axis lines at the part's box center
+        f0 = start.p0 + start.u0 * float(start.u0 @ (c - start.p0))
+        f1 = p1 + u1 * float(u1 @ (c - p1))
+        shift = float(np.linalg.norm(f1 - f0))
+        amount_change = q1 - start.q0
+        amount_bound = cfg.max_amount_change * abs(start.q0) + math.radians(2.0)
+    else:
+        shift = float(np.linalg.norm(q1 * u1 - start.q0 * start.u0))
+        amount_change = q1 - start.q0
+        amount_bound = cfg.max_amount_change * abs(start.q0) + 0.01 * diag
+    rec = Refinement(
+        used=False,
+        reason="",
+        points=counts,
+        voxel_m=voxel,
+        score_before=before,
+        score_after=after,
+        inliers=inliers,
+        inliers_before=inliers_before,
+        axis_change_deg=axis_change,
+        shift_m=shift,
+        amount_change=float(amount_change),
+    )
+    if not after < before:
+        rec.reason = f"no better fit to the depth ({after * 1000:.2f} mm vs {before * 1000:.2f} mm)"
+    elif inliers < cfg.min_inliers:
+        rec.reason = (
+            f"only {inliers:.0%} of the moved depth points land on the other state's surface "
+            f"(at least {cfg.min_inliers:.0%} needed): the depth does not show this motion"
+        )
+    elif axis_change > cfg.max_axis_change_deg:
+        rec.reason = f"axis moved {axis_change:.2f} deg (bound {cfg.max_axis_change_deg:g})"
+    elif shift > cfg.max_shift_fraction * obj:
+        rec.reason = (
+            f"moved {shift * 1000:.1f} mm (bound {cfg.max_shift_fraction * obj * 1000:.1f})"
+        )
+    elif abs(amount_change) > amount_bound:
+        rec.reason = f"amount changed by {amount_change:.4g} (bound {amount_bound:.4g})"
+    else:
+        rec.used = True
+        return m1, rec
+    return None, rec

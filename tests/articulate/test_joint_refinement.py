@@ -1,0 +1,151 @@
+"""Joint refinement against depth: a cabinet's door and drawer, sampled as surface points in
+both states, with the fit's joint perturbed by errors typical of a low-resolution fit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from structuregs.articulate.refine import (
+    RefineConfig,
+    RefineConfigError,
+    clouds_from_points,
+    refine_joint_motion,
+)
+from structuregs.geometry import axis_angle_matrix
+from structuregs.model.types import OrientedBox, RigidMotion
+
+
+def _box_surface(rng, center, half, n):
+    """n points uniformly on the surface of an axis-aligned box."""
+    half = np.asarray(half, float)
+    areas = np.array([half[1] * half[2], half[0] * half[2], half[0] * half[1]]) * 2
+    face = rng.choice(3, size=n, p=areas / areas.sum())
+    pts = rng.uniform(-1, 1, size=(n, 3)) * half
+    side = rng.choice([-1.0, 1.0], size=n)
+    pts[np.arange(n), face] = side * half[face]
+    return pts + np.asarray(center, float)
+
+
+def _cabinet(rng, n=60000):
+    """Body: an open-front shell 0.6 x 0.4 x 0.8 m (back, sides, top, bottom); the part is its
+    front panel (door or drawer front with a handle)."""
+    body = []
+    for c, h in (
+        ((0, 0.19, 0.4), (0.3, 0.01, 0.4)),  # back
+        ((-0.29, 0, 0.4), (0.01, 0.2, 0.4)),  # left
+        ((0.29, 0, 0.4), (0.01, 0.2, 0.4)),  # right
+        ((0, 0, 0.79), (0.3, 0.2, 0.01)),  # top
+        ((0, 0, 0.01), (0.3, 0.2, 0.01)),  # bottom
+        ((0, 0.0, 0.4), (0.28, 0.01, 0.01)),  # a shelf edge inside
+    ):
+        body.append(_box_surface(rng, c, h, n // 6))
+    panel = np.concatenate(
+        [
+            _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), n // 2),
+            _box_surface(rng, (0.2, -0.24, 0.5), (0.01, 0.02, 0.08), n // 20),  # handle
+        ]
+    )
+    box = OrientedBox(np.array([0, -0.215, 0.4]), np.eye(3), np.array([0.285, 0.035, 0.385]))
+    return np.concatenate(body), panel, box
+
+
+def _views(body, panel, motion, rng, drop=0.3):
+    """Both states' clouds: each keeps a random 70 % (as depth maps see part of a surface)."""
+    s0 = np.concatenate([body, panel])
+    s1 = np.concatenate([body, motion.apply(panel)])
+    keep0 = rng.random(len(s0)) > drop
+    keep1 = rng.random(len(s1)) > drop
+    return s0[keep0] + rng.normal(0, 5e-4, (keep0.sum(), 3)), s1[keep1]
+
+
+def _line_distance(u, p, q, at):
+    """Distance between the axis lines (u, p) and (u, q) at the point ``at``."""
+    f0 = p + u * (u @ (at - p))
+    f1 = q + u * (u @ (at - q))
+    return float(np.linalg.norm(f1 - f0))
+
+
+def test_door_pivot_and_angle_reach_the_millimetre():
+    rng = np.random.default_rng(0)
+    body, panel, box = _cabinet(rng)
+    axis, pivot, angle = np.array([0, 0, 1.0]), np.array([-0.29, -0.22, 0.0]), math.radians(-50)
+    R = axis_angle_matrix(axis, angle)
+    p0, p1 = _views(body, panel, RigidMotion(R, pivot - R @ pivot), rng)
+    clouds = clouds_from_points(p0, p1)
+    # the fit's joint: axis 1.5 deg off, pivot 9 mm off, angle 2 deg off
+    tilt = axis_angle_matrix(np.array([1.0, 0, 0]), math.radians(1.5))
+    a0 = tilt @ axis
+    q0 = pivot + np.array([0.006, -0.007, 0.0])
+    motion, rec = refine_joint_motion(
+        clouds, "revolute", a0, q0, angle + math.radians(2), box, RefineConfig()
+    )
+    assert rec.used, rec.reason
+    assert rec.score_after < rec.score_before
+    from structuregs.geometry import rotation_axis_angle
+
+    u, theta = rotation_axis_angle(motion.R)
+    u = u if u @ axis > 0 else -u
+    theta = theta if u @ axis > 0 else -theta
+    err_axis = math.degrees(math.acos(min(1.0, abs(u @ axis))))
+    p_ref = np.linalg.lstsq(motion.R - np.eye(3), -motion.t, rcond=None)[0]
+    assert err_axis < 0.3, err_axis
+    assert _line_distance(axis, pivot, p_ref, box.center) < 0.002
+    assert abs(abs(math.degrees(theta)) - 50) < 0.3
+
+
+def test_drawer_travel_and_axis():
+    rng = np.random.default_rng(1)
+    body, panel, box = _cabinet(rng)
+    axis, travel = np.array([0, -1.0, 0]), 0.25
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    clouds = clouds_from_points(p0, p1)
+    tilt = axis_angle_matrix(np.array([0, 0, 1.0]), math.radians(2.0))
+    motion, rec = refine_joint_motion(
+        clouds, "prismatic", tilt @ axis, box.center, travel - 0.012, box, RefineConfig()
+    )
+    assert rec.used, rec.reason
+    t = motion.t
+    assert abs(np.linalg.norm(t) - travel) < 0.002
+    assert math.degrees(math.acos(min(1.0, t @ axis / np.linalg.norm(t)))) < 0.5
+
+
+def test_a_part_that_did_not_move_in_the_depth_is_not_refined():
+    """The fit says the door opened, but both clouds show it closed: no moved points."""
+    rng = np.random.default_rng(2)
+    body, panel, box = _cabinet(rng)
+    p0, p1 = _views(body, panel, RigidMotion.identity(), rng)
+    clouds = clouds_from_points(p0, p1)
+    motion, rec = refine_joint_motion(
+        clouds, "revolute", np.array([0, 0, 1.0]), np.array([-0.29, -0.22, 0]), 0.8, box
+    )
+    assert motion is None and not rec.used
+    assert "too few moved depth points" in rec.reason
+
+
+def test_a_change_beyond_the_bounds_is_refused():
+    """Depth showing a door opened 50 deg while the fit's joint says 44: within the default
+    bounds the refinement takes it; with no relative allowance for the angle (2 deg left) the
+    fit's joint stays and the record says why."""
+    rng = np.random.default_rng(3)
+    body, panel, box = _cabinet(rng)
+    axis, pivot = np.array([0, 0, 1.0]), np.array([-0.29, -0.22, 0.0])
+    R = axis_angle_matrix(axis, math.radians(-50))
+    p0, p1 = _views(body, panel, RigidMotion(R, pivot - R @ pivot), rng)
+    clouds = clouds_from_points(p0, p1)
+    args = (clouds, "revolute", axis, pivot, math.radians(-44), box)
+    motion, rec = refine_joint_motion(*args, RefineConfig())
+    assert rec.used, rec.reason
+    assert abs(math.degrees(rec.amount_change) + 6) < 0.3
+    motion, rec = refine_joint_motion(*args, RefineConfig(max_amount_change=0.0))
+    assert motion is None and not rec.used
+    assert rec.reason.startswith("amount changed by")
+
+
+def test_bad_options_name_the_key():
+    with pytest.raises(RefineConfigError, match="joints.refine.mode"):
+        RefineConfig(mode="always")
+    with pytest.raises(RefineConfigError, match="voxel_fraction"):
+        RefineConfig(voxel_fraction=0)

@@ -1,0 +1,108 @@
+"""`structuregs articulate FIT --capture CAPTURE` on rendered captures with depth maps: fits whose
+joints carry the errors of a low-resolution fit (axis 1.5 deg, pivot or travel about 1 cm,
+amount 2 deg / 1 cm off) come out with the joints the depth shows."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from helpers.joint_eval import estimate_errors
+from helpers.oracle import oracle_fit
+from structuregs.articulate import joint_motion, read_joints
+from structuregs.capture.io import read_capture
+from structuregs.capture.render import RenderConfig, render_capture
+from structuregs.cli import app
+from structuregs.geometry import axis_angle_matrix
+from structuregs.model.io import save_fit
+from structuregs.model.types import RigidMotion
+
+VIEWS, SIZE = 16, 128
+
+
+def _perturbed(fit, gt):
+    """The oracle fit with each movable part's joint moved off the truth."""
+    for p in fit.movable:
+        part = next(g for g in gt.parts if g.name == p.name)
+        j = gt.joint(part.joint)
+        axis = np.asarray(j.axis, float)
+        across = np.cross(axis, [0.3, 0.5, 0.8])
+        axis = axis_angle_matrix(across / np.linalg.norm(across), math.radians(1.5)) @ axis
+        if j.type == "revolute":
+            pivot = np.asarray(j.pivot, float) + [0.006, -0.007, 0.004]
+            m = joint_motion("revolute", axis, pivot, j.amount + math.radians(2))
+        else:
+            m = joint_motion("prismatic", axis, np.asarray(j.pivot, float), j.amount + 0.01)
+        p.motion = RigidMotion(m.R, m.t)
+    return fit
+
+
+@pytest.mark.parametrize("asset", ["builtin:laptop", "builtin:drawer"])
+def test_articulate_refines_against_rendered_depth(asset, tmp_path):
+    cap_dir = render_capture(
+        asset,
+        tmp_path / "cap",
+        RenderConfig(views=VIEWS, width=SIZE, height=SIZE, depth=True, progress=False),
+    )
+    cap = read_capture(cap_dir)
+    fit = _perturbed(oracle_fit(cap, gaussians_per_part=500), cap.gt)
+    save_fit(tmp_path / "fit", fit)
+    runner = CliRunner()
+    res = runner.invoke(app, ["articulate", str(tmp_path / "fit"), "--out", str(tmp_path / "j0")])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(
+        app,
+        [
+            "articulate",
+            str(tmp_path / "fit"),
+            "--out",
+            str(tmp_path / "j1"),
+            "--capture",
+            str(cap_dir),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    assert "refined against depth" in res.output
+    before = estimate_errors(read_joints(tmp_path / "j0" / "joints.json"), cap.gt)
+    joints = read_joints(tmp_path / "j1" / "joints.json")
+    after = estimate_errors(joints, cap.gt)
+    print(*before, *after, *(j.refinement for j in joints), sep="\n")
+    (b,), (a,) = before, after
+    assert a["type_ok"]
+    assert b["axis_err_deg"] > 1.0 and a["axis_err_deg"] < 0.3
+    assert a["amount_rel_err"] < 0.01 < b["amount_rel_err"]
+    if a["gt_type"] == "revolute":
+        assert b["pivot_err_m"] > 0.005 and a["pivot_err_m"] < 0.002
+    rec = json.loads((tmp_path / "j1" / "joints.json").read_text())["joints"][0]["refinement"]
+    assert rec["used"] and rec["score_after"] < rec["score_before"]
+
+
+def test_articulate_without_depth_keeps_the_fit(tmp_path):
+    """A capture without depth maps: the joints are the fit's, and no refinement is recorded."""
+    cap_dir = render_capture(
+        "builtin:laptop",
+        tmp_path / "cap",
+        RenderConfig(views=8, width=64, height=64, depth=False, progress=False),
+    )
+    cap = read_capture(cap_dir)
+    fit = _perturbed(oracle_fit(cap, gaussians_per_part=300), cap.gt)
+    save_fit(tmp_path / "fit", fit)
+    res = CliRunner().invoke(
+        app,
+        [
+            "articulate",
+            str(tmp_path / "fit"),
+            "--out",
+            str(tmp_path / "j"),
+            "--capture",
+            str(cap_dir),
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    (j,) = read_joints(tmp_path / "j" / "joints.json")
+    assert j.refinement is None
+    assert estimate_errors([j], cap.gt)[0]["axis_err_deg"] > 1.0
