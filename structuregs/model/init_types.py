@@ -1,0 +1,88 @@
+"""Settings and result of the part initialization (:func:`structuregs.model.init.initialize_parts`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from structuregs.model.motion_init import MotionInitConfig
+from structuregs.model.types import OrientedBox, RigidMotion
+
+PointSource = Literal["auto", "hull", "depth", "hull+depth", "sfm", "hull+sfm"]
+POINT_SOURCES = ("auto", "hull", "depth", "hull+depth", "sfm", "hull+sfm")
+
+
+@dataclass(frozen=True)
+class InitConfig:
+    """Options of :func:`initialize_parts` (all lengths in meters unless named *_voxels)."""
+
+    num_parts: int | None = None
+    """Total number of parts including the base (a one-drawer cabinet has 2); None: from the clusters."""
+    resolution: int = 64
+    """Voxels along the longest side of the object's bounds (the grid is cubic)."""
+    hull_tolerance: int | None = None
+    """Views a voxel may fall outside the mask in and still be kept; None: 5% of the views (rounded down)."""
+    bounds: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
+    """(min xyz, max xyz) of the working volume; None: estimated from cameras and masks."""
+    point_source: PointSource = "auto"
+    """"hull", "depth", "hull+depth", "sfm", "hull+sfm" or "auto" (hull+depth when all views have
+    depth, else hull+sfm when both states have 3D points, else hull)."""
+    sfm_mask_fraction: float = 0.8
+    """SfM points are kept when they project inside the object mask in at least this fraction of
+    their state's views (the rest is background: table, walls)."""
+    hull_points: Literal["visible", "all"] = "visible"
+    """With the hull source, which voxels are classified: the ones a camera sees first ("visible",
+    drops the hull's unobservable phantom volume) or all occupied voxels."""
+    motion_threshold: float | None = None
+    """Absolute motion-cue threshold (m); None: max(voxels, rel) below."""
+    motion_threshold_voxels: float = 3.0
+    motion_threshold_rel: float = 0.02
+    """Fraction of the state-0 object's bounding-box diagonal."""
+    dbscan_eps_voxels: float = 2.0
+    dbscan_min_samples: int = 8
+    min_cluster_points: int = 30
+    min_cluster_fraction: float = 0.01
+    """Clusters below max(min_cluster_points, fraction * state points) are noise when num_parts is None."""
+    moving_state: Literal["auto", "both"] | int = "auto"
+    """Which state's moving points define the movable boxes: "auto", 0, 1 or "both" (see module doc)."""
+    box_fit: Literal["auto", "obb", "upright", "pca"] = "auto"
+    """Box fit per cluster, see :func:`fit_box` ("auto": gravity-aligned unless a tilted box is much tighter)."""
+    motion: MotionInitConfig = field(default_factory=MotionInitConfig)
+    """Settings of the motion estimate (structuregs.model.motion_init)."""
+    motion_estimate: Literal["auto", "on", "off"] = "auto"
+    """Estimate each part's motion T1 from the two point clouds (structuregs.model.motion_init):
+    "auto" = when the points are depth surfaces or "hull+sfm" (hull points fill concavities and
+    blur it; "sfm" alone accepted flipped doors and turned drawers, see docs/losses_and_init.md)."""
+
+
+@dataclass
+class InitResult:
+    """Initial boxes (state 0 frame, part 0 = base) and what they came from.
+
+    points[s]: [N_s, 3] the point cloud of state s; labels[s]: [N_s] int, 0 = static (base),
+    k >= 1 = in the cluster that made part k's box, -1 = moving but in no kept cluster;
+    motion_cue[s]: [N_s] nearest-neighbour distance to the other state's cloud (m).
+    motions[k]: part k's rigid motion from the boxes' state (``diagnostics["moving_state"]``) to
+    the other one, measured on the point clouds (structuregs.model.motion_init) where
+    ``diagnostics["motion_estimate"]`` marks it accepted; the identity otherwise.
+    """
+
+    boxes: list[OrientedBox]
+    motions: list[RigidMotion]
+    points: tuple[np.ndarray, np.ndarray]
+    labels: tuple[np.ndarray, np.ndarray]
+    motion_cue: tuple[np.ndarray, np.ndarray]
+    diagnostics: dict = field(default_factory=dict)
+
+    @property
+    def num_parts(self) -> int:
+        return len(self.boxes)
+
+    @property
+    def estimated_parts(self) -> list[int]:
+        """Movable parts (1-based) whose motion was measured on the point clouds."""
+        return [
+            int(r["part"]) for r in self.diagnostics.get("motion_estimate", []) if r.get("accepted")
+        ]
