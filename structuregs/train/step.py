@@ -1,0 +1,356 @@
+"""The StructureGS training step: Adam over part Gaussians, T0 and T1 with the paper's loss schedule.
+
+Each step renders both states (``views_per_step`` random views of each), adds the photometric
+loss (from ``schedule.image_start``), coverage + margin of the structure images, the SAT contact
+loss between the base box and every movable box and the extent regularizer (until
+``contact_stop`` / ``extent_stop``), takes one Adam step and runs densification.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from torch.profiler import record_function
+
+from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
+from structuregs.train.checkpoints import save_checkpoint
+from structuregs.train.config import TrainConfig
+from structuregs.train.data import StateData
+from structuregs.train.objective import (
+    canonical_structure_points,
+    render_rgb,
+    render_rgb_states,
+    structure_terms,
+)
+
+
+@dataclass(frozen=True)
+class _StepPlan:
+    """What the schedule turns on at one step."""
+
+    image: bool
+    structure: bool
+    contact: bool
+    extent: bool
+    sh_degree: int
+    search_now: bool  # the render-based motion search runs before this step
+    warmup: bool  # before the motion search: the reference state only
+
+
+class Trainer:
+    """Owns the model, its optimizers, the densification state and the loop state."""
+
+    def __init__(
+        self,
+        model: PartModel,
+        data: Sequence[StateData],
+        cfg: TrainConfig,
+        scene_scale: float,
+        device: torch.device,
+    ) -> None:
+        self.model, self.data, self.cfg, self.device = model, list(data), cfg, device
+        self.generator = torch.Generator().manual_seed(cfg.seed)
+        self.strategy = cfg.densify
+        self.strategy_state = self.strategy.initialize_state(scene_scale=scene_scale)
+        self.background = torch.tensor(cfg.background, dtype=torch.float32, device=device)
+        self.step = 0
+        self.reference_state = 0
+        self.search_report: list[dict] = []
+        self.search_parts: list[int] = list(range(1, model.num_parts))
+        """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
+        self.losses: list[dict] = []
+        self.optimizers = self._make_optimizers()
+
+    # ------------------------------------------------------------------ optimizers
+    def _base_lrs(self) -> dict[str, float]:
+        lr = self.cfg.lr
+        return {
+            "means": lr.means,
+            "scales": lr.scales,
+            "quats": lr.quats,
+            "opacities": lr.opacities,
+            "sh0": lr.sh0,
+            "shN": lr.shN,
+            "box_log_scale": lr.box,
+            "box_quat": lr.box,
+            "box_trans": lr.box,
+            "motion_quat": lr.motion,
+            "motion_trans": lr.motion,
+            "extent_beta": lr.extent_beta,
+        }
+
+    def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        lrs = self._base_lrs()
+        opts = {}
+        for k, p in list(self.model.gaussians.items()) + list(self.model.structure.items()):
+            if p.requires_grad:  # fused: one kernel per parameter on CUDA, where launches add up
+                opts[k] = torch.optim.Adam([p], lr=lrs[k], eps=1e-15, fused=p.device.type == "cuda")
+        return opts
+
+    def _set_lrs(self, step: int) -> None:
+        frac = step / max(1, self.cfg.steps)
+        lrs = self._base_lrs()
+        lrs["means"] *= self.cfg.lr.means_final**frac
+        for k in ("box_log_scale", "box_quat", "box_trans", "motion_quat", "motion_trans"):
+            lrs[k] *= self.cfg.lr.structure_final**frac
+        for k, opt in self.optimizers.items():
+            for g in opt.param_groups:
+                g["lr"] = lrs[k]
+
+    def gaussian_optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        return {k: v for k, v in self.optimizers.items() if k in GAUSSIAN_KEYS}
+
+    # ------------------------------------------------------------------ one step
+    def _sample_views(self, n_views: int) -> torch.Tensor:
+        k = min(self.cfg.views_per_step, n_views)
+        return torch.randperm(n_views, generator=self.generator)[:k]
+
+    def _upload(self, t: torch.Tensor) -> torch.Tensor:
+        """A small CPU tensor to the training device. On CUDA through pinned memory and without
+        blocking: a copy from pageable memory would wait for all queued GPU work every step."""
+        if self.device.type != "cuda":
+            return t.to(self.device)
+        return t.pin_memory().to(self.device, non_blocking=True)
+
+    def _plan(self, step: int) -> _StepPlan:
+        cfg, w, sch, model = self.cfg, self.cfg.weights, self.cfg.schedule, self.model
+        search = sch.motion_search_step > 0 and bool(self._parts_to_search())
+        return _StepPlan(
+            image=step >= sch.image_start and w.image > 0,
+            structure=(sch.structure_stop <= 0 or step < sch.structure_stop)
+            and (w.coverage > 0 or w.margin > 0),
+            contact=step < sch.contact_stop and w.contact > 0 and model.num_parts > 1,
+            extent=step < sch.extent_stop and w.extent > 0,
+            sh_degree=min(cfg.sh_degree, step // max(1, sch.sh_degree_interval)),
+            search_now=search and step == sch.motion_search_step,
+            warmup=search and step < sch.motion_search_step,
+        )
+
+    def _image_term(
+        self, states: list[int], views: dict[int, torch.Tensor], sh_degree: int
+    ) -> tuple[torch.Tensor, list[dict]]:
+        """The photometric loss summed over the states, and the rasterizer's metas."""
+        from structuregs.losses.photometric import image_loss
+
+        image = torch.zeros((), device=self.device)
+        with record_function("sgs/render_rgb"):
+            renders, infos = render_rgb_states(
+                self.model,
+                states,
+                [self.data[s].viewmats[views[s]] for s in states],
+                [self.data[s].Ks[views[s]] for s in states],
+                [(self.data[s].width, self.data[s].height) for s in states],
+                sh_degree,
+                self.background,
+                self.cfg.backend,
+            )
+        for meta in infos:
+            self.strategy.step_pre_backward(meta)
+        with record_function("sgs/image_loss"):
+            for s, colors in zip(states, renders):
+                image = image + image_loss(
+                    colors[..., :3], self.data[s].images[views[s]], self.cfg.weights.ssim
+                )
+        return image, infos
+
+    def _structure_terms(
+        self, states: list[int], views: dict[int, torch.Tensor], points: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """Coverage and margin of the structure images (on the first ``structure_views``)."""
+        cfg = self.cfg
+        sidx = {
+            s: (views[s][: cfg.structure_views] if cfg.structure_views else views[s])
+            for s in states
+        }
+        with record_function("sgs/structure"):
+            return structure_terms(
+                self.model,
+                states,
+                [self.data[s].viewmats[sidx[s]] for s in states],
+                [self.data[s].struct_Ks[sidx[s]] for s in states],
+                [(self.data[s].struct_width, self.data[s].struct_height) for s in states],
+                [self.data[s].struct_masks[sidx[s]] for s in states],
+                cfg,
+                points,
+            )
+
+    def _contact_term(self, states: list[int]) -> torch.Tensor:
+        from structuregs.losses.sat import contact_loss
+
+        contact = torch.zeros((), device=self.device)
+        for state in states:
+            contact = contact + contact_loss(*self.model.boxes(state))
+        return contact
+
+    def _extent_term(self) -> torch.Tensor:
+        from structuregs.losses.extent import extent_loss
+
+        s, _, _ = self.model.box_transform()
+        return extent_loss(s, self.model.structure["extent_beta"])
+
+    def _apply_gradients(self, total: torch.Tensor) -> None:
+        """Backward, hold the measured motions where configured, one Adam step, unit quaternions."""
+        model = self.model
+        for opt in self.optimizers.values():
+            opt.zero_grad(set_to_none=True)
+        if total.requires_grad:
+            with record_function("sgs/backward"):
+                total.backward()
+        if (
+            self.cfg.keep_measured_motions
+        ):  # T1 measured on depth points: not refined (see TrainConfig)
+            held = [k - 1 for k in range(1, model.num_parts) if k not in self.search_parts]
+            for key in ("motion_quat", "motion_trans"):
+                g = model.structure[key].grad
+                if held and g is not None:
+                    g[held] = 0
+        with record_function("sgs/optimizer"):
+            for opt in self.optimizers.values():
+                opt.step()
+        with torch.no_grad():  # keep quaternions unit length so Adam steps stay comparable
+            for k in ("box_quat", "motion_quat"):
+                q = model.structure[k]
+                q /= q.norm(dim=-1, keepdim=True).clamp_min(1e-12)
+
+    def _densify(self, step: int, infos: list[dict]) -> None:
+        with record_function("sgs/densify"):
+            self.strategy.step_post_backward(
+                self.model.gaussians,
+                self.gaussian_optimizers(),
+                self.strategy_state,
+                step,
+                infos,
+                self.model.world_scale_max,
+                self.generator,
+            )
+
+    def _log_row(self, step: int, total: torch.Tensor, terms: dict[str, torch.Tensor]) -> dict:
+        cfg = self.cfg
+        row = {"step": step, "num_gaussians": self.model.num_gaussians}
+        if step % max(1, cfg.log_every) == 0 or step == cfg.steps - 1:
+            # the loss values are read (a wait for the GPU) on logged steps only, so the host can
+            # queue the next steps' work while the device runs
+            values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()
+            row.update(zip(("total", *terms), values))
+            self.losses.append(row)
+        return row
+
+    def train_step(self) -> dict:
+        """One step: the terms the schedule has on, their weighted sum, Adam, densification."""
+        cfg, w, step = self.cfg, self.cfg.weights, self.step
+        self._set_lrs(step)
+        plan = self._plan(step)
+        if plan.search_now:
+            self._motion_search(plan.sh_degree)
+        terms = {
+            k: torch.zeros((), device=self.device)
+            for k in ("image", "coverage", "margin", "contact", "extent")
+        }
+        infos: list[dict] = []
+        points = self._upload(canonical_structure_points(cfg.structure_points, self.generator))
+        # the reference state only during the warm-up before the motion search
+        states = [s for s in range(len(self.data)) if not (plan.warmup and s == 1)]
+        views = {s: self._upload(self._sample_views(len(self.data[s]))) for s in states}
+        if plan.image:
+            terms["image"], infos = self._image_term(states, views, plan.sh_degree)
+        if plan.structure:
+            st = self._structure_terms(states, views, points)
+            terms["coverage"], terms["margin"] = st["coverage"], st["margin"]
+        if plan.contact:
+            terms["contact"] = self._contact_term(states)
+        if plan.extent:
+            terms["extent"] = self._extent_term()
+        total = (
+            w.image * terms["image"]
+            + w.coverage * terms["coverage"]
+            + w.margin * terms["margin"]
+            + w.contact * terms["contact"]
+            + w.extent * terms["extent"]
+        )
+        self._apply_gradients(total)
+        if infos:
+            self._densify(step, infos)
+        row = self._log_row(step, total, terms)
+        self.step += 1
+        return row
+
+    def _parts_to_search(self) -> list[int]:
+        """The parts the motion search sets: those without a measured motion, and with
+        ``verify_measured_motions`` the measured ones too."""
+        if self.cfg.schedule.verify_measured_motions:
+            return list(range(1, self.model.num_parts))
+        return list(self.search_parts)
+
+    def _motion_search(self, sh_degree: int) -> None:
+        from structuregs.train.motion_search import search_motions
+
+        def render(model, state, vm, Ks, W, H):
+            colors, alphas, _ = render_rgb(
+                model, state, vm, Ks, W, H, sh_degree, self.background, self.cfg.backend
+            )
+            return colors, alphas
+
+        steps = self.cfg.steps
+        self.search_report = search_motions(
+            self.model,
+            self.data[1],
+            render,
+            parts=self._parts_to_search(),
+            max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
+            refine_steps=min(20, steps // 50),
+        )
+        for rep in self.search_report:  # a measured motion that lost to a candidate is now free
+            if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
+                rep["replaced_measured_motion"] = True
+                self.search_parts.append(rep["part"])
+        for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
+            opt = self.optimizers[k]
+            opt.state.clear()
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint(self) -> dict:
+        """The loop state: tensors and plain Python types only (``torch.load(weights_only=True)``
+        reads it); the config goes to ``checkpoint.json`` beside it (see ``save_checkpoint``)."""
+        st = {
+            k: (v.detach().cpu() if isinstance(v, torch.Tensor) else v)
+            for k, v in self.strategy_state.items()
+        }
+        return {
+            "step": self.step,
+            "model": self.model.state_dict(),
+            "optimizers": {k: o.state_dict() for k, o in self.optimizers.items()},
+            "strategy_state": st,
+            "generator": self.generator.get_state(),
+            "losses": list(self.losses),
+            "reference_state": self.reference_state,
+            "search_report": self.search_report,
+            "search_parts": list(self.search_parts),
+        }
+
+    def save_checkpoint(self, path: Path) -> None:
+        """``path`` (tensors, loop state) and ``path.with_suffix('.json')`` (the resolved config
+        and the step, so a resume uses the saved config and can check both files match)."""
+        save_checkpoint(path, self.checkpoint(), self.step, self.cfg)
+
+    @classmethod
+    def from_checkpoint(
+        cls, ckpt: dict, data: Sequence[StateData], cfg: TrainConfig, device: torch.device
+    ) -> Trainer:
+        model = PartModel.from_state_dict(ckpt["model"], device=device)
+        tr = cls(model, data, cfg, ckpt["strategy_state"].get("scene_scale", 1.0), device)
+        for k, o in tr.optimizers.items():
+            o.load_state_dict(ckpt["optimizers"][k])
+        tr.strategy_state = {
+            k: (v.to(device) if isinstance(v, torch.Tensor) else v)
+            for k, v in ckpt["strategy_state"].items()
+        }
+        tr.generator.set_state(ckpt["generator"])
+        tr.step = int(ckpt["step"])
+        tr.losses = list(ckpt.get("losses", []))
+        tr.reference_state = int(ckpt.get("reference_state", 0))
+        tr.search_report = list(ckpt.get("search_report", []))
+        tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
+        return tr
