@@ -99,7 +99,8 @@ def cameras_from_file(path: Path) -> list[Camera]:
     """Cameras from a PARIS camera_<split>.json or our cameras.json."""
     import json
 
-    from structuregs.capture.io import _matrix, read_paris_cameras
+    from structuregs.capture.fields import _matrix
+    from structuregs.capture.paris import read_paris_cameras
 
     path = Path(path)
     if not path.is_file():
