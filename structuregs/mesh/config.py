@@ -1,0 +1,92 @@
+"""Settings of TSDF mesh extraction, their presets, and the error a part's extraction raises."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from structuregs.errors import StructureGSError
+
+
+class MeshExtractionError(StructureGSError):
+    """A part's mesh cannot be extracted (no Gaussians, nothing rendered, empty surface)."""
+
+
+@dataclass(frozen=True)
+class MeshConfig:
+    """Options of TSDF mesh extraction.
+
+    voxel_fraction: voxel edge = this x the longest edge of the part's box (1/128 -> about 128
+        voxels across the part), bounded below by ``min_voxel_size`` (m) and above so the cubic
+        volume has at most ``max_resolution`` voxels per side.
+    sdf_trunc_voxels: TSDF truncation distance in voxels.
+    alpha_threshold: pixels whose rendered alpha is below this are background (free space).
+    box_pad: the volume extends the part's box by this fraction of its longest edge on each
+        side (room for Gaussians' footprints beyond the box) plus the truncation distance.
+    box_clip_voxels: the fused solid is intersected with the part's box grown by this many
+        voxels (Gaussians live in their box; this closes the unseen underside at the box face).
+    carve_close_px: background pixels carve free space, except gaps inside the silhouette
+        narrower than twice this (a morphological closing), where alpha is unreliable.
+    max_depth_std_voxels: pixels whose blended Gaussian depths spread more than this many
+        voxels (std) are not integrated: their expected depth mixes two surfaces.
+    use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
+    max_image_size: render at most this many pixels on the longest image side (K scaled).
+    max_views_per_state: use at most this many cameras of each state, evenly spaced in the
+        capture's order (0 = all).
+    min_component_fraction: drop connected components with less area than this fraction of
+        the largest component's (floaters).
+    smooth_iterations: Taubin smoothing iterations (0 = none).
+    face_budget: target triangle count of the visual mesh (0 = no decimation).
+    camera_batch: cameras rendered per rasterizer call.
+    backend / device: passed to ``structuregs.render.rasterization`` ("auto": gsplat on CUDA).
+    """
+
+    voxel_fraction: float = 1.0 / 128.0
+    min_voxel_size: float = 5e-4
+    max_resolution: int = 192
+    sdf_trunc_voxels: float = 4.0
+    alpha_threshold: float = 0.5
+    box_pad: float = 0.05
+    box_clip_voxels: float = 0.5
+    carve_close_px: int = 2
+    max_depth_std_voxels: float = 1.5
+    use_state1: bool = True
+    max_image_size: int = 512
+    max_views_per_state: int = 0
+    min_component_fraction: float = 0.05
+    smooth_iterations: int = 0
+    face_budget: int = 20_000
+    camera_batch: int = 8
+    backend: str = "auto"
+    device: str = "cpu"
+
+    def __post_init__(self) -> None:
+        if not (0 < self.voxel_fraction <= 0.5):
+            raise ValueError(f"voxel_fraction must be in (0, 0.5], got {self.voxel_fraction}")
+        if not (0 < self.alpha_threshold < 1):
+            raise ValueError(f"alpha_threshold must be in (0, 1), got {self.alpha_threshold}")
+        if self.sdf_trunc_voxels < 1:
+            raise ValueError(f"sdf_trunc_voxels must be >= 1, got {self.sdf_trunc_voxels}")
+        if self.max_resolution < 8:
+            raise ValueError(f"max_resolution must be >= 8, got {self.max_resolution}")
+        if self.face_budget < 0:
+            raise ValueError(f"face_budget must be >= 0, got {self.face_budget}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+MESH_PRESETS: dict[str, MeshConfig] = {
+    # the defaults: ~128 voxels across a part, images up to 512 px, every training view
+    "paper": MeshConfig(),
+    # CPU demo: ~64 voxels across a part, 128 px renders, 12 views per state, 5k faces
+    "quick": MeshConfig(
+        voxel_fraction=1.0 / 64.0, max_image_size=128, max_views_per_state=12, face_budget=5000
+    ),
+}
+
+
+def mesh_preset(name: str) -> MeshConfig:
+    """The named ``MeshConfig`` ("paper" or "quick"); override fields with dataclasses.replace."""
+    if name not in MESH_PRESETS:
+        raise ValueError(f"unknown mesh preset {name!r}; choose one of {sorted(MESH_PRESETS)}")
+    return MESH_PRESETS[name]

@@ -1,0 +1,173 @@
+"""TSDF fusion of one part's rendered views in a voxel grid laid in the part's box (open3d), and
+the closing of the field: never-seen voxels are solid inside the box and empty outside it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from structuregs.capture.types import Camera
+from structuregs.errors import MissingDependencyError
+from structuregs.mesh.config import MeshConfig, MeshExtractionError
+from structuregs.mesh.part_render import RenderedView
+from structuregs.model.types import OrientedBox
+
+
+@dataclass
+class _Grid:
+    """Cubic voxel grid in the part's box frame: local = R^T (world - center)."""
+
+    box: OrientedBox
+    origin: np.ndarray  # [3] local coordinates of the grid corner
+    voxel: float
+    resolution: int
+    trunc: float
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
+        return local @ np.asarray(self.box.rotation, float).T + np.asarray(self.box.center, float)
+
+    def box_to_world(self) -> np.ndarray:  # [4, 4]: grid frame (origin at corner) -> world
+        M = np.eye(4)
+        R = np.asarray(self.box.rotation, float)
+        M[:3, :3] = R
+        M[:3, 3] = np.asarray(self.box.center, float) + R @ self.origin
+        return M
+
+
+def _make_grid(box: OrientedBox, cfg: MeshConfig) -> _Grid:
+    h = np.asarray(box.half_extents, float)
+    if not (np.isfinite(h).all() and (h > 0).all()):
+        raise MeshExtractionError(f"part box has invalid half extents {h.tolist()}")
+    longest = 2 * float(h.max())
+    voxel = max(cfg.voxel_fraction * longest, cfg.min_voxel_size)
+    trunc = cfg.sdf_trunc_voxels * voxel
+    half = float(h.max()) + cfg.box_pad * longest + trunc + 2 * voxel
+    res = math.ceil(2 * half / voxel)
+    if res > cfg.max_resolution:
+        res = cfg.max_resolution
+        voxel = 2 * half / res
+        trunc = cfg.sdf_trunc_voxels * voxel
+    length = res * voxel
+    return _Grid(box=box, origin=-np.full(3, length / 2), voxel=voxel, resolution=res, trunc=trunc)
+
+
+def _far_depth(cam: Camera, grid: _Grid) -> float:
+    """A depth beyond every voxel of the grid from this camera (background pixels carve)."""
+    corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)], float)
+    local = grid.origin + corners * grid.resolution * grid.voxel
+    z = (grid.to_world(local) @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3])[:, 2]
+    return float(z.max() + 2 * grid.trunc + grid.voxel)
+
+
+def _background(fg: np.ndarray, close_px: int) -> np.ndarray:
+    """Pixels taken as background (they carve free space): outside the silhouette after a
+    morphological closing of ``close_px`` px, so that low-alpha gaps between Gaussians inside a
+    silhouette (narrower than 2 x close_px) do not bore tunnels into the part. Closing leaves the
+    convex outline where it is: an outward margin would leave a ring of never-carved (hence
+    solid) voxels around the part."""
+    if close_px <= 0:
+        return ~fg
+    from scipy.ndimage import binary_closing
+
+    p = close_px + 1
+    closed = binary_closing(np.pad(fg, p), structure=np.ones((3, 3), bool), iterations=close_px)[
+        p:-p, p:-p
+    ]
+    return ~(closed | fg)
+
+
+def fuse_views(
+    views: Sequence[RenderedView], box: OrientedBox, cfg: MeshConfig, part: str = "part"
+):
+    """Fuse rendered views into a closed TSDF field; return (field, colors, grid).
+
+    field [R, R, R] float (negative inside) with a +1 border, colors [R, R, R, 3] in [0, 1].
+    """
+    try:
+        import open3d as o3d
+    except ImportError as e:  # pragma: no cover - environment
+        raise MissingDependencyError(
+            f"open3d is needed for TSDF meshes ({e}); pip install open3d==0.20.0 and, on Debian/"
+            "Ubuntu, apt-get install -y libusb-1.0-0"
+        ) from e
+
+    grid = _make_grid(box, cfg)
+    res = grid.resolution
+    vol = o3d.pipelines.integration.UniformTSDFVolume(
+        length=res * grid.voxel, resolution=res, sdf_trunc=grid.trunc,
+        color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8,
+        origin=np.zeros((3, 1)),
+    )  # fmt: skip
+    to_world = grid.box_to_world()
+    n_fg = n_opaque = 0
+    for v in views:
+        cam = v.camera
+        fg = (v.alpha >= cfg.alpha_threshold) & np.isfinite(v.depth) & (v.depth > 0)
+        carve = _background(fg, cfg.carve_close_px)
+        n_opaque += int(fg.sum())
+        if v.depth_std is not None:  # blends of a front and a back surface: no depth there
+            fg &= v.depth_std <= cfg.max_depth_std_voxels * grid.voxel
+        n_fg += int(fg.sum())
+        depth = np.where(fg, v.depth, np.where(carve, _far_depth(cam, grid), 0.0)).astype(
+            np.float32
+        )
+        color = (np.clip(v.rgb, 0, 1) * 255 + 0.5).astype(np.uint8)
+        rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
+            o3d.geometry.Image(np.ascontiguousarray(color)), o3d.geometry.Image(np.ascontiguousarray(depth)),
+            depth_scale=1.0, depth_trunc=1e9, convert_rgb_to_intensity=False,
+        )  # fmt: skip
+        K = cam.K
+        # open3d rounds projections to the nearest integer pixel (pixel centers at integers);
+        # our K puts pixel centers at +0.5, hence the half-pixel shift of the principal point.
+        intr = o3d.camera.PinholeCameraIntrinsic(
+            cam.width,
+            cam.height,
+            float(K[0, 0]),
+            float(K[1, 1]),
+            float(K[0, 2]) - 0.5,
+            float(K[1, 2]) - 0.5,
+        )
+        vol.integrate(rgbd, intr, cam.viewmat @ to_world)
+    if n_fg == 0 and n_opaque > 0:
+        raise MeshExtractionError(
+            f"part {part!r}: {n_opaque} pixels have alpha >= {cfg.alpha_threshold}, but at every "
+            f"one the blended Gaussian depths spread more than {cfg.max_depth_std_voxels:g} voxels "
+            f"({cfg.max_depth_std_voxels * grid.voxel:.3g} m): the Gaussians are too spread out "
+            "or translucent for a depth. Train longer, or raise MeshConfig.max_depth_std_voxels"
+        )
+    if n_fg == 0:
+        raise MeshExtractionError(
+            f"part {part!r}: no pixel of any view has alpha >= {cfg.alpha_threshold}; its Gaussians "
+            "are not visible from the cameras (wrong cameras, or a part without opaque Gaussians)"
+        )
+    tw = np.asarray(vol.extract_volume_tsdf(), dtype=np.float32).reshape(
+        res, res, res, 2
+    )  # [x, y, z], z fastest
+    weight = tw[..., 1]
+    seen = weight > 0
+    field = np.where(seen, tw[..., 0], np.float32(-1.0))  # never updated -> solid (see below)
+    del tw, weight
+    colors = (
+        np.asarray(vol.extract_volume_color(), dtype=np.float32).reshape(res, res, res, 3) / 255.0
+    )
+    del vol
+
+    # intersect with the part's box dilated by ``box_clip_voxels``: a part's Gaussians live in
+    # its box, so solid beyond it is only the unseen band behind observed surfaces (e.g. the
+    # underside of an object shot from above) and never-seen space; exact box SDF, broadcast
+    idx = ((np.arange(res) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
+    h = np.asarray(box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
+    qx = (np.abs(idx) - h[0])[:, None, None]
+    qy = (np.abs(idx) - h[1])[None, :, None]
+    qz = (np.abs(idx) - h[2])[None, None, :]
+    outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
+    box_sdf = outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
+    field = np.maximum(field, np.clip(box_sdf / grid.trunc, -1.0, 1.0).astype(np.float32))
+    del outside, box_sdf
+    field = np.pad(field, 1, constant_values=np.float32(1.0))
+    colors = np.pad(colors, ((1, 1), (1, 1), (1, 1), (0, 0)), mode="edge")
+    seen = np.pad(seen, 1, constant_values=False)
+    return field, colors, seen, grid

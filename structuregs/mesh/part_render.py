@@ -1,0 +1,94 @@
+"""One part's Gaussians rendered alone ("RGB+ED": colour, expected depth and its spread) at the
+cameras that TSDF fusion integrates."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from structuregs.capture.types import Camera
+from structuregs.mesh.config import MeshConfig
+from structuregs.model.types import PartGaussians
+
+
+@dataclass
+class RenderedView:
+    """One rendered view of one part: rgb [H, W, 3] float in [0, 1], depth [H, W] z-depth (m),
+    alpha [H, W] in [0, 1], the camera (in the part's state-0 frame) and optionally the per-pixel
+    standard deviation of the blended Gaussian depths (m)."""
+
+    camera: Camera
+    rgb: np.ndarray  # [H, W, 3]
+    depth: np.ndarray  # [H, W]
+    alpha: np.ndarray  # [H, W]
+    depth_std: np.ndarray | None = None  # [H, W] spread of the blended depths, if known
+
+
+RenderFn = Callable[[PartGaussians, Sequence[Camera], MeshConfig], list[RenderedView]]
+
+
+# ----------------------------------------------------------------------------- rendering
+
+
+def render_part_views(
+    gaussians: PartGaussians, cameras: Sequence[Camera], cfg: MeshConfig
+) -> list[RenderedView]:
+    """Render one part's Gaussians alone at ``cameras`` with the project rasterizer.
+
+    One call per batch renders 5 features per Gaussian, its view-dependent color (SH evaluated
+    here exactly as the rasterizer does: + 0.5, clamped at 0), its camera depth z and z^2, in
+    "RGB+ED" mode. The expected depth is the depth; E[z^2] - E[z]^2 gives the depth spread
+    per pixel, which flags pixels that blend a front and a back surface (their expected depth
+    lies inside the part); ``RenderedView.depth_std`` carries it.
+    """
+    import torch
+
+    from structuregs.render import rasterization
+    from structuregs.render.sh import spherical_harmonics
+
+    dev = torch.device(cfg.device)
+    f32 = {"dtype": torch.float32, "device": dev}
+    means = torch.as_tensor(gaussians.means, **f32)  # [N, 3]
+    covars = torch.as_tensor(gaussians.covars, **f32)  # [N, 3, 3]
+    opac = torch.as_tensor(gaussians.opacities, **f32)  # [N]
+    sh = torch.as_tensor(gaussians.sh, **f32)  # [N, K, 3]
+    out: dict[int, RenderedView] = {}
+    groups: dict[tuple[int, int], list[int]] = {}
+    for i, c in enumerate(cameras):
+        groups.setdefault((c.width, c.height), []).append(i)
+    for (w, h), ids in groups.items():
+        for s in range(0, len(ids), cfg.camera_batch):
+            batch = ids[s : s + cfg.camera_batch]
+            V = torch.as_tensor(np.stack([cameras[i].viewmat for i in batch]), **f32)  # [C, 4, 4]
+            K = torch.as_tensor(np.stack([cameras[i].K for i in batch]), **f32)  # [C, 3, 3]
+            with torch.no_grad():
+                centers = -torch.einsum("cji,cj->ci", V[:, :3, :3], V[:, :3, 3])  # [C, 3]
+                dirs = means[None] - centers[:, None]  # [C, N, 3]
+                rgb = torch.clamp_min(
+                    spherical_harmonics(
+                        gaussians.sh_degree, dirs, sh[None].expand(len(batch), -1, -1, -1)
+                    )
+                    + 0.5,
+                    0.0,
+                )  # [C, N, 3]
+                z = torch.einsum("cj,nj->cn", V[:, 2, :3], means) + V[:, 2, 3][:, None]  # [C, N]
+                feats = torch.cat([rgb, z[..., None], (z * z)[..., None]], dim=-1)  # [C, N, 5]
+                colors, alphas, _ = rasterization(
+                    means, None, None, opac, feats, V, K, w, h, render_mode="RGB+ED", covars=covars,
+                    backend=cfg.backend,
+                )  # fmt: skip
+            colors, alphas = colors.cpu().numpy().astype(np.float64), alphas.cpu().numpy()[..., 0]
+            for k, i in enumerate(batch):
+                a = np.maximum(alphas[k], 1e-10)
+                ez, ez2 = colors[k, ..., 3] / a, colors[k, ..., 4] / a
+                std = np.sqrt(np.maximum(ez2 - ez * ez, 0.0))
+                out[i] = RenderedView(
+                    cameras[i],
+                    np.clip(colors[k, ..., :3], 0, 1),
+                    colors[k, ..., 5],
+                    alphas[k],
+                    depth_std=std,
+                )
+    return [out[i] for i in range(len(cameras))]
