@@ -16,114 +16,24 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from structuregs.capture.render_cameras import (  # noqa: F401  (re-exported)
+    cameras_from_file,
+    hemisphere_cameras,
+    state_cameras,
+)
+from structuregs.capture.render_config import PARIS_FOCAL, PARIS_WIDTH, RenderConfig  # noqa: F401
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
 from structuregs.geometry import look_at  # noqa: F401  (re-exported)
 from structuregs.io_utils import atomic_output_dir, write_json
 
-PARIS_WIDTH = 800
-PARIS_FOCAL = 1111.1  # pixels at 800 px: PARIS's Blender camera (fov ~39.6 deg)
-
-
-@dataclass(frozen=True)
-class RenderConfig:
-    """Options of ``structuregs render`` (each field is a CLI option)."""
-
-    views: int = 100
-    """views per state (PARIS: 100; sparse: 10)"""
-    width: int = 800
-    height: int = 800
-    fx: float | None = None
-    """focal length in pixels; None = 1111.1 * width / 800 (PARIS field of view at any size)"""
-    fy: float | None = None
-    radius: float = 3.0
-    """camera distance from the object center, in bounding-sphere radii of the object"""
-    seed: int = 0
-    min_polar_deg: float = 0.0
-    max_polar_deg: float = 85.0
-    """cameras at polar angles (from +z) in this band, area-uniform on the sphere cap"""
-    same_cameras: bool = False
-    """use the same cameras for both states (default: independent draws, like separate photos)"""
-    cameras_file: str | None = None
-    """PARIS camera_<split>.json or our cameras.json: use its cameras for both states"""
-    end_fraction: float = 0.5
-    """end value of each movable joint = lower + end_fraction * (upper - lower)"""
-    joint_values: tuple[tuple[str, float | None, float], ...] = ()
-    """(joint name, start value or None for the lower limit, end value) in the asset's units"""
-    depth: bool = False
-    part_labels: bool = True
-    """also write parts/NNNN.png (ground-truth part label per pixel)"""
-    scene: str = "none"
-    """"none": the object alone on black (exact masks, PARIS-like); "room": the object on the
-    floor of a textured room, hand-held camera walks, JPEG photos in ``photos/`` (a test bed
-    for ``structuregs sfm``; see ``structuregs.capture.room``)"""
-    marker: str | None = None
-    """room scene: an ArUco marker DICT:ID:SIZE_M on the floor at the world origin"""
-    jpeg_quality: int = 92
-    """room scene: quality of the JPEG photos"""
-    progress: bool = True
-
-
-# ----------------------------------------------------------------------------------------------
-# cameras
-
-
-def hemisphere_cameras(
-    n: int,
-    center: np.ndarray,
-    distance: float,
-    K: np.ndarray,
-    width: int,
-    height: int,
-    seed: int,
-    min_polar_deg: float = 0.0,
-    max_polar_deg: float = 85.0,
-) -> list[Camera]:
-    """n cameras on the upper cap around ``center`` (area-uniform in the polar band), seeded."""
-    rng = np.random.default_rng(seed)
-    cmin, cmax = np.cos(np.deg2rad(max_polar_deg)), np.cos(np.deg2rad(min_polar_deg))
-    cams = []
-    for _ in range(n):
-        cz = rng.uniform(cmin, cmax)
-        az = rng.uniform(0, 2 * np.pi)
-        s = np.sqrt(max(0.0, 1 - cz * cz))
-        eye = np.asarray(center) + distance * np.array([s * np.cos(az), s * np.sin(az), cz])
-        cams.append(Camera(K=K, viewmat=look_at(eye, center), width=width, height=height))
-    return cams
-
-
-def cameras_from_file(path: Path) -> list[Camera]:
-    """Cameras from a PARIS camera_<split>.json or our cameras.json."""
-    import json
-
-    from structuregs.capture.fields import _matrix
-    from structuregs.capture.paris import read_paris_cameras
-
-    path = Path(path)
-    if not path.is_file():
-        raise CaptureError(f"camera file {path} not found")
-    try:
-        d = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise CaptureError(f"camera file {path} is not valid JSON: {e}") from e
-    if isinstance(d, dict) and "K" in d:
-        K, frames = read_paris_cameras(path)
-        w, h = int(round(2 * K[0, 2])), int(round(2 * K[1, 2]))
-        return [Camera(K=K, viewmat=V, width=w, height=h) for _, V in frames]
-    recs = d.get("views") if isinstance(d, dict) else d
-    if not isinstance(recs, list) or not recs:
-        raise CaptureError(f"{path}: expected a PARIS camera file or {{'views': [...]}}")
-    cams = []
-    for i, r in enumerate(recs):
-        where = f"{path}: views[{i}]"
-        K = _matrix(r.get("K"), (3, 3), where + " K")
-        V = _matrix(r.get("world_to_camera"), (4, 4), where + " world_to_camera")
-        cams.append(Camera(K=K, viewmat=V, width=int(r["width"]), height=int(r["height"])))
-    return cams
-
+if TYPE_CHECKING:
+    from structuregs.capture.assets import LoadedAsset
+    from structuregs.capture.room import RoomLayout
 
 # ----------------------------------------------------------------------------------------------
 # MuJoCo helpers
@@ -220,30 +130,9 @@ def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
-def render_capture(
-    asset: str | Path,
-    out_dir: str | Path,
-    cfg: RenderConfig = RenderConfig(),
-    overwrite: bool = False,
-) -> Path:
-    """Render a two-state capture of ``asset`` (URDF, MJCF or builtin:NAME) into ``out_dir``.
-
-    Returns ``out_dir``. Raises AssetError (no movable joint, unknown joint name, value out of
-    range) or CaptureError (bad camera file) before anything is written.
-    """
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import mujoco
-    from PIL import Image
-
-    from structuregs.capture.assets import load_asset, part_meshes
-    from structuregs.capture.io import (
-        FORMAT_NAME,
-        FORMAT_VERSION,
-        gt_to_json,
-        save_rgba,
-        view_record,
-    )
-
+def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
+    """Check the settings -> (cameras from ``cfg.cameras_file`` or None, render width and
+    height, the room's marker or None). CaptureError before anything is rendered."""
     if Path(out_dir).exists() and not overwrite:
         raise CaptureError(f"output folder {out_dir} exists; pass --overwrite or choose another")
     if cfg.views < 1 and not cfg.cameras_file:
@@ -264,6 +153,26 @@ def render_capture(
         from structuregs.capture.room import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
+    return file_cams, W, H, marker
+
+
+@dataclass
+class _PosedScene:
+    """The loaded asset (in its room, if any) posed at both states."""
+
+    asset: LoadedAsset
+    data: tuple  # (MjData at start, MjData at end)
+    joint_values: tuple[dict[str, float], dict[str, float]]  # (start, end) by joint name
+    center: np.ndarray  # [3] the object's center (m)
+    radius: float  # its bounding radius over both states (m)
+    layout: RoomLayout | None  # with scene="room"
+
+
+def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScene:
+    import mujoco
+
+    from structuregs.capture.assets import load_asset
+
     la = load_asset(asset, width=W, height=H)
     m = la.model
     start_q, end_q = _joint_values(la, cfg)
@@ -273,7 +182,7 @@ def render_capture(
     center, bradius, zmin = _bounds(la, (d0, d1))
     layout = None
     if cfg.scene == "room":
-        from structuregs.capture.room import handheld_cameras, room_layout
+        from structuregs.capture.room import room_layout
 
         layout = room_layout(center, bradius, zmin, marker)
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
@@ -282,51 +191,14 @@ def render_capture(
         _pose(la, d0, start_q)
         _pose(la, d1, end_q)
         center = layout.object_center
+    return _PosedScene(la, (d0, d1), (start_q, end_q), center, bradius, layout)
 
-    if file_cams is not None:
-        cams = (file_cams, file_cams)
-    elif layout is not None:
-        fx = cfg.fx if cfg.fx is not None else 0.85 * cfg.width  # a phone's ~60 deg field of view
-        fy = cfg.fy if cfg.fy is not None else fx
-        K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
-        cams = tuple(
-            handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + k)
-            for k in (0, 1)
-        )
-    else:
-        fx = cfg.fx if cfg.fx is not None else PARIS_FOCAL * cfg.width / PARIS_WIDTH
-        fy = cfg.fy if cfg.fy is not None else fx
-        K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
-        dist = cfg.radius * bradius
-        c0 = hemisphere_cameras(
-            cfg.views,
-            center,
-            dist,
-            K,
-            cfg.width,
-            cfg.height,
-            cfg.seed,
-            cfg.min_polar_deg,
-            cfg.max_polar_deg,
-        )
-        c1 = (
-            c0
-            if cfg.same_cameras
-            else hemisphere_cameras(
-                cfg.views,
-                center,
-                dist,
-                K,
-                cfg.width,
-                cfg.height,
-                cfg.seed + 1,
-                cfg.min_polar_deg,
-                cfg.max_polar_deg,
-            )
-        )
-        cams = (c0, c1)
 
-    # ground truth at state 0, read from the compiled model (URDF and MJCF alike)
+def _gt_joints(scene: _PosedScene) -> list[GTJoint]:
+    """Ground truth at state 0, read from the compiled model (URDF and MJCF alike)."""
+    la, d0 = scene.asset, scene.data[0]
+    m = la.model
+    start_q, end_q = scene.joint_values
     gt_joints = []
     for j in la.joints:
         axis = np.asarray(d0.xaxis[j.joint_id], float)
@@ -346,117 +218,181 @@ def render_capture(
                 upper=(j.upper - start_q[j.name]) if j.limited else None,
             )
         )
-    geom_part = la.geom_part()
-    n_parts = len(la.part_names)
-    lut = np.zeros(m.ngeom + 1, dtype=np.uint8)  # geom id + 1 -> label (0 = background)
-    lut[1:] = np.where(geom_part >= 0, geom_part + 1, 0).astype(np.uint8)
+    return gt_joints
 
+
+def _write_ground_truth(tmp: Path, scene: _PosedScene, gt_joints: list[GTJoint]) -> None:
+    """``gt.json`` and the parts' meshes at state 0 in ``gt_meshes/``."""
+    from structuregs.capture.assets import part_meshes
+    from structuregs.capture.our_format import gt_to_json
+
+    la = scene.asset
+    meshes = part_meshes(la, scene.data[0])
+    (tmp / "gt_meshes").mkdir()
+    parts = []
+    for p in range(len(la.part_names)):
+        mesh_path = None
+        if p in meshes:
+            mesh_path = tmp / "gt_meshes" / f"{la.part_names[p]}.obj"
+            _write_obj(mesh_path, *meshes[p])
+        parts.append(
+            GTPart(la.part_names[p], mesh_path, p > 0, la.joints[p - 1].name if p > 0 else None)
+        )
+    gt = GroundTruth(joints=gt_joints, parts=parts, source=str(la.source))
+    gtj = gt_to_json(gt, root=tmp)
+    start_q, end_q = scene.joint_values
+    gtj["joint_values"] = {"start": start_q, "end": end_q}
+    write_json(tmp / "gt.json", gtj)
+
+
+def _part_label_table(la) -> np.ndarray:
+    """[ngeom + 1] uint8: MuJoCo geom id + 1 -> part label (0 = background, k + 1 = part k)."""
+    geom_part = la.geom_part()
+    lut = np.zeros(la.model.ngeom + 1, dtype=np.uint8)
+    lut[1:] = np.where(geom_part >= 0, geom_part + 1, 0).astype(np.uint8)
+    return lut
+
+
+def _render_states(
+    tmp: Path,
+    scene: _PosedScene,
+    cams,
+    lut: np.ndarray,  # [ngeom + 1] part label of each geom, see _part_label_table
+    cfg: RenderConfig,
+    asset,
+    H: int,
+    W: int,
+) -> None:
+    """Every view of both states: images (RGBA), depth and part labels where asked for,
+    ``cameras.json``; the phone photos too in the room."""
+    import mujoco
+    from PIL import Image
+
+    from structuregs.capture.our_format import save_rgba, view_record
+
+    la, layout = scene.asset, scene.layout
+    m = la.model
+    renderer = mujoco.Renderer(m, H, W)
+    total = sum(len(c) for c in cams)
+    bar = None
+    if cfg.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"render {Path(str(asset)).name}", unit="view")
+    try:
+        for state, data, state_cams in zip(STATE_NAMES, scene.data, cams):
+            sdir = tmp / state
+            (sdir / "images").mkdir(parents=True)
+            if layout is not None:
+                (tmp / "photos" / state).mkdir(parents=True)
+            if cfg.depth:
+                (sdir / "depth").mkdir()
+            if cfg.part_labels:
+                (sdir / "parts").mkdir()
+            recs = []
+            for i, cam in enumerate(state_cams):
+                stem = f"{i:04d}"
+                if (cam.width, cam.height) != (renderer.width, renderer.height):
+                    renderer.close()
+                    renderer = mujoco.Renderer(m, cam.height, cam.width)
+                _set_camera(m, la.camera_id, cam)
+                mujoco.mj_camlight(m, data)
+                renderer.update_scene(data, camera=la.camera_id)
+                rgb = renderer.render().copy()
+                renderer.enable_segmentation_rendering()
+                seg = renderer.render()
+                renderer.disable_segmentation_rendering()
+                is_geom = seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
+                ids = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0] + 1, 0)
+                labels = lut[ids]
+                mask = labels > 0
+                if layout is None:
+                    rgb[~mask] = 0
+                else:  # the photo as a phone takes it; the capture keeps the true mask
+                    _save_photo(
+                        tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality
+                    )
+                save_rgba(sdir / "images" / f"{stem}.png", rgb, mask)
+                depth_file = parts_file = None
+                if cfg.depth:
+                    renderer.enable_depth_rendering()
+                    depth = renderer.render().astype(np.float32)
+                    renderer.disable_depth_rendering()
+                    depth[~mask] = 0.0
+                    depth_file = f"depth/{stem}.npy"
+                    np.save(sdir / depth_file, depth)
+                if cfg.part_labels:
+                    parts_file = f"parts/{stem}.png"
+                    Image.fromarray(labels, "L").save(sdir / parts_file)
+                recs.append(view_record(f"images/{stem}.png", cam, depth_file, parts_file))
+                if bar is not None:
+                    bar.update(1)
+            write_json(sdir / "cameras.json", {"views": recs})
+    finally:
+        renderer.close()
+        if bar is not None:
+            bar.close()
+
+
+def _capture_meta(cfg: RenderConfig, scene: _PosedScene, marker) -> dict:
+    """``capture.json``: the format, the source asset, the renderer and its settings, the object."""
+    import mujoco
+
+    from structuregs.capture.our_format import FORMAT_NAME, FORMAT_VERSION
+
+    la, layout = scene.asset, scene.layout
+    cfg_json = asdict(cfg)
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "states": list(STATE_NAMES),
+        "source": str(la.source),
+        "renderer": "mujoco " + mujoco.__version__,
+        "render_config": cfg_json,
+        "object_center": np.asarray(scene.center).tolist(),
+        "object_radius": scene.radius,
+        "part_names": la.part_names,
+        **({"floor_z": 0.0} if layout is not None else {}),
+        **(
+            {
+                "scene": {
+                    "kind": "room",
+                    "object_offset": layout.object_offset.tolist(),
+                    "marker": str(marker) if marker else None,
+                    "photos": "photos",
+                    "floor_z": 0.0,
+                }
+            }
+            if layout is not None
+            else {}
+        ),
+    }
+
+
+_DEFAULT_CONFIG = RenderConfig()
+
+
+def render_capture(
+    asset: str | Path,
+    out_dir: str | Path,
+    cfg: RenderConfig = _DEFAULT_CONFIG,
+    overwrite: bool = False,
+) -> Path:
+    """Render a two-state capture of ``asset`` (URDF, MJCF or builtin:NAME) into ``out_dir``.
+
+    Returns ``out_dir``. Raises AssetError (no movable joint, unknown joint name, value out of
+    range) or CaptureError (bad camera file) before anything is written.
+    """
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    file_cams, W, H, marker = _render_inputs(cfg, out_dir, overwrite)
+    scene = _posed_scene(asset, cfg, W, H, marker)
+    cams = state_cameras(cfg, file_cams, scene.layout, scene.center, scene.radius)
+    gt_joints = _gt_joints(scene)
+    lut = _part_label_table(scene.asset)
     out_dir = Path(out_dir)
     source = None if str(asset).startswith("builtin:") else asset
     with atomic_output_dir(out_dir, overwrite=overwrite, kind="capture", inputs=[source]) as tmp:
-        meshes = part_meshes(la, d0)
-        (tmp / "gt_meshes").mkdir()
-        parts = []
-        for p in range(n_parts):
-            mesh_path = None
-            if p in meshes:
-                mesh_path = tmp / "gt_meshes" / f"{la.part_names[p]}.obj"
-                _write_obj(mesh_path, *meshes[p])
-            parts.append(
-                GTPart(la.part_names[p], mesh_path, p > 0, la.joints[p - 1].name if p > 0 else None)
-            )
-        gt = GroundTruth(joints=gt_joints, parts=parts, source=str(la.source))
-        gtj = gt_to_json(gt, root=tmp)
-        gtj["joint_values"] = {"start": start_q, "end": end_q}
-        write_json(tmp / "gt.json", gtj)
-
-        renderer = mujoco.Renderer(m, H, W)
-        total = sum(len(c) for c in cams)
-        bar = None
-        if cfg.progress:
-            from tqdm import tqdm
-
-            bar = tqdm(total=total, desc=f"render {Path(str(asset)).name}", unit="view")
-        try:
-            for state, data, state_cams in zip(STATE_NAMES, (d0, d1), cams):
-                sdir = tmp / state
-                (sdir / "images").mkdir(parents=True)
-                if layout is not None:
-                    (tmp / "photos" / state).mkdir(parents=True)
-                if cfg.depth:
-                    (sdir / "depth").mkdir()
-                if cfg.part_labels:
-                    (sdir / "parts").mkdir()
-                recs = []
-                for i, cam in enumerate(state_cams):
-                    stem = f"{i:04d}"
-                    if (cam.width, cam.height) != (renderer.width, renderer.height):
-                        renderer.close()
-                        renderer = mujoco.Renderer(m, cam.height, cam.width)
-                    _set_camera(m, la.camera_id, cam)
-                    mujoco.mj_camlight(m, data)
-                    renderer.update_scene(data, camera=la.camera_id)
-                    rgb = renderer.render().copy()
-                    renderer.enable_segmentation_rendering()
-                    seg = renderer.render()
-                    renderer.disable_segmentation_rendering()
-                    is_geom = seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
-                    ids = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0] + 1, 0)
-                    labels = lut[ids]
-                    mask = labels > 0
-                    if layout is None:
-                        rgb[~mask] = 0
-                    else:  # the photo as a phone takes it; the capture keeps the true mask
-                        _save_photo(
-                            tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality
-                        )
-                    save_rgba(sdir / "images" / f"{stem}.png", rgb, mask)
-                    depth_file = parts_file = None
-                    if cfg.depth:
-                        renderer.enable_depth_rendering()
-                        depth = renderer.render().astype(np.float32)
-                        renderer.disable_depth_rendering()
-                        depth[~mask] = 0.0
-                        depth_file = f"depth/{stem}.npy"
-                        np.save(sdir / depth_file, depth)
-                    if cfg.part_labels:
-                        parts_file = f"parts/{stem}.png"
-                        Image.fromarray(labels, "L").save(sdir / parts_file)
-                    recs.append(view_record(f"images/{stem}.png", cam, depth_file, parts_file))
-                    if bar is not None:
-                        bar.update(1)
-                write_json(sdir / "cameras.json", {"views": recs})
-        finally:
-            renderer.close()
-            if bar is not None:
-                bar.close()
-        cfg_json = asdict(cfg)
-        write_json(
-            tmp / "capture.json",
-            {
-                "format": FORMAT_NAME,
-                "version": FORMAT_VERSION,
-                "states": list(STATE_NAMES),
-                "source": str(la.source),
-                "renderer": "mujoco " + mujoco.__version__,
-                "render_config": cfg_json,
-                "object_center": np.asarray(center).tolist(),
-                "object_radius": bradius,
-                "part_names": la.part_names,
-                **({"floor_z": 0.0} if layout is not None else {}),
-                **(
-                    {
-                        "scene": {
-                            "kind": "room",
-                            "object_offset": layout.object_offset.tolist(),
-                            "marker": str(marker) if marker else None,
-                            "photos": "photos",
-                            "floor_z": 0.0,
-                        }
-                    }
-                    if layout is not None
-                    else {}
-                ),
-            },
-        )
+        _write_ground_truth(tmp, scene, gt_joints)
+        _render_states(tmp, scene, cams, lut, cfg, asset, H, W)
+        write_json(tmp / "capture.json", _capture_meta(cfg, scene, marker))
     return out_dir
