@@ -79,28 +79,11 @@ def _background(fg: np.ndarray, close_px: int) -> np.ndarray:
     return ~(closed | fg)
 
 
-def fuse_views(
-    views: Sequence[RenderedView], box: OrientedBox, cfg: MeshConfig, part: str = "part"
-):
-    """Fuse rendered views into a closed TSDF field; return (field, colors, grid).
+def _integrate(vol, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig) -> tuple[int, int]:
+    """Integrate every view into the open3d volume ``vol`` -> (pixels that gave a depth,
+    opaque pixels); background pixels carve with a depth beyond the grid."""
+    import open3d as o3d
 
-    field [R, R, R] float (negative inside) with a +1 border, colors [R, R, R, 3] in [0, 1].
-    """
-    try:
-        import open3d as o3d
-    except ImportError as e:  # pragma: no cover - environment
-        raise MissingDependencyError(
-            f"open3d is needed for TSDF meshes ({e}); pip install open3d==0.20.0 and, on Debian/"
-            "Ubuntu, apt-get install -y libusb-1.0-0"
-        ) from e
-
-    grid = _make_grid(box, cfg)
-    res = grid.resolution
-    vol = o3d.pipelines.integration.UniformTSDFVolume(
-        length=res * grid.voxel, resolution=res, sdf_trunc=grid.trunc,
-        color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8,
-        origin=np.zeros((3, 1)),
-    )  # fmt: skip
     to_world = grid.box_to_world()
     n_fg = n_opaque = 0
     for v in views:
@@ -131,6 +114,10 @@ def fuse_views(
             float(K[1, 2]) - 0.5,
         )
         vol.integrate(rgbd, intr, cam.viewmat @ to_world)
+    return n_fg, n_opaque
+
+
+def _check_integrated(n_fg: int, n_opaque: int, grid: _Grid, cfg: MeshConfig, part: str) -> None:
     if n_fg == 0 and n_opaque > 0:
         raise MeshExtractionError(
             f"part {part!r}: {n_opaque} pixels have alpha >= {cfg.alpha_threshold}, but at every "
@@ -143,6 +130,48 @@ def fuse_views(
             f"part {part!r}: no pixel of any view has alpha >= {cfg.alpha_threshold}; its Gaussians "
             "are not visible from the cameras (wrong cameras, or a part without opaque Gaussians)"
         )
+
+
+def _clip_to_box(field: np.ndarray, box: OrientedBox, grid: _Grid, cfg: MeshConfig) -> np.ndarray:
+    """Intersect with the part's box dilated by ``box_clip_voxels``: a part's Gaussians live in
+    its box, so solid beyond it is only the unseen band behind observed surfaces (e.g. the
+    underside of an object shot from above) and never-seen space; exact box SDF, broadcast."""
+    res = grid.resolution
+    idx = ((np.arange(res) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
+    h = np.asarray(box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
+    qx = (np.abs(idx) - h[0])[:, None, None]
+    qy = (np.abs(idx) - h[1])[None, :, None]
+    qz = (np.abs(idx) - h[2])[None, None, :]
+    outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
+    box_sdf = outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
+    return np.maximum(field, np.clip(box_sdf / grid.trunc, -1.0, 1.0).astype(np.float32))
+
+
+def fuse_views(
+    views: Sequence[RenderedView], box: OrientedBox, cfg: MeshConfig, part: str = "part"
+):
+    """Fuse rendered views into a closed TSDF field; return (field, colors, seen, grid).
+
+    field [R, R, R] float (negative inside) with a +1 border, colors [R, R, R, 3] in [0, 1],
+    seen [R, R, R] bool (voxels some view updated), all with the one-voxel border.
+    """
+    try:
+        import open3d as o3d
+    except ImportError as e:  # pragma: no cover - environment
+        raise MissingDependencyError(
+            f"open3d is needed for TSDF meshes ({e}); pip install open3d==0.20.0 and, on Debian/"
+            "Ubuntu, apt-get install -y libusb-1.0-0"
+        ) from e
+
+    grid = _make_grid(box, cfg)
+    res = grid.resolution
+    vol = o3d.pipelines.integration.UniformTSDFVolume(
+        length=res * grid.voxel, resolution=res, sdf_trunc=grid.trunc,
+        color_type=o3d.pipelines.integration.TSDFVolumeColorType.RGB8,
+        origin=np.zeros((3, 1)),
+    )  # fmt: skip
+    n_fg, n_opaque = _integrate(vol, views, grid, cfg)
+    _check_integrated(n_fg, n_opaque, grid, cfg, part)
     tw = np.asarray(vol.extract_volume_tsdf(), dtype=np.float32).reshape(
         res, res, res, 2
     )  # [x, y, z], z fastest
@@ -154,19 +183,7 @@ def fuse_views(
         np.asarray(vol.extract_volume_color(), dtype=np.float32).reshape(res, res, res, 3) / 255.0
     )
     del vol
-
-    # intersect with the part's box dilated by ``box_clip_voxels``: a part's Gaussians live in
-    # its box, so solid beyond it is only the unseen band behind observed surfaces (e.g. the
-    # underside of an object shot from above) and never-seen space; exact box SDF, broadcast
-    idx = ((np.arange(res) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
-    h = np.asarray(box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
-    qx = (np.abs(idx) - h[0])[:, None, None]
-    qy = (np.abs(idx) - h[1])[None, :, None]
-    qz = (np.abs(idx) - h[2])[None, None, :]
-    outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
-    box_sdf = outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
-    field = np.maximum(field, np.clip(box_sdf / grid.trunc, -1.0, 1.0).astype(np.float32))
-    del outside, box_sdf
+    field = _clip_to_box(field, box, grid, cfg)
     field = np.pad(field, 1, constant_values=np.float32(1.0))
     colors = np.pad(colors, ((1, 1), (1, 1), (1, 1), (0, 0)), mode="edge")
     seen = np.pad(seen, 1, constant_values=False)
