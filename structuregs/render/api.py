@@ -301,17 +301,9 @@ def _validate(
         )
 
 
-def _rasterization_batched(
-    means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw
-):
-    """Leading batch dimensions (gsplat 1.5's ``[..., N, 3]`` / ``[..., C, 4, 4]`` layout): B
-    independent scenes, each with its own Gaussians and cameras, rendered in one call.
-
-    gsplat takes the batch as it is (one launch for all B); the torch backend renders the B scenes
-    one by one. Outputs gain the batch dimensions in front: colors [..., C, H, W, X], alphas
-    [..., C, H, W, 1], meta's per-camera entries [..., C, N, ...]; ``meta["n_batches"]`` = B.
-    """
-    covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
+def _flatten_batch(means, quats, scales, opacities, colors, viewmats, Ks, covars, backgrounds):
+    """The batch dimensions of ``means`` -> (batch shape, B, {argument: tensor with the batch
+    flattened to one leading dimension of B}); RenderError naming an argument that lacks them."""
     batch = tuple(means.shape[:-2])
     nb = len(batch)
     B = math.prod(batch)
@@ -342,59 +334,97 @@ def _rasterization_batched(
             f"got {None if colors is None else list(colors.shape)}"
         )
     flat["colors"] = colors.reshape(B, *colors.shape[nb:])
+    return batch, B, flat
+
+
+def _batched_gsplat(
+    means,
+    quats,
+    scales,
+    opacities,
+    colors,
+    viewmats,
+    Ks,
+    width,
+    height,
+    flat,
+    covars,
+    backgrounds,
+    kw,
+):
+    """gsplat on the whole batch in one launch, after the unbatched checks on the first scene."""
+    one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
+    _validate(
+        one["means"],
+        one["quats"],
+        one["scales"],
+        one["opacities"],
+        one["colors"],
+        one["viewmats"],
+        one["Ks"],
+        width,
+        height,
+        kw["sh_degree"],
+        one["backgrounds"],
+        kw["render_mode"],
+        one["covars"],
+        kw["packed"],
+        kw["rasterize_mode"],
+    )
+    from .gsplat_backend import rasterization_gsplat
+
+    args = {
+        k: kw[k]
+        for k in (
+            "near_plane",
+            "far_plane",
+            "eps2d",
+            "radius_clip",
+            "sh_degree",
+            "render_mode",
+            "absgrad",
+            "tile_size",
+            "rasterize_mode",
+        )
+    }
+    colors_out, alphas, meta = rasterization_gsplat(
+        means,
+        quats,
+        scales,
+        opacities,
+        colors,
+        viewmats,
+        Ks,
+        width,
+        height,
+        backgrounds=backgrounds,
+        covars=covars,
+        **args,
+    )
+    meta["backend"] = "gsplat"
+    return colors_out, alphas, meta
+
+
+def _rasterization_batched(
+    means, quats, scales, opacities, colors, viewmats, Ks, width, height, **kw
+):
+    """Leading batch dimensions (gsplat 1.5's ``[..., N, 3]`` / ``[..., C, 4, 4]`` layout): B
+    independent scenes, each with its own Gaussians and cameras, rendered in one call.
+
+    gsplat takes the batch as it is (one launch for all B); the torch backend renders the B scenes
+    one by one. Outputs gain the batch dimensions in front: colors [..., C, H, W, X], alphas
+    [..., C, H, W, 1], meta's per-camera entries [..., C, N, ...]; ``meta["n_batches"]`` = B.
+    """
+    covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
+    batch, B, flat = _flatten_batch(
+        means, quats, scales, opacities, colors, viewmats, Ks, covars, backgrounds
+    )
     device = means.device
     if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
-        # the unbatched checks on the first scene, then gsplat gets the whole batch
-        one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
-        _validate(
-            one["means"],
-            one["quats"],
-            one["scales"],
-            one["opacities"],
-            one["colors"],
-            one["viewmats"],
-            one["Ks"],
-            width,
-            height,
-            kw["sh_degree"],
-            one["backgrounds"],
-            kw["render_mode"],
-            one["covars"],
-            kw["packed"],
-            kw["rasterize_mode"],
-        )
-        from .gsplat_backend import rasterization_gsplat
-
-        args = {
-            k: kw[k]
-            for k in (
-                "near_plane",
-                "far_plane",
-                "eps2d",
-                "radius_clip",
-                "sh_degree",
-                "render_mode",
-                "absgrad",
-                "tile_size",
-                "rasterize_mode",
-            )
-        }
-        colors_out, alphas, meta = rasterization_gsplat(
-            means,
-            quats,
-            scales,
-            opacities,
-            colors,
-            viewmats,
-            Ks,
-            width,
-            height,
-            backgrounds=backgrounds,
-            covars=covars,
-            **args,
-        )
-        meta["backend"] = "gsplat"
-        return colors_out, alphas, meta
+        return _batched_gsplat(
+            means, quats, scales, opacities, colors, viewmats, Ks, width, height, flat, covars,
+            backgrounds, kw,
+        )  # fmt: skip
     outs = []
     for i in range(B):
         one = {k: (v[i] if v is not None else None) for k, v in flat.items()}

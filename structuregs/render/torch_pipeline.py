@@ -12,6 +12,30 @@ from .sh import spherical_harmonics
 from .torch_backend import rasterize_to_pixels
 
 
+def _features(means, colors, viewmats, sh_degree, render_mode, proj, backgrounds):
+    """What is composited per camera and Gaussian for ``render_mode`` -> (features [C, N, X],
+    backgrounds [C, X] or None): colours (SH evaluated towards each camera), depth appended or
+    alone."""
+    n_cam = viewmats.shape[0]
+    if sh_degree is None:
+        feats = colors if colors.dim() == 3 else colors[None].expand(n_cam, -1, -1)
+    else:
+        dirs = means[None, :, :] - camera_centers(viewmats)[:, None, :]  # [C, N, 3]
+        shs = colors if colors.dim() == 4 else colors[None].expand(n_cam, -1, -1, -1)
+        feats = torch.clamp_min(spherical_harmonics(sh_degree, dirs, shs) + 0.5, 0.0)
+
+    bgs = backgrounds
+    if render_mode in ("RGB+D", "RGB+ED"):
+        feats = torch.cat([feats, proj.depths[..., None]], dim=-1)
+        if bgs is not None:
+            bgs = torch.cat([bgs, torch.zeros_like(bgs[:, :1])], dim=-1)
+    elif render_mode in ("D", "ED"):
+        feats = proj.depths[..., None]
+        if bgs is not None:
+            bgs = torch.zeros_like(bgs[:, :1])
+    return feats, bgs
+
+
 def rasterization_torch(
     means,
     quats,
@@ -59,23 +83,7 @@ def rasterization_torch(
     if proj.compensations is not None:
         opac = opac * proj.compensations
 
-    if sh_degree is None:
-        feats = colors if colors.dim() == 3 else colors[None].expand(n_cam, -1, -1)
-    else:
-        dirs = means[None, :, :] - camera_centers(viewmats)[:, None, :]  # [C, N, 3]
-        shs = colors if colors.dim() == 4 else colors[None].expand(n_cam, -1, -1, -1)
-        feats = torch.clamp_min(spherical_harmonics(sh_degree, dirs, shs) + 0.5, 0.0)
-
-    bgs = backgrounds
-    if render_mode in ("RGB+D", "RGB+ED"):
-        feats = torch.cat([feats, proj.depths[..., None]], dim=-1)
-        if bgs is not None:
-            bgs = torch.cat([bgs, torch.zeros_like(bgs[:, :1])], dim=-1)
-    elif render_mode in ("D", "ED"):
-        feats = proj.depths[..., None]
-        if bgs is not None:
-            bgs = torch.zeros_like(bgs[:, :1])
-
+    feats, bgs = _features(means, colors, viewmats, sh_degree, render_mode, proj, backgrounds)
     render_colors, render_alphas = rasterize_to_pixels(
         proj.means2d,
         proj.conics,
