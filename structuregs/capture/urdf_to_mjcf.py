@@ -1,4 +1,4 @@
-"""URDF -> MJCF conversion into the cache, for rendering a URDF with MuJoCo::
+"""URDF -> MJCF conversion into the cache, for rendering a URDF with MuJoCo (XML built with lxml)::
 
     <cache>/urdf/<name>-<key>/model.xml   per-link bodies and joints mirroring the URDF
                               meshes/     one OBJ per (visual, material), vertices in the visual frame
@@ -14,9 +14,9 @@ from __future__ import annotations
 import hashlib
 import re
 from pathlib import Path
-from xml.sax.saxutils import quoteattr
 
 import numpy as np
+from lxml import etree
 
 from structuregs.capture.obj_files import ObjGroup, _obj_materials, _write_obj, load_obj_groups
 from structuregs.capture.urdf_reader import UrdfJoint, UrdfModel, UrdfVisual, parse_urdf
@@ -35,14 +35,15 @@ def _fmt(a) -> str:
 
 
 class _MeshConverter:
-    """Splits visual meshes per material into MuJoCo-ready OBJ + PNG files, deduplicating textures."""
+    """Splits visual meshes per material into MuJoCo-ready OBJ + PNG files, deduplicating
+    textures, and declares each texture, mesh and material in the MJCF ``<asset>`` element."""
 
-    def __init__(self, out: Path):
+    def __init__(self, out: Path, asset):
         self.out = out
         (out / "meshes").mkdir(parents=True, exist_ok=True)
         (out / "textures").mkdir(parents=True, exist_ok=True)
         self.textures: dict[Path, str] = {}  # source image -> texture name
-        self.asset_lines: list[str] = []
+        self.asset = asset  # the <asset> element
         self.n_mesh = 0
 
     def texture(self, src: Path) -> str | None:
@@ -57,15 +58,14 @@ class _MeshConverter:
         with Image.open(src) as im:
             im.convert("RGB").save(dst, compress_level=1)
         self.textures[src] = name
-        self.asset_lines.append(f'<texture name="{name}" type="2d" file="{name}.png"/>')
+        etree.SubElement(self.asset, "texture", name=name, type="2d", file=f"{name}.png")
         return name
 
     def material(self, tex: str | None, rgba) -> str:
         name = f"mat{self.n_mesh}"
-        tex_attr = f' texture="{tex}"' if tex else ""
-        self.asset_lines.append(
-            f'<material name="{name}"{tex_attr} rgba="{_fmt(rgba)}" specular="{MATERIAL_SPECULAR}" shininess="0.1"/>'
-        )
+        attrs = {"name": name} | ({"texture": tex} if tex else {})
+        attrs |= {"rgba": _fmt(rgba), "specular": f"{MATERIAL_SPECULAR}", "shininess": "0.1"}
+        etree.SubElement(self.asset, "material", attrs)
         return name
 
     def convert(self, vis: UrdfVisual, where: str) -> list[tuple[str, str]]:
@@ -129,8 +129,8 @@ class _MeshConverter:
                 np.vstack([faces, faces[:, ::-1] + nv]),
                 None if uv is None else np.vstack([uv, uv]),
             )
-            self.asset_lines.append(
-                f'<mesh name="{mesh_name}" file="{mesh_name}.obj" inertia="shell"/>'
+            etree.SubElement(
+                self.asset, "mesh", name=mesh_name, file=f"{mesh_name}.obj", inertia="shell"
             )
             mat = self.material(tex, rgba)
             self.n_mesh += 1
@@ -152,6 +152,80 @@ def _urdf_cache_key(urdf: UrdfModel) -> str:
     return h.hexdigest()[:16]
 
 
+class _BodyTree:
+    """Writes the URDF's link tree as nested MJCF bodies, with visual-only geoms."""
+
+    def __init__(self, urdf: UrdfModel, meshes: _MeshConverter):
+        self.urdf, self.meshes = urdf, meshes
+        self.children: dict[str, list[UrdfJoint]] = {}
+        for j in urdf.joints:
+            if j.type in ("floating", "planar"):
+                raise AssetError(
+                    f"{urdf.path.name}: joint {j.name!r} has unsupported type {j.type!r}"
+                )
+            self.children.setdefault(j.parent, []).append(j)
+
+    def body(self, parent, joint: UrdfJoint | None, link: str) -> None:
+        """``<body>`` for ``link`` (placed by ``joint``; the root when None) and its subtree."""
+        attrs = {"name": link}
+        if joint is not None:
+            T = joint.origin
+            attrs |= {"pos": _fmt(T[:3, 3]), "quat": _fmt(matrix_to_quat(T[:3, :3]))}
+        el = etree.SubElement(parent, "body", attrs)
+        etree.SubElement(el, "inertial", pos="0 0 0", mass="1", diaginertia="0.01 0.01 0.01")
+        if joint is not None and self._movable(joint):
+            self._joint(el, joint)
+        self._geoms(el, link)
+        for child in self.children.get(link, []):
+            self.body(el, child, child.child)
+
+    def _movable(self, joint: UrdfJoint) -> bool:
+        if joint.type == "continuous":
+            return True
+        if joint.type not in ("revolute", "prismatic"):
+            return False
+        if joint.lower is None or joint.upper is None:
+            raise AssetError(
+                f"{self.urdf.path.name}: {joint.type} joint {joint.name!r} has no <limit>; "
+                "MuJoCo would make it unlimited (add lower/upper or make it continuous)"
+            )
+        return joint.upper > joint.lower  # a zero range is a locked joint: rigid, like a fixed one
+
+    @staticmethod
+    def _joint(body, joint: UrdfJoint) -> None:
+        attrs = {
+            "name": joint.name,
+            "type": "slide" if joint.type == "prismatic" else "hinge",
+            "pos": "0 0 0",
+            "axis": _fmt(joint.axis),
+        }
+        if joint.type == "continuous":
+            attrs["limited"] = "false"
+        else:
+            attrs |= {"limited": "true", "range": f"{joint.lower:.17g} {joint.upper:.17g}"}
+        etree.SubElement(body, "joint", attrs)
+
+    def _geoms(self, body, link: str) -> None:
+        for i, v in enumerate(self.urdf.links.get(link, [])):
+            where = f"{self.urdf.path.name}: link {link!r} visual {i}"
+            pose = {"pos": _fmt(v.origin[:3, 3]), "quat": _fmt(matrix_to_quat(v.origin[:3, :3]))}
+            visual_only = {"contype": "0", "conaffinity": "0", "group": "1"}
+            if v.kind == "mesh":
+                for mesh, mat in self.meshes.convert(v, where):
+                    shape = {"type": "mesh", "mesh": mesh, "material": mat}
+                    etree.SubElement(body, "geom", shape | pose | visual_only)
+                continue
+            rgba = v.rgba if v.rgba is not None else np.array([0.7, 0.7, 0.7, 1.0])
+            if v.kind == "box":
+                size = v.size / 2
+            elif v.kind == "cylinder":
+                size = np.array([v.size[0], v.size[1] / 2])
+            else:
+                size = v.size[:1]
+            shape = {"type": v.kind, "size": _fmt(size), "rgba": _fmt(rgba)}
+            etree.SubElement(body, "geom", shape | pose | visual_only)
+
+
 def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
     """Convert a URDF into an MJCF folder (cached); returns the path of its ``model.xml``.
 
@@ -167,90 +241,21 @@ def urdf_to_mjcf(urdf_path: Path, out_root: Path | None = None) -> Path:
     if (final / "model.xml").is_file():
         return final / "model.xml"
     with atomic_output_dir(final) as tmp:
-        conv = _MeshConverter(tmp)
-        by_parent: dict[str, list[UrdfJoint]] = {}
-        for j in urdf.joints:
-            if j.type in ("floating", "planar"):
-                raise AssetError(
-                    f"{urdf.path.name}: joint {j.name!r} has unsupported type {j.type!r}"
-                )
-            by_parent.setdefault(j.parent, []).append(j)
-        body_lines: list[str] = []
-
-        def geoms_for(link: str, indent: str) -> None:
-            for i, v in enumerate(urdf.links.get(link, [])):
-                where = f"{urdf.path.name}: link {link!r} visual {i}"
-                pos, quat = v.origin[:3, 3], matrix_to_quat(v.origin[:3, :3])
-                common = (
-                    f'pos="{_fmt(pos)}" quat="{_fmt(quat)}" contype="0" conaffinity="0" group="1"'
-                )
-                if v.kind == "mesh":
-                    for mesh, mat in conv.convert(v, where):
-                        body_lines.append(
-                            f'{indent}<geom type="mesh" mesh="{mesh}" material="{mat}" {common}/>'
-                        )
-                else:
-                    rgba = v.rgba if v.rgba is not None else np.array([0.7, 0.7, 0.7, 1.0])
-                    if v.kind == "box":
-                        size = v.size / 2
-                    elif v.kind == "cylinder":
-                        size = np.array([v.size[0], v.size[1] / 2])
-                    else:
-                        size = v.size[:1]
-                    body_lines.append(
-                        f'{indent}<geom type="{v.kind}" size="{_fmt(size)}" rgba="{_fmt(rgba)}" {common}/>'
-                    )
-
-        def body(joint: UrdfJoint | None, link: str, depth: int) -> None:
-            ind = "  " * (depth + 2)
-            if joint is None:
-                body_lines.append(f"{ind}<body name={quoteattr(link)}>")
-            else:
-                T = joint.origin
-                body_lines.append(
-                    f'{ind}<body name={quoteattr(link)} pos="{_fmt(T[:3, 3])}" quat="{_fmt(matrix_to_quat(T[:3, :3]))}">'
-                )
-            body_lines.append(
-                f'{ind}  <inertial pos="0 0 0" mass="1" diaginertia="0.01 0.01 0.01"/>'
+        root = etree.Element("mujoco", model=urdf.name)
+        root.append(
+            etree.Comment(
+                f" converted from {urdf.path} by structuregs.capture.assets v{CONVERTER_VERSION} "
             )
-            movable = joint is not None and joint.type in ("revolute", "prismatic", "continuous")
-            if movable and joint.type != "continuous":
-                lo, hi = joint.lower, joint.upper
-                if lo is None or hi is None:
-                    raise AssetError(
-                        f"{urdf.path.name}: {joint.type} joint {joint.name!r} has no <limit>; "
-                        "MuJoCo would make it unlimited (add lower/upper or make it continuous)"
-                    )
-                movable = hi > lo  # a zero range is a locked joint: rigid, like a fixed one
-            if movable:
-                jt = "slide" if joint.type == "prismatic" else "hinge"
-                if joint.type == "continuous":
-                    lim = 'limited="false"'
-                else:
-                    lim = f'limited="true" range="{joint.lower:.17g} {joint.upper:.17g}"'
-                body_lines.append(
-                    f'{ind}  <joint name={quoteattr(joint.name)} type="{jt}" pos="0 0 0" axis="{_fmt(joint.axis)}" {lim}/>'
-                )
-            geoms_for(link, ind + "  ")
-            for cj in by_parent.get(link, []):
-                body(cj, cj.child, depth + 1)
-            body_lines.append(f"{ind}</body>")
-
-        body(None, urdf.root, 0)
-        xml = "\n".join(
-            [
-                f"<mujoco model={quoteattr(urdf.name)}>",
-                f"  <!-- converted from {urdf.path} by structuregs.capture.assets v{CONVERTER_VERSION} -->",
-                '  <compiler angle="radian" meshdir="meshes" texturedir="textures" autolimits="false"/>',
-                "  <asset>",
-                *("    " + a for a in conv.asset_lines),
-                "  </asset>",
-                "  <worldbody>",
-                *body_lines,
-                "  </worldbody>",
-                "</mujoco>",
-                "",
-            ]
         )
-        (tmp / "model.xml").write_text(xml)
+        etree.SubElement(
+            root,
+            "compiler",
+            angle="radian",
+            meshdir="meshes",
+            texturedir="textures",
+            autolimits="false",
+        )
+        tree = _BodyTree(urdf, _MeshConverter(tmp, etree.SubElement(root, "asset")))
+        tree.body(etree.SubElement(root, "worldbody"), None, urdf.root)
+        (tmp / "model.xml").write_bytes(etree.tostring(root, pretty_print=True, encoding="utf-8"))
     return final / "model.xml"
