@@ -42,7 +42,7 @@ def urdf_for_mujoco(info: ModelInfo, drop_visuals: bool = False) -> tuple[str, b
     from lxml import etree
 
     from sim_checks.model_info import parse_xml, resolve_mesh
-    from sim_checks.static import MESH_EXTENSIONS
+    from sim_checks.static_meshes import MESH_EXTENSIONS
 
     root = parse_xml(info.path).getroot()
     for m in root.iter("mesh"):

@@ -12,7 +12,7 @@ import traceback
 from collections.abc import Callable
 
 from sim_checks.config import CheckConfig
-from sim_checks.report import FAIL, CheckResult
+from sim_checks.report import FAIL, PASS, CheckResult
 
 _progress: list[Callable[[str, str], None] | None] = [None]
 _current_model: list[str] = [""]
@@ -50,3 +50,8 @@ def timed_rules(
             res[0].seconds = time.perf_counter() - t0
         out += res
     return out
+
+
+def rule_results(name: str, bad: list[CheckResult], ok_msg: str) -> list[CheckResult]:
+    """A rule's results: its findings, or one ``pass`` saying what was found right."""
+    return bad if bad else [CheckResult(name, PASS, ok_msg)]

@@ -1,148 +1,28 @@
 """Static checks: what can be said from the files alone, before any simulator runs.
 
-Each rule returns its results; a rule with nothing to report returns one ``pass``.
+This module holds the rules on the kinematic tree (names, one tree, joint limits, effort and
+velocity, axes) and the inertials, and ``run_static``, which runs every static rule in order:
+the rules on numbers are in ``static_numbers``, those on mesh files in ``static_meshes``. Each
+rule returns its results; a rule with nothing to report returns one ``pass``.
 """
 
 from __future__ import annotations
 
 import math
-import warnings
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
 from sim_checks.config import CheckConfig
-from sim_checks.model_info import LIMITED, ModelInfo, is_uri, mjcf_files, parse_xml
+from sim_checks.model_info import LIMITED, ModelInfo
 from sim_checks.report import FAIL, PASS, WARN, CheckResult
+from sim_checks.rules import rule_results, timed_rules
+from sim_checks.static_meshes import check_mesh_geometry, check_mesh_paths
+from sim_checks.static_numbers import check_finite_numbers, check_number_syntax
 
-MESH_EXTENSIONS = (".obj", ".stl")
 # MuJoCo rejects inertias that break the triangle inequality with zero tolerance; we only allow
 # for the rounding of our own eigen-decomposition.
 TRIANGLE_EPS = 1e-12
-MIN_HULL_VOLUME = 1e-12  # m^3; below this MuJoCo reports "mesh volume is too small"
-
-
-def _rule(name: str, bad: list[CheckResult], ok_msg: str) -> list[CheckResult]:
-    return bad if bad else [CheckResult(name, PASS, ok_msg)]
-
-
-def check_finite_numbers(info: ModelInfo) -> list[CheckResult]:
-    """Every numeric token of every attribute is finite (NaN/inf break every simulator)."""
-    files = [info.path] if info.format == "urdf" else mjcf_files(info.path)
-    bad = []
-    for f in files:
-        for el in parse_xml(f).getroot().iter():
-            if not isinstance(el.tag, str):
-                continue
-            for attr, val in el.attrib.items():
-                for tok in val.split():
-                    try:
-                        x = float(tok)
-                    except ValueError:
-                        continue
-                    if not math.isfinite(x):
-                        owner = (
-                            el.get("name")
-                            or (el.getparent().get("name") if el.getparent() is not None else "")
-                            or ""
-                        )
-                        subj = owner or el.tag
-                        bad.append(
-                            CheckResult(
-                                "static.finite_numbers",
-                                FAIL,
-                                f"<{el.tag}> {attr}={val!r} in {f.name} (near {subj!r}) is not finite; "
-                                "write a finite number",
-                                subject=subj,
-                                details={
-                                    "file": f.name,
-                                    "tag": el.tag,
-                                    "attribute": attr,
-                                    "value": val,
-                                },
-                            )
-                        )
-                        break
-    return _rule("static.finite_numbers", bad, "all numbers are finite")
-
-
-# URDF attributes that hold numbers, with how many (None: one or more)
-URDF_NUMERIC = {
-    "xyz": 3,
-    "rpy": 3,
-    "scale": 3,
-    "size": 3,
-    "value": 1,
-    "radius": 1,
-    "length": 1,
-    "ixx": 1,
-    "ixy": 1,
-    "ixz": 1,
-    "iyy": 1,
-    "iyz": 1,
-    "izz": 1,
-    "lower": 1,
-    "upper": 1,
-    "effort": 1,
-    "velocity": 1,
-    "damping": 1,
-    "friction": 1,
-    "multiplier": 1,
-    "offset": 1,
-}
-URDF_NUMERIC_TAGS = {
-    "origin",
-    "axis",
-    "mesh",
-    "box",
-    "mass",
-    "sphere",
-    "cylinder",
-    "capsule",
-    "inertia",
-    "limit",
-    "dynamics",
-    "mimic",
-    "safety_controller",
-}
-
-
-def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
-    """Numeric attributes parse as the right count of numbers (an unexpanded xacro ``$(...)``,
-    ``0.07,``, a 4-number mesh scale): MuJoCo refuses such a file, PyBullet reads a 0."""
-    name = "static.number_syntax"
-    bad = {}
-    if info.format == "urdf":
-        for el in parse_xml(info.path).getroot().iter(*URDF_NUMERIC_TAGS):
-            for attr, val in el.attrib.items():
-                want = URDF_NUMERIC.get(attr)
-                if want is None or (el.tag == "mimic" and attr == "joint"):
-                    continue
-                try:
-                    ok = len([float(t) for t in val.split()]) == want
-                except ValueError:
-                    ok = False
-                if ok:
-                    continue
-                owner = el
-                while owner is not None and owner.tag not in ("link", "joint"):
-                    owner = owner.getparent()
-                subj = owner.get("name", "") if owner is not None else el.tag
-                hint = " (an unexpanded xacro expression: run xacro first)" if "$(" in val else ""
-                key = (subj, el.tag, attr)
-                bad.setdefault(
-                    key,
-                    CheckResult(
-                        name,
-                        FAIL,
-                        f"{owner.tag if owner is not None else ''} {subj!r}: <{el.tag} {attr}={val!r}> "
-                        f"is not {want} number{'s' if want > 1 else ''}{hint}; write plain numbers",
-                        subject=subj,
-                        details={"tag": el.tag, "attribute": attr, "value": val},
-                    ),
-                )
-    return _rule(name, list(bad.values()), "every numeric attribute parses")
 
 
 def check_unique_names(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
@@ -191,7 +71,7 @@ def check_unique_names(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
                     details={"unnamed": unnamed},
                 )
             )
-    return _rule("static.unique_names", bad, "link and joint names are unique")
+    return rule_results("static.unique_names", bad, "link and joint names are unique")
 
 
 def check_tree(info: ModelInfo) -> list[CheckResult]:
@@ -250,7 +130,7 @@ def check_tree(info: ModelInfo) -> list[CheckResult]:
                 seen.add(cur)
                 cur = by_child[cur]
     n_j = len([j for j in info.joints if not j.name.endswith("__weld")])
-    return _rule(name, bad, f"one kinematic tree ({len(info.links)} links, {n_j} joints)")
+    return rule_results(name, bad, f"one kinematic tree ({len(info.links)} links, {n_j} joints)")
 
 
 def check_joint_limits(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
@@ -321,7 +201,7 @@ def check_joint_limits(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
                     details={"lower": lo, "upper": hi},
                 )
             )
-    return _rule(name, bad, "every revolute/prismatic joint has finite lower < upper")
+    return rule_results(name, bad, "every revolute/prismatic joint has finite lower < upper")
 
 
 def check_effort_velocity(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
@@ -350,7 +230,7 @@ def check_effort_velocity(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult
                         details={attr: v},
                     )
                 )
-    return _rule(name, bad, "every movable joint has effort > 0 and velocity > 0")
+    return rule_results(name, bad, "every movable joint has effort > 0 and velocity > 0")
 
 
 def check_axes(info: ModelInfo, tol: float) -> list[CheckResult]:
@@ -388,7 +268,7 @@ def check_axes(info: ModelInfo, tol: float) -> list[CheckResult]:
                     details={"norm": n},
                 )
             )
-    return _rule(name, bad, "every movable joint axis is a finite unit vector")
+    return rule_results(name, bad, "every movable joint axis is a finite unit vector")
 
 
 def inertia_problem(mass: float | None, inertia: np.ndarray | None) -> str | None:
@@ -459,162 +339,9 @@ def check_inertial(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
                     },
                 )
             )
-    return _rule(name, bad, f"{len(moving)} moving links have mass > 0 and a physical inertia")
-
-
-def check_mesh_paths(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
-    name = "static.mesh_paths"
-    bad = []
-    seen: dict[str, Path] = {}
-    path_roles: dict[Path, set[str]] = {}
-    for mr in info_meshes(info):
-        if mr.path is not None:
-            path_roles.setdefault(mr.path, set()).add(mr.role)
-    for mr in _unique_refs(info):
-        fn = mr.filename
-        subj = fn
-        found = mr.path is not None and mr.path.is_file()
-        if is_uri(fn) or Path(fn).is_absolute():
-            kind = f"a URI ({fn.split('://')[0]}://)" if is_uri(fn) else "an absolute path"
-            if found:
-                bad.append(
-                    CheckResult(
-                        name,
-                        cfg.opinion,
-                        f"link {mr.link!r}: mesh {fn!r} is {kind}, found at {mr.path}; a path "
-                        "relative to the model file keeps the asset folder self-contained",
-                        subject=subj,
-                        details={"link": mr.link, "path": str(mr.path)},
-                    )
-                )
-            else:
-                hint = (
-                    "; pass --package-path NAME=DIR or set ROS_PACKAGE_PATH"
-                    if fn.startswith("package://")
-                    else ""
-                )
-                bad.append(
-                    CheckResult(
-                        name,
-                        FAIL,
-                        f"link {mr.link!r}: mesh {fn!r} is {kind} that does not resolve to a "
-                        f"file{hint}",
-                        subject=subj,
-                        details={"link": mr.link},
-                    )
-                )
-                continue
-        elif not found:
-            bad.append(
-                CheckResult(
-                    name,
-                    FAIL,
-                    f"link {mr.link!r}: mesh file {fn!r} not found (looked at {mr.path})",
-                    subject=subj,
-                    details={"link": mr.link, "path": str(mr.path)},
-                )
-            )
-            continue
-        if mr.path.suffix.lower() not in MESH_EXTENSIONS:
-            visual = mr.role == "visual"
-            bad.append(
-                CheckResult(
-                    name,
-                    WARN if visual else FAIL,
-                    f"link {mr.link!r}: {mr.role} mesh {fn!r} is {mr.path.suffix}; MuJoCo loads "
-                    "only .obj/.stl (and .msh)"
-                    + (", so the MuJoCo checks leave this visual out" if visual else ""),
-                    subject=subj,
-                )
-            )
-        base = mr.path.name
-        if base in seen and seen[base] != mr.path:
-            # MuJoCo drops URDF visuals by default; only our discardvisual="false" load sees a
-            # visual and a collision mesh of one basename clash
-            both_collision = all(
-                "collision" in path_roles.get(q, set()) for q in (mr.path, seen[base])
-            )
-            bad.append(
-                CheckResult(
-                    name,
-                    FAIL if both_collision else WARN,
-                    f"mesh basename {base!r} is used by two files ({seen[base]} and {mr.path}); MuJoCo names "
-                    "mesh assets by basename, rename one",
-                    subject=subj,
-                )
-            )
-        seen.setdefault(base, mr.path)
-    n = len({m.filename for m in info_meshes(info)})
-    return _rule(name, bad, f"{n} mesh references resolve to .obj/.stl files, unique basenames")
-
-
-def info_meshes(info: ModelInfo):
-    for lk in info.links:
-        yield from lk.meshes
-
-
-def _unique_refs(info: ModelInfo):
-    seen = set()
-    for m in info_meshes(info):
-        key = (m.filename, m.link)
-        if key not in seen:
-            seen.add(key)
-            yield m
-
-
-def _mesh_problem(p: Path, trimesh) -> str | None:
-    try:
-        mesh = trimesh.load(str(p), force="mesh", process=False, skip_materials=True)
-    except Exception as e:  # noqa: BLE001
-        return f"does not load ({type(e).__name__}: {e})"
-    v = np.asarray(mesh.vertices, dtype=float)
-    if len(v) < 4:
-        return f"has {len(v)} vertices (< 4)"
-    if not np.all(np.isfinite(v)):
-        return "has non-finite vertices"
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:  # qhull directly: trimesh's convex_hull repairs the hull mesh too, not needed here
-        vol = float(ConvexHull(v).volume)
-    except (QhullError, ValueError):  # flat or degenerate: no 3D hull
-        vol = 0.0
-    if not vol > MIN_HULL_VOLUME:
-        return f"is flat: convex hull volume {vol:.3g} m^3"
-    return None
-
-
-def check_mesh_geometry(info: ModelInfo) -> list[CheckResult]:
-    """Meshes load with >= 4 finite vertices and a convex hull of non-zero volume.
-
-    A collision mesh failing this breaks MuJoCo ("mesh volume is too small", "coplanar
-    vertices"); a visual-only mesh failing it is a warning (it needs inertia="shell" in MJCF).
-    """
-    name = "static.mesh_geometry"
-    bad = []
-    done: dict[Path, str | None] = {}
-    roles: dict[Path, set[str]] = {}
-    for mr in info_meshes(info):
-        if mr.path is not None and mr.path.is_file():
-            roles.setdefault(mr.path, set()).add(mr.role)
-    if roles:
-        import trimesh  # seconds to import: only for a model with mesh files
-    for p, rs in sorted(roles.items()):
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")  # trimesh divides by a zero volume on flat meshes
-            why = _mesh_problem(p, trimesh)
-        done[p] = why
-        if why:
-            status = FAIL if "collision" in rs else WARN
-            bad.append(
-                CheckResult(
-                    name,
-                    status,
-                    f"mesh {p.name} ({'/'.join(sorted(rs))}) {why}",
-                    subject=p.name,
-                    details={"path": str(p), "roles": sorted(rs)},
-                )
-            )
-    return _rule(name, bad, f"{len(done)} mesh files load with >= 4 finite vertices and volume > 0")
+    return rule_results(
+        name, bad, f"{len(moving)} moving links have mass > 0 and a physical inertia"
+    )
 
 
 def run_static(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
@@ -630,6 +357,4 @@ def run_static(info: ModelInfo, cfg: CheckConfig) -> list[CheckResult]:
         ("static.mesh_paths", lambda: check_mesh_paths(info, cfg)),
         ("static.mesh_geometry", lambda: check_mesh_geometry(info)),
     ]
-    from sim_checks.rules import timed_rules
-
     return timed_rules(rules, cfg)

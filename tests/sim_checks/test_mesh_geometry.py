@@ -4,7 +4,7 @@ a tetrahedron passes with its hull volume from qhull."""
 from __future__ import annotations
 
 from sim_checks.model_info import read_model
-from sim_checks.static import _mesh_problem, check_mesh_geometry
+from sim_checks.static_meshes import _mesh_problem, check_mesh_geometry
 
 FLAT = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n"
 TET = "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 0.1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
