@@ -191,7 +191,7 @@ def _dedup(msgs: list[str], printed: list[str]) -> list[str]:
 
 
 # ---------------------------------------------------------------------------------------------
-# rules (contacts: mujoco_contacts.py; reachability and stability: mujoco_dynamics.py)
+# rules (contacts: mujoco_contacts.py; limits: mujoco_reach.py; stability: mujoco_stability.py)
 
 
 def check_compile(info: ModelInfo, loaded: MjLoaded) -> list[CheckResult]:
@@ -442,7 +442,8 @@ def _quiet(rule, *args) -> list[CheckResult]:
 
 def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], object | None]:
     from sim_checks.mujoco_contacts import check_limit_penetration, check_rest_penetration
-    from sim_checks.mujoco_dynamics import check_reachability, check_stability
+    from sim_checks.mujoco_reach import check_reachability
+    from sim_checks.mujoco_stability import check_stability
     from sim_checks.rules import timed_rules
 
     loaded = load(info, cfg.pybullet_timeout)

@@ -2,7 +2,7 @@
 labels of elements, the movable joints and the rest pose, link frames for FK comparisons.
 
 This module imports none of the rule modules (``mujoco_checks``, ``mujoco_contacts``,
-``mujoco_dynamics``), so they can all import it without a cycle.
+``mujoco_reach``, ``mujoco_stability``), so they can all import it without a cycle.
 """
 
 from __future__ import annotations
