@@ -417,7 +417,7 @@ def test_fk_disagreement_is_reported_with_the_link():
 
 
 def test_pybullet_warning_parser_pairs_the_link_name():
-    from sim_checks.pybullet_checks import _warnings
+    from sim_checks.pybullet_judge import _warnings
 
     text = (
         "b3Warning[examples/Importers/ImportURDFDemo/BulletUrdfImporter.cpp,126]:\nNo inertial data for link, "
