@@ -18,14 +18,18 @@ a visual hull vote across the photos of a state, then GrabCut again inside the h
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
+
+from structuregs.errors import CaptureError
 
 HULL_VOTE = 0.8
 HULL_RESOLUTION = 72  # voxels along the box's longest side
 RELIABLE_IOU = 0.85
 UNRELIABLE_SHARE = 0.2  # the set is flagged when more photos than this are below RELIABLE_IOU
 GRABCUT_MAX_SIDE = 400  # GrabCut's window is downscaled to this size (masks are upsampled back)
+SHEET_FILE = "sfm/masks.jpg"  # the contact sheet of every photo's mask, in the capture folder
 
 
 @dataclass
@@ -74,8 +78,6 @@ def object_region(
     ``scene_scale``: the cameras' median distance to the look-at point (sets the radii)."""
     import cv2
     from sklearn.cluster import DBSCAN
-
-    from structuregs.errors import CaptureError
 
     z_min = 0.01 * scene_scale
     foot = np.array([look_at[0], look_at[1]])
@@ -331,3 +333,62 @@ def auto_masks(
         if progress:
             progress(len(names) + k + 1, 2 * len(names))
     return final, scores
+
+
+def user_mask(
+    masks_dir: Path, state: str, photo_name: str, size: tuple[int, int]
+) -> np.ndarray | None:
+    """The user's mask of a photo (``masks/<state>/<stem>.png``, resized to ``size`` (W, H)),
+    or None when there is none."""
+    from PIL import Image
+
+    stem = Path(photo_name).stem
+    for cand in (masks_dir / state / f"{stem}.png", masks_dir / state / f"{photo_name}.png"):
+        if cand.is_file():
+            try:
+                with Image.open(cand) as im:
+                    m = im.convert("L").resize(size, Image.Resampling.NEAREST)
+            except OSError as e:
+                raise CaptureError(f"mask {cand} cannot be read ({e})") from e
+            arr = np.asarray(m) > 127
+            if not arr.any():
+                raise CaptureError(
+                    f"mask {cand} is empty: every photo needs the object marked "
+                    "white (> 127); remove the file to segment it automatically"
+                )
+            return arr
+    return None
+
+
+def contact_sheet(
+    images: dict[str, np.ndarray],
+    masks: dict[str, np.ndarray],
+    scores: dict[str, float],
+    unreliable: set[str],
+    path: Path,
+    thumb: int = 160,
+    cols: int = 8,
+) -> None:
+    """Thumbnails with the background darkened and tinted blue; unreliable masks framed red."""
+    import cv2
+    from PIL import Image, ImageDraw
+
+    names = sorted(images)
+    H, W = next(iter(images.values())).shape[:2]
+    tw, th = thumb, max(1, round(thumb * H / W))
+    rows = (len(names) + cols - 1) // cols
+    sheet = Image.new("RGB", (cols * tw, rows * (th + 14)), (30, 30, 30))
+    draw = ImageDraw.Draw(sheet)
+    for k, n in enumerate(names):
+        img = cv2.resize(images[n], (tw, th), interpolation=cv2.INTER_AREA).astype(np.float32)
+        m = cv2.resize(masks[n].astype(np.uint8), (tw, th), interpolation=cv2.INTER_NEAREST) > 0
+        img[~m] = img[~m] * 0.3 + np.array([20, 40, 120]) * 0.7
+        x, y = (k % cols) * tw, (k // cols) * (th + 14)
+        sheet.paste(Image.fromarray(img.clip(0, 255).astype(np.uint8)), (x, y))
+        col = (255, 80, 80) if n in unreliable else (200, 200, 200)
+        if n in unreliable:
+            draw.rectangle([x, y, x + tw - 1, y + th - 1], outline=col, width=3)
+        label = n if n not in scores else f"{n} {scores[n]:.2f}"
+        draw.text((x + 2, y + th + 1), label[-26:], fill=col)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    sheet.save(path, quality=88)

@@ -76,7 +76,7 @@ def _pairs(names: list[str], overlap: int, cross_stride: int) -> list[tuple[str,
 MATCH_CHUNK = 150  # pairs per pycolmap matching call
 
 
-def _bar(total: int, desc: str, unit: str, show: bool):
+def progress_bar(total: int, desc: str, unit: str, show: bool):
     if not show:
         return None
     from tqdm import tqdm
@@ -154,7 +154,7 @@ def run_colmap(
         )
     progress(f"matching: {scheme}, {len(pairs)} pairs")
     # in chunks, so that the progress bar shows a rate and an ETA (and Ctrl-C stops between them)
-    bar = _bar(len(pairs), "match", "pair", cfg.progress)
+    bar = progress_bar(len(pairs), "match", "pair", cfg.progress)
     pairing = pycolmap.ImportedPairingOptions()
     pair_file = work / "pairs.txt"
     pairing.match_list_path = str(pair_file)
@@ -179,7 +179,7 @@ def run_colmap(
     opts.triangulation.random_seed = int(cfg.seed)
     opts.min_model_size = max(3, min(10, n // 4))
     (work / "sparse").mkdir(exist_ok=True)
-    bar = _bar(n, "map", "photo", cfg.progress)
+    bar = progress_bar(n, "map", "photo", cfg.progress)
     models = pycolmap.incremental_mapping(
         db,
         image_dir,

@@ -115,7 +115,8 @@ def test_too_sparse_depth_is_not_used(floor_scene):
     from types import SimpleNamespace
 
     from structuregs.capture.types import StateCapture
-    from structuregs.sfm.stage import SfmConfig, _add_depth
+    from structuregs.sfm.capture_build import add_depth
+    from structuregs.sfm.config import SfmConfig
 
     views, _ = floor_scene
     textured = StateCapture("start", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
@@ -126,12 +127,12 @@ def test_too_sparse_depth_is_not_used(floor_scene):
         "start": SimpleNamespace(point_index=np.arange(8)),
         "end": SimpleNamespace(point_index=np.arange(8)),
     }
-    rep = _add_depth([textured, flat], regions, BOX, SfmConfig(progress=False))
+    rep = add_depth([textured, flat], regions, BOX, SfmConfig(progress=False))
     assert rep["mask_coverage"]["start"] > 0.5 and rep["mask_coverage"]["end"] == 0.0
     assert rep["used"] is False
     assert all(v.depth is None for st in (textured, flat) for v in st.views)
     # textured in both states: kept
     again = StateCapture("end", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
     first = StateCapture("start", [View(v.name, v.rgb, v.mask, v.camera) for v in views])
-    rep = _add_depth([first, again], regions, BOX, SfmConfig(progress=False))
+    rep = add_depth([first, again], regions, BOX, SfmConfig(progress=False))
     assert rep["used"] is True and all(v.depth is not None for v in again.views)

@@ -96,17 +96,17 @@ def test_capture_folders_are_not_photo_folders(tmp_path):
 
 def test_user_masks_are_found_resized_and_checked(tmp_path):
     from structuregs.errors import CaptureError
-    from structuregs.sfm.stage import _user_mask
+    from structuregs.sfm.masks import user_mask
 
     masks = tmp_path / "masks"
     (masks / "start").mkdir(parents=True)
     m = np.zeros((48, 64), np.uint8)
     m[10:30, 20:50] = 255
     Image.fromarray(m).save(masks / "start" / "IMG_0001.png")
-    got = _user_mask(masks, "start", "IMG_0001.jpg", (32, 24))  # the working size (W, H)
+    got = user_mask(masks, "start", "IMG_0001.jpg", (32, 24))  # the working size (W, H)
     assert got.shape == (24, 32) and got.dtype == bool
     assert abs(got.mean() - m.astype(bool).mean()) < 0.02
-    assert _user_mask(masks, "start", "IMG_0002.jpg", (32, 24)) is None  # automatic for this one
+    assert user_mask(masks, "start", "IMG_0002.jpg", (32, 24)) is None  # automatic for this one
     Image.fromarray(np.zeros((48, 64), np.uint8)).save(masks / "start" / "IMG_0003.png")
     with pytest.raises(CaptureError, match="IMG_0003.png is empty"):
-        _user_mask(masks, "start", "IMG_0003.jpg", (32, 24))
+        user_mask(masks, "start", "IMG_0003.jpg", (32, 24))
