@@ -21,8 +21,8 @@ Layout under ``--out`` (default out/benchmark)::
     results.json                     all result.json records
     benchmark.md                     the tables (or --md PATH)
 
-The table functions (``metric_table``, ``timing_table``, ``build_markdown``) are pure: they take
-the result records and return markdown, so they are unit-tested on fabricated records.
+The tables are built by ``suite_tables`` (pure functions of the result records), with the
+paper's numbers from ``paper_figures``.
 """
 
 from __future__ import annotations
@@ -31,14 +31,13 @@ import argparse
 import contextlib
 import io
 import json
-import math
 import os
 import platform
 import re
 import sys
 import time
 import traceback
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -46,287 +45,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 REPO = Path(__file__).resolve().parents[1]
 PARTNET = REPO.parent / "shared" / "assets" / "partnet"
-SETTINGS = {"dense": 100, "sparse": 10}
-"""training views per state, as in the paper (PARIS full views / sparse views)"""
-PIPELINE_STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
+sys.path.insert(0, str(REPO))
 
-# ---------------------------------------------------------------------------------------------
-# The paper's numbers (StructureGS, "Ours" rows)
-#
-# Per-scene results: supplementary table "Quantitative per-scene results on the PARIS dataset"
-# (synthetic scenes); DTA-Multi: Table 3 (per part; averaged over the two parts here, revolute-only
-# metrics over the revolute parts). PARIS means: Table 2. Units as in the paper: degrees, meters,
-# Chamfer (PARIS convention: squared distances, both directions summed) x 1000. PSNR/SSIM are only
-# reported as means. The prismatic "Geo Dist" of Blade and Storage is a translation error (m).
-
-METRIC_ROWS: tuple[tuple[str, str], ...] = (
-    ("axis_error_deg", "Ang Err (deg)"),
-    ("pivot_error", "Pos Err (m, revolute)"),
-    ("geodesic_error_deg", "Geo Dist (deg, revolute)"),
-    ("translation_error", "Trans Err (m, prismatic)"),
-    ("cd_static", "CD-s (x1000)"),
-    ("cd_movable", "CD-m (x1000)"),
-    ("cd_whole", "CD-w (x1000)"),
-    ("psnr", "PSNR (dB) ↑"),
-    ("ssim", "SSIM ↑"),
-    ("type_accuracy", "joint type correct ↑"),
-)
-"""(key in eval.json's summary, row label). Lower is better unless marked ↑."""
-
-
-def _scene(ang, pos, geo, trans, cds, cdm, cdw) -> dict:
-    return {
-        "axis_error_deg": ang,
-        "pivot_error": pos,
-        "geodesic_error_deg": geo,
-        "translation_error": trans,
-        "cd_static": cds,
-        "cd_movable": cdm,
-        "cd_whole": cdw,
-    }
-
-
-PAPER: dict[str, dict[str, dict]] = {
-    "dense": {
-        "PARIS Foldchair": _scene(0.019, 0.000, 0.027, None, 0.358, 1.083, 0.227),
-        "PARIS Fridge": _scene(0.055, 0.000, 0.068, None, 0.880, 0.562, 0.847),
-        "PARIS Laptop": _scene(0.083, 0.000, 0.055, None, 0.374, 0.173, 0.281),
-        "PARIS Oven": _scene(0.019, 0.000, 0.027, None, 1.503, 0.309, 1.368),
-        "PARIS Scissor": _scene(0.092, 0.000, 0.062, None, 0.279, 0.249, 0.248),
-        "PARIS Stapler": _scene(0.128, 0.003, 0.163, None, 5.360, 1.123, 0.881),
-        "PARIS USB": _scene(0.059, 0.001, 0.068, None, 0.860, 0.663, 0.745),
-        "PARIS Washer": _scene(0.096, 0.000, 0.055, None, 4.083, 7.639, 2.985),
-        "PARIS Blade": _scene(0.292, None, None, 0.001, 0.311, 1.083, 0.175),
-        "PARIS Storage": _scene(0.034, None, None, 0.000, 1.576, 1.113, 1.441),
-        # DTA-Multi (Table 3), means over the two movable parts
-        "DTA Fridge": _scene(
-            (0.445 + 0.119) / 2,
-            (0.003 + 0.002) / 2,
-            (1.301 + 0.217) / 2,
-            None,
-            5.888,
-            (0.736 + 1.078) / 2,
-            4.699,
-        ),
-        "DTA Storage": _scene(
-            (2.165 + 0.542) / 2, 0.017, 0.292, None, 3.336, (0.553 + 4.184) / 2, 3.238
-        ),
-        # Table 2: means over the 10 PARIS synthetic scenes (8 revolute, 2 prismatic)
-        "PARIS mean": {
-            **_scene(0.088, 0.001, 0.066, 0.001, 1.558, 1.400, 0.919),
-            "psnr": 43.39,
-            "ssim": 0.995,
-        },
-    },
-    "sparse": {
-        "PARIS Foldchair": _scene(0.935, 0.001, 1.207, None, 3.483, 5.244, 1.560),
-        "PARIS Fridge": _scene(1.061, 0.024, 4.121, None, 1.256, 0.890, 1.166),
-        "PARIS Laptop": _scene(0.280, 0.001, 0.267, None, 0.297, 0.151, 0.251),
-        "PARIS Oven": _scene(0.506, 0.011, 3.531, None, 1.749, 0.508, 1.596),
-        "PARIS Scissor": _scene(0.117, 0.000, 0.088, None, 0.326, 0.288, 0.302),
-        "PARIS Stapler": _scene(0.911, 0.004, 0.626, None, 3.708, 1.071, 0.714),
-        "PARIS USB": _scene(0.099, 0.001, 0.088, None, 0.749, 3.263, 1.011),
-        "PARIS Washer": _scene(0.466, 0.014, 1.046, None, 5.046, 3.909, 3.935),
-        "PARIS Blade": _scene(0.852, None, None, 0.080, 0.348, 0.967, 0.204),
-        "PARIS Storage": _scene(1.786, None, None, 0.004, 2.606, 3.522, 2.462),
-        "PARIS mean": {
-            **_scene(0.701, 0.007, 1.305, 0.042, 1.957, 1.982, 1.320),
-            "psnr": 33.264,
-            "ssim": 0.969,
-        },
-    },
-}
-
-COUNTERPART: dict[str, tuple[str, str]] = {
-    # our object -> (paper scene, how comparable). None of these is the same object instance:
-    # ours are our own renders of other PartNet-Mobility instances (or procedural objects), so
-    # a side-by-side is indicative only.
-    "gensim2_stapler_press_103099": ("PARIS Stapler", "same category (stapler, 1 revolute)"),
-    "gensim2_drawer_20453": ("PARIS Storage", "same category (storage, 1 prismatic drawer)"),
-    "sapien_storage_40147": ("DTA Storage", "same category and joints (door + drawer)"),
-    "gapartnet_storage_45780": ("DTA Fridge", "same joints only (2 revolute doors)"),
-    "gensim2_microwave_7304": ("PARIS Oven", "same joints only (1 revolute door on a box)"),
-    "builtin:laptop": ("PARIS Laptop", "same category (procedural laptop)"),
-    "builtin:drawer": ("PARIS Storage", "same joints (procedural cabinet, 1 prismatic drawer)"),
-    "builtin:two_door": ("DTA Fridge", "same joints only (procedural, 2 revolute doors)"),
-}
-
-
-# ---------------------------------------------------------------------------------------------
-# Pure table building
-
-
-def fmt_value(v: float | None) -> str:
-    """Paper-style number: 3 decimals below 10, 2 below 100, 1 above; '-' when missing."""
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    v = float(v)
-    a = abs(v)
-    if a >= 100:
-        return f"{v:.1f}"
-    if a >= 10:
-        return f"{v:.2f}"
-    return f"{v:.3f}"
-
-
-def _mean(values: Iterable[float | None]) -> float | None:
-    vals = [float(v) for v in values if v is not None and math.isfinite(float(v))]
-    return sum(vals) / len(vals) if vals else None
-
-
-def _cell(ours: float | None, paper: float | None) -> str:
-    """'ours (paper)', or 'ours' where the paper has no number for this cell."""
-    return fmt_value(ours) + ("" if paper is None else f" ({fmt_value(paper)})")
-
-
-MOTION_TYPE = {
-    "pivot_error": "revolute",
-    "geodesic_error_deg": "revolute",
-    "translation_error": "prismatic",
-}
-"""metrics scored only for matched parts of this ground-truth type with the right predicted type"""
-
-
-def _wrong_type(r: dict, key: str) -> bool:
-    """True where a metric is missing because a part of the type it needs was predicted with
-    another joint type (the paper's 'F')."""
-    need = MOTION_TYPE.get(key)
-    return bool(need) and any(
-        p.get("gt_type") == need and not p.get("type_correct") for p in r.get("parts") or []
-    )
-
-
-def _status(r: dict) -> str:
-    if r.get("status") == "ok":
-        return "ok" + (f", check {r['check']}" if r.get("check") else "")
-    return f"FAILED at {r.get('failed_stage') or '?'}"
-
-
-def _short(name: str) -> str:
-    return name.replace("builtin:", "") if name.startswith("builtin:") else name
-
-
-def metric_table(
-    results: Sequence[dict],
-    setting: str,
-    paper: dict[str, dict[str, dict]] = PAPER,
-    counterparts: dict[str, tuple[str, str]] = COUNTERPART,
-) -> str:
-    """Markdown table of one setting: rows = metrics, columns = objects (in the order given) and
-    the mean over objects that have the metric. Cells are ``ours (paper)`` where the paper has a
-    number for the object's counterpart scene in this setting; the mean column shows the paper's Table 2
-    mean (10 PARIS scenes). Failed objects show '-' and their failed stage in the status row; a
-    motion metric missing because the predicted joint type was wrong shows 'F' (as the paper)."""
-    rows = [r for r in results if r.get("setting") == setting]
-    ppr = paper.get(setting, {})
-    heads, pcols = [], []
-    for r in rows:
-        cp = counterparts.get(r["object"])
-        scene = cp[0] if cp and cp[0] in ppr else None
-        pcols.append(ppr.get(scene) if scene else None)
-        heads.append(_short(r["object"]) + (f" (paper: {scene})" if scene else ""))
-    pmean = ppr.get("PARIS mean")
-    heads.append("mean" + (" (paper: PARIS mean)" if pmean else ""))
-    lines = ["| metric | " + " | ".join(heads) + " |", "| --- |" + " --- |" * len(heads)]
-    lines.append(
-        "| status | "
-        + " | ".join(_status(r) for r in rows)
-        + f" | {sum(r.get('status') == 'ok' for r in rows)}/{len(rows)} ok |"
-    )
-    for key, label in METRIC_ROWS:
-        cells = []
-        for r, p in zip(rows, pcols):
-            m = (r.get("metrics") or {}) if r.get("status") == "ok" else {}
-            cell = _cell(m.get(key), (p or {}).get(key))
-            if m.get(key) is None and r.get("status") == "ok" and _wrong_type(r, key):
-                cell = "F" + cell[1:]  # '-' -> 'F': the joint type was wrong
-            cells.append(cell)
-        ours_mean = _mean(
-            (r.get("metrics") or {}).get(key) for r in rows if r.get("status") == "ok"
-        )
-        cells.append(_cell(ours_mean, (pmean or {}).get(key)))
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def timing_table(results: Sequence[dict], setting: str) -> str:
-    """Markdown table of wall seconds per stage (rows) and object (columns), with a total row and
-    the mean over objects that ran the stage. Stages that did not run (failure) are '-'."""
-    rows = [r for r in results if r.get("setting") == setting]
-    stages = ["render", *PIPELINE_STAGES]
-    extra = sorted({k for r in rows for k in (r.get("timings") or {})} - set(stages))
-    stages += extra
-    heads = [_short(r["object"]) for r in rows] + ["mean"]
-    lines = ["| stage (s) | " + " | ".join(heads) + " |", "| --- |" + " --- |" * len(heads)]
-    for st in stages:
-        vals = [(r.get("timings") or {}).get(st) for r in rows]
-        lines.append(
-            f"| {st} | " + " | ".join(_fmt_s(v) for v in vals) + f" | {_fmt_s(_mean(vals))} |"
-        )
-    totals = [sum((r.get("timings") or {}).values()) if r.get("timings") else None for r in rows]
-    lines.append(
-        "| **total** | " + " | ".join(_fmt_s(v) for v in totals) + f" | {_fmt_s(_mean(totals))} |"
-    )
-    return "\n".join(lines)
-
-
-def _fmt_s(v: float | None) -> str:
-    return "-" if v is None else f"{float(v):.1f}"
-
-
-def build_markdown(
-    results: Sequence[dict],
-    meta: dict | None = None,
-    paper: dict[str, dict[str, dict]] = PAPER,
-    counterparts: dict[str, tuple[str, str]] = COUNTERPART,
-) -> str:
-    """The whole benchmark page: machine/config header, then per setting the metric table, the
-    failures (stage and message) and the timing table, then the notes on the paper columns."""
-    meta = meta or {}
-    out = ["# structuregs benchmark", ""]
-    if meta:
-        out += [f"- {k}: {v}" for k, v in meta.items()] + [""]
-    order = [s for s in SETTINGS if any(r.get("setting") == s for r in results)]
-    order += sorted({r.get("setting") for r in results} - set(order))
-    for setting in order:
-        rs = [r for r in results if r.get("setting") == setting]
-        views = next((r.get("train_views") for r in rs if r.get("train_views")), None)
-        out += [
-            f"## {setting}" + (f" ({views} training views per state)" if views else ""),
-            "",
-            metric_table(results, setting, paper, counterparts),
-            "",
-        ]
-        failed = [r for r in rs if r.get("status") != "ok"]
-        if failed:
-            out += ["Failures:", ""]
-            out += [
-                f"- {r['object']}: stage `{r.get('failed_stage') or '?'}`: {r.get('error')}"
-                for r in failed
-            ]
-            out.append("")
-        out += ["Wall time per stage:", "", timing_table(results, setting), ""]
-    used = sorted({r["object"] for r in results if r["object"] in counterparts})
-    if used:
-        out += [
-            (
-                "Paper columns (in parentheses): the StructureGS paper's own numbers ('Ours') for a "
-                "comparable scene, not for the same object: ours are renders of different "
-                "PartNet-Mobility instances (or procedural objects) at our resolution, so the "
-                "comparison is indicative only. Per-scene values are from the supplementary "
-                "per-scene table (PARIS synthetic scenes) and Table 3 (DTA-Multi, dense only, "
-                "averaged over its two parts); the mean column's paper values are Table 2's means "
-                "over the 10 PARIS scenes. The paper reports PSNR/SSIM only as means."
-            ),
-            "",
-        ]
-        out += [f"- {o} ~ {counterparts[o][0]}: {counterparts[o][1]}" for o in used]
-        out.append("")
-    return "\n".join(out)
-
-
-# ---------------------------------------------------------------------------------------------
-# Running
+from benchmarks.suite_tables import PIPELINE_STAGES, SETTINGS, build_markdown  # noqa: E402
 
 
 def all_objects() -> list[str]:

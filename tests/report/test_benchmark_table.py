@@ -1,4 +1,5 @@
-"""The benchmark suite's table building (benchmarks/suite.py) on fabricated result records."""
+"""The benchmark suite (benchmarks/suite.py) and its table building (benchmarks/suite_tables.py)
+on fabricated result records."""
 
 from __future__ import annotations
 
@@ -19,6 +20,14 @@ def suite():
     sys.modules["bench_suite"] = mod
     spec.loader.exec_module(mod)
     return mod
+
+
+@pytest.fixture(scope="module")
+def tables(suite):
+    """The table module, as the suite imports it (the suite puts the repository on the path)."""
+    import benchmarks.suite_tables
+
+    return benchmarks.suite_tables
 
 
 def _metrics(**kw):
@@ -112,18 +121,18 @@ def _row(table: str, label: str) -> list[str]:
     raise AssertionError(f"no row {label!r} in\n{table}")
 
 
-def test_fmt_value(suite):
-    assert suite.fmt_value(None) == "-"
-    assert suite.fmt_value(float("nan")) == "-"
-    assert suite.fmt_value(0.0004) == "0.000"
-    assert suite.fmt_value(1.23456) == "1.235"
-    assert suite.fmt_value(12.346) == "12.35"
-    assert suite.fmt_value(123.456) == "123.5"
-    assert suite.fmt_value(-2.0) == "-2.000"
+def test_fmt_value(tables):
+    assert tables.fmt_value(None) == "-"
+    assert tables.fmt_value(float("nan")) == "-"
+    assert tables.fmt_value(0.0004) == "0.000"
+    assert tables.fmt_value(1.23456) == "1.235"
+    assert tables.fmt_value(12.346) == "12.35"
+    assert tables.fmt_value(123.456) == "123.5"
+    assert tables.fmt_value(-2.0) == "-2.000"
 
 
-def test_metric_table_cells_paper_and_mean(suite, results):
-    t = suite.metric_table(results, "dense")
+def test_metric_table_cells_paper_and_mean(tables, results):
+    t = tables.metric_table(results, "dense")
     header = t.splitlines()[0]
     # objects in the given order, paper counterparts named, then the mean
     assert (
@@ -154,7 +163,7 @@ def test_metric_table_cells_paper_and_mean(suite, results):
     assert status == ["ok, check pass", "ok, check fail", "FAILED at mesh", "2/3 ok"]
 
 
-def test_metric_table_sparse_has_no_dta(suite):
+def test_metric_table_sparse_has_no_dta(tables):
     recs = [
         {
             "object": "sapien_storage_40147",
@@ -169,15 +178,15 @@ def test_metric_table_sparse_has_no_dta(suite):
             "metrics": _metrics(axis_error_deg=1.0),
         },
     ]
-    sparse = suite.metric_table(recs, "sparse")
+    sparse = tables.metric_table(recs, "sparse")
     assert "DTA" not in sparse.splitlines()[0]  # the paper has DTA-Multi in one setting only
     assert _row(sparse, "Ang Err (deg)") == ["1.000", "1.000 (0.701)"]
-    dense = suite.metric_table(recs, "dense")
+    dense = tables.metric_table(recs, "dense")
     assert "(paper: DTA Storage)" in dense.splitlines()[0]
     assert _row(dense, "Ang Err (deg)")[0] == "1.000 (1.353)"  # (2.165 + 0.542) / 2 = 1.3535
 
 
-def test_wrong_joint_type_shows_F(suite):
+def test_wrong_joint_type_shows_F(tables):
     recs = [
         {
             "object": "builtin:drawer",
@@ -187,7 +196,7 @@ def test_wrong_joint_type_shows_F(suite):
             "parts": [{"gt_type": "prismatic", "pred_type": "revolute", "type_correct": False}],
         }
     ]
-    t = suite.metric_table(recs, "dense")
+    t = tables.metric_table(recs, "dense")
     assert _row(t, "Ang Err (deg)")[0] == "80.87 (0.034)"
     assert _row(t, "Trans Err (m, prismatic)")[0] == "F (0.000)"
     assert _row(t, "Pos Err (m, revolute)")[0] == "-"  # not applicable to a prismatic GT joint
@@ -195,8 +204,8 @@ def test_wrong_joint_type_shows_F(suite):
     assert _row(t, "joint type correct ↑")[0] == "0.000"
 
 
-def test_timing_table(suite, results):
-    t = suite.timing_table(results, "dense")
+def test_timing_table(tables, results):
+    t = tables.timing_table(results, "dense")
     assert _row(t, "render") == ["10.0", "20.0", "3.0", "11.0"]
     assert _row(t, "fit") == ["100.0", "50.0", "7.0", "52.3"]
     assert _row(t, "mesh") == ["5.3", "1.0", "-", "3.1"]
@@ -204,8 +213,8 @@ def test_timing_table(suite, results):
     assert _row(t, "**total**") == ["115.3", "71.0", "10.0", "65.4"]
 
 
-def test_build_markdown_sections_failures_and_notes(suite, results):
-    md = suite.build_markdown(results, {"machine": "test box (2 CPUs)"})
+def test_build_markdown_sections_failures_and_notes(tables, results):
+    md = tables.build_markdown(results, {"machine": "test box (2 CPUs)"})
     assert "- machine: test box (2 CPUs)" in md
     assert md.index("## dense (100 training views per state)") < md.index("## sparse (10 training")
     assert "- my_thing: stage `mesh`: MeshError: part 'link_1' has no surface" in md
@@ -253,7 +262,7 @@ def _args(suite, tmp_path, **kw):
     return ns
 
 
-def test_run_one_records_stage_failures_and_goes_on(suite, tmp_path, monkeypatch):
+def test_run_one_records_stage_failures_and_goes_on(tables, suite, tmp_path, monkeypatch):
     import structuregs.capture.render as render_mod
     import structuregs.pipeline as pipeline_mod
     from structuregs.errors import AssetError, StructureGSError
@@ -290,7 +299,7 @@ def test_run_one_records_stage_failures_and_goes_on(suite, tmp_path, monkeypatch
     saved = json.loads((tmp_path / "sparse" / "builtin_drawer" / "result.json").read_text())
     assert saved["failed_stage"] == "mesh"
     assert "second line" in (tmp_path / "sparse" / "builtin_drawer" / "error.txt").read_text()
-    md = suite.build_markdown([bad, rec])
+    md = tables.build_markdown([bad, rec])
     assert "FAILED at render" in md and "FAILED at mesh" in md
     assert "| fit | - | 4.5 | 4.5 |" in md
 
