@@ -5,9 +5,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from structuregs.errors import StructureGSError
+from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION
 
 
 def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
@@ -27,46 +30,90 @@ def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
 def convert(
     asset: str = typer.Argument(..., help="input URDF (.urdf) or MJCF (.xml)"),
     out: str = typer.Option(..., "--out", "-o", help="output asset folder"),
-    density: float = typer.Option(500.0, help="kg/m^3 for links without --mass"),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    density: float | None = typer.Option(
+        None, help="export.density: kg/m^3 for links without --mass (default 500)"
+    ),
     mass: list[str] = typer.Option(
         [], "--mass", help="target mass of a link, LINK=KG (repeatable)"
     ),
-    preset: str = typer.Option("default", help="CoACD preset: quick, default or fine"),
-    max_hulls: int | None = typer.Option(None, "--max-hulls", help="most convex hulls per link"),
-    max_hull_vertices: int | None = typer.Option(None, help="most vertices per hull"),
-    threshold: float | None = typer.Option(None, help="CoACD concavity threshold"),
-    timeout: float | None = typer.Option(None, help="CoACD seconds per link before falling back"),
-    workers: int = typer.Option(2, help="links decomposed in parallel"),
-    clearance: float = typer.Option(
-        0.002, help="m carved between parent hulls and moving parts over their range; <0: off"
+    preset: str | None = typer.Option(
+        None,
+        help="CoACD preset the collision section starts from: quick, default or fine (default: "
+        "the input's saved settings, else default)",
     ),
-    seed: int = typer.Option(0, help="CoACD seed"),
+    max_hulls: int | None = typer.Option(
+        None, "--max-hulls", help="collision.max_convex_hull: most convex hulls per link"
+    ),
+    max_hull_vertices: int | None = typer.Option(
+        None, help="collision.max_ch_vertex: most vertices per hull"
+    ),
+    threshold: float | None = typer.Option(
+        None, help="collision.threshold: CoACD concavity threshold"
+    ),
+    timeout: float | None = typer.Option(
+        None, help="collision.timeout_s: CoACD seconds per link before falling back"
+    ),
+    workers: int | None = typer.Option(
+        None, help="collision.workers: links decomposed in parallel (default: the cores given)"
+    ),
+    clearance: float | None = typer.Option(
+        None,
+        help="collision.clearance: m carved between parent hulls and moving parts over their "
+        "range; <0: off (default 0.002)",
+    ),
+    seed: int | None = typer.Option(None, help="collision.seed: CoACD seed (default 0)"),
     no_cache: bool = typer.Option(False, "--no-cache", help="ignore the CoACD cache"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing output folder"),
 ) -> None:
-    """Re-export a third-party URDF/MJCF with convex-decomposed collisions and computed inertia."""
+    """Re-export a third-party URDF/MJCF with convex-decomposed collisions and computed inertia.
+
+    Settings (the collision section, export.density and export.scale_bounds): the input's
+    folder's config.toml (or its run folder's) when there is one, else the quick preset with
+    the CoACD preset --preset; then --config files; then the flags and --set (later wins). The
+    settings used are written to OUT/config.toml."""
     import dataclasses
 
     from exporters.collision import PRESETS
     from exporters.convert import ConvertConfig
     from exporters.convert import convert as run_convert
+    from structuregs.stage_config import stage_config, write_stage_settings
 
-    if preset not in PRESETS:
+    if preset is not None and preset not in PRESETS:
         raise StructureGSError(f"unknown --preset {preset!r}; choose from {sorted(PRESETS)}")
-    changes = {"workers": workers, "seed": seed, "use_cache": not no_cache, "clearance": clearance}
-    for key, value in (
-        ("max_convex_hull", max_hulls),
-        ("max_ch_vertex", max_hull_vertices),
-        ("threshold", threshold),
-        ("timeout_s", timeout),
-    ):
-        if value is not None:
-            changes[key] = value
-    collision = dataclasses.replace(PRESETS[preset], **changes)
-    cfg = ConvertConfig(density=density, masses=_parse_masses(mass), collision=collision)
-    typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({workers} at a time)")
+    start = stage_config([asset], None, [], [])  # a run's asset keeps its CoACD settings
+    base = start.config
+    if start.source is None or preset is not None:
+        base = dataclasses.replace(base, collision=PRESETS[preset or "default"])
+    changes = {
+        "max_convex_hull": max_hulls, "max_ch_vertex": max_hull_vertices, "threshold": threshold,
+        "timeout_s": timeout, "workers": workers, "clearance": clearance, "seed": seed,
+        "use_cache": False if no_cache else None,
+    }  # fmt: skip
+    settings = stage_config(
+        [asset],
+        None,
+        config,
+        sets,
+        flags={"density": density, **{f"collision.{k}": v for k, v in changes.items()}},
+        base=base,
+    )
+    settings = dataclasses.replace(settings, source=start.source)
+    typer.echo(settings.describe())
+    cfg_tree = settings.config
+    collision = cfg_tree.collision
+    cfg = ConvertConfig(
+        density=cfg_tree.export.density,
+        masses=_parse_masses(mass),
+        collision=collision,
+        scale_bounds=cfg_tree.export.scale_bounds,
+    )
+    at_a_time = collision.workers or "all cores"
+    typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({at_a_time} at a time)")
     asset_obj, result, report = run_convert(asset, out, cfg, overwrite=overwrite)
-    typer.echo(f"wrote {result.out_dir} (model.urdf, model.xml, scene.xml, meshes/)")
+    write_stage_settings(result.out_dir, cfg_tree)
+    typer.echo(f"wrote {result.out_dir} (model.urdf, model.xml, scene.xml, meshes/, config.toml)")
     for link, (before, after) in asset_obj.metadata.get("simplified", {}).items():
         typer.echo(
             f"  {link}: {before:,} faces simplified to {after:,} for collisions and mass "

@@ -7,7 +7,11 @@ read or an option or output path is unusable (CI reads 1 as "the asset failed", 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
+
+from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION
 
 
 def check(
@@ -31,23 +35,24 @@ def check(
         "--skip",
         help="leave out a group (static, mujoco, pybullet, yourdfpy, expect, consistency) or a rule name; repeatable",
     ),
-    duration: float = typer.Option(
-        3.0,
+    duration: float | None = typer.Option(
+        None,
         "--check-duration",
         help="seconds of seeded random actuation in the stability run "
-        "(> 0); the same option as `run --check-duration` (setting check.duration)",
+        "(> 0, default 3); the same option as `run --check-duration` (setting check.duration)",
     ),
     old_duration: float | None = typer.Option(
         None, "--duration", hidden=True, help="deprecated name of --check-duration"
     ),
-    seed: int = typer.Option(
-        0, "--seed", help="seed of the actuation noise and the random FK poses"
+    seed: int | None = typer.Option(
+        None, "--seed", help="seed of the actuation noise and the random FK poses (default 0)"
     ),
-    strict: bool = typer.Option(
-        False,
-        "--strict",
+    strict: bool | None = typer.Option(
+        None,
+        "--strict/--no-strict",
         help="house rules fail instead of warning: every joint limited, names present, "
-        "explicit inertia, self-contained mesh paths (what our own exports guarantee)",
+        "explicit inertia, self-contained mesh paths (what our own exports guarantee; "
+        "default off, on for a run's asset)",
     ),
     package_path: list[str] | None = typer.Option(  # noqa: B008
         None,
@@ -58,8 +63,15 @@ def check(
     quiet: bool = typer.Option(
         False, "--quiet", "-q", help="print only failures, warnings and the summary"
     ),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
 ) -> None:
-    """Validate an articulated asset in MuJoCo, PyBullet and yourdfpy (exit 0 pass, 1 fail, 2 not loadable)."""
+    """Validate an articulated asset in MuJoCo, PyBullet and yourdfpy (exit 0 pass, 1 fail, 2 not loadable).
+
+    Settings (the check section and the seed): the asset folder's run folder's config.toml
+    when it is a run's asset (what the run checked with), else the defaults; then --config
+    files; then the flags and --set (later wins). The settings used go into the --json report
+    (its "config")."""
     import shutil
     import sys
 
@@ -74,6 +86,7 @@ def check(
     from sim_checks.report import CheckReport, render_table, write_json_report, write_junit
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
+    from structuregs.stage_config import stage_config
 
     def bad_option(msg: str) -> None:
         typer.echo(f"error: {msg}", err=True)
@@ -87,29 +100,41 @@ def check(
         )
         duration = old_duration
     try:
-        tol = Tolerances().updated(parse_tolerances(tolerance))
+        tol = parse_tolerances(tolerance)
+        Tolerances().updated(tol)  # names and values checked, with the flag's own message
+        if duration is not None:
+            CheckConfig(duration=duration)  # the same: "--check-duration ..."
         skips = tuple(s.strip() for item in (skip or []) for s in item.split(",") if s.strip())
-        bad = [s for s in skips if "." not in s and s not in GROUPS]
+        flags = {
+            "check.skip": skips or None, "check_duration": duration, "seed": seed,
+            "check.expect": expect, "check.strict": strict,
+            "check.package_paths": parse_package_paths(package_path) or None,
+            **{f"check.tolerances.{k}": v for k, v in tol.items()},
+        }  # fmt: skip
+        settings = stage_config(
+            [asset],
+            None,
+            config,
+            sets,
+            flags=flags,
+            defaults={"check.duration": 3.0, "check.strict": False},
+        )
+        cfg = settings.config.check
+        Tolerances().updated(vars(cfg.tolerances))  # --set and --config values too
+        bad = [s for s in cfg.skip if "." not in s and s not in GROUPS]
         if bad:
             raise CheckOptionError(
                 f"--skip {bad}: unknown group; valid groups: {', '.join(GROUPS)} (or a rule name)"
             )
-        cfg = CheckConfig(
-            skip=skips,
-            duration=duration,
-            seed=seed,
-            expect=expect,
-            tolerances=tol,
-            strict=strict,
-            package_paths=parse_package_paths(package_path),
-        )
         for opt, out in (("--json", json_out), ("--junit", junit)):
             if out:
                 why = _unwritable(out)
                 if why:
                     raise CheckOptionError(f"{opt} {out}: {why}")
-    except CheckOptionError as e:
+    except StructureGSError as e:  # a bad option or setting (ConfigError), not a bad asset
         bad_option(str(e))
+    if settings.source is not None and not quiet:  # a run's asset: say whose settings these are
+        typer.echo(settings.describe())
 
     progress = None
     if not quiet and sys.stderr.isatty():

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+
 
 def articulate_cmd(
     fit_dir: Path = typer.Argument(
@@ -14,46 +16,58 @@ def articulate_cmd(
     out: Path = typer.Option(
         ..., "--out", help="Stage folder to write (joints.json inside); replaced atomically."
     ),
-    threshold_deg: float = typer.Option(
-        5.0, help="Rotation below this (deg) -> prismatic, else revolute."
+    threshold_deg: float | None = typer.Option(
+        None, help="Rotation below this (deg, default 5) -> prismatic, else revolute."
     ),
-    pad_fraction: float = typer.Option(
-        0.0, help="Widen each range on both ends by this fraction of |q1|."
+    pad_fraction: float | None = typer.Option(
+        None, help="Widen each range on both ends by this fraction of |q1| (default 0)."
     ),
-    pad_rad: float = typer.Option(
-        0.0, help="Widen revolute ranges on both ends by this many radians."
+    pad_rad: float | None = typer.Option(
+        None, help="Widen revolute ranges on both ends by this many radians (default 0)."
     ),
-    pad_m: float = typer.Option(
-        0.0, help="Widen prismatic ranges on both ends by this many meters."
+    pad_m: float | None = typer.Option(
+        None, help="Widen prismatic ranges on both ends by this many meters (default 0)."
     ),
-    on_static: str = typer.Option(
-        "error", help="A part that does not move: 'error' or 'fixed' (fixed joint)."
+    on_static: str | None = typer.Option(
+        None, help="A part that does not move: 'error' (default) or 'fixed' (fixed joint)."
     ),
-    pivot_at: str = typer.Option(
-        "min_norm",
-        help="Revolute pivot: 'min_norm' (paper) or 'box' (nearest the part box center).",
+    pivot_at: str | None = typer.Option(
+        None,
+        help="Revolute pivot: 'min_norm' (paper; default without saved settings) or 'box' "
+        "(nearest the part box center).",
     ),
-    canonical_axis: bool = typer.Option(
-        False, help="Flip axes so their largest component is positive."
+    canonical_axis: bool | None = typer.Option(
+        None, help="Flip axes so their largest component is positive (default off)."
     ),
     overrides: Path | None = typer.Option(
         None,
         help='JSON {"part or joint name": {"lower"|"upper"|"effort"|"velocity"|"damping"|"armature": value}}.',
     ),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
 ) -> None:
-    """Classify each movable part's joint and write joints.json."""
-    from structuregs.articulate.joints import JointConfig, estimate_joints, write_joints
+    """Classify each movable part's joint and write joints.json (and config.toml).
+
+    Settings (the joints section): FIT_DIR's config.toml (or its run folder's) when there is
+    one, else the defaults; then --config files; then the flags and --set (later wins)."""
+    from structuregs.articulate.joints import estimate_joints, write_joints
     from structuregs.io_utils import atomic_output_dir, read_json
     from structuregs.model.io import load_fit
+    from structuregs.run_layout import JOINTS_FILE
+    from structuregs.stage_config import articulate_settings, write_stage_settings
 
-    cfg = JointConfig(
-        threshold_deg=threshold_deg, pad_fraction=pad_fraction, pad_rad=pad_rad, pad_m=pad_m,
-        on_static=on_static, pivot_at=pivot_at, canonical_axis=canonical_axis,
-        overrides=read_json(overrides, what="joint overrides file") if overrides else {},
+    settings = articulate_settings(
+        fit_dir, config, sets, threshold_deg=threshold_deg, pad_fraction=pad_fraction,
+        pad_rad=pad_rad, pad_m=pad_m, on_static=on_static, pivot_at=pivot_at,
+        canonical_axis=canonical_axis,
+        overrides=read_json(overrides, what="joint overrides file") if overrides else None,
     )  # fmt: skip
+    cfg = settings.config.joints
+    typer.echo(settings.describe())
     joints = estimate_joints(load_fit(fit_dir, with_gaussians=False), cfg)
     with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides]) as tmp:
-        write_joints(tmp / "joints.json", joints, cfg)
+        write_joints(tmp / JOINTS_FILE, joints, cfg)
+        write_stage_settings(tmp, settings.config)
     for j in joints:
         unit = "m" if j.type == "prismatic" else "rad"
         typer.echo(
@@ -61,4 +75,4 @@ def articulate_cmd(
             f"q1 {j.amount:.4f} {unit}, range [{j.lower:.4f}, {j.upper:.4f}], screw residual {j.screw_residual:.2e} m"
             + (f", {j.confidence.summary()}" if j.confidence is not None else "")
         )
-    typer.echo(f"joints: {Path(out) / 'joints.json'}")
+    typer.echo(f"joints: {Path(out) / JOINTS_FILE}")

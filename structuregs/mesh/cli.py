@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+
 
 def mesh_cmd(
     fit_dir: Path = typer.Argument(
@@ -15,66 +17,81 @@ def mesh_cmd(
         ..., "--capture", help="The capture the fit was trained on (its cameras)."
     ),
     out: Path = typer.Option(
-        ..., "--out", help="Stage folder (meshes.json + a mesh per part), written atomically."
+        ...,
+        "--out",
+        help="Stage folder (meshes.json + a mesh per part + config.toml), written atomically.",
     ),
-    preset: str = typer.Option(
-        "paper", help="Base settings: 'paper' (fine) or 'quick' (CPU demo)."
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    preset: str | None = typer.Option(
+        None,
+        help="Preset when FIT_DIR has no saved settings: 'paper' (fine, the default) or 'quick' "
+        "(CPU demo); a folder with a config.toml keeps its own.",
     ),
     voxel_fraction: float | None = typer.Option(
-        None, help="Voxel edge / the part box's longest edge."
+        None, help="mesh.voxel_fraction: voxel edge / the part box's longest edge."
     ),
     face_budget: int | None = typer.Option(
-        None, help="Target triangles per part mesh (0 = keep all)."
+        None, help="mesh.face_budget: target triangles per part mesh (0 = keep all)."
     ),
     alpha_threshold: float | None = typer.Option(
-        None, help="Rendered alpha below this is background."
+        None, help="mesh.alpha_threshold: rendered alpha below this is background."
     ),
     max_views: int | None = typer.Option(
-        None, help="At most this many cameras per state (0 = all)."
+        None, help="mesh.max_views_per_state: at most this many cameras per state (0 = all)."
     ),
     max_image_size: int | None = typer.Option(
-        None, help="Render at most this many pixels on the longest side."
+        None, help="mesh.max_image_size: render at most this many pixels on the longest side."
     ),
-    use_state1: bool = typer.Option(
-        True, "--state1/--no-state1", help="Also fuse end-state cameras mapped through T1."
+    use_state1: bool | None = typer.Option(
+        None,
+        "--state1/--no-state1",
+        help="mesh.use_state1: also fuse end-state cameras mapped through T1 (default on).",
     ),
-    device: str = typer.Option(
-        "cpu", help="Torch device for rendering ('cuda' uses gsplat when available)."
+    device: str | None = typer.Option(
+        None,
+        help="Torch device for rendering: cpu (default without saved settings), cuda (gsplat) "
+        "or auto.",
     ),
     fmt: str = typer.Option("ply", "--format", help="Mesh file format: ply or obj."),
 ) -> None:
-    """TSDF-fuse each part's rendered depth into a watertight, decimated, colored mesh."""
-    from dataclasses import replace
+    """TSDF-fuse each part's rendered depth into a watertight, decimated, colored mesh.
 
+    Settings (the mesh section and the device): FIT_DIR's config.toml (or its run folder's)
+    when there is one, else the preset; then --config files; then the flags and --set (later
+    wins). The settings used are written to OUT/config.toml."""
     from structuregs.capture.io import read_capture
     from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate
     from structuregs.mesh.io import write_part_meshes
-    from structuregs.mesh.tsdf import extract_part_meshes, mesh_preset
+    from structuregs.mesh.tsdf import extract_part_meshes
     from structuregs.model.io import load_fit
+    from structuregs.pipeline import mesh_config
+    from structuregs.stage_config import stage_config, write_stage_settings
 
     given = {
         "voxel_fraction": voxel_fraction, "face_budget": face_budget, "alpha_threshold": alpha_threshold,
-        "max_views_per_state": max_views, "max_image_size": max_image_size,
+        "max_views_per_state": max_views, "max_image_size": max_image_size, "use_state1": use_state1,
     }  # fmt: skip
-    try:
-        base = mesh_preset(preset)
-    except ValueError as e:
-        raise typer.BadParameter(str(e)) from e
-    cfg = replace(
-        base,
-        use_state1=use_state1,
-        device=device,
-        **{k: v for k, v in given.items() if v is not None},
+    settings = stage_config(
+        [fit_dir],
+        preset,
+        config,
+        sets,
+        flags={"device": device, **{f"mesh.{k}": v for k, v in given.items()}},
+        defaults={"preset": "paper", "device": "cpu"},
     )
+    cfg = mesh_config(settings.config)
     check_separate(out, [fit_dir, capture], what="mesh folder")  # before minutes of TSDF work
     check_replaceable(out, overwrite=True)
     cap = read_capture(capture)
     fit = load_fit(fit_dir)
+    typer.echo(settings.describe())
     cams0 = [v.camera for v in cap.start.views]
     cams1 = [v.camera for v in cap.end.views]
     meshes = extract_part_meshes(fit, cams0, cams1, cfg)
     with atomic_output_dir(out, kind="mesh", inputs=[fit_dir, capture]) as tmp:
         write_part_meshes(meshes, tmp, fmt=fmt, config=cfg.to_dict())
+        write_stage_settings(tmp, settings.config)
     for name, m in meshes.items():
         st = m.metadata.get("structuregs", {})
         typer.echo(

@@ -2,9 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import typer
 
 from structuregs.errors import StructureGSError
+from structuregs.run_layout import FitLayout
+from structuregs.stage_config import (
+    CONFIG_OPTION,
+    SET_OPTION,
+    STAGE_PRESET_OPTION,
+    stage_config,
+    write_stage_settings,
+)
 
 
 def fit(
@@ -12,21 +22,26 @@ def fit(
         ..., help="capture folder (our format, PARIS or NeRF-synthetic layout)"
     ),
     out: str = typer.Option(
-        ..., "--out", "-o", help="fit folder to write (parts.json, gaussians/, losses.csv ...)"
+        ...,
+        "--out",
+        "-o",
+        help="fit folder to write (parts.json, gaussians/, losses.csv, config.toml ...)",
     ),
-    preset: str = typer.Option(
-        "quick", help="training preset: quick (CPU, small images) or paper (the paper's settings)"
-    ),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
+    preset: str | None = STAGE_PRESET_OPTION,
     num_parts: int | None = typer.Option(
         None, "--num-parts", help="parts including the base (default: from the clusters found)"
     ),
     steps: int | None = typer.Option(
-        None, help="number of steps (the schedule and densification scale with it)"
+        None, help="train.steps: number of steps (the schedule and densification scale with it)"
     ),
     seed: int | None = typer.Option(None, help="random seed (default: the preset's, 0)"),
-    device: str = typer.Option("auto", help="auto (CUDA if available), cpu or cuda"),
+    device: str | None = typer.Option(None, help="auto (CUDA if available, default), cpu or cuda"),
     image_size: int | None = typer.Option(
-        None, "--image-size", help="longest image side used for training (default: the preset's)"
+        None,
+        "--image-size",
+        help="train.image_size: longest image side used for training (default: the preset's)",
     ),
     init: str | None = typer.Option(
         None,
@@ -39,31 +54,38 @@ def fit(
         help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt) with its saved config; --steps sets a new length",
     ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing FIT_DIR"),
-    progress: bool = typer.Option(
-        True, "--progress/--no-progress", help="show a progress bar with the losses"
+    progress: bool | None = typer.Option(
+        None, "--progress/--no-progress", help="show a progress bar with the losses (default on)"
     ),
 ) -> None:
-    """Fit StructureGS parts (Gaussians, boxes T0, motions T1) to a two-state capture."""
+    """Fit StructureGS parts (Gaussians, boxes T0, motions T1) to a two-state capture.
+
+    Settings: the capture's run folder's config.toml (with --resume, FIT_DIR's) when there is
+    one, else the preset; then --config files; then the flags and --set (later wins). The
+    settings used are written to FIT_DIR/config.toml."""
     import shlex
     from dataclasses import replace
-    from pathlib import Path
 
     from structuregs.capture.io import read_capture
-    from structuregs.train.config import preset as get_preset
-    from structuregs.train.config import with_steps
     from structuregs.train.trainer import fit_capture
 
-    cfg = get_preset(preset)
-    if steps is not None and steps != cfg.steps and not resume:
-        cfg = with_steps(cfg, steps)
-    kw: dict = {"device": device}
-    if num_parts is not None:
-        kw["num_parts"] = num_parts
-    if seed is not None:
-        kw["seed"] = seed
-    if image_size is not None:
-        kw["image_size"] = image_size
-    cfg = replace(cfg, **kw)
+    settings = stage_config(
+        [out, capture] if resume else [capture],
+        preset,
+        config,
+        sets,
+        flags={
+            "num_parts": num_parts,
+            "steps": steps,
+            "seed": seed,
+            "device": device,
+            "image_size": image_size,
+            "progress": progress,
+        },
+        rescale_steps=not resume,  # a resumed fit keeps its schedule, --steps sets its length
+    )
+    run_cfg = settings.config
+    cfg = run_cfg.train
     out_p = Path(out)
     boxes = motions = None
     if init is not None:
@@ -77,6 +99,7 @@ def fit(
             )
         cfg = replace(cfg, reference_state=f.moving_state)
     cap = read_capture(capture)
+    typer.echo(settings.describe())
     try:
         fit_res = fit_capture(
             cap,
@@ -88,7 +111,8 @@ def fit(
             resume_steps=steps if resume else None,
             overwrite=overwrite,
             inputs=[init] if init else (),
-            progress=progress,
+            progress=run_cfg.progress,
+            init=run_cfg.init,
         )
     except KeyboardInterrupt:
         # the resumed run reads its config (steps, schedule, sizes) from the saved checkpoint
@@ -98,10 +122,23 @@ def fit(
             err=True,
         )
         raise typer.Exit(130) from None
+    write_stage_settings(out_p, _as_trained(run_cfg, FitLayout(out_p).train_config))
     moved = ", ".join(
         f"{p.name}: |t1|={float((p.motion.t**2).sum() ** 0.5):.3f} m" for p in fit_res.movable
     )
     typer.echo(f"wrote {out_p} ({len(fit_res.parts)} parts; {moved})")
+
+
+def _as_trained(run_cfg, train_config_file: Path):
+    """``run_cfg`` with the training settings the fit folder records it used (a resumed fit
+    continues with its checkpoint's, whatever the command line said)."""
+    from dataclasses import replace
+
+    from structuregs.io_utils import read_json
+    from structuregs.train.config import TrainConfig
+
+    used = TrainConfig.from_dict(read_json(train_config_file, what="fit config"))
+    return replace(run_cfg, train=used)  # the run-wide leaves (seed, device ...) follow run_cfg
 
 
 def init_cmd(
@@ -112,44 +149,60 @@ def init_cmd(
     num_parts: int | None = typer.Option(
         None, "--num-parts", help="parts including the base (default: from the clusters found)"
     ),
-    point_source: str = typer.Option(
-        "auto",
+    point_source: str | None = typer.Option(
+        None,
         "--point-source",
-        help="auto, hull, depth, hull+depth, sfm or hull+sfm (auto: hull+depth when every view has depth, else hull+sfm when both states have 3D points, e.g. COLMAP's, else hull)",
+        help="init.point_source: auto (default), hull, depth, hull+depth, sfm or hull+sfm (auto: hull+depth when every view has depth, else hull+sfm when both states have 3D points, e.g. COLMAP's, else hull)",
     ),
-    motion_estimate: str = typer.Option(
-        "auto",
+    motion_estimate: str | None = typer.Option(
+        None,
         "--motion-estimate",
-        help="measure each part's motion on the points: auto (with depth points or hull+sfm), on or off",
+        help="init.motion_estimate: measure each part's motion on the points: auto (default: with depth points or hull+sfm), on or off",
     ),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing file"),
 ) -> None:
-    """Initial part boxes (visual hull / depth / SfM points, motion cue, DBSCAN, oriented boxes) -> init.json for `fit --init`."""
-    from pathlib import Path
+    """Initial part boxes (visual hull / depth / SfM points, motion cue, DBSCAN, oriented boxes) -> init.json for `fit --init`.
 
+    Settings (the init section): the capture's run folder's config.toml when there is one, else
+    the defaults; then --config files; then the flags and --set (later wins). The settings used
+    are recorded in init.json (diagnostics.settings)."""
     from structuregs.capture.io import read_capture
     from structuregs.io_utils import check_separate
-    from structuregs.model.init import POINT_SOURCES, InitConfig, initialize_parts
+    from structuregs.model.init import POINT_SOURCES, initialize_parts
     from structuregs.model.init_io import save_init
 
-    if point_source not in POINT_SOURCES:
+    if point_source is not None and point_source not in POINT_SOURCES:
         raise StructureGSError(
             f"--point-source must be one of {', '.join(POINT_SOURCES)}, got {point_source!r}"
         )
-    if motion_estimate not in ("auto", "on", "off"):
+    if motion_estimate is not None and motion_estimate not in ("auto", "on", "off"):
         raise StructureGSError(
             f"--motion-estimate must be auto, on or off, got {motion_estimate!r}"
         )
     out_p = Path(out)
     if out_p.exists() and not overwrite:
         raise StructureGSError(f"{out_p} exists; pass --overwrite or choose another --out")
+    settings = stage_config(
+        [capture],
+        None,
+        config,
+        sets,
+        flags={
+            "num_parts": num_parts,
+            "init.point_source": point_source,
+            "init.motion_estimate": motion_estimate,
+        },
+    )
     cap = read_capture(capture)
     check_separate(out_p, [capture], what="init file")
-    res = initialize_parts(
-        cap,
-        InitConfig(num_parts=num_parts, point_source=point_source, motion_estimate=motion_estimate),
+    typer.echo(settings.describe())
+    res = initialize_parts(cap, settings.config.init)
+    d = dict(
+        res.diagnostics,
+        settings=dict(settings.config.to_dict()["init"], num_parts=settings.config.num_parts),
     )
-    d = res.diagnostics
     state = d.get("moving_state", 0)
     try:
         save_init(

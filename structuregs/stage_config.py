@@ -1,0 +1,103 @@
+"""The settings tree for a stage command run alone (fit, init, articulate, mesh, convert, check).
+
+A stage resolves the same tree as ``structuregs run``, lowest first: the saved settings of
+the folder it reads (its own ``config.toml``, or its run folder's: see
+``structuregs.run_layout.stage_settings_file``), else the preset and the command's own
+defaults; then each ``--config`` file; then its flags and ``--set``. The parsing, the
+precedence and the one-line errors are ``structuregs.config.resolve_config``'s. What the stage
+used is written into its output as ``config.toml`` (atomically), so the next stage run on that
+folder starts from it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import typer
+
+from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION  # noqa: F401 - the stages' options
+
+STAGE_PRESET_OPTION = typer.Option(  # noqa: B008
+    None,
+    "--preset",
+    help="preset when the input folder has no saved settings: quick (CPU) or paper (GPU); a "
+    "folder with a config.toml keeps its own",
+)
+
+
+@dataclass(frozen=True)
+class StageSettings:
+    """A stage's resolved tree and the saved settings file it started from (None: the preset)."""
+
+    config: Any  # structuregs.config.PipelineConfig
+    source: Path | None
+
+    def describe(self) -> str:
+        start = f"{self.source}" if self.source is not None else f"the {self.config.preset} preset"
+        return f"settings: {start}, then --config and --set"
+
+
+def stage_config(
+    inputs: Sequence[Path | str | None],
+    preset: str | None,
+    files: Sequence[Path | str],
+    sets: Sequence[str],
+    flags: Mapping[str, Any] | None = None,
+    *,
+    defaults: Mapping[str, Any] | None = None,
+    base=None,
+    rescale_steps: bool = True,
+) -> StageSettings:
+    """The tree of a stage run on ``inputs`` (the first one with saved settings is the start).
+
+    ``flags`` and ``defaults``: the command's options by tree key or ``SHORTCUTS`` name
+    (``None`` = not given); ``defaults`` apply only without saved settings (a bare folder keeps
+    the command's historical defaults, a run's folder keeps the run's). ``base``: a tree to
+    start from instead (the command built it)."""
+    from structuregs.config import read_run_config, resolve_config
+    from structuregs.run_layout import stage_settings_file
+
+    source = None
+    if base is None:
+        source = next(
+            (s for p in inputs if p is not None and (s := stage_settings_file(p)) is not None),
+            None,
+        )
+        base = read_run_config(source) if source is not None else None
+    cfg = resolve_config(
+        preset,
+        files=files,
+        sets=sets,
+        flags=flags,
+        base=base,
+        defaults=defaults,
+        rescale_steps=rescale_steps,
+    )
+    return StageSettings(cfg, source)
+
+
+def write_stage_settings(folder: Path | str, cfg) -> Path:
+    """``folder/config.toml`` with ``cfg`` (the whole tree), written atomically."""
+    from structuregs.config import write_run_config
+    from structuregs.run_layout import SETTINGS_FILE
+
+    path = Path(folder) / SETTINGS_FILE
+    write_run_config(path, cfg)
+    return path
+
+
+def articulate_settings(fit_dir: Path | str, files, sets, **joint_flags) -> StageSettings:
+    """The tree of ``structuregs articulate FIT_DIR``: ``joint_flags`` name keys of the joints
+    section. Without saved settings the pivot is the paper's minimum-norm one (the command's
+    default; a run places it by the part box)."""
+    return stage_config(
+        [fit_dir],
+        None,
+        files,
+        sets,
+        flags={f"joints.{k}": v for k, v in joint_flags.items()},
+        defaults={"joints.pivot_at": "min_norm"},
+    )
