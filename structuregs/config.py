@@ -44,6 +44,7 @@ from structuregs.articulate.joints import JointConfig
 from structuregs.errors import StructureGSError
 from structuregs.mesh.tsdf import MESH_PRESETS, MeshConfig
 from structuregs.model.init import InitConfig
+from structuregs.run_layout import SETTINGS_FILE
 from structuregs.sfm.stage import SfmConfig
 from structuregs.train.config import PAPER, QUICK, TrainConfig, with_steps
 
@@ -52,7 +53,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-CONFIG_FILE = "config.toml"
+CONFIG_FILE = SETTINGS_FILE
 """Name of the resolved config written into every run folder."""
 
 NONE_WORDS = ("none", "null")

@@ -32,22 +32,40 @@ from structuregs.capture.types import Capture, StateCapture
 from structuregs.config import CONFIG_FILE, PipelineConfig, from_options, resolve_config  # noqa: F401
 from structuregs.errors import MissingDependencyError, StructureGSError
 from structuregs.io_utils import atomic_output_dir, check_separate, ensure_output_dir, write_json
+from structuregs.run_layout import (
+    ARTICULATE_DIR,
+    ASSET_DIR,
+    CAPTURE_DIR,
+    CHECK_DIR,
+    CHECK_REPORT_FILE,
+    EVAL_FILE,
+    FIT_DIR,
+    JOINTS_FILE,
+    JUNIT_FILE,
+    MESH_DIR,
+    NVS_DIR,
+    PARTIAL_SUFFIX,
+    REPORT_FILE,
+    SUMMARY_FILE,
+    RunLayout,
+)
 
 STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
 
 STAGE_OUTPUTS = {
-    "fit": ("fit",),
-    "articulate": ("articulate",),
-    "mesh": ("mesh",),
-    "export": ("asset",),
-    "check": ("check",),
-    "eval": ("nvs", "eval.json"),
-    "report": ("report.html", "pipeline.json"),
+    "fit": (FIT_DIR,),
+    "articulate": (ARTICULATE_DIR,),
+    "mesh": (MESH_DIR,),
+    "export": (ASSET_DIR,),
+    "check": (CHECK_DIR,),
+    "eval": (NVS_DIR, EVAL_FILE),
+    "report": (REPORT_FILE, SUMMARY_FILE),
 }
 """What each stage writes under OUT (folders or files)."""
 
 RUN_LAYOUT = frozenset(
-    {n for names in STAGE_OUTPUTS.values() for n in names} | {"capture", "fit.partial", CONFIG_FILE}
+    {n for names in STAGE_OUTPUTS.values() for n in names}
+    | {CAPTURE_DIR, FIT_DIR + PARTIAL_SUFFIX, CONFIG_FILE}
 )
 """Every name a run (or the demo) writes directly under OUT."""
 
@@ -178,7 +196,7 @@ def articulate_stage(
     kinds = search_kind_scores(fit_dir, fit) if fit_dir is not None else None
     joints = estimate_joints(fit, jcfg, views=views, kind_scores=kinds)
     with atomic_output_dir(out_dir) as tmp:
-        write_joints(tmp / "joints.json", joints, jcfg)
+        write_joints(tmp / JOINTS_FILE, joints, jcfg)
     for j in joints:
         if j.doubtful:
             print(
@@ -276,8 +294,8 @@ def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
     # our own exports are held to the house rules too (every joint limited, names, inertia)
     report = run_checks(asset_dir, cfg.check)
     with atomic_output_dir(out_dir) as tmp:
-        write_json_report(report, tmp / "report.json")
-        write_junit(report, tmp / "junit.xml")
+        write_json_report(report, tmp / CHECK_REPORT_FILE)
+        write_junit(report, tmp / JUNIT_FILE)
     return report
 
 
@@ -305,7 +323,7 @@ def eval_stage(out: Path, capture: Capture) -> dict | None:
     joints, meshes, pairs = read_prediction(out)
     rep = evaluate(joints, meshes, capture.gt, images=pairs or None)
     data = rep.to_dict()
-    write_json(out / "eval.json", data)
+    write_json(RunLayout(out).eval, data)
     return data
 
 
@@ -314,23 +332,24 @@ def report_stage(out: Path, capture: Capture | None, timings: dict, title: str) 
     from structuregs.model.io import load_fit
     from structuregs.report.html import ReportInputs, build_report, load_json_if
 
-    fit = load_fit(out / "fit") if (out / "fit" / "parts.json").is_file() else None
-    joints_path = out / "articulate" / "joints.json"
+    run = RunLayout(out)
+    fit = load_fit(run.fit_dir) if run.fit.parts.is_file() else None
+    joints_path = run.joints
     joints = [j.to_dict() for j in read_joints(joints_path)] if joints_path.is_file() else []
-    scene = out / "asset" / "scene.xml"
-    model = scene if scene.is_file() else out / "asset" / "model.xml"
+    scene = run.asset.scene
+    model = scene if scene.is_file() else run.asset.mjcf
     inp = ReportInputs(
         title=title,
         capture=capture,
         fit=fit,
         joints=joints,
-        losses_csv=out / "fit" / "losses.csv",
+        losses_csv=run.fit.losses,
         asset_model=model,
-        check=load_json_if(out / "check" / "report.json"),
-        metrics=load_json_if(out / "eval.json"),
+        check=load_json_if(run.check_report),
+        metrics=load_json_if(run.eval),
         timings=timings,
     )
-    return build_report(inp, out / "report.html")
+    return build_report(inp, run.report)
 
 
 def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] = ()) -> None:
@@ -445,7 +464,7 @@ def run_pipeline(
             f"the output folder {out} is inside the input {capture_dir}; choose a folder outside it"
         )
     for output in [o for outputs in STAGE_OUTPUTS.values() for o in outputs] + (
-        ["capture"] if photos else []
+        [CAPTURE_DIR] if photos else []
     ):
         check_separate(out / output, [capture_dir], what=f"stage output {output}")
     check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.check.skip)
@@ -456,7 +475,7 @@ def run_pipeline(
         )
     name = name or cfg.export.name
     cfg = replace(cfg, export=replace(cfg.export, name=name))
-    saved_path = out / CONFIG_FILE
+    saved_path = RunLayout(out).settings
     if (first > 0 or resume) and saved_path.is_file():
         stale = stale_changes(read_run_config(saved_path), cfg, from_stage, STAGES, resume)
         if stale:
@@ -477,11 +496,11 @@ def run_pipeline(
     timings_sfm: dict[str, float] = {}
     if photos:
         with _stage_timer(timings_sfm, "sfm"):
-            capture_path = sfm_stage(Path(capture_path), out / "capture", cfg)
+            capture_path = sfm_stage(Path(capture_path), RunLayout(out).capture_dir, cfg)
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)
     timings: dict[str, float] = {}
-    prev = out / "pipeline.json"
+    prev = RunLayout(out).summary
     if prev.is_file() and first > 0:
         timings.update(json.loads(prev.read_text()).get("timings", {}))
     timings.update(timings_sfm)
@@ -491,10 +510,10 @@ def run_pipeline(
 
     # a rerun from a later stage needs the earlier stages' folders: say which one is missing
     for prev_stage, need in (
-        ("fit", out / "fit" / "parts.json"),
-        ("articulate", out / "articulate" / "joints.json"),
-        ("mesh", out / "mesh" / "meshes.json"),
-        ("export", out / "asset" / "model.urdf"),
+        ("fit", RunLayout(out).fit.parts),
+        ("articulate", RunLayout(out).joints),
+        ("mesh", RunLayout(out).mesh_index),
+        ("export", RunLayout(out).asset.urdf),
     ):
         used = first > STAGES.index(prev_stage) and (
             prev_stage != "export" or from_stage == "check"
@@ -517,48 +536,52 @@ def run_pipeline(
 
     if todo("fit"):
         with _stage_timer(timings, "fit"):
-            fit = fit_stage(capture, out / "fit", cfg, resume=resume)
+            fit = fit_stage(capture, RunLayout(out).fit_dir, cfg, resume=resume)
         replaced("fit")
     else:
-        fit = load_fit(out / "fit")
+        fit = load_fit(RunLayout(out).fit_dir)
     if todo("articulate"):
         with _stage_timer(timings, "articulate"):
             joints = articulate_stage(
-                fit, out / "articulate", cfg, capture=capture, fit_dir=out / "fit"
+                fit,
+                RunLayout(out).articulate_dir,
+                cfg,
+                capture=capture,
+                fit_dir=RunLayout(out).fit_dir,
             )
         replaced("articulate")
     else:
         from structuregs.articulate import read_joints
 
-        joints = read_joints(out / "articulate" / "joints.json")
+        joints = read_joints(RunLayout(out).joints)
     if todo("mesh"):
         with _stage_timer(timings, "mesh"):
-            meshes = mesh_stage(fit, capture, out / "mesh", cfg)
+            meshes = mesh_stage(fit, capture, RunLayout(out).mesh_dir, cfg)
         replaced("mesh")
     else:
         from structuregs.mesh import read_part_meshes
 
-        meshes = read_part_meshes(out / "mesh")
+        meshes = read_part_meshes(RunLayout(out).mesh_dir)
     if todo("export"):
         with _stage_timer(timings, "export"):
-            export_stage(fit, joints, meshes, out / "asset", cfg, name)
+            export_stage(fit, joints, meshes, RunLayout(out).asset_dir, cfg, name)
         replaced("export")
     check_status = None
     if todo("check"):
         with _stage_timer(timings, "check"):
-            report = check_stage(out / "asset", out / "check", cfg)
+            report = check_stage(RunLayout(out).asset_dir, RunLayout(out).check_dir, cfg)
             check_status = "pass" if report.exit_code == 0 else "fail"
         replaced("check")
-    elif (out / "check" / "report.json").is_file():  # --from eval/report: keep the last verdict
+    elif RunLayout(out).check_report.is_file():  # --from eval/report: keep the last verdict
         check_status = (
             "pass"
-            if json.loads((out / "check" / "report.json").read_text()).get("exit_code") == 0
+            if json.loads(RunLayout(out).check_report.read_text()).get("exit_code") == 0
             else "fail"
         )
     if todo("eval") and capture_full.gt is not None:
         with _stage_timer(timings, "eval"):
             if held:
-                nvs_stage(fit, capture_full, held, out / "nvs")
+                nvs_stage(fit, capture_full, held, RunLayout(out).nvs_dir)
             eval_stage(out, capture_full)
         replaced("eval")
     with _stage_timer(timings, "report"):
@@ -572,8 +595,8 @@ def run_pipeline(
             "collision": asdict(collision_config(cfg)),
         },
         "timings": timings,
-        "urdf": str((out / "asset" / "model.urdf").resolve()),
-        "mjcf": str((out / "asset" / "model.xml").resolve()),
+        "urdf": str(RunLayout(out).asset.urdf.resolve()),
+        "mjcf": str(RunLayout(out).asset.mjcf.resolve()),
         "report": str(report_path.resolve()),
         "check": check_status,
         "joints": [
@@ -586,5 +609,5 @@ def run_pipeline(
             for j in joints
         ],
     }
-    write_json(out / "pipeline.json", summary)
+    write_json(RunLayout(out).summary, summary)
     return summary

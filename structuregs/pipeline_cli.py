@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 
 from structuregs.errors import StructureGSError
+from structuregs.run_layout import EXPORT_SETTINGS_FILE, JOINTS_FILE, RunLayout
 
 CONFIG_OPTION = typer.Option(  # noqa: B008
     [],
@@ -145,10 +146,10 @@ def run(
 
     Settings come from the preset, then --config files, then the flags and --set (later
     wins); a rerun (--from, --resume) starts from OUT/config.toml instead of the preset."""
-    from structuregs.config import CONFIG_FILE, read_run_config
+    from structuregs.config import read_run_config
     from structuregs.pipeline import run_pipeline
 
-    saved = Path(out) / CONFIG_FILE
+    saved = RunLayout(Path(out)).settings
     base = read_run_config(saved) if (from_stage != "fit" or resume) and saved.is_file() else None
     cfg = _resolve(
         preset,
@@ -206,7 +207,7 @@ def demo(
     )  # before the render: a bad setting fails at once
     check_stage_dependencies(STAGES)  # before the render and the fit, not after them
     out = ensure_output_dir(Path(out), kind="pipeline run")
-    capture_dir = out / "capture"
+    capture_dir = RunLayout(out).capture_dir
     render_capture(
         f"builtin:{obj}",
         capture_dir,
@@ -277,8 +278,10 @@ def export(
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
         work = Path(work)
-        joints = articulate_stage(fit, work / "articulate", cfg, capture=cap, fit_dir=Path(fit_dir))
-        meshes = mesh_stage(fit, cap, work / "mesh", cfg)
+        joints = articulate_stage(
+            fit, RunLayout(work).articulate_dir, cfg, capture=cap, fit_dir=Path(fit_dir)
+        )
+        meshes = mesh_stage(fit, cap, RunLayout(work).mesh_dir, cfg)
         export_stage(
             fit,
             joints,
@@ -287,8 +290,8 @@ def export(
             cfg,
             name,
             extra_files={
-                "joints.json": {"joints": [j.to_dict() for j in joints]},
-                "config.json": cfg.to_dict(),
+                JOINTS_FILE: {"joints": [j.to_dict() for j in joints]},
+                EXPORT_SETTINGS_FILE: cfg.to_dict(),
             },
             inputs=[fit_dir, cap_path],
         )
@@ -343,18 +346,19 @@ def config_show(
     """Print every setting, resolved as `run` would (preset < --config < --set)."""
     import json
 
-    from structuregs.config import CONFIG_FILE, ConfigError, read_run_config, to_toml
+    from structuregs.config import ConfigError, read_run_config, to_toml
 
     if fmt not in ("toml", "json"):
         raise ConfigError(f"--format {fmt!r}: choose toml or json")
     base = None
     if run_dir is not None:
-        if not (Path(run_dir) / CONFIG_FILE).is_file():
+        saved = RunLayout(Path(run_dir)).settings
+        if not saved.is_file():
             raise ConfigError(
-                f"--run {run_dir}: no {CONFIG_FILE} inside (not a run folder, or "
+                f"--run {run_dir}: no {saved.name} inside (not a run folder, or "
                 "written before settings were saved)"
             )
-        base = read_run_config(Path(run_dir) / CONFIG_FILE)
+        base = read_run_config(saved)
     cfg = _resolve(preset, config, sets, base=base)
     typer.echo(
         json.dumps(cfg.to_dict(), indent=2) if fmt == "json" else to_toml(cfg), nl=fmt == "json"

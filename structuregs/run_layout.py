@@ -58,6 +58,8 @@ MESHES_DIR = "meshes"
 CHECK_REPORT_FILE = "report.json"
 JUNIT_FILE = "junit.xml"
 SFM_REPORT_FILE = "sfm.json"
+EXPORT_SETTINGS_FILE = "config.json"
+"""In an asset folder ``structuregs export`` wrote: the settings tree it used, as JSON."""
 
 STAGE_DIRS = (CAPTURE_DIR, FIT_DIR, ARTICULATE_DIR, MESH_DIR, ASSET_DIR, CHECK_DIR, NVS_DIR)
 """The sub-folders of a run folder, in the order the stages write them."""

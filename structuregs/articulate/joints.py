@@ -39,6 +39,7 @@ from structuregs.errors import FitError
 from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
+from structuregs.run_layout import FitLayout
 
 JOINTS_FORMAT_VERSION = 1
 EstimatedJointType = Literal["revolute", "prismatic", "fixed"]
@@ -465,7 +466,7 @@ def estimate_joints(
 def search_kind_scores(fit_dir: Path | str, fit: FitResult) -> dict[str, dict]:
     """{part name: best render score per joint type} from ``train_info.json`` of a fit folder
     (the motion search's ``best_score_per_kind``; parts it did not search are absent)."""
-    info = Path(fit_dir) / "train_info.json"
+    info = FitLayout(Path(fit_dir)).train_info
     if not info.is_file():
         return {}
     by_id = {p.id: p.name for p in fit.parts}

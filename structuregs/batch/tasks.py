@@ -25,6 +25,7 @@ from structuregs.batch.inputs import Task
 from structuregs.batch.results import read_tagged_json, umask_mode
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.run_layout import CHECK_REPORT_FILE, JUNIT_FILE, AssetLayout, RunLayout
 
 RESULT_FILE = "result.json"
 LOG_FILE = "log.txt"
@@ -152,8 +153,8 @@ def _check_task(task: Task, out: Path) -> dict[str, Any]:
     t0 = time.perf_counter()
     report = run_checks(task.input, check_config(task.options))
     seconds = {"check": round(time.perf_counter() - t0, 3)}
-    write_json_report(report, out / "report.json")
-    write_junit(report, out / "junit.xml")
+    write_json_report(report, out / CHECK_REPORT_FILE)
+    write_junit(report, out / JUNIT_FILE)
     row = base_row(task, "ok")
     row["exit_code"] = report.exit_code
     row["verdict"] = VERDICTS[report.exit_code]
@@ -187,9 +188,10 @@ def _asset_joints(models: list[str]) -> list[dict[str, str]]:
 
 def _render_target(asset: Path) -> Path:
     if asset.is_dir():
-        for name in ("scene.xml", "model.xml", "model.urdf"):
-            if (asset / name).is_file():
-                return asset / name
+        layout = AssetLayout(asset)
+        for path in (layout.scene, layout.mjcf, layout.urdf):
+            if path.is_file():
+                return path
     return asset
 
 
@@ -226,7 +228,8 @@ def _run_task(task: Task, out: Path) -> dict[str, Any]:
     row = base_row(task, "ok")
     check = summary.get("check")
     row["verdict"] = check or ""
-    report = out / "check" / "report.json"
+    run = RunLayout(out)
+    report = run.check_report
     if report.is_file():
         data = json.loads(report.read_text())
         row["exit_code"] = data.get("exit_code")
@@ -234,7 +237,7 @@ def _run_task(task: Task, out: Path) -> dict[str, Any]:
         row["failed_rules"] = sorted(
             {r["name"] for r in data.get("results", []) if r.get("status") == "fail"}
         )
-    joints = out / "articulate" / "joints.json"
+    joints = run.joints
     if joints.is_file():
         row["joints"] = [
             {"name": j["name"], "type": j["type"]}
@@ -242,17 +245,17 @@ def _run_task(task: Task, out: Path) -> dict[str, Any]:
         ]
     row["metrics"] = _run_metrics(out)
     row["outputs"] = {
-        k: f"{task.id}/{v}"
+        k: f"{task.id}/{v.relative_to(out).as_posix()}"
         for k, v in (
-            ("report", "check/report.json"),
-            ("html", "report.html"),
-            ("urdf", "asset/model.urdf"),
-            ("mjcf", "asset/model.xml"),
+            ("report", run.check_report),
+            ("html", run.report),
+            ("urdf", run.asset.urdf),
+            ("mjcf", run.asset.mjcf),
         )
-        if (out / v).is_file()
+        if v.is_file()
     }
     t0 = time.perf_counter()
-    if _thumbnail(_render_target(out / "asset"), out / THUMB_FILE):
+    if _thumbnail(_render_target(run.asset_dir), out / THUMB_FILE):
         row["outputs"]["thumbnail"] = f"{task.id}/{THUMB_FILE}"
     row["seconds"] = {
         **{k: round(float(v), 3) for k, v in summary["timings"].items()},
@@ -265,11 +268,11 @@ def _run_metrics(out: Path) -> dict[str, Any]:
     """Key numbers of a run: the evaluation summary (when the capture has ground truth) and the
     fit's last total loss."""
     metrics: dict[str, Any] = {}
-    ev = out / "eval.json"
+    ev = RunLayout(out).eval
     if ev.is_file():
         summary = json.loads(ev.read_text()).get("summary", {})
         metrics.update({k: v for k, v in summary.items() if isinstance(v, (int, float))})
-    losses = out / "fit" / "losses.csv"
+    losses = RunLayout(out).fit.losses
     if losses.is_file():
         import csv
 
@@ -295,7 +298,7 @@ def fix_paths(folder: Path, written_in: Path, final: Path) -> None:
     """Files that record their own folder's absolute path (pipeline.json) name the final folder,
     not the temporary one (or the other machine's) they were written in."""
     old, new = str(written_in.resolve()), str(final.resolve())
-    for p in (folder / "pipeline.json",):
+    for p in (RunLayout(folder).summary,):
         if p.is_file():
             text = p.read_text()
             if old in text:

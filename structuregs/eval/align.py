@@ -18,6 +18,7 @@ import numpy as np
 
 from structuregs.capture.types import STATE_NAMES
 from structuregs.errors import StructureGSError
+from structuregs.run_layout import CaptureLayout, RunLayout
 
 
 @dataclass(frozen=True)
@@ -85,13 +86,14 @@ def _cameras(capture_dir: Path) -> dict[str, np.ndarray]:
 
 
 def _pred_capture(out_dir: Path) -> Path | None:
-    pj = out_dir / "pipeline.json"
+    run = RunLayout(out_dir)
+    pj = run.summary
     if pj.is_file():
         cap = json.loads(pj.read_text()).get("capture")
         if cap and Path(cap).is_dir():
             return Path(cap)
-    if (out_dir / "capture").is_dir():
-        return out_dir / "capture"
+    if run.capture_dir.is_dir():
+        return run.capture_dir
     return None
 
 
@@ -108,8 +110,8 @@ def alignment_for(out_dir: Path | str, gt_path: Path | str, mode: str = "auto") 
     out_dir, gt_path = Path(out_dir), Path(gt_path)
     cap = _pred_capture(out_dir)
     frame = None
-    if cap is not None and (cap / "sfm.json").is_file():
-        frame = json.loads((cap / "sfm.json").read_text()).get("frame", {}).get("source")
+    if cap is not None and CaptureLayout(cap).sfm_report.is_file():
+        frame = json.loads(CaptureLayout(cap).sfm_report.read_text()).get("frame", {}).get("source")
     if mode == "none" or (mode == "auto" and frame is None):
         return Alignment("none")
     if mode == "auto" and frame == "marker":

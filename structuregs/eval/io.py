@@ -19,6 +19,7 @@ from structuregs.articulate.joints import JointEstimate, read_joints
 from structuregs.capture.types import GroundTruth
 from structuregs.errors import CaptureError, StructureGSError
 from structuregs.io_utils import read_json
+from structuregs.run_layout import MESH_INDEX_FILE, RunLayout
 
 MESH_SUFFIXES = (".ply", ".obj", ".stl", ".off", ".glb")
 
@@ -49,7 +50,7 @@ def read_prediction_meshes(mesh_dir: Path) -> dict:
     from structuregs.mesh.io import read_part_meshes
 
     mesh_dir = Path(mesh_dir)
-    index = mesh_dir / "meshes.json"
+    index = mesh_dir / MESH_INDEX_FILE
     if index.is_file():
         return read_part_meshes(mesh_dir)
     files: dict[str, Path] = {}
@@ -85,13 +86,13 @@ def read_nvs_pairs(nvs_dir: Path) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def read_prediction(out_dir: Path | str) -> tuple[list[JointEstimate], dict, list]:
     """(joints, part meshes, held-out image pairs) from a pipeline output folder."""
-    out_dir = Path(out_dir)
-    joints_path = out_dir / "articulate" / "joints.json"
+    run = RunLayout(out_dir)
+    joints_path = run.joints
     if not joints_path.is_file():
         raise StructureGSError(
             f"{joints_path} not found: `structuregs eval` expects a pipeline output folder with "
             "articulate/joints.json and mesh/ (run `structuregs run` or the articulate stage first)"
         )
     joints = read_joints(joints_path)
-    meshes = read_prediction_meshes(out_dir / "mesh")
-    return joints, meshes, read_nvs_pairs(out_dir / "nvs")
+    meshes = read_prediction_meshes(run.mesh_dir)
+    return joints, meshes, read_nvs_pairs(run.nvs_dir)

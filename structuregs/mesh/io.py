@@ -15,6 +15,7 @@ from pathlib import Path
 
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import read_json, write_json
+from structuregs.run_layout import MESH_INDEX_FILE
 
 MESHES_FORMAT_VERSION = 1
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -58,7 +59,7 @@ def write_part_meshes(
         )
         records.append(stats)
     write_json(
-        out / "meshes.json",
+        out / MESH_INDEX_FILE,
         {
             "version": MESHES_FORMAT_VERSION,
             "frame": "world, state 0",
@@ -75,13 +76,13 @@ def read_part_meshes(mesh_dir: Path | str) -> dict:
     import trimesh
 
     d = Path(mesh_dir)
-    data = read_json(d / "meshes.json", what="mesh index")
+    data = read_json(d / MESH_INDEX_FILE, what="mesh index")
     out = {}
     for r in data.get("parts", []):
         f = d / r["file"]
         if not f.is_file():
             raise StructureGSError(
-                f"mesh of part {r['name']!r} listed in {d / 'meshes.json'} not found: {f}"
+                f"mesh of part {r['name']!r} listed in {d / MESH_INDEX_FILE} not found: {f}"
             )
         out[r["name"]] = trimesh.load(f, force="mesh", process=False)
     return out

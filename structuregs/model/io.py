@@ -17,9 +17,8 @@ from structuregs.errors import StructureGSError
 from structuregs.geometry import matrix_to_quat, quat_to_matrix
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians, RigidMotion
+from structuregs.run_layout import GAUSSIANS_DIR, PARTS_FILE
 
-PARTS_FILE = "parts.json"
-GAUSSIANS_DIR = "gaussians"
 _MIN_VAR = 1e-14  # floor on covariance eigenvalues before the log (degenerate Gaussians)
 _EPS_OPACITY = 1e-6
 

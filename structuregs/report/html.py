@@ -27,6 +27,7 @@ from structuregs.report.draw import (
     png_data_uri,
     read_loss_csv,
 )
+from structuregs.run_layout import CaptureLayout
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:24px;max-width:1200px;color:#222}
@@ -244,7 +245,7 @@ def _sfm_section(inp: ReportInputs) -> str:
     import base64
 
     root = getattr(inp.capture, "root", None)
-    rep = load_json_if(Path(root) / "sfm.json") if root else None
+    rep = load_json_if(CaptureLayout(Path(root)).sfm_report) if root else None
     if not rep:
         return ""
     reg = ", ".join(f"{s} {a}/{b}" for s, (a, b) in rep.get("registered", {}).items())

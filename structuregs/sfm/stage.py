@@ -32,10 +32,11 @@ import numpy as np
 from structuregs.capture.types import STATE_NAMES, Camera, Capture, StateCapture, View
 from structuregs.errors import CaptureError
 from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.run_layout import CAPTURE_DIR, SFM_REPORT_FILE
 
 log = logging.getLogger(__name__)
 
-REPORT_FILE = "sfm.json"
+REPORT_FILE = SFM_REPORT_FILE
 MIN_DEPTH_COVERAGE = 0.02
 """Depth maps are kept only if every state's cover at least this share of its mask pixels."""
 SHEET_FILE = "sfm/masks.jpg"
@@ -217,7 +218,7 @@ def run_sfm(
         )
         t = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="structuregs-sfm-cap-") as tmpcap:
-            cap_dir = write_capture(capture, Path(tmpcap) / "capture")
+            cap_dir = write_capture(capture, Path(tmpcap) / CAPTURE_DIR)
             with atomic_output_dir(out, overwrite=overwrite) as tmp:
                 for item in cap_dir.iterdir():
                     shutil.move(str(item), tmp / item.name)

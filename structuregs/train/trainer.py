@@ -31,6 +31,14 @@ from structuregs.errors import FitError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.model.parts import GAUSSIAN_KEYS, PartModel
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
+from structuregs.run_layout import (
+    CHECKPOINT_FILE,
+    INIT_FILE,
+    LOSSES_FILE,
+    PARTIAL_SUFFIX,
+    TRAIN_CONFIG_FILE,
+    TRAIN_INFO_FILE,
+)
 from structuregs.train.config import TrainConfig
 from structuregs.train.data import StateData, prepare_state, scene_scale, validate_capture
 from structuregs.train.objective import (
@@ -40,9 +48,9 @@ from structuregs.train.objective import (
     structure_terms,
 )
 
-CHECKPOINT = "checkpoint.pt"
-LOSSES = "losses.csv"
-INIT = "init.json"
+CHECKPOINT = CHECKPOINT_FILE
+LOSSES = LOSSES_FILE
+INIT = INIT_FILE
 LOSS_COLUMNS = (
     "step",
     "total",
@@ -69,7 +77,7 @@ def resolve_device(name: str) -> torch.device:
 
 def partial_dir(out: Path | str) -> Path:
     out = Path(out).resolve()
-    return out.parent / f"{out.name}.partial"
+    return out.parent / f"{out.name}{PARTIAL_SUFFIX}"
 
 
 def initial_boxes(
@@ -706,7 +714,7 @@ def fit_capture(
             out_p, overwrite=True, kind="fit", inputs=[capture.root, *inputs]
         ) as tmp:
             save_fit(tmp, fit)
-            write_json(tmp / "config.json", cfg.to_dict())
+            write_json(tmp / TRAIN_CONFIG_FILE, cfg.to_dict())
             write_losses_csv(tmp / LOSSES, tr.losses)
             tr.save_checkpoint(tmp / CHECKPOINT)
             # the init of this fit: in the work folder (kept across --resume), or in the finished
@@ -715,7 +723,7 @@ def fit_capture(
             if init_src is not None:
                 shutil.copy2(init_src, tmp / INIT)
             write_json(
-                tmp / "train_info.json",
+                tmp / TRAIN_INFO_FILE,
                 {
                     "steps": tr.step,
                     "wall_seconds": round(time.time() - t0, 2),
