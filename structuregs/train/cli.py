@@ -86,6 +86,12 @@ def fit(
     )
     run_cfg = settings.config
     cfg = run_cfg.train
+    resume_steps = None  # a resumed fit keeps its length unless a setting names a new one
+    if resume and (
+        settings.source is not None
+        or cfg.steps != stage_config([out, capture], preset, [], []).config.train.steps
+    ):
+        resume_steps = cfg.steps
     out_p = Path(out)
     boxes = motions = None
     if init is not None:
@@ -108,7 +114,7 @@ def fit(
             boxes=boxes,
             motions=motions,
             resume=resume,
-            resume_steps=steps if resume else None,
+            resume_steps=resume_steps,
             overwrite=overwrite,
             inputs=[init] if init else (),
             progress=run_cfg.progress,
