@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+
 
 def articulate_cmd(
     fit_dir: Path = typer.Argument(
@@ -14,32 +16,35 @@ def articulate_cmd(
     out: Path = typer.Option(
         ..., "--out", help="Stage folder to write (joints.json inside); replaced atomically."
     ),
-    threshold_deg: float = typer.Option(
-        5.0, help="Rotation below this (deg) -> prismatic, else revolute."
+    threshold_deg: float | None = typer.Option(
+        None, help="Rotation below this (deg, default 5) -> prismatic, else revolute."
     ),
-    pad_fraction: float = typer.Option(
-        0.0, help="Widen each range on both ends by this fraction of |q1|."
+    pad_fraction: float | None = typer.Option(
+        None, help="Widen each range on both ends by this fraction of |q1| (default 0)."
     ),
-    pad_rad: float = typer.Option(
-        0.0, help="Widen revolute ranges on both ends by this many radians."
+    pad_rad: float | None = typer.Option(
+        None, help="Widen revolute ranges on both ends by this many radians (default 0)."
     ),
-    pad_m: float = typer.Option(
-        0.0, help="Widen prismatic ranges on both ends by this many meters."
+    pad_m: float | None = typer.Option(
+        None, help="Widen prismatic ranges on both ends by this many meters (default 0)."
     ),
-    on_static: str = typer.Option(
-        "error", help="A part that does not move: 'error' or 'fixed' (fixed joint)."
+    on_static: str | None = typer.Option(
+        None, help="A part that does not move: 'error' (default) or 'fixed' (fixed joint)."
     ),
-    pivot_at: str = typer.Option(
-        "min_norm",
-        help="Revolute pivot: 'min_norm' (paper) or 'box' (nearest the part box center).",
+    pivot_at: str | None = typer.Option(
+        None,
+        help="Revolute pivot: 'min_norm' (paper; default without saved settings) or 'box' "
+        "(nearest the part box center).",
     ),
-    canonical_axis: bool = typer.Option(
-        False, help="Flip axes so their largest component is positive."
+    canonical_axis: bool | None = typer.Option(
+        None, help="Flip axes so their largest component is positive (default off)."
     ),
     overrides: Path | None = typer.Option(
         None,
         help='JSON {"part or joint name": {"lower"|"upper"|"effort"|"velocity"|"damping"|"armature": value}}.',
     ),
+    config: list[Path] = CONFIG_OPTION,
+    sets: list[str] = SET_OPTION,
     capture: Path | None = typer.Option(
         None,
         "--capture",
@@ -47,39 +52,50 @@ def articulate_cmd(
         "view has a depth map, each joint is refined against the depth.",
     ),
     refine: bool = typer.Option(
-        True, "--refine/--no-refine", help="Refine joints against the capture's depth maps."
+        True,
+        "--refine/--no-refine",
+        help="Refine joints against the capture's depth maps (joints.refine.mode auto/off).",
     ),
 ) -> None:
-    """Classify each movable part's joint and write joints.json."""
-    from structuregs.articulate.joints import JointConfig, estimate_joints, write_joints
+    """Classify each movable part's joint and write joints.json (and config.toml).
+
+    Settings (the joints section): FIT_DIR's config.toml (or its run folder's) when there is
+    one, else the defaults; then --config files; then the flags and --set (later wins)."""
+    from structuregs.articulate.joints import estimate_joints, write_joints
     from structuregs.io_utils import atomic_output_dir, read_json
     from structuregs.model.io import load_fit
+    from structuregs.run_layout import JOINTS_FILE
+    from structuregs.stage_config import articulate_settings, write_stage_settings
 
-    cfg = JointConfig(
-        threshold_deg=threshold_deg, pad_fraction=pad_fraction, pad_rad=pad_rad, pad_m=pad_m,
-        on_static=on_static, pivot_at=pivot_at, canonical_axis=canonical_axis,
-        overrides=read_json(overrides, what="joint overrides file") if overrides else {},
+    settings = articulate_settings(
+        fit_dir, config, sets, threshold_deg=threshold_deg, pad_fraction=pad_fraction,
+        pad_rad=pad_rad, pad_m=pad_m, on_static=on_static, pivot_at=pivot_at,
+        canonical_axis=canonical_axis,
+        overrides=read_json(overrides, what="joint overrides file") if overrides else None,
     )  # fmt: skip
+    cfg = settings.config.joints
+    if not refine:
+        from dataclasses import replace
+
+        cfg = replace(cfg, refine=replace(cfg.refine, mode="off"))
+    typer.echo(settings.describe())
     fit = load_fit(fit_dir, with_gaussians=False)
     if capture is None:
         joints = estimate_joints(fit, cfg)
     else:
-        from dataclasses import replace
-
         from structuregs.articulate.joints import refine_joints, search_kind_scores
         from structuregs.capture.io import read_capture
 
         cap = read_capture(capture)
         views = [([v.camera for v in st.views], [v.mask for v in st.views]) for st in cap.states]
         kinds = search_kind_scores(fit_dir, fit)
-        if not refine:
-            cfg = replace(cfg, refine=replace(cfg.refine, mode="off"))
         joints = estimate_joints(fit, cfg, views=views, kind_scores=kinds)
         joints = refine_joints(
             joints, fit, [st.views for st in cap.states], cfg, views=views, kind_scores=kinds
         )
     with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides, capture]) as tmp:
-        write_joints(tmp / "joints.json", joints, cfg)
+        write_joints(tmp / JOINTS_FILE, joints, cfg)
+        write_stage_settings(tmp, settings.config)
     for j in joints:
         unit = "m" if j.type == "prismatic" else "rad"
         typer.echo(
@@ -89,4 +105,4 @@ def articulate_cmd(
         )
         if j.refinement is not None:
             typer.echo(f"  {j.refinement.summary()}")
-    typer.echo(f"joints: {Path(out) / 'joints.json'}")
+    typer.echo(f"joints: {Path(out) / JOINTS_FILE}")

@@ -33,6 +33,7 @@ import numpy as np
 from structuregs.capture.types import STATE_NAMES
 from structuregs.errors import CaptureError
 from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.run_layout import CAPTURE_DIR, SFM_REPORT_FILE
 from structuregs.sfm.config import SfmConfig
 
 __all__ = [
@@ -44,7 +45,7 @@ __all__ = [
     "run_sfm",
 ]
 
-REPORT_FILE = "sfm.json"
+REPORT_FILE = SFM_REPORT_FILE
 
 
 @dataclass
@@ -133,7 +134,7 @@ def run_sfm(
         )
         t = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="structuregs-sfm-cap-") as tmpcap:
-            cap_dir = write_capture(capture, Path(tmpcap) / "capture")
+            cap_dir = write_capture(capture, Path(tmpcap) / CAPTURE_DIR)
             with atomic_output_dir(out, overwrite=overwrite) as tmp:
                 for item in cap_dir.iterdir():
                     shutil.move(str(item), tmp / item.name)

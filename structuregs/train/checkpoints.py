@@ -17,11 +17,12 @@ import torch
 
 from structuregs.errors import FitError
 from structuregs.io_utils import write_json
+from structuregs.run_layout import CHECKPOINT_FILE, INIT_FILE, LOSSES_FILE, PARTIAL_SUFFIX
 from structuregs.train.config import TrainConfig
 
-CHECKPOINT = "checkpoint.pt"
-LOSSES = "losses.csv"
-INIT = "init.json"
+CHECKPOINT = CHECKPOINT_FILE
+LOSSES = LOSSES_FILE
+INIT = INIT_FILE
 LOSS_COLUMNS = (
     "step",
     "total",
@@ -36,7 +37,7 @@ LOSS_COLUMNS = (
 
 def partial_dir(out: Path | str) -> Path:
     out = Path(out).resolve()
-    return out.parent / f"{out.name}.partial"
+    return out.parent / f"{out.name}{PARTIAL_SUFFIX}"
 
 
 def save_checkpoint(path: Path, state: dict, step: int, cfg: TrainConfig) -> None:

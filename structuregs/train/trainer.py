@@ -26,6 +26,7 @@ from structuregs.capture.types import Capture
 from structuregs.errors import FitError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
+from structuregs.run_layout import TRAIN_CONFIG_FILE, TRAIN_INFO_FILE
 from structuregs.train.checkpoints import (
     CHECKPOINT,
     INIT,
@@ -174,7 +175,7 @@ def _write_fit_dir(
         out_p, overwrite=True, kind="fit", inputs=[capture.root, *inputs]
     ) as tmp:
         save_fit(tmp, fit)
-        write_json(tmp / "config.json", cfg.to_dict())
+        write_json(tmp / TRAIN_CONFIG_FILE, cfg.to_dict())
         write_losses_csv(tmp / LOSSES, tr.losses)
         tr.save_checkpoint(tmp / CHECKPOINT)
         # the init of this fit: in the work folder (kept across --resume), or in the finished
@@ -183,7 +184,7 @@ def _write_fit_dir(
         if init_src is not None:
             shutil.copy2(init_src, tmp / INIT)
         write_json(
-            tmp / "train_info.json",
+            tmp / TRAIN_INFO_FILE,
             {
                 "steps": tr.step,
                 "wall_seconds": round(time.time() - t0, 2),
