@@ -124,7 +124,7 @@ def _failed_stage_from_tb(exc: BaseException) -> str | None:
     names = {f"{s}_stage": s for s in PIPELINE_STAGES} | {"nvs_stage": "eval"}
     stage = None
     for fr in traceback.extract_tb(exc.__traceback__):
-        if fr.filename.endswith("pipeline.py") and fr.name in names:
+        if fr.filename.endswith(("pipeline.py", "pipeline_stages.py")) and fr.name in names:
             stage = names[fr.name]
     return stage
 

@@ -15,33 +15,44 @@ rerun alone (``structuregs run CAPTURE --out OUT --from mesh`` reuses ``OUT/fit`
       report.html          self-contained visual report
       config.toml          every setting of the run (structuregs.config), written first
       pipeline.json        resolved config, stage timings, paths
+
+The stages themselves are in ``structuregs.pipeline_stages``, the libraries they need in
+``structuregs.pipeline_dependencies``, the progress lines and ``pipeline.json`` in
+``structuregs.pipeline_report``; every name is importable from here too.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import time
-from collections.abc import Sequence
-from dataclasses import asdict, replace
+from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
-
-from structuregs.capture.types import Capture, StateCapture
 from structuregs.config import CONFIG_FILE, PipelineConfig, from_options, resolve_config  # noqa: F401
-from structuregs.errors import MissingDependencyError, StructureGSError
-from structuregs.io_utils import atomic_output_dir, check_separate, ensure_output_dir, write_json
+from structuregs.errors import StructureGSError
+from structuregs.io_utils import check_separate, ensure_output_dir, write_json
+from structuregs.pipeline_dependencies import STAGE_DEPENDENCIES, check_stage_dependencies  # noqa: F401
+from structuregs.pipeline_report import run_summary, stage_timer
+from structuregs.pipeline_stages import (  # noqa: F401 - the stages, importable from here
+    articulate_stage,
+    check_stage,
+    collision_config,
+    eval_stage,
+    export_stage,
+    fit_stage,
+    mesh_config,
+    mesh_stage,
+    nvs_stage,
+    report_stage,
+    sfm_stage,
+    split_holdout,
+)
 from structuregs.run_layout import (
     ARTICULATE_DIR,
     ASSET_DIR,
     CAPTURE_DIR,
     CHECK_DIR,
-    CHECK_REPORT_FILE,
     EVAL_FILE,
     FIT_DIR,
-    JOINTS_FILE,
-    JUNIT_FILE,
     MESH_DIR,
     NVS_DIR,
     PARTIAL_SUFFIX,
@@ -68,338 +79,6 @@ RUN_LAYOUT = frozenset(
     | {CAPTURE_DIR, FIT_DIR + PARTIAL_SUFFIX, CONFIG_FILE}
 )
 """Every name a run (or the demo) writes directly under OUT."""
-
-# (module, stages needing it, install hint); each is imported before the first stage runs, so a
-# missing library fails the run in seconds rather than after the fit
-STAGE_DEPENDENCIES = (
-    ("pycolmap", ("sfm",), "pip install pycolmap"),
-    ("cv2", ("sfm",), "pip install opencv-python-headless"),
-    ("torch", ("fit",), "pip install torch"),
-    (
-        "open3d",
-        ("mesh",),
-        (
-            "pip install open3d==0.20.0; on Debian/Ubuntu it also needs libusb: "
-            "apt-get update && apt-get install -y libusb-1.0-0 (prefix sudo when not root)"
-        ),
-    ),
-    ("skimage", ("mesh",), "pip install scikit-image"),
-    ("coacd", ("export",), "pip install coacd"),
-    ("mujoco", ("export", "check"), "pip install mujoco"),
-    (
-        "pybullet",
-        ("check",),
-        "pip install pybullet (or skip its checks with skip_checks=('pybullet',))",
-    ),
-    ("yourdfpy", ("check",), "pip install yourdfpy"),
-)
-
-# MuJoCo picks its GL backend when it is first imported (the exporters import it before the
-# report renders the asset): without a display, glfw fails and the report loses its MuJoCo
-# section ("gladLoadGL error"). Headless EGL unless the user chose otherwise.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-def split_holdout(capture: Capture, every: int) -> tuple[Capture, list[tuple[int, int]]]:
-    """Training capture without every ``every``-th view per state; returns the held-out
-    (state, view index) pairs (indices into the original capture)."""
-    if every <= 0:
-        return capture, []
-    held, states = [], []
-    for s, st in enumerate(capture.states):
-        keep = [v for i, v in enumerate(st.views) if i % every != every // 2]
-        held += [(s, i) for i in range(len(st.views)) if i % every == every // 2]
-        states.append(StateCapture(st.name, keep, points=st.points, point_colors=st.point_colors))
-    return replace(capture, states=tuple(states)), held
-
-
-def _stage_timer(timings: dict, name: str):
-    class _T:
-        def __enter__(self):
-            self.t = time.perf_counter()
-            print(f"[structuregs] stage {name} ...", flush=True)
-
-        def __exit__(self, *exc):
-            timings[name] = time.perf_counter() - self.t
-            if exc[0] is None:
-                print(f"[structuregs] stage {name} done in {timings[name]:.1f} s", flush=True)
-
-    return _T()
-
-
-def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
-    """Photos -> OUT/capture (``structuregs sfm``), reused while the photos, masks and options
-    are unchanged (``sfm.json``'s fingerprint)."""
-    from structuregs.sfm import run_sfm
-    from structuregs.sfm.photos import scan_photos
-    from structuregs.sfm.stage import REPORT_FILE, input_fingerprint
-
-    scfg = cfg.sfm
-    scanned = scan_photos(photos)
-    fingerprint = input_fingerprint(scanned, scfg, Path(photos) / "masks")
-    rep = out_dir / REPORT_FILE
-    if rep.is_file():
-        try:
-            old = json.loads(rep.read_text()).get("fingerprint")
-        except json.JSONDecodeError:
-            old = None
-        if old == fingerprint:
-            print(f"[structuregs] sfm: reusing {out_dir} (same photos and options)", flush=True)
-            return out_dir
-    if out_dir.exists() and not rep.is_file():
-        raise StructureGSError(
-            f"{out_dir} exists and was not written by `structuregs sfm`; move "
-            "it away or choose another --out"
-        )
-    run_sfm(photos, out_dir, scfg, overwrite=out_dir.exists(), photos=scanned)
-    return out_dir
-
-
-def fit_stage(capture: Capture, out: Path, cfg: PipelineConfig, resume: bool = False):
-    from structuregs.train.trainer import fit_capture
-
-    # a resumed fit keeps its saved config; train.steps only changes its length
-    return fit_capture(
-        capture,
-        cfg.train,
-        out=out,
-        init=cfg.init,
-        resume=resume,
-        resume_steps=cfg.train.steps if resume else None,
-        overwrite=True,
-        progress=cfg.progress,
-    )
-
-
-def articulate_stage(
-    fit,
-    out_dir: Path,
-    cfg: PipelineConfig,
-    capture: Capture | None = None,
-    fit_dir: Path | None = None,
-):
-    """Joints of ``fit`` into ``out_dir/joints.json``, each with its confidence (the capture's
-    cameras and masks add the "seen" check, the fit folder's motion search the "photometric"
-    one); doubtful joints are warned about."""
-    from structuregs.articulate import (
-        estimate_joints,
-        refine_joints,
-        search_kind_scores,
-        write_joints,
-    )
-
-    jcfg = cfg.joints
-    views = (
-        None
-        if capture is None
-        else [([v.camera for v in st.views], [v.mask for v in st.views]) for st in capture.states]
-    )
-    kinds = search_kind_scores(fit_dir, fit) if fit_dir is not None else None
-    joints = estimate_joints(fit, jcfg, views=views, kind_scores=kinds)
-    if capture is not None:
-        joints = refine_joints(
-            joints,
-            fit,
-            [st.views for st in capture.states],
-            jcfg,
-            views=views,
-            kind_scores=kinds,
-            seed=cfg.seed,
-        )
-        _print_refinement(joints)
-    with atomic_output_dir(out_dir) as tmp:
-        write_joints(tmp / JOINTS_FILE, joints, jcfg)
-    for j in joints:
-        if j.doubtful:
-            print(
-                f"[structuregs] warning: joint {j.name!r} ({j.type}) is doubtful: "
-                + "; ".join(j.confidence.reasons),
-                flush=True,
-            )
-    return joints
-
-
-def _print_refinement(joints) -> None:
-    """One line per joint the depth refinement looked at."""
-    for j in joints:
-        if j.refinement is not None:
-            print(f"[structuregs] joint {j.name!r} {j.refinement.summary()}", flush=True)
-
-
-def mesh_config(cfg: PipelineConfig):
-    """The ``MeshConfig`` of the mesh stage: ``cfg.mesh`` rendering on the run's device."""
-    return replace(cfg.mesh, device="cuda" if _cuda(cfg.device) else "cpu")
-
-
-def collision_config(cfg: PipelineConfig):
-    """The CoACD settings of the export stage (``cfg.collision``)."""
-    return cfg.collision
-
-
-def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
-    from structuregs.mesh import extract_part_meshes, write_part_meshes
-
-    mcfg = mesh_config(cfg)
-    cams0 = [v.camera for v in capture.start.views]
-    cams1 = [v.camera for v in capture.end.views]
-    meshes = extract_part_meshes(fit, cams0, cams1, mcfg)
-    with atomic_output_dir(out_dir) as tmp:
-        write_part_meshes(meshes, tmp, fmt="ply", config=mcfg.to_dict())
-    return meshes
-
-
-def export_stage(
-    fit,
-    joints,
-    meshes: dict,
-    out_dir: Path,
-    cfg: PipelineConfig,
-    name: str,
-    extra_files: dict | None = None,
-    inputs: Sequence[Path | str | None] = (),
-):
-    """Build the asset and write ``out_dir``; ``inputs`` (the fit folder, the capture) may not
-    overlap ``out_dir``."""
-    from exporters.build import JointSpec, PartMeshes, asset_from_parts
-    from exporters.writer import write_asset
-
-    check_separate(out_dir, inputs, what="asset folder")
-    base = fit.base
-    if base.name not in meshes:
-        raise StructureGSError(f"no mesh was extracted for the base part {base.name!r}")
-    movable, fixed = [], []
-    for j in joints:
-        if j.child not in meshes:
-            raise StructureGSError(f"no mesh was extracted for part {j.child!r} (joint {j.name!r})")
-        if j.type == "fixed":  # a part that does not move belongs to the base link
-            fixed.append(meshes[j.child])
-            continue
-        movable.append(
-            (
-                PartMeshes(j.child, meshes[j.child]),
-                JointSpec(
-                    type=j.type,
-                    axis=np.asarray(j.axis),
-                    pivot=np.asarray(j.pivot),
-                    lower=j.lower,
-                    upper=j.upper,
-                    effort=j.effort,
-                    velocity=j.velocity,
-                    damping=j.damping,
-                    armature=j.armature,
-                    name=j.name,
-                ),
-            )
-        )
-    bcfg = replace(cfg.export, name=name, collision=collision_config(cfg))
-    base_mesh = meshes[base.name]
-    if fixed:
-        import trimesh
-
-        base_mesh = trimesh.util.concatenate([base_mesh] + fixed)
-    if not movable:
-        raise StructureGSError(
-            f"no movable part to export: every joint of {[j.child for j in joints]} is fixed "
-            "(their motions between the two states are below the static thresholds)"
-        )
-    asset = asset_from_parts(PartMeshes(base.name, base_mesh), movable, bcfg)
-    return write_asset(asset, out_dir, overwrite=True, extra_files=extra_files)
-
-
-def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
-    from sim_checks.report import write_json_report, write_junit
-    from sim_checks.runner import run_checks
-
-    # our own exports are held to the house rules too (every joint limited, names, inertia)
-    report = run_checks(asset_dir, cfg.check)
-    with atomic_output_dir(out_dir) as tmp:
-        write_json_report(report, tmp / CHECK_REPORT_FILE)
-        write_junit(report, tmp / JUNIT_FILE)
-    return report
-
-
-def nvs_stage(fit, capture: Capture, held: Sequence[tuple[int, int]], out_dir: Path) -> None:
-    from PIL import Image
-
-    from structuregs.report.fit_render import render_fit
-
-    with atomic_output_dir(out_dir) as tmp:
-        for s, i in held:
-            v = capture.states[s].views[i]
-            pred = render_fit(fit, [v.camera], s, background=0.0)[0]
-            gt = (v.rgb.astype(np.float32) * v.mask[..., None]).astype(np.uint8)
-            tag = f"{capture.states[s].name}_{v.name}"
-            Image.fromarray(pred).save(tmp / f"{tag}_pred.png")
-            Image.fromarray(gt).save(tmp / f"{tag}_gt.png")
-
-
-def eval_stage(out: Path, capture: Capture) -> dict | None:
-    from structuregs.eval.evaluate import evaluate
-    from structuregs.eval.io import read_prediction
-
-    if capture.gt is None:
-        return None
-    joints, meshes, pairs = read_prediction(out)
-    rep = evaluate(joints, meshes, capture.gt, images=pairs or None)
-    data = rep.to_dict()
-    write_json(RunLayout(out).eval, data)
-    return data
-
-
-def report_stage(out: Path, capture: Capture | None, timings: dict, title: str) -> Path:
-    from structuregs.articulate import read_joints
-    from structuregs.model.io import load_fit
-    from structuregs.report.html import ReportInputs, build_report, load_json_if
-
-    run = RunLayout(out)
-    fit = load_fit(run.fit_dir) if run.fit.parts.is_file() else None
-    joints_path = run.joints
-    joints = [j.to_dict() for j in read_joints(joints_path)] if joints_path.is_file() else []
-    scene = run.asset.scene
-    model = scene if scene.is_file() else run.asset.mjcf
-    inp = ReportInputs(
-        title=title,
-        capture=capture,
-        fit=fit,
-        joints=joints,
-        losses_csv=run.fit.losses,
-        asset_model=model,
-        check=load_json_if(run.check_report),
-        metrics=load_json_if(run.eval),
-        timings=timings,
-    )
-    return build_report(inp, run.report)
-
-
-def check_stage_dependencies(stages: Sequence[str], skip_checks: Sequence[str] = ()) -> None:
-    """Import every optional library that ``stages`` need; MissingDependencyError listing all
-    that are missing, each with its install hint (open3d's libusb included), else nothing."""
-    import importlib
-    import importlib.util
-
-    missing = []
-    for module, used_by, hint in STAGE_DEPENDENCIES:
-        needed = [
-            s for s in used_by if s in stages and not (s == "check" and module in skip_checks)
-        ]
-        if not needed:
-            continue
-        if module == "pybullet":  # imported in a subprocess by the check; importing prints a banner
-            ok = importlib.util.find_spec(module) is not None
-            reason = "not installed"
-        else:
-            try:
-                importlib.import_module(module)
-                ok, reason = True, ""
-            except (ImportError, OSError) as e:  # OSError: a missing shared library (libusb)
-                ok, reason = (
-                    False,
-                    str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__,
-                )
-        if not ok:
-            missing.append(f"{module} (stage {', '.join(needed)}: {reason}; {hint})")
-    if missing:
-        raise MissingDependencyError("missing libraries, nothing was run: " + "; ".join(missing))
 
 
 def _adopt_run_folder(out: Path) -> None:
@@ -436,14 +115,6 @@ def _drop_stale(out: Path, after: str) -> list[str]:
                 p.unlink()
                 dropped.append(name)
     return dropped
-
-
-def _cuda(device: str) -> bool:
-    if device == "cpu":
-        return False
-    import torch
-
-    return torch.cuda.is_available()
 
 
 def run_pipeline(
@@ -514,7 +185,7 @@ def run_pipeline(
     write_run_config(saved_path, cfg)
     timings_sfm: dict[str, float] = {}
     if photos:
-        with _stage_timer(timings_sfm, "sfm"):
+        with stage_timer(timings_sfm, "sfm"):
             capture_path = sfm_stage(Path(capture_path), RunLayout(out).capture_dir, cfg)
     capture_full = read_capture(capture_path)
     capture, held = split_holdout(capture_full, cfg.holdout_every)
@@ -554,13 +225,13 @@ def run_pipeline(
             )
 
     if todo("fit"):
-        with _stage_timer(timings, "fit"):
+        with stage_timer(timings, "fit"):
             fit = fit_stage(capture, RunLayout(out).fit_dir, cfg, resume=resume)
         replaced("fit")
     else:
         fit = load_fit(RunLayout(out).fit_dir)
     if todo("articulate"):
-        with _stage_timer(timings, "articulate"):
+        with stage_timer(timings, "articulate"):
             joints = articulate_stage(
                 fit,
                 RunLayout(out).articulate_dir,
@@ -574,7 +245,7 @@ def run_pipeline(
 
         joints = read_joints(RunLayout(out).joints)
     if todo("mesh"):
-        with _stage_timer(timings, "mesh"):
+        with stage_timer(timings, "mesh"):
             meshes = mesh_stage(fit, capture, RunLayout(out).mesh_dir, cfg)
         replaced("mesh")
     else:
@@ -582,12 +253,12 @@ def run_pipeline(
 
         meshes = read_part_meshes(RunLayout(out).mesh_dir)
     if todo("export"):
-        with _stage_timer(timings, "export"):
+        with stage_timer(timings, "export"):
             export_stage(fit, joints, meshes, RunLayout(out).asset_dir, cfg, name)
         replaced("export")
     check_status = None
     if todo("check"):
-        with _stage_timer(timings, "check"):
+        with stage_timer(timings, "check"):
             report = check_stage(RunLayout(out).asset_dir, RunLayout(out).check_dir, cfg)
             check_status = "pass" if report.exit_code == 0 else "fail"
         replaced("check")
@@ -598,36 +269,22 @@ def run_pipeline(
             else "fail"
         )
     if todo("eval") and capture_full.gt is not None:
-        with _stage_timer(timings, "eval"):
+        with stage_timer(timings, "eval"):
             if held:
                 nvs_stage(fit, capture_full, held, RunLayout(out).nvs_dir)
             eval_stage(out, capture_full)
         replaced("eval")
-    with _stage_timer(timings, "report"):
+    with stage_timer(timings, "report"):
         report_path = report_stage(out, capture_full, timings, title=f"structuregs: {name}")
-    summary = {
-        "capture": str(Path(capture_path).resolve()),
-        "config": cfg.to_dict(),
-        "config_file": str(saved_path),
-        "resolved": {
-            "mesh": mesh_config(cfg).to_dict(),
-            "collision": asdict(collision_config(cfg)),
-        },
-        "timings": timings,
-        "urdf": str(RunLayout(out).asset.urdf.resolve()),
-        "mjcf": str(RunLayout(out).asset.mjcf.resolve()),
-        "report": str(report_path.resolve()),
-        "check": check_status,
-        "joints": [
-            {
-                "name": j.name,
-                "type": j.type,
-                "child": j.child,
-                "confidence": j.confidence.to_dict() if j.confidence is not None else None,
-                "refinement": j.refinement.to_dict() if j.refinement is not None else None,
-            }
-            for j in joints
-        ],
-    }
+    summary = run_summary(
+        capture_path,
+        cfg,
+        saved_path,
+        timings,
+        RunLayout(out),
+        report_path,
+        check_status,
+        joints,
+    )
     write_json(RunLayout(out).summary, summary)
     return summary
