@@ -210,6 +210,69 @@ def _moving_clusters(
     return cand
 
 
+def _split_by_motion(
+    capture: Capture,
+    pc: StateClouds,
+    mc: _MotionCue,
+    cand: dict,
+    source: str,
+    eps: float,
+    config: InitConfig,
+) -> dict:
+    """Step 3b: each state's clusters that several rigid motions explain, cut into one cluster
+    per motion (:mod:`structuregs.model.motion_split`; depth points only) -> per state, the
+    pieces' motions and the searches' reports."""
+    from scipy.spatial import cKDTree
+
+    from structuregs.model.motion_split import split_by_motion
+    from structuregs.model.visual_hull import FreeSpace
+
+    split_cfg = config.motion_split
+    report: dict = {}
+    if split_cfg.mode == "off" or "depth" not in source or config.moving_state == "both":
+        return report
+    clouds = pc.clouds
+    d = config.motion.inlier_units * mc.unit
+    for s in (0, 1):
+        pts, src, groups = cand[s]
+        o = 1 - s
+        if len(clouds[s]) == 0 or len(clouds[o]) == 0:
+            continue
+        # what a moving part can land on: the other state's surface points that this state's
+        # surface does not explain (the closed fronts of opened doors and drawers)
+        cue = cKDTree(clouds[s]).query(clouds[o])[0]
+        targets = clouds[o][cue > mc.tau]
+        min_piece = max(config.min_cluster_points, 10)
+        if len(targets) < min_piece:
+            continue
+        free = FreeSpace(capture.states[o].views, d, config.motion.free_space_pixels)
+
+        def seen_empty(points: np.ndarray, free=free) -> np.ndarray:
+            return free(points) >= config.motion.free_space_views
+
+        out_groups, entries = [], []
+        for g in groups:
+            if len(g) < 2 * min_piece:
+                out_groups.append(g)
+                continue
+            pieces, searches = split_by_motion(
+                pts[g], targets, d, eps, min_piece, split_cfg, seen_empty,
+                min_samples=config.dbscan_min_samples, seed=config.motion.seed,
+            )  # fmt: skip
+            entries.append(
+                {"points": int(len(g)), "pieces": [int(len(p.index)) for p in pieces],
+                 "searches": searches}
+            )  # fmt: skip
+            if len(pieces) >= 2:
+                out_groups += [g[p.index] for p in pieces]
+            else:
+                out_groups.append(g)
+        out_groups.sort(key=lambda x: (-len(x), int(x.min())))
+        cand[s] = (pts, src, out_groups)
+        report[str(s)] = entries
+    return report
+
+
 def _kept_clusters(
     cand: dict, clouds: list[np.ndarray], moving: list[np.ndarray], config: InitConfig
 ):
@@ -360,6 +423,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     mc = _motion_cue(pc, config)  # 1-2
     eps = _dbscan_eps(clouds, mc.unit, source, config)
     cand = _moving_clusters(clouds, mc.moving, eps, config)  # 3
+    motion_splits = _split_by_motion(capture, pc, mc, cand, source, eps, config)  # 3b
     chosen, groups, found, splits = _kept_clusters(cand, clouds, mc.moving, config)  # 4
     pts, src, _ = cand[chosen]
     boxes, labels, part_states = _part_boxes(
@@ -387,6 +451,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
         "n_moving": [int(m.sum()) for m in mc.moving],
         "clusters_found": found,
         "cluster_splits": splits,
+        "motion_splits": motion_splits,
         "moving_state": chosen,
         "part_init_state": part_states,
         "cluster_sizes": [len(g) for g in groups],

@@ -8,6 +8,7 @@ from typing import Literal
 import numpy as np
 
 from structuregs.model.motion_init import MotionInitConfig
+from structuregs.model.motion_split import MotionSplitConfig
 from structuregs.model.types import OrientedBox, RigidMotion
 
 PointSource = Literal["auto", "hull", "depth", "hull+depth", "sfm", "hull+sfm"]
@@ -51,6 +52,9 @@ class InitConfig:
     """Box fit per cluster, see :func:`fit_box` ("auto": gravity-aligned unless a tilted box is much tighter)."""
     motion: MotionInitConfig = field(default_factory=MotionInitConfig)
     """Settings of the motion estimate (structuregs.model.motion_init)."""
+    motion_split: MotionSplitConfig = field(default_factory=MotionSplitConfig)
+    """Settings of the split of a moving cluster that several rigid motions explain (touching
+    doors and drawers; structuregs.model.motion_split), with depth points only."""
     motion_estimate: Literal["auto", "on", "off"] = "auto"
     """Estimate each part's motion T1 from the two point clouds (structuregs.model.motion_init):
     "auto" = when the points are depth surfaces or "hull+sfm" (hull points fill concavities and
