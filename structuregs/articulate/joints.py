@@ -35,13 +35,8 @@ from typing import Any, Literal
 import numpy as np
 
 from structuregs.articulate.confidence import ConfidenceConfig, JointConfidence, joint_confidence
-from structuregs.articulate.refine import (
-    RefineConfig,
-    Refinement,
-    depth_clouds,
-    has_depth,
-    refine_joint_motion,
-)
+from structuregs.articulate.depth_clouds import depth_clouds, has_depth
+from structuregs.articulate.refine import RefineConfig, Refinement, refine_joint_motion
 from structuregs.errors import FitError
 from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
@@ -492,7 +487,13 @@ def refine_joints(
     returned unchanged."""
     if cfg.refine.mode == "off" or not has_depth(states):
         return list(joints)
-    clouds = depth_clouds(states, cfg.refine, seed=seed)
+    clouds = depth_clouds(
+        states,
+        points_per_view=cfg.refine.points_per_view,
+        voxel_fraction=cfg.refine.voxel_fraction,
+        visibility_views=cfg.refine.visibility_views,
+        seed=seed,
+    )
     parts = {p.name: p for p in fit.parts}
     base = fit.base
     out = []
