@@ -26,7 +26,8 @@ def main(argv: list[str]) -> int:
     for i, (v, f) in enumerate(parts):
         out[f"v{i}"] = np.asarray(v, float)
         out[f"f{i}"] = np.asarray(f, np.int64)
-    np.savez(dst, **out)
+    # numpy's stub types **kwds against savez's own allow_pickle: bool keyword
+    np.savez(dst, **out)  # type: ignore[arg-type]
     return 0
 
 

@@ -146,14 +146,12 @@ def asset_from_parts(
         )
     # Joint checks (limits, names) before spending time in CoACD.
     for j in joints:
-        if not (
-            np.isfinite(j.limits.lower)
-            and np.isfinite(j.limits.upper)
-            and j.limits.lower < j.limits.upper
-        ):
+        lim = j.limits
+        assert lim is not None  # every joint above is made with limits
+        if not (np.isfinite(lim.lower) and np.isfinite(lim.upper) and lim.lower < lim.upper):
             raise ExportError(
-                f"joint {j.name!r} (part {j.child!r}): lower limit {j.limits.lower} must be below "
-                f"upper limit {j.limits.upper}"
+                f"joint {j.name!r} (part {j.child!r}): lower limit {lim.lower} must be below "
+                f"upper limit {lim.upper}"
             )
 
     local = {p.name: _to_frame(p.mesh, origins[k]) for k, p in enumerate(parts)}

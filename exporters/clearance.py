@@ -303,7 +303,7 @@ def carve_clearance(
                 out[n] = prune_contained([p for p in pieces if p.volume >= floor])
     # Other pairs of links that do not move together (siblings such as a door beside a drawer)
     # must not overlap at rest either: the larger link is carved around the other's hulls.
-    group_of = {}
+    group_of: dict[str, str] = {}
     for n in sorted(world):
         for m in weld_group(n):
             group_of.setdefault(m, n)

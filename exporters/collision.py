@@ -224,7 +224,8 @@ def _save(path: Path, hulls: list[trimesh.Trimesh]) -> None:
         arrays[f"v{i}"], arrays[f"f{i}"] = np.asarray(h.vertices), np.asarray(h.faces)
     fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
     os.close(fd)
-    np.savez(tmp, **arrays)
+    # numpy's stub types **kwds against savez's own allow_pickle: bool keyword
+    np.savez(tmp, **arrays)  # type: ignore[arg-type]
     os.replace(tmp, path)
 
 

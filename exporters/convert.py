@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import trimesh
@@ -97,7 +98,11 @@ def load_mesh_file(path: Path, where: str) -> list[trimesh.Trimesh]:
         raise AssetError(f"{where}: mesh file not found: {path}")
     try:
         resolver = trimesh.resolvers.FilePathResolver(str(path), allow_anywhere=True)
-        scene = trimesh.load(str(path), force="scene", resolver=resolver, process=False)
+        # force="scene" always gives a Scene
+        scene = cast(
+            trimesh.Scene,
+            trimesh.load(str(path), force="scene", resolver=resolver, process=False),
+        )
     except Exception as e:
         raise AssetError(f"{where}: cannot read mesh {path}: {e}") from e
     out = []

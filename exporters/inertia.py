@@ -33,7 +33,7 @@ def fmt(x: float, digits: int = FLOAT_DIGITS) -> str:
     return "0" if s in ("-0", "0", "-0.0") else s
 
 
-def fmt_vec(v: Sequence[float], digits: int = FLOAT_DIGITS) -> str:
+def fmt_vec(v: Sequence[float] | np.ndarray, digits: int = FLOAT_DIGITS) -> str:
     return " ".join(fmt(x, digits) for x in v)
 
 
@@ -81,7 +81,11 @@ def mass_properties(
         inertia_unit = second - vol * (com @ com * np.eye(3) - np.outer(com, com))
     if not vol > 0:
         raise ExportError(f"link {name!r}: collision hulls have zero volume ({vol:.3g} m^3)")
-    rho = mass / vol if mass is not None else float(density)
+    if mass is not None:
+        rho = mass / vol
+    else:
+        assert density is not None  # checked above
+        rho = float(density)
     m = rho * vol
     inertia = 0.5 * (inertia_unit + inertia_unit.T) * rho
     check_principal(inertia, name)

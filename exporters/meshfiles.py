@@ -211,6 +211,7 @@ def write_mesh_files(asset: ArticulatedAsset, out_dir: Path) -> dict[str, LinkFi
             text = obj_text(mesh, colors, uv, entry.mtl, base if entry.mtl else None)
             (mesh_dir / entry.file).write_text(text)
             if mtl_text:
+                assert entry.mtl is not None  # set with mtl_text
                 (mesh_dir / entry.mtl).write_text(mtl_text)
             files.visuals.append(entry)
         for i, hull in enumerate(link.collisions):

@@ -89,6 +89,7 @@ def mjcf_text(
             kind = "slide" if j.type == "prismatic" else "hinge"
             attrs = f'name={quoteattr(j.name)} type="{kind}" axis="{fmt_vec(j.axis)}"'
             if j.type in ("revolute", "prismatic"):
+                assert j.limits is not None  # ArticulatedAsset validates: these joints have limits
                 attrs += f' limited="true" range="{fmt(j.limits.lower)} {fmt(j.limits.upper)}"'
             else:
                 attrs += ' limited="false"'

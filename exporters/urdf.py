@@ -82,6 +82,7 @@ def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
             out.append(f'    <axis xyz="{fmt_vec(j.axis)}"/>')
             lim = j.limits
             if j.type in ("revolute", "prismatic"):
+                assert lim is not None  # ArticulatedAsset validates: these joints have limits
                 out.append(
                     f'    <limit lower="{fmt(lim.lower)}" upper="{fmt(lim.upper)}" '
                     f'effort="{fmt(lim.effort)}" velocity="{fmt(lim.velocity)}"/>'

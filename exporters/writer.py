@@ -48,6 +48,7 @@ def expected_limits(asset: ArticulatedAsset) -> dict[str, Any]:
     joints = {}
     for j in asset.joints:
         if j.type in ("revolute", "prismatic"):
+            assert j.limits is not None  # ArticulatedAsset validates: these joints have limits
             joints[j.name] = {
                 "type": j.type,
                 "lower": float(fmt(j.limits.lower)),
@@ -171,7 +172,7 @@ def write_asset(
         urdf=final / "model.urdf",
         mjcf=final / "model.xml",
         scene=final / "scene.xml",
-        excluded_pairs=sorted({tuple(sorted(p)) for p in excludes}),
+        excluded_pairs=sorted({(a, b) if a <= b else (b, a) for a, b in excludes}),
         touching_pairs=touching,
         renamed=asset.renamed,
     )

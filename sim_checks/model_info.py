@@ -255,7 +255,11 @@ def read_urdf(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> Mo
                     ]
                     lk.meshes.append(
                         MeshRef(
-                            fn, resolve_mesh(path.parent, fn, package_paths), name, role, tuple(sc)
+                            fn,
+                            resolve_mesh(path.parent, fn, package_paths),
+                            name,
+                            role,
+                            (sc[0], sc[1], sc[2]),
                         )
                     )
         links.append(lk)

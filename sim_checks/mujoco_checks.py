@@ -13,6 +13,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,10 +24,13 @@ from sim_checks.mujoco_model import (
 )
 from sim_checks.report import FAIL, PASS, SKIP, WARN, CheckResult
 
+if TYPE_CHECKING:
+    import mujoco
+
 
 @dataclass
 class MjLoaded:
-    model: object | None  # mujoco.MjModel
+    model: mujoco.MjModel | None
     warnings: list[str] = field(default_factory=list)
     error: str | None = None
     injected: bool = False
@@ -298,6 +302,7 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
                 )
                 continue
             if j.limited and m.jnt_limited[jid]:
+                assert j.lower is not None and j.upper is not None  # limited
                 r = m.jnt_range[jid]
                 if abs(r[0] - j.lower) > 1e-9 * max(1, abs(j.lower)) or abs(
                     r[1] - j.upper

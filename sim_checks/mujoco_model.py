@@ -74,7 +74,9 @@ def fk_frames(
     d = mujoco.MjData(m)
     bodies = {ln: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, ln) for ln in links}
     rid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, root) if root else -1
-    root = rid if rid >= 0 else next((b for b in range(1, m.nbody) if m.body_parentid[b] == 0), 0)
+    root_id = (
+        rid if rid >= 0 else next((b for b in range(1, m.nbody) if m.body_parentid[b] == 0), 0)
+    )
     out = []
     for s in samples:
         d.qpos[:] = m.qpos0
@@ -83,7 +85,7 @@ def fk_frames(
             if jid >= 0:
                 d.qpos[m.jnt_qposadr[jid]] = q
         mujoco.mj_kinematics(m, d)
-        T_root = body_pose(d.xpos[root], d.xmat[root])
+        T_root = body_pose(d.xpos[root_id], d.xmat[root_id])
         inv = np.linalg.inv(T_root)
         out.append(
             {ln: inv @ body_pose(d.xpos[b], d.xmat[b]) for ln, b in bodies.items() if b >= 0}

@@ -337,12 +337,12 @@ def _judge_joints(info: ModelInfo, jd: dict, tol) -> list[CheckResult]:
                         subject=lk.name,
                     )
                 )
-    n = len(info.joints)
+    n_joints = len(info.joints)
     return bad or [
         CheckResult(
             name,
             PASS,
-            f"{n} joints: types, limits, effort, velocity, damping, friction, axes, "
+            f"{n_joints} joints: types, limits, effort, velocity, damping, friction, axes, "
             "masses and inertias match",
         )
     ]
@@ -360,6 +360,7 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
         fj = info.joint(pj["name"])
         if fj is None or not fj.limited:
             continue
+        assert fj.lower is not None and fj.upper is not None  # limited
         n += 1
         rng = fj.upper - fj.lower
         # PyBullet's limits are soft too: a leg falling onto one passes it for a moment
@@ -429,6 +430,7 @@ def _judge_position(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
         fj = info.joint(r["name"])
         if fj is None or not fj.limited:
             continue
+        assert fj.lower is not None and fj.upper is not None  # limited
         names.add(fj.name)
         t = max(tol.pybullet_reach * (fj.upper - fj.lower), tol.reach_abs)
         if abs(r["final"] - r["target"]) > t:

@@ -95,7 +95,7 @@ def check_number_syntax(info: ModelInfo) -> list[CheckResult]:
     """Numeric attributes parse as the right count of numbers (an unexpanded xacro ``$(...)``,
     ``0.07,``, a 4-number mesh scale): MuJoCo refuses such a file, PyBullet reads a 0."""
     name = "static.number_syntax"
-    bad = {}
+    bad: dict[tuple[str, str, str], CheckResult] = {}
     if info.format == "urdf":
         for el in parse_xml(info.path).getroot().iter(*URDF_NUMERIC_TAGS):
             for attr, val in el.attrib.items():

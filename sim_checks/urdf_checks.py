@@ -25,6 +25,7 @@ def fk_samples(info: ModelInfo, n: int, seed: int) -> list[dict[str, float]]:
         s = {}
         for j in info.movable_joints:
             if j.limited:
+                assert j.lower is not None and j.upper is not None  # limited
                 s[j.name] = float(rng.uniform(j.lower, j.upper))
             elif j.type == "continuous":
                 s[j.name] = float(rng.uniform(-math.pi, math.pi))
