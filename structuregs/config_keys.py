@@ -70,7 +70,8 @@ def all_keys(cls: type = PipelineConfig, path: str = "") -> list[str]:
 
 def key_type(key: str) -> Any:
     """The type of the leaf ``key``; ConfigError naming the key and its section's valid keys."""
-    cls, path = PipelineConfig, ""
+    cls: type = PipelineConfig
+    path = ""
     parts = key.split(".")
     for i, name in enumerate(parts):
         here = join_key(path, name)

@@ -73,7 +73,7 @@ class PipelineConfig:
 
     def __post_init__(self) -> None:
         # the leaves that repeat a run-wide setting follow it (OWNED), however the tree is built
-        owned = {
+        owned: dict[str, dict[str, Any]] = {
             "sfm": {"seed": self.seed, "progress": self.progress},
             "init": {"num_parts": self.num_parts},
             "train": {

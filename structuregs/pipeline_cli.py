@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -284,8 +286,8 @@ def export(
         )
     cap = read_capture(cap_path)
     check_separate(out, [fit_dir, cap_path], what="asset folder")
-    with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work:
-        work = Path(work)
+    with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work_name:
+        work = Path(work_name)
         joints = articulate_stage(
             fit, RunLayout(work).articulate_dir, cfg, capture=cap, fit_dir=Path(fit_dir)
         )
@@ -402,4 +404,10 @@ def config_keys(
 
 from structuregs.eval.cli import eval_cmd  # noqa: E402 - the commands above are defined first
 
-COMMANDS = {"export": export, "run": run, "demo": demo, "eval": eval_cmd, "view": view}
+COMMANDS: dict[str, Callable[..., Any]] = {
+    "export": export,
+    "run": run,
+    "demo": demo,
+    "eval": eval_cmd,
+    "view": view,
+}

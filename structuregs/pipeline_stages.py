@@ -12,6 +12,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -37,7 +38,9 @@ def split_holdout(capture: Capture, every: int) -> tuple[Capture, list[tuple[int
         keep = [v for i, v in enumerate(st.views) if i % every != every // 2]
         held += [(s, i) for i in range(len(st.views)) if i % every == every // 2]
         states.append(StateCapture(st.name, keep, points=st.points, point_colors=st.point_colors))
-    return replace(capture, states=tuple(states)), held
+    # one per state of the capture: two
+    two = cast("tuple[StateCapture, StateCapture]", tuple(states))
+    return replace(capture, states=two), held
 
 
 def sfm_stage(photos: Path, out_dir: Path, cfg: PipelineConfig) -> Path:
@@ -124,6 +127,7 @@ def articulate_stage(
         write_joints(tmp / JOINTS_FILE, joints, jcfg)
     for j in joints:
         if j.doubtful:
+            assert j.confidence is not None  # doubtful needs a confidence
             print(
                 f"[structuregs] warning: joint {j.name!r} ({j.type}) is doubtful: "
                 + "; ".join(j.confidence.reasons),

@@ -47,11 +47,11 @@ def parallel_map(fn: Callable[[T], R], items: Iterable[T], workers: int | None =
     """``[fn(x) for x in items]`` in input order, on up to ``workers`` threads (default: the cores
     given). One item or one worker runs inline; the first exception is raised after the others
     finish, so no thread is left running."""
-    items: Sequence[T] = list(items)
-    n = min(len(items), max(1, workers if workers is not None else cores_given()))
+    seq: Sequence[T] = list(items)
+    n = min(len(seq), max(1, workers if workers is not None else cores_given()))
     if n <= 1:
-        return [fn(x) for x in items]
+        return [fn(x) for x in seq]
     with cf.ThreadPoolExecutor(max_workers=n) as pool:
-        futures = [pool.submit(fn, x) for x in items]
+        futures = [pool.submit(fn, x) for x in seq]
         cf.wait(futures)
     return [f.result() for f in futures]

@@ -130,6 +130,7 @@ class LocalEngine:
         # died (the pool ends the other workers too); the rest never started and go on
         started = {t.id for t in broken if _started(t)}
         if broken and not started:  # the workers could not even start: no point in retrying
+            assert cause is not None  # set with each broken task
             for task in broken:
                 yield error_row(task, cause)
             return []

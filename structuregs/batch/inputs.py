@@ -250,7 +250,8 @@ def collect_tasks(
             f"{source}: a batch takes a folder or a manifest file "
             f"({', '.join(MANIFEST_SUFFIXES)}), not a {source.suffix or 'bare'} file"
         )
-    tasks, seen = [], {}
+    tasks: list[Task] = []
+    seen: dict[str, Path] = {}
     for tid, path, opts in entries:
         if tid in seen:
             raise BatchInputError(

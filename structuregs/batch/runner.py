@@ -155,11 +155,11 @@ def run_batch(
                 flush(final=False)
                 if bar is not None:
                     bar.update(1)
-                    t = totals(rows.values())
+                    counts = totals(rows.values())
                     bar.set_postfix(
-                        passed=t["pass"],
-                        failed=t["fail"] + t["not_loaded"],
-                        errors=t["error"],
+                        passed=counts["pass"],
+                        failed=counts["fail"] + counts["not_loaded"],
+                        errors=counts["error"],
                         refresh=False,
                     )
         finally:

@@ -83,7 +83,7 @@ def execute_task(task: Task, cpus: int | None = None) -> dict[str, Any]:
                     row = handler(task, tmp)
             except Exception as e:
                 with contextlib.suppress(AttributeError):  # the folder goes with the exception
-                    e.log_tail = _tail(tmp / LOG_FILE)
+                    setattr(e, "log_tail", _tail(tmp / LOG_FILE))  # noqa: B010 (not an Exception field)
                 raise
             row["seconds"]["total"] = round(time.perf_counter() - t0, 3)
             fix_paths(tmp, tmp, final)

@@ -16,14 +16,19 @@ from __future__ import annotations
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from structuregs.asset_folder import RENDER_MODEL_NAMES, find_model_file
 from structuregs.capture.room import SCENE_PREFIX
+from structuregs.capture.types import JointType
 from structuregs.capture.urdf_to_mjcf import DOUBLE_SIDED_SUFFIX, urdf_to_mjcf
 from structuregs.errors import AssetError
 from structuregs.io_utils import cache_dir
+
+if TYPE_CHECKING:
+    import mujoco
 
 DEFAULT_HINGE_RANGE = (0.0, np.pi / 2)  # used for hinges without limits (continuous)
 DEFAULT_SLIDE_RANGE = (0.0, 0.1)  # meters, slides without limits
@@ -58,7 +63,7 @@ class MovableJoint:
     """A hinge/slide joint of the compiled model. lower/upper in the asset's own joint units."""
 
     name: str
-    type: str  # "revolute" | "prismatic"
+    type: JointType
     joint_id: int
     qpos_adr: int
     body_id: int
@@ -72,7 +77,7 @@ class MovableJoint:
 class LoadedAsset:
     source: Path  # the URDF/MJCF given
     mjcf: Path  # the MJCF that was compiled (the converted one for URDF)
-    model: object  # mujoco.MjModel (with the capture camera and lights added)
+    model: mujoco.MjModel  # with the capture camera and lights added
     joints: list[MovableJoint]
     part_names: list[str]  # part 0 = "base", then one per movable joint
     body_part: np.ndarray  # [nbody] part index of each body (world -> 0)
@@ -161,7 +166,7 @@ def load_asset(
         jt = int(model.jnt_type[jid])
         if jt not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
             continue
-        kind = "revolute" if jt == mujoco.mjtJoint.mjJNT_HINGE else "prismatic"
+        kind: JointType = "revolute" if jt == mujoco.mjtJoint.mjJNT_HINGE else "prismatic"
         name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, jid) or f"joint{jid}"
         bid = int(model.jnt_bodyid[jid])
         bname = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, bid) or f"body{bid}"

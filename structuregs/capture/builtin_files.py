@@ -68,7 +68,9 @@ def box_mesh(panel: Panel, uv_offset: np.ndarray) -> tuple[np.ndarray, np.ndarra
     """Box -> (vertices [24, 3], uv [24, 2], faces [12, 3]) with outward CCW faces, UVs planar
     per face in meters * TEXELS_PER_METER / TEXTURE_SIZE (textures repeat)."""
     lo, hi = np.asarray(panel.lo), np.asarray(panel.hi)
-    verts, uvs, faces = [], [], []
+    verts: list[np.ndarray] = []
+    uvs: list[np.ndarray] = []
+    faces: list[list[int]] = []
     for fi, (ax, sg) in enumerate(_FACES):
         u_ax, v_ax = [a for a in range(3) if a != ax]
         # in-plane order such that (u x v) is the outward normal: CCW faces seen from outside
@@ -93,13 +95,15 @@ def _write_part(part: PartSpec, mesh_dir: Path, tex_dir: Path) -> str:
     from PIL import Image
 
     rng = np.random.default_rng(part.seed + 1000)
-    V, UV, F = [], [], []
+    Vs: list[np.ndarray] = []
+    UVs: list[np.ndarray] = []
+    Fs: list[np.ndarray] = []
     for p in part.panels:
         v, uv, f = box_mesh(p, rng.random((6, 2)))
-        F.append(f + sum(len(x) for x in V))
-        V.append(v)
-        UV.append(uv)
-    V, UV, F = np.vstack(V), np.vstack(UV), np.vstack(F)
+        Fs.append(f + sum(len(x) for x in Vs))
+        Vs.append(v)
+        UVs.append(uv)
+    V, UV, F = np.vstack(Vs), np.vstack(UVs), np.vstack(Fs)
     Image.fromarray(make_texture(part.hue, part.seed, part.stripes)).save(
         tex_dir / f"{part.name}.png"
     )
@@ -130,7 +134,7 @@ def _inertial(panels: list[Panel]) -> tuple[float, np.ndarray, np.ndarray]:
             * np.diag([e[1] ** 2 + e[2] ** 2, e[0] ** 2 + e[2] ** 2, e[0] ** 2 + e[1] ** 2])
         )
     M = float(sum(ms))
-    com = sum(m * c for m, c in zip(ms, cs)) / M
+    com = sum((m * c for m, c in zip(ms, cs)), np.zeros(3)) / M
     I = np.zeros((3, 3))
     for m, c, Ii in zip(ms, cs, Is):
         d = c - com

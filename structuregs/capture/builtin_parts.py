@@ -61,7 +61,9 @@ class BuiltinObject:
 
 
 def box(lo, hi) -> Panel:
-    return Panel(tuple(float(v) for v in lo), tuple(float(v) for v in hi))
+    x0, y0, z0 = (float(v) for v in lo)
+    x1, y1, z1 = (float(v) for v in hi)
+    return Panel((x0, y0, z0), (x1, y1, z1))
 
 
 def shifted(panels: Sequence[Panel], origin) -> list[Panel]:

@@ -11,7 +11,7 @@ from structuregs.errors import AssetError
 
 def parse_joint_values(items: list[str]) -> tuple[tuple[str, float | None, float], ...]:
     """``NAME=END`` or ``NAME=START:END`` (asset units: radians / meters) -> (name, start, end)."""
-    out = []
+    out: list[tuple[str, float | None, float]] = []
     for item in items:
         if "=" not in item:
             raise AssetError(f"--joint {item!r}: expected NAME=END or NAME=START:END")

@@ -81,9 +81,9 @@ def state_cameras(
         fx = cfg.fx if cfg.fx is not None else 0.85 * cfg.width  # a phone's ~60 deg field of view
         fy = cfg.fy if cfg.fy is not None else fx
         K = np.array([[fx, 0, cfg.width / 2], [0, fy, cfg.height / 2], [0, 0, 1.0]])
-        cams = tuple(
-            handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + k)
-            for k in (0, 1)
+        cams = (
+            handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed),
+            handheld_cameras(cfg.views, layout, K, cfg.width, cfg.height, cfg.seed + 1),
         )
     else:
         fx = cfg.fx if cfg.fx is not None else PARIS_FOCAL * cfg.width / PARIS_WIDTH

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import re
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 from lxml import etree
@@ -73,6 +74,7 @@ class _MeshConverter:
         import trimesh
 
         obj = vis.filename
+        assert obj is not None  # a mesh visual names its file
         groups: list[ObjGroup]
         mtl: dict[str, dict] = {}
         if obj.suffix.lower() == ".obj":
@@ -80,12 +82,13 @@ class _MeshConverter:
             mtl = _obj_materials(obj)
         else:
             try:
-                m = trimesh.load(str(obj), force="mesh", process=False)
+                m = cast("trimesh.Trimesh", trimesh.load(str(obj), force="mesh", process=False))
             except Exception as e:  # trimesh raises many types
                 raise AssetError(f"{where}: cannot load mesh {obj}: {e}") from e
             color = None
-            if getattr(m.visual, "kind", None) in ("face", "vertex"):
-                color = np.asarray(m.visual.main_color, dtype=np.float64) / 255.0
+            if getattr(m.visual, "kind", None) in ("face", "vertex"):  # ColorVisuals only
+                vis_c = cast("trimesh.visual.ColorVisuals", m.visual)
+                color = np.asarray(vis_c.main_color, dtype=np.float64) / 255.0
             groups = [
                 ObjGroup(
                     None, np.asarray(m.vertices, float), None, np.asarray(m.faces, np.int64), color

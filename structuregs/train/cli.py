@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import typer
 
@@ -205,7 +206,7 @@ def init_cmd(
     check_separate(out_p, [capture], what="init file")
     typer.echo(settings.describe())
     res = initialize_parts(cap, settings.config.init)
-    d = dict(
+    d: dict[str, Any] = dict(
         res.diagnostics,
         settings=dict(settings.config.to_dict()["init"], num_parts=settings.config.num_parts),
     )

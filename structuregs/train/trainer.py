@@ -240,6 +240,7 @@ def fit_capture(
     if resume and out_p is None:
         raise FitError("resume=True needs the fit folder (out) that holds the checkpoint")
     if out_p is not None:
+        assert work is not None  # set with out_p
         cfg, ckpt = _prepare_work_dir(
             capture, cfg, out_p, work, inputs, resume, resume_steps, overwrite
         )
@@ -255,5 +256,6 @@ def fit_capture(
         reference_state=ref,
     )
     if out_p is not None:
+        assert work is not None  # set with out_p
         _write_fit_dir(out_p, work, capture, inputs, fit, cfg, tr, ref, device, t0)
     return fit
