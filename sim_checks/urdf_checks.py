@@ -40,7 +40,7 @@ def fk_samples(info: ModelInfo, n: int, seed: int) -> list[dict[str, float]]:
 
 
 class _Collect(logging.Handler):
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(logging.WARNING)
         self.records: list[str] = []
 

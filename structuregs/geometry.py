@@ -155,10 +155,10 @@ def look_at(eye, target, up: Sequence[float] = (0.0, 0.0, 1.0)) -> np.ndarray:
     eye, target = np.asarray(eye, float), np.asarray(target, float)
     z = target - eye
     z /= np.linalg.norm(z)
-    up = np.asarray(up, float)
-    if abs(z @ up) > 0.999 * np.linalg.norm(up):  # looking straight up/down: any other up works
-        up = np.array([0.0, 1.0, 0.0])
-    x = np.cross(z, up)
+    up_v = np.asarray(up, float)
+    if abs(z @ up_v) > 0.999 * np.linalg.norm(up_v):  # looking straight up/down: any other up works
+        up_v = np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up_v)
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     R = np.stack([x, y, z])  # rows: camera axes in world

@@ -203,7 +203,7 @@ def clean_stale_temps(out: Path | str) -> list[Path]:
     """Remove ``.<name>.tmp-<pid>-*`` / ``.<name>.old-<pid>`` siblings of ``out`` left by a run
     that was killed (its process is gone). Only marked folders are removed. Returns them."""
     out = _resolved(out)
-    removed = []
+    removed: list[Path] = []
     if not out.parent.is_dir():
         return removed
     for tag in _TEMP_TAGS:

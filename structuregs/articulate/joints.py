@@ -30,6 +30,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -203,6 +204,8 @@ def estimate_joint(
             views=views,
             kind_scores=kind_scores,
         )
+    # keyword arguments of JointEstimate (override keys included)
+    limits_and_dynamics: dict[str, Any] = {k: float(v) for k, v in values.items()}
     return JointEstimate(
         name=name,
         type=jtype,
@@ -213,7 +216,7 @@ def estimate_joint(
         amount=float(amount),
         screw_residual=float(screw),
         rotation_deg=float(rotation_deg),
-        **{k: float(v) for k, v in values.items()},
+        **limits_and_dynamics,
         confidence=confidence,
     )
 

@@ -5,6 +5,7 @@ written as binary little-endian with double coordinates (trimesh's own export wr
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -25,7 +26,11 @@ def read_points_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray | None]:
     if first != b"ply":
         raise CaptureError(f"{path} is not a PLY file (first line {first[:20]!r}, expected 'ply')")
     try:
-        geom = trimesh.load(path, file_type="ply", process=False)
+        # a PLY loads as a point cloud, or as a mesh when it has faces
+        geom = cast(
+            "trimesh.PointCloud | trimesh.Trimesh",
+            trimesh.load(path, file_type="ply", process=False),
+        )
     except Exception as e:  # trimesh's parser raises many kinds
         raise CaptureError(
             f"{path}: cannot read this PLY ({type(e).__name__}: {e}); expected vertices with "
@@ -35,7 +40,12 @@ def read_points_ply(path: Path | str) -> tuple[np.ndarray, np.ndarray | None]:
     if isinstance(geom, trimesh.PointCloud):
         cols = geom.colors
     else:  # a mesh: its vertex colours, when it has some
-        cols = geom.visual.vertex_colors if geom.visual.kind == "vertex" else None
+        vis = geom.visual  # only ColorVisuals are of kind "vertex"
+        cols = (
+            vis.vertex_colors
+            if isinstance(vis, trimesh.visual.ColorVisuals) and vis.kind == "vertex"
+            else None
+        )
     if cols is None or len(cols) != len(points) or len(points) == 0:
         return points, None
     return points, np.asarray(cols)[:, :3].astype(np.uint8)

@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import typer
+
+if TYPE_CHECKING:
+    from structuregs.eval.metrics import ChamferMode
 
 
 def eval_cmd(
@@ -49,7 +53,7 @@ def eval_cmd(
         meshes,
         truth,
         images=images,
-        cfg=EvalConfig(n_points=n_points, chamfer=chamfer, seed=seed),
+        cfg=EvalConfig(n_points=n_points, chamfer=cast("ChamferMode", chamfer), seed=seed),
     )
     report.config["alignment"] = alignment.to_dict()
     typer.echo(report.table())

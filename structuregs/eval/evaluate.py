@@ -16,6 +16,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -177,9 +178,19 @@ def _finite_or_none(obj):
 # ----------------------------------------------------------------------------- scoring
 
 
-def joint_errors(pred: JointEstimate, gt: GTJoint) -> dict:
+class JointErrors(TypedDict):
+    """``joint_errors``: None where the joint types do not allow the error."""
+
+    type_correct: bool
+    axis_error_deg: float | None
+    pivot_error: float | None
+    motion_error: float | None
+    motion_error_unit: str | None
+
+
+def joint_errors(pred: JointEstimate, gt: GTJoint) -> JointErrors:
     """Axis, pivot and motion errors of one predicted joint against its ground truth."""
-    out = {
+    out: JointErrors = {
         "type_correct": pred.type == gt.type,
         "axis_error_deg": None,
         "pivot_error": None,

@@ -86,7 +86,7 @@ def read_nvs_pairs(nvs_dir: Path) -> list[tuple[np.ndarray, np.ndarray]]:
 
 def read_prediction(out_dir: Path | str) -> tuple[list[JointEstimate], dict, list]:
     """(joints, part meshes, held-out image pairs) from a pipeline output folder."""
-    run = RunLayout(out_dir)
+    run = RunLayout(Path(out_dir))
     joints_path = run.joints
     if not joints_path.is_file():
         raise StructureGSError(

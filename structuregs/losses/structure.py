@@ -135,6 +135,7 @@ def box_points_world(
     if (R1 is None) != (t1 is None):
         raise ValueError("give both R1 and t1 (state 1) or neither (state 0)")
     if R1 is not None:
+        assert t1 is not None  # given together with R1 (checked above)
         if R1.dim() == 2:
             R1, t1 = R1.expand(K, 3, 3), t1.expand(K, 3)
         if R1.shape != (K, 3, 3) or t1.shape != (K, 3):
@@ -160,7 +161,7 @@ def box_point_covariances(
 
 def _default_rasterizer() -> Callable:
     try:
-        from structuregs.render import rasterization  # type: ignore[attr-defined]
+        from structuregs.render import rasterization
     except ImportError as exc:  # pragma: no cover - depends on the render package
         raise ImportError(
             "structuregs.render.rasterization is not available; pass rasterize_fn explicitly"

@@ -36,7 +36,7 @@ def orbit_cameras(
     The default band is the upper hemisphere (10-80 deg elevation), as in PARIS-style
     captures; pass min_elevation_deg=-80 for views all around.
     """
-    center = np.asarray(center, float)
+    c = np.asarray(center, float)
     K = intrinsics(width, height, fov_deg)
     s0, s1 = math.sin(math.radians(min_elevation_deg)), math.sin(math.radians(max_elevation_deg))
     golden = math.pi * (3 - math.sqrt(5))
@@ -44,10 +44,8 @@ def orbit_cameras(
     for i in range(n):
         s = s0 + (s1 - s0) * (i + 0.5) / n  # uniform in sin(elevation) = uniform area
         el, az = math.asin(s), i * golden
-        eye = center + radius * np.array(
-            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), s]
-        )
-        cams.append(Camera(K=K, viewmat=look_at_viewmat(eye, center), width=width, height=height))
+        eye = c + radius * np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), s])
+        cams.append(Camera(K=K, viewmat=look_at_viewmat(eye, c), width=width, height=height))
     return cams
 
 

@@ -98,8 +98,9 @@ def _integrate(vol, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig)
             np.float32
         )
         color = (np.clip(v.rgb, 0, 1) * 255 + 0.5).astype(np.uint8)
+        # open3d's stub takes a Buffer, which numpy's stubs declare for ndarray only on 3.12+
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
-            o3d.geometry.Image(np.ascontiguousarray(color)), o3d.geometry.Image(np.ascontiguousarray(depth)),
+            o3d.geometry.Image(np.ascontiguousarray(color)), o3d.geometry.Image(np.ascontiguousarray(depth)),  # type: ignore[call-overload]
             depth_scale=1.0, depth_trunc=1e9, convert_rgb_to_intensity=False,
         )  # fmt: skip
         K = cam.K

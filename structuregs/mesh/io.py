@@ -12,10 +12,14 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import read_json, write_json
 from structuregs.run_layout import MESH_INDEX_FILE
+
+if TYPE_CHECKING:
+    import trimesh
 
 MESHES_FORMAT_VERSION = 1
 _SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
@@ -27,7 +31,10 @@ def _safe_stem(name: str) -> str:
 
 
 def write_part_meshes(
-    meshes: Mapping[str, object], out_dir: Path | str, fmt: str = "ply", config: dict | None = None
+    meshes: Mapping[str, trimesh.Trimesh],
+    out_dir: Path | str,
+    fmt: str = "ply",
+    config: dict | None = None,
 ) -> Path:
     """Write one mesh file per part and ``meshes.json`` into ``out_dir`` (created); returns it."""
     if fmt not in ("ply", "obj"):

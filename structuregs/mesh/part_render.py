@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,7 +50,7 @@ def render_part_views(
     from structuregs.render.sh import spherical_harmonics
 
     dev = torch.device(cfg.device)
-    f32 = {"dtype": torch.float32, "device": dev}
+    f32: dict[str, Any] = {"dtype": torch.float32, "device": dev}
     means = torch.as_tensor(gaussians.means, **f32)  # [N, 3]
     covars = torch.as_tensor(gaussians.covars, **f32)  # [N, 3, 3]
     opac = torch.as_tensor(gaussians.opacities, **f32)  # [N]
@@ -79,16 +80,16 @@ def render_part_views(
                     means, None, None, opac, feats, V, K, w, h, render_mode="RGB+ED", covars=covars,
                     backend=cfg.backend,
                 )  # fmt: skip
-            colors, alphas = colors.cpu().numpy().astype(np.float64), alphas.cpu().numpy()[..., 0]
+            col, alp = colors.cpu().numpy().astype(np.float64), alphas.cpu().numpy()[..., 0]
             for k, i in enumerate(batch):
-                a = np.maximum(alphas[k], 1e-10)
-                ez, ez2 = colors[k, ..., 3] / a, colors[k, ..., 4] / a
+                a = np.maximum(alp[k], 1e-10)
+                ez, ez2 = col[k, ..., 3] / a, col[k, ..., 4] / a
                 std = np.sqrt(np.maximum(ez2 - ez * ez, 0.0))
                 out[i] = RenderedView(
                     cameras[i],
-                    np.clip(colors[k, ..., :3], 0, 1),
-                    colors[k, ..., 5],
-                    alphas[k],
+                    np.clip(col[k, ..., :3], 0, 1),
+                    col[k, ..., 5],
+                    alp[k],
                     depth_std=std,
                 )
     return [out[i] for i in range(len(cameras))]

@@ -99,7 +99,7 @@ def _decimate(mesh, budget: int):
 
     if budget <= 0 or len(mesh.faces) <= budget:
         return mesh
-    target = budget
+    target: float = budget
     for _ in range(4):
         dec = _from_o3d(
             _to_o3d(mesh).simplify_quadric_decimation(target_number_of_triangles=int(target))

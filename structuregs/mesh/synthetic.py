@@ -55,7 +55,7 @@ def raycast_views(mesh, cameras: Sequence[Camera], color=(0.7, 0.7, 0.7)):
         loc, ray, _ = mesh.ray.intersects_location(
             np.repeat(C[None], H * W, 0), dw, multiple_hits=False
         )
-        z = np.zeros(H * W)
+        z: np.ndarray = np.zeros(H * W)
         z[ray] = ((loc - C) @ R.T)[:, 2]
         z = z.reshape(H, W)
         rgb = np.zeros((H, W, 3))

@@ -152,6 +152,7 @@ def extract_part_meshes(
             )
 
     def one(part: FittedPart):
+        assert part.gaussians is not None  # checked above
         views = render_fn(
             part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg
         )

@@ -204,9 +204,9 @@ def _moving_clusters(
     else:
         for s in (0, 1):
             pts = clouds[s][moving[s]]
-            src = np.stack([np.full(moving[s].sum(), s), np.nonzero(moving[s])[0]], 1)
+            src_idx = np.stack([np.full(moving[s].sum(), s), np.nonzero(moving[s])[0]], 1)
             lab = _dbscan(pts, eps, config.dbscan_min_samples)
-            cand[s] = (pts, src, _clusters_by_size(lab))
+            cand[s] = (pts, src_idx, _clusters_by_size(lab))
     return cand
 
 
@@ -297,6 +297,7 @@ def _kept_clusters(
         return [g for g in groups if len(g) >= min_size]
 
     found = {str(k): [len(g) for g in v[2]] for k, v in cand.items()}
+    chosen: int | str | None  # a state, or "both"
     if config.moving_state == "auto":
         options = [s for s in (0, 1) if kept(s)]
         chosen = max(options, key=lambda s: (sum(len(g) for g in kept(s)), s)) if options else None

@@ -24,6 +24,7 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +60,7 @@ def save_init(
     names = (
         list(names) if names is not None else ["base"] + [f"part_{k}" for k in range(1, len(boxes))]
     )
-    data = {
+    data: dict[str, Any] = {
         "format": INIT_FORMAT,
         "version": 1,
         "moving_state": int(moving_state),

@@ -74,13 +74,15 @@ def _depth_points(
     state: StateCapture, origin: np.ndarray, voxel: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """The state's depth points, one per voxel, and their mean colors ([M, 3] each)."""
-    both = [np.concatenate(backproject_depth(v, with_colors=True), 1) for v in state.views]
-    both = np.concatenate(both, 0) if both else np.zeros((0, 6))
+    per_view = [np.concatenate(backproject_depth(v, with_colors=True), 1) for v in state.views]
+    both = np.concatenate(per_view, 0) if per_view else np.zeros((0, 6))
     out = _voxel_downsample(both, origin, voxel)
     return out[:, :3], out[:, 3:6]
 
 
-def _sfm_points(state: StateCapture, origin: np.ndarray, voxel: float, fraction: float):
+def _sfm_points(
+    state: StateCapture, origin: np.ndarray, voxel: float, fraction: float
+) -> tuple[np.ndarray, np.ndarray | None, int]:
     """The state's 3D points that project inside the object mask in at least ``fraction`` of its
     views, one per voxel -> (points [M, 3], colors [M, 3] in [0, 1] or None, number in the masks)."""
     pts = np.asarray(state.points, dtype=np.float64)
@@ -178,11 +180,12 @@ def state_clouds(
                 f"state {STATE_NAMES[s]!r}: the visual hull is empty (no voxel inside the masks of "
                 f"all but {tol} of {len(st.views)} views); check masks/cameras or raise hull_tolerance"
             )
-        surface_pts = None
+        surface_pts: np.ndarray | None = None
         if "sfm" in source:
             surface_pts, sfm_rgb, n_in = _sfm_points(
                 st, hull.origin, hull.voxel_size, config.sfm_mask_fraction
             )
+            assert st.points is not None  # _sfm_points read them
             sfm_counts.append([len(st.points), n_in])
             if sfm_rgb is not None:
                 colors.append(sfm_rgb)
@@ -210,9 +213,11 @@ def state_clouds(
                 )
             refs.append(hull.points)
         elif source in ("depth", "sfm"):
+            assert surface_pts is not None  # read above
             clouds.append(surface_pts)
             refs.append(surface_pts)
         else:  # hull+depth / hull+sfm: observed surfaces are classified, against hull-filled occupancy
+            assert surface_pts is not None  # read above
             clouds.append(surface_pts)
             refs.append(np.concatenate([hull.points, surface_pts], 0))
     return StateClouds(clouds, refs, hulls, colors, sfm_counts)

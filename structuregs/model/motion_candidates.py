@@ -10,13 +10,17 @@ import torch
 
 from structuregs.model.rotations import axis_angle_matrix as _axis_angle
 
+# defaults of candidate_motions (angles_deg, fractions)
+_ANGLES_DEG = tuple(15.0 * i for i in range(1, 11))
+_FRACTIONS = tuple(i / 8 for i in range(1, 9))
+
 
 def candidate_motions(
     center: torch.Tensor,
     rotation: torch.Tensor,
     half: torch.Tensor,
-    angles_deg=tuple(15.0 * i for i in range(1, 11)),
-    fractions=tuple(i / 8 for i in range(1, 9)),
+    angles_deg=_ANGLES_DEG,
+    fractions=_FRACTIONS,
     hinge_offsets=(0.0, 0.25, 0.5),
 ) -> list[tuple[torch.Tensor, torch.Tensor]]:
     """Rigid motions (R [3, 3], t [3]) to try for a part whose box is (center, rotation, half)."""

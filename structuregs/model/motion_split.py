@@ -144,7 +144,7 @@ class _Lander:
         return R, t
 
 
-def _candidates(points: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+def _candidates(points: np.ndarray) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:
     import torch
 
     from structuregs.model.motion_candidates import candidate_motions
@@ -295,7 +295,7 @@ def split_by_motion(
         counts = np.array([int(lander.landed(P, R, t).sum()) for R, t in cands])
         order = np.argsort(-counts, kind="stable")[: cfg.top_k]
         slide_ids = [i for i in np.argsort(-counts, kind="stable") if i >= n_hinged][: cfg.top_k]
-        refined = [lander.refine(P, *cands[c], cfg.icp_iters) for c in order]
+        refined = [lander.refine(P, cands[c][0], cands[c][1], cfg.icp_iters) for c in order]
         refined += [
             (np.eye(3), lander.icp_translation(P, cands[c][1], cfg.icp_iters)) for c in slide_ids
         ]

@@ -68,10 +68,12 @@ def _table(
     m2d = means2d.reshape(-1, 2).index_select(0, ids)
     con = conics.reshape(-1, 3).index_select(0, ids)
     rad = radii.reshape(-1, 2).index_select(0, ids).to(means2d.dtype)
-    cols = [t.contiguous() for t in (m2d[:, 0], m2d[:, 1], con[:, 0], con[:, 1], con[:, 2])]
+    mx, my, ca, cb, cc = (
+        t.contiguous() for t in (m2d[:, 0], m2d[:, 1], con[:, 0], con[:, 1], con[:, 2])
+    )
     op = opacities.reshape(-1).index_select(0, ids)
     img = torch.div(ids, n, rounding_mode="floor")
-    return _Table(ids, *cols, op, img, rad[:, 0].contiguous(), rad[:, 1].contiguous())
+    return _Table(ids, mx, my, ca, cb, cc, op, img, rad[:, 0].contiguous(), rad[:, 1].contiguous())
 
 
 def _index_add_rows(dst: Tensor, index: Tensor, src: Tensor) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -53,7 +54,7 @@ def render_fit(
 
     means, covars, opac, sh, _ = fit_gaussians_at_state(fit, state)
     dev = "cuda" if torch.cuda.is_available() else "cpu"
-    f32 = dict(dtype=torch.float32, device=dev)
+    f32: dict[str, Any] = dict(dtype=torch.float32, device=dev)
     W, H = cameras[0].width, cameras[0].height
     out = []
     with torch.no_grad():

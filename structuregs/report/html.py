@@ -282,6 +282,7 @@ def _sfm_section(inp: ReportInputs) -> str:
             f"others' visual hull ({', '.join(bad[:8])}{' ...' if len(bad) > 8 else ''}). "
             "Check the sheet below; masks/&lt;state&gt;/NAME.png beside the photos win.</p>"
         )
+    assert root is not None  # rep was read from it
     sheet = Path(root) / "sfm" / "masks.jpg"
     if sheet.is_file():
         uri = "data:image/jpeg;base64," + base64.b64encode(sheet.read_bytes()).decode()

@@ -178,7 +178,8 @@ def _grabcut(rgb: np.ndarray, seeds: np.ndarray, seed: int) -> np.ndarray:
     lab = np.ascontiguousarray(lab)
     cv2.setRNGSeed(int(seed))
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
-    cv2.grabCut(np.ascontiguousarray(img[..., ::-1]), lab, None, bgd, fgd, 5, cv2.GC_INIT_WITH_MASK)
+    # OpenCV's stub wants a rect; the binding takes None, as GC_INIT_WITH_MASK ignores it
+    cv2.grabCut(np.ascontiguousarray(img[..., ::-1]), lab, None, bgd, fgd, 5, cv2.GC_INIT_WITH_MASK)  # type: ignore[call-overload]
     cut = ((lab == cv2.GC_FGD) | (lab == cv2.GC_PR_FGD)).astype(np.uint8)
     if f < 1.0:
         cut = cv2.resize(cut.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
@@ -264,7 +265,7 @@ def _hull_silhouettes(
     voxel = float(2 * region.half.max() / (n - 1))
     out = []
     for K, V in views:
-        sil = np.zeros((H, W), np.uint8)
+        sil: np.ndarray = np.zeros((H, W), np.uint8)
         uv, z = _project(K, V, occ)
         ok = z > 0
         if ok.any():

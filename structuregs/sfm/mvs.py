@@ -124,7 +124,7 @@ def plane_sweep(
     H, W = ref.rgb.shape[:2]
     depth_full = np.zeros((H, W), np.float32)
     score_full = np.zeros((H, W), np.float32)
-    mask = ref.mask.astype(np.uint8)
+    mask: np.ndarray = ref.mask.astype(np.uint8)
     if cfg.mask_erode > 0:
         mask = cv2.erode(mask, np.ones((2 * cfg.mask_erode + 1,) * 2, np.uint8))
     if not mask.any():

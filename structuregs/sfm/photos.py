@@ -144,8 +144,8 @@ def prepare_images(photos: dict[str, list[Photo]], out_dir: Path, max_size: int)
     for state, items in photos.items():
         (out_dir / state).mkdir(parents=True, exist_ok=True)
         for p in items:
-            with Image.open(p.path) as im:
-                im = ImageOps.exif_transpose(im).convert("RGB")
+            with Image.open(p.path) as src:
+                im = ImageOps.exif_transpose(src).convert("RGB")
                 if im.size != size:
                     im = im.resize(size, Image.Resampling.LANCZOS)
                 dst = out_dir / p.name

@@ -185,7 +185,8 @@ def run_colmap(
         image_dir,
         work / "sparse",
         options=opts,
-        next_image_callback=(lambda: bar.update(1)) if bar is not None else None,
+        # pycolmap's stub omits the None (no callback) that the binding accepts
+        next_image_callback=(lambda: bar.update(1)) if bar is not None else None,  # type: ignore[arg-type]
     )
     if bar is not None:
         bar.close()

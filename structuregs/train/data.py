@@ -123,12 +123,12 @@ def prepare_state(
     st = capture.states[state]
     rgbs = [v.rgb for v in st.views]
     masks = [np.asarray(v.mask, bool) for v in st.views]
-    Ks = np.stack([v.camera.K for v in st.views]).astype(np.float64)
+    Ks_np = np.stack([v.camera.K for v in st.views]).astype(np.float64)
     if crop_margin is not None:
         S, corners = _crop_windows(masks, crop_margin)
         rgbs = [_crop(a, x0, y0, S) for a, (x0, y0) in zip(rgbs, corners)]
         masks = [_crop(m, x0, y0, S) for m, (x0, y0) in zip(masks, corners)]
-        for K, (x0, y0) in zip(Ks, corners):
+        for K, (x0, y0) in zip(Ks_np, corners):
             K[0, 2] -= x0
             K[1, 2] -= y0
     H0, W0 = masks[0].shape
@@ -144,7 +144,7 @@ def prepare_state(
     mask = _resize(mask.unsqueeze(1), H, W).squeeze(1).clamp(0, 1)
     bg = torch.tensor(background, dtype=torch.float32)
     img = rgb + bg * (1 - mask.unsqueeze(-1))
-    Ks = torch.from_numpy(Ks).float()
+    Ks = torch.from_numpy(Ks_np).float()
     Ks[:, 0, :] *= W / W0
     Ks[:, 1, :] *= H / H0
     viewmats = torch.from_numpy(np.stack([v.camera.viewmat for v in st.views])).float()

@@ -29,12 +29,16 @@ short run scores fewer candidates, spread over the whole set, and refines them l
 
 from __future__ import annotations
 
+from typing import TypeVar
+
 import numpy as np
 import torch
 
 from structuregs.model.motion_candidates import candidate_motions
 from structuregs.model.parts import PartModel
 from structuregs.model.rotations import rotmat_to_quat
+
+T = TypeVar("T")
 
 
 def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
@@ -60,7 +64,7 @@ def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
         return float(loss_fn())
 
 
-def budget_candidates(cands: list, max_candidates: int | None) -> list[tuple[int, object]]:
+def budget_candidates(cands: list[T], max_candidates: int | None) -> list[tuple[int, T]]:
     """(index, candidate) pairs to score: all of them, or ``max_candidates`` spread evenly over
     the list (it is ordered by kind, axis and amount, so a stride keeps every kind in)."""
     n = len(cands)
@@ -168,6 +172,7 @@ def search_motions(
                         n,
                         score0,
                     )
+            assert best is not None  # cands holds at least the start
             with torch.no_grad():
                 st["motion_quat"][k - 1], st["motion_trans"][k - 1] = best[1], best[2]
             report.append(

@@ -6,6 +6,8 @@ Photometric loss, coverage/margin from structure images and SAT contact come fro
 
 from __future__ import annotations
 
+from typing import cast
+
 import torch
 
 from structuregs.model.parts import PartModel
@@ -124,7 +126,8 @@ def structure_terms(
             structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
             for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)
         ]
-        return {k: sum(p[k] for p in per) for k in ("coverage", "margin")}
+        # sum() starts from 0, but over tensors gives a tensor
+        return {k: cast(torch.Tensor, sum(p[k] for p in per)) for k in ("coverage", "margin")}
     # S states x K boxes as S * K boxes with cameras per box; state 0 takes T1 = identity (exact)
     s, R0, t0 = model.box_transform()
     K, S = s.shape[0], len(states)

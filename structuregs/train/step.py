@@ -84,7 +84,7 @@ class Trainer:
 
     def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
         lrs = self._base_lrs()
-        opts = {}
+        opts: dict[str, torch.optim.Optimizer] = {}
         for k, p in list(self.model.gaussians.items()) + list(self.model.structure.items()):
             if p.requires_grad:  # fused: one kernel per parameter on CUDA, where launches add up
                 opts[k] = torch.optim.Adam([p], lr=lrs[k], eps=1e-15, fused=p.device.type == "cuda")
@@ -166,13 +166,21 @@ class Trainer:
             for s in states
         }
         with record_function("sgs/structure"):
+            struct_Ks, struct_masks = [], []
+            for s in states:
+                d = self.data[s]
+                assert (
+                    d.struct_Ks is not None and d.struct_masks is not None
+                )  # prepare_state sets them
+                struct_Ks.append(d.struct_Ks[sidx[s]])
+                struct_masks.append(d.struct_masks[sidx[s]])
             return structure_terms(
                 self.model,
                 states,
                 [self.data[s].viewmats[sidx[s]] for s in states],
-                [self.data[s].struct_Ks[sidx[s]] for s in states],
+                struct_Ks,
                 [(self.data[s].struct_width, self.data[s].struct_height) for s in states],
-                [self.data[s].struct_masks[sidx[s]] for s in states],
+                struct_masks,
                 cfg,
                 points,
             )
