@@ -31,142 +31,82 @@ def box_inertia(mass: float, size) -> tuple[float, float, float]:
     return (mass / 12 * (y * y + z * z), mass / 12 * (x * x + z * z), mass / 12 * (x * x + y * y))
 
 
-def _xyz(v) -> str:
-    return " ".join(f"{float(x):g}" for x in v)
-
-
-def _xml(root, declaration: bool) -> str:
-    """The element as indented XML text, after a plain ``<?xml version="1.0"?>`` line (which
-    tests rewrite to make lenient-prelude variants) when asked."""
-    from lxml import etree
-
-    text = etree.tostring(root, pretty_print=True, encoding="unicode")
-    return ('<?xml version="1.0"?>\n' if declaration else "") + text
-
-
-def _inertial_urdf(E, name: str, com, size):
+def _inertial_urdf(name: str, com, size) -> str:
     ixx, iyy, izz = box_inertia(MASSES[name], size)
-    inertia = {"ixx": f"{ixx:.9g}", "ixy": "0", "ixz": "0", "iyy": f"{iyy:.9g}", "iyz": "0"}
-    return E.inertial(
-        E.origin(xyz=_xyz(com)),
-        E.mass(value=f"{MASSES[name]:g}"),
-        E.inertia(inertia, izz=f"{izz:.9g}"),
+    return (
+        f'    <inertial><origin xyz="{com[0]:g} {com[1]:g} {com[2]:g}"/><mass value="{MASSES[name]:g}"/>'
+        f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/></inertial>\n'
     )
 
 
 def urdf_text() -> str:
-    from lxml.builder import E
-
-    bz = BASE_SIZE[2]
-    dx = DOOR_SIZE[0]
-
-    def mesh(filename: str):
-        return E.geometry(E.mesh(filename=filename))
-
-    def box(size):
-        return E.geometry(E.box(size=_xyz(size)))
-
-    def joint(name, kind, origin, child, axis, limits, effort, velocity, damping):
-        return E.joint(
-            E.origin(xyz=_xyz(origin)),
-            E.parent(link="base"),
-            E.child(link=child),
-            E.axis(xyz=axis),
-            E.limit(
-                lower=f"{limits[0]:g}", upper=f"{limits[1]:g}", effort=effort, velocity=velocity
-            ),
-            E.dynamics(damping=damping, friction="0"),
-            name=name,
-            type=kind,
-        )
-
-    robot = E.robot(
-        E.link(
-            _inertial_urdf(E, "base", (0, 0, bz / 2), BASE_SIZE),
-            E.visual(mesh("meshes/base_visual.stl")),
-            E.collision(E.origin(xyz=_xyz((0, 0, bz / 2))), box(BASE_SIZE)),
-            name="base",
-        ),
-        E.link(
-            _inertial_urdf(E, "door", (dx / 2, 0, 0), DOOR_SIZE),
-            E.visual(mesh("meshes/door.obj")),
-            E.collision(mesh("meshes/door.obj")),
-            name="door",
-        ),
-        E.link(
-            _inertial_urdf(E, "drawer", (0, 0, 0), DRAWER_SIZE),
-            E.visual(box(DRAWER_SIZE)),
-            E.collision(box(DRAWER_SIZE)),
-            name="drawer",
-        ),
-        joint("hinge", "revolute", HINGE_ORIGIN, "door", "0 1 0", HINGE_LIMITS, "5", "2", "0.05"),
-        joint(
-            "slide", "prismatic", SLIDE_ORIGIN, "drawer", "1 0 0", SLIDE_LIMITS, "20", "0.5", "0.5"
-        ),
-        name="sim_checks_fixture",
-    )
-    return _xml(robot, declaration=True)
-
-
-def _inertial_mjcf(E, name: str, com, size):
-    ixx, iyy, izz = box_inertia(MASSES[name], size)
-    return E.inertial(
-        pos=_xyz(com),
-        mass=f"{MASSES[name]:g}",
-        diaginertia=f"{ixx:.9g} {iyy:.9g} {izz:.9g}",
-    )
-
-
-def mjcf_text() -> str:
-    from lxml.builder import E
-
     bx, by, bz = BASE_SIZE
     dx = DOOR_SIZE[0]
     s = DRAWER_SIZE
-    door = E.body(
-        E.joint(
-            {"name": "hinge", "type": "hinge", "axis": "0 1 0"},
-            range=_xyz(HINGE_LIMITS),
-            damping="0.05",
-        ),
-        _inertial_mjcf(E, "door", (dx / 2, 0, 0), DOOR_SIZE),
-        E.geom(name="door_hull", type="mesh", mesh="door"),
-        name="door",
-        pos=_xyz(HINGE_ORIGIN),
-    )
-    drawer = E.body(
-        E.joint(
-            {"name": "slide", "type": "slide", "axis": "1 0 0"},
-            range=_xyz(SLIDE_LIMITS),
-            damping="0.5",
-        ),
-        _inertial_mjcf(E, "drawer", (0, 0, 0), DRAWER_SIZE),
-        E.geom(name="drawer_box", type="box", size=_xyz((s[0] / 2, s[1] / 2, s[2] / 2))),
-        name="drawer",
-        pos=_xyz(SLIDE_ORIGIN),
-    )
-    base = E.body(
-        _inertial_mjcf(E, "base", (0, 0, bz / 2), BASE_SIZE),
-        E.geom(type="mesh", mesh="base_visual", contype="0", conaffinity="0", group="1"),
-        E.geom(
-            {"name": "base_box", "type": "box"},
-            pos=_xyz((0, 0, bz / 2)),
-            size=_xyz((bx / 2, by / 2, bz / 2)),
-        ),
-        door,
-        drawer,
-        name="base",
-    )
-    mujoco = E.mujoco(
-        E.compiler(angle="radian", meshdir="meshes", autolimits="true"),
-        E.asset(
-            E.mesh(name="base_visual", file="base_visual.stl"),
-            E.mesh(name="door", file="door.obj"),
-        ),
-        E.worldbody(base),
-        model="sim_checks_fixture",
-    )
-    return _xml(mujoco, declaration=False)
+    return f"""<?xml version="1.0"?>
+<robot name="sim_checks_fixture">
+  <link name="base">
+{_inertial_urdf("base", (0, 0, bz / 2), BASE_SIZE)}    <visual><geometry><mesh filename="meshes/base_visual.stl"/></geometry></visual>
+    <collision><origin xyz="0 0 {bz / 2:g}"/><geometry><box size="{bx:g} {by:g} {bz:g}"/></geometry></collision>
+  </link>
+  <link name="door">
+{_inertial_urdf("door", (dx / 2, 0, 0), DOOR_SIZE)}    <visual><geometry><mesh filename="meshes/door.obj"/></geometry></visual>
+    <collision><geometry><mesh filename="meshes/door.obj"/></geometry></collision>
+  </link>
+  <link name="drawer">
+{_inertial_urdf("drawer", (0, 0, 0), DRAWER_SIZE)}    <visual><geometry><box size="{s[0]:g} {s[1]:g} {s[2]:g}"/></geometry></visual>
+    <collision><geometry><box size="{s[0]:g} {s[1]:g} {s[2]:g}"/></geometry></collision>
+  </link>
+  <joint name="hinge" type="revolute">
+    <origin xyz="{HINGE_ORIGIN[0]:g} {HINGE_ORIGIN[1]:g} {HINGE_ORIGIN[2]:g}"/>
+    <parent link="base"/><child link="door"/><axis xyz="0 1 0"/>
+    <limit lower="{HINGE_LIMITS[0]:g}" upper="{HINGE_LIMITS[1]:g}" effort="5" velocity="2"/>
+    <dynamics damping="0.05" friction="0"/>
+  </joint>
+  <joint name="slide" type="prismatic">
+    <origin xyz="{SLIDE_ORIGIN[0]:g} {SLIDE_ORIGIN[1]:g} {SLIDE_ORIGIN[2]:g}"/>
+    <parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>
+    <limit lower="{SLIDE_LIMITS[0]:g}" upper="{SLIDE_LIMITS[1]:g}" effort="20" velocity="0.5"/>
+    <dynamics damping="0.5" friction="0"/>
+  </joint>
+</robot>
+"""
+
+
+def _inertial_mjcf(name: str, com, size) -> str:
+    ixx, iyy, izz = box_inertia(MASSES[name], size)
+    return f'<inertial pos="{com[0]:g} {com[1]:g} {com[2]:g}" mass="{MASSES[name]:g}" diaginertia="{ixx:.9g} {iyy:.9g} {izz:.9g}"/>'
+
+
+def mjcf_text() -> str:
+    bx, by, bz = BASE_SIZE
+    dx = DOOR_SIZE[0]
+    s = DRAWER_SIZE
+    return f"""<mujoco model="sim_checks_fixture">
+  <compiler angle="radian" meshdir="meshes" autolimits="true"/>
+  <asset>
+    <mesh name="base_visual" file="base_visual.stl"/>
+    <mesh name="door" file="door.obj"/>
+  </asset>
+  <worldbody>
+    <body name="base">
+      {_inertial_mjcf("base", (0, 0, bz / 2), BASE_SIZE)}
+      <geom type="mesh" mesh="base_visual" contype="0" conaffinity="0" group="1"/>
+      <geom name="base_box" type="box" pos="0 0 {bz / 2:g}" size="{bx / 2:g} {by / 2:g} {bz / 2:g}"/>
+      <body name="door" pos="{HINGE_ORIGIN[0]:g} {HINGE_ORIGIN[1]:g} {HINGE_ORIGIN[2]:g}">
+        <joint name="hinge" type="hinge" axis="0 1 0" range="{HINGE_LIMITS[0]:g} {HINGE_LIMITS[1]:g}" damping="0.05"/>
+        {_inertial_mjcf("door", (dx / 2, 0, 0), DOOR_SIZE)}
+        <geom name="door_hull" type="mesh" mesh="door"/>
+      </body>
+      <body name="drawer" pos="{SLIDE_ORIGIN[0]:g} {SLIDE_ORIGIN[1]:g} {SLIDE_ORIGIN[2]:g}">
+        <joint name="slide" type="slide" axis="1 0 0" range="{SLIDE_LIMITS[0]:g} {SLIDE_LIMITS[1]:g}" damping="0.5"/>
+        {_inertial_mjcf("drawer", (0, 0, 0), DRAWER_SIZE)}
+        <geom name="drawer_box" type="box" size="{s[0] / 2:g} {s[1] / 2:g} {s[2] / 2:g}"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
+"""
 
 
 def write_meshes(meshes_dir: Path) -> None:
@@ -249,45 +189,31 @@ def chain_urdf_text(n_links: int, damping: float = CHAIN_DAMPING) -> str:
     """A serial chain of `n_links` boxes along x (link_0 fixed), hinged about z so gravity
     does not load the joints: the scaling case of the checker (every rule is O(joints) or
     worse). Every joint is limited to +-CHAIN_LIMIT and clear of contact at every limit."""
-    from lxml.builder import E
-
     mass = 0.05
     ixx, iyy, izz = (
         mass / 12 * (CHAIN_BOX[1] ** 2 + CHAIN_BOX[2] ** 2),
         mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[2] ** 2),
         mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[1] ** 2),
     )
-    inertia = {"ixx": f"{ixx:.9g}", "ixy": "0", "ixz": "0", "iyy": f"{iyy:.9g}", "iyz": "0"}
-    at_half = {"xyz": _xyz((CHAIN_PITCH / 2, 0, 0))}
-    robot = E.robot(name=f"chain_{n_links}")
+    bx, by, bz = CHAIN_BOX
+    half = CHAIN_PITCH / 2
+    lines = ['<?xml version="1.0"?>', f'<robot name="chain_{n_links}">']
     for i in range(n_links):
-        robot.append(
-            E.link(
-                E.inertial(
-                    E.origin(at_half),
-                    E.mass(value=f"{mass:g}"),
-                    E.inertia(inertia, izz=f"{izz:.9g}"),
-                ),
-                E.collision(E.origin(at_half), E.geometry(E.box(size=_xyz(CHAIN_BOX)))),
-                name=f"link_{i}",
-            )
+        lines.append(
+            f'  <link name="link_{i}"><inertial><origin xyz="{half:g} 0 0"/><mass value="{mass:g}"/>'
+            f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/>'
+            f'</inertial><collision><origin xyz="{half:g} 0 0"/><geometry><box size="{bx:g} {by:g} '
+            f'{bz:g}"/></geometry></collision></link>'
         )
     for i in range(1, n_links):
-        robot.append(
-            E.joint(
-                E.origin(xyz=_xyz((CHAIN_PITCH, 0, 0))),
-                E.parent(link=f"link_{i - 1}"),
-                E.child(link=f"link_{i}"),
-                E.axis(xyz="0 0 1"),
-                E.limit(
-                    lower=f"{-CHAIN_LIMIT:g}", upper=f"{CHAIN_LIMIT:g}", effort="5", velocity="2"
-                ),
-                E.dynamics(damping=f"{damping:g}"),
-                name=f"joint_{i}",
-                type="revolute",
-            )
+        lines.append(
+            f'  <joint name="joint_{i}" type="revolute"><origin xyz="{CHAIN_PITCH:g} 0 0"/>'
+            f'<parent link="link_{i - 1}"/><child link="link_{i}"/><axis xyz="0 0 1"/>'
+            f'<limit lower="{-CHAIN_LIMIT:g}" upper="{CHAIN_LIMIT:g}" effort="5" velocity="2"/>'
+            f'<dynamics damping="{damping:g}"/></joint>'
         )
-    return _xml(robot, declaration=True)
+    lines.append("</robot>")
+    return "\n".join(lines) + "\n"
 
 
 __all__ = [
