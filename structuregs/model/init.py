@@ -245,7 +245,11 @@ def _split_by_motion(
         min_piece = max(config.min_cluster_points, 10)
         if len(targets) < min_piece:
             continue
-        free = FreeSpace(capture.states[o].views, d, config.motion.free_space_pixels)
+        views = capture.states[o].views
+        if len(views) > split_cfg.max_views:  # evenly spread: the test projects every point
+            pick = np.linspace(0, len(views) - 1, split_cfg.max_views).round().astype(int)
+            views = [views[i] for i in pick]
+        free = FreeSpace(views, d, config.motion.free_space_pixels)
 
         def seen_empty(points: np.ndarray, free=free) -> np.ndarray:
             return free(points) >= config.motion.free_space_views

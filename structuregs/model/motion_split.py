@@ -51,6 +51,7 @@ class MotionSplitConfig:
     icp_iters: ICP iterations per refined candidate.
     max_points: the cluster's points are subsampled to at most this many for the search.
     max_parts: at most this many pieces per cluster.
+    max_views: the seen-empty test uses at most this many of the other state's views.
     refits: times the winning motion is refitted to its largest connected landed piece.
     min_relative: a seed needs at least this share of the largest seed's landed points.
     max_free: a piece whose motion puts more than this share of it in seen-empty space is no
@@ -62,11 +63,12 @@ class MotionSplitConfig:
     """
 
     mode: str = "auto"
-    min_share: float = 0.08
+    min_share: float = 0.05
     top_k: int = 6
     icp_iters: int = 25
     max_points: int = 2500
     max_parts: int = 8
+    max_views: int = 30
     refits: int = 5
     small_turn_deg: float = 15.0
     merge_ratio: float = 0.7
