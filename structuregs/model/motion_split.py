@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from structuregs.model.box_fit import fit_box
-from structuregs.model.motion_init import PRISMATIC_MAX_DEG
+from structuregs.model.motion_init import PRISMATIC_MAX_DEG, _kabsch
 from structuregs.model.types import RigidMotion
 
 
@@ -90,12 +90,6 @@ class MotionPiece:
     index: np.ndarray
     motion: RigidMotion
     landed: int
-
-
-def _kabsch(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from structuregs.model.motion_init import _kabsch as kabsch
-
-    return kabsch(a, b)
 
 
 class _Lander:
