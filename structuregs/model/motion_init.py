@@ -165,11 +165,12 @@ def _truncated(dist: np.ndarray, d: float) -> np.ndarray:
 
 
 class _Scorer:
-    def __init__(self, X: np.ndarray, Y: np.ndarray, U: np.ndarray, d: float) -> None:
+    def __init__(self, X: np.ndarray, Y: np.ndarray, U: np.ndarray, d: float, treeY=None) -> None:
+        """``treeY``: a cKDTree of Y already built (else one is built)."""
         from scipy.spatial import cKDTree
 
         self.X, self.Y, self.U, self.d = X, Y, U, d
-        self.treeY = cKDTree(Y)
+        self.treeY = treeY if treeY is not None else cKDTree(Y)
 
     def score(self, R: np.ndarray, t: np.ndarray) -> float:
         from scipy.spatial import cKDTree

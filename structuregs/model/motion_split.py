@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from structuregs.model.box_fit import fit_box
-from structuregs.model.motion_init import PRISMATIC_MAX_DEG, _kabsch
+from structuregs.model.motion_init import PRISMATIC_MAX_DEG, _angle_deg, _Scorer
 from structuregs.model.types import RigidMotion
 
 
@@ -109,35 +109,25 @@ class _Lander:
             ok[ok] = ~np.asarray(self.free(moved[ok]), bool)
         return ok
 
+    def _scorer(self, X: np.ndarray) -> _Scorer:
+        """The motion estimate's ICP on X against Y (no moved points of Y to explain)."""
+        return _Scorer(X, self.Y, np.zeros((0, 3)), self.d, treeY=self.tree)
+
     def icp_translation(self, X: np.ndarray, t: np.ndarray, iters: int) -> np.ndarray:
-        for it in range(iters):
-            r = self.d * (4.0 - 3.0 * it / max(1, iters - 1))
-            dist, j = self.tree.query(X + t, distance_upper_bound=r)
-            ok = dist < r
-            if ok.sum() < 3:
-                break
-            t = (self.Y[j[ok]] - X[ok]).mean(0)
-        return t
+        return self._scorer(X).icp_translation(t, iters)
 
     def refine(self, X: np.ndarray, R: np.ndarray, t: np.ndarray, iters: int):
         """ICP from (R, t): translation only from a slide; a turn that ends below the joint-type
         threshold (structuregs.articulate's 5 deg) is refitted as a slide."""
-        if _angle(R) < 1e-9:
+        if _angle_deg(R) < 1e-9:
             return np.eye(3), self.icp_translation(X, t, iters)
         R, t = self.icp(X, R, t, iters)
-        if _angle(R) < PRISMATIC_MAX_DEG:
+        if _angle_deg(R) < PRISMATIC_MAX_DEG:
             return np.eye(3), self.icp_translation(X, t, iters)
         return R, t
 
     def icp(self, X: np.ndarray, R: np.ndarray, t: np.ndarray, iters: int):
-        for it in range(iters):
-            r = self.d * (4.0 - 3.0 * it / max(1, iters - 1))
-            dist, j = self.tree.query(X @ R.T + t, distance_upper_bound=r)
-            ok = dist < r
-            if ok.sum() < 6:
-                break
-            R, t = _kabsch(X[ok], self.Y[j[ok]])
-        return R, t
+        return self._scorer(X).icp(R, t, iters)
 
 
 def _candidates(points: np.ndarray) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:
@@ -154,12 +144,8 @@ def _candidates(points: np.ndarray) -> tuple[list[tuple[np.ndarray, np.ndarray]]
         )
     ]
     slides = [(np.eye(3), t) for t in _slides(box, 2.0)]
-    hinged = [c for c in cands if _angle(c[0]) > 1e-9]
-    return hinged + [c for c in cands if _angle(c[0]) <= 1e-9] + slides, len(hinged)
-
-
-def _angle(R: np.ndarray) -> float:
-    return float(np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))))
+    hinged = [c for c in cands if _angle_deg(c[0]) > 1e-9]
+    return hinged + [c for c in cands if _angle_deg(c[0]) <= 1e-9] + slides, len(hinged)
 
 
 def _largest_component(points: np.ndarray, eps: float, min_samples: int) -> np.ndarray:
@@ -239,14 +225,14 @@ def _merge_alike(
     while merged and len(seeds) > 1:
         merged = False
         for a, b in itertools.combinations(range(len(seeds)), 2):
-            slide = [_angle(motions[k].R) < 1e-9 for k in (a, b)]
+            slide = [_angle_deg(motions[k].R) < 1e-9 for k in (a, b)]
             if slide[0] != slide[1]:  # a slide and a turn are two joints
                 continue
             own = [landed(a, motions[a].R, motions[a].t), landed(b, motions[b].R, motions[b].t)]
             union = X[np.concatenate([seeds[a], seeds[b]])]
             for m in (motions[a], motions[b]):
                 R, t = lander.refine(union, m.R, m.t, iters)
-                if (_angle(R) < 1e-9) != slide[0]:
+                if (_angle_deg(R) < 1e-9) != slide[0]:
                     continue
                 if landed(a, R, t) >= ratio * own[0] and landed(b, R, t) >= ratio * own[1]:
                     seeds[a] = np.concatenate([seeds[a], seeds[b]])
@@ -309,12 +295,12 @@ def split_by_motion(
             break
         # a small turn that beats every slide only a little is two slides averaged (two drawers
         # pulled out by different amounts): a slide is taken unless the turn is clearly better
-        slides = [x for x in scored if _angle(x[0]) < 1e-9]
+        slides = [x for x in scored if _angle_deg(x[0]) < 1e-9]
         best_slide = max(slides, key=lambda x: x[2].sum()) if slides else None
         best = max(scored, key=lambda x: x[2].sum())
         if (
             best_slide is not None
-            and _angle(best[0]) < cfg.small_turn_deg
+            and _angle_deg(best[0]) < cfg.small_turn_deg
             and best[2].sum() < cfg.turn_advantage * best_slide[2].sum()
         ):
             best = best_slide
