@@ -24,7 +24,11 @@ keeping the fit's joint type:
    axis (2), pivot (2, across the axis) and angle; prismatic ones axis (2) and travel. A weak
    prior towards the fit's joint pins the directions the surfaces leave free (a flat door
    panel sliding in its own plane).
-4. The result is used only when it explains the evidence better (the truncated mean distance
+4. A derivative-free search (Nelder-Mead) from the ICP's solution then lowers the truncated
+   mean distance itself (``polish_evals``). Point-to-plane residuals leave a surface free to
+   slide in its own plane; the truncated distance also sees the part's edges, and takes the
+   axes from tenths to hundredths of a degree.
+5. The result is used only when it explains the evidence better (the truncated mean distance
    of the moved points to the other state's moved surface drops) and stays near the fit's joint
    (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``); otherwise the fit's
    joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
@@ -39,7 +43,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, minimize
 from scipy.spatial.transform import Rotation
 
 from structuregs.articulate.depth_clouds import (
@@ -78,6 +82,11 @@ class RefineConfig:
         into the other state is matched only where that state's depth maps could see it.
     min_inliers: the refined joint must carry at least this share of the moved points onto the
         other state's surface (else the depth does not show the motion and the fit's joint stays).
+    polish_evals: after the ICP, at most this many evaluations of a derivative-free search
+        (Nelder-Mead) that lowers the truncated distance itself; 0 skips it. The ICP's
+        point-to-plane residual is flat along a surface's own plane (a door panel turned a
+        little about its normal, a drawer's front slid sideways), while the truncated distance
+        also sees the part's edges.
     max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
         the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
         (relative) by more than this is refused.
@@ -95,6 +104,7 @@ class RefineConfig:
     min_points: int = 150
     min_inliers: float = 0.5
     visibility_views: int = 40
+    polish_evals: int = 400
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
@@ -113,6 +123,10 @@ class RefineConfig:
             raise RefineConfigError(
                 "joints.refine: iterations >= 1, points_per_view >= 10 and min_points >= 3 "
                 f"are needed (got {self.iterations}, {self.points_per_view}, {self.min_points})"
+            )
+        if self.polish_evals < 0:
+            raise RefineConfigError(
+                f"joints.refine.polish_evals must be >= 0, got {self.polish_evals}"
             )
 
 
@@ -264,6 +278,51 @@ def _score(
     return float(np.mean(np.minimum(d, cap))), float(np.mean(d < cap))
 
 
+def _polish(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    steps: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+    seed: int = 0,
+) -> np.ndarray:
+    """``x`` moved by a Nelder-Mead search that lowers the truncated mean distance of the
+    moved points (at most 4000 per state) to the other state's moved surface, with the points'
+    visibility fixed at ``x``. ``steps``: the initial simplex's size per parameter."""
+    rng = np.random.default_rng(seed)
+    m = start.motion(x)
+    pts, trees = [], []
+    for s, mm in ((0, m), (1, _inverse(m))):
+        p = src[s][clouds.exposed(mm.apply(src[s]), 1 - s, cap)]
+        if len(p) > 4000:
+            p = p[rng.choice(len(p), 4000, replace=False)]
+        pts.append(p)
+        trees.append(clouds.moved_surface(1 - s, cfg.moved_voxels)[2])
+    if min(len(p) for p in pts) < 3:
+        return x
+
+    def score(xv: np.ndarray) -> float:
+        mv = start.motion(xv)
+        d0 = trees[0].query(mv.apply(pts[0]), k=1, distance_upper_bound=cap)[0]
+        d1 = trees[1].query(_inverse(mv).apply(pts[1]), k=1, distance_upper_bound=cap)[0]
+        return float(np.mean(np.minimum(np.concatenate([d0, d1]), cap)))
+
+    sol = minimize(
+        score,
+        x,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": np.vstack([x, x + np.diag(steps)]),
+            "maxfev": cfg.polish_evals,
+            "xatol": 1e-3 * float(steps.min()),
+            "fatol": 1e-3 * cap,
+        },
+    )
+    return sol.x if sol.fun < score(x) else x
+
+
 def refine_joint_motion(
     clouds: DepthClouds,
     jtype: str,
@@ -343,8 +402,17 @@ def refine_joint_motion(
         x = sol.x
         if it > 3 and step.max() < 1e-4:
             break
-    m1 = start.motion(x)
     cap = 2.0 * voxel
+    if cfg.polish_evals > 0:
+        # simplex steps of about a voxel at the part's extent
+        ext = max(float(np.linalg.norm(box.half_extents)), voxel)
+        steps = np.array(
+            [voxel / ext, voxel / ext, voxel, voxel, voxel / ext]
+            if jtype == "revolute"
+            else [voxel / ext, voxel / ext, voxel]
+        )
+        x = _polish(clouds, src, start, x, steps, cap, cfg)
+    m1 = start.motion(x)
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),
         _score(clouds, src, m1, cap, cfg),

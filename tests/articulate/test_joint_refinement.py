@@ -112,6 +112,36 @@ def test_drawer_travel_and_axis():
     assert math.degrees(math.acos(min(1.0, t @ axis / np.linalg.norm(t)))) < 0.5
 
 
+def test_the_search_on_the_truncated_distance_sharpens_the_icp():
+    """The Nelder-Mead search after the ICP: a drawer whose fitted slide is tilted 2 deg about
+    the vertical comes out with an axis several times closer to the truth, and a lower
+    truncated distance, than with the ICP alone."""
+    rng = np.random.default_rng(1)
+    body, panel, box = _cabinet(rng)
+    axis, travel = np.array([0, -1.0, 0]), 0.25
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    clouds = clouds_from_points(p0, p1)
+    tilt = axis_angle_matrix(np.array([0, 0, 1.0]), math.radians(2.0))
+    errs, scores = {}, {}
+    for evals in (0, 400):
+        motion, rec = refine_joint_motion(
+            clouds,
+            "prismatic",
+            tilt @ axis,
+            box.center,
+            travel - 0.012,
+            box,
+            RefineConfig(polish_evals=evals),
+        )
+        assert rec.used, rec.reason
+        t = motion.t
+        errs[evals] = math.degrees(math.acos(min(1.0, t @ axis / np.linalg.norm(t))))
+        scores[evals] = rec.score_after
+        assert abs(np.linalg.norm(t) - travel) < 0.001
+    assert errs[400] < 0.5 * errs[0] and errs[400] < 0.015, errs
+    assert scores[400] < scores[0]
+
+
 def test_a_part_that_did_not_move_in_the_depth_is_not_refined():
     """The fit says the door opened, but both clouds show it closed: no moved points."""
     rng = np.random.default_rng(2)
@@ -149,3 +179,5 @@ def test_bad_options_name_the_key():
         RefineConfig(mode="always")
     with pytest.raises(RefineConfigError, match="voxel_fraction"):
         RefineConfig(voxel_fraction=0)
+    with pytest.raises(RefineConfigError, match="joints.refine.polish_evals"):
+        RefineConfig(polish_evals=-1)

@@ -153,12 +153,6 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="poses, masks and joint types are right (plane-sweep depth separates "
-    "door and drawer), but at the quick preset the door's pivot is 3.9 cm off "
-    "and the drawer's axis 4.9 deg, its travel 16 %",
-    strict=False,
-)
 def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     """PartNet cabinet 40147 (a door and a drawer) as 30 + 30 phone-like photos: the same
     acceptance bounds as the built-in."""
