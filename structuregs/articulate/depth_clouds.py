@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from structuregs.model.init_points import unexplained
+
 # the clouds' default voxel size, as a fraction of the object's diagonal
 VOXEL_FRACTION = 1.0 / 250.0
 
@@ -37,8 +39,7 @@ class DepthClouds:
         if self._moved is None or self._moved[0] != moved_voxels:
             out = []
             for s in (0, 1):
-                d, _ = self.trees[1 - s].query(self.points[s], k=1)
-                keep = d > moved_voxels * self.voxel
+                keep = unexplained(self.points[s], self.trees[1 - s], moved_voxels * self.voxel)
                 pts = self.points[s][keep] if keep.any() else self.points[s][:1]
                 nrm = self.normals[s][keep] if keep.any() else self.normals[s][:1]
                 out.append((pts, nrm, cKDTree(pts)))

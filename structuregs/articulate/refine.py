@@ -55,6 +55,7 @@ from structuregs.articulate.depth_clouds import (
 )
 from structuregs.errors import FitError
 from structuregs.geometry import axis_angle_matrix
+from structuregs.model.init_points import unexplained
 from structuregs.model.types import OrientedBox, RigidMotion
 
 
@@ -243,8 +244,7 @@ def _moved_points(
     inside = pts[box.contains(pts, pad=pad)]
     if len(inside) == 0:
         return inside
-    d, _ = clouds.trees[1 - state].query(inside, k=1)
-    return inside[d > cfg.moved_voxels * clouds.voxel]
+    return inside[unexplained(inside, clouds.trees[1 - state], cfg.moved_voxels * clouds.voxel)]
 
 
 def _moved_box(box: OrientedBox, m: RigidMotion) -> OrientedBox:

@@ -103,6 +103,7 @@ from structuregs.model.init_points import (
     _resolve_source,
     grid_bounds,
     state_clouds,
+    unexplained,
 )
 from structuregs.model.init_types import POINT_SOURCES, InitConfig, InitResult, PointSource
 from structuregs.model.types import OrientedBox, RigidMotion
@@ -222,8 +223,6 @@ def _split_by_motion(
     """Step 3b: each state's clusters that several rigid motions explain, cut into one cluster
     per motion (:mod:`structuregs.model.motion_split`; depth points only) -> per state, the
     pieces' motions and the searches' reports."""
-    from scipy.spatial import cKDTree
-
     from structuregs.model.motion_split import split_by_motion
     from structuregs.model.visual_hull import FreeSpace
 
@@ -240,8 +239,7 @@ def _split_by_motion(
             continue
         # what a moving part can land on: the other state's surface points that this state's
         # surface does not explain (the closed fronts of opened doors and drawers)
-        cue = cKDTree(clouds[s]).query(clouds[o])[0]
-        targets = clouds[o][cue > mc.tau]
+        targets = clouds[o][unexplained(clouds[o], clouds[s], mc.tau)]
         min_piece = max(config.min_cluster_points, 10)
         if len(targets) < min_piece:
             continue

@@ -21,6 +21,20 @@ from structuregs.model.visual_hull import (
 )
 
 
+def unexplained(points: np.ndarray, other, tol: float) -> np.ndarray:
+    """[N] bool: the ``points`` farther than ``tol`` from every point of ``other`` (a state's
+    cloud as a cKDTree or [M, 3] array). Applied to one state's surface points against the
+    other state's, it gives the surfaces that moved between the states: the closed front of an
+    opened door in state 0, its open position in state 1."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, float).reshape(-1, 3)
+    if len(pts) == 0:
+        return np.zeros(0, dtype=bool)
+    tree = other if isinstance(other, cKDTree) else cKDTree(np.asarray(other, float))
+    return tree.query(pts, k=1)[0] > tol
+
+
 def _check_state(state: StateCapture, s: int) -> None:
     name = STATE_NAMES[s]
     if state is None or len(state.views) == 0:
