@@ -43,7 +43,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Literal
 
 import numpy as np
-from scipy.optimize import least_squares, minimize
+from scipy.optimize import least_squares, minimize, minimize_scalar
 from scipy.spatial.transform import Rotation
 
 from structuregs.articulate.depth_clouds import (
@@ -88,6 +88,13 @@ class RefineConfig:
         point-to-plane residual is flat along a surface's own plane (a door panel turned a
         little about its normal, a drawer's front slid sideways), while the truncated distance
         also sees the part's edges.
+    front_snap_deg / front_snap_tolerance: a slide whose closed-state moved points form one flat
+        face (a drawer's front) and whose axis is within ``front_snap_deg`` of that face's
+        normal takes the normal as its axis when the depth is explained about as well (truncated
+        distance at most ``front_snap_tolerance`` relatively worse): drawers slide square to
+        their fronts, and the depth of a front alone leaves a tilt of a few degrees free.
+        0 disables it. An axis already within ``front_snap_min_deg`` of the normal is left as
+        the depth put it (the normal of a sampled face is itself a tenth of a degree off).
     max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
         the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
         (relative) by more than this is refused.
@@ -106,6 +113,9 @@ class RefineConfig:
     min_inliers: float = 0.5
     visibility_views: int = 40
     polish_evals: int = 400
+    front_snap_deg: float = 8.0
+    front_snap_tolerance: float = 0.1
+    front_snap_min_deg: float = 1.0
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
@@ -124,6 +134,12 @@ class RefineConfig:
             raise RefineConfigError(
                 "joints.refine: iterations >= 1, points_per_view >= 10 and min_points >= 3 "
                 f"are needed (got {self.iterations}, {self.points_per_view}, {self.min_points})"
+            )
+        if min(self.front_snap_deg, self.front_snap_tolerance, self.front_snap_min_deg) < 0:
+            raise RefineConfigError(
+                "joints.refine.front_snap_deg, front_snap_tolerance and front_snap_min_deg must "
+                f"be >= 0, got {self.front_snap_deg}, {self.front_snap_tolerance} and "
+                f"{self.front_snap_min_deg}"
             )
         if self.polish_evals < 0:
             raise RefineConfigError(
@@ -146,6 +162,7 @@ class Refinement:
     axis_change_deg / shift_m / amount_change: how far the refined joint is from the fit's
         (shift: distance between the axis lines at the part, or the change of a slide's
         travel vector; amount_change in rad or m).
+    snapped_deg: a slide's axis was turned by this much onto its front's normal (0: not).
     """
 
     used: bool
@@ -159,6 +176,7 @@ class Refinement:
     axis_change_deg: float = 0.0
     shift_m: float = 0.0
     amount_change: float = 0.0
+    snapped_deg: float = 0.0
 
     def summary(self) -> str:
         """One line for the CLI."""
@@ -323,6 +341,61 @@ def _polish(
     return sol.x if sol.fun < score(x) else x
 
 
+def _face_normal(points: np.ndarray, flatness: float = 0.02) -> np.ndarray | None:
+    """The unit normal of ``points`` when they form one flat face (smallest principal variance
+    below ``flatness`` of the middle one), else None."""
+    if len(points) < 10:
+        return None
+    c = points - points.mean(axis=0)
+    w, v = np.linalg.eigh(c.T @ c / len(c))
+    if not w[0] < flatness * w[1]:
+        return None
+    return v[:, 0]
+
+
+def _snap_to_front(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+) -> tuple[np.ndarray, float]:
+    """A slide's parameters ``x`` with the axis turned onto the normal of its closed-state
+    front (``src[0]``, when flat) and the travel searched again, when that explains the depth
+    about as well; returns the parameters and the angle turned (0 when not snapped)."""
+    n = _face_normal(src[0])
+    u, _, _ = start.unpack(x)
+    if n is None:
+        return x, 0.0
+    n = n if n @ u > 0 else -n
+    turn = math.degrees(math.acos(min(1.0, float(n @ u))))
+    if turn > cfg.front_snap_deg or turn < cfg.front_snap_min_deg:
+        return x, 0.0
+    # the rotation taking the start axis to n, as the parameters' tangent rotation vector
+    cross = np.cross(start.u0, n)
+    angle = math.atan2(float(np.linalg.norm(cross)), float(start.u0 @ n))
+    rv = cross / max(float(np.linalg.norm(cross)), 1e-12) * angle
+    xs = np.array([rv @ start.e1, rv @ start.e2, x[2]])
+
+    def score(ds: float) -> float:
+        return _score(clouds, src, start.motion(xs + np.array([0.0, 0.0, ds])), cap, cfg)[0]
+
+    # the travel along the new axis: a grid over +-4 caps (the score is bumpy), then a bounded
+    # search around the grid's best
+    grid = np.linspace(-4.0 * cap, 4.0 * cap, 33)
+    best = float(grid[int(np.argmin([score(float(g)) for g in grid]))])
+    h = grid[1] - grid[0]
+    sol = minimize_scalar(
+        score, bounds=(best - h, best + h), method="bounded", options={"xatol": 1e-4}
+    )
+    xs[2] += float(sol.x)
+    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+    if float(sol.fun) <= current * (1.0 + cfg.front_snap_tolerance):
+        return xs, turn
+    return x, 0.0
+
+
 def refine_joint_motion(
     clouds: DepthClouds,
     jtype: str,
@@ -412,6 +485,12 @@ def refine_joint_motion(
             else [voxel / ext, voxel / ext, voxel]
         )
         x = _polish(clouds, src, start, x, steps, cap, cfg)
+    snapped = 0.0
+    # the search's own move from the fit's axis: what max_axis_change_deg bounds (a snap onto
+    # the front's normal is bounded by front_snap_deg on top of it)
+    own_change = math.degrees(math.acos(min(1.0, abs(float(start.unpack(x)[0] @ start.u0)))))
+    if jtype == "prismatic" and cfg.front_snap_deg > 0:
+        x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg)
     m1 = start.motion(x)
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),
@@ -443,6 +522,7 @@ def refine_joint_motion(
         axis_change_deg=axis_change,
         shift_m=shift,
         amount_change=float(amount_change),
+        snapped_deg=snapped,
     )
     if not after < before:
         rec.reason = f"no better fit to the depth ({after * 1000:.2f} mm vs {before * 1000:.2f} mm)"
@@ -451,8 +531,8 @@ def refine_joint_motion(
             f"only {inliers:.0%} of the moved depth points land on the other state's surface "
             f"(at least {cfg.min_inliers:.0%} needed): the depth does not show this motion"
         )
-    elif axis_change > cfg.max_axis_change_deg:
-        rec.reason = f"axis moved {axis_change:.2f} deg (bound {cfg.max_axis_change_deg:g})"
+    elif own_change > cfg.max_axis_change_deg:
+        rec.reason = f"axis moved {own_change:.2f} deg (bound {cfg.max_axis_change_deg:g})"
     elif shift > cfg.max_shift_fraction * obj:
         rec.reason = (
             f"moved {shift * 1000:.1f} mm (bound {cfg.max_shift_fraction * obj * 1000:.1f})"

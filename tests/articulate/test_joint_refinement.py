@@ -181,3 +181,46 @@ def test_bad_options_name_the_key():
         RefineConfig(voxel_fraction=0)
     with pytest.raises(RefineConfigError, match="joints.refine.polish_evals"):
         RefineConfig(polish_evals=-1)
+
+
+def test_a_slide_is_squared_to_its_flat_front():
+    """A drawer's closed front is one flat face: a slide 3 deg off its normal (as the depth of a
+    front alone can leave it) takes the normal as its axis, with the travel searched again; one
+    0.5 deg off (already as good as the face's own normal) or 10 deg off (beyond front_snap_deg)
+    is left alone."""
+    from structuregs.articulate.refine import _JointParams, _moved_points, _snap_to_front
+
+    rng = np.random.default_rng(4)
+    body, _, box = _cabinet(rng)
+    panel = _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), 30000)  # no handle
+    axis, travel = np.array([0, -1.0, 0]), 0.2
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    clouds = clouds_from_points(p0, p1)
+    cfg = RefineConfig()
+    pad = 3.0 * clouds.voxel
+    moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
+    src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
+    cap = 2.0 * clouds.voxel
+    for deg, snaps in ((3.0, True), (0.5, False), (10.0, False)):
+        tilted = axis_angle_matrix(np.array([1.0, 0, 0]), math.radians(deg)) @ axis
+        start = _JointParams("prismatic", tilted, box.center, travel - 0.005)
+        x, turned = _snap_to_front(clouds, src, start, np.zeros(3), cap, cfg)
+        assert (turned > 0) == snaps, (deg, turned)
+        u, _, q = start.unpack(x)
+        if snaps:
+            assert turned == pytest.approx(deg, abs=0.2)
+            assert math.degrees(math.acos(min(1.0, float(u @ axis)))) < 0.2
+            assert abs(q - travel) < 0.002
+        else:
+            assert np.array_equal(x, np.zeros(3))
+
+
+def test_face_normal_only_of_a_flat_face():
+    from structuregs.articulate.refine import _face_normal
+
+    rng = np.random.default_rng(5)
+    flat = rng.uniform(-1, 1, (500, 3)) * np.array([0.3, 0.002, 0.2])
+    n = _face_normal(flat)
+    assert n is not None and abs(abs(n[1]) - 1.0) < 1e-3
+    assert _face_normal(_box_surface(rng, (0, 0, 0), (0.2, 0.2, 0.2), 2000)) is None
+    assert _face_normal(flat[:5]) is None
