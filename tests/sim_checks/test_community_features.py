@@ -3,9 +3,13 @@ behind them warn by default and fail under --strict."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
+from lxml import etree
 
 from sim_checks import CheckConfig, run_checks
+from sim_checks.fixture_asset import edit_xml, find
 
 # A slide-and-hinge root (two unnamed joints on one body), a massless unnamed mount body, an
 # arm whose capsule overlaps the root (excluded) and a decoration that contype/conaffinity keep
@@ -103,17 +107,27 @@ def test_contacts_disabled_model_is_not_judged_on_overlaps(tmp_path):
     assert rep.exit_code == 0, [(r.name, r.message) for r in rep.failures()]
 
 
-def _urdf_variant(good_asset, text_fn):
+def _urdf_variant(good_asset, text_fn=None, edit=None):
+    """The good asset's URDF alone, its text passed through text_fn or its tree through edit."""
     (good_asset / "model.xml").unlink()
     urdf = good_asset / "model.urdf"
-    urdf.write_bytes(text_fn(urdf.read_text()).encode())
+    if edit is not None:
+        edit_xml(urdf, edit)
+    if text_fn is not None:
+        urdf.write_bytes(text_fn(urdf.read_text()).encode())
     return urdf
+
+
+def _version_0_0(text):
+    odd, n = re.subn(r"\A<\?xml [^>]*\?>", '<?xml version="0.0" ?>', text)
+    assert n == 1, "the fixture URDF no longer starts with an XML declaration"
+    return odd
 
 
 @pytest.mark.parametrize(
     "prelude",
     [
-        lambda t: t.replace('<?xml version="1.0"?>', '<?xml version="0.0" ?>'),
+        _version_0_0,
         lambda t: "\n\n" + t,
         lambda t: t + "\x00\x00",
     ],
@@ -135,10 +149,14 @@ def test_package_uris_resolve_through_package_paths(good_asset, tmp_path, monkey
     pkg = tmp_path / "src" / "cabinet_description"
     shutil.copytree(good_asset / "meshes", pkg / "meshes")
     shutil.rmtree(good_asset / "meshes")
-    urdf = _urdf_variant(
-        good_asset,
-        lambda t: t.replace('filename="meshes/', 'filename="package://cabinet_description/meshes/'),
-    )
+
+    def in_package(root):
+        meshes = root.xpath("//mesh[starts-with(@filename, 'meshes/')]")
+        assert meshes, "the fixture URDF no longer has meshes in meshes/"
+        for m in meshes:
+            m.set("filename", "package://cabinet_description/" + m.get("filename"))
+
+    urdf = _urdf_variant(good_asset, edit=in_package)
     cfg = {"duration": 0.5, "fk_samples": 2}
     # not found: a failure that says how to point at the package
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
@@ -165,19 +183,19 @@ def test_mimic_joint_and_world_root_agree_across_libraries(good_asset):
     """A <mimic> joint follows its master in all three libraries, and a root link named
     'world' (MuJoCo's world body) is the frame the others are compared in."""
 
-    def edit(t):
-        t = t.replace(
-            '<parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>',
-            '<parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>'
-            '<mimic joint="hinge" multiplier="0.05" offset="0.01"/>',
-        )
-        return t.replace(
-            '<link name="base">',
-            '<link name="world"/><joint name="mount" type="fixed"><origin xyz="0.3 0 0.2"/>'
-            '<parent link="world"/><child link="base"/></joint><link name="base">',
-        )
+    def edit(root):
+        axis = find(root, "joint[@name='slide']/axis")
+        mimic = etree.Element("mimic", joint="hinge", multiplier="0.05", offset="0.01")
+        axis.addnext(mimic)
+        base = find(root, "link[@name='base']")
+        base.addprevious(etree.Element("link", name="world"))
+        mount = etree.Element("joint", name="mount", type="fixed")
+        etree.SubElement(mount, "origin", xyz="0.3 0 0.2")
+        etree.SubElement(mount, "parent", link="world")
+        etree.SubElement(mount, "child", link="base")
+        base.addprevious(mount)
 
-    urdf = _urdf_variant(good_asset, edit)
+    urdf = _urdf_variant(good_asset, edit=edit)
     rep = run_checks(urdf, CheckConfig(duration=0.5, fk_samples=4, skip=("expect",)))
     fk = rep.by_name("yourdfpy.fk_agreement")[0]
     assert fk.status == "pass", fk.message

@@ -9,12 +9,10 @@ body but cannot report its state: a warning, not a failure."""
 
 from __future__ import annotations
 
-import re
-
 import pytest
 
 from sim_checks import CheckConfig, run_checks
-from sim_checks.fixture_asset import chain_urdf_text
+from sim_checks.fixture_asset import chain_urdf_text, edit_xml, find
 
 pytest.importorskip("pybullet")
 CFG = {"duration": 0.5, "fk_samples": 2}
@@ -53,16 +51,22 @@ def test_chain_with_damping_too_stiff_for_pybullet_fails_the_damping_rule(tmp_pa
     assert {r.status for r in loose.by_name("pybullet.damping")} == {"warn"}
 
 
-def test_chain_with_a_weak_and_an_inverted_joint_fails_on_those_joints(tmp_path):
-    text = chain_urdf_text(50)
+def _weak_and_inverted(root):
     # joint_30's motor can barely move it (1e-5 N m against damping 5e-4: 0.02 rad/s at most)
-    text = re.sub(r'(<joint name="joint_30".*?)effort="5"', r'\1effort="1e-5"', text)
+    weak = find(root, "joint[@name='joint_30']/limit")
+    assert weak.get("effort") == "5"
+    weak.set("effort", "1e-5")
     # joint_41's limits swapped
-    text = re.sub(
-        r'(<joint name="joint_41".*?)lower="-0.5" upper="0.5"', r'\1lower="0.5" upper="-0.5"', text
-    )
+    swapped = find(root, "joint[@name='joint_41']/limit")
+    assert (swapped.get("lower"), swapped.get("upper")) == ("-0.5", "0.5")
+    swapped.set("lower", "0.5")
+    swapped.set("upper", "-0.5")
+
+
+def test_chain_with_a_weak_and_an_inverted_joint_fails_on_those_joints(tmp_path):
     urdf = tmp_path / "broken.urdf"
-    urdf.write_text(text)
+    urdf.write_text(chain_urdf_text(50))
+    edit_xml(urdf, _weak_and_inverted)
     rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco.stability", "mujoco.reachability")))
     assert rep.exit_code == 1
     failed = {(r.name, r.subject) for r in rep.failures()}
@@ -74,6 +78,11 @@ def test_chain_with_a_weak_and_an_inverted_joint_fails_on_those_joints(tmp_path)
     assert ("mujoco.model_matches", "joint_41") in failed
 
 
+def _negative_masses_up_to_link_6(root):
+    for i in range(7):
+        find(root, f"link[@name='link_{i}']/inertial/mass").set("value", "-1")
+
+
 def test_chain_beyond_pybullets_state_limit_warns(tmp_path):
     urdf = tmp_path / "chain130.urdf"
     urdf.write_text(chain_urdf_text(130))
@@ -83,7 +92,7 @@ def test_chain_beyond_pybullets_state_limit_warns(tmp_path):
     assert load.status == "warn" and "129-joint body" in load.message, load.message
     assert {r.status for r in rep.by_name("pybullet.position_control")} == {"skip"}
     # a broken copy still fails: the PyBullet limit does not hide the other groups
-    urdf.write_text(chain_urdf_text(130).replace('<mass value="0.05"/>', '<mass value="-1"/>', 7))
+    edit_xml(urdf, _negative_masses_up_to_link_6)
     rep = run_checks(urdf, CheckConfig(**CFG, skip=("mujoco",)))
     assert ("static.inertial", "link_6") in {(r.name, r.subject) for r in rep.failures()}
 
