@@ -16,6 +16,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from lxml import etree
+
 BASE_SIZE = (0.4, 0.4, 0.1)
 DOOR_SIZE = (0.2, 0.04, 0.08)
 DRAWER_SIZE = (0.06, 0.06, 0.06)
@@ -31,82 +33,137 @@ def box_inertia(mass: float, size) -> tuple[float, float, float]:
     return (mass / 12 * (y * y + z * z), mass / 12 * (x * x + z * z), mass / 12 * (x * x + y * y))
 
 
-def _inertial_urdf(name: str, com, size) -> str:
-    ixx, iyy, izz = box_inertia(MASSES[name], size)
-    return (
-        f'    <inertial><origin xyz="{com[0]:g} {com[1]:g} {com[2]:g}"/><mass value="{MASSES[name]:g}"/>'
-        f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/></inertial>\n'
+def _g(*values: float) -> str:
+    """Space-separated values in the fixture's short number format."""
+    return " ".join(f"{v:g}" for v in values)
+
+
+def _sub(parent: etree._Element, tag: str, **attrs: str) -> etree._Element:
+    """A child element of parent with the attributes in the order given."""
+    return etree.SubElement(parent, tag, attrs)
+
+
+def _xml_text(root: etree._Element, declaration: bool) -> str:
+    text = etree.tostring(root, pretty_print=True, xml_declaration=declaration, encoding="UTF-8")
+    return text.decode()
+
+
+def _urdf_inertial(link: etree._Element, mass: float, com, size) -> None:
+    ixx, iyy, izz = box_inertia(mass, size)
+    inertial = _sub(link, "inertial")
+    _sub(inertial, "origin", xyz=_g(*com))
+    _sub(inertial, "mass", value=f"{mass:g}")
+    _sub(
+        inertial,
+        "inertia",
+        ixx=f"{ixx:.9g}",
+        ixy="0",
+        ixz="0",
+        iyy=f"{iyy:.9g}",
+        iyz="0",
+        izz=f"{izz:.9g}",
     )
 
 
+def _urdf_shape(link: etree._Element, tag: str, origin=None, mesh: str = "", box=None) -> None:
+    """A <visual> or <collision> (tag) of a mesh file or a box of full extents `box`."""
+    el = _sub(link, tag)
+    if origin is not None:
+        _sub(el, "origin", xyz=_g(*origin))
+    geometry = _sub(el, "geometry")
+    if mesh:
+        _sub(geometry, "mesh", filename=mesh)
+    else:
+        _sub(geometry, "box", size=_g(*box))
+
+
+def _urdf_joint(
+    robot: etree._Element, name: str, kind: str, origin, links: tuple[str, str], axis, limit
+) -> etree._Element:
+    """A joint of links (parent, child); limit is (lower, upper, effort, velocity)."""
+    joint = _sub(robot, "joint", name=name, type=kind)
+    _sub(joint, "origin", xyz=_g(*origin))
+    _sub(joint, "parent", link=links[0])
+    _sub(joint, "child", link=links[1])
+    _sub(joint, "axis", xyz=_g(*axis))
+    lower, upper, effort, velocity = (_g(v) for v in limit)
+    _sub(joint, "limit", lower=lower, upper=upper, effort=effort, velocity=velocity)
+    return joint
+
+
 def urdf_text() -> str:
-    bx, by, bz = BASE_SIZE
-    dx = DOOR_SIZE[0]
-    s = DRAWER_SIZE
-    return f"""<?xml version="1.0"?>
-<robot name="sim_checks_fixture">
-  <link name="base">
-{_inertial_urdf("base", (0, 0, bz / 2), BASE_SIZE)}    <visual><geometry><mesh filename="meshes/base_visual.stl"/></geometry></visual>
-    <collision><origin xyz="0 0 {bz / 2:g}"/><geometry><box size="{bx:g} {by:g} {bz:g}"/></geometry></collision>
-  </link>
-  <link name="door">
-{_inertial_urdf("door", (dx / 2, 0, 0), DOOR_SIZE)}    <visual><geometry><mesh filename="meshes/door.obj"/></geometry></visual>
-    <collision><geometry><mesh filename="meshes/door.obj"/></geometry></collision>
-  </link>
-  <link name="drawer">
-{_inertial_urdf("drawer", (0, 0, 0), DRAWER_SIZE)}    <visual><geometry><box size="{s[0]:g} {s[1]:g} {s[2]:g}"/></geometry></visual>
-    <collision><geometry><box size="{s[0]:g} {s[1]:g} {s[2]:g}"/></geometry></collision>
-  </link>
-  <joint name="hinge" type="revolute">
-    <origin xyz="{HINGE_ORIGIN[0]:g} {HINGE_ORIGIN[1]:g} {HINGE_ORIGIN[2]:g}"/>
-    <parent link="base"/><child link="door"/><axis xyz="0 1 0"/>
-    <limit lower="{HINGE_LIMITS[0]:g}" upper="{HINGE_LIMITS[1]:g}" effort="5" velocity="2"/>
-    <dynamics damping="0.05" friction="0"/>
-  </joint>
-  <joint name="slide" type="prismatic">
-    <origin xyz="{SLIDE_ORIGIN[0]:g} {SLIDE_ORIGIN[1]:g} {SLIDE_ORIGIN[2]:g}"/>
-    <parent link="base"/><child link="drawer"/><axis xyz="1 0 0"/>
-    <limit lower="{SLIDE_LIMITS[0]:g}" upper="{SLIDE_LIMITS[1]:g}" effort="20" velocity="0.5"/>
-    <dynamics damping="0.5" friction="0"/>
-  </joint>
-</robot>
-"""
+    bz = BASE_SIZE[2]
+    robot = etree.Element("robot", name="sim_checks_fixture")
+    base = _sub(robot, "link", name="base")
+    _urdf_inertial(base, MASSES["base"], (0, 0, bz / 2), BASE_SIZE)
+    _urdf_shape(base, "visual", mesh="meshes/base_visual.stl")
+    _urdf_shape(base, "collision", origin=(0, 0, bz / 2), box=BASE_SIZE)
+    door = _sub(robot, "link", name="door")
+    _urdf_inertial(door, MASSES["door"], (DOOR_SIZE[0] / 2, 0, 0), DOOR_SIZE)
+    _urdf_shape(door, "visual", mesh="meshes/door.obj")
+    _urdf_shape(door, "collision", mesh="meshes/door.obj")
+    drawer = _sub(robot, "link", name="drawer")
+    _urdf_inertial(drawer, MASSES["drawer"], (0, 0, 0), DRAWER_SIZE)
+    _urdf_shape(drawer, "visual", box=DRAWER_SIZE)
+    _urdf_shape(drawer, "collision", box=DRAWER_SIZE)
+    hinge_limit = (*HINGE_LIMITS, 5, 2)
+    hinge = _urdf_joint(
+        robot, "hinge", "revolute", HINGE_ORIGIN, ("base", "door"), (0, 1, 0), hinge_limit
+    )
+    _sub(hinge, "dynamics", damping="0.05", friction="0")
+    slide_limit = (*SLIDE_LIMITS, 20, 0.5)
+    slide = _urdf_joint(
+        robot, "slide", "prismatic", SLIDE_ORIGIN, ("base", "drawer"), (1, 0, 0), slide_limit
+    )
+    _sub(slide, "dynamics", damping="0.5", friction="0")
+    return _xml_text(robot, declaration=True)
 
 
-def _inertial_mjcf(name: str, com, size) -> str:
+def _mjcf_inertial(body: etree._Element, name: str, com, size) -> None:
     ixx, iyy, izz = box_inertia(MASSES[name], size)
-    return f'<inertial pos="{com[0]:g} {com[1]:g} {com[2]:g}" mass="{MASSES[name]:g}" diaginertia="{ixx:.9g} {iyy:.9g} {izz:.9g}"/>'
+    diag = f"{ixx:.9g} {iyy:.9g} {izz:.9g}"
+    _sub(body, "inertial", pos=_g(*com), mass=f"{MASSES[name]:g}", diaginertia=diag)
+
+
+def _mjcf_moving_body(
+    parent: etree._Element, name: str, origin, joint: tuple[str, str, str], axis, limits
+) -> etree._Element:
+    """A body at origin on one limited joint; joint is (name, type, damping)."""
+    body = _sub(parent, "body", name=name, pos=_g(*origin))
+    joint_name, kind, damping = joint
+    _sub(
+        body,
+        "joint",
+        name=joint_name,
+        type=kind,
+        axis=_g(*axis),
+        range=_g(*limits),
+        damping=damping,
+    )
+    return body
 
 
 def mjcf_text() -> str:
     bx, by, bz = BASE_SIZE
-    dx = DOOR_SIZE[0]
-    s = DRAWER_SIZE
-    return f"""<mujoco model="sim_checks_fixture">
-  <compiler angle="radian" meshdir="meshes" autolimits="true"/>
-  <asset>
-    <mesh name="base_visual" file="base_visual.stl"/>
-    <mesh name="door" file="door.obj"/>
-  </asset>
-  <worldbody>
-    <body name="base">
-      {_inertial_mjcf("base", (0, 0, bz / 2), BASE_SIZE)}
-      <geom type="mesh" mesh="base_visual" contype="0" conaffinity="0" group="1"/>
-      <geom name="base_box" type="box" pos="0 0 {bz / 2:g}" size="{bx / 2:g} {by / 2:g} {bz / 2:g}"/>
-      <body name="door" pos="{HINGE_ORIGIN[0]:g} {HINGE_ORIGIN[1]:g} {HINGE_ORIGIN[2]:g}">
-        <joint name="hinge" type="hinge" axis="0 1 0" range="{HINGE_LIMITS[0]:g} {HINGE_LIMITS[1]:g}" damping="0.05"/>
-        {_inertial_mjcf("door", (dx / 2, 0, 0), DOOR_SIZE)}
-        <geom name="door_hull" type="mesh" mesh="door"/>
-      </body>
-      <body name="drawer" pos="{SLIDE_ORIGIN[0]:g} {SLIDE_ORIGIN[1]:g} {SLIDE_ORIGIN[2]:g}">
-        <joint name="slide" type="slide" axis="1 0 0" range="{SLIDE_LIMITS[0]:g} {SLIDE_LIMITS[1]:g}" damping="0.5"/>
-        {_inertial_mjcf("drawer", (0, 0, 0), DRAWER_SIZE)}
-        <geom name="drawer_box" type="box" size="{s[0] / 2:g} {s[1] / 2:g} {s[2] / 2:g}"/>
-      </body>
-    </body>
-  </worldbody>
-</mujoco>
-"""
+    mujoco = etree.Element("mujoco", model="sim_checks_fixture")
+    _sub(mujoco, "compiler", angle="radian", meshdir="meshes", autolimits="true")
+    asset = _sub(mujoco, "asset")
+    _sub(asset, "mesh", name="base_visual", file="base_visual.stl")
+    _sub(asset, "mesh", name="door", file="door.obj")
+    base = _sub(_sub(mujoco, "worldbody"), "body", name="base")
+    _mjcf_inertial(base, "base", (0, 0, bz / 2), BASE_SIZE)
+    _sub(base, "geom", type="mesh", mesh="base_visual", contype="0", conaffinity="0", group="1")
+    half_base = _g(bx / 2, by / 2, bz / 2)
+    _sub(base, "geom", name="base_box", type="box", pos=_g(0, 0, bz / 2), size=half_base)
+    hinge = ("hinge", "hinge", "0.05")
+    door = _mjcf_moving_body(base, "door", HINGE_ORIGIN, hinge, (0, 1, 0), HINGE_LIMITS)
+    _mjcf_inertial(door, "door", (DOOR_SIZE[0] / 2, 0, 0), DOOR_SIZE)
+    _sub(door, "geom", name="door_hull", type="mesh", mesh="door")
+    slide = ("slide", "slide", "0.5")
+    drawer = _mjcf_moving_body(base, "drawer", SLIDE_ORIGIN, slide, (1, 0, 0), SLIDE_LIMITS)
+    _mjcf_inertial(drawer, "drawer", (0, 0, 0), DRAWER_SIZE)
+    _sub(drawer, "geom", name="drawer_box", type="box", size=_g(*(v / 2 for v in DRAWER_SIZE)))
+    return _xml_text(mujoco, declaration=False)
 
 
 def write_meshes(meshes_dir: Path) -> None:
@@ -161,8 +218,6 @@ def write_good_asset(
 
 def edit_xml(path: Path | str, fn) -> Path:
     """Apply ``fn(root_element)`` to an XML file in place (for deriving variants in tests)."""
-    from lxml import etree
-
     tree = etree.parse(str(path))
     fn(tree.getroot())
     tree.write(str(path))
@@ -190,30 +245,20 @@ def chain_urdf_text(n_links: int, damping: float = CHAIN_DAMPING) -> str:
     does not load the joints: the scaling case of the checker (every rule is O(joints) or
     worse). Every joint is limited to +-CHAIN_LIMIT and clear of contact at every limit."""
     mass = 0.05
-    ixx, iyy, izz = (
-        mass / 12 * (CHAIN_BOX[1] ** 2 + CHAIN_BOX[2] ** 2),
-        mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[2] ** 2),
-        mass / 12 * (CHAIN_BOX[0] ** 2 + CHAIN_BOX[1] ** 2),
-    )
-    bx, by, bz = CHAIN_BOX
     half = CHAIN_PITCH / 2
-    lines = ['<?xml version="1.0"?>', f'<robot name="chain_{n_links}">']
+    robot = etree.Element("robot", name=f"chain_{n_links}")
     for i in range(n_links):
-        lines.append(
-            f'  <link name="link_{i}"><inertial><origin xyz="{half:g} 0 0"/><mass value="{mass:g}"/>'
-            f'<inertia ixx="{ixx:.9g}" ixy="0" ixz="0" iyy="{iyy:.9g}" iyz="0" izz="{izz:.9g}"/>'
-            f'</inertial><collision><origin xyz="{half:g} 0 0"/><geometry><box size="{bx:g} {by:g} '
-            f'{bz:g}"/></geometry></collision></link>'
-        )
+        link = _sub(robot, "link", name=f"link_{i}")
+        _urdf_inertial(link, mass, (half, 0, 0), CHAIN_BOX)
+        _urdf_shape(link, "collision", origin=(half, 0, 0), box=CHAIN_BOX)
+    limit = (-CHAIN_LIMIT, CHAIN_LIMIT, 5, 2)
     for i in range(1, n_links):
-        lines.append(
-            f'  <joint name="joint_{i}" type="revolute"><origin xyz="{CHAIN_PITCH:g} 0 0"/>'
-            f'<parent link="link_{i - 1}"/><child link="link_{i}"/><axis xyz="0 0 1"/>'
-            f'<limit lower="{-CHAIN_LIMIT:g}" upper="{CHAIN_LIMIT:g}" effort="5" velocity="2"/>'
-            f'<dynamics damping="{damping:g}"/></joint>'
+        links = (f"link_{i - 1}", f"link_{i}")
+        joint = _urdf_joint(
+            robot, f"joint_{i}", "revolute", (CHAIN_PITCH, 0, 0), links, (0, 0, 1), limit
         )
-    lines.append("</robot>")
-    return "\n".join(lines) + "\n"
+        _sub(joint, "dynamics", damping=f"{damping:g}")
+    return _xml_text(robot, declaration=True)
 
 
 __all__ = [
