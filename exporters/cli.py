@@ -10,7 +10,7 @@ from pathlib import Path
 import typer
 
 from structuregs.errors import StructureGSError
-from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
@@ -29,41 +29,37 @@ def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
 
 def convert(
     asset: str = typer.Argument(..., help="input URDF (.urdf) or MJCF (.xml)"),
-    out: str = typer.Option(..., "--out", "-o", help="output asset folder"),
+    out: str = out_option("output asset folder"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    density: float | None = typer.Option(
-        None, help="export.density: kg/m^3 for links without --mass (default 500)"
+    density: float | None = setting_option(
+        "export.density: kg/m^3 for links without --mass (default 500)"
     ),
     mass: list[str] = typer.Option(
         [], "--mass", help="target mass of a link, LINK=KG (repeatable)"
     ),
-    preset: str | None = typer.Option(
-        None,
-        help="CoACD preset the collision section starts from: quick, default or fine (default: "
-        "the input's saved settings, else default)",
+    preset: str | None = setting_option(
+        "CoACD preset the collision section starts from: quick, default or fine (default: "
+        "the input's saved settings, else default)"
     ),
-    max_hulls: int | None = typer.Option(
-        None, "--max-hulls", help="collision.max_convex_hull: most convex hulls per link"
+    max_hulls: int | None = setting_option(
+        "collision.max_convex_hull: most convex hulls per link", "--max-hulls"
     ),
-    max_hull_vertices: int | None = typer.Option(
-        None, help="collision.max_ch_vertex: most vertices per hull"
+    max_hull_vertices: int | None = setting_option(
+        "collision.max_ch_vertex: most vertices per hull"
     ),
-    threshold: float | None = typer.Option(
-        None, help="collision.threshold: CoACD concavity threshold"
+    threshold: float | None = setting_option("collision.threshold: CoACD concavity threshold"),
+    timeout: float | None = setting_option(
+        "collision.timeout_s: CoACD seconds per link before falling back"
     ),
-    timeout: float | None = typer.Option(
-        None, help="collision.timeout_s: CoACD seconds per link before falling back"
+    workers: int | None = setting_option(
+        "collision.workers: links decomposed in parallel (default: the cores given)"
     ),
-    workers: int | None = typer.Option(
-        None, help="collision.workers: links decomposed in parallel (default: the cores given)"
+    clearance: float | None = setting_option(
+        "collision.clearance: m carved between parent hulls and moving parts over their "
+        "range; <0: off (default 0.002)"
     ),
-    clearance: float | None = typer.Option(
-        None,
-        help="collision.clearance: m carved between parent hulls and moving parts over their "
-        "range; <0: off (default 0.002)",
-    ),
-    seed: int | None = typer.Option(None, help="collision.seed: CoACD seed (default 0)"),
+    seed: int | None = setting_option("collision.seed: CoACD seed (default 0)"),
     no_cache: bool = typer.Option(False, "--no-cache", help="ignore the CoACD cache"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing output folder"),
 ) -> None:
@@ -78,7 +74,7 @@ def convert(
     from exporters.collision import PRESETS
     from exporters.convert import ConvertConfig
     from exporters.convert import convert as run_convert
-    from structuregs.stage_config import stage_config, write_stage_settings
+    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
 
     if preset is not None and preset not in PRESETS:
         raise StructureGSError(f"unknown --preset {preset!r}; choose from {sorted(PRESETS)}")
@@ -86,19 +82,12 @@ def convert(
     base = start.config
     if start.source is None or preset is not None:
         base = dataclasses.replace(base, collision=PRESETS[preset or "default"])
-    changes = {
-        "max_convex_hull": max_hulls, "max_ch_vertex": max_hull_vertices, "threshold": threshold,
-        "timeout_s": timeout, "workers": workers, "clearance": clearance, "seed": seed,
-        "use_cache": False if no_cache else None,
-    }  # fmt: skip
-    settings = stage_config(
-        [asset],
-        None,
-        config,
-        sets,
-        flags={"density": density, **{f"collision.{k}": v for k, v in changes.items()}},
-        base=base,
-    )
+    flags = {"density": density} | section_flags(
+        "collision", max_convex_hull=max_hulls, max_ch_vertex=max_hull_vertices,
+        threshold=threshold, timeout_s=timeout, workers=workers, clearance=clearance, seed=seed,
+        use_cache=False if no_cache else None,
+    )  # fmt: skip
+    settings = stage_config([asset], None, config, sets, flags=flags, base=base)
     settings = dataclasses.replace(settings, source=start.source)
     typer.echo(settings.describe())
     cfg_tree = settings.config

@@ -11,33 +11,15 @@ import typer
 
 from structuregs.errors import StructureGSError
 from structuregs.run_layout import EXPORT_SETTINGS_FILE, JOINTS_FILE, RunLayout
-
-CONFIG_OPTION = typer.Option(  # noqa: B008
-    [],
-    "--config",
-    metavar="FILE",
-    help="TOML (or JSON) file of settings, one table per section "
-    "of the tree (train, train.lr, mesh ...); repeatable, a later file wins over an earlier one",
-)
-SET_OPTION = typer.Option(  # noqa: B008
-    [],
-    "--set",
-    metavar="KEY=VALUE",
-    help="any setting, e.g. train.steps=2000 or "
-    "mesh.voxel_fraction=0.01 (repeatable; wins over --config and the preset; "
-    "`structuregs config keys` lists them)",
-)
-
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 # options `run` and `export` share (shortcuts for keys of the settings tree)
-NAME_OPTION = typer.Option(None, help="export.name: asset name in URDF/MJCF (default: object)")
-MESH_IMAGE_SIZE_OPTION = typer.Option(
-    None, help="mesh.max_image_size: longest side of the depth renders for TSDF fusion"
+NAME_OPTION = setting_option("export.name: asset name in URDF/MJCF (default: object)")
+MESH_IMAGE_SIZE_OPTION = setting_option(
+    "mesh.max_image_size: longest side of the depth renders for TSDF fusion"
 )
-FACE_BUDGET_OPTION = typer.Option(None, help="mesh.face_budget: triangles per visual mesh")
-MAX_HULLS_OPTION = typer.Option(
-    None, help="collision.max_convex_hull: most convex hulls per link (CoACD)"
-)
+FACE_BUDGET_OPTION = setting_option("mesh.face_budget: triangles per visual mesh")
+MAX_HULLS_OPTION = setting_option("collision.max_convex_hull: most convex hulls per link (CoACD)")
 
 
 def _resolve(
@@ -109,18 +91,18 @@ def run(
         help="capture folder (ours, PARIS, NeRF-synthetic, COLMAP) "
         "or a folder of photos with start/ and end/ (posed by SfM first)",
     ),
-    out: Path = typer.Option(..., "--out", "-o", help="output folder (one subfolder per stage)"),
+    out: Path = out_option("output folder (one subfolder per stage)"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    preset: str | None = typer.Option(
-        None, help="preset: quick (CPU, default), fine (CPU, about an hour) or paper (GPU)"
+    preset: str | None = setting_option(
+        "preset: quick (CPU, default), fine (CPU, about an hour) or paper (GPU)"
     ),
-    steps: int | None = typer.Option(
-        None, help="train.steps: training steps (the schedule scales with them)"
+    steps: int | None = setting_option(
+        "train.steps: training steps (the schedule scales with them)"
     ),
-    num_parts: int | None = typer.Option(None, help="total parts including the base"),
-    seed: int | None = typer.Option(None, help="random seed (default 0)"),
-    device: str | None = typer.Option(None, help="auto (default), cpu or cuda"),
+    num_parts: int | None = setting_option("total parts including the base"),
+    seed: int | None = setting_option("random seed (default 0)"),
+    device: str | None = setting_option("auto (default), cpu or cuda"),
     from_stage: str = typer.Option(
         "fit",
         "--from",
@@ -129,21 +111,21 @@ def run(
         "settings from OUT/config.toml)",
     ),
     resume: bool = typer.Option(False, help="resume training from OUT/fit.partial"),
-    holdout_every: int | None = typer.Option(
-        None, help="hold out every k-th view for PSNR/SSIM (default 0: none)"
+    holdout_every: int | None = setting_option(
+        "hold out every k-th view for PSNR/SSIM (default 0: none)"
     ),
     name: str | None = NAME_OPTION,
-    check_duration: float | None = typer.Option(
-        None, help="check.duration: seconds of the MuJoCo stability check (default 2)"
+    check_duration: float | None = setting_option(
+        "check.duration: seconds of the MuJoCo stability check (default 2)"
     ),
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     max_hulls: int | None = MAX_HULLS_OPTION,
-    marker: str | None = typer.Option(
-        None, help="sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"
+    marker: str | None = setting_option(
+        "sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"
     ),
-    object_height: float | None = typer.Option(
-        None, help="sfm.object_height: photos without a marker, the object's height in meters"
+    object_height: float | None = setting_option(
+        "sfm.object_height: photos without a marker, the object's height in meters"
     ),
     fail_on_doubt: bool = typer.Option(
         False,
@@ -200,8 +182,8 @@ def demo(
     size: int = typer.Option(160, help="image size (pixels) of the rendered capture"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    steps: int | None = typer.Option(None, help="train.steps: override the quick preset's steps"),
-    seed: int | None = typer.Option(None, help="random seed of the render and the run (default 0)"),
+    steps: int | None = setting_option("train.steps: override the quick preset's steps"),
+    seed: int | None = setting_option("random seed of the render and the run (default 0)"),
 ) -> None:
     """Render a built-in object in two states, then run the whole pipeline on it (quick preset,
     every 8th view held out; --config and --set change any setting)."""
@@ -232,25 +214,23 @@ def demo(
 
 def export(
     fit_dir: Path = typer.Argument(..., help="fit folder written by `structuregs fit`"),
-    out: Path = typer.Option(..., "--out", "-o", help="asset folder to write"),
+    out: Path = out_option("asset folder to write"),
     capture: Path | None = typer.Option(
         None, help="capture the fit came from (default: the path recorded in the fit)"
     ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     name: str | None = NAME_OPTION,
-    pivot_at: str | None = typer.Option(None, help="joints.pivot_at: box (default) or min_norm"),
-    limit_pad_fraction: float | None = typer.Option(
-        None, help="joints.pad_fraction: widen joint ranges by this fraction (default 0)"
+    pivot_at: str | None = setting_option("joints.pivot_at: box (default) or min_norm"),
+    limit_pad_fraction: float | None = setting_option(
+        "joints.pad_fraction: widen joint ranges by this fraction (default 0)"
     ),
-    density: float | None = typer.Option(None, help="export.density: kg/m^3 (default 500)"),
+    density: float | None = setting_option("export.density: kg/m^3 (default 500)"),
     max_hulls: int | None = MAX_HULLS_OPTION,
-    preset: str | None = typer.Option(
-        None, help="mesh and CoACD settings: quick (default) or paper"
-    ),
+    preset: str | None = setting_option("mesh and CoACD settings: quick (default) or paper"),
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
-    device: str | None = typer.Option(None, help="auto (default), cpu or cuda (depth renders)"),
+    device: str | None = setting_option("auto (default), cpu or cuda (depth renders)"),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
     import tempfile
@@ -345,7 +325,7 @@ config_app = typer.Typer(
 
 @config_app.command("show")
 def config_show(
-    preset: str | None = typer.Option(None, help="preset to start from: quick (default) or paper"),
+    preset: str | None = setting_option("preset to start from: quick (default) or paper"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     run_dir: Path | None = typer.Option(

@@ -18,14 +18,44 @@ from typing import Any
 
 import typer
 
-from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION  # noqa: F401 - the stages' options
-
+# options every command that resolves the settings tree takes
+CONFIG_OPTION = typer.Option(  # noqa: B008
+    [],
+    "--config",
+    metavar="FILE",
+    help="TOML (or JSON) file of settings, one table per section "
+    "of the tree (train, train.lr, mesh ...); repeatable, a later file wins over an earlier one",
+)
+SET_OPTION = typer.Option(  # noqa: B008
+    [],
+    "--set",
+    metavar="KEY=VALUE",
+    help="any setting, e.g. train.steps=2000 or "
+    "mesh.voxel_fraction=0.01 (repeatable; wins over --config and the preset; "
+    "`structuregs config keys` lists them)",
+)
 STAGE_PRESET_OPTION = typer.Option(  # noqa: B008
     None,
     "--preset",
     help="preset when the input folder has no saved settings: quick (CPU) or paper (GPU); a "
     "folder with a config.toml keeps its own",
 )
+
+
+def setting_option(help: str, *flags: str) -> Any:
+    """An option for one setting: ``None`` unless given, so that the saved settings, the preset
+    and ``--config`` decide (``flags``: its names when not the parameter's)."""
+    return typer.Option(None, *flags, help=help)
+
+
+def out_option(help: str, *, short: bool = True) -> Any:
+    """The required ``--out`` (and ``-o`` when ``short``) of a command."""
+    return typer.Option(..., "--out", *(("-o",) if short else ()), help=help)
+
+
+def section_flags(section: str, **values: Any) -> dict[str, Any]:
+    """``values`` as flags of the keys of one section of the tree (``section.name``)."""
+    return {f"{section}.{k}": v for k, v in values.items()}
 
 
 @dataclass(frozen=True)

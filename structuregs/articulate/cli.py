@@ -6,42 +6,40 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def articulate_cmd(
     fit_dir: Path = typer.Argument(
         ..., help="Fit folder (parts.json) written by `structuregs fit`."
     ),
-    out: Path = typer.Option(
-        ..., "--out", help="Stage folder to write (joints.json inside); replaced atomically."
+    out: Path = out_option(
+        "Stage folder to write (joints.json inside); replaced atomically.", short=False
     ),
-    threshold_deg: float | None = typer.Option(
-        None, help="Rotation below this (deg, default 5) -> prismatic, else revolute."
+    threshold_deg: float | None = setting_option(
+        "Rotation below this (deg, default 5) -> prismatic, else revolute."
     ),
-    pad_fraction: float | None = typer.Option(
-        None, help="Widen each range on both ends by this fraction of |q1| (default 0)."
+    pad_fraction: float | None = setting_option(
+        "Widen each range on both ends by this fraction of |q1| (default 0)."
     ),
-    pad_rad: float | None = typer.Option(
-        None, help="Widen revolute ranges on both ends by this many radians (default 0)."
+    pad_rad: float | None = setting_option(
+        "Widen revolute ranges on both ends by this many radians (default 0)."
     ),
-    pad_m: float | None = typer.Option(
-        None, help="Widen prismatic ranges on both ends by this many meters (default 0)."
+    pad_m: float | None = setting_option(
+        "Widen prismatic ranges on both ends by this many meters (default 0)."
     ),
-    on_static: str | None = typer.Option(
-        None, help="A part that does not move: 'error' (default) or 'fixed' (fixed joint)."
+    on_static: str | None = setting_option(
+        "A part that does not move: 'error' (default) or 'fixed' (fixed joint)."
     ),
-    pivot_at: str | None = typer.Option(
-        None,
-        help="Revolute pivot: 'min_norm' (paper; default without saved settings) or 'box' "
-        "(nearest the part box center).",
+    pivot_at: str | None = setting_option(
+        "Revolute pivot: 'min_norm' (paper; default without saved settings) or 'box' "
+        "(nearest the part box center)."
     ),
-    canonical_axis: bool | None = typer.Option(
-        None, help="Flip axes so their largest component is positive (default off)."
+    canonical_axis: bool | None = setting_option(
+        "Flip axes so their largest component is positive (default off)."
     ),
-    overrides: Path | None = typer.Option(
-        None,
-        help='JSON {"part or joint name": {"lower"|"upper"|"effort"|"velocity"|"damping"|"armature": value}}.',
+    overrides: Path | None = setting_option(
+        'JSON {"part or joint name": {"lower"|"upper"|"effort"|"velocity"|"damping"|"armature": value}}.'
     ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,

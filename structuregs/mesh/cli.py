@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, setting_option
 
 
 def mesh_cmd(
@@ -23,35 +23,31 @@ def mesh_cmd(
     ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    preset: str | None = typer.Option(
-        None,
-        help="Preset when FIT_DIR has no saved settings: 'paper' (fine, the default) or 'quick' "
-        "(CPU demo); a folder with a config.toml keeps its own.",
+    preset: str | None = setting_option(
+        "Preset when FIT_DIR has no saved settings: 'paper' (fine, the default) or 'quick' "
+        "(CPU demo); a folder with a config.toml keeps its own."
     ),
-    voxel_fraction: float | None = typer.Option(
-        None, help="mesh.voxel_fraction: voxel edge / the part box's longest edge."
+    voxel_fraction: float | None = setting_option(
+        "mesh.voxel_fraction: voxel edge / the part box's longest edge."
     ),
-    face_budget: int | None = typer.Option(
-        None, help="mesh.face_budget: target triangles per part mesh (0 = keep all)."
+    face_budget: int | None = setting_option(
+        "mesh.face_budget: target triangles per part mesh (0 = keep all)."
     ),
-    alpha_threshold: float | None = typer.Option(
-        None, help="mesh.alpha_threshold: rendered alpha below this is background."
+    alpha_threshold: float | None = setting_option(
+        "mesh.alpha_threshold: rendered alpha below this is background."
     ),
-    max_views: int | None = typer.Option(
-        None, help="mesh.max_views_per_state: at most this many cameras per state (0 = all)."
+    max_views: int | None = setting_option(
+        "mesh.max_views_per_state: at most this many cameras per state (0 = all)."
     ),
-    max_image_size: int | None = typer.Option(
-        None, help="mesh.max_image_size: render at most this many pixels on the longest side."
+    max_image_size: int | None = setting_option(
+        "mesh.max_image_size: render at most this many pixels on the longest side."
     ),
-    use_state1: bool | None = typer.Option(
-        None,
+    use_state1: bool | None = setting_option(
+        "mesh.use_state1: also fuse end-state cameras mapped through T1 (default on).",
         "--state1/--no-state1",
-        help="mesh.use_state1: also fuse end-state cameras mapped through T1 (default on).",
     ),
-    device: str | None = typer.Option(
-        None,
-        help="Torch device for rendering: cpu (default without saved settings), cuda (gsplat) "
-        "or auto.",
+    device: str | None = setting_option(
+        "Torch device for rendering: cpu (default without saved settings), cuda (gsplat) or auto."
     ),
     fmt: str = typer.Option("ply", "--format", help="Mesh file format: ply or obj."),
 ) -> None:
@@ -66,20 +62,15 @@ def mesh_cmd(
     from structuregs.mesh.tsdf import extract_part_meshes
     from structuregs.model.io import load_fit
     from structuregs.pipeline import mesh_config
-    from structuregs.stage_config import stage_config, write_stage_settings
+    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
 
-    given = {
-        "voxel_fraction": voxel_fraction, "face_budget": face_budget, "alpha_threshold": alpha_threshold,
-        "max_views_per_state": max_views, "max_image_size": max_image_size, "use_state1": use_state1,
-    }  # fmt: skip
-    settings = stage_config(
-        [fit_dir],
-        preset,
-        config,
-        sets,
-        flags={"device": device, **{f"mesh.{k}": v for k, v in given.items()}},
-        defaults={"preset": "paper", "device": "cpu"},
-    )
+    flags = {"device": device} | section_flags(
+        "mesh", voxel_fraction=voxel_fraction, face_budget=face_budget,
+        alpha_threshold=alpha_threshold, max_views_per_state=max_views,
+        max_image_size=max_image_size, use_state1=use_state1,
+    )  # fmt: skip
+    defaults = {"preset": "paper", "device": "cpu"}
+    settings = stage_config([fit_dir], preset, config, sets, flags=flags, defaults=defaults)
     cfg = mesh_config(settings.config)
     check_separate(out, [fit_dir, capture], what="mesh folder")  # before minutes of TSDF work
     check_replaceable(out, overwrite=True)

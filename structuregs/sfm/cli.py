@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def sfm_cmd(
@@ -15,38 +15,35 @@ def sfm_cmd(
         help="folder with start/ and end/ photos (JPEG/PNG); "
         "optional masks/start/NAME.png, masks/end/NAME.png",
     ),
-    out: Path = typer.Option(..., "--out", "-o", help="capture folder to write"),
+    out: Path = out_option("capture folder to write"),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
-    marker: str | None = typer.Option(
-        None,
-        help="sfm.marker: ArUco marker in the photos, DICT:ID:SIZE_M "
-        "(e.g. DICT_4X4_50:0:0.15): metric scale and world frame",
+    marker: str | None = setting_option(
+        "sfm.marker: ArUco marker in the photos, DICT:ID:SIZE_M "
+        "(e.g. DICT_4X4_50:0:0.15): metric scale and world frame"
     ),
-    object_height: float | None = typer.Option(
-        None, help="sfm.object_height: without a marker, the object's height in meters"
+    object_height: float | None = setting_option(
+        "sfm.object_height: without a marker, the object's height in meters"
     ),
-    max_image_size: int | None = typer.Option(
-        None, help="sfm.max_image_size: long side of the working photos (pixels, default 1600)"
+    max_image_size: int | None = setting_option(
+        "sfm.max_image_size: long side of the working photos (pixels, default 1600)"
     ),
-    max_features: int | None = typer.Option(
-        None, help="sfm.max_features: SIFT features per photo (default 4096)"
+    max_features: int | None = setting_option(
+        "sfm.max_features: SIFT features per photo (default 4096)"
     ),
-    exhaustive_max_images: int | None = typer.Option(
-        None,
-        help="sfm.exhaustive_max_images: exhaustive matching up to this many photos (default "
-        "80); beyond, sequential + cross-state",
+    exhaustive_max_images: int | None = setting_option(
+        "sfm.exhaustive_max_images: exhaustive matching up to this many photos (default "
+        "80); beyond, sequential + cross-state"
     ),
-    depth: bool | None = typer.Option(
-        None,
-        "--depth/--no-depth",
-        help="sfm.depth: depth maps of the object by plane-sweep stereo (for the "
+    depth: bool | None = setting_option(
+        "sfm.depth: depth maps of the object by plane-sweep stereo (for the "
         "initialization; default on)",
+        "--depth/--no-depth",
     ),
-    threads: int | None = typer.Option(
-        None, help="sfm.num_threads: threads for feature extraction, matching and mapping (2)"
+    threads: int | None = setting_option(
+        "sfm.num_threads: threads for feature extraction, matching and mapping (2)"
     ),
-    seed: int | None = typer.Option(None, help="random seed (default 0)"),
+    seed: int | None = setting_option("random seed (default 0)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bars"),
 ) -> None:
@@ -56,24 +53,14 @@ def sfm_cmd(
     flags and --set (later wins). The settings used are written to OUT/config.toml, where the
     stages run on the capture start from."""
     from structuregs.sfm import run_sfm
-    from structuregs.stage_config import stage_config, write_stage_settings
+    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
 
-    options = {
-        "marker": marker, "object_height": object_height, "max_image_size": max_image_size,
-        "max_features": max_features, "exhaustive_max_images": exhaustive_max_images,
-        "depth": depth, "num_threads": threads,
-    }  # fmt: skip
-    settings = stage_config(
-        [photos],
-        None,
-        config,
-        sets,
-        flags={
-            "seed": seed,
-            "progress": False if quiet else None,
-            **{f"sfm.{k}": v for k, v in options.items()},
-        },
-    )
+    flags = {"seed": seed, "progress": False if quiet else None} | section_flags(
+        "sfm", marker=marker, object_height=object_height, max_image_size=max_image_size,
+        max_features=max_features, exhaustive_max_images=exhaustive_max_images, depth=depth,
+        num_threads=threads,
+    )  # fmt: skip
+    settings = stage_config([photos], None, config, sets, flags=flags)
     cfg = settings.config.sfm
     res = run_sfm(photos, out, cfg, overwrite=overwrite)
     write_stage_settings(res.capture_dir, settings.config)

@@ -13,8 +13,15 @@ from structuregs.stage_config import (
     CONFIG_OPTION,
     SET_OPTION,
     STAGE_PRESET_OPTION,
+    out_option,
+    section_flags,
+    setting_option,
     stage_config,
     write_stage_settings,
+)
+
+NUM_PARTS_OPTION = setting_option(
+    "parts including the base (default: from the clusters found)", "--num-parts"
 )
 
 
@@ -22,27 +29,21 @@ def fit(
     capture: str = typer.Argument(
         ..., help="capture folder (our format, PARIS or NeRF-synthetic layout)"
     ),
-    out: str = typer.Option(
-        ...,
-        "--out",
-        "-o",
-        help="fit folder to write (parts.json, gaussians/, losses.csv, config.toml ...)",
+    out: str = out_option(
+        "fit folder to write (parts.json, gaussians/, losses.csv, config.toml ...)"
     ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     preset: str | None = STAGE_PRESET_OPTION,
-    num_parts: int | None = typer.Option(
-        None, "--num-parts", help="parts including the base (default: from the clusters found)"
+    num_parts: int | None = NUM_PARTS_OPTION,
+    steps: int | None = setting_option(
+        "train.steps: number of steps (the schedule and densification scale with it)"
     ),
-    steps: int | None = typer.Option(
-        None, help="train.steps: number of steps (the schedule and densification scale with it)"
-    ),
-    seed: int | None = typer.Option(None, help="random seed (default: the preset's, 0)"),
-    device: str | None = typer.Option(None, help="auto (CUDA if available, default), cpu or cuda"),
-    image_size: int | None = typer.Option(
-        None,
+    seed: int | None = setting_option("random seed (default: the preset's, 0)"),
+    device: str | None = setting_option("auto (CUDA if available, default), cpu or cuda"),
+    image_size: int | None = setting_option(
+        "train.image_size: longest image side used for training (default: the preset's)",
         "--image-size",
-        help="train.image_size: longest image side used for training (default: the preset's)",
     ),
     init: str | None = typer.Option(
         None,
@@ -55,8 +56,8 @@ def fit(
         help="continue from FIT_DIR.partial/checkpoint.pt (or FIT_DIR/checkpoint.pt) with its saved config; --steps sets a new length",
     ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing FIT_DIR"),
-    progress: bool | None = typer.Option(
-        None, "--progress/--no-progress", help="show a progress bar with the losses (default on)"
+    progress: bool | None = setting_option(
+        "show a progress bar with the losses (default on)", "--progress/--no-progress"
     ),
 ) -> None:
     """Fit StructureGS parts (Gaussians, boxes T0, motions T1) to a two-state capture.
@@ -152,19 +153,15 @@ def init_cmd(
     capture: str = typer.Argument(
         ..., help="capture folder (our format, PARIS, NeRF-synthetic or COLMAP layout)"
     ),
-    out: str = typer.Option(..., "--out", "-o", help="init file to write (init.json)"),
-    num_parts: int | None = typer.Option(
-        None, "--num-parts", help="parts including the base (default: from the clusters found)"
-    ),
-    point_source: str | None = typer.Option(
-        None,
+    out: str = out_option("init file to write (init.json)"),
+    num_parts: int | None = NUM_PARTS_OPTION,
+    point_source: str | None = setting_option(
+        "init.point_source: auto (default), hull, depth, hull+depth, sfm or hull+sfm (auto: hull+depth when every view has depth, else hull+sfm when both states have 3D points, e.g. COLMAP's, else hull)",
         "--point-source",
-        help="init.point_source: auto (default), hull, depth, hull+depth, sfm or hull+sfm (auto: hull+depth when every view has depth, else hull+sfm when both states have 3D points, e.g. COLMAP's, else hull)",
     ),
-    motion_estimate: str | None = typer.Option(
-        None,
+    motion_estimate: str | None = setting_option(
+        "init.motion_estimate: measure each part's motion on the points: auto (default: with depth points or hull+sfm), on or off",
         "--motion-estimate",
-        help="init.motion_estimate: measure each part's motion on the points: auto (default: with depth points or hull+sfm), on or off",
     ),
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
@@ -191,17 +188,10 @@ def init_cmd(
     out_p = Path(out)
     if out_p.exists() and not overwrite:
         raise StructureGSError(f"{out_p} exists; pass --overwrite or choose another --out")
-    settings = stage_config(
-        [capture],
-        None,
-        config,
-        sets,
-        flags={
-            "num_parts": num_parts,
-            "init.point_source": point_source,
-            "init.motion_estimate": motion_estimate,
-        },
+    flags = {"num_parts": num_parts} | section_flags(
+        "init", point_source=point_source, motion_estimate=motion_estimate
     )
+    settings = stage_config([capture], None, config, sets, flags=flags)
     cap = read_capture(capture)
     check_separate(out_p, [capture], what="init file")
     typer.echo(settings.describe())
