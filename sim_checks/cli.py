@@ -11,17 +11,33 @@ from pathlib import Path
 
 import typer
 
-from structuregs.pipeline_cli import CONFIG_OPTION, SET_OPTION
+from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, setting_option
+
+# the name --check-duration had before `run` and `check` shared it; `batch check` takes it too
+OLD_DURATION_OPTION = typer.Option(
+    None, "--duration", hidden=True, help="deprecated name of --check-duration"
+)
+
+
+def renamed_duration(duration: float | None, old_duration: float | None, hint: str = ""):
+    """``--check-duration``, or the value of the deprecated ``--duration`` (with a warning)."""
+    if old_duration is None:
+        return duration
+    typer.secho(
+        f"warning: --duration is deprecated; use --check-duration{hint}",
+        fg=typer.colors.YELLOW,
+        err=True,
+    )
+    return old_duration
 
 
 def check(
     asset: str = typer.Argument(
         ..., help="asset folder (model.urdf and/or model.xml), or a .urdf / .xml file"
     ),
-    expect: str | None = typer.Option(
-        None,
+    expect: str | None = setting_option(
+        "expected-limits spec (JSON or YAML); default: expected_limits.json beside the model",
         "--expect",
-        help="expected-limits spec (JSON or YAML); default: expected_limits.json beside the model",
     ),
     junit: str | None = typer.Option(None, "--junit", help="write a JUnit XML report here"),
     json_out: str | None = typer.Option(None, "--json", help="write the full JSON report here"),
@@ -35,24 +51,20 @@ def check(
         "--skip",
         help="leave out a group (static, mujoco, pybullet, yourdfpy, expect, consistency) or a rule name; repeatable",
     ),
-    duration: float | None = typer.Option(
-        None,
-        "--check-duration",
-        help="seconds of seeded random actuation in the stability run "
+    duration: float | None = setting_option(
+        "seconds of seeded random actuation in the stability run "
         "(> 0, default 3); the same option as `run --check-duration` (setting check.duration)",
+        "--check-duration",
     ),
-    old_duration: float | None = typer.Option(
-        None, "--duration", hidden=True, help="deprecated name of --check-duration"
+    old_duration: float | None = OLD_DURATION_OPTION,
+    seed: int | None = setting_option(
+        "seed of the actuation noise and the random FK poses (default 0)", "--seed"
     ),
-    seed: int | None = typer.Option(
-        None, "--seed", help="seed of the actuation noise and the random FK poses (default 0)"
-    ),
-    strict: bool | None = typer.Option(
-        None,
-        "--strict/--no-strict",
-        help="house rules fail instead of warning: every joint limited, names present, "
+    strict: bool | None = setting_option(
+        "house rules fail instead of warning: every joint limited, names present, "
         "explicit inertia, self-contained mesh paths (what our own exports guarantee; "
         "default off, on for a run's asset)",
+        "--strict/--no-strict",
     ),
     package_path: list[str] | None = typer.Option(  # noqa: B008
         None,
@@ -81,44 +93,30 @@ def check(
         CheckOptionError,
         Tolerances,
         parse_package_paths,
+        parse_skips,
         parse_tolerances,
     )
     from sim_checks.report import CheckReport, render_table, write_json_report, write_junit
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
-    from structuregs.stage_config import stage_config
+    from structuregs.stage_config import section_flags, stage_config
 
     def bad_option(msg: str) -> None:
         typer.echo(f"error: {msg}", err=True)
         raise typer.Exit(2)
 
-    if old_duration is not None:
-        typer.secho(
-            "warning: --duration is deprecated; use --check-duration (the name `run` uses too)",
-            fg=typer.colors.YELLOW,
-            err=True,
-        )
-        duration = old_duration
+    duration = renamed_duration(duration, old_duration, " (the name `run` uses too)")
     try:
         tol = parse_tolerances(tolerance)
         Tolerances().updated(tol)  # names and values checked, with the flag's own message
         if duration is not None:
             CheckConfig(duration=duration)  # the same: "--check-duration ..."
-        skips = tuple(s.strip() for item in (skip or []) for s in item.split(",") if s.strip())
-        flags = {
-            "check.skip": skips or None, "check_duration": duration, "seed": seed,
-            "check.expect": expect, "check.strict": strict,
-            "check.package_paths": parse_package_paths(package_path) or None,
-            **{f"check.tolerances.{k}": v for k, v in tol.items()},
-        }  # fmt: skip
-        settings = stage_config(
-            [asset],
-            None,
-            config,
-            sets,
-            flags=flags,
-            defaults={"check.duration": 3.0, "check.strict": False},
-        )
+        flags = {"check_duration": duration, "seed": seed} | section_flags(
+            "check", skip=parse_skips(skip) or None, expect=expect, strict=strict,
+            package_paths=parse_package_paths(package_path) or None,
+        ) | section_flags("check.tolerances", **tol)  # fmt: skip
+        defaults = {"check.duration": 3.0, "check.strict": False}
+        settings = stage_config([asset], None, config, sets, flags=flags, defaults=defaults)
         cfg = settings.config.check
         Tolerances().updated(vars(cfg.tolerances))  # --set and --config values too
         bad = [s for s in cfg.skip if "." not in s and s not in GROUPS]

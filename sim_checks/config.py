@@ -142,6 +142,11 @@ def parse_package_paths(items: list[str] | None) -> tuple[tuple[str, str], ...]:
     return tuple(out)
 
 
+def parse_skips(items: list[str] | None) -> tuple[str, ...]:
+    """``--skip`` values, each one name or a comma-separated list -> the names, in order."""
+    return tuple(s.strip() for item in items or [] for s in item.split(",") if s.strip())
+
+
 def parse_tolerances(items: list[str] | None) -> dict[str, float]:
     """``["penetration=0.002", "fk=1e-5"]`` -> dict; raises CheckOptionError listing valid names."""
     out: dict[str, float] = {}

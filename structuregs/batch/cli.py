@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from sim_checks.cli import OLD_DURATION_OPTION, renamed_duration
+
 app = typer.Typer(
     name="batch",
     help="Many captures (run) or URDF/MJCF assets (check) at once, on a local process pool or Ray.",
@@ -69,12 +71,6 @@ def _run(kind: str, source: Path, out: Path, **kw):
         raise typer.Exit(130) from None
 
 
-def _parse_tolerances(items: list[str] | None) -> dict:
-    from sim_checks.config import parse_tolerances
-
-    return parse_tolerances(items)
-
-
 @app.command("check")
 def check(
     source: Path = typer.Argument(  # noqa: B008
@@ -99,9 +95,7 @@ def check(
         "--check-duration",
         help="seconds of the MuJoCo stability run (default: the check's 3.0)",
     ),
-    old_duration: float | None = typer.Option(
-        None, "--duration", hidden=True, help="deprecated name of --check-duration"
-    ),
+    old_duration: float | None = OLD_DURATION_OPTION,
     seed: int | None = typer.Option(None, "--seed", help="seed of the checks' random draws"),
     tolerance: list[str] | None = typer.Option(  # noqa: B008
         None, "--tolerance", help="NAME=VALUE, as in check (repeatable)"
@@ -111,22 +105,18 @@ def check(
     """Check every URDF/MJCF asset under a folder (or listed in a manifest), each against its own
     expected-limits spec when it has one. Exit 0 all pass, 1 a check failed, 2 an asset could
     not be loaded or a task failed."""
-    if old_duration is not None:
-        typer.secho(
-            "warning: --duration is deprecated; use --check-duration",
-            err=True,
-            fg=typer.colors.YELLOW,
-        )
-        duration = old_duration
+    from sim_checks.config import parse_skips, parse_tolerances
+
+    duration = renamed_duration(duration, old_duration)
     defaults: dict = {}
     if skip:
-        defaults["skip"] = [s.strip() for item in skip for s in item.split(",") if s.strip()]
+        defaults["skip"] = list(parse_skips(skip))
     if duration is not None:
         defaults["duration"] = duration
     if seed is not None:
         defaults["seed"] = seed
     if tolerance:
-        defaults["tolerances"] = _parse_tolerances(tolerance)
+        defaults["tolerances"] = parse_tolerances(tolerance)
     outcome = _run(
         "check",
         source,
