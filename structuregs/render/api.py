@@ -130,125 +130,39 @@ def rasterization(
     bounds the torch backend's memory (candidate pixel-Gaussian pairs per band of rows).
     Arguments after ``height`` are keyword-only (gsplat's positional order differs from ours).
     """
+    scene = (means, quats, scales, opacities, colors, viewmats, Ks, width, height)
+    # the options every backend takes (gsplat's names)
+    options = dict(
+        near_plane=near_plane, far_plane=far_plane, eps2d=eps2d, radius_clip=radius_clip,
+        sh_degree=sh_degree, backgrounds=backgrounds, render_mode=render_mode, covars=covars,
+        tile_size=tile_size, rasterize_mode=rasterize_mode,
+    )  # fmt: skip
     if means is not None and means.dim() > 2:
         return _rasterization_batched(
-            means,
-            quats,
-            scales,
-            opacities,
-            colors,
-            viewmats,
-            Ks,
-            width,
-            height,
-            near_plane=near_plane,
-            far_plane=far_plane,
-            eps2d=eps2d,
-            radius_clip=radius_clip,
-            sh_degree=sh_degree,
-            backgrounds=backgrounds,
-            render_mode=render_mode,
-            covars=covars,
-            packed=packed,
-            absgrad=absgrad,
-            tile_size=tile_size,
-            backend=backend,
-            rasterize_mode=rasterize_mode,
-            max_pairs=max_pairs,
+            *scene, **options, packed=packed, absgrad=absgrad, backend=backend, max_pairs=max_pairs
         )
-    _validate(
-        means,
-        quats,
-        scales,
-        opacities,
-        colors,
-        viewmats,
-        Ks,
-        width,
-        height,
-        sh_degree,
-        backgrounds,
-        render_mode,
-        covars,
-        packed,
-        rasterize_mode,
-    )
-    device = means.device
-
-    chosen = resolve_backend(backend, device, means.dtype)
+    _validate(scene, sh_degree, backgrounds, render_mode, covars, packed, rasterize_mode)
+    chosen = resolve_backend(backend, means.device, means.dtype)
     if chosen == "gsplat":
         from .gsplat_backend import rasterization_gsplat
 
-        colors_out, alphas, meta = rasterization_gsplat(
-            means,
-            quats,
-            scales,
-            opacities,
-            colors,
-            viewmats,
-            Ks,
-            width,
-            height,
-            near_plane=near_plane,
-            far_plane=far_plane,
-            eps2d=eps2d,
-            radius_clip=radius_clip,
-            sh_degree=sh_degree,
-            backgrounds=backgrounds,
-            render_mode=render_mode,
-            covars=covars,
-            absgrad=absgrad,
-            tile_size=tile_size,
-            rasterize_mode=rasterize_mode,
-        )
+        colors_out, alphas, meta = rasterization_gsplat(*scene, **options, absgrad=absgrad)
         meta["backend"] = "gsplat"
         return colors_out, alphas, meta
     if absgrad:
         raise RenderError(
             "absgrad=True is only implemented by the gsplat backend; use absgrad=False with backend='torch'"
         )
-    return rasterization_torch(
-        means,
-        quats,
-        scales,
-        opacities,
-        colors,
-        viewmats,
-        Ks,
-        width,
-        height,
-        near_plane,
-        far_plane,
-        eps2d,
-        radius_clip,
-        sh_degree,
-        backgrounds,
-        render_mode,
-        covars,
-        tile_size,
-        rasterize_mode,
-        max_pairs,
-    )
+    return rasterization_torch(*scene, **options, max_pairs=max_pairs)
 
 
 def _validate(
-    means,
-    quats,
-    scales,
-    opacities,
-    colors,
-    viewmats,
-    Ks,
-    width,
-    height,
-    sh_degree,
-    backgrounds,
-    render_mode,
-    covars,
-    packed,
-    rasterize_mode,
+    scene: tuple, sh_degree, backgrounds, render_mode, covars, packed, rasterize_mode
 ) -> None:
-    """The argument checks of one (unbatched) ``rasterization`` call; RenderError names the argument."""
+    """The argument checks of one (unbatched) ``rasterization`` call; RenderError names the argument.
+
+    ``scene``: its positional arguments (means ... height)."""
+    means, quats, scales, opacities, colors, viewmats, Ks, width, height = scene
     if render_mode not in RENDER_MODES:
         raise RenderError(f"render_mode must be one of {RENDER_MODES}, got {render_mode!r}")
     if rasterize_mode not in ("classic", "antialiased"):
@@ -337,70 +251,33 @@ def _flatten_batch(means, quats, scales, opacities, colors, viewmats, Ks, covars
     return batch, B, flat
 
 
-def _batched_gsplat(
-    means,
-    quats,
-    scales,
-    opacities,
-    colors,
-    viewmats,
-    Ks,
-    width,
-    height,
-    flat,
-    covars,
-    backgrounds,
-    kw,
-):
-    """gsplat on the whole batch in one launch, after the unbatched checks on the first scene."""
-    one = {k: (v[0] if v is not None else None) for k, v in flat.items()}
+def _scene_at(flat: dict[str, Tensor | None], i: int) -> dict[str, Tensor | None]:
+    """Scene ``i`` of the flattened batch, by argument name."""
+    return {k: (v[i] if v is not None else None) for k, v in flat.items()}
+
+
+def _scene_tensors(one: dict[str, Tensor | None]) -> list[Tensor | None]:
+    """``rasterization``'s leading tensor arguments (means ... Ks) of one scene, in order."""
+    return [one[k] for k in ("means", "quats", "scales", "opacities", "colors", "viewmats", "Ks")]
+
+
+def _batched_gsplat(scene: tuple, flat: dict[str, Tensor | None], kw: dict[str, Any]):
+    """gsplat on the whole batch in one launch, after the unbatched checks on the first scene.
+
+    ``scene``: the batched positional arguments of ``rasterization`` (means ... height)."""
+    one = _scene_at(flat, 0)
+    width, height = scene[-2:]
     _validate(
-        one["means"],
-        one["quats"],
-        one["scales"],
-        one["opacities"],
-        one["colors"],
-        one["viewmats"],
-        one["Ks"],
-        width,
-        height,
-        kw["sh_degree"],
-        one["backgrounds"],
-        kw["render_mode"],
-        one["covars"],
-        kw["packed"],
-        kw["rasterize_mode"],
-    )
+        (*_scene_tensors(one), width, height), kw["sh_degree"], one["backgrounds"],
+        kw["render_mode"], one["covars"], kw["packed"], kw["rasterize_mode"],
+    )  # fmt: skip
     from .gsplat_backend import rasterization_gsplat
 
-    args = {
-        k: kw[k]
-        for k in (
-            "near_plane",
-            "far_plane",
-            "eps2d",
-            "radius_clip",
-            "sh_degree",
-            "render_mode",
-            "absgrad",
-            "tile_size",
-            "rasterize_mode",
-        )
-    }
-    colors_out, alphas, meta = rasterization_gsplat(
-        means,
-        quats,
-        scales,
-        opacities,
-        colors,
-        viewmats,
-        Ks,
-        width,
-        height,
-        backgrounds=backgrounds,
-        covars=covars,
-        **args,
-    )
+    gsplat_keys = (
+        "near_plane", "far_plane", "eps2d", "radius_clip", "sh_degree", "backgrounds",
+        "render_mode", "covars", "absgrad", "tile_size", "rasterize_mode",
+    )  # fmt: skip
+    colors_out, alphas, meta = rasterization_gsplat(*scene, **{k: kw[k] for k in gsplat_keys})
     meta["backend"] = "gsplat"
     return colors_out, alphas, meta
 
@@ -415,33 +292,24 @@ def _rasterization_batched(
     one by one. Outputs gain the batch dimensions in front: colors [..., C, H, W, X], alphas
     [..., C, H, W, 1], meta's per-camera entries [..., C, N, ...]; ``meta["n_batches"]`` = B.
     """
-    covars, backgrounds = kw.pop("covars"), kw.pop("backgrounds")
     batch, B, flat = _flatten_batch(
-        means, quats, scales, opacities, colors, viewmats, Ks, covars, backgrounds
+        means, quats, scales, opacities, colors, viewmats, Ks, kw["covars"], kw["backgrounds"]
     )
-    device = means.device
-    if resolve_backend(kw["backend"], device, means.dtype) == "gsplat":
-        return _batched_gsplat(
-            means, quats, scales, opacities, colors, viewmats, Ks, width, height, flat, covars,
-            backgrounds, kw,
-        )  # fmt: skip
+    if resolve_backend(kw["backend"], means.device, means.dtype) == "gsplat":
+        scene = (means, quats, scales, opacities, colors, viewmats, Ks, width, height)
+        return _batched_gsplat(scene, flat, kw)
+    per_scene = {k: v for k, v in kw.items() if k not in ("covars", "backgrounds")}
     outs = []
     for i in range(B):
-        one = {k: (v[i] if v is not None else None) for k, v in flat.items()}
+        one = _scene_at(flat, i)
         outs.append(
             rasterization(
-                one["means"],
-                one["quats"],
-                one["scales"],
-                one["opacities"],
-                one["colors"],
-                one["viewmats"],
-                one["Ks"],
+                *_scene_tensors(one),
                 width,
                 height,
                 backgrounds=one["backgrounds"],
                 covars=one["covars"],
-                **kw,
+                **per_scene,
             )
         )
     colors_out = torch.stack([o[0] for o in outs]).reshape(*batch, *outs[0][0].shape)
