@@ -27,8 +27,8 @@ from exporters.asset import (
     JointLimits,
     Link,
 )
-from exporters.clearance import carve_clearance
-from exporters.collision import CollisionConfig, CollisionReport, check_solid, decompose_links
+from exporters.clearance import collision_hulls
+from exporters.collision import CollisionConfig, CollisionReport, check_solid
 from exporters.inertia import mass_properties
 from structuregs.errors import ExportError
 
@@ -159,16 +159,8 @@ def asset_from_parts(
         # Duplicate part names: decompose under positional keys, the asset slugifies names.
         local = {f"{k}:{p.name}": _to_frame(p.mesh, origins[k]) for k, p in enumerate(parts)}
     keys = list(local)
-    hulls, report = decompose_links(local, cfg.collision)
-    clearance_report = None
-    if cfg.collision.clearance >= 0 and len(keys) == len({p.name for p in parts}):
-        hulls, clearance_report = carve_clearance(
-            hulls,
-            joints,
-            cfg.collision.clearance,
-            cfg.collision.clearance_chord,
-            max_hulls=4 * cfg.collision.max_convex_hull,
-        )
+    unique = len(keys) == len({p.name for p in parts})  # carving needs the links by name
+    hulls, report, clearance_report = collision_hulls(local, joints, cfg.collision, unique)
 
     links = []
     for key, part in zip(keys, parts):

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
+from exporters.collision import CollisionConfig, CollisionReport, decompose_links
 from structuregs.geometry import axis_angle_matrix, pose
 
 # Pieces smaller than this fraction of the link's hull volume are dropped (slivers).
@@ -346,3 +347,21 @@ def carve_clearance(
         # stable order, independent of the carving order
         out[n].sort(key=lambda h: (*np.round(h.centroid, 9).tolist(), round(float(h.volume), 15)))
     return out, report
+
+
+def collision_hulls(
+    shapes: dict[str, trimesh.Trimesh],
+    joints: list,  # as carve_clearance's
+    cfg: CollisionConfig,
+    carve_parents: bool = True,
+) -> tuple[dict[str, list[trimesh.Trimesh]], CollisionReport, ClearanceReport | None]:
+    """The convex hulls of each link's shape (link frame), carved by ``carve_clearance`` when
+    ``cfg.clearance >= 0`` and ``carve_parents`` -> (hulls, decomposition report, carving
+    report or None when not carved)."""
+    hulls, report = decompose_links(shapes, cfg)
+    if not carve_parents or cfg.clearance < 0:
+        return hulls, report, None
+    hulls, carved = carve_clearance(
+        hulls, joints, cfg.clearance, cfg.clearance_chord, max_hulls=4 * cfg.max_convex_hull
+    )
+    return hulls, report, carved

@@ -29,8 +29,8 @@ from exporters.asset import (
     JointLimits,
     Link,
 )
-from exporters.clearance import carve_clearance
-from exporters.collision import CollisionConfig, CollisionReport, decompose_links
+from exporters.clearance import collision_hulls
+from exporters.collision import CollisionConfig, CollisionReport
 from exporters.inertia import mass_properties
 from structuregs.errors import AssetError, ExportError, MissingDependencyError
 from structuregs.geometry import pose, quat_to_matrix
@@ -422,16 +422,7 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
             shapes[sl.name] = _simplified(shape, sl.name, cfg.max_collision_faces)
             if len(shapes[sl.name].faces) < len(shape.faces):
                 simplified[sl.name] = (len(shape.faces), len(shapes[sl.name].faces))
-    hulls, report = decompose_links(shapes, cfg.collision)
-    clearance_report = None
-    if cfg.collision.clearance >= 0:
-        hulls, clearance_report = carve_clearance(
-            hulls,
-            src.joints,
-            cfg.collision.clearance,
-            cfg.collision.clearance_chord,
-            max_hulls=4 * cfg.collision.max_convex_hull,
-        )
+    hulls, report, clearance_report = collision_hulls(shapes, src.joints, cfg.collision)
     links = []
     for sl in src.links:
         visuals = [m for m in (sl.visuals or sl.collisions) if len(m.faces)]
