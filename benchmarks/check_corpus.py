@@ -23,10 +23,13 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from benchmarks.check_cli import timed_check  # noqa: E402
 
 WHEELS = {"gymnasium": "1.4.0", "dm_control": "1.0.53"}
 
@@ -202,24 +205,7 @@ def corpus(cache: Path) -> list[tuple[str, Path]]:
 def check_one(model_id: str, path: Path, extra: list[str]) -> dict:
     with tempfile.TemporaryDirectory(prefix="check_corpus_") as tmp:
         out = Path(tmp) / "report.json"
-        t0 = time.perf_counter()
-        proc = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "structuregs.cli",
-                "check",
-                str(path),
-                "-q",
-                "--json",
-                str(out),
-                *extra,
-            ],
-            capture_output=True,
-            text=True,
-            check=False,
-        )
-        wall = time.perf_counter() - t0
+        proc, wall = timed_check(path, "--json", str(out), *extra)
         rep = json.loads(out.read_text()) if out.is_file() else {}
     fails = [
         (r["name"], r["subject"], r["message"][:160])

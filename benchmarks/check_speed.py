@@ -18,12 +18,15 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
 from collections import defaultdict
 from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from benchmarks.check_cli import timed_check  # noqa: E402
 
 
 def main() -> None:
@@ -58,23 +61,8 @@ def main() -> None:
         # what CI pays: a fresh process (imports of mujoco, pybullet, trimesh, yourdfpy included)
         cold = []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
-            proc = subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "structuregs.cli",
-                    "check",
-                    str(asset),
-                    "-q",
-                    "--duration",
-                    str(args.duration),
-                ],
-                check=False,
-                capture_output=True,
-                text=True,
-            )
-            cold.append(time.perf_counter() - t0)
+            proc, wall = timed_check(asset, "--duration", str(args.duration))
+            cold.append(wall)
             codes.add(proc.returncode)
     load = os.getloadavg()
     print(
@@ -109,25 +97,7 @@ def chains(sizes: list[int], duration: float) -> None:
             urdf = Path(tmp) / f"chain_{n}.urdf"
             urdf.write_text(chain_urdf_text(n))
             out = Path(tmp) / f"chain_{n}.json"
-            t0 = time.perf_counter()
-            proc = subprocess.run(
-                [
-                    sys.executable,
-                    "-m",
-                    "structuregs.cli",
-                    "check",
-                    str(urdf),
-                    "-q",
-                    "--duration",
-                    str(duration),
-                    "--json",
-                    str(out),
-                ],
-                check=False,
-                capture_output=True,
-                text=True,
-            )
-            wall = time.perf_counter() - t0
+            proc, wall = timed_check(urdf, "--duration", str(duration), "--json", str(out))
             per: dict[str, float] = defaultdict(float)
             for r in json.loads(out.read_text())["results"]:
                 per[r["name"].split(".")[0]] += r["seconds"]
