@@ -10,28 +10,13 @@ import pytest
 import tomllib
 
 from helpers.safety import run_main
+from helpers.stage_inputs import TINY_FIT_ARGS
 from helpers.synth import drawer_capture
 from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import StructureGSError
 
-# a fit of a few seconds: 3 steps, 40 Gaussians a part, a coarse init grid
-TINY = [
-    "--set",
-    "train.steps=3",
-    "--set",
-    "train.gaussians_per_part=40",
-    "--set",
-    "train.structure_points=128",
-    "--set",
-    "train.image_size=none",
-    "--num-parts",
-    "2",
-    "--device",
-    "cpu",
-    "--set",
-    "progress=false",
-]
+TINY = [*TINY_FIT_ARGS, "--set", "progress=false"]  # `run` has no --no-progress
 
 
 class _StopAfterJoints(StructureGSError):

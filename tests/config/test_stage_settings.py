@@ -12,39 +12,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 import tomllib
-import trimesh
 
 from helpers.safety import run_main
+from helpers.stage_inputs import TINY_FIT_ARGS, box_fit_and_capture
 from helpers.synth import drawer_capture
 from sim_checks.fixture_asset import write_good_asset
 from structuregs.capture.io import write_capture
-from structuregs.capture.types import Capture, StateCapture, View
 from structuregs.config import resolve_config, write_run_config
 from structuregs.io_utils import mark_output_dir
-from structuregs.mesh import hemisphere_cameras
-from structuregs.mesh.synthetic import gaussians_on_mesh
 from structuregs.model.io import save_fit
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
 
 PARTNET = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "partnet"
 STAPLER = PARTNET / "gensim2_stapler_press_103099" / "mobility.urdf"
 
-# a fit of a few seconds (as in test_config_cli): 3 steps, 40 Gaussians a part
-TINY_FIT = [
-    "--set",
-    "train.steps=3",
-    "--set",
-    "train.gaussians_per_part=40",
-    "--set",
-    "train.structure_points=128",
-    "--set",
-    "train.image_size=none",
-    "--num-parts",
-    "2",
-    "--device",
-    "cpu",
-    "--no-progress",
-]
+TINY_FIT = [*TINY_FIT_ARGS, "--no-progress"]
 
 
 def _saved(folder: Path) -> dict:
@@ -210,18 +192,7 @@ def test_bad_stage_setting_is_one_line_and_writes_nothing(tmp_path):
 
 @pytest.fixture()
 def mesh_inputs(tmp_path):
-    box = trimesh.creation.box([0.4, 0.3, 0.2])
-    box.apply_translation([0, 0, 0.1])
-    obb = OrientedBox(np.array([0, 0, 0.1]), np.eye(3), np.array([0.2, 0.15, 0.1]) * 1.02)
-    fit = FitResult(
-        [FittedPart(0, "base", True, obb, RigidMotion.identity(), gaussians_on_mesh(box, 1500))]
-    )
-    save_fit(tmp_path / "fit", fit)
-    cams = hemisphere_cameras(8, center=(0, 0, 0.1), radius=1.2, width=48, height=48)
-    blank = np.zeros((48, 48, 3), np.uint8)
-    views = [View(f"{i}", blank, np.zeros((48, 48), bool), c) for i, c in enumerate(cams)]
-    cap = Capture((StateCapture("start", views[:4]), StateCapture("end", views[4:])))
-    return tmp_path / "fit", write_capture(cap, tmp_path / "cap")
+    return box_fit_and_capture(tmp_path)
 
 
 def test_mesh_settings_change_the_meshes_and_are_saved(mesh_inputs, tmp_path):

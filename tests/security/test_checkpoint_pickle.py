@@ -3,15 +3,14 @@ with ``torch.load(weights_only=True)`` (tensors and plain types) and a crafted p
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
+from helpers.stage_inputs import tiny_train_config
 from helpers.synth import drawer_capture
 from structuregs.errors import FitError
-from structuregs.train.config import QUICK, Schedule
 from structuregs.train.trainer import fit_capture, load_checkpoint
 
 
@@ -26,17 +25,8 @@ class WritesSentinel:
 
 
 def _tiny_cfg():
-    return replace(
-        QUICK,
-        steps=3,
-        image_size=None,
-        views_per_step=1,
-        gaussians_per_part=30,
-        structure_points=64,
-        checkpoint_every=1,
-        log_every=1,
-        device="cpu",
-        schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2),
+    return tiny_train_config(
+        steps=3, views_per_step=1, gaussians_per_part=30, structure_points=64, checkpoint_every=1
     )
 
 

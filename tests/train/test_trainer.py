@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 
+from helpers.stage_inputs import tiny_train_config
 from helpers.synth import drawer_capture
 from structuregs.capture.types import Capture, StateCapture, View  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
@@ -21,17 +22,12 @@ def tiny():
 
 
 def _tiny_cfg(**kw) -> TrainConfig:
-    cfg = replace(
-        QUICK,
+    cfg = tiny_train_config(
         steps=6,
-        image_size=None,
         views_per_step=2,
         gaussians_per_part=40,
         structure_points=128,
         checkpoint_every=2,
-        log_every=1,
-        device="cpu",
-        schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4),
         densify=DensifyStrategy(
             refine_start_iter=1,
             refine_every=2,
