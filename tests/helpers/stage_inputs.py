@@ -35,6 +35,24 @@ TINY_FIT_ARGS = [
 ]
 
 
+def two_step_fit_args(capture: Path | str, out: Path | str, image_size: int) -> list[str]:
+    """``structuregs fit`` arguments of a 2-step CPU fit of ``capture`` into ``out`` (images
+    ``image_size`` pixels on their long side, no progress bar)."""
+    return [
+        "fit",
+        str(capture),
+        "--out",
+        str(out),
+        "--steps",
+        "2",
+        "--device",
+        "cpu",
+        "--no-progress",
+        "--image-size",
+        str(image_size),
+    ]
+
+
 def tiny_train_config(
     steps: int,
     views_per_step: int,

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from helpers.stage_inputs import tiny_train_config
+from helpers.stage_inputs import tiny_train_config, two_step_fit_args
 from helpers.synth import drawer_capture
 from structuregs.errors import FitError
 from structuregs.train.trainer import fit_capture, load_checkpoint
@@ -50,19 +50,7 @@ def test_crafted_checkpoint_does_not_execute_on_resume(tmp_path, tiny, cli, capt
 
     # the same through the command line: a one-line error, exit 2, nothing executed
     cli_out = tmp_path / "cli_fit"
-    code, _, err = cli(
-        "fit",
-        capture_dir,
-        "--out",
-        cli_out,
-        "--steps",
-        "2",
-        "--device",
-        "cpu",
-        "--no-progress",
-        "--image-size",
-        "16",
-    )
+    code, _, err = cli(*two_step_fit_args(capture_dir, cli_out, image_size=16))
     assert code == 0, err
     torch.save({"step": 2, "model": WritesSentinel(sentinel)}, cli_out / "checkpoint.pt")
     code, _, err = cli(

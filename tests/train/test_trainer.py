@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from helpers.stage_inputs import tiny_train_config
+from helpers.stage_inputs import tiny_train_config, two_step_fit_args
 from helpers.synth import drawer_capture
 from structuregs.capture.types import Capture, StateCapture, View  # noqa: E402
 from structuregs.errors import FitError  # noqa: E402
@@ -185,19 +185,7 @@ def test_cli_fit_writes_outputs_and_refuses_to_overwrite(tmp_path):
     cap.meta = {}  # the synthetic scene's tensors are not part of a capture folder
     cdir = write_capture(cap, tmp_path / "cap")
     out = tmp_path / "fit"
-    args = [
-        "fit",
-        str(cdir),
-        "--out",
-        str(out),
-        "--steps",
-        "2",
-        "--device",
-        "cpu",
-        "--no-progress",
-        "--image-size",
-        "24",
-    ]
+    args = two_step_fit_args(cdir, out, image_size=24)
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output + repr(r.exception)
     assert (out / "parts.json").is_file() and (out / "gaussians" / "part_1.ply").is_file()
