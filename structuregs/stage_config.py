@@ -7,6 +7,10 @@ defaults; then each ``--config`` file; then its flags and ``--set``. The parsing
 precedence and the one-line errors are ``structuregs.config.resolve_config``'s. What the stage
 used is written into its output as ``config.toml`` (atomically), so the next stage run on that
 folder starts from it.
+
+The typer options these commands (and ``run``, ``export``, ``config``) share are defined here
+too: ``--config``, ``--set``, ``--preset``, one setting's option (``setting_option``) and
+``--out`` (``out_option``).
 """
 
 from __future__ import annotations
