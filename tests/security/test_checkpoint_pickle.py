@@ -3,15 +3,14 @@ with ``torch.load(weights_only=True)`` (tensors and plain types) and a crafted p
 
 from __future__ import annotations
 
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
 import torch
 
+from helpers.stage_inputs import tiny_train_config, two_step_fit_args
 from helpers.synth import drawer_capture
 from structuregs.errors import FitError
-from structuregs.train.config import QUICK, Schedule
 from structuregs.train.trainer import fit_capture, load_checkpoint
 
 
@@ -26,17 +25,8 @@ class WritesSentinel:
 
 
 def _tiny_cfg():
-    return replace(
-        QUICK,
-        steps=3,
-        image_size=None,
-        views_per_step=1,
-        gaussians_per_part=30,
-        structure_points=64,
-        checkpoint_every=1,
-        log_every=1,
-        device="cpu",
-        schedule=Schedule(image_start=0, contact_stop=2, extent_stop=2),
+    return tiny_train_config(
+        steps=3, views_per_step=1, gaussians_per_part=30, structure_points=64, checkpoint_every=1
     )
 
 
@@ -60,19 +50,7 @@ def test_crafted_checkpoint_does_not_execute_on_resume(tmp_path, tiny, cli, capt
 
     # the same through the command line: a one-line error, exit 2, nothing executed
     cli_out = tmp_path / "cli_fit"
-    code, _, err = cli(
-        "fit",
-        capture_dir,
-        "--out",
-        cli_out,
-        "--steps",
-        "2",
-        "--device",
-        "cpu",
-        "--no-progress",
-        "--image-size",
-        "16",
-    )
+    code, _, err = cli(*two_step_fit_args(capture_dir, cli_out, image_size=16))
     assert code == 0, err
     torch.save({"step": 2, "model": WritesSentinel(sentinel)}, cli_out / "checkpoint.pt")
     code, _, err = cli(
