@@ -27,7 +27,9 @@ keeping the fit's joint type:
 4. A derivative-free search (Nelder-Mead) from the ICP's solution then lowers the truncated
    mean distance itself (``polish_evals``). Point-to-plane residuals leave a surface free to
    slide in its own plane; the truncated distance also sees the part's edges, and takes the
-   axes from tenths to hundredths of a degree.
+   axes from tenths to hundredths of a degree. A slide's travel is then searched again on a
+   grid (the score is bumpy along it), and a slide close to square with its flat closed front
+   is squared to it when the depth agrees (``front_snap_*``).
 5. The result is used only when it explains the evidence better (the truncated mean distance
    of the moved points to the other state's moved surface drops) and stays near the fit's joint
    (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``); otherwise the fit's
@@ -186,6 +188,7 @@ class Refinement:
             f"refined against depth: axis {self.axis_change_deg:.2f} deg, shift "
             f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
             f"{self.score_after * 1000:.2f} mm over {sum(self.points)} points"
+            + (f", squared to its front ({self.snapped_deg:.2f} deg)" if self.snapped_deg else "")
         )
 
     def contradicts(self, cfg: RefineConfig) -> bool:
@@ -376,24 +379,40 @@ def _snap_to_front(
     cross = np.cross(start.u0, n)
     angle = math.atan2(float(np.linalg.norm(cross)), float(start.u0 @ n))
     rv = cross / max(float(np.linalg.norm(cross)), 1e-12) * angle
-    xs = np.array([rv @ start.e1, rv @ start.e2, x[2]])
+    xs = _search_travel(
+        clouds, src, start, np.array([rv @ start.e1, rv @ start.e2, x[2]]), cap, cfg
+    )
+    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+    if _score(clouds, src, start.motion(xs), cap, cfg)[0] <= current * (
+        1.0 + cfg.front_snap_tolerance
+    ):
+        return xs, turn
+    return x, 0.0
+
+
+def _search_travel(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+) -> np.ndarray:
+    """A slide's parameters ``x`` with the travel (along the axis ``x`` gives) searched again:
+    a grid over +-4 caps, then a bounded search around the grid's best. The score is bumpy
+    along the travel (a drawer's front lands on the edge of its own frame a centimetre short),
+    which the ICP and the simplex search do not leave."""
 
     def score(ds: float) -> float:
-        return _score(clouds, src, start.motion(xs + np.array([0.0, 0.0, ds])), cap, cfg)[0]
+        return _score(clouds, src, start.motion(x + np.array([0.0, 0.0, ds])), cap, cfg)[0]
 
-    # the travel along the new axis: a grid over +-4 caps (the score is bumpy), then a bounded
-    # search around the grid's best
     grid = np.linspace(-4.0 * cap, 4.0 * cap, 33)
     best = float(grid[int(np.argmin([score(float(g)) for g in grid]))])
-    h = grid[1] - grid[0]
+    h = float(grid[1] - grid[0])
     sol = minimize_scalar(
         score, bounds=(best - h, best + h), method="bounded", options={"xatol": 1e-4}
     )
-    xs[2] += float(sol.x)
-    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
-    if float(sol.fun) <= current * (1.0 + cfg.front_snap_tolerance):
-        return xs, turn
-    return x, 0.0
+    return x + np.array([0.0, 0.0, float(sol.x)])
 
 
 def refine_joint_motion(
@@ -489,8 +508,15 @@ def refine_joint_motion(
     # the search's own move from the fit's axis: what max_axis_change_deg bounds (a snap onto
     # the front's normal is bounded by front_snap_deg on top of it)
     own_change = math.degrees(math.acos(min(1.0, abs(float(start.unpack(x)[0] @ start.u0)))))
-    if jtype == "prismatic" and cfg.front_snap_deg > 0:
-        x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg)
+    if jtype == "prismatic":
+        xt = _search_travel(clouds, src, start, x, cap, cfg)
+        if (
+            _score(clouds, src, start.motion(xt), cap, cfg)[0]
+            < _score(clouds, src, start.motion(x), cap, cfg)[0]
+        ):
+            x = xt
+        if cfg.front_snap_deg > 0:
+            x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg)
     m1 = start.motion(x)
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),

@@ -224,3 +224,23 @@ def test_face_normal_only_of_a_flat_face():
     assert n is not None and abs(abs(n[1]) - 1.0) < 1e-3
     assert _face_normal(_box_surface(rng, (0, 0, 0), (0.2, 0.2, 0.2), 2000)) is None
     assert _face_normal(flat[:5]) is None
+
+
+def test_the_travel_is_searched_again_along_the_axis():
+    """A slide whose travel is a centimetre short (where a drawer's front rests on the edge of
+    its frame): the grid search along the axis finds the travel to the millimetre."""
+    from structuregs.articulate.refine import _JointParams, _moved_points, _search_travel
+
+    rng = np.random.default_rng(6)
+    body, panel, box = _cabinet(rng)
+    axis, travel = np.array([0, -1.0, 0]), 0.2
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    clouds = clouds_from_points(p0, p1)
+    cfg = RefineConfig()
+    pad = 3.0 * clouds.voxel
+    moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
+    src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
+    start = _JointParams("prismatic", axis, box.center, travel - 0.012)
+    x = _search_travel(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, cfg)
+    assert abs(start.unpack(x)[2] - travel) < 0.001
+    assert np.array_equal(x[:2], np.zeros(2))
