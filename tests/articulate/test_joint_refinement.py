@@ -183,23 +183,33 @@ def test_bad_options_name_the_key():
         RefineConfig(polish_evals=-1)
 
 
+def _slide_evidence(seed, axis, travel, handle):
+    """The depth clouds of the cabinet's front pulled out by ``travel`` along ``axis``, the
+    moved points of both states in the part's box (as the refinement finds them) and the box."""
+    from structuregs.articulate.refine import _moved_points
+
+    rng = np.random.default_rng(seed)
+    body, panel, box = _cabinet(rng)
+    if not handle:
+        panel = _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), 30000)
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    clouds = clouds_from_points(p0, p1)
+    cfg, pad = RefineConfig(), 3.0 * clouds.voxel
+    moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
+    src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
+    return clouds, src, box
+
+
 def test_a_slide_is_squared_to_its_flat_front():
     """A drawer's closed front is one flat face: a slide 3 deg off its normal (as the depth of a
     front alone can leave it) takes the normal as its axis, with the travel searched again; one
     0.5 deg off (already as good as the face's own normal) or 10 deg off (beyond front_snap_deg)
     is left alone."""
-    from structuregs.articulate.refine import _JointParams, _moved_points, _snap_to_front
+    from structuregs.articulate.refine import _JointParams, _snap_to_front
 
-    rng = np.random.default_rng(4)
-    body, _, box = _cabinet(rng)
-    panel = _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), 30000)  # no handle
     axis, travel = np.array([0, -1.0, 0]), 0.2
-    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
-    clouds = clouds_from_points(p0, p1)
+    clouds, src, box = _slide_evidence(4, axis, travel, handle=False)
     cfg = RefineConfig()
-    pad = 3.0 * clouds.voxel
-    moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
-    src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
     cap = 2.0 * clouds.voxel
     for deg, snaps in ((3.0, True), (0.5, False), (10.0, False)):
         tilted = axis_angle_matrix(np.array([1.0, 0, 0]), math.radians(deg)) @ axis
@@ -229,18 +239,11 @@ def test_face_normal_only_of_a_flat_face():
 def test_the_travel_is_searched_again_along_the_axis():
     """A slide whose travel is a centimetre short (where a drawer's front rests on the edge of
     its frame): the grid search along the axis finds the travel to the millimetre."""
-    from structuregs.articulate.refine import _JointParams, _moved_points, _search_travel
+    from structuregs.articulate.refine import _JointParams, _search_travel
 
-    rng = np.random.default_rng(6)
-    body, panel, box = _cabinet(rng)
     axis, travel = np.array([0, -1.0, 0]), 0.2
-    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
-    clouds = clouds_from_points(p0, p1)
-    cfg = RefineConfig()
-    pad = 3.0 * clouds.voxel
-    moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
-    src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
+    clouds, src, box = _slide_evidence(6, axis, travel, handle=True)
     start = _JointParams("prismatic", axis, box.center, travel - 0.012)
-    x = _search_travel(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, cfg)
+    x = _search_travel(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, RefineConfig())
     assert abs(start.unpack(x)[2] - travel) < 0.001
     assert np.array_equal(x[:2], np.zeros(2))
