@@ -15,7 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from structuregs.articulate.confidence import ConfidenceConfig, JointConfidence
-from structuregs.articulate.refine import RefineConfig, Refinement
+from structuregs.articulate.refine_types import RefineConfig, Refinement
 from structuregs.errors import FitError
 from structuregs.geometry import axis_angle_matrix
 from structuregs.model.types import RigidMotion

@@ -186,7 +186,7 @@ def test_bad_options_name_the_key():
 def _slide_evidence(seed, axis, travel, handle):
     """The depth clouds of the cabinet's front pulled out by ``travel`` along ``axis``, the
     moved points of both states in the part's box (as the refinement finds them) and the box."""
-    from structuregs.articulate.refine import _moved_points
+    from structuregs.articulate.refine_search import _moved_points
 
     rng = np.random.default_rng(seed)
     body, panel, box = _cabinet(rng)
@@ -205,7 +205,7 @@ def test_a_slide_is_squared_to_its_flat_front():
     front alone can leave it) takes the normal as its axis, with the travel searched again; one
     0.5 deg off (already as good as the face's own normal) or 10 deg off (beyond front_snap_deg)
     is left alone."""
-    from structuregs.articulate.refine import _JointParams, _snap_to_front
+    from structuregs.articulate.refine_search import _JointParams, _snap_to_front
 
     axis, travel = np.array([0, -1.0, 0]), 0.2
     clouds, src, box = _slide_evidence(4, axis, travel, handle=False)
@@ -226,7 +226,7 @@ def test_a_slide_is_squared_to_its_flat_front():
 
 
 def test_face_normal_only_of_a_flat_face():
-    from structuregs.articulate.refine import _face_normal
+    from structuregs.articulate.refine_search import _face_normal
 
     rng = np.random.default_rng(5)
     flat = rng.uniform(-1, 1, (500, 3)) * np.array([0.3, 0.002, 0.2])
@@ -239,7 +239,7 @@ def test_face_normal_only_of_a_flat_face():
 def test_the_travel_is_searched_again_along_the_axis():
     """A slide whose travel is a centimetre short (where a drawer's front rests on the edge of
     its frame): the grid search along the axis finds the travel to the millimetre."""
-    from structuregs.articulate.refine import _JointParams, _search_travel
+    from structuregs.articulate.refine_search import _JointParams, _search_travel
 
     axis, travel = np.array([0, -1.0, 0]), 0.2
     clouds, src, box = _slide_evidence(6, axis, travel, handle=True)

@@ -1,0 +1,216 @@
+"""The steps of the joint refinement against depth (:mod:`structuregs.articulate.refine`): a
+joint of fixed type as a small parameter vector, the moved points of a part, the truncated
+distance score, and the searches that follow the ICP (Nelder-Mead on the score, a slide's travel
+on a grid, the snap of a slide onto its flat front)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.optimize import minimize, minimize_scalar
+from scipy.spatial.transform import Rotation
+
+from structuregs.articulate.depth_clouds import DepthClouds
+from structuregs.articulate.refine_types import RefineConfig
+from structuregs.geometry import axis_angle_matrix
+from structuregs.model.init_points import unexplained
+from structuregs.model.types import OrientedBox, RigidMotion
+
+
+def _tangent_basis(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(u, a)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(u, e1)
+
+
+class _JointParams:
+    """A joint of fixed type as a small parameter vector around a starting joint.
+
+    revolute: [a, b, c, d, dq] -> axis = exp(a e1 + b e2) u0, pivot = p0 + c e1 + d e2,
+    angle = q0 + dq. prismatic: [a, b, ds] -> axis as above, travel = s0 + ds."""
+
+    def __init__(self, jtype: str, axis: np.ndarray, pivot: np.ndarray, amount: float) -> None:
+        self.jtype = jtype
+        self.u0 = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.p0 = np.asarray(pivot, float)
+        self.q0 = float(amount)
+        self.e1, self.e2 = _tangent_basis(self.u0)
+        self.size = 5 if jtype == "revolute" else 3
+
+    def unpack(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        u = Rotation.from_rotvec(x[0] * self.e1 + x[1] * self.e2).apply(self.u0)
+        if self.jtype == "revolute":
+            return u, self.p0 + x[2] * self.e1 + x[3] * self.e2, self.q0 + x[4]
+        return u, self.p0, self.q0 + x[2]
+
+    def motion(self, x: np.ndarray) -> RigidMotion:
+        u, p, q = self.unpack(x)
+        if self.jtype == "revolute":
+            R = axis_angle_matrix(u, q)
+            return RigidMotion(R, p - R @ p)
+        return RigidMotion(np.eye(3), q * u)
+
+
+def _inverse(m: RigidMotion) -> RigidMotion:
+    return RigidMotion(m.R.T, -m.R.T @ m.t)
+
+
+def _moved_points(
+    clouds: DepthClouds, state: int, box: OrientedBox, pad: float, cfg: RefineConfig
+) -> np.ndarray:
+    """Points of ``state`` inside ``box`` that the other state's cloud does not explain."""
+    pts = clouds.points[state]
+    inside = pts[box.contains(pts, pad=pad)]
+    if len(inside) == 0:
+        return inside
+    return inside[unexplained(inside, clouds.trees[1 - state], cfg.moved_voxels * clouds.voxel)]
+
+
+def _moved_box(box: OrientedBox, m: RigidMotion) -> OrientedBox:
+    return OrientedBox(
+        center=m.apply(box.center[None])[0],
+        rotation=m.R @ box.rotation,
+        half_extents=np.asarray(box.half_extents, float),
+    )
+
+
+def _score(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    m: RigidMotion,
+    cap: float,
+    cfg: RefineConfig,
+) -> tuple[float, float]:
+    """Truncated mean distance of the moved points carried by ``m`` (forward for state 0's,
+    backward for state 1's) to the other state's moved surface, and the share of them within
+    ``cap``; points that the other state's cameras could not have seen (hidden behind its
+    surfaces in every view) do not count."""
+    dist = []
+    for s, mm in ((0, m), (1, _inverse(m))):
+        carried = mm.apply(src[s])
+        carried = carried[clouds.exposed(carried, 1 - s, cap)]
+        tree = clouds.moved_surface(1 - s, cfg.moved_voxels)[2]
+        dist.append(tree.query(carried, k=1)[0])
+    d = np.concatenate(dist)
+    if len(d) == 0:
+        return math.inf, 0.0
+    return float(np.mean(np.minimum(d, cap))), float(np.mean(d < cap))
+
+
+def _polish(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    steps: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+    seed: int = 0,
+) -> np.ndarray:
+    """``x`` moved by a Nelder-Mead search that lowers the truncated mean distance of the
+    moved points (at most 4000 per state) to the other state's moved surface, with the points'
+    visibility fixed at ``x``. ``steps``: the initial simplex's size per parameter."""
+    rng = np.random.default_rng(seed)
+    m = start.motion(x)
+    pts, trees = [], []
+    for s, mm in ((0, m), (1, _inverse(m))):
+        p = src[s][clouds.exposed(mm.apply(src[s]), 1 - s, cap)]
+        if len(p) > 4000:
+            p = p[rng.choice(len(p), 4000, replace=False)]
+        pts.append(p)
+        trees.append(clouds.moved_surface(1 - s, cfg.moved_voxels)[2])
+    if min(len(p) for p in pts) < 3:
+        return x
+
+    def score(xv: np.ndarray) -> float:
+        mv = start.motion(xv)
+        d0 = trees[0].query(mv.apply(pts[0]), k=1, distance_upper_bound=cap)[0]
+        d1 = trees[1].query(_inverse(mv).apply(pts[1]), k=1, distance_upper_bound=cap)[0]
+        return float(np.mean(np.minimum(np.concatenate([d0, d1]), cap)))
+
+    sol = minimize(
+        score,
+        x,
+        method="Nelder-Mead",
+        options={
+            "initial_simplex": np.vstack([x, x + np.diag(steps)]),
+            "maxfev": cfg.polish_evals,
+            "xatol": 1e-3 * float(steps.min()),
+            "fatol": 1e-3 * cap,
+        },
+    )
+    return sol.x if sol.fun < score(x) else x
+
+
+def _face_normal(points: np.ndarray, flatness: float = 0.02) -> np.ndarray | None:
+    """The unit normal of ``points`` when they form one flat face (smallest principal variance
+    below ``flatness`` of the middle one), else None."""
+    if len(points) < 10:
+        return None
+    c = points - points.mean(axis=0)
+    w, v = np.linalg.eigh(c.T @ c / len(c))
+    if not w[0] < flatness * w[1]:
+        return None
+    return v[:, 0]
+
+
+def _snap_to_front(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+) -> tuple[np.ndarray, float]:
+    """A slide's parameters ``x`` with the axis turned onto the normal of its closed-state
+    front (``src[0]``, when flat) and the travel searched again, when that explains the depth
+    about as well; returns the parameters and the angle turned (0 when not snapped)."""
+    n = _face_normal(src[0])
+    u, _, _ = start.unpack(x)
+    if n is None:
+        return x, 0.0
+    n = n if n @ u > 0 else -n
+    turn = math.degrees(math.acos(min(1.0, float(n @ u))))
+    if turn > cfg.front_snap_deg or turn < cfg.front_snap_min_deg:
+        return x, 0.0
+    # the rotation taking the start axis to n, as the parameters' tangent rotation vector
+    cross = np.cross(start.u0, n)
+    angle = math.atan2(float(np.linalg.norm(cross)), float(start.u0 @ n))
+    rv = cross / max(float(np.linalg.norm(cross)), 1e-12) * angle
+    xs = _search_travel(
+        clouds, src, start, np.array([rv @ start.e1, rv @ start.e2, x[2]]), cap, cfg
+    )
+    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+    if _score(clouds, src, start.motion(xs), cap, cfg)[0] <= current * (
+        1.0 + cfg.front_snap_tolerance
+    ):
+        return xs, turn
+    return x, 0.0
+
+
+def _search_travel(
+    clouds: DepthClouds,
+    src: Sequence[np.ndarray],
+    start: _JointParams,
+    x: np.ndarray,
+    cap: float,
+    cfg: RefineConfig,
+) -> np.ndarray:
+    """A slide's parameters ``x`` with the travel (along the axis ``x`` gives) searched again:
+    a grid over +-4 caps, then a bounded search around the grid's best. The score is bumpy
+    along the travel (a drawer's front lands on the edge of its own frame a centimetre short),
+    which the ICP and the simplex search do not leave."""
+
+    def score(ds: float) -> float:
+        return _score(clouds, src, start.motion(x + np.array([0.0, 0.0, ds])), cap, cfg)[0]
+
+    grid = np.linspace(-4.0 * cap, 4.0 * cap, 33)
+    best = float(grid[int(np.argmin([score(float(g)) for g in grid]))])
+    h = float(grid[1] - grid[0])
+    sol = minimize_scalar(
+        score, bounds=(best - h, best + h), method="bounded", options={"xatol": 1e-4}
+    )
+    return x + np.array([0.0, 0.0, float(sol.x)])

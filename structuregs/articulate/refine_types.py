@@ -1,0 +1,166 @@
+"""The settings and the record of the joint refinement against depth
+(:mod:`structuregs.articulate.refine`): ``RefineConfig`` (``joints.refine.*``) and
+``Refinement`` (each joint's ``refinement`` entry in joints.json)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Literal
+
+from structuregs.articulate.depth_clouds import VOXEL_FRACTION
+from structuregs.errors import FitError
+
+
+class RefineConfigError(FitError, ValueError):
+    """An invalid ``joints.refine`` option."""
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Options of the depth refinement of joints (``joints.refine.*``).
+
+    mode: "auto" refines when every view of both states has a depth map, "off" never.
+    voxel_fraction: the clouds' voxel size as a fraction of the object's diagonal.
+    points_per_view: at most this many depth pixels per view are back-projected.
+    moved_voxels: a point counts as moved when it is farther than this many voxels from the
+        other state's cloud.
+    gate_voxels: the correspondence gate of the first ICP iteration (voxels); it shrinks to a
+        third of it by the last one.
+    iterations: ICP iterations (correspondences recomputed each time).
+    point_weight: weight of the point-to-point residual next to the point-to-plane one.
+    prior_deg / prior_fraction: the weak prior's scale for angles (deg) and positions (fraction
+        of the object's diagonal).
+    min_points: fewer moved points than this in either state: the joint is not refined.
+    visibility_views: views per state (evenly spread) of the visibility test: a point carried
+        into the other state is matched only where that state's depth maps could see it.
+    min_inliers: the refined joint must carry at least this share of the moved points onto the
+        other state's surface (else the depth does not show the motion and the fit's joint stays).
+    polish_evals: after the ICP, at most this many evaluations of a derivative-free search
+        (Nelder-Mead) that lowers the truncated distance itself; 0 skips it. The ICP's
+        point-to-plane residual is flat along a surface's own plane (a door panel turned a
+        little about its normal, a drawer's front slid sideways), while the truncated distance
+        also sees the part's edges.
+    front_snap_deg / front_snap_tolerance: a slide whose closed-state moved points form one flat
+        face (a drawer's front) and whose axis is within ``front_snap_deg`` of that face's
+        normal takes the normal as its axis when the depth is explained about as well (truncated
+        distance at most ``front_snap_tolerance`` relatively worse): drawers slide square to
+        their fronts, and the depth of a front alone leaves a tilt of a few degrees free.
+        0 disables it. An axis already within ``front_snap_min_deg`` of the normal is left as
+        the depth put it (the normal of a sampled face is itself a tenth of a degree off).
+    max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
+        the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
+        (relative) by more than this is refused.
+    """
+
+    mode: Literal["auto", "off"] = "auto"
+    voxel_fraction: float = VOXEL_FRACTION
+    points_per_view: int = 6000
+    moved_voxels: float = 2.0
+    gate_voxels: float = 6.0
+    iterations: int = 20
+    point_weight: float = 0.3
+    prior_deg: float = 3.0
+    prior_fraction: float = 0.1
+    min_points: int = 150
+    min_inliers: float = 0.5
+    visibility_views: int = 40
+    polish_evals: int = 400
+    front_snap_deg: float = 8.0
+    front_snap_tolerance: float = 0.1
+    front_snap_min_deg: float = 1.0
+    max_axis_change_deg: float = 5.0
+    max_shift_fraction: float = 0.05
+    max_amount_change: float = 0.25
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("auto", "off"):
+            raise RefineConfigError(
+                f"joints.refine.mode must be 'auto' or 'off', got {self.mode!r}"
+            )
+        for name in ("voxel_fraction", "moved_voxels", "gate_voxels", "prior_deg"):
+            if not getattr(self, name) > 0:
+                raise RefineConfigError(
+                    f"joints.refine.{name} must be > 0, got {getattr(self, name)}"
+                )
+        if self.iterations < 1 or self.points_per_view < 10 or self.min_points < 3:
+            raise RefineConfigError(
+                "joints.refine: iterations >= 1, points_per_view >= 10 and min_points >= 3 "
+                f"are needed (got {self.iterations}, {self.points_per_view}, {self.min_points})"
+            )
+        if min(self.front_snap_deg, self.front_snap_tolerance, self.front_snap_min_deg) < 0:
+            raise RefineConfigError(
+                "joints.refine.front_snap_deg, front_snap_tolerance and front_snap_min_deg must "
+                f"be >= 0, got {self.front_snap_deg}, {self.front_snap_tolerance} and "
+                f"{self.front_snap_min_deg}"
+            )
+        if self.polish_evals < 0:
+            raise RefineConfigError(
+                f"joints.refine.polish_evals must be >= 0, got {self.polish_evals}"
+            )
+
+
+@dataclass
+class Refinement:
+    """What the refinement did to one joint (joints.json's ``refinement`` entry).
+
+    used: the refined joint replaced the fit's. reason: why not, when not used.
+    points: moved points of state 0 and state 1 that carried the evidence.
+    score_before / score_after: truncated mean distance (m) of the moved points to the other
+        state's cloud under the fit's joint and under the refined one.
+    inliers / inliers_before: the share of moved points within two voxels of the other state's
+        cloud under the refined joint / the fit's.
+
+    ``contradicts`` says whether the depth maps speak against the joint altogether.
+    axis_change_deg / shift_m / amount_change: how far the refined joint is from the fit's
+        (shift: distance between the axis lines at the part, or the change of a slide's
+        travel vector; amount_change in rad or m).
+    snapped_deg: a slide's axis was turned by this much onto its front's normal (0: not).
+    """
+
+    used: bool
+    reason: str
+    points: tuple[int, int] = (0, 0)
+    voxel_m: float = 0.0
+    score_before: float = math.nan
+    score_after: float = math.nan
+    inliers: float = 0.0
+    inliers_before: float = 0.0
+    axis_change_deg: float = 0.0
+    shift_m: float = 0.0
+    amount_change: float = 0.0
+    snapped_deg: float = 0.0
+
+    def summary(self) -> str:
+        """One line for the CLI."""
+        if not self.used:
+            return f"kept the fit's values: {self.reason}"
+        return (
+            f"refined against depth: axis {self.axis_change_deg:.2f} deg, shift "
+            f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
+            f"{self.score_after * 1000:.2f} mm over {sum(self.points)} points"
+            + (f", squared to its front ({self.snapped_deg:.2f} deg)" if self.snapped_deg else "")
+        )
+
+    def contradicts(self, cfg: RefineConfig) -> bool:
+        """The moved points were found but neither the fit's joint nor the refined one carries
+        enough of them onto the other state's surface."""
+        return math.isfinite(self.score_before) and (
+            max(self.inliers, self.inliers_before) < cfg.min_inliers
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["points"] = [int(x) for x in self.points]
+        return {
+            k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in d.items()
+        }
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> Refinement:
+        kw = {k: d[k] for k in Refinement.__dataclass_fields__ if k in d}
+        for k in ("score_before", "score_after"):
+            if kw.get(k) is None:
+                kw[k] = math.nan
+        kw["points"] = tuple(int(x) for x in kw.get("points", (0, 0)))
+        return Refinement(**kw)
