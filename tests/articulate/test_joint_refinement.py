@@ -61,6 +61,17 @@ def _views(body, panel, motion, rng, drop=0.3):
     return s0[keep0] + rng.normal(0, 5e-4, (keep0.sum(), 3)), s1[keep1]
 
 
+def _pulled_clouds(seed, axis, travel, handle=True):
+    """The depth clouds of the cabinet with its front (with or without a handle) pulled out by
+    ``travel`` along ``axis``, and the front's box."""
+    rng = np.random.default_rng(seed)
+    body, panel, box = _cabinet(rng)
+    if not handle:
+        panel = _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), 30000)
+    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
+    return clouds_from_points(p0, p1), box
+
+
 def _line_distance(u, p, q, at):
     """Distance between the axis lines (u, p) and (u, q) at the point ``at``."""
     f0 = p + u * (u @ (at - p))
@@ -97,11 +108,8 @@ def test_door_pivot_and_angle_reach_the_millimetre():
 
 
 def test_drawer_travel_and_axis():
-    rng = np.random.default_rng(1)
-    body, panel, box = _cabinet(rng)
     axis, travel = np.array([0, -1.0, 0]), 0.25
-    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
-    clouds = clouds_from_points(p0, p1)
+    clouds, box = _pulled_clouds(1, axis, travel)
     tilt = axis_angle_matrix(np.array([0, 0, 1.0]), math.radians(2.0))
     motion, rec = refine_joint_motion(
         clouds, "prismatic", tilt @ axis, box.center, travel - 0.012, box, RefineConfig()
@@ -116,11 +124,8 @@ def test_the_search_on_the_truncated_distance_sharpens_the_icp():
     """The Nelder-Mead search after the ICP: a drawer whose fitted slide is tilted 2 deg about
     the vertical comes out with an axis several times closer to the truth, and a lower
     truncated distance, than with the ICP alone."""
-    rng = np.random.default_rng(1)
-    body, panel, box = _cabinet(rng)
     axis, travel = np.array([0, -1.0, 0]), 0.25
-    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
-    clouds = clouds_from_points(p0, p1)
+    clouds, box = _pulled_clouds(1, axis, travel)
     tilt = axis_angle_matrix(np.array([0, 0, 1.0]), math.radians(2.0))
     errs, scores = {}, {}
     for evals in (0, 400):
@@ -184,16 +189,11 @@ def test_bad_options_name_the_key():
 
 
 def _slide_evidence(seed, axis, travel, handle):
-    """The depth clouds of the cabinet's front pulled out by ``travel`` along ``axis``, the
-    moved points of both states in the part's box (as the refinement finds them) and the box."""
+    """``_pulled_clouds``, with the moved points of both states in the part's box (as the
+    refinement finds them)."""
     from structuregs.articulate.refine_search import _moved_points
 
-    rng = np.random.default_rng(seed)
-    body, panel, box = _cabinet(rng)
-    if not handle:
-        panel = _box_surface(rng, (0, -0.21, 0.4), (0.28, 0.01, 0.38), 30000)
-    p0, p1 = _views(body, panel, RigidMotion(np.eye(3), travel * axis), rng)
-    clouds = clouds_from_points(p0, p1)
+    clouds, box = _pulled_clouds(seed, axis, travel, handle)
     cfg, pad = RefineConfig(), 3.0 * clouds.voxel
     moved_box = OrientedBox(box.center + travel * axis, box.rotation, box.half_extents)
     src = (_moved_points(clouds, 0, box, pad, cfg), _moved_points(clouds, 1, moved_box, pad, cfg))
