@@ -48,7 +48,7 @@ from structuregs.articulate.joint_types import (
     JointEstimationError,
     joint_motion,
 )
-from structuregs.articulate.refine import Refinement, refine_joint_motion
+from structuregs.articulate.refine import Refinement, refine_joint_motion, slide_alternative
 from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
@@ -302,6 +302,20 @@ def refine_joints(
         motion, rec = refine_joint_motion(
             clouds, j.type, j.axis, j.pivot, j.amount, part.box, cfg.refine
         )
+        retyped = False
+        if (
+            motion is None
+            and j.type == "revolute"
+            and j.confidence is not None
+            and j.confidence.rotational_fraction < cfg.refine.retype_share
+            and math.isfinite(rec.score_before)
+        ):
+            # a turn about a far line that the depth does not confirm: maybe a slide
+            slide, srec = slide_alternative(clouds, part.motion, part.box, cfg.refine)
+            fit_score = min(rec.score_before, rec.score_after)
+            if slide is not None and srec.score_after < fit_score:
+                motion, rec, retyped = slide, srec, True
+                rec.retyped_from = j.type
         new = j
         if motion is not None:
             new = estimate_joint(
@@ -315,7 +329,7 @@ def refine_joints(
                 views=views,
                 kind_scores=(kind_scores or {}).get(part.name),
             )
-            if new.type != j.type:
+            if new.type != j.type and not retyped:
                 rec.used, rec.reason = False, f"the refined motion reads as {new.type}"
                 new = j
         if rec.contradicts(cfg.refine) and new.confidence is not None:

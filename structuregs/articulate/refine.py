@@ -40,6 +40,7 @@ keeping the fit's joint type:
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -220,6 +221,21 @@ def refine_joint_motion(
     return None, rec
 
 
+def slide_alternative(
+    clouds: DepthClouds, motion: RigidMotion, box: OrientedBox, cfg: RefineConfig = RefineConfig()
+) -> tuple[RigidMotion | None, Refinement]:
+    """The part (state-0 box ``box``, fitted ``motion``) refined as a slide, starting from the
+    displacement of its box center; the axis may move twice ``max_axis_change_deg`` from that
+    rough start. Returns what ``refine_joint_motion`` returns."""
+    c = np.asarray(box.center, float)
+    t = motion.R @ c + motion.t - c
+    travel = float(np.linalg.norm(t))
+    if travel < 1e-9:
+        return None, Refinement(used=False, reason="the part's center does not move")
+    loose = replace(cfg, max_axis_change_deg=2.0 * cfg.max_axis_change_deg)
+    return refine_joint_motion(clouds, "prismatic", t / travel, c, travel, box, loose)
+
+
 __all__ = [
     "DepthClouds",
     "RefineConfig",
@@ -229,4 +245,5 @@ __all__ = [
     "depth_clouds",
     "has_depth",
     "refine_joint_motion",
+    "slide_alternative",
 ]

@@ -48,6 +48,10 @@ class RefineConfig:
         their fronts, and the depth of a front alone leaves a tilt of a few degrees free.
         0 disables it. An axis already within ``front_snap_min_deg`` of the normal is left as
         the depth put it (the normal of a sampled face is itself a tenth of a degree off).
+    retype_share: a revolute joint the depth does not confirm, whose part turns about a line far
+        from it (rotational share below this), is tried as a slide from the displacement of its
+        box center (the axis free to move twice ``max_axis_change_deg``); when the slide is
+        accepted and explains the depth better, the joint becomes prismatic. 0 disables it.
     max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
         the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
         (relative) by more than this is refused.
@@ -69,6 +73,7 @@ class RefineConfig:
     front_snap_deg: float = 8.0
     front_snap_tolerance: float = 0.1
     front_snap_min_deg: float = 1.0
+    retype_share: float = 0.3
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
@@ -116,6 +121,7 @@ class Refinement:
         (shift: distance between the axis lines at the part, or the change of a slide's
         travel vector; amount_change in rad or m).
     snapped_deg: a slide's axis was turned by this much onto its front's normal (0: not).
+    retyped_from: the fit's joint type, when the depth changed it (else empty).
     """
 
     used: bool
@@ -130,6 +136,7 @@ class Refinement:
     shift_m: float = 0.0
     amount_change: float = 0.0
     snapped_deg: float = 0.0
+    retyped_from: str = ""
 
     def summary(self) -> str:
         """One line for the CLI."""
@@ -140,6 +147,11 @@ class Refinement:
             f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
             f"{self.score_after * 1000:.2f} mm over {sum(self.points)} points"
             + (f", squared to its front ({self.snapped_deg:.2f} deg)" if self.snapped_deg else "")
+            + (
+                f", a {self.retyped_from} in the fit, a slide in the depth"
+                if self.retyped_from
+                else ""
+            )
         )
 
     def contradicts(self, cfg: RefineConfig) -> bool:

@@ -106,3 +106,47 @@ def test_articulate_without_depth_keeps_the_fit(tmp_path):
     (j,) = read_joints(tmp_path / "j" / "joints.json")
     assert j.refinement is None
     assert estimate_errors([j], cap.gt)[0]["axis_err_deg"] > 1.0
+
+
+def test_a_drawer_fitted_as_a_turn_about_a_far_line_becomes_a_slide(tmp_path):
+    """The drawer's fit turned it 8 deg about a vertical line far behind it (as a fit can when
+    the photos tell the two types apart poorly): the depth does not confirm the turn, the part
+    tried as a slide lands, and the joint comes out prismatic with the true axis and travel;
+    with the retype off it stays a revolute."""
+    cap_dir = render_capture(
+        "builtin:drawer",
+        tmp_path / "cap",
+        RenderConfig(views=VIEWS, width=SIZE, height=SIZE, depth=True, progress=False),
+    )
+    cap = read_capture(cap_dir)
+    fit = oracle_fit(cap, gaussians_per_part=500)
+    (p,) = fit.movable
+    part = next(g for g in cap.gt.parts if g.name == p.name)
+    j = cap.gt.joint(part.joint)
+    axis, travel = np.asarray(j.axis, float), float(j.amount)
+    c = np.asarray(p.box.center, float)
+    # a vertical line on the side of the part, at the distance that turns the center by the travel
+    side = np.cross([0.0, 0.0, 1.0], axis)
+    angle = math.radians(8.0)
+    radius = travel / (2 * math.sin(angle / 2))
+    pivot = c + radius * side
+    m = joint_motion("revolute", np.array([0.0, 0.0, 1.0]), pivot, angle)
+    if np.linalg.norm(m.apply(c[None])[0] - c - travel * axis) > 0.5 * travel:
+        m = joint_motion("revolute", np.array([0.0, 0.0, 1.0]), pivot, -angle)
+    p.motion = RigidMotion(m.R, m.t)
+    save_fit(tmp_path / "fit", fit)
+    runs = {}
+    for name, extra in (("on", []), ("off", ["--set", "joints.refine.retype_share=0"])):
+        res = CliRunner().invoke(
+            app,
+            ["articulate", str(tmp_path / "fit"), "--out", str(tmp_path / name)]
+            + ["--capture", str(cap_dir), *extra],
+        )
+        assert res.exit_code == 0, res.output
+        runs[name] = read_joints(tmp_path / name / "joints.json")
+    assert runs["off"][0].type == "revolute"
+    (est,) = runs["on"]
+    assert est.type == "prismatic", est.refinement
+    assert est.refinement.used and est.refinement.retyped_from == "revolute"
+    (row,) = estimate_errors([est], cap.gt)
+    assert row["axis_err_deg"] < 0.5 and row["amount_rel_err"] < 0.02, row
