@@ -35,6 +35,9 @@ keeping the fit's joint type:
    (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``); otherwise the fit's
    joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
    what happened.
+6. A revolute joint refused there, whose part turns about a line far from it, is tried as a
+   slide (``slide_alternative``, ``retype_share``); ``refine_joints`` makes it prismatic when the
+   slide is accepted and explains the depth better.
 """
 
 from __future__ import annotations
