@@ -162,14 +162,12 @@ def refine_joint_motion(
     # the front's normal is bounded by front_snap_deg on top of it)
     own_change = math.degrees(math.acos(min(1.0, abs(float(start.unpack(x)[0] @ start.u0)))))
     if jtype == "prismatic":
-        xt = _search_travel(clouds, src, start, x, cap, cfg)
-        if (
-            _score(clouds, src, start.motion(xt), cap, cfg)[0]
-            < _score(clouds, src, start.motion(x), cap, cfg)[0]
-        ):
-            x = xt
+        current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+        xt, searched = _search_travel(clouds, src, start, x, cap, cfg)
+        if searched < current:
+            x, current = xt, searched
         if cfg.front_snap_deg > 0:
-            x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg)
+            x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg, current)
     m1 = start.motion(x)
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),

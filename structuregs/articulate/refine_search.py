@@ -164,10 +164,12 @@ def _snap_to_front(
     x: np.ndarray,
     cap: float,
     cfg: RefineConfig,
+    current: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """A slide's parameters ``x`` with the axis turned onto the normal of its closed-state
     front (``src[0]``, when flat) and the travel searched again, when that explains the depth
-    about as well; returns the parameters and the angle turned (0 when not snapped)."""
+    about as well; returns the parameters and the angle turned (0 when not snapped).
+    ``current``: ``_score`` of ``x`` when the caller has it."""
     n = _face_normal(src[0])
     u, _, _ = start.unpack(x)
     if n is None:
@@ -180,13 +182,12 @@ def _snap_to_front(
     cross = np.cross(start.u0, n)
     angle = math.atan2(float(np.linalg.norm(cross)), float(start.u0 @ n))
     rv = cross / max(float(np.linalg.norm(cross)), 1e-12) * angle
-    xs = _search_travel(
+    xs, snapped = _search_travel(
         clouds, src, start, np.array([rv @ start.e1, rv @ start.e2, x[2]]), cap, cfg
     )
-    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
-    if _score(clouds, src, start.motion(xs), cap, cfg)[0] <= current * (
-        1.0 + cfg.front_snap_tolerance
-    ):
+    if current is None:
+        current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+    if snapped <= current * (1.0 + cfg.front_snap_tolerance):
         return xs, turn
     return x, 0.0
 
@@ -198,11 +199,11 @@ def _search_travel(
     x: np.ndarray,
     cap: float,
     cfg: RefineConfig,
-) -> np.ndarray:
+) -> tuple[np.ndarray, float]:
     """A slide's parameters ``x`` with the travel (along the axis ``x`` gives) searched again:
-    a grid over +-4 caps, then a bounded search around the grid's best. The score is bumpy
-    along the travel (a drawer's front lands on the edge of its own frame a centimetre short),
-    which the ICP and the simplex search do not leave."""
+    a grid over +-4 caps, then a bounded search around the grid's best; returns them and their
+    ``_score``. The score is bumpy along the travel (a drawer's front lands on the edge of its
+    own frame a centimetre short), which the ICP and the simplex search do not leave."""
 
     def score(ds: float) -> float:
         return _score(clouds, src, start.motion(x + np.array([0.0, 0.0, ds])), cap, cfg)[0]
@@ -213,4 +214,4 @@ def _search_travel(
     sol = minimize_scalar(
         score, bounds=(best - h, best + h), method="bounded", options={"xatol": 1e-4}
     )
-    return x + np.array([0.0, 0.0, float(sol.x)])
+    return x + np.array([0.0, 0.0, float(sol.x)]), float(sol.fun)

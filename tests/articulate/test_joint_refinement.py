@@ -244,6 +244,7 @@ def test_the_travel_is_searched_again_along_the_axis():
     axis, travel = np.array([0, -1.0, 0]), 0.2
     clouds, src, box = _slide_evidence(6, axis, travel, handle=True)
     start = _JointParams("prismatic", axis, box.center, travel - 0.012)
-    x = _search_travel(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, RefineConfig())
+    x, score = _search_travel(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, RefineConfig())
+    assert score < 0.5 * clouds.voxel
     assert abs(start.unpack(x)[2] - travel) < 0.001
     assert np.array_equal(x[:2], np.zeros(2))
