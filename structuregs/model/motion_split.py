@@ -18,11 +18,12 @@ hypotheses):
    walls of a drawer turned by 90 deg land on that drawer's own front), and the search repeats
    on the rest, until no motion lands enough of it. Seeds whose motions agree (a door's panel
    landed in two patches) are one.
-4. With two seeds or more, every point of the cluster joins the seed it reaches first through
-   the cluster's neighbour graph (the side walls of a pulled-out drawer, which land nowhere
-   because they end up inside the cabinet, join the drawer front they are attached to). A
-   piece whose motion puts more than ``max_free`` of it where the other state's views saw empty
-   space is dropped and its points join the others.
+4. With two seeds or more, every point of the cluster joins the seed it reaches through the
+   cluster's neighbour graph, whose radius grows in stages up to eps (the side walls of a
+   pulled-out drawer, which land nowhere because they end up inside the cabinet, join the
+   drawer front they are attached to, not the drawer above them). A piece whose motion puts
+   more than ``max_free`` of it where the other state's views saw empty space is dropped and
+   its points join the others.
 
 A single part yields one seed (its motion lands most of it; what is left lands nowhere as a
 whole), so the cluster stays as it is.
@@ -172,28 +173,36 @@ def _surroundings_free(
     return float(np.mean(free_space(P[near] @ R.T + t)))
 
 
-def _grow(points: np.ndarray, seeds: list[np.ndarray], eps: float) -> np.ndarray:
-    """Label of every point: the seed it reaches first through the eps-neighbour graph (ties by
-    seed order); points no seed reaches take the nearest seed point's."""
+def _grow(
+    points: np.ndarray,
+    seeds: list[np.ndarray],
+    eps: float,
+    stages: tuple[float, ...] = (0.4, 0.6, 0.8, 1.0),
+) -> np.ndarray:
+    """Label of every point: the seed it reaches through the neighbour graph, the graph's radius
+    growing by ``stages`` (shares of eps) so that a point joins the piece it touches most
+    closely (two stacked drawers' side walls 2 cm apart: each wall joins its own front through
+    itself before the other drawer's wall reaches it across the gap); ties by seed order.
+    Points no seed reaches take the nearest seed point's label."""
     from collections import deque
 
     from scipy.spatial import cKDTree
 
     n = len(points)
     label = np.full(n, -1, dtype=np.int64)
-    queue: deque = deque()
     for k, s in enumerate(seeds):
         free = s[label[s] < 0]
         label[free] = k
-        queue.extend(int(i) for i in free)
     tree = cKDTree(points)
-    neighbours = tree.query_ball_point(points, eps)
-    while queue:
-        i = queue.popleft()
-        for j in neighbours[i]:
-            if label[j] < 0:
-                label[j] = label[i]
-                queue.append(j)
+    for share in stages:
+        queue: deque = deque(int(i) for i in np.nonzero(label >= 0)[0])
+        neighbours = tree.query_ball_point(points, share * eps)
+        while queue:
+            i = queue.popleft()
+            for j in neighbours[i]:
+                if label[j] < 0:
+                    label[j] = label[i]
+                    queue.append(j)
     if (label < 0).any():
         seeded = np.nonzero(label >= 0)[0]
         _, near = cKDTree(points[seeded]).query(points[label < 0])

@@ -84,6 +84,25 @@ def test_two_doors_turned_opposite_ways_and_no_motion():
     assert none == []
 
 
+def test_side_walls_join_their_own_front_not_the_wall_across_the_gap():
+    # two stacked drawers' side walls (strips along y), 1.5 cm apart in z, 1 cm point spacing;
+    # the upper wall is seeded whole, the lower one only at its front end (y = 0): growing by
+    # hops over the full 2 cm radius would hand the lower wall's back to the upper drawer
+    from structuregs.model.motion_split import _grow
+
+    _, ey, ez = np.eye(3)
+    lower = _face((0.0, 0.0, 0.0), ey, ez, 20, 3)
+    upper = _face((0.0, 0.0, 0.02 + 0.015), ey, ez, 20, 3)
+    points = np.concatenate([upper, lower])
+    seeds = [np.arange(len(upper)), len(upper) + np.nonzero(lower[:, 1] < 0.005)[0]]
+    label = _grow(points, seeds, eps=0.02)
+    assert (label[: len(upper)] == 0).all()
+    assert (label[len(upper) :] == 1).all()
+    # grown by hops over the full radius alone, the lower wall goes to the upper drawer
+    hops = _grow(points, seeds, eps=0.02, stages=(1.0,))
+    assert np.mean(hops[len(upper) :] == 0) > 0.5
+
+
 def test_bad_option():
     with pytest.raises(ValueError, match="init.motion_split.mode must be 'auto' or 'off'"):
         MotionSplitConfig(mode="yes")
