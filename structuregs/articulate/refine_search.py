@@ -10,6 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from scipy.optimize import minimize, minimize_scalar
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from structuregs.articulate.depth_clouds import DepthClouds
@@ -77,6 +78,32 @@ def _moved_box(box: OrientedBox, m: RigidMotion) -> OrientedBox:
     )
 
 
+def _surface_distance(
+    surface: tuple[np.ndarray, np.ndarray, cKDTree],
+    query: np.ndarray,
+    cap: float,
+    radius: float,
+    k: int = 4,
+) -> np.ndarray:
+    """[N] distance of each ``query`` point to the nearest of the discs of ``radius`` centred
+    on ``surface``'s points (points, normals, tree) in their tangent planes, capped at ``cap``:
+    the gap along the normal, plus what lies beyond the disc's rim in the plane. Among the
+    ``k`` nearest surface points."""
+    pts, nrm, tree = surface
+    if len(query) == 0:
+        return np.zeros(0)
+    k = min(k, len(pts))
+    d, idx = tree.query(query, k=k, distance_upper_bound=cap)
+    d, idx = d.reshape(len(query), k), idx.reshape(len(query), k)
+    near = np.isfinite(d)
+    idx = np.where(near, idx, 0)
+    diff = query[:, None, :] - pts[idx]
+    normal = np.einsum("ijk,ijk->ij", diff, nrm[idx])
+    tangent = np.sqrt(np.maximum(np.einsum("ijk,ijk->ij", diff, diff) - normal**2, 0.0))
+    dist = np.hypot(normal, np.maximum(tangent - radius, 0.0))
+    return np.minimum(np.where(near, dist, cap).min(axis=1), cap)
+
+
 def _score(
     clouds: DepthClouds,
     src: Sequence[np.ndarray],
@@ -84,20 +111,22 @@ def _score(
     cap: float,
     cfg: RefineConfig,
 ) -> tuple[float, float]:
-    """Truncated mean distance of the moved points carried by ``m`` (forward for state 0's,
-    backward for state 1's) to the other state's moved surface, and the share of them within
-    ``cap``; points that the other state's cameras could not have seen (hidden behind its
-    surfaces in every view) do not count."""
+    """Truncated mean distance (:func:`_surface_distance`) of the moved points carried by ``m``
+    (forward for state 0's, backward for state 1's) to the other state's moved surface, and the
+    share of them within ``cap``; points that the other state's cameras could not have seen
+    (more than ``exposure_voxels`` behind its surfaces in every view) do not count."""
     dist = []
+    tol = cfg.exposure_voxels * clouds.voxel
+    radius = cfg.surfel_voxels * clouds.voxel
     for s, mm in ((0, m), (1, _inverse(m))):
         carried = mm.apply(src[s])
-        carried = carried[clouds.exposed(carried, 1 - s, cap)]
-        tree = clouds.moved_surface(1 - s, cfg.moved_voxels)[2]
-        dist.append(tree.query(carried, k=1)[0])
+        carried = carried[clouds.exposed(carried, 1 - s, tol)]
+        surface = clouds.moved_surface(1 - s, cfg.moved_voxels)
+        dist.append(_surface_distance(surface, carried, cap, radius))
     d = np.concatenate(dist)
     if len(d) == 0:
         return math.inf, 0.0
-    return float(np.mean(np.minimum(d, cap))), float(np.mean(d < cap))
+    return float(np.mean(d)), float(np.mean(d < cap))
 
 
 def _polish(
@@ -115,21 +144,23 @@ def _polish(
     visibility fixed at ``x``. ``steps``: the initial simplex's size per parameter."""
     rng = np.random.default_rng(seed)
     m = start.motion(x)
-    pts, trees = [], []
+    tol = cfg.exposure_voxels * clouds.voxel
+    radius = cfg.surfel_voxels * clouds.voxel
+    pts, surfaces = [], []
     for s, mm in ((0, m), (1, _inverse(m))):
-        p = src[s][clouds.exposed(mm.apply(src[s]), 1 - s, cap)]
+        p = src[s][clouds.exposed(mm.apply(src[s]), 1 - s, tol)]
         if len(p) > 4000:
             p = p[rng.choice(len(p), 4000, replace=False)]
         pts.append(p)
-        trees.append(clouds.moved_surface(1 - s, cfg.moved_voxels)[2])
+        surfaces.append(clouds.moved_surface(1 - s, cfg.moved_voxels))
     if min(len(p) for p in pts) < 3:
         return x
 
     def score(xv: np.ndarray) -> float:
         mv = start.motion(xv)
-        d0 = trees[0].query(mv.apply(pts[0]), k=1, distance_upper_bound=cap)[0]
-        d1 = trees[1].query(_inverse(mv).apply(pts[1]), k=1, distance_upper_bound=cap)[0]
-        return float(np.mean(np.minimum(np.concatenate([d0, d1]), cap)))
+        d0 = _surface_distance(surfaces[0], mv.apply(pts[0]), cap, radius)
+        d1 = _surface_distance(surfaces[1], _inverse(mv).apply(pts[1]), cap, radius)
+        return float(np.mean(np.concatenate([d0, d1])))
 
     sol = minimize(
         score,

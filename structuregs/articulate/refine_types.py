@@ -34,6 +34,17 @@ class RefineConfig:
     min_points: fewer moved points than this in either state: the joint is not refined.
     visibility_views: views per state (evenly spread) of the visibility test: a point carried
         into the other state is matched only where that state's depth maps could see it.
+    exposure_voxels: a carried point counts in the score unless it lies more than this many
+        voxels behind the other state's observed surface in every view (a drawer's inside
+        carried into its closed cabinet). Keep it below a drawer front's thickness: at two
+        voxels the points just behind a 16 mm front count as seen, and pull the travel short.
+    surfel_voxels: the score measures each carried point's distance to the nearest disc of this
+        radius (voxels) around the other state's surface points, on their normals. The clouds
+        are thinned on a voxel grid: the distance to the nearest point alone rises and falls as
+        the two grids slide over each other, and its minima sit on that lattice, not on the
+        motion. Wider discs smooth the score but forgive a surface sliding in its own plane (a
+        hinge tilted within its door): a quarter voxel measured best. 0: the distance to the
+        nearest point.
     min_inliers: the refined joint must carry at least this share of the moved points onto the
         other state's surface (else the depth does not show the motion and the fit's joint stays).
     polish_evals: after the ICP, at most this many evaluations of a derivative-free search
@@ -68,6 +79,8 @@ class RefineConfig:
     prior_fraction: float = 0.1
     min_points: int = 150
     min_inliers: float = 0.5
+    exposure_voxels: float = 1.0
+    surfel_voxels: float = 0.25
     visibility_views: int = 40
     polish_evals: int = 400
     front_snap_deg: float = 8.0
@@ -83,7 +96,9 @@ class RefineConfig:
             raise RefineConfigError(
                 f"joints.refine.mode must be 'auto' or 'off', got {self.mode!r}"
             )
-        for name in ("voxel_fraction", "moved_voxels", "gate_voxels", "prior_deg"):
+        for name in (
+            "voxel_fraction", "moved_voxels", "gate_voxels", "prior_deg", "exposure_voxels"
+        ):  # fmt: skip
             if not getattr(self, name) > 0:
                 raise RefineConfigError(
                     f"joints.refine.{name} must be > 0, got {getattr(self, name)}"
@@ -98,6 +113,10 @@ class RefineConfig:
                 "joints.refine.front_snap_deg, front_snap_tolerance and front_snap_min_deg must "
                 f"be >= 0, got {self.front_snap_deg}, {self.front_snap_tolerance} and "
                 f"{self.front_snap_min_deg}"
+            )
+        if self.surfel_voxels < 0:
+            raise RefineConfigError(
+                f"joints.refine.surfel_voxels must be >= 0, got {self.surfel_voxels}"
             )
         if self.polish_evals < 0:
             raise RefineConfigError(

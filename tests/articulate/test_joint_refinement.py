@@ -248,3 +248,29 @@ def test_the_travel_is_searched_again_along_the_axis():
     assert score < 0.5 * clouds.voxel
     assert abs(start.unpack(x)[2] - travel) < 0.001
     assert np.array_equal(x[:2], np.zeros(2))
+
+
+def test_the_distance_to_surface_discs_ripples_less_than_to_points():
+    """A plane sampled on a grid (as the clouds are thinned on voxels): a point slid in the
+    plane by half a grid step is half a step from the nearest sample, but only a quarter step
+    beyond the rim of a quarter-step disc; the gap along the normal is measured whole."""
+    from scipy.spatial import cKDTree
+
+    from structuregs.articulate.refine_search import _surface_distance
+
+    v = 0.01
+    i, j = np.meshgrid(np.arange(-10, 11), np.arange(-10, 11), indexing="ij")
+    grid = np.stack([i.ravel() * v, j.ravel() * v, np.zeros(i.size)], axis=1)
+    surface = (grid, np.tile([0.0, 0.0, 1.0], (len(grid), 1)), cKDTree(grid))
+    inner = grid[(np.abs(grid[:, 0]) < 0.05) & (np.abs(grid[:, 1]) < 0.05)]
+    cap = 2 * v
+    for f, expect_point, expect_disc in ((0.0, 0.0, 0.0), (0.2, 0.2, 0.0), (0.5, 0.5, 0.25)):
+        q = inner + [f * v, 0.0, 0.0]
+        assert _surface_distance(surface, q, cap, 0.0) == pytest.approx(expect_point * v)
+        assert _surface_distance(surface, q, cap, 0.25 * v) == pytest.approx(expect_disc * v)
+    lifted = inner + [0.0, 0.0, 0.3 * v]
+    assert _surface_distance(surface, lifted, cap, 0.25 * v) == pytest.approx(0.3 * v)
+    far = inner + [0.0, 0.0, 5 * v]
+    assert np.all(_surface_distance(surface, far, cap, 0.25 * v) == cap)
+    beyond_edge = np.array([[0.1 + 0.5 * v, 0.0, 0.0]])  # half a step past the plane's edge
+    assert _surface_distance(surface, beyond_edge, cap, 0.25 * v)[0] == pytest.approx(0.25 * v)
