@@ -20,6 +20,9 @@ box:
 - **photometric** (when the fit's motion search scored the part): the relative gap between the
   best render of the other joint type and the best of the chosen one. A drawer whose slide and
   best turn render the other state within 1 % of each other is not told apart by the photos.
+  Where the capture's depth confirms the motion (``depth_margin``: the joint refinement against
+  depth was used, its share of landed moved points over the bound), the depth decides and this
+  check is reported without flagging the joint.
 - **seen** (when the capture's cameras and masks are given): the fraction of the part's points,
   in the state where the part is most outside the base, that fall inside the object mask of at
   least ``min_views`` views of that state. No occlusion test: it tells a part that is out of
@@ -148,9 +151,12 @@ def seen_fraction(
     return float((hits >= min(min_views, max(1, len(cameras)))).mean())
 
 
-GOOD_MARGIN = {"motion": 4.0, "type": 2.0, "base": 4.0, "seen": 1.8, "photometric": 4.0}
+GOOD_MARGIN = {
+    "motion": 4.0, "type": 2.0, "base": 4.0, "seen": 1.8, "photometric": 4.0, "depth": 1.8
+}  # fmt: skip
 """Margin at which a check scores 1 (0 at the bound; log-linear between). "seen" is a fraction
-(at most 1 / min_seen_fraction = 2 with the default bound): it scores 1 from 90 % seen."""
+(at most 1 / min_seen_fraction = 2 with the default bound): it scores 1 from 90 % seen;
+"depth" from 90 % of the moved depth points landed (bound 50 %)."""
 
 
 def _score(check: str, margin: float) -> float:
@@ -168,12 +174,15 @@ def joint_confidence(
     cfg: ConfidenceConfig = ConfidenceConfig(),
     views: Sequence[tuple[Sequence, Sequence[np.ndarray]]] | None = None,
     kind_scores: dict | None = None,
+    depth_margin: float | None = None,
 ) -> JointConfidence:
     """Confidence of a joint of type ``jtype`` made from ``motion`` for a part with state-0
     ``box``. base_box: the base part's box (state 0; the base does not move). views: per state
     (0, 1), (cameras, masks [H, W] bool) of the capture, for the "seen" check. kind_scores:
     {"prismatic": score, "revolute": score}, the best render score (lower is better) of each
-    joint type in the fit's motion search, for the "photometric" check."""
+    joint type in the fit's motion search, for the "photometric" check. depth_margin: the
+    depth refinement's landed share over its bound, when the refinement was used: the motion
+    is confirmed by the depth ("depth" margin) and the photometric check does not flag."""
     pts0 = box_grid(box, cfg.grid)
     pts1 = motion.apply(pts0)
     disp = np.linalg.norm(pts1 - pts0, axis=-1)
@@ -224,18 +233,22 @@ def joint_confidence(
                 f"little of it was seen ({100 * seen:.0f} % of the part inside the "
                 f"masks of {cfg.min_views}+ views)"
             )
+    confirmed = depth_margin is not None and depth_margin >= 1.0
     other = {"revolute": "prismatic", "prismatic": "revolute"}.get(jtype)
     if kind_scores and other and jtype in kind_scores and other in kind_scores:
         chosen = float(kind_scores[jtype])
         gap = (float(kind_scores[other]) - chosen) / max(chosen, 1e-12)
         margins["photometric"] = max(gap, 0.0) / cfg.min_photometric_gap
-        if margins["photometric"] < 1.0:
+        if margins["photometric"] < 1.0 and not confirmed:
             reasons.append(
                 f"the photos tell the two joint types apart poorly (best {other} "
                 f"render {100 * gap:+.2f} % from the best {jtype})"
             )
+    if depth_margin is not None:
+        margins["depth"] = depth_margin
     margins = {k: float(min(m, MAX_MARGIN)) for k, m in margins.items()}
-    score = min((_score(k, m) for k, m in margins.items()), default=1.0)
+    scored = {k: m for k, m in margins.items() if k != "photometric" or not confirmed}
+    score = min((_score(k, m) for k, m in scored.items()), default=1.0)
     return JointConfidence(
         score=score,
         doubtful=bool(reasons),

@@ -127,13 +127,15 @@ def estimate_joint(
     base_box: OrientedBox | None = None,
     views: Sequence | None = None,
     kind_scores: dict | None = None,
+    depth_margin: float | None = None,
 ) -> JointEstimate:
     """Classify and parameterise the joint of one part from its motion T1 (state 0 -> 1).
 
     ``box`` (the part's state-0 box) places the pivot of prismatic joints and, with
     ``cfg.pivot_at == "box"``, the pivot of revolute ones along their axis line; with it the
     joint gets a confidence (``base_box``, the base part's box, and ``views``, per state
-    (cameras, masks), add the checks that need them).
+    (cameras, masks), add the checks that need them; ``depth_margin``, that the depth
+    confirmed the motion, see :func:`joint_confidence`).
     """
     name = name or f"joint_{child}"
     R, t = _check_motion(motion, child)
@@ -203,6 +205,7 @@ def estimate_joint(
             cfg.confidence,
             views=views,
             kind_scores=kind_scores,
+            depth_margin=depth_margin,
         )
     # keyword arguments of JointEstimate (override keys included)
     limits_and_dynamics: dict[str, Any] = {k: float(v) for k, v in values.items()}
@@ -328,6 +331,7 @@ def refine_joints(
                 base_box=base.box,
                 views=views,
                 kind_scores=(kind_scores or {}).get(part.name),
+                depth_margin=rec.inliers / max(cfg.refine.min_inliers, 1e-9),
             )
             if new.type != j.type and not retyped:
                 rec.used, rec.reason = False, f"the refined motion reads as {new.type}"

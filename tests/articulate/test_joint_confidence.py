@@ -248,6 +248,25 @@ def test_types_the_photos_do_not_tell_apart_are_flagged():
     assert c.doubtful and c.margins["photometric"] == 0.0
 
 
+def test_depth_that_confirms_the_motion_outweighs_the_photos():
+    """A slide the photos tell poorly from a turn, confirmed by the depth refinement (90 % of
+    the moved depth points landed, bound 50 %): not doubtful, the photometric margin kept for
+    the record; a part that barely moves stays doubtful whatever the depth says."""
+    close = {"revolute": 0.035287, "prismatic": 0.035368}
+    c = joint_confidence(
+        "prismatic", slide(0.28), DRAWER, BASE, kind_scores=close, depth_margin=1.8
+    )
+    assert not c.doubtful and c.reasons == []
+    assert c.margins["photometric"] == 0.0 and c.margins["depth"] == pytest.approx(1.8)
+    assert c.score > 0.9
+    c = joint_confidence(
+        "prismatic", slide(0.28), DRAWER, BASE, kind_scores=close, depth_margin=0.8
+    )
+    assert c.doubtful and any("tell the two joint types apart poorly" in r for r in c.reasons)
+    c = joint_confidence("prismatic", slide(0.001), DRAWER, BASE, depth_margin=1.8)
+    assert c.doubtful and any("barely moves" in r for r in c.reasons)
+
+
 def test_kind_scores_read_from_the_fit_folder(tmp_path):
     import json
 
