@@ -158,7 +158,7 @@ def estimate_joint(
         jtype = "prismatic"
         # the box center's displacement: t alone also holds the ignored rotation's swing of the
         # world origin, which can be far from the part
-        slide = (R @ center + t - center) if box is not None else t
+        slide = RigidMotion(R, t).displacement(center) if box is not None else t
         amount = float(np.linalg.norm(slide))
         axis = slide / amount if amount > 0 else t / travel
         pivot = center

@@ -229,7 +229,7 @@ def slide_alternative(
     displacement of its box center; the axis may move twice ``max_axis_change_deg`` from that
     rough start. Returns what ``refine_joint_motion`` returns."""
     c = np.asarray(box.center, float)
-    t = motion.R @ c + motion.t - c
+    t = motion.displacement(c)
     travel = float(np.linalg.norm(t))
     if travel < 1e-9:
         return None, Refinement(used=False, reason="the part's center does not move")

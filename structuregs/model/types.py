@@ -51,6 +51,12 @@ class RigidMotion:
     def apply(self, points: np.ndarray) -> np.ndarray:  # [N, 3] -> [N, 3]
         return np.asarray(points) @ self.R.T + self.t
 
+    def displacement(self, point: np.ndarray) -> np.ndarray:  # [3] -> [3]
+        """Where ``point`` goes minus where it was: a part's slide, measured at its box center
+        (``t`` alone also holds the rotation's swing of the world origin)."""
+        p = np.asarray(point, float)
+        return self.R @ p + self.t - p
+
     def matrix(self) -> np.ndarray:  # [4, 4]
         M = np.eye(4)
         M[:3, :3], M[:3, 3] = self.R, self.t
