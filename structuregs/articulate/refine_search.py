@@ -176,16 +176,25 @@ def _polish(
     return sol.x if sol.fun < score(x) else x
 
 
-def _face_normal(points: np.ndarray, flatness: float = 0.02) -> np.ndarray | None:
-    """The unit normal of ``points`` when they form one flat face (smallest principal variance
-    below ``flatness`` of the middle one), else None."""
+def _face_normal(
+    points: np.ndarray, tol: float, min_share: float, seed: int = 0
+) -> np.ndarray | None:
+    """The unit normal of the plane that holds at least ``min_share`` of ``points`` within
+    ``tol`` (open3d's RANSAC, then principal axes of those points), else None. A handle or a
+    frame's edge among a drawer front's points leaves the plane where it is; fitted to all the
+    points it would tilt by a degree or two."""
     if len(points) < 10:
         return None
-    c = points - points.mean(axis=0)
-    w, v = np.linalg.eigh(c.T @ c / len(c))
-    if not w[0] < flatness * w[1]:
+    import open3d as o3d
+
+    o3d.utility.random.seed(int(seed))
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.asarray(points, float)))
+    _, inliers = cloud.segment_plane(distance_threshold=float(tol), ransac_n=3, num_iterations=1000)
+    idx = np.asarray(inliers, dtype=np.int64)
+    if len(idx) < max(min_share * len(points), 10):
         return None
-    return v[:, 0]
+    c = points[idx] - points[idx].mean(axis=0)
+    return np.linalg.eigh(c.T @ c / len(c))[1][:, 0]
 
 
 def _snap_to_front(
@@ -201,7 +210,7 @@ def _snap_to_front(
     front (``src[0]``, when flat) and the travel searched again, when that explains the depth
     about as well; returns the parameters and the angle turned (0 when not snapped).
     ``current``: ``_score`` of ``x`` when the caller has it."""
-    n = _face_normal(src[0])
+    n = _face_normal(src[0], clouds.voxel, cfg.front_snap_share)
     u, _, _ = start.unpack(x)
     if n is None:
         return x, 0.0

@@ -57,7 +57,9 @@ class RefineConfig:
         normal takes the normal as its axis when the depth is explained about as well (truncated
         distance at most ``front_snap_tolerance`` relatively worse): drawers slide square to
         their fronts, and the depth of a front alone leaves a tilt of a few degrees free.
-        0 disables it. An axis already within ``front_snap_min_deg`` of the normal is left as
+        0 disables it. The front is flat when one plane holds ``front_snap_share`` of its moved
+        points within a voxel (a handle's points off it). An axis already within
+        ``front_snap_min_deg`` of the normal is left as
         the depth put it (the normal of a sampled face is itself a tenth of a degree off).
     retype_share: a revolute joint the depth does not confirm, whose part turns about a line far
         from it (rotational share below this), is tried as a slide from the displacement of its
@@ -86,6 +88,7 @@ class RefineConfig:
     front_snap_deg: float = 8.0
     front_snap_tolerance: float = 0.1
     front_snap_min_deg: float = 1.0
+    front_snap_share: float = 0.8
     retype_share: float = 0.3
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
@@ -117,6 +120,10 @@ class RefineConfig:
         if self.surfel_voxels < 0:
             raise RefineConfigError(
                 f"joints.refine.surfel_voxels must be >= 0, got {self.surfel_voxels}"
+            )
+        if not 0 < self.front_snap_share <= 1:
+            raise RefineConfigError(
+                f"joints.refine.front_snap_share must be in (0, 1], got {self.front_snap_share}"
             )
         if self.polish_evals < 0:
             raise RefineConfigError(

@@ -209,6 +209,8 @@ def test_a_slide_is_squared_to_its_flat_front():
 
     axis, travel = np.array([0, -1.0, 0]), 0.2
     clouds, src, box = _slide_evidence(4, axis, travel, handle=False)
+    # of the closed panel, cameras see the outer face (the rest is inside the cabinet)
+    src = (src[0][src[0][:, 1] < -0.215], src[1])
     cfg = RefineConfig()
     cap = 2.0 * clouds.voxel
     for deg, snaps in ((3.0, True), (0.5, False), (10.0, False)):
@@ -226,14 +228,24 @@ def test_a_slide_is_squared_to_its_flat_front():
 
 
 def test_face_normal_only_of_a_flat_face():
+    """The plane of a front holds its normal even with a handle's points off it (a fit to all
+    the points tilts); a box's surface or a handful of points give none."""
     from structuregs.articulate.refine_search import _face_normal
 
     rng = np.random.default_rng(5)
     flat = rng.uniform(-1, 1, (500, 3)) * np.array([0.3, 0.002, 0.2])
-    n = _face_normal(flat)
+    n = _face_normal(flat, 0.004, 0.8)
     assert n is not None and abs(abs(n[1]) - 1.0) < 1e-3
-    assert _face_normal(_box_surface(rng, (0, 0, 0), (0.2, 0.2, 0.2), 2000)) is None
-    assert _face_normal(flat[:5]) is None
+    # a handle: 10 % more points up to 3 cm in front of the face's top half, off to one side
+    handle = rng.uniform(0, 1, (50, 3)) * np.array([0.05, -0.03, 0.1]) + [0.2, 0.0, 0.05]
+    front = np.concatenate([flat, handle])
+    n = _face_normal(front, 0.004, 0.8)
+    assert n is not None and math.degrees(math.acos(abs(n[1]))) < 0.1
+    c = front - front.mean(axis=0)  # the principal axes of all the points tilt
+    tilted = np.linalg.eigh(c.T @ c)[1][:, 0]
+    assert math.degrees(math.acos(abs(tilted[1]))) > 0.5
+    assert _face_normal(_box_surface(rng, (0, 0, 0), (0.2, 0.2, 0.2), 2000), 0.004, 0.8) is None
+    assert _face_normal(flat[:5], 0.004, 0.8) is None
 
 
 def test_the_travel_is_searched_again_along_the_axis():
