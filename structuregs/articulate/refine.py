@@ -167,7 +167,7 @@ def refine_joint_motion(
         if searched < current:
             x, current = xt, searched
         if cfg.front_snap_deg > 0:
-            x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg, current)
+            x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg, box=box)
     m1 = start.motion(x)
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),

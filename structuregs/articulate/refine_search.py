@@ -205,11 +205,18 @@ def _snap_to_front(
     cap: float,
     cfg: RefineConfig,
     current: float | None = None,
+    box: OrientedBox | None = None,
 ) -> tuple[np.ndarray, float]:
     """A slide's parameters ``x`` with the axis turned onto the normal of its closed-state
     front (``src[0]``, when flat) and the travel searched again, when that explains the depth
     about as well; returns the parameters and the angle turned (0 when not snapped).
-    ``current``: ``_score`` of ``x`` when the caller has it."""
+    ``current``: ``_score`` of ``x`` when the caller has it (without ``box``).
+
+    ``box`` (the part's state-0 box): the two slides are compared on the open state's moved
+    points in either one's carried box. ``src[1]`` holds those of the box carried by the fit's
+    motion, and a tilted box takes in what sits beside the open drawer (the cabinet's inside,
+    seen through the opening) and leaves out some of the drawer: on those points alone the
+    fit's tilt explains the depth best, whatever the truth."""
     n = _face_normal(src[0], clouds.voxel, cfg.front_snap_share)
     u, _, _ = start.unpack(x)
     if n is None:
@@ -222,9 +229,13 @@ def _snap_to_front(
     cross = np.cross(start.u0, n)
     angle = math.atan2(float(np.linalg.norm(cross)), float(start.u0 @ n))
     rv = cross / max(float(np.linalg.norm(cross)), 1e-12) * angle
-    xs, snapped = _search_travel(
-        clouds, src, start, np.array([rv @ start.e1, rv @ start.e2, x[2]]), cap, cfg
-    )
+    x_snap = np.array([rv @ start.e1, rv @ start.e2, x[2]])
+    if box is not None:
+        pad = 3.0 * clouds.voxel
+        beside = _moved_points(clouds, 1, _moved_box(box, start.motion(x_snap)), pad, cfg)
+        src = (src[0], np.unique(np.concatenate([src[1], beside]), axis=0))
+        current = None
+    xs, snapped = _search_travel(clouds, src, start, x_snap, cap, cfg)
     if current is None:
         current = _score(clouds, src, start.motion(x), cap, cfg)[0]
     if snapped <= current * (1.0 + cfg.front_snap_tolerance):
