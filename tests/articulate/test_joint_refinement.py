@@ -227,6 +227,34 @@ def test_a_slide_is_squared_to_its_flat_front():
             assert np.array_equal(x, np.zeros(3))
 
 
+def test_the_snap_weighs_the_open_points_of_both_boxes():
+    """With the part's box, the snap compares the two slides on the open state's moved points
+    of both carried boxes (the fit's tilted one and the snapped one): a slide 4 deg off its
+    front squares to it, to within 0.2 deg, with the travel found."""
+    from structuregs.articulate.refine_search import (
+        _JointParams,
+        _moved_box,
+        _moved_points,
+        _snap_to_front,
+    )
+
+    axis, travel = np.array([0, -1.0, 0]), 0.2
+    clouds, box = _pulled_clouds(4, axis, travel, handle=False)
+    cfg, pad = RefineConfig(), 3.0 * clouds.voxel
+    tilted = axis_angle_matrix(np.array([1.0, 0, 0]), math.radians(4.0)) @ axis
+    start = _JointParams("prismatic", tilted, box.center, travel)
+    closed = _moved_points(clouds, 0, box, pad, cfg)
+    src = (
+        closed[closed[:, 1] < -0.215],  # the closed panel's outer face, as cameras see it
+        _moved_points(clouds, 1, _moved_box(box, start.motion(np.zeros(3))), pad, cfg),
+    )
+    x, turned = _snap_to_front(clouds, src, start, np.zeros(3), 2.0 * clouds.voxel, cfg, box=box)
+    u, _, q = start.unpack(x)
+    assert turned == pytest.approx(4.0, abs=0.2)
+    assert math.degrees(math.acos(min(1.0, float(u @ axis)))) < 0.2
+    assert abs(q - travel) < 0.002
+
+
 def test_face_normal_only_of_a_flat_face():
     """The plane of a front holds its normal even with a handle's points off it (a fit to all
     the points tilts); a box's surface or a handful of points give none."""
