@@ -154,10 +154,10 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="not reliable from run to run: two of three runs met the bounds (door axis 0.07-0.5 "
-    "deg, pivot 0.1-0.9 mm; drawer axis 0.13-0.2 deg, travel 0.8 %), one fitted the door's box "
-    "off its closed place (no closed-door depth points in it to refine against: axis 3.7 deg, "
-    "pivot 14 cm, angle 10 %)",
+    reason="not reliable from run to run: three of four runs met the bounds (door axis "
+    "0.07-0.5 deg, pivot 0.1-2 mm; drawer axis 0.13-1.5 deg, travel 0.7-0.8 %), one fitted the "
+    "door's box off its closed place (no closed-door depth points in it to refine against: axis "
+    "3.7 deg, pivot 14 cm, angle 10 %)",
     strict=False,
 )
 def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
