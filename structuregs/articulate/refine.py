@@ -162,10 +162,9 @@ def refine_joint_motion(
     # the front's normal is bounded by front_snap_deg on top of it)
     own_change = math.degrees(math.acos(min(1.0, abs(float(start.unpack(x)[0] @ start.u0)))))
     if jtype == "prismatic":
-        current = _score(clouds, src, start.motion(x), cap, cfg)[0]
         xt, searched = _search_travel(clouds, src, start, x, cap, cfg)
-        if searched < current:
-            x, current = xt, searched
+        if searched < _score(clouds, src, start.motion(x), cap, cfg)[0]:
+            x = xt
         if cfg.front_snap_deg > 0:
             x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg, box=box)
     m1 = start.motion(x)

@@ -204,13 +204,11 @@ def _snap_to_front(
     x: np.ndarray,
     cap: float,
     cfg: RefineConfig,
-    current: float | None = None,
     box: OrientedBox | None = None,
 ) -> tuple[np.ndarray, float]:
     """A slide's parameters ``x`` with the axis turned onto the normal of its closed-state
     front (``src[0]``, when flat) and the travel searched again, when that explains the depth
     about as well; returns the parameters and the angle turned (0 when not snapped).
-    ``current``: ``_score`` of ``x`` when the caller has it (without ``box``).
 
     ``box`` (the part's state-0 box): the two slides are compared on the open state's moved
     points in either one's carried box. ``src[1]`` holds those of the box carried by the fit's
@@ -234,10 +232,8 @@ def _snap_to_front(
         pad = 3.0 * clouds.voxel
         beside = _moved_points(clouds, 1, _moved_box(box, start.motion(x_snap)), pad, cfg)
         src = (src[0], np.unique(np.concatenate([src[1], beside]), axis=0))
-        current = None
     xs, snapped = _search_travel(clouds, src, start, x_snap, cap, cfg)
-    if current is None:
-        current = _score(clouds, src, start.motion(x), cap, cfg)[0]
+    current = _score(clouds, src, start.motion(x), cap, cfg)[0]
     if snapped <= current * (1.0 + cfg.front_snap_tolerance):
         return xs, turn
     return x, 0.0
