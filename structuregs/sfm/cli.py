@@ -41,7 +41,7 @@ def sfm_cmd(
         "--depth/--no-depth",
     ),
     threads: int | None = setting_option(
-        "sfm.num_threads: threads for feature extraction, matching and mapping (2)"
+        "sfm.num_threads: threads for feature extraction and matching (2; mapping runs on one, so that a seed gives the same model each run)"
     ),
     seed: int | None = setting_option("random seed (default 0)"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),

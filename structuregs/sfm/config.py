@@ -30,5 +30,7 @@ class SfmConfig:
     depth: bool = True
     """depth maps of the object by plane-sweep stereo (the initialization's surface points)"""
     num_threads: int = 2
+    """threads for feature extraction and matching (mapping runs on one thread, so that the
+    same seed gives the same model on every run)"""
     seed: int = 0
     progress: bool = True

@@ -105,6 +105,9 @@ def detect_marker(images: dict[str, np.ndarray], marker) -> dict[str, np.ndarray
 
 def triangulate(cams: list[tuple[np.ndarray, np.ndarray]], pixels: np.ndarray) -> np.ndarray:
     """One point from its pixels [M, 2] in cameras [(K, world-to-camera [4, 4])] (pycolmap)."""
+    from structuregs.sfm.reconstruct import load_pycolmap
+
+    load_pycolmap()
     import pycolmap
 
     poses, rays = [], []

@@ -15,6 +15,8 @@ and such a point reprojects several times worse in one state than in the other.
 from __future__ import annotations
 
 import logging
+import os
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -84,6 +86,26 @@ def progress_bar(total: int, desc: str, unit: str, show: bool):
     return tqdm(total=total, desc=desc, unit=unit)
 
 
+def load_pycolmap() -> None:
+    """Import pycolmap with its OpenMP pool at one thread (callers then import it as usual).
+
+    The matcher's nearest-neighbour search runs on that pool, inside each of the matching
+    threads; with more than one OpenMP thread the matches of a few pairs changed from run to
+    run (and with them the model). The pool size is read once, when the library loads, so the
+    variable is set for the import alone and put back after it.
+    """
+    if "pycolmap" not in sys.modules:
+        before = os.environ.get("OMP_NUM_THREADS")
+        os.environ["OMP_NUM_THREADS"] = "1"
+        try:
+            import pycolmap  # noqa: F401
+        finally:
+            if before is None:
+                del os.environ["OMP_NUM_THREADS"]
+            else:
+                os.environ["OMP_NUM_THREADS"] = before
+
+
 def run_colmap(
     image_dir: Path,
     names: list[str],
@@ -94,6 +116,7 @@ def run_colmap(
     progress: Callable[[str], None] = print,
 ) -> Reconstruction:
     """Features, matches and incremental mapping of ``names`` (relative to ``image_dir``)."""
+    load_pycolmap()
     import pycolmap
 
     if not getattr(cfg, "verbose", False):  # COLMAP's own log: warnings and errors only
@@ -137,11 +160,16 @@ def run_colmap(
         extraction_options=extraction,
         device=pycolmap.Device.cpu,
     )
+    _number_by_name(db)
     timings["features"] = time.perf_counter() - t
 
     matching = pycolmap.FeatureMatchingOptions()
     matching.num_threads = int(cfg.num_threads)
     matching.use_gpu = False
+    # the two-view RANSAC draws from its own seeded generator per pair, so the verified
+    # matches do not depend on which thread took which pair
+    verification = pycolmap.TwoViewGeometryOptions()
+    verification.ransac.random_seed = int(cfg.seed)
     t = time.perf_counter()
     if n <= cfg.exhaustive_max_images:
         scheme = "exhaustive"
@@ -162,7 +190,11 @@ def run_colmap(
         chunk = pairs[k : k + MATCH_CHUNK]
         pair_file.write_text("".join(f"{a} {b}\n" for a, b in chunk))
         pycolmap.match_image_pairs(
-            db, matching_options=matching, pairing_options=pairing, device=pycolmap.Device.cpu
+            db,
+            matching_options=matching,
+            pairing_options=pairing,
+            verification_options=verification,
+            device=pycolmap.Device.cpu,
         )
         if bar is not None:
             bar.update(len(chunk))
@@ -173,7 +205,9 @@ def run_colmap(
     t = time.perf_counter()
     progress("mapping: incremental")
     opts = pycolmap.IncrementalPipelineOptions()
-    opts.num_threads = int(cfg.num_threads)
+    # one thread: with two, Ceres' bundle adjustment changed the last bits of the model from
+    # run to run on the same matches; mapping is a small share of the time
+    opts.num_threads = 1
     opts.random_seed = int(cfg.seed)
     opts.mapper.random_seed = int(cfg.seed)
     opts.triangulation.random_seed = int(cfg.seed)
@@ -208,6 +242,53 @@ def run_colmap(
     out = _from_pycolmap(rec, W, H)
     out.stats.update(matching=scheme, models=len(models), pairs=len(pairs))
     return out
+
+
+def _number_by_name(db: Path) -> None:
+    """Renumber the photos (and their frames) in name order.
+
+    The extractor's threads write each photo when its features are done, so the ids that
+    COLMAP gives them follow the threads' timing; the ids then order the matching and break the
+    mapper's ties, and the same photos gave a different model from run to run. With one frame
+    per photo (one camera, no rig) the ids are rewritten in place; anything else is left as it
+    is, in the order the extractor gave.
+    """
+    import sqlite3
+
+    con = sqlite3.connect(db)
+    try:
+        rows = con.execute("SELECT image_id, name FROM images").fetchall()
+        frames = con.execute("SELECT frame_id, data_id, sensor_type FROM frame_data").fetchall()
+        if sorted(frames) != sorted((i, i, 0) for i, _ in rows):
+            log.info("photo ids kept in extraction order: frames are not one per photo")
+            return
+        order = {old: new for new, (old, _) in enumerate(sorted(rows, key=lambda r: r[1]), 1)}
+        if all(old == new for old, new in order.items()):
+            return
+        shift = 1 << 30  # below COLMAP's id bound; moves every id out of the way first
+        camera = " AND corr_sensor_type = 0"  # a pose prior (phone GPS) of a photo
+        try:
+            with con:  # one transaction: all ids move, or none
+                for table, column, where in (
+                    ("images", "image_id", ""),
+                    ("keypoints", "image_id", ""),
+                    ("descriptors", "image_id", ""),
+                    ("frames", "frame_id", ""),
+                    ("frame_data", "frame_id", ""),
+                    ("frame_data", "data_id", ""),
+                    ("pose_priors", "corr_data_id", camera),
+                ):
+                    con.execute(
+                        f"UPDATE {table} SET {column} = {column} + ? WHERE 1{where}", (shift,)
+                    )
+                    con.executemany(
+                        f"UPDATE {table} SET {column} = ? WHERE {column} = ?{where}",
+                        [(new, old + shift) for old, new in order.items()],
+                    )
+        except sqlite3.OperationalError as e:  # a database layout other than COLMAP 4's
+            log.info("photo ids kept in extraction order: %s", e)
+    finally:
+        con.close()
 
 
 def _flag(x) -> bool:

@@ -101,6 +101,33 @@ def test_joints_within_bounds(photo_run):
     assert len(rows) == len(gt.joints) and joints_ok(rows), rows
 
 
+def test_the_same_photos_and_seed_give_the_same_model(photo_run, tmp_path):
+    """Two structure-from-motion runs of the same photos, bit for bit: the photo ids follow the
+    names (not the extractor threads' timing), and the matcher's search is single-threaded."""
+    import sqlite3
+
+    from structuregs.sfm.config import SfmConfig
+    from structuregs.sfm.reconstruct import run_colmap
+
+    truth, _, _ = photo_run
+    photos = truth / "photos"
+    names = [f"{s}/{i:04d}.jpg" for s in ("start", "end") for i in range(0, 30, 5)]
+    cfg = SfmConfig(progress=False)
+    runs = []
+    for k in "ab":
+        (tmp_path / k).mkdir()
+        runs.append(run_colmap(photos, names, tmp_path / k, cfg, None, {}, lambda _: None))
+        con = sqlite3.connect(tmp_path / k / "database.db")
+        ids = con.execute("SELECT name FROM images ORDER BY image_id").fetchall()
+        con.close()
+        assert [n for (n,) in ids] == sorted(names)
+    a, b = runs
+    assert sorted(a.cams) == sorted(b.cams) and len(a.cams) >= 10
+    for n in a.cams:
+        assert np.array_equal(a.cams[n][2], b.cams[n][2]), n
+    assert np.array_equal(a.points, b.points)
+
+
 def test_eval_compares_in_the_marker_frame(photo_run):
     from typer.testing import CliRunner
 
