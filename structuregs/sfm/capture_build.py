@@ -170,7 +170,7 @@ def _object_regions(rec, pts_w: np.ndarray, look_w: np.ndarray, scale: float, se
 
 def _masks(images, cams_w, regions, pts_w, keypoints, masks_dir: Path, cfg: SfmConfig):
     """The user's mask where one is given, else GrabCut + visual hull -> (masks, MaskReport)."""
-    from structuregs.sfm.masks import RELIABLE_IOU, UNRELIABLE_SHARE, MaskReport, auto_masks
+    from structuregs.sfm.masks import UNRELIABLE_SHARE, MaskReport, auto_masks, disagreeing
 
     masks: dict[str, np.ndarray] = {}
     user = 0
@@ -212,19 +212,18 @@ def _masks(images, cams_w, regions, pts_w, keypoints, masks_dir: Path, cfg: SfmC
         )
         for n in todo:
             masks[n] = got[n]
-        report_masks.iou_with_hull.update(scores)
+        report_masks.agreement.update(scores)
+        report_masks.unreliable += disagreeing(scores)
     if bar is not None:
         bar.close()
-    low = sorted(n for n, v in report_masks.iou_with_hull.items() if v < RELIABLE_IOU)
-    report_masks.unreliable = low
+    low = report_masks.unreliable
     report_masks.reliable = len(low) <= UNRELIABLE_SHARE * max(1, len(missing))
     if not report_masks.reliable:
         log.warning(
-            "%d of %d automatic masks disagree with the other photos (IoU with the "
-            "visual hull < %.2f): check %s, or give masks for those photos",
+            "%d of %d automatic masks disagree with the other photos' visual hull: check "
+            "%s, or give masks for those photos",
             len(low),
             len(missing),
-            RELIABLE_IOU,
             SHEET_FILE,
         )
     return masks, report_masks

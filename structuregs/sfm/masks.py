@@ -11,8 +11,14 @@ a visual hull vote across the photos of a state, then GrabCut again inside the h
    least ``HULL_VOTE`` of the photos that see them (a vote, so one bad mask cannot carve the
    object away). Each photo's hull silhouette then re-seeds GrabCut: a region the other photos
    do not support becomes probable background, a region they do becomes probable object.
-4. Reliability: the IoU of each final mask with its hull silhouette. Photos below
-   ``RELIABLE_IOU`` are listed in the report; the whole set is flagged when many are.
+4. Reliability: each final mask against its hull silhouette, one way at a time. The voted
+   hull holds the object, and more: the voxels of a concave place (the wedge between an open
+   door and the body) and the coarse grid's rim stay in it, so even a right mask leaves part of
+   its silhouette uncovered (6-25 % on PartNet 40147, whose masks are 0.97 IoU with the true
+   ones). A mask is unreliable when more than ``OUTSIDE_MAX`` of it lies outside the hull (it
+   took in something the other photos do not support) or when it leaves ``SHORT_EXCESS`` more
+   of its silhouette uncovered than the state's median photo does (it lost a piece that the
+   others see). Such photos are listed in the report; the whole set is flagged when many are.
 """
 
 from __future__ import annotations
@@ -26,8 +32,9 @@ from structuregs.errors import CaptureError
 
 HULL_VOTE = 0.8
 HULL_RESOLUTION = 72  # voxels along the box's longest side
-RELIABLE_IOU = 0.85
-UNRELIABLE_SHARE = 0.2  # the set is flagged when more photos than this are below RELIABLE_IOU
+OUTSIDE_MAX = 0.05  # share of a mask outside its hull silhouette (right masks: at most 0.019)
+SHORT_EXCESS = 0.2  # uncovered share of the silhouette above the state's median photo's
+UNRELIABLE_SHARE = 0.2  # the set is flagged when more photos than this are unreliable
 GRABCUT_MAX_SIDE = 400  # GrabCut's window is downscaled to this size (masks are upsampled back)
 SHEET_FILE = "sfm/masks.jpg"  # the contact sheet of every photo's mask, in the capture folder
 
@@ -50,24 +57,62 @@ class ObjectRegion:
         return np.all(np.abs(local) <= self.half * (1 + pad), axis=1)
 
 
+@dataclass(frozen=True)
+class HullAgreement:
+    """A mask against its photo's hull silhouette: IoU, the share of the mask outside the
+    silhouette, and the share of the silhouette the mask leaves uncovered."""
+
+    iou: float
+    outside: float
+    short: float
+
+    @staticmethod
+    def of(mask: np.ndarray, silhouette: np.ndarray) -> HullAgreement:
+        m, s = mask.sum(), silhouette.sum()
+        return HullAgreement(
+            iou(mask, silhouette),
+            float((mask & ~silhouette).sum() / m) if m else 0.0,
+            float((silhouette & ~mask).sum() / s) if s else 0.0,
+        )
+
+
+def disagreeing(agreement: dict[str, HullAgreement]) -> list[str]:
+    """The photos of one state whose masks the others' hull does not support (module doc, 4)."""
+    if not agreement:
+        return []
+    median_short = float(np.median([a.short for a in agreement.values()]))
+    return sorted(
+        n
+        for n, a in agreement.items()
+        if a.outside > OUTSIDE_MAX or a.short > median_short + SHORT_EXCESS
+    )
+
+
 @dataclass
 class MaskReport:
     method: str
-    iou_with_hull: dict[str, float] = field(default_factory=dict)
+    agreement: dict[str, HullAgreement] = field(default_factory=dict)
     unreliable: list[str] = field(default_factory=list)
     reliable: bool = True
     user_masks: int = 0
 
     def to_dict(self) -> dict:
-        vals = list(self.iou_with_hull.values())
+        items = sorted(self.agreement.items())
+        ious = [a.iou for _, a in items]
+
+        def per_photo(key: str) -> dict[str, float]:
+            return {n: round(float(getattr(a, key)), 4) for n, a in items}
+
         return {
             "method": self.method,
             "reliable": self.reliable,
             "user_masks": self.user_masks,
             "unreliable_photos": self.unreliable,
-            "iou_with_hull": {k: round(float(v), 4) for k, v in sorted(self.iou_with_hull.items())},
-            "iou_with_hull_mean": float(np.mean(vals)) if vals else None,
-            "iou_with_hull_min": float(np.min(vals)) if vals else None,
+            "iou_with_hull": per_photo("iou"),
+            "outside_hull": per_photo("outside"),
+            "short_of_hull": per_photo("short"),
+            "iou_with_hull_mean": float(np.mean(ious)) if ious else None,
+            "iou_with_hull_min": float(np.min(ious)) if ious else None,
         }
 
 
@@ -294,9 +339,9 @@ def auto_masks(
     keypoints: dict[str, tuple[np.ndarray, np.ndarray]],
     seed: int = 0,
     progress=None,
-) -> tuple[dict[str, np.ndarray], dict[str, float]]:
-    """Masks for the photos of ONE state -> ({name: mask [H, W] bool}, {name: IoU with the
-    voted hull}). ``points``: world-frame SfM points; ``keypoints``: per photo (pixels [M, 2],
+) -> tuple[dict[str, np.ndarray], dict[str, HullAgreement]]:
+    """Masks for the photos of ONE state -> ({name: mask [H, W] bool}, {name: the mask against
+    the voted hull}). ``points``: world-frame SfM points; ``keypoints``: per photo (pixels [M, 2],
     point index [M]) of its observations."""
     names = sorted(images)
     obj = np.zeros(len(points), bool)
@@ -330,7 +375,7 @@ def auto_masks(
         box_px, obj_px, obj_kp, bg_kp = ctx[name]
         m = _grabcut(img, _seeds(img.shape[:2], box_px, obj_px, obj_kp, bg_kp, sil), seed + k)
         final[name] = m
-        scores[name] = iou(m, sil)
+        scores[name] = HullAgreement.of(m, sil)
         if progress:
             progress(len(names) + k + 1, 2 * len(names))
     return final, scores

@@ -83,6 +83,9 @@ def test_masks_match_the_true_masks(photo_run):
     ]
     print(f"mask IoU mean {np.mean(ious):.3f} min {np.min(ious):.3f}")
     assert np.mean(ious) > 0.9 and np.min(ious) > 0.7
+    # and the run does not call right masks unreliable
+    rep = json.loads((out / "capture" / "sfm.json").read_text())["masks"]
+    assert rep["reliable"] and rep["unreliable_photos"] == [], rep["unreliable_photos"]
     assert (out / "capture" / "sfm" / "masks.jpg").is_file()
     assert "Capture from photos" in (out / "report.html").read_text()
 
@@ -180,16 +183,10 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="not reliable from run to run: three of four runs met the bounds (door axis "
-    "0.07-0.5 deg, pivot 0.1-2 mm; drawer axis 0.13-1.5 deg, travel 0.7-0.8 %), one fitted the "
-    "door's box off its closed place (no closed-door depth points in it to refine against: axis "
-    "3.7 deg, pivot 14 cm, angle 10 %)",
-    strict=False,
-)
 def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     """PartNet cabinet 40147 (a door and a drawer) as 30 + 30 phone-like photos: the same
-    acceptance bounds as the built-in."""
+    acceptance bounds as the built-in. The run is the same for the same seed (the default, 0);
+    seeds 0-3 all met the bounds by a factor of five or more (BENCHMARKS.md)."""
     from typer.testing import CliRunner
 
     from structuregs.articulate import read_joints
@@ -221,6 +218,8 @@ def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     assert res.exit_code == 0, res.output
     rep = json.loads((tmp_path / "out" / "capture" / "sfm.json").read_text())
     assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}
+    # the open door's wedge keeps the voted hull loose; the right masks are not flagged for it
+    assert rep["masks"]["reliable"], rep["masks"]["unreliable_photos"]
     gt = read_capture(truth).gt
     rows = estimate_errors(read_joints(tmp_path / "out" / "articulate" / "joints.json"), gt)
     print(*rows, sep="\n")
