@@ -352,6 +352,19 @@ def refine_joints(
                 },
             )
             new = replace(new, confidence=conf)
+        elif rec.beyond_bound and not rec.used and new.confidence is not None:
+            conf = replace(
+                new.confidence,
+                doubtful=True,
+                reasons=[
+                    *new.confidence.reasons,
+                    f"the depth maps show this joint farther from the fit's than the "
+                    f"refinement may move it ({rec.reason}): fit again with another seed, or "
+                    "raise joints.refine.max_axis_change_deg, max_shift_fraction or "
+                    "max_amount_change",
+                ],
+            )
+            new = replace(new, confidence=conf)
         out.append(replace(new, refinement=rec))
     return out
 

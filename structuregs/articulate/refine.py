@@ -218,6 +218,7 @@ def refine_joint_motion(
     else:
         rec.used = True
         return m1, rec
+    rec.beyond_bound = after < before and inliers >= cfg.min_inliers
     return None, rec
 
 

@@ -148,6 +148,8 @@ class Refinement:
         travel vector; amount_change in rad or m).
     snapped_deg: a slide's axis was turned by this much onto its front's normal (0: not).
     retyped_from: the fit's joint type, when the depth changed it (else empty).
+    beyond_bound: the depth showed the joint better elsewhere, farther from the fit's than the
+        bounds let the refinement move it (the fit's joint stays, flagged doubtful).
     """
 
     used: bool
@@ -163,6 +165,7 @@ class Refinement:
     amount_change: float = 0.0
     snapped_deg: float = 0.0
     retyped_from: str = ""
+    beyond_bound: bool = False
 
     def summary(self) -> str:
         """One line for the CLI."""

@@ -11,6 +11,7 @@ import pytest
 from structuregs.articulate.refine import (
     RefineConfig,
     RefineConfigError,
+    Refinement,
     clouds_from_points,
     refine_joint_motion,
 )
@@ -174,9 +175,12 @@ def test_a_change_beyond_the_bounds_is_refused():
     motion, rec = refine_joint_motion(*args, RefineConfig())
     assert rec.used, rec.reason
     assert abs(math.degrees(rec.amount_change) + 6) < 0.3
+    assert not rec.beyond_bound
     motion, rec = refine_joint_motion(*args, RefineConfig(max_amount_change=0.0))
     assert motion is None and not rec.used
     assert rec.reason.startswith("amount changed by")
+    assert rec.beyond_bound  # the depth showed it elsewhere: the joint will be flagged
+    assert Refinement.from_dict(rec.to_dict()).beyond_bound
 
 
 def test_bad_options_name_the_key():

@@ -81,6 +81,35 @@ def test_articulate_refines_against_rendered_depth(asset, tmp_path):
     assert rec["used"] and rec["score_after"] < rec["score_before"]
 
 
+def test_a_joint_the_depth_shows_beyond_the_bounds_is_flagged(tmp_path):
+    """The laptop's hinge fitted 1.5 deg off, refined with the axis bound at 0.5 deg: the depth
+    shows the hinge elsewhere, the fit's joint stays, and the run says the joint is doubtful."""
+    cap_dir = render_capture(
+        "builtin:laptop",
+        tmp_path / "cap",
+        RenderConfig(views=VIEWS, width=SIZE, height=SIZE, depth=True, progress=False),
+    )
+    cap = read_capture(cap_dir)
+    save_fit(tmp_path / "fit", _perturbed(oracle_fit(cap, gaussians_per_part=500), cap.gt))
+    args = ["articulate", str(tmp_path / "fit"), "--capture", str(cap_dir), "--out"]
+    runner = CliRunner()
+    res = runner.invoke(app, [*args, str(tmp_path / "j0")])
+    assert res.exit_code == 0, res.output
+    (j,) = read_joints(tmp_path / "j0" / "joints.json")
+    assert j.refinement.used and not j.confidence.doubtful
+    res = runner.invoke(
+        app, [*args, str(tmp_path / "j1"), "--set", "joints.refine.max_axis_change_deg=0.5"]
+    )
+    assert res.exit_code == 0, res.output
+    (j,) = read_joints(tmp_path / "j1" / "joints.json")
+    assert not j.refinement.used and j.refinement.beyond_bound, j.refinement
+    assert j.refinement.reason.startswith("axis moved")
+    assert j.confidence.doubtful
+    assert any("farther from the fit's" in r for r in j.confidence.reasons)
+    assert "DOUBTFUL" in res.output and "max_axis_change_deg" in res.output
+    assert estimate_errors([j], cap.gt)[0]["axis_err_deg"] > 1.0  # the fit's joint, kept
+
+
 def test_articulate_without_depth_keeps_the_fit(tmp_path):
     """A capture without depth maps: the joints are the fit's, and no refinement is recorded."""
     cap_dir = render_capture(

@@ -185,8 +185,9 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
 @pytest.mark.slow
 def test_partnet_cabinet_from_photos(tmp_path, partnet_dir):
     """PartNet cabinet 40147 (a door and a drawer) as 30 + 30 phone-like photos: the same
-    acceptance bounds as the built-in. The run is the same for the same seed (the default, 0);
-    seeds 0-3 all met the bounds by a factor of five or more (BENCHMARKS.md)."""
+    acceptance bounds as the built-in. The run is the same for the same seed (the default, 0).
+    Over seeds 0-5, five met the bounds and one fitted the door 6 deg off, which its joints'
+    confidence then flags (BENCHMARKS.md)."""
     from typer.testing import CliRunner
 
     from structuregs.articulate import read_joints
