@@ -79,29 +79,26 @@ def test_articulate_refines_against_rendered_depth(asset, tmp_path):
         assert b["pivot_err_m"] > 0.005 and a["pivot_err_m"] < 0.002
     rec = json.loads((tmp_path / "j1" / "joints.json").read_text())["joints"][0]["refinement"]
     assert rec["used"] and rec["score_after"] < rec["score_before"]
-
-
-def test_a_joint_the_depth_shows_beyond_the_bounds_is_flagged(tmp_path):
-    """The laptop's hinge fitted 1.5 deg off, refined with the axis bound at 0.5 deg: the depth
-    shows the hinge elsewhere, the fit's joint stays, and the run says the joint is doubtful."""
-    cap_dir = render_capture(
-        "builtin:laptop",
-        tmp_path / "cap",
-        RenderConfig(views=VIEWS, width=SIZE, height=SIZE, depth=True, progress=False),
-    )
-    cap = read_capture(cap_dir)
-    save_fit(tmp_path / "fit", _perturbed(oracle_fit(cap, gaussians_per_part=500), cap.gt))
-    args = ["articulate", str(tmp_path / "fit"), "--capture", str(cap_dir), "--out"]
-    runner = CliRunner()
-    res = runner.invoke(app, [*args, str(tmp_path / "j0")])
-    assert res.exit_code == 0, res.output
-    (j,) = read_joints(tmp_path / "j0" / "joints.json")
-    assert j.refinement.used and not j.confidence.doubtful
+    assert not joints[0].confidence.doubtful
+    if asset != "builtin:laptop":
+        return
+    # with the axis bound below the fit's 1.5 deg error, the depth shows the hinge elsewhere:
+    # the fit's joint stays, and the run says it is doubtful
     res = runner.invoke(
-        app, [*args, str(tmp_path / "j1"), "--set", "joints.refine.max_axis_change_deg=0.5"]
+        app,
+        [
+            "articulate",
+            str(tmp_path / "fit"),
+            "--out",
+            str(tmp_path / "j2"),
+            "--capture",
+            str(cap_dir),
+            "--set",
+            "joints.refine.max_axis_change_deg=0.5",
+        ],
     )
     assert res.exit_code == 0, res.output
-    (j,) = read_joints(tmp_path / "j1" / "joints.json")
+    (j,) = read_joints(tmp_path / "j2" / "joints.json")
     assert not j.refinement.used and j.refinement.beyond_bound, j.refinement
     assert j.refinement.reason.startswith("axis moved")
     assert j.confidence.doubtful
