@@ -268,6 +268,21 @@ def estimate_joints(
     ]
 
 
+def _doubt(joint: JointEstimate, reason: str, **margins: float) -> JointEstimate:
+    """``joint`` with its confidence marked doubtful for ``reason`` (and ``margins`` added)."""
+    assert joint.confidence is not None
+    conf = joint.confidence
+    return replace(
+        joint,
+        confidence=replace(
+            conf,
+            doubtful=True,
+            reasons=[*conf.reasons, reason],
+            margins={**conf.margins, **margins},
+        ),
+    )
+
+
 def refine_joints(
     joints: Sequence[JointEstimate],
     fit: FitResult,
@@ -336,35 +351,23 @@ def refine_joints(
             if new.type != j.type and not retyped:
                 rec.used, rec.reason = False, f"the refined motion reads as {new.type}"
                 new = j
-        if rec.contradicts(cfg.refine) and new.confidence is not None:
-            conf = replace(
-                new.confidence,
-                doubtful=True,
-                reasons=[
-                    *new.confidence.reasons,
-                    f"the depth maps do not show this motion (at most "
-                    f"{max(rec.inliers, rec.inliers_before):.0%} of the part's moved depth points "
-                    "land on the other state's surface)",
-                ],
-                margins={
-                    **new.confidence.margins,
-                    "depth": max(rec.inliers, rec.inliers_before) / cfg.refine.min_inliers,
-                },
-            )
-            new = replace(new, confidence=conf)
-        elif rec.beyond_bound and not rec.used and new.confidence is not None:
-            conf = replace(
-                new.confidence,
-                doubtful=True,
-                reasons=[
-                    *new.confidence.reasons,
+        if new.confidence is not None:
+            landed = max(rec.inliers, rec.inliers_before)
+            if rec.contradicts(cfg.refine):
+                new = _doubt(
+                    new,
+                    f"the depth maps do not show this motion (at most {landed:.0%} of the "
+                    "part's moved depth points land on the other state's surface)",
+                    depth=landed / cfg.refine.min_inliers,
+                )
+            elif rec.beyond_bound and not rec.used:
+                new = _doubt(
+                    new,
                     f"the depth maps show this joint farther from the fit's than the "
                     f"refinement may move it ({rec.reason}): fit again with another seed, or "
                     "raise joints.refine.max_axis_change_deg, max_shift_fraction or "
                     "max_amount_change",
-                ],
-            )
-            new = replace(new, confidence=conf)
+                )
         out.append(replace(new, refinement=rec))
     return out
 
