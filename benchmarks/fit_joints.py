@@ -36,6 +36,55 @@ def device_name(device: str) -> str:
     return f"CPU ({platform.processor() or platform.machine()}, {os.cpu_count()} cores, {torch.get_num_threads()} threads)"
 
 
+def step_rates(losses_csv: Path, windows: int = 3) -> list[dict]:
+    """Steps per second and the Gaussian count over ``windows`` equal stretches of the fit (start,
+    middle, end), from the ``seconds`` column of losses.csv (absent in fits of older versions)."""
+    import csv
+
+    with open(losses_csv, newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r.get("seconds")]
+    if len(rows) < 2 * windows:
+        return []
+    out = []
+    for w in range(windows):
+        a = rows[w * (len(rows) - 1) // windows]
+        b = rows[(w + 1) * (len(rows) - 1) // windows]
+        steps, secs = int(b["step"]) - int(a["step"]), float(b["seconds"]) - float(a["seconds"])
+        out.append(
+            {
+                "steps": [int(a["step"]), int(b["step"])],
+                "steps_per_second": round(steps / max(secs, 1e-9), 2),
+                "num_gaussians": [int(a["num_gaussians"]), int(b["num_gaussians"])],
+            }
+        )
+    return out
+
+
+def heldout_psnr(fit, capture_dir: str) -> dict:
+    """PSNR (dB) of the fit rendered at every view of ``capture_dir`` against its masked images on
+    black (the suite's protocol for held-out views), per state and over all views."""
+    import numpy as np
+
+    from structuregs.capture.io import read_capture
+    from structuregs.eval.metrics import psnr
+    from structuregs.report.fit_render import render_fit
+
+    held = read_capture(capture_dir)
+    values: list[list[float]] = []
+    for s, st in enumerate(held.states):
+        values.append([])
+        for v in st.views:
+            pred = render_fit(fit, [v.camera], s, background=0.0)[0]
+            gt = (v.rgb.astype(np.float32) * v.mask[..., None]).astype(np.uint8)
+            values[s].append(psnr(pred, gt))
+    every = [x for vs in values for x in vs]
+    return {
+        "views": [len(vs) for vs in values],
+        "psnr_per_state": [round(float(np.mean(vs)), 2) for vs in values],
+        "psnr": round(float(np.mean(every)), 2),
+    }
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("capture")
@@ -47,12 +96,23 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=None)
     ap.add_argument("--image-size", type=int, default=None)
     ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument(
+        "--max-gaussians",
+        type=int,
+        default=None,
+        help="cap on the Gaussian count (default: the preset's; 0 = no cap)",
+    )
     ap.add_argument("--init", default=None, help="init.json from `structuregs init`")
     ap.add_argument(
         "--motion-search-step",
         type=int,
         default=None,
         help="step of the coarse motion search (0 = off; default: the preset's, paper 0, quick 250)",
+    )
+    ap.add_argument(
+        "--heldout",
+        default=None,
+        help="a capture of the same object and states from other cameras: PSNR of the fit there",
     )
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--progress", action="store_true")
@@ -73,6 +133,8 @@ def main(argv=None) -> int:
     if a.seed is not None:
         kw["seed"] = a.seed
     cfg = replace(cfg, **kw)
+    if a.max_gaussians is not None:
+        cfg = replace(cfg, densify=replace(cfg.densify, max_gaussians=a.max_gaussians))
     if a.motion_search_step is not None:
         cfg = replace(cfg, schedule=replace(cfg.schedule, motion_search_step=a.motion_search_step))
     boxes = motions = None
@@ -112,6 +174,8 @@ def main(argv=None) -> int:
         "train_loop_seconds": info["wall_seconds"],
         "steps_per_second": round(info["steps"] / max(info["wall_seconds"], 1e-9), 2),
         "num_gaussians": info["num_gaussians"],
+        "max_gaussians": cfg.densify.max_gaussians,
+        "rates": step_rates(Path(a.out) / "losses.csv"),
         "init": a.init,
         "motion_search_step": cfg.schedule.motion_search_step,
         "motion_search": info.get("motion_search"),
@@ -126,6 +190,7 @@ def main(argv=None) -> int:
             for j in joints
         ],
         "eval": report.to_dict() if report is not None else None,
+        "heldout": heldout_psnr(fit, a.heldout) if a.heldout else None,
     }
     out_json = Path(a.json) if a.json else Path(str(a.out).rstrip("/") + ".json")
     out_json.write_text(json.dumps(res, indent=2) + "\n")
@@ -137,6 +202,13 @@ def main(argv=None) -> int:
         f"fit: {info['steps']} steps in {info['wall_seconds']:.1f} s loop ({res['steps_per_second']} steps/s), "
         f"{fit_s:.1f} s with data loading; gaussians {info['num_gaussians']}"
     )
+    for r in res["rates"]:
+        print(
+            f"steps {r['steps'][0]}-{r['steps'][1]}: {r['steps_per_second']} steps/s, "
+            f"gaussians {r['num_gaussians'][0]:,} -> {r['num_gaussians'][1]:,}"
+        )
+    if res["heldout"]:
+        print(f"held-out PSNR: {res['heldout']['psnr']} dB over {res['heldout']['views']} views")
     if report is not None:
         print(report.table())
     print(f"wrote {out_json}")

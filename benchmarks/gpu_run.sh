@@ -1,14 +1,21 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
-#   bash benchmarks/gpu_run.sh [tests] [profile] [fit] [resume] [pack] [bench]   (in the order given)
+#   bash benchmarks/gpu_run.sh [tests] [kernels] [profile] [fit] [resume] [pack] [bench]   (in the order given)
 # gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity, batched trainer terms); bench: the
 # rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
-# $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1").
+# $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1"),
+#        and the same with the code in $PROFILE_BEFORE (a copy of an older tree's structuregs/ and
+#        benchmarks/, for a before/after on one card) when that folder exists;
+# kernels: benchmarks/step_kernels.py (the forms of the part transforms and of SSIM, fwd+bwd).
 # fit:   the `paper` preset on $CAPTURE (default .gpu_assets/40147_dense) with $INIT boxes and our
 #        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
-#        the joint errors (benchmarks/fit_joints.py); stopped at $DEADLINE seconds after the start
+#        the joint errors, the step rate over the fit and, with $HELDOUT (a capture from other
+#        cameras), the held-out PSNR (benchmarks/fit_joints.py); $MAX_GAUSSIANS overrides the
+#        preset's Gaussian cap; stopped at $DEADLINE seconds after the start
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
-# pack:  the finished fit folder as $OUT/<fit folder>.tgz.aa, .ab, ... (15 MB pieces).
+# pack:  the finished fit folder, without its checkpoint and with the Gaussians' colours cut to
+#        SH degree 0 (what mesh, export and eval on a CPU machine need), as
+#        $OUT/<fit folder>.tgz.aa, .ab, ... (15 MB pieces).
 # Wheels for what the machine lacks are installed from .whl/ into /tmp/site; results go to $OUT (with the built
 # gsplat extension, to copy into .gpu_assets/ so that the next fresh machine skips the build).
 set -u
@@ -46,11 +53,19 @@ for a in "$@"; do
     tests)
       python3 -m pytest tests/render tests/train/test_objective.py -m gpu -q -s -p no:cacheprovider 2>&1 | tee "$OUT/parity.log" | tail -60
       ;;
+    kernels)
+      python3 benchmarks/step_kernels.py --device cuda --ns 100000 600000 2000000 --sizes 400 800 2>&1 | tee "$OUT/kernels.md"
+      ;;
     profile)
-      for sd in ${PROFILE_STRUCTURE_DOWNSCALE:-1}; do
-        python3 benchmarks/profile_step.py "$CAPTURE" --init "$INIT" --preset paper --device cuda \
-          --gaussians-per-part "${PROFILE_GAUSSIANS_PER_PART:-35000}" --start-step 1600 --structure-downscale "$sd" --steps "${PROFILE_STEPS:-30}" \
-          2>&1 | grep -v '^USDT' | tee -a "$OUT/profile.md"
+      BEFORE=${PROFILE_BEFORE:-.gpu_assets/before}
+      for tree in "$BEFORE" .; do
+        [ -d "$tree/benchmarks" ] || continue
+        for sd in ${PROFILE_STRUCTURE_DOWNSCALE:-1}; do
+          echo "## code: $tree, structure downscale $sd" | tee -a "$OUT/profile.md"
+          PYTHONPATH=/tmp/site:$tree python3 "$tree/benchmarks/profile_step.py" "$CAPTURE" --init "$INIT" --preset paper --device cuda \
+            --gaussians-per-part "${PROFILE_GAUSSIANS_PER_PART:-35000}" --start-step 1600 --structure-downscale "$sd" --steps "${PROFILE_STEPS:-30}" \
+            2>&1 | grep -v '^USDT' | tee -a "$OUT/profile.md"
+        done
       done
       ;;
     bench)
@@ -62,6 +77,7 @@ for a in "$@"; do
       extra=""; [ "$a" = resume ] && extra="--resume"
       timeout --signal=INT "$left" python3 benchmarks/fit_joints.py "$CAPTURE" --preset paper --device cuda \
         --num-parts 3 --init "$INIT" --motion-search-step "${MOTION_SEARCH_STEP:-1000}" \
+        ${HELDOUT:+--heldout "$HELDOUT"} ${MAX_GAUSSIANS:+--max-gaussians "$MAX_GAUSSIANS"} \
         --out "$FIT_DIR" --json "$OUT/fit_paper.json" --progress $extra 2>&1 \
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/fit.log" | tail -40
       cp "$FIT_DIR/train_info.json" "$FIT_DIR/losses.csv" "$OUT/" 2>/dev/null
@@ -72,7 +88,20 @@ for a in "$@"; do
       # cat "$NAME".tgz.* | tar xz -C FIT)
       if [ -f "$FIT_DIR/parts.json" ]; then
         NAME=$(basename "$FIT_DIR")
-        tar czf - -C "$FIT_DIR" . | split -b 15m - "$OUT/$NAME.tgz."
+        rm -rf "/tmp/$NAME" && python3 - "$FIT_DIR" "/tmp/$NAME" <<'PY' || exit 1
+import shutil, sys
+from dataclasses import replace
+from pathlib import Path
+from structuregs.model.io import load_fit, save_fit
+src, dst = Path(sys.argv[1]), Path(sys.argv[2])
+fit = load_fit(src)
+parts = [replace(p, gaussians=replace(p.gaussians, sh=p.gaussians.sh[:, :1])) for p in fit.parts]
+save_fit(dst, replace(fit, parts=parts))
+for f in src.iterdir():
+    if f.is_file() and f.suffix in (".json", ".csv", ".toml") and not (dst / f.name).exists():
+        shutil.copy2(f, dst / f.name)
+PY
+        tar czf - -C "/tmp/$NAME" . | split -b 15m - "$OUT/$NAME.tgz."
         ls -la "$OUT"/"$NAME".tgz.*
       else
         echo "pack: $FIT_DIR has no finished fit"

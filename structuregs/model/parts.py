@@ -78,6 +78,39 @@ def sym3_max_eigenvalue(A: torch.Tensor) -> torch.Tensor:
     return torch.where(p > 0, q + 2.0 * p * torch.cos(phi), q).float()
 
 
+def gaussians_world(
+    A: torch.Tensor,  # [S, K, 3, 3] canonical -> world linear map of each part, per state
+    b: torch.Tensor,  # [S, K, 3] its translation
+    part_ids: torch.Tensor,  # [N] int64, the part of each Gaussian
+    mu: torch.Tensor,  # [N, 3] canonical means
+    quats: torch.Tensor,  # [N, 4] wxyz canonical rotations
+    log_scales: torch.Tensor,  # [N, 3] log canonical std-devs
+    elementwise: bool | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """World means [S, N, 3] and covariances [S, N, 3, 3] at S states: A mu + b and
+    (A Rq D)(A Rq D)^T, D = diag(scale). The canonical factor Rq D is shared by the states.
+
+    The per-part maps are gathered with ``index_select``, whose backward is a scatter-add:
+    the backward of ``A[part_ids]`` (advanced indexing) sorts the N gradients that fall on the
+    same K rows and accumulates them serially, which took 84 % of a 600k-Gaussian GPU step.
+    ``elementwise`` (default: on CUDA) writes the 3x3 products as broadcast multiply-adds: on
+    CUDA, batched 3x3 ``bmm`` runs through cuBLAS tiles sized for large matrices; on one CPU
+    thread ``bmm`` is twice as fast as the broadcast form (benchmarks/step_kernels.py).
+    """
+    if elementwise is None:
+        elementwise = A.device.type == "cuda"
+    Ag = torch.index_select(A, -3, part_ids)  # [S, N, 3, 3]
+    bg = torch.index_select(b, -2, part_ids)  # [S, N, 3]
+    M = quat_to_rotmat(quats) * log_scales.exp().unsqueeze(-2)  # Rq D  [N, 3, 3]
+    if not elementwise:
+        L = Ag @ M
+        return (Ag @ mu.unsqueeze(-1)).squeeze(-1) + bg, L @ L.transpose(-1, -2)
+    means = (Ag * mu.unsqueeze(-2)).sum(-1) + bg
+    L = (Ag.unsqueeze(-1) * M.unsqueeze(-3)).sum(-2)  # A M: sum_k A_ik M_kj
+    covars = (L.unsqueeze(-2) * L.unsqueeze(-3)).sum(-1)  # L L^T: sum_k L_ik L_jk
+    return means, covars
+
+
 class PartModel:
     """Parameters of all parts; ``world(state)`` gives what the rasterizer needs.
 
@@ -246,14 +279,17 @@ class PartModel:
 
     def world(self, state: int) -> tuple[torch.Tensor, torch.Tensor]:
         """World means [N, 3] and full covariances [N, 3, 3] of all Gaussians at ``state``."""
-        A, b = self.part_affine(state)
-        pid = self.part_ids
-        Ag = A[pid]  # [N, 3, 3]
-        means = (Ag @ self.canonical_means().unsqueeze(-1)).squeeze(-1) + b[pid]
-        Rq = quat_to_rotmat(self.gaussians["quats"])
-        L = Ag @ (Rq * self.gaussians["scales"].exp().unsqueeze(-2))  # A Rq diag(scale)
-        covars = L @ L.transpose(-1, -2)
-        return means, covars
+        means, covars = self.world_states([state])
+        return means[0], covars[0]
+
+    def world_states(self, states: Sequence[int]) -> tuple[torch.Tensor, torch.Tensor]:
+        """World means [S, N, 3] and covariances [S, N, 3, 3] at each of ``states``, in one pass
+        over the Gaussians (the canonical factor and the gathers are computed once)."""
+        affine = [self.part_affine(s) for s in states]
+        A = torch.stack([a for a, _ in affine])
+        b = torch.stack([t for _, t in affine])
+        g = self.gaussians
+        return gaussians_world(A, b, self.part_ids, self.canonical_means(), g["quats"], g["scales"])
 
     def opacities(self) -> torch.Tensor:  # [N]
         return torch.sigmoid(self.gaussians["opacities"])

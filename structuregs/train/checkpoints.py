@@ -32,6 +32,7 @@ LOSS_COLUMNS = (
     "contact",
     "extent",
     "num_gaussians",
+    "seconds",
 )
 
 
@@ -98,7 +99,9 @@ def write_losses_csv(path: Path, rows: list[dict]) -> None:
         wr.writerow(LOSS_COLUMNS)
         for r in rows:
             wr.writerow(
-                [r["step"]] + [f"{r[k]:.6g}" for k in LOSS_COLUMNS[1:-1]] + [r["num_gaussians"]]
+                [r["step"]]
+                + [f"{r[k]:.6g}" for k in LOSS_COLUMNS[1:-2]]
+                + [r["num_gaussians"], r.get("seconds", "")]
             )
 
 

@@ -159,11 +159,18 @@ class TrainConfig:
         return TrainConfig(**kw)
 
 
+# The paper sets no Gaussian budget; uncapped, a fit of PartNet 40147 at 800 px grew to 1.2M
+# Gaussians by step 8,600 and kept growing. 500k bounds memory and the step time (reached
+# about step 4,600 there; BENCHMARKS.md, GPU).
 PAPER = TrainConfig(
     preset="paper",
     steps=10_000,
     densify=DensifyStrategy(
-        refine_start_iter=500, refine_stop_iter=15_000, refine_every=100, reset_every=3000
+        refine_start_iter=500,
+        refine_stop_iter=15_000,
+        refine_every=100,
+        reset_every=3000,
+        max_gaussians=500_000,
     ),
 )
 

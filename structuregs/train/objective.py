@@ -69,12 +69,12 @@ def render_rgb_states(
     from structuregs.render import rasterization
 
     if len(states) > 1 and len(set(sizes)) == 1 and len({v.shape[0] for v in viewmats}) == 1:
-        world = [model.world(s) for s in states]
+        means, covars = model.world_states(states)  # [S, N, 3], [S, N, 3, 3]
         S, C = len(states), viewmats[0].shape[0]
         sh = model.sh()[:, : (sh_degree + 1) ** 2]
         N = sh.shape[0]
         colors, _, meta = rasterization(
-            torch.stack([w[0] for w in world]),
+            means,
             None,
             None,
             model.opacities().expand(S, N),
@@ -85,7 +85,7 @@ def render_rgb_states(
             sizes[0][1],
             sh_degree=sh_degree,
             backgrounds=background.expand(S, C, 3),
-            covars=torch.stack([w[1] for w in world]),
+            covars=covars,
             packed=False,
             backend=backend,
         )

@@ -8,6 +8,7 @@ loss between the base box and every movable box and the extent regularizer (unti
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -62,6 +63,9 @@ class Trainer:
         self.search_parts: list[int] = list(range(1, model.num_parts))
         """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
         self.losses: list[dict] = []
+        self.seconds_before = 0.0
+        """Training seconds of the steps before this process (a resumed run's earlier part)."""
+        self._clock = time.perf_counter()
         self.optimizers = self._make_optimizers()
 
     # ------------------------------------------------------------------ optimizers
@@ -243,6 +247,8 @@ class Trainer:
             # queue the next steps' work while the device runs
             values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()
             row.update(zip(("total", *terms), values))
+            # read after the values: the wait for the device makes it the steps' true time
+            row["seconds"] = round(self.seconds_before + time.perf_counter() - self._clock, 3)
             self.losses.append(row)
         return row
 
@@ -358,6 +364,7 @@ class Trainer:
         tr.generator.set_state(ckpt["generator"])
         tr.step = int(ckpt["step"])
         tr.losses = list(ckpt.get("losses", []))
+        tr.seconds_before = float(tr.losses[-1].get("seconds", 0.0)) if tr.losses else 0.0
         tr.reference_state = int(ckpt.get("reference_state", 0))
         tr.search_report = list(ckpt.get("search_report", []))
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))

@@ -158,3 +158,50 @@ def test_sym3_max_eigenvalue_matches_eigvalsh():
     got = sym3_max_eigenvalue(A).double()
     assert torch.allclose(got, ref, rtol=1e-5, atol=1e-9)
     assert got.shape == (20000,)
+
+
+def test_both_forms_of_the_part_transforms_agree_with_per_gaussian_indexing_in_value_and_gradient():
+    """gaussians_world (index_select; bmm on the CPU, broadcast products on CUDA) against the
+    plain per-Gaussian form A[pid] @ ..., at two states at once, gradients included."""
+    from structuregs.model.parts import gaussians_world
+
+    g = torch.Generator().manual_seed(3)
+    S, K, N = 2, 3, 257
+    A0 = torch.randn(S, K, 3, 3, generator=g, dtype=torch.float64)
+    b0 = torch.randn(S, K, 3, generator=g, dtype=torch.float64)
+    pid = torch.randint(0, K, (N,), generator=g)
+    mu0 = torch.randn(N, 3, generator=g, dtype=torch.float64)
+    q0 = torch.randn(N, 4, generator=g, dtype=torch.float64)
+    ls0 = torch.randn(N, 3, generator=g, dtype=torch.float64) * 0.3 - 2
+
+    def leaves():
+        return [t.clone().requires_grad_() for t in (A0, b0, mu0, q0, ls0)]
+
+    def loss(means, covs):
+        w = torch.arange(means.numel(), dtype=torch.float64).reshape(means.shape).sin()
+        return (means * w).sum() + (covs * covs.roll(1, -1)).sum()
+
+    A, b, mu, q, ls = leaves()
+    L = A[:, pid] @ (quat_to_rotmat(q) * ls.exp().unsqueeze(-2))
+    ref = ((A[:, pid] @ mu.unsqueeze(-1)).squeeze(-1) + b[:, pid], L @ L.transpose(-1, -2))
+    loss(*ref).backward()
+    ref_grads = [t.grad for t in (A, b, mu, q, ls)]
+    for elementwise in (False, True):
+        A, b, mu, q, ls = leaves()
+        means, covs = gaussians_world(A, b, pid, mu, q, ls, elementwise=elementwise)
+        assert means.shape == (S, N, 3) and covs.shape == (S, N, 3, 3)
+        assert torch.allclose(means, ref[0].detach(), atol=1e-12)
+        assert torch.allclose(covs, ref[1].detach(), atol=1e-12)
+        loss(means, covs).backward()
+        for got, want in zip((A.grad, b.grad, mu.grad, q.grad, ls.grad), ref_grads):
+            assert torch.allclose(got, want, atol=1e-9)
+
+
+def test_world_states_is_world_at_each_state():
+    m = PartModel.from_boxes(_boxes(), 9, sh_degree=0, generator=torch.Generator().manual_seed(1))
+    m.set_motion(1, _rot([0, 1, 0], 0.7), [0.05, 0.0, -0.1])
+    means, covs = m.world_states([1, 0])
+    for i, state in enumerate((1, 0)):
+        m1, c1 = m.world(state)
+        assert torch.equal(means[i], m1) and torch.equal(covs[i], c1)
+    assert not torch.allclose(means[0], means[1])  # the moved part moved

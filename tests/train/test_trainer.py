@@ -130,8 +130,16 @@ def test_resume_after_interrupt_equals_an_uninterrupted_run(tmp_path, tiny, monk
         assert np.allclose(a.motion.t, b.motion.t, atol=1e-7) and np.allclose(
             a.box.center, b.box.center, atol=1e-7
         )
-    ra = (tmp_path / "a" / "losses.csv").read_text()
-    assert ra == (out / "losses.csv").read_text()
+    # the same losses; the training clock goes on across the resume
+    ra, rb = (
+        list(csv.DictReader((d / "losses.csv").read_text().splitlines()))
+        for d in (tmp_path / "a", out)
+    )
+    assert [{k: v for k, v in r.items() if k != "seconds"} for r in ra] == [
+        {k: v for k, v in r.items() if k != "seconds"} for r in rb
+    ]
+    clock = [float(r["seconds"]) for r in rb]
+    assert clock == sorted(clock) and clock[-1] > 0
 
 
 def _with_views(cap: Capture, state: int, views) -> Capture:
