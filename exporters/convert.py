@@ -478,7 +478,7 @@ def convert(
     out = Path(out_dir)
     # before minutes of CoACD: the folder must be replaceable and must not hold the input
     check_separate(out, [in_path], what="output folder", error=ExportError)
-    check_replaceable(out, overwrite, error=ExportError)
+    check_replaceable(out, overwrite, error=ExportError, kind="asset")
     asset = asset_from_source(read_source(in_path), cfg)
     result = write_asset(asset, out, overwrite=overwrite)
     report: CollisionReport = asset.metadata["collision"]

@@ -140,7 +140,7 @@ def write_asset(
     resolved export config). Output is byte-identical for the same asset and arguments.
     """
     out_dir = Path(out_dir)
-    with atomic_output_dir(out_dir, overwrite=overwrite) as tmp:
+    with atomic_output_dir(out_dir, overwrite=overwrite, kind="asset") as tmp:
         files = write_mesh_files(asset, tmp)
         (tmp / "model.urdf").write_text(urdf_text(asset, files))
         excludes = parent_child_pairs(asset)

@@ -99,6 +99,7 @@ def check(
     from sim_checks.report import CheckReport, render_table, write_json_report, write_junit
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
+    from structuregs.safety import check_report_path
     from structuregs.stage_config import section_flags, stage_config
 
     def bad_option(msg: str) -> None:
@@ -125,6 +126,7 @@ def check(
                 f"--skip {bad}: unknown group; valid groups: {', '.join(GROUPS)} (or a rule name)"
             )
         for opt, out in (("--json", json_out), ("--junit", junit)):
+            check_report_path(out, [asset, *config, expect], opt, CheckOptionError)
             if out:
                 why = _unwritable(out)
                 if why:

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from structuregs.errors import AssetError
+from structuregs.safety import regular_file
 
 MOVABLE = ("revolute", "prismatic", "continuous")
 LIMITED = ("revolute", "prismatic")
@@ -182,9 +183,7 @@ def parse_xml(path: Path, notes: list[str] | None = None):
     appended to `notes`."""
     from lxml import etree
 
-    path = Path(path)
-    if not path.is_file():
-        raise AssetError(f"model file not found: {path}")
+    path = regular_file(path, "model file", AssetError)  # not a named pipe: it would block
     parser = etree.XMLParser(remove_comments=True, huge_tree=True)
     try:
         return etree.parse(str(path), parser)
@@ -442,10 +441,13 @@ def read_model(path: Path, package_paths: tuple[tuple[str, str], ...] = ()) -> M
     """URDF or MJCF, told apart by the root element (<robot> / <mujoco>), not the suffix."""
     path = Path(path)
     tag = parse_xml(path).getroot().tag
-    if tag == "robot":
-        return read_urdf(path, package_paths)
-    if tag == "mujoco":
-        return read_mjcf(path)
+    if tag in ("robot", "mujoco"):
+        info = read_urdf(path, package_paths) if tag == "robot" else read_mjcf(path)
+        for lk in info.links:  # a named pipe or a device as a mesh would block the simulators
+            for m in lk.meshes:
+                if m.path is not None and m.path.exists():
+                    regular_file(m.path, f"{path.name}: link {lk.name!r} mesh", AssetError)
+        return info
     raise AssetError(
         f"{path.name}: root element <{tag}> is neither <robot> (URDF) nor <mujoco> (MJCF)"
     )

@@ -162,6 +162,8 @@ def write_text_atomic(path: Path | str, text: str) -> None:
     import os
     import tempfile
 
+    from structuregs.safety import chmod_like_open
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_dir():
@@ -170,6 +172,7 @@ def write_text_atomic(path: Path | str, text: str) -> None:
     try:
         with os.fdopen(fd, "w") as f:
             f.write(text)
+        chmod_like_open(tmp)  # the user's umask, not mkstemp's 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

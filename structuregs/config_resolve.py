@@ -10,9 +10,10 @@ from pathlib import Path
 from typing import Any
 
 from structuregs.config_files import load_config_file
-from structuregs.config_keys import apply_changes, coerce, key_type, parse_sets
+from structuregs.config_keys import apply_changes, coerce, flat_tree, key_type, parse_sets
 from structuregs.config_tree import SHORTCUTS, ConfigError, PipelineConfig, preset_config
 from structuregs.errors import StructureGSError
+from structuregs.safety import check_setting_bounds
 from structuregs.train.config import with_steps
 
 
@@ -63,7 +64,9 @@ def resolve_config(
             cfg = replace(cfg, train=with_steps(cfg.train, steps))
         except StructureGSError as e:
             raise ConfigError(f"train.steps = {steps}: {e}") from None
-    return apply_changes(cfg, "", layers)
+    cfg = apply_changes(cfg, "", layers)
+    check_setting_bounds(flat_tree(cfg.to_dict()), ConfigError)  # NaN, negative, runaway sizes
+    return cfg
 
 
 def from_options(**options: Any) -> PipelineConfig:

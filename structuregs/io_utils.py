@@ -7,6 +7,7 @@ import contextlib
 import glob
 import json
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
@@ -16,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from structuregs.errors import StructureGSError
+from structuregs.safety import GENERIC_KIND, check_kind, chmod_like_open, folder_lock
 
 
 def cache_dir() -> Path:
@@ -78,6 +80,7 @@ OUTPUT_MARKER = ".structuregs-output.json"
 "kind": ...}``. Its presence is what allows a later run to replace the folder."""
 
 _TEMP_TAGS = (".tmp-", ".old-")
+_TEMP_NAME = re.compile(r"\..+\.tmp-\d+-[A-Za-z0-9_]{8}")  # what mkdtemp makes in atomic_output_dir
 
 
 def _resolved(p: Path | str) -> Path:
@@ -129,11 +132,13 @@ def check_replaceable(
     overwrite: bool,
     hint: str = "pass --overwrite",
     error: type[StructureGSError] = StructureGSError,
+    kind: str | None = None,
 ) -> bool:
     """Whether ``out`` exists; raise StructureGSError if it exists and may not be replaced.
 
     It may be replaced when ``overwrite`` is set and it is a folder that is empty or carries
-    ``OUTPUT_MARKER``. ``hint`` says how to allow replacing (e.g. "pass --overwrite");
+    ``OUTPUT_MARKER`` of the same ``kind`` (a command never replaces another kind of output,
+    see ``safety.check_kind``). ``hint`` says how to allow replacing (e.g. "pass --overwrite");
     ``error``: the StructureGSError subclass to raise.
     """
     p = _resolved(out)
@@ -153,6 +158,7 @@ def check_replaceable(
             f"{p} exists and was not written by structuregs (it has no {OUTPUT_MARKER}); "
             "it is left as it is. Choose another output folder, or move its contents away first"
         )
+    check_kind(p, kind, error)
     if not overwrite:
         raise error(f"output folder {p} exists; {hint} or choose another")
     return True
@@ -177,7 +183,7 @@ def ensure_output_dir(
     an input, or when it cannot be created (naming it)."""
     p = _resolved(folder)
     check_separate(p, inputs)
-    check_replaceable(p, overwrite=True)
+    check_replaceable(p, overwrite=True, kind=kind)
     try:
         p.mkdir(parents=True, exist_ok=True)
         if not is_tool_output(p):
@@ -201,7 +207,9 @@ def _pid_alive(pid: int) -> bool:
 
 def clean_stale_temps(out: Path | str) -> list[Path]:
     """Remove ``.<name>.tmp-<pid>-*`` / ``.<name>.old-<pid>`` siblings of ``out`` left by a run
-    that was killed (its process is gone). Only marked folders are removed. Returns them."""
+    that was killed (its process is gone). Only marked folders, and unmarked temporary folders
+    of exactly the name ``atomic_output_dir`` gives (a run that failed before its marker, e.g. on
+    a full disk), are removed. Returns them."""
     out = _resolved(out)
     removed: list[Path] = []
     if not out.parent.is_dir():
@@ -209,7 +217,8 @@ def clean_stale_temps(out: Path | str) -> list[Path]:
     for tag in _TEMP_TAGS:
         for p in out.parent.glob(f".{glob.escape(out.name)}{tag}*"):
             pid = p.name[len(out.name) + 1 + len(tag) :].split("-")[0]
-            if pid.isdigit() and not _pid_alive(int(pid)) and p.is_dir() and is_tool_output(p):
+            ours = is_tool_output(p) or (tag == ".tmp-" and _TEMP_NAME.fullmatch(p.name))
+            if pid.isdigit() and not _pid_alive(int(pid)) and p.is_dir() and ours:
                 shutil.rmtree(p, ignore_errors=True)
                 removed.append(p)
     return removed
@@ -220,7 +229,7 @@ def atomic_output_dir(
     out: Path | str,
     overwrite: bool = True,
     *,
-    kind: str = "output",
+    kind: str = GENERIC_KIND,
     inputs: Iterable[Path | str | None] = (),
 ) -> Iterator[Path]:
     """Yield a temporary, marked folder beside ``out``; move it to ``out`` only if the block
@@ -230,7 +239,9 @@ def atomic_output_dir(
       wrote), and only with ``overwrite``; anything else raises StructureGSError naming it.
     - ``inputs``: files/folders the command reads; an ``out`` that equals, contains or is inside
       one of them raises StructureGSError (see ``check_separate``).
-    - ``kind`` is recorded in the marker (e.g. "fit", "asset").
+    - ``kind`` is recorded in the marker (e.g. "fit", "asset"); a folder of another kind is
+      never replaced.
+    - One writer at a time: the folder is locked for the block (``safety.folder_lock``).
     - On any exception the temporary folder is removed and ``out`` is left as it was, so a failed
       run never leaves a half-written output behind; temporary folders of killed runs (their
       process is gone) are removed on the next write to the same ``out``.
@@ -238,26 +249,31 @@ def atomic_output_dir(
     """
     out = _resolved(out)
     check_separate(out, inputs)
-    check_replaceable(out, overwrite)
-    clean_stale_temps(out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
-        mark_output_dir(tmp, kind)
-    except OSError as e:
-        raise StructureGSError(
-            f"cannot write the output folder {out}: {e.strerror or e}; choose a writable folder"
-        ) from e
-    try:
-        yield tmp
-        if out.exists():
-            check_replaceable(out, overwrite)  # still ours: it may have changed during the block
-            old = out.parent / f".{out.name}.old-{os.getpid()}"
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+    check_replaceable(out, overwrite, kind=kind)
+    with folder_lock(out):
+        clean_stale_temps(out)
+        tmp: Path | None = None
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.tmp-{os.getpid()}-", dir=out.parent))
+            chmod_like_open(tmp)  # the user's umask, not mkdtemp's 0700
+            mark_output_dir(tmp, kind)
+        except OSError as e:
+            if tmp is not None:  # e.g. a full disk while writing the marker
+                shutil.rmtree(tmp, ignore_errors=True)
+            raise StructureGSError(
+                f"cannot write the output folder {out}: {e.strerror or e}; choose a writable folder"
+            ) from e
+        try:
+            yield tmp
+            if out.exists():
+                check_replaceable(out, overwrite, kind=kind)  # it may have changed meanwhile
+                old = out.parent / f".{out.name}.old-{os.getpid()}"
+                out.rename(old)
+                tmp.rename(out)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                tmp.rename(out)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise

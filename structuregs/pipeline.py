@@ -60,6 +60,7 @@ from structuregs.run_layout import (
     SUMMARY_FILE,
     RunLayout,
 )
+from structuregs.safety import locks_output
 
 STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
 
@@ -117,6 +118,7 @@ def _drop_stale(out: Path, after: str) -> list[str]:
     return dropped
 
 
+@locks_output("out")  # one run at a time writes OUT: a second one says who holds it
 def run_pipeline(
     capture_path: Path | str,
     out: Path | str,

@@ -231,6 +231,9 @@ def export(
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = setting_option("auto (default), cpu or cuda (depth renders)"),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="replace OUT (an asset) if it exists"
+    ),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
     import tempfile
@@ -254,7 +257,7 @@ def export(
         name=name,
     )
     name = cfg.export.name
-    check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
+    check_replaceable(out, overwrite, kind="asset")  # before the meshes and CoACD: ours, an asset
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
     if cap_path is None:
@@ -284,6 +287,7 @@ def export(
                 EXPORT_SETTINGS_FILE: cfg.to_dict(),
             },
             inputs=[fit_dir, cap_path],
+            overwrite=overwrite,
         )
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:

@@ -123,7 +123,7 @@ def articulate_stage(
             seed=cfg.seed,
         )
         _print_refinement(joints)
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, kind="articulate") as tmp:
         write_joints(tmp / JOINTS_FILE, joints, jcfg)
     for j in joints:
         if j.doubtful:
@@ -160,7 +160,7 @@ def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
     cams0 = [v.camera for v in capture.start.views]
     cams1 = [v.camera for v in capture.end.views]
     meshes = extract_part_meshes(fit, cams0, cams1, mcfg)
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, kind="mesh") as tmp:
         write_part_meshes(meshes, tmp, fmt="ply", config=mcfg.to_dict())
     return meshes
 
@@ -174,9 +174,10 @@ def export_stage(
     name: str,
     extra_files: dict | None = None,
     inputs: Sequence[Path | str | None] = (),
+    overwrite: bool = True,
 ):
     """Build the asset and write ``out_dir``; ``inputs`` (the fit folder, the capture) may not
-    overlap ``out_dir``."""
+    overlap ``out_dir``; an existing ``out_dir`` (an asset) is replaced only with ``overwrite``."""
     from exporters.build import JointSpec, PartMeshes, asset_from_parts
     from exporters.writer import write_asset
 
@@ -220,7 +221,7 @@ def export_stage(
             "(their motions between the two states are below the static thresholds)"
         )
     asset = asset_from_parts(PartMeshes(base.name, base_mesh), movable, bcfg)
-    return write_asset(asset, out_dir, overwrite=True, extra_files=extra_files)
+    return write_asset(asset, out_dir, overwrite=overwrite, extra_files=extra_files)
 
 
 def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
@@ -229,7 +230,7 @@ def check_stage(asset_dir: Path, out_dir: Path, cfg: PipelineConfig):
 
     # our own exports are held to the house rules too (every joint limited, names, inertia)
     report = run_checks(asset_dir, cfg.check)
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, kind="check") as tmp:
         write_json_report(report, tmp / CHECK_REPORT_FILE)
         write_junit(report, tmp / JUNIT_FILE)
     return report
@@ -240,7 +241,7 @@ def nvs_stage(fit, capture: Capture, held: Sequence[tuple[int, int]], out_dir: P
 
     from structuregs.report.fit_render import render_fit
 
-    with atomic_output_dir(out_dir) as tmp:
+    with atomic_output_dir(out_dir, kind="nvs") as tmp:
         for s, i in held:
             v = capture.states[s].views[i]
             pred = render_fit(fit, [v.camera], s, background=0.0)[0]

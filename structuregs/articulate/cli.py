@@ -54,13 +54,14 @@ def articulate_cmd(
         "--refine/--no-refine",
         help="Refine joints against the capture's depth maps (joints.refine.mode auto/off).",
     ),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
 ) -> None:
     """Classify each movable part's joint and write joints.json (and config.toml).
 
     Settings (the joints section): FIT_DIR's config.toml (or its run folder's) when there is
     one, else the defaults; then --config files; then the flags and --set (later wins)."""
     from structuregs.articulate.joints import estimate_joints, write_joints
-    from structuregs.io_utils import atomic_output_dir, read_json
+    from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate, read_json
     from structuregs.model.io import load_fit
     from structuregs.run_layout import JOINTS_FILE
     from structuregs.stage_config import articulate_settings, write_stage_settings
@@ -76,6 +77,8 @@ def articulate_cmd(
         from dataclasses import replace
 
         cfg = replace(cfg, refine=replace(cfg.refine, mode="off"))
+    check_separate(out, [fit_dir, overrides, capture], what="articulate folder")  # before work
+    check_replaceable(out, overwrite, kind="articulate")
     typer.echo(settings.describe())
     fit = load_fit(fit_dir, with_gaussians=False)
     if capture is None:
@@ -91,7 +94,9 @@ def articulate_cmd(
         joints = refine_joints(
             joints, fit, [st.views for st in cap.states], cfg, views=views, kind_scores=kinds
         )
-    with atomic_output_dir(out, kind="articulate", inputs=[fit_dir, overrides, capture]) as tmp:
+    with atomic_output_dir(
+        out, overwrite, kind="articulate", inputs=[fit_dir, overrides, capture]
+    ) as tmp:
         write_joints(tmp / JOINTS_FILE, joints, cfg)
         write_stage_settings(tmp, settings.config)
     for j in joints:

@@ -16,6 +16,8 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from structuregs.safety import umask_mode
+
 RESULTS_JSON = "results.json"
 RESULTS_CSV = "results.csv"
 RESULTS_FORMAT = "structuregs-batch-results"
@@ -54,14 +56,6 @@ def totals(rows: Iterable[dict[str, Any]]) -> dict[str, int]:
     for v in ("pass", "fail", "not_loaded"):
         out[v] = sum(r.get("verdict") == v for r in rows)
     return out
-
-
-def umask_mode(mode: int) -> int:
-    """``mode`` less this process's umask (what open() and mkdir() would have given; mkstemp and
-    mkdtemp make private files)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    return mode & ~mask
 
 
 def atomic_write_text(path: Path, text: str) -> None:

@@ -22,10 +22,11 @@ from pathlib import Path
 from typing import Any
 
 from structuregs.batch.inputs import Task
-from structuregs.batch.results import read_tagged_json, umask_mode
+from structuregs.batch.results import read_tagged_json
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.run_layout import CHECK_REPORT_FILE, JUNIT_FILE, AssetLayout, RunLayout
+from structuregs.safety import umask_mode
 
 RESULT_FILE = "result.json"
 LOG_FILE = "log.txt"

@@ -88,15 +88,25 @@ def read_gt(path: Path) -> GroundTruth:
     """Read our gt.json; mesh paths become absolute (relative to the file's folder)."""
     path = Path(path)
     d = _load_json(path, "ground-truth file")
+    if not isinstance(d, dict):
+        raise CaptureError(
+            f"{path}: a ground-truth file is a JSON object with 'joints' and 'parts'"
+        )
     joints = []
     for i, j in enumerate(d.get("joints", [])):
         where = f"{path}: joints[{i}]"
         try:
+            if not isinstance(j, dict):
+                raise CaptureError(f"{where}: expected an object with name, type, axis, pivot")
             jt = j["type"]
             if jt not in ("revolute", "prismatic"):
                 raise CaptureError(f"{where}: type must be 'revolute' or 'prismatic', got {jt!r}")
             axis = _matrix([j["axis"]], (1, 3), where + " axis")[0]
             pivot = _matrix([j["pivot"]], (1, 3), where + " pivot")[0]
+            if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) > 1e-9):
+                raise CaptureError(
+                    f"{where} axis {axis.tolist()}: must be a finite, non-zero vector"
+                )
             joints.append(
                 GTJoint(
                     j["name"],
@@ -113,6 +123,8 @@ def read_gt(path: Path) -> GroundTruth:
             raise CaptureError(f"{where}: missing key {e}") from e
     parts = []
     for i, p in enumerate(d.get("parts", [])):
+        if not isinstance(p, dict) or "name" not in p:
+            raise CaptureError(f"{path}: parts[{i}]: expected an object with a name (and mesh)")
         mesh = p.get("mesh")
         mp = None
         if mesh:
@@ -224,7 +236,7 @@ def write_capture(capture: Capture, out_dir: Path | str, overwrite: bool = True)
     Ground-truth meshes are copied into ``gt_meshes/``. Atomic: nothing is left on failure.
     """
     out_dir = Path(out_dir)
-    with atomic_output_dir(out_dir, overwrite=overwrite) as tmp:
+    with atomic_output_dir(out_dir, overwrite=overwrite, kind="capture") as tmp:
         for state in capture.states:
             sdir = tmp / state.name
             (sdir / "images").mkdir(parents=True)

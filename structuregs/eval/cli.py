@@ -42,7 +42,11 @@ def eval_cmd(
     if chamfer not in ("paris", "l1"):
         raise typer.BadParameter(f"--chamfer must be 'paris' or 'l1', got {chamfer!r}")
     from structuregs.eval.align import alignment_for
+    from structuregs.run_layout import RunLayout
+    from structuregs.safety import check_report_path
 
+    run = RunLayout(out)  # the report never goes over the truth or what is scored
+    check_report_path(json_out, [gt, run.articulate_dir, run.mesh_dir, run.nvs_dir], "--json")
     joints, meshes, images = read_prediction(out)
     truth = read_ground_truth(gt)
     alignment = alignment_for(out, gt, align)

@@ -224,6 +224,8 @@ def _merge(meshes: Sequence):
 def _load_gt_meshes(gt: GroundTruth) -> dict:
     import trimesh
 
+    from structuregs.safety import regular_file
+
     out = {}
     for p in gt.parts:
         if p.mesh is None:
@@ -231,7 +233,16 @@ def _load_gt_meshes(gt: GroundTruth) -> dict:
         path = Path(p.mesh)
         if not path.is_file():
             raise EvalError(f"ground-truth mesh of part {p.name!r} not found: {path}")
-        out[p.name] = trimesh.load(path, force="mesh", process=False)
+        regular_file(path, f"ground-truth mesh of part {p.name!r}", EvalError)
+        try:
+            mesh = trimesh.load(path, force="mesh", process=False)
+        except Exception as e:  # noqa: BLE001  (trimesh raises many kinds on a non-mesh file)
+            raise EvalError(
+                f"ground-truth mesh of part {p.name!r} ({path}) cannot be read as a mesh: {e}"
+            ) from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise EvalError(f"ground-truth mesh of part {p.name!r} ({path}) holds no triangles")
+        out[p.name] = mesh
     return out
 
 

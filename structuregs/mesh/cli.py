@@ -50,6 +50,7 @@ def mesh_cmd(
         "Torch device for rendering: cpu (default without saved settings), cuda (gsplat) or auto."
     ),
     fmt: str = typer.Option("ply", "--format", help="Mesh file format: ply or obj."),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
 ) -> None:
     """TSDF-fuse each part's rendered depth into a watertight, decimated, colored mesh.
 
@@ -73,14 +74,14 @@ def mesh_cmd(
     settings = stage_config([fit_dir], preset, config, sets, flags=flags, defaults=defaults)
     cfg = mesh_config(settings.config)
     check_separate(out, [fit_dir, capture], what="mesh folder")  # before minutes of TSDF work
-    check_replaceable(out, overwrite=True)
+    check_replaceable(out, overwrite, kind="mesh")
     cap = read_capture(capture)
     fit = load_fit(fit_dir)
     typer.echo(settings.describe())
     cams0 = [v.camera for v in cap.start.views]
     cams1 = [v.camera for v in cap.end.views]
     meshes = extract_part_meshes(fit, cams0, cams1, cfg)
-    with atomic_output_dir(out, kind="mesh", inputs=[fit_dir, capture]) as tmp:
+    with atomic_output_dir(out, overwrite, kind="mesh", inputs=[fit_dir, capture]) as tmp:
         write_part_meshes(meshes, tmp, fmt=fmt, config=cfg.to_dict())
         write_stage_settings(tmp, settings.config)
     for name, m in meshes.items():

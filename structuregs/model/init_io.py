@@ -32,6 +32,7 @@ from structuregs.errors import FitError
 from structuregs.geometry import project_to_rotation
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import OrientedBox, RigidMotion
+from structuregs.safety import chmod_like_open
 
 INIT_FORMAT = "structuregs-init"
 
@@ -85,6 +86,7 @@ def save_init(
     os.close(fd)
     try:
         write_json(tmp, data)
+        chmod_like_open(tmp)  # the user's umask, not mkstemp's 0600
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

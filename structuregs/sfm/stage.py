@@ -135,7 +135,7 @@ def run_sfm(
         t = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="structuregs-sfm-cap-") as tmpcap:
             cap_dir = write_capture(capture, Path(tmpcap) / CAPTURE_DIR)
-            with atomic_output_dir(out, overwrite=overwrite) as tmp:
+            with atomic_output_dir(out, overwrite=overwrite, kind="capture") as tmp:
                 for item in cap_dir.iterdir():
                     shutil.move(str(item), tmp / item.name)
                 meta_path = tmp / "capture.json"

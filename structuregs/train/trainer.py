@@ -138,12 +138,14 @@ def _prepare_work_dir(
                 f"--resume: there is no checkpoint to resume in {work} or {out_p}; "
                 "run without --resume to start a new fit"
             )
-        check_replaceable(out_p, overwrite=True, error=FitError)
+        check_replaceable(out_p, overwrite=True, error=FitError, kind="fit")
         ckpt, saved = load_checkpoint(found)
         # a resumed run keeps its config; only its length (and the device) may change
         cfg = resolve_resume_config(cfg, saved, resume_steps)
     else:
-        check_replaceable(out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError)
+        check_replaceable(
+            out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError, kind="fit"
+        )
         if work.exists():
             if find_checkpoint(out_p) == work / CHECKPOINT and not overwrite:
                 raise FitError(

@@ -123,8 +123,9 @@ def test_killed_writer_leaves_no_temporary_folder_behind(tmp_path):
         [sys.executable, "-c", code], env=dict(os.environ), capture_output=True, check=False
     )
     assert proc.returncode == -signal.SIGKILL
-    left = [p.name for p in tmp_path.iterdir()]
-    assert len(left) == 1 and left[0].startswith(".asset.tmp-") and not out.exists()
+    left = sorted(p.name for p in tmp_path.iterdir())  # the lock file ends with the next writer
+    assert len(left) == 2 and left[0] == ".asset.lock" and left[1].startswith(".asset.tmp-")
+    assert not out.exists()
     # a live writer's temporary folder is never touched
     live = tmp_path / f".asset.tmp-{os.getpid()}-live"
     live.mkdir()
