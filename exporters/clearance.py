@@ -24,6 +24,7 @@ import trimesh
 
 from exporters.collision import CollisionConfig, CollisionReport, decompose_links
 from structuregs.geometry import axis_angle_matrix, pose
+from structuregs.safety import slow_progress
 
 # Pieces smaller than this fraction of the link's hull volume are dropped (slivers).
 MIN_PIECE_FRACTION = 1e-4
@@ -266,7 +267,7 @@ def carve_clearance(
     out = {k: list(v) for k, v in hulls.items()}
     before = {k: len(v) for k, v in hulls.items()}
     total_volume = {k: sum(h.volume for h in v) for k, v in hulls.items()}
-    for j in joints:
+    for j in slow_progress(joints, "clearance sweep, joints"):
         if j.type == "fixed" or j.limits is None:
             continue
         lower, upper = float(j.limits.lower), float(j.limits.upper)

@@ -474,12 +474,15 @@ def convert(
     """
     from exporters.writer import write_asset
     from structuregs.io_utils import check_replaceable, check_separate
+    from structuregs.safety import check_model_numbers
 
     out = Path(out_dir)
     # before minutes of CoACD: the folder must be replaceable and must not hold the input
     check_separate(out, [in_path], what="output folder", error=ExportError)
     check_replaceable(out, overwrite, error=ExportError, kind="asset")
-    asset = asset_from_source(read_source(in_path), cfg)
+    src = read_source(in_path)
+    check_model_numbers(src.joints, src.links, Path(in_path).name, AssetError)  # before CoACD
+    asset = asset_from_source(src, cfg)
     result = write_asset(asset, out, overwrite=overwrite)
     report: CollisionReport = asset.metadata["collision"]
     return asset, result, report

@@ -24,6 +24,7 @@ import numpy as np
 from sim_checks.model_info import ModelInfo, read_model
 from sim_checks.report import FAIL, PASS, CheckResult
 from structuregs.errors import AssetError
+from structuregs.safety import load_yaml, regular_file
 
 SPEC_VERSION = 1
 DEFAULT_TOLERANCE = {"limit": 1e-4, "axis_deg": 0.1}
@@ -33,17 +34,15 @@ SPEC_FILENAME = "expected_limits.json"
 
 def load_spec(path: Path | str) -> dict[str, Any]:
     """Read and validate a spec (JSON, or YAML by .yaml/.yml suffix); AssetError if malformed."""
-    p = Path(path)
-    if not p.is_file():
-        raise AssetError(f"expected-limits spec not found: {p}")
+    p = regular_file(path, "expected-limits spec", AssetError)
     text = p.read_text()
     try:
         if p.suffix.lower() in (".yaml", ".yml"):
-            import yaml
-
-            data = yaml.safe_load(text)
+            data = load_yaml(text, f"expected-limits spec {p}", AssetError)
         else:
             data = json.loads(text)
+    except AssetError:
+        raise
     except Exception as e:  # noqa: BLE001
         raise AssetError(f"expected-limits spec {p} does not parse: {e}") from None
     return validate_spec(data, str(p))

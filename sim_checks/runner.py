@@ -13,6 +13,7 @@ from sim_checks.rules import _current_model, _progress, timed_rules
 from structuregs.asset_folder import EXPORTED_MODEL_NAMES as MODEL_NAMES
 from structuregs.asset_folder import find_model_files
 from structuregs.errors import AssetError, StructureGSError
+from structuregs.safety import regular_file
 
 # rules whose failure means the simulators must not be handed the file (NaN/inf and numbers
 # that do not parse crash or silently corrupt MuJoCo and PyBullet)
@@ -28,7 +29,8 @@ def resolve_asset(path: Path | str) -> tuple[list[Path], Path | None]:
     p = Path(path)
     if not p.exists():
         raise AssetError(f"asset not found: {p}")
-    if p.is_file():
+    if not p.is_dir():
+        regular_file(p, "model file", AssetError)  # a named pipe would block the readers
         spec = p.parent / "expected_limits.json"
         return [p], spec if spec.is_file() else None
     models = find_model_files(p, MODEL_NAMES)

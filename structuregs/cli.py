@@ -58,6 +58,14 @@ def main() -> None:
     except StructureGSError as e:
         typer.secho(f"error: {e}", fg=typer.colors.RED, err=True)
         sys.exit(2)
+    except OSError as e:  # a full disk, no permission: one line, not a traceback
+        from structuregs.safety import os_error_line
+
+        line = os_error_line(e)
+        if line is None:
+            raise
+        typer.secho(f"error: {line}", fg=typer.colors.RED, err=True)
+        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -242,6 +242,7 @@ def export(
     from structuregs.io_utils import check_replaceable, check_separate
     from structuregs.model.io import load_fit
     from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
+    from structuregs.safety import CAPTURE_CAMERA_FILES, check_same_input
 
     cfg = _resolve(
         preset,
@@ -267,6 +268,8 @@ def export(
             f"{fit_dir}: the capture recorded in the fit ({cap_path}) is not found from "
             f"{Path.cwd()}; pass --capture CAPTURE_DIR"
         )
+    if capture is not None:  # another object's capture would give another object's meshes
+        check_same_input(capture, fit.capture_path, CAPTURE_CAMERA_FILES, "--capture")
     cap = read_capture(cap_path)
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work_name:

@@ -26,6 +26,7 @@ import inspect
 import json
 import math
 import os
+import re
 import stat
 import sys
 import time
@@ -37,6 +38,7 @@ from structuregs.errors import StructureGSError
 
 MARKER_NAME = ".structuregs-output.json"  # the same file as io_utils.OUTPUT_MARKER
 F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
 GENERIC_KIND = "output"
 """The kind of folders marked before kinds were recorded; such a folder matches any kind."""
 
@@ -71,6 +73,8 @@ def check_report_path(
                 f"{option} {report}: that is inside the input folder {i}; the report would "
                 "write into the input. Give a file outside it"
             )
+    if r.is_dir():
+        raise error(f"{option} {report}: is a folder; give a file name")
     if r.exists() and not r.is_file():
         raise error(f"{option} {report}: exists and is not a regular file; give a file name")
 
@@ -234,32 +238,43 @@ def regular_file(
     return p
 
 
-MAX_YAML_ALIASES = 100
-"""Aliases (``*name``) a YAML file may use: a few hand-written ones pass, an alias bomb (each
-level doubling the one below) is refused before it grows."""
+MAX_YAML_NODES = 100_000
+"""Values a YAML file may expand to, aliases (``*name``) counted at every use: a hand-written
+manifest has hundreds; an alias bomb (each level repeating the one below) has billions and is
+refused before it is built."""
 
 
 def load_yaml(text: str, where: str, error: type[StructureGSError] = StructureGSError) -> Any:
-    """``yaml.safe_load(text)`` with at most ``MAX_YAML_ALIASES`` aliases; ``error`` naming
-    ``where`` for more."""
+    """``yaml.safe_load(text)``, refused with ``error`` naming ``where`` when it would expand to
+    more than ``MAX_YAML_NODES`` values (the XML parsers cap entity expansion the same way)."""
     import yaml
 
-    class _Capped(yaml.SafeLoader):
-        aliases = 0
-
-        def compose_node(self, parent, index):  # type: ignore[no-untyped-def]
-            if self.check_event(yaml.AliasEvent):
-                self.aliases += 1
-                if self.aliases > MAX_YAML_ALIASES:
-                    raise error(
-                        f"{where}: more than {MAX_YAML_ALIASES} YAML aliases (*name); "
-                        "refused as a possible alias bomb. Write the values out"
-                    )
-            return super().compose_node(parent, index)
-
-    loader = _Capped(text)
+    loader = yaml.SafeLoader(text)
     try:
-        return loader.get_single_data()
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size: dict[int, int] = {}  # node id -> expanded size; shared nodes counted per use
+
+        def expanded(n: Any) -> int:
+            if id(n) in size:
+                return size[id(n)]
+            size[id(n)] = 1  # a recursive alias counts once (safe_load builds it as a cycle)
+            kids: list[Any] = []
+            if isinstance(n, yaml.SequenceNode):
+                kids = list(n.value)
+            elif isinstance(n, yaml.MappingNode):
+                kids = [x for kv in n.value for x in kv]
+            total = 1 + sum(expanded(k) for k in kids)
+            size[id(n)] = min(total, MAX_YAML_NODES + 1)
+            return size[id(n)]
+
+        if expanded(node) > MAX_YAML_NODES:
+            raise error(
+                f"{where}: expands to more than {MAX_YAML_NODES:,} values through YAML aliases "
+                "(*name); refused as a possible alias bomb. Write the values out"
+            )
+        return loader.construct_document(node)
     finally:
         loader.dispose()
 
@@ -307,6 +322,16 @@ SIGNED = ("init.bounds", "joints.overrides")
 """Keys whose numbers may be negative (coordinates)."""
 
 
+CONFLICTS: tuple[tuple[str, str, str], ...] = (
+    (
+        "sfm.marker",
+        "sfm.object_height",
+        "the marker gives the scale; pass --marker or --object-height, not both",
+    ),
+)
+"""Pairs of keys that may not both be set, and why."""
+
+
 def _numbers(value: Any) -> Iterator[float]:
     if isinstance(value, bool):
         return
@@ -323,7 +348,10 @@ def _numbers(value: Any) -> Iterator[float]:
 def check_setting_bounds(flat: Mapping[str, Any], error: type[StructureGSError]) -> None:
     """Raise ``error`` naming the key of the first number in the flat settings ``flat``
     (``{dotted key: value}``) that is NaN or infinite, negative (outside ``SIGNED``), zero
-    where it must be positive, or above its ``MAXIMA``."""
+    where it must be positive, or above its ``MAXIMA``; or two ``CONFLICTS`` keys both set."""
+    for a, b, why in CONFLICTS:
+        if flat.get(a) is not None and flat.get(b) is not None:
+            raise error(f"{a} = {flat[a]!r} and {b} = {flat[b]!r} are both set: {why}")
     for key, value in flat.items():
         for x in _numbers(value):
             if not math.isfinite(x):
@@ -339,3 +367,234 @@ def check_setting_bounds(flat: Mapping[str, Any], error: type[StructureGSError])
                     f"{key} = {x:g}: above the sensible maximum {MAXIMA[key]:g}; "
                     "a run this long or large would not end in useful time"
                 )
+
+
+# ---- what a task read --------------------------------------------------------------------------
+_MODEL_REF = re.compile(rb"""\b(?:filename|file)\s*=\s*["']([^"']+)["']""")
+_HASH_SKIP = (MARKER_NAME,)
+
+
+def model_references(model: Path) -> list[Path]:
+    """The files a URDF/MJCF file names (``filename=``/``file=`` attributes: meshes, textures,
+    includes), relative to its folder, that exist as regular files; URIs other than ``file://``
+    and ``package://`` are left out."""
+    try:
+        text = regular_file(model).read_bytes()
+    except (StructureGSError, OSError):
+        return []
+    out = []
+    for m in _MODEL_REF.finditer(text):
+        ref = m.group(1).decode("utf-8", "replace")
+        if ref.startswith("file://"):
+            ref = ref[len("file://") :]
+        elif ref.startswith("package://"):
+            ref = ref[len("package://") :].partition("/")[2]
+        elif "://" in ref:
+            continue
+        for p in {(model.parent / ref), (model.parent / "meshes" / ref)}:
+            if p.is_file():
+                out.append(p)
+    return out
+
+
+def content_digest(paths: Iterable[Path | str | None]) -> str:
+    """SHA-256 of the named files and of every file under the named folders (their paths
+    relative to the folder, and their bytes), so that a rerun knows when an input changed and
+    not only whether its path did. Missing paths count as such; special files are not read."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for item in paths:
+        if item is None:
+            continue
+        p = Path(item)
+        h.update(b"\0path\0" + str(p).encode())
+        if p.is_dir():
+            files = sorted(f for f in p.rglob("*") if f.is_file() and f.name not in _HASH_SKIP)
+            entries = [(str(f.relative_to(p)), f) for f in files]
+        elif p.is_file():
+            entries = [("", p)]
+        else:
+            h.update(b"\0missing")
+            continue
+        for rel, f in entries:
+            h.update(b"\0file\0" + rel.encode())
+            with open(f, "rb") as fh:
+                for chunk in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                    h.update(chunk)
+    return h.hexdigest()
+
+
+# ---- child processes ---------------------------------------------------------------------------
+def exit_with_parent(poll_s: float = 1.0) -> None:
+    """Make this (worker) process end when the process that started it ends, however that ends
+    (kill -9 included): the kernel's parent-death signal on Linux, and a watch on the parent's
+    pid everywhere. Call it first thing in a worker."""
+    import signal
+    import threading
+
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        with contextlib.suppress(OSError, AttributeError):
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGTERM))  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # the parent ended before the signal was set
+        os._exit(1)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="structuregs-parent-watch", daemon=True).start()
+
+
+def check_reachable(
+    address: str,
+    what: str,
+    timeout_s: float = 10.0,
+    error: type[StructureGSError] = StructureGSError,
+) -> None:
+    """Raise ``error`` naming ``what`` unless something accepts a TCP connection at ``address``
+    ("HOST:PORT" or "SCHEME://HOST:PORT") within ``timeout_s``; other forms (e.g. "auto") pass."""
+    import socket
+
+    rest = address.split("://", 1)[-1]
+    host, sep, port = rest.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as e:
+        why = "no answer" if isinstance(e, TimeoutError) else (e.strerror or str(e))
+        raise error(
+            f"{what} {address}: cannot connect ({why}; waited up to {timeout_s:g} s); start the "
+            "cluster there or give the right address"
+        ) from None
+
+
+# ---- one-line errors for the file system's refusals ---------------------------------------------
+_OS_HINTS = {
+    errno.ENOSPC: "free some disk space (or choose another folder) and run again",
+    errno.EDQUOT: "free some of your disk quota (or choose another folder) and run again",
+    errno.EACCES: "you have no permission for it; choose a folder you can write, or ask its owner",
+    errno.EPERM: "the operation is not permitted there; choose another folder",
+    errno.EROFS: "the file system is read-only; choose another folder",
+    errno.EMFILE: "too many open files; raise the limit (ulimit -n) and run again",
+}
+
+
+def os_error_line(e: OSError) -> str | None:
+    """A one-line message for a file-system refusal (disk full, permission, read-only), naming
+    the path; None for other errors (those stay tracebacks: they are bugs to report)."""
+    hint = _OS_HINTS.get(e.errno or -1)
+    if hint is None:
+        return None
+    where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f) or "a file"
+    return f"{where}: {e.strerror or e}; {hint}"
+
+
+# ---- progress on long loops ---------------------------------------------------------------------
+def slow_progress(
+    items: Iterable[T],
+    what: str,
+    total: int | None = None,
+    after_s: float = 5.0,
+    every_s: float = 10.0,
+) -> Iterator[T]:
+    """``items`` as they are, with a line on stderr (``what: i/total``) once the loop has run
+    ``after_s`` seconds and then every ``every_s`` seconds: quiet on small inputs, never silent
+    for minutes on large ones (a 1,000-link model)."""
+    if total is None and hasattr(items, "__len__"):
+        total = len(items)  # type: ignore[arg-type]
+    t0 = last = time.monotonic()
+    shown = False
+    i = 0
+    for i, item in enumerate(items, 1):
+        now = time.monotonic()
+        if now - t0 >= after_s and (not shown or now - last >= every_s):
+            print(
+                f"  {what}: {i}/{total if total is not None else '?'}", file=sys.stderr, flush=True
+            )
+            shown, last = True, now
+        yield item
+    if shown:
+        print(f"  {what}: {i}/{total or i} done", file=sys.stderr, flush=True)
+
+
+# ---- models ------------------------------------------------------------------------------------
+def check_model_numbers(
+    joints: Iterable[Any],
+    links: Iterable[Any],
+    where: str,
+    error: type[StructureGSError] = StructureGSError,
+) -> None:
+    """Raise ``error`` naming ``where`` and the joint or link whose numbers cannot describe a
+    model: a zero or non-finite joint axis, a non-finite joint origin or limit, a mesh with
+    non-finite vertices. ``joints``: ``name``, ``axis``, ``origin`` (4x4), ``limits`` (with
+    ``lower``/``upper``) or None; ``links``: ``name`` and mesh lists ``visuals``/``collisions``."""
+    import numpy as np
+
+    for j in joints:
+        if getattr(j, "type", "") != "fixed":
+            axis = np.asarray(j.axis, float)
+            if not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) > 1e-12):
+                raise error(
+                    f"{where}: joint {j.name!r} has axis {axis.tolist()}; an axis must be a "
+                    "finite, non-zero vector. Fix the joint's <axis>"
+                )
+        if not np.all(np.isfinite(np.asarray(j.origin, float))):
+            raise error(f"{where}: joint {j.name!r} has a non-finite origin (NaN or inf)")
+        lim = getattr(j, "limits", None)
+        if lim is not None and any(math.isnan(float(v)) for v in (lim.lower, lim.upper)):
+            raise error(f"{where}: joint {j.name!r} has a NaN limit")
+    for lk in links:
+        for role in ("visuals", "collisions"):
+            for m in getattr(lk, role, []):
+                if not np.all(np.isfinite(np.asarray(m.vertices, float))):
+                    raise error(
+                        f"{where}: link {lk.name!r} has geometry with non-finite numbers "
+                        "(NaN or inf); fix its size, position or mesh"
+                    )
+
+
+CAPTURE_CAMERA_FILES = ("start/cameras.json", "end/cameras.json")
+"""What tells two captures apart cheaply: their cameras (a copy of a capture has the same)."""
+
+
+def check_same_input(
+    given: Path | str,
+    recorded: Path | str | None,
+    files: Iterable[str],
+    what: str,
+    error: type[StructureGSError] = StructureGSError,
+) -> None:
+    """Raise ``error`` when the folder ``given`` is not the folder ``recorded`` (what an
+    earlier stage was made from) nor a copy of it: the ``files`` inside the two differ. Passes
+    when nothing is recorded or the recorded folder is gone (nothing to compare with)."""
+    if recorded is None or not Path(recorded).is_dir():
+        return
+    g, r = _resolved(given), _resolved(recorded)
+    if g == r:
+        return
+    names = list(files)
+    if content_digest_of(g, names) != content_digest_of(r, names):
+        raise error(
+            f"{what} {given} is not the one this was made from ({recorded}): its "
+            f"{', '.join(names)} differ. Pass {recorded}, or leave the option out"
+        )
+
+
+def content_digest_of(folder: Path, names: Iterable[str]) -> str:
+    """``content_digest`` of the files ``names`` inside ``folder``, independent of where the
+    folder lies (a copy elsewhere gives the same digest)."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for n in names:
+        p = folder / n
+        h.update(b"\0" + n.encode() + (p.read_bytes() if p.is_file() else b"\0missing"))
+    return h.hexdigest()

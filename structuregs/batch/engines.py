@@ -24,8 +24,11 @@ from structuregs.batch.cores import machine_cores
 from structuregs.batch.inputs import Task
 from structuregs.batch.tasks import error_row, execute_task, execute_task_shipped, unpack_output
 from structuregs.errors import MissingDependencyError, StructureGSError
+from structuregs.safety import check_reachable, exit_with_parent
 
 ENGINES = ("local", "ray")
+RAY_CONNECT_TIMEOUT_S = 10.0
+"""Seconds to wait for a Ray cluster at ``--address`` to answer before giving up."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,7 @@ def visible_gpus() -> list[str]:
 
 
 def _init_worker(gpu_queue) -> None:
+    exit_with_parent()  # a killed batch leaves no worker writing into OUT behind it
     if gpu_queue is not None:
         os.environ["CUDA_VISIBLE_DEVICES"] = gpu_queue.get()
 
@@ -180,11 +184,13 @@ class RayEngine:
         shared_disk: bool = True,
     ):
         try:
-            import ray  # noqa: F401
+            import ray
         except ImportError as e:
             raise MissingDependencyError(
                 f"--engine ray needs Ray ({e}); pip install 'structuregs[ray]' (or ray)"
             ) from e
+        if address and not ray.is_initialized():  # before OUT is made: nothing is written
+            check_reachable(address, "--address", RAY_CONNECT_TIMEOUT_S)
         self.address = address
         self.resources = resources
         self.jobs = jobs

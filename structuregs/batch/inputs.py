@@ -30,6 +30,7 @@ from typing import Any
 from structuregs.asset_folder import EXPORTED_MODEL_NAMES as ASSET_FOLDER_MODELS
 from structuregs.asset_folder import is_mjcf
 from structuregs.errors import StructureGSError
+from structuregs.safety import content_digest, load_yaml, model_references, regular_file
 
 KINDS = ("check", "run")
 MANIFEST_SUFFIXES = (".yaml", ".yml", ".json")
@@ -61,9 +62,24 @@ class Task:
     out: str = ""
 
     def key(self) -> dict[str, Any]:
-        """What makes an output complete for this task: a folder made from the same input
-        with the same options."""
-        return {"kind": self.kind, "input": self.input, "options": self.options}
+        """What makes an output complete for this task: a folder made from the same input,
+        the same content of the files it reads, and the same options."""
+        return {
+            "kind": self.kind,
+            "input": self.input,
+            "options": self.options,
+            "content": content_digest(self.reads()),
+        }
+
+    def reads(self) -> list[Path]:
+        """The files and folders the task reads: the capture or asset folder; for a model
+        file, it, the files it names and the expected-limits spec beside it (or given)."""
+        p = Path(self.input)
+        files = [p] if p.is_dir() else [p, *model_references(p), _spec_beside(p)]
+        expect = self.options.get("expect")
+        if isinstance(expect, str) and Path(expect).exists():
+            files.append(Path(expect))
+        return [f for f in files if f is not None]
 
 
 def normalize_options(raw: dict[str, Any], kind: str, where: str, base: Path) -> dict[str, Any]:
@@ -203,14 +219,14 @@ def _spec_beside(path: Path) -> Path | None:
 
 
 def read_manifest(path: Path) -> dict[str, Any]:
-    text = path.read_text()
+    text = regular_file(path, "manifest", BatchInputError).read_text()
     try:
         if path.suffix.lower() == ".json":
             data = json.loads(text)
         else:
-            import yaml
-
-            data = yaml.safe_load(text)
+            data = load_yaml(text, f"manifest {path}", BatchInputError)
+    except BatchInputError:
+        raise
     except Exception as e:  # noqa: BLE001  (json and yaml raise different errors)
         raise BatchInputError(f"manifest {path} does not parse: {e}") from None
     if not isinstance(data, dict):

@@ -15,6 +15,8 @@ def read_image(path: Path) -> np.ndarray:
     """An image file -> uint8 [H, W, 3] (RGB) or [H, W, 4] (RGBA when it has transparency)."""
     from PIL import Image
 
+    from structuregs.photo_checks import to_rgb8
+
     if not path.is_file():
         raise CaptureError(f"image not found: {path}")
     try:
@@ -22,7 +24,11 @@ def read_image(path: Path) -> np.ndarray:
             im.load()
             if im.mode in ("RGBA", "LA", "PA") or (im.mode == "P" and "transparency" in im.info):
                 return np.asarray(im.convert("RGBA"))
-            return np.asarray(im.convert("RGB"))
+            return np.asarray(to_rgb8(im))  # 16-bit grey scaled to 8 bits, not clipped
+    except Image.DecompressionBombError as e:
+        raise CaptureError(
+            f"image {path} is too large to decode safely ({e}); downscale it"
+        ) from None
     except OSError as e:
         raise CaptureError(f"cannot read image {path}: {e}") from e
 

@@ -199,6 +199,11 @@ def _read_ours(root: Path) -> Capture:
             if "file" not in r:
                 raise CaptureError(f"{where}: missing 'file'")
             K = _matrix(r.get("K"), (3, 3), where + " K")
+            if not (K[0, 0] > 0 and K[1, 1] > 0):
+                raise CaptureError(
+                    f"{where} K: focal lengths fx={K[0, 0]:g}, fy={K[1, 1]:g} must be above 0 "
+                    "(pixels)"
+                )
             V = _matrix(r.get("world_to_camera"), (4, 4), where + " world_to_camera")
             img_path = root / s / r["file"]
             mask_path = root / s / r["mask"] if r.get("mask") else None

@@ -47,8 +47,8 @@ def eval_cmd(
 
     run = RunLayout(out)  # the report never goes over the truth or what is scored
     check_report_path(json_out, [gt, run.articulate_dir, run.mesh_dir, run.nvs_dir], "--json")
+    truth = read_ground_truth(gt)  # first: a malformed truth fails before the meshes load
     joints, meshes, images = read_prediction(out)
-    truth = read_ground_truth(gt)
     alignment = alignment_for(out, gt, align)
     joints = [alignment.apply_joint(j) for j in joints]
     meshes = {k: alignment.apply_mesh(m) for k, m in meshes.items()}

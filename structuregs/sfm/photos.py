@@ -63,6 +63,10 @@ def _read_photo(state: str, path: Path) -> Photo:
             im.load()  # decode fully: a truncated JPEG fails here, not later in the mapper
             exif = im.getexif()
             w, h = im.size
+    except Image.DecompressionBombError as e:  # over twice PIL's pixel limit (~179 MP)
+        raise CaptureError(
+            f"photo {path} is too large to decode safely ({e}); downscale it (e.g. to 24 MP)"
+        ) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as e:
         raise CaptureError(
             f"photo {path} cannot be read ({e}); remove it or export it again as JPEG/PNG"
@@ -138,6 +142,8 @@ def prepare_images(photos: dict[str, list[Photo]], out_dir: Path, max_size: int)
     JPEGs as JPEG (quality 95), PNGs as PNG. Returns the scale applied (<= 1)."""
     from PIL import Image, ImageOps
 
+    from structuregs.photo_checks import to_rgb8
+
     first = next(iter(photos.values()))[0]
     scale = min(1.0, float(max_size) / max(first.width, first.height))
     size = (max(1, round(first.width * scale)), max(1, round(first.height * scale)))
@@ -145,7 +151,7 @@ def prepare_images(photos: dict[str, list[Photo]], out_dir: Path, max_size: int)
         (out_dir / state).mkdir(parents=True, exist_ok=True)
         for p in items:
             with Image.open(p.path) as src:
-                im = ImageOps.exif_transpose(src).convert("RGB")
+                im = to_rgb8(ImageOps.exif_transpose(src))  # 16-bit grey scaled, not clipped
                 if im.size != size:
                     im = im.resize(size, Image.Resampling.LANCZOS)
                 dst = out_dir / p.name

@@ -32,7 +32,7 @@ import numpy as np
 
 from structuregs.capture.types import STATE_NAMES
 from structuregs.errors import CaptureError
-from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate, write_json
 from structuregs.run_layout import CAPTURE_DIR, SFM_REPORT_FILE
 from structuregs.sfm.config import SfmConfig
 
@@ -85,6 +85,7 @@ def run_sfm(
     photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
     decoded once to check it)."""
     from structuregs.capture.io import write_capture
+    from structuregs.photo_checks import check_photos
     from structuregs.sfm.capture_build import build_capture
     from structuregs.sfm.masks import SHEET_FILE, contact_sheet
     from structuregs.sfm.photos import prepare_images, scan_photos
@@ -103,12 +104,13 @@ def run_sfm(
         raise CaptureError(
             f"--object-height must be a positive length in meters, got {cfg.object_height}"
         )
-    if out.exists() and not overwrite:
-        raise CaptureError(f"output folder {out} exists; pass --overwrite or choose another")
+    check_separate(out, [photos_dir], what="capture folder", error=CaptureError)
+    check_replaceable(out, overwrite, error=CaptureError, kind="capture")  # before SfM
     t_all = time.perf_counter()
     timings: dict[str, float] = {}
     photos = photos if photos is not None else scan_photos(photos_dir)
     masks_dir = photos_dir / "masks"
+    check_photos(photos, masks_dir)  # names, masks of no photo or of another shape
     fingerprint = input_fingerprint(photos, cfg, masks_dir)
     _say(f"{len(photos['start'])} + {len(photos['end'])} photos in {photos_dir}")
     work = Path(tempfile.mkdtemp(prefix="structuregs-sfm-"))
@@ -135,7 +137,9 @@ def run_sfm(
         t = time.perf_counter()
         with tempfile.TemporaryDirectory(prefix="structuregs-sfm-cap-") as tmpcap:
             cap_dir = write_capture(capture, Path(tmpcap) / CAPTURE_DIR)
-            with atomic_output_dir(out, overwrite=overwrite, kind="capture") as tmp:
+            with atomic_output_dir(
+                out, overwrite=overwrite, kind="capture", inputs=[photos_dir]
+            ) as tmp:
                 for item in cap_dir.iterdir():
                     shutil.move(str(item), tmp / item.name)
                 meta_path = tmp / "capture.json"

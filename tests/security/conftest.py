@@ -19,9 +19,6 @@ def cli():
 @pytest.fixture(scope="session")
 def capture_dir(tmp_path_factory) -> Path:
     """A tiny drawer capture (4 views per state, 20 px) written in our format."""
-    from helpers.synth import drawer_capture
-    from structuregs.capture.io import write_capture
+    from helpers.safety import tiny_capture
 
-    cap, _ = drawer_capture(n_views=4, size=20, n_gauss=400)
-    cap.meta = {}
-    return write_capture(cap, tmp_path_factory.mktemp("capture") / "cap")
+    return tiny_capture(tmp_path_factory.mktemp("capture") / "cap")

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from helpers.safety import thesis
+from helpers.safety import CUBE_URDF, thesis, tiny_fit
+from helpers.safety import one_line_error as _one_line_error
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import (
     OUTPUT_MARKER,
@@ -33,14 +34,6 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     return {
         str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
     }
-
-
-def _one_line_error(code: int, err: str, *words: str) -> None:
-    assert code == 2, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error:"), err
-    for w in words:
-        assert w in lines[0], (w, err)
 
 
 # ---- the helper ---------------------------------------------------------------------------------
@@ -190,12 +183,6 @@ def test_run_refuses_a_folder_it_did_not_write_or_the_capture(tmp_path, cli, cap
 
 
 # ---- convert ------------------------------------------------------------------------------------
-CUBE_URDF = """<robot name="box"><link name="base"><visual><geometry><box size="0.2 0.2 0.2"/></geometry></visual></link>
-<link name="lid"><visual><origin xyz="0 0 0.15"/><geometry><box size="0.2 0.2 0.02"/></geometry></visual></link>
-<joint name="hinge" type="revolute"><parent link="base"/><child link="lid"/><origin xyz="0 0 0.01"/>
-<axis xyz="1 0 0"/><limit lower="0" upper="1" effort="1" velocity="1"/></joint></robot>"""
-
-
 def test_convert_refuses_user_folders_and_its_input(tmp_path, cli):
     src = tmp_path / "box.urdf"
     src.write_text(CUBE_URDF)
@@ -240,23 +227,7 @@ def test_unwritable_out_fails_up_front_for_every_command(tmp_path, cli, capture_
         "export": ("export", tmp_path / "no_fit", "--out", out),
     }[command]
     if command in ("articulate", "export"):
-        import numpy as np
-
-        from structuregs.model.io import save_fit
-        from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
-
-        box = OrientedBox(np.zeros(3), np.eye(3), np.ones(3) * 0.1)
-        save_fit(
-            tmp_path / "no_fit",
-            FitResult(
-                [
-                    FittedPart(0, "base", True, box, RigidMotion.identity()),
-                    FittedPart(
-                        1, "lid", False, box, RigidMotion(np.eye(3), np.array([0.0, 0.0, 0.2]))
-                    ),
-                ]
-            ),
-        )
+        tiny_fit(tmp_path / "no_fit")
     code, _, err = cli(*args)
     _one_line_error(code, err, "cannot write the output folder", str(out))
     assert blocker.read_text() == "not a folder"
