@@ -25,11 +25,17 @@ from structuregs.capture.render_cameras import (  # noqa: F401  (re-exported)
     hemisphere_cameras,
     state_cameras,
 )
-from structuregs.capture.render_config import PARIS_FOCAL, PARIS_WIDTH, RenderConfig  # noqa: F401
+from structuregs.capture.render_config import (  # noqa: F401
+    MAX_IMAGE_SIDE,
+    MAX_VIEWS,
+    PARIS_FOCAL,
+    PARIS_WIDTH,
+    RenderConfig,
+)
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
 from structuregs.geometry import look_at  # noqa: F401  (re-exported)
-from structuregs.io_utils import atomic_output_dir, write_json
+from structuregs.io_utils import atomic_output_dir, check_replaceable, write_json
 
 if TYPE_CHECKING:
     from structuregs.capture.assets import LoadedAsset
@@ -141,9 +147,20 @@ def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
         value = getattr(cfg, key)
         if value is not None and not (np.isfinite(value) and value > 0):
             raise CaptureError(f"--{key} must be a positive number, got {value}")
+    if not (np.isfinite(cfg.end_fraction) and 0.0 <= cfg.end_fraction <= 1.0):
+        raise CaptureError(
+            f"--end-fraction {cfg.end_fraction}: must be within [0, 1] (a fraction of each "
+            "joint's range); for other values name the joint with --joint NAME=VALUE"
+        )
+    if cfg.views > MAX_VIEWS:
+        raise CaptureError(f"--views {cfg.views}: at most {MAX_VIEWS}")
+    check_replaceable(out_dir, overwrite, error=CaptureError, kind="capture")  # not another kind
     file_cams = cameras_from_file(Path(cfg.cameras_file)) if cfg.cameras_file else None
     W = max([c.width for c in file_cams]) if file_cams else cfg.width
     H = max([c.height for c in file_cams]) if file_cams else cfg.height
+    for key, side in (("width", W), ("height", H)):
+        if side > MAX_IMAGE_SIDE:
+            raise CaptureError(f"--{key} {side}: at most {MAX_IMAGE_SIDE} pixels a side")
     if cfg.scene not in ("none", "room"):
         raise CaptureError(f"scene must be 'none' or 'room', got {cfg.scene!r}")
     marker = None

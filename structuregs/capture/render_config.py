@@ -47,22 +47,3 @@ class RenderConfig:
     jpeg_quality: int = 92
     """room scene: quality of the JPEG photos"""
     progress: bool = True
-
-    def __post_init__(self) -> None:
-        import math
-
-        from structuregs.errors import StructureGSError
-
-        if not (math.isfinite(self.end_fraction) and 0.0 <= self.end_fraction <= 1.0):
-            raise StructureGSError(
-                f"--end-fraction {self.end_fraction}: must be within [0, 1] (a fraction of each "
-                "joint's range); for other values name the joint with --joint NAME=VALUE"
-            )
-        for name, v in (("--width", self.width), ("--height", self.height)):
-            if not 8 <= v <= MAX_IMAGE_SIDE:
-                raise StructureGSError(f"{name} {v}: must be within [8, {MAX_IMAGE_SIDE}] pixels")
-        if not 1 <= self.views <= MAX_VIEWS:
-            raise StructureGSError(f"--views {self.views}: must be within [1, {MAX_VIEWS}]")
-        for name, f in (("--fx", self.fx), ("--fy", self.fy), ("--radius", self.radius)):
-            if f is not None and not (math.isfinite(f) and f > 0):
-                raise StructureGSError(f"{name} {f}: must be a finite number above 0")

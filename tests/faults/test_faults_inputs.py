@@ -22,7 +22,7 @@ from helpers.safety import CUBE_URDF, one_line_error, tree_hashes
         (("--end-fraction", "5"), ("--end-fraction 5", "[0, 1]")),
         (("--end-fraction", "-1"), ("--end-fraction -1", "[0, 1]")),
         (("--end-fraction", "nan"), ("--end-fraction nan",)),
-        (("--width", "100000"), ("--width 100000", "8192")),
+        (("--width", "100000"), ("--width 100000", "at most 8192")),
         (("--joint", "hinge=5"), ("joint 'hinge'", "outside its range")),
     ],
 )

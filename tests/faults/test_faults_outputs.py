@@ -105,7 +105,8 @@ _HOLD = textwrap.dedent("""
 """)
 
 
-def test_a_second_run_into_a_folder_being_written_stops(tmp_path, capture_dir):
+def test_a_second_run_into_a_folder_being_written_stops(cli, tmp_path, capture_dir):
+    """Another process writes OUT (holds its lock); `structuregs run` into OUT here stops."""
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     holder = subprocess.Popen(
@@ -114,12 +115,8 @@ def test_a_second_run_into_a_folder_being_written_stops(tmp_path, capture_dir):
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
         before = tree_hashes(tmp_path, capture_dir)
-        second = subprocess.run(
-            [sys.executable, "-m", "structuregs.cli", "run", str(capture_dir), "--out", str(out)]
-            + ["--device", "cpu", "--steps", "2"],
-            capture_output=True, text=True, env=env, timeout=120, check=False,
-        )  # fmt: skip
-        line = one_line_error(second.returncode, second.stderr, str(out), "is being written by")
+        code, _, err = cli("run", capture_dir, "--out", out, "--device", "cpu", "--steps", "2")
+        line = one_line_error(code, err, str(out), "is being written by")
         assert f"process {holder.pid}" in line
         assert tree_hashes(tmp_path, capture_dir) == before and not out.exists()
     finally:
