@@ -191,14 +191,17 @@ def folder_lock(
 
 def locks_output(param: str = "out") -> Callable[[F], F]:
     """Decorator: the call holds ``folder_lock`` on its argument ``param`` (an output folder it
-    adds to over time, such as a pipeline run) from its first line to its return."""
+    adds to over time, such as a pipeline run or a fit and its checkpoints) from its first line
+    to its return; a ``None`` argument (nothing written) takes no lock."""
 
     def wrap(fn: F) -> F:
         sig = inspect.signature(fn)
 
         @functools.wraps(fn)
         def locked(*args: Any, **kwargs: Any) -> Any:
-            out = sig.bind(*args, **kwargs).arguments[param]
+            out = sig.bind(*args, **kwargs).arguments.get(param)
+            if out is None:  # nothing written (e.g. a fit kept in memory)
+                return fn(*args, **kwargs)
             with folder_lock(out):
                 return fn(*args, **kwargs)
 
@@ -209,7 +212,8 @@ def locks_output(param: str = "out") -> Callable[[F], F]:
 
 def _command() -> list[str]:
     argv = list(sys.argv[:3]) or ["structuregs"]
-    argv[0] = Path(argv[0]).name
+    name = Path(argv[0]).name
+    argv[0] = "structuregs" if name in ("cli.py", "__main__.py", "") else name
     return argv
 
 

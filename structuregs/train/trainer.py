@@ -27,6 +27,7 @@ from structuregs.errors import FitError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.run_layout import TRAIN_CONFIG_FILE, TRAIN_INFO_FILE
+from structuregs.safety import locks_output
 from structuregs.train.checkpoints import (
     CHECKPOINT,
     INIT,
@@ -200,6 +201,7 @@ def _write_fit_dir(
     remove_output_dir(work)
 
 
+@locks_output("out")  # one fit at a time writes OUT and its .partial checkpoints
 def fit_capture(
     capture: Capture,
     cfg: TrainConfig,

@@ -219,11 +219,13 @@ def test_batch_check_reruns_a_replaced_asset(cli, tmp_path):
     src = tmp_path / "in"
     src.mkdir()
     (src / "box.urdf").write_text(CUBE_URDF)
-    code, _, err = cli("batch", "check", src, "--out", tmp_path / "out")
-    assert code == 0, err
-    (src / "box.urdf").write_bytes(os.urandom(256))
     code, out, err = cli("batch", "check", src, "--out", tmp_path / "out")
-    assert code != 0 and "1 ran" in out + err, out + err
+    assert code in (0, 1) and "1 ran" in out + err, out + err
+    code, out, err = cli("batch", "check", src, "--out", tmp_path / "out")
+    assert "0 ran, 1 already complete" in out + err, out + err  # unchanged: reused
+    (src / "box.urdf").write_bytes(os.urandom(256))  # replaced: checked again, not loadable
+    code, out, err = cli("batch", "check", src, "--out", tmp_path / "out")
+    assert code == 2 and "1 ran, 0 already complete" in out and "1 not loadable" in out, out
 
 
 # ---- long loops print ---------------------------------------------------------------------------

@@ -134,16 +134,17 @@ def test_two_real_runs_into_one_folder(tmp_path, capture_dir):
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
     cmd = [sys.executable, "-m", "structuregs.cli", "run", str(capture_dir), "--out", str(out)]
-    cmd += ["--device", "cpu", "--steps", "20", "--no-progress"]
+    cmd += ["--device", "cpu", "--steps", "20"]
     procs = [
         subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         for _ in range(2)
     ]
     results = [(p.wait(timeout=900), p.stderr.read() if p.stderr else "") for p in procs]
-    codes = sorted(c for c, _ in results)
-    assert codes[0] in (0, 1) and codes[1] == 2, results
-    loser = next(err for c, err in results if c == 2)
-    assert "is being written by process" in loser, loser
+    refused = [err for _, err in results if "is being written by process" in err]
+    assert len(refused) == 1, results  # one ran (its own result), the other stopped at once
+    (code, err) = next(r for r in results if r[1] != refused[0])
+    assert refused[0].strip().splitlines()[-1].startswith("error:"), refused
+    assert "(structuregs run" in refused[0] and "is being written" not in err, results
 
 
 # ---- leftovers, permissions ------------------------------------------------------------------------
