@@ -424,7 +424,7 @@ def content_digest(paths: Iterable[Path | str | None]) -> str:
         for rel, f in entries:
             h.update(b"\0file\0" + rel.encode())
             with open(f, "rb") as fh:
-                for chunk in iter(lambda fh=fh: fh.read(1 << 20), b""):
+                while chunk := fh.read(1 << 20):
                     h.update(chunk)
     return h.hexdigest()
 
