@@ -142,11 +142,19 @@ def check(
         def progress(model: str, rule: str) -> None:
             typer.echo(f"\r\033[K  {model}: {rule} ...", err=True, nl=False)
 
+    elif not quiet:  # a log, not a terminal: a line now and then on a long check
+        from structuregs.safety import ThrottledLines
+
+        say = ThrottledLines()
+
+        def progress(model: str, rule: str) -> None:
+            say(f"  {model}: {rule} ...")
+
     try:
         report = run_checks(asset, cfg, progress=progress)
     except StructureGSError as e:
         report = CheckReport(asset=asset, load_error=str(e))
-    if progress is not None:
+    if progress is not None and sys.stderr.isatty():
         typer.echo("\r\033[K", err=True, nl=False)
     for opt, out, writer in (
         ("--junit", junit, write_junit),

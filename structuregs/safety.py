@@ -502,6 +502,23 @@ def os_error_line(e: OSError) -> str | None:
 
 
 # ---- progress on long loops ---------------------------------------------------------------------
+class ThrottledLines:
+    """Prints the lines it is given on stderr only once ``after_s`` seconds have passed since
+    it was made, and then at most one every ``every_s`` seconds: quiet on small inputs, never
+    silent for minutes on large ones (a 1,000-link model). ``shown``: whether it printed."""
+
+    def __init__(self, after_s: float = 5.0, every_s: float = 10.0):
+        self.t0 = self.last = time.monotonic()
+        self.after_s, self.every_s, self.shown = after_s, every_s, False
+
+    def __call__(self, line: str, force: bool = False) -> None:
+        now = time.monotonic()
+        due = now - self.t0 >= self.after_s and (not self.shown or now - self.last >= self.every_s)
+        if due or (force and self.shown):
+            print(line, file=sys.stderr, flush=True)
+            self.shown, self.last = True, now
+
+
 def slow_progress(
     items: Iterable[T],
     what: str,
@@ -509,24 +526,16 @@ def slow_progress(
     after_s: float = 5.0,
     every_s: float = 10.0,
 ) -> Iterator[T]:
-    """``items`` as they are, with a line on stderr (``what: i/total``) once the loop has run
-    ``after_s`` seconds and then every ``every_s`` seconds: quiet on small inputs, never silent
-    for minutes on large ones (a 1,000-link model)."""
+    """``items`` as they are, with a line on stderr (``what: i/total``) through
+    ``ThrottledLines``, and a last ``done`` line when any was printed."""
     if total is None and hasattr(items, "__len__"):
         total = len(items)  # type: ignore[arg-type]
-    t0 = last = time.monotonic()
-    shown = False
+    say = ThrottledLines(after_s, every_s)
     i = 0
     for i, item in enumerate(items, 1):
-        now = time.monotonic()
-        if now - t0 >= after_s and (not shown or now - last >= every_s):
-            print(
-                f"  {what}: {i}/{total if total is not None else '?'}", file=sys.stderr, flush=True
-            )
-            shown, last = True, now
+        say(f"  {what}: {i}/{total if total is not None else '?'}")
         yield item
-    if shown:
-        print(f"  {what}: {i}/{total or i} done", file=sys.stderr, flush=True)
+    say(f"  {what}: {i}/{total or i} done", force=True)
 
 
 # ---- models ------------------------------------------------------------------------------------
