@@ -99,6 +99,7 @@ def check(
     from sim_checks.report import CheckReport, render_table, write_json_report, write_junit
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
+    from structuregs.safety import check_report_path
     from structuregs.stage_config import section_flags, stage_config
 
     def bad_option(msg: str) -> None:
@@ -125,6 +126,7 @@ def check(
                 f"--skip {bad}: unknown group; valid groups: {', '.join(GROUPS)} (or a rule name)"
             )
         for opt, out in (("--json", json_out), ("--junit", junit)):
+            check_report_path(out, [asset, *config, expect], opt, CheckOptionError)
             if out:
                 why = _unwritable(out)
                 if why:
@@ -140,11 +142,19 @@ def check(
         def progress(model: str, rule: str) -> None:
             typer.echo(f"\r\033[K  {model}: {rule} ...", err=True, nl=False)
 
+    elif not quiet:  # a log, not a terminal: a line now and then on a long check
+        from structuregs.safety import ThrottledLines
+
+        say = ThrottledLines()
+
+        def progress(model: str, rule: str) -> None:
+            say(f"  {model}: {rule} ...")
+
     try:
         report = run_checks(asset, cfg, progress=progress)
     except StructureGSError as e:
         report = CheckReport(asset=asset, load_error=str(e))
-    if progress is not None:
+    if progress is not None and sys.stderr.isatty():
         typer.echo("\r\033[K", err=True, nl=False)
     for opt, out, writer in (
         ("--junit", junit, write_junit),

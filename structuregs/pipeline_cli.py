@@ -231,6 +231,9 @@ def export(
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = setting_option("auto (default), cpu or cuda (depth renders)"),
+    overwrite: bool = typer.Option(
+        False, "--overwrite", help="replace OUT (an asset) if it exists"
+    ),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
     import tempfile
@@ -239,6 +242,7 @@ def export(
     from structuregs.io_utils import check_replaceable, check_separate
     from structuregs.model.io import load_fit
     from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
+    from structuregs.safety import CAPTURE_CAMERA_FILES, check_same_input
 
     cfg = _resolve(
         preset,
@@ -254,7 +258,7 @@ def export(
         name=name,
     )
     name = cfg.export.name
-    check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
+    check_replaceable(out, overwrite, kind="asset")  # before the meshes and CoACD: ours, an asset
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
     if cap_path is None:
@@ -264,6 +268,8 @@ def export(
             f"{fit_dir}: the capture recorded in the fit ({cap_path}) is not found from "
             f"{Path.cwd()}; pass --capture CAPTURE_DIR"
         )
+    if capture is not None:  # another object's capture would give another object's meshes
+        check_same_input(capture, fit.capture_path, CAPTURE_CAMERA_FILES, "--capture")
     cap = read_capture(cap_path)
     check_separate(out, [fit_dir, cap_path], what="asset folder")
     with tempfile.TemporaryDirectory(prefix="structuregs-export-") as work_name:
@@ -284,6 +290,7 @@ def export(
                 EXPORT_SETTINGS_FILE: cfg.to_dict(),
             },
             inputs=[fit_dir, cap_path],
+            overwrite=overwrite,
         )
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
     for j in joints:

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 PARIS_WIDTH = 800
 PARIS_FOCAL = 1111.1  # pixels at 800 px: PARIS's Blender camera (fov ~39.6 deg)
+MAX_IMAGE_SIDE = 8192  # pixels: larger renders would take all the memory
+MAX_VIEWS = 10_000
 
 
 @dataclass(frozen=True)

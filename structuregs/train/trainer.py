@@ -27,6 +27,7 @@ from structuregs.errors import FitError
 from structuregs.io_utils import atomic_output_dir, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
 from structuregs.run_layout import TRAIN_CONFIG_FILE, TRAIN_INFO_FILE
+from structuregs.safety import locks_output
 from structuregs.train.checkpoints import (
     CHECKPOINT,
     INIT,
@@ -138,12 +139,14 @@ def _prepare_work_dir(
                 f"--resume: there is no checkpoint to resume in {work} or {out_p}; "
                 "run without --resume to start a new fit"
             )
-        check_replaceable(out_p, overwrite=True, error=FitError)
+        check_replaceable(out_p, overwrite=True, error=FitError, kind="fit")
         ckpt, saved = load_checkpoint(found)
         # a resumed run keeps its config; only its length (and the device) may change
         cfg = resolve_resume_config(cfg, saved, resume_steps)
     else:
-        check_replaceable(out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError)
+        check_replaceable(
+            out_p, overwrite, hint="pass --overwrite (or --resume)", error=FitError, kind="fit"
+        )
         if work.exists():
             if find_checkpoint(out_p) == work / CHECKPOINT and not overwrite:
                 raise FitError(
@@ -198,6 +201,7 @@ def _write_fit_dir(
     remove_output_dir(work)
 
 
+@locks_output("out")  # one fit at a time writes OUT and its .partial checkpoints
 def fit_capture(
     capture: Capture,
     cfg: TrainConfig,
