@@ -294,27 +294,66 @@ def export(
 
 
 def view(
-    asset: Path = typer.Argument(..., help="asset folder (model.xml) or an MJCF/URDF file"),
+    asset: Path = typer.Argument(
+        ..., help="run folder, asset folder (model.urdf, model.xml) or a URDF/MJCF file"
+    ),
+    web: bool = typer.Option(
+        False, "--web", help="serve the web viewer even where a display is found"
+    ),
+    host: str = typer.Option(
+        "127.0.0.1",
+        help="web viewer address (0.0.0.0 serves every network interface; the default, this "
+        "machine only, is reached from elsewhere through an SSH tunnel: ssh -L PORT:localhost:PORT)",
+    ),
+    port: int = typer.Option(8080, help="web viewer port (the next free one if taken)"),
 ) -> None:
-    """Open an asset in MuJoCo's interactive viewer (joint sliders in the right panel)."""
-    from structuregs.asset_folder import VIEW_MODEL_NAMES, find_model_file
-
+    """Look at an asset: MuJoCo's window where there is a display, else (or with --web) a web
+    page with a slider per joint, the fitted Gaussians of each part, the joint axes, the
+    capture's cameras and the collision hulls on a toggle."""
     path = Path(asset)
+    if not path.exists():
+        raise StructureGSError(f"{path} not found: give a run folder, an asset folder or a file")
+    if web or not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        _serve_web(path, host, port)
+        return
+    from structuregs.asset_folder import VIEW_MODEL_NAMES, find_model_file
+    from structuregs.run_layout import ASSET_DIR
+
+    if path.is_dir() and (path / ASSET_DIR).is_dir():
+        path = path / ASSET_DIR
     if path.is_dir():
         path = find_model_file(path, VIEW_MODEL_NAMES)
-    if not path.is_file():
-        raise StructureGSError(f"{path} not found")
-    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-        raise StructureGSError(
-            "no display found (DISPLAY/WAYLAND_DISPLAY unset): the interactive viewer needs a "
-            f"desktop session. Open {path} on a machine with a screen, or look at report.html, "
-            "which shows the asset rendered offscreen at its joint limits."
-        )
     import mujoco
     import mujoco.viewer
 
     model = mujoco.MjModel.from_xml_path(str(path))
     mujoco.viewer.launch(model)
+
+
+def _serve_web(path: Path, host: str, port: int) -> None:
+    import time
+
+    from structuregs.viewer.scene import load_scene
+    from structuregs.viewer.server import WebViewer
+
+    scene = load_scene(path)
+    if not 0 < port < 65536:
+        raise StructureGSError(f"--port {port}: choose a TCP port in 1..65535")
+    app = WebViewer(scene, host=host, port=port)
+    shown = [f"{len(scene.joints)} joints"]
+    if scene.gaussians:
+        shown.append(f"Gaussians of {len(scene.gaussians)} links from {scene.fit_dir}")
+    if scene.cameras:
+        shown.append(f"{len(scene.cameras)} cameras from {scene.capture_dir}")
+    typer.echo(f"{scene.urdf}: {', '.join(shown)}")
+    typer.echo(f"web viewer at {app.url} (Ctrl-C stops it)")
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        app.stop()
 
 
 config_app = typer.Typer(

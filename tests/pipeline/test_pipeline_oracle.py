@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -467,22 +468,19 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 # ------------------------------------------------------------------------------------ view
 
 
-def test_view_without_display_exits_2(tmp_path_factory):
+def test_view_without_display_serves_the_web_viewer(tmp_path_factory):
+    from helpers.viewer_run import view_cli
+    from structuregs.viewer.server import free_port
+
     ref = get_run("laptop", tmp_path_factory)
-    view = [sys.executable, "-m", "structuregs.cli", "view"]
-    p = subprocess.run(
-        view + [str(ref.out / "asset")],
-        check=False,
-        capture_output=True,
-        text=True,
-        env=_env_headless(),
-        timeout=120,
-    )
-    assert p.returncode == 2, (p.stdout, p.stderr)
-    assert "no display found" in p.stderr and "scene.xml" in p.stderr
-    assert "report.html" in p.stderr
-    # a folder without a model is reported before the display
+    with view_cli(ref.out, _env_headless(), free_port()) as (_, url, lines):
+        page = urllib.request.urlopen(url, timeout=30).read()
+    assert b"<html" in page.lower()
+    out = "".join(lines)
+    assert "model.urdf" in out and "Gaussians of" in out and "cameras from" in out
+    # a folder without a model is reported before anything is served
     empty = tmp_path_factory.mktemp("empty_asset")
+    view = [sys.executable, "-m", "structuregs.cli", "view"]
     p = subprocess.run(
         view + [str(empty)],
         check=False,
@@ -491,7 +489,7 @@ def test_view_without_display_exits_2(tmp_path_factory):
         env=_env_headless(),
         timeout=120,
     )
-    assert p.returncode == 2 and "no scene.xml, model.xml or model.urdf" in p.stderr
+    assert p.returncode == 2 and "no model.urdf or mobility.urdf" in p.stderr
 
 
 # ------------------------------------------------------------------------------------ config
