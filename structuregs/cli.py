@@ -31,6 +31,7 @@ def _register() -> None:
     from structuregs.mesh import cli as mesh_cli
     from structuregs.sfm import cli as sfm_cli
     from structuregs.train import cli as train_cli
+    from structuregs.viewer import cli as viewer_cli
 
     app.command("render")(capture_cli.render)
     app.command("sfm")(sfm_cli.sfm_cmd)
@@ -40,6 +41,7 @@ def _register() -> None:
     app.command("mesh")(mesh_cli.mesh_cmd)
     app.command("convert")(exporters_cli.convert)
     app.command("check")(checks_cli.check)
+    app.command("splats")(viewer_cli.splats_cmd)
     for name, fn in pipeline_cli.COMMANDS.items():
         app.command(name)(fn)
     app.add_typer(__import__("structuregs.batch.cli", fromlist=["app"]).app, name="batch")
