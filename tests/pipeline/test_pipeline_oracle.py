@@ -468,7 +468,8 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 # ------------------------------------------------------------------------------------ view
 
 
-def test_view_without_display_serves_the_web_viewer(tmp_path_factory):
+@pytest.mark.slow  # ~20 s: the viewer loads the laptop's textured meshes and Gaussians
+def test_view_without_display_serves_the_laptop_run(tmp_path_factory):
     from helpers.viewer_run import view_cli
     from structuregs.viewer.server import free_port
 
@@ -478,11 +479,13 @@ def test_view_without_display_serves_the_web_viewer(tmp_path_factory):
     assert b"<html" in page.lower()
     out = "".join(lines)
     assert "model.urdf" in out and "Gaussians of" in out and "cameras from" in out
-    # a folder without a model is reported before anything is served
+
+
+def test_view_of_a_folder_without_a_model(tmp_path_factory):
+    """Reported before anything is served (no display here: the web viewer's path)."""
     empty = tmp_path_factory.mktemp("empty_asset")
-    view = [sys.executable, "-m", "structuregs.cli", "view"]
     p = subprocess.run(
-        view + [str(empty)],
+        [sys.executable, "-m", "structuregs.cli", "view", str(empty)],
         check=False,
         capture_output=True,
         text=True,
