@@ -231,6 +231,13 @@ def export(
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = setting_option("auto (default), cpu or cuda (depth renders)"),
+    ros_package: str | None = typer.Option(
+        None,
+        "--ros-package",
+        metavar="NAME",
+        help="also lay the asset folder out as the ROS package NAME (package.xml, "
+        "urdf/NAME.urdf with package://NAME/meshes/...); the folder must be named NAME",
+    ),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
     import tempfile
@@ -255,6 +262,10 @@ def export(
     )
     name = cfg.export.name
     check_replaceable(out, overwrite=True)  # before the meshes and CoACD: a writable folder of ours
+    if ros_package is not None:
+        from exporters.ros_package import check_ros_package_name
+
+        check_ros_package_name(ros_package, out)
     fit = load_fit(fit_dir)
     cap_path = capture or fit.capture_path
     if cap_path is None:
@@ -286,6 +297,11 @@ def export(
             inputs=[fit_dir, cap_path],
         )
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
+    if ros_package is not None:
+        from exporters.ros_package import write_ros_package
+
+        urdf = write_ros_package(out, ros_package)
+        typer.echo(f"ROS package {ros_package}: package.xml, {urdf.relative_to(Path(out))}")
     for j in joints:
         typer.echo(
             f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
