@@ -122,7 +122,7 @@ def run(
     face_budget: int | None = FACE_BUDGET_OPTION,
     max_hulls: int | None = MAX_HULLS_OPTION,
     marker: str | None = setting_option(
-        "sfm.marker: ArUco marker DICT:ID:SIZE_M in the photos (scale, world frame)"
+        "sfm.marker: ArUco marker DICT:MARKER_ID:SIZE_M in the photos (scale, world frame)"
     ),
     object_height: float | None = setting_option(
         "sfm.object_height: photos without a marker, the object's height in meters"

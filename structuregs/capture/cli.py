@@ -40,9 +40,9 @@ def render(
     width: int = typer.Option(800, help="image width in pixels"),
     height: int = typer.Option(800, help="image height in pixels"),
     fx: float | None = typer.Option(
-        None, help="focal length x in pixels [default: 1111.1 * width / 800]"
+        None, help="focal length x in pixels", show_default="1111.1 * width / 800"
     ),
-    fy: float | None = typer.Option(None, help="focal length y in pixels [default: fx]"),
+    fy: float | None = typer.Option(None, help="focal length y in pixels", show_default="fx"),
     radius: float = typer.Option(3.0, help="camera distance in bounding radii of the object"),
     seed: int = typer.Option(0, help="seed of the camera draws (end state uses seed + 1)"),
     same_cameras: bool = typer.Option(False, "--same-cameras", help="same cameras for both states"),
@@ -66,7 +66,7 @@ def render(
     ),
     marker: str | None = typer.Option(
         None,
-        help="room scene: ArUco marker DICT:ID:SIZE_M on "
+        help="room scene: ArUco marker DICT:MARKER_ID:SIZE_M on "
         "the floor at the world origin, e.g. DICT_4X4_50:0:0.15",
     ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),

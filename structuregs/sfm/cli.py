@@ -19,7 +19,7 @@ def sfm_cmd(
     config: list[Path] = CONFIG_OPTION,
     sets: list[str] = SET_OPTION,
     marker: str | None = setting_option(
-        "sfm.marker: ArUco marker in the photos, DICT:ID:SIZE_M "
+        "sfm.marker: ArUco marker in the photos, DICT:MARKER_ID:SIZE_M "
         "(e.g. DICT_4X4_50:0:0.15): metric scale and world frame"
     ),
     object_height: float | None = setting_option(
