@@ -425,7 +425,7 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
     from structuregs.cli import app
 
     ref = get_run("laptop", tmp_path_factory)
-    asset = tmp_path_factory.mktemp("export_cli") / "asset"
+    asset = tmp_path_factory.mktemp("export_cli") / "laptop"  # also laid out as a ROS package
     res = CliRunner().invoke(
         app,
         [
@@ -434,6 +434,8 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
             "--out",
             str(asset),
             "--name",
+            "laptop",
+            "--ros-package",
             "laptop",
             "--device",
             "cpu",
@@ -449,6 +451,9 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
     assert "1 joints" in res.output
     for f in ("model.urdf", "model.xml", "scene.xml", "expected_limits.json", "joints.json"):
         assert (asset / f).is_file(), f
+    assert (asset / "package.xml").is_file() and "package://laptop/meshes/" in (
+        asset / "urdf" / "laptop.urdf"
+    ).read_text()
     (j,) = json.loads((asset / "joints.json").read_text())["joints"]
     assert j == ref.joints()[0]
     # the same fit and settings as the pipeline run: the same model files
