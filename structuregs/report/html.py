@@ -38,6 +38,8 @@ font-size:13px;text-align:left} th{background:#f4f4f4}
 .warn{color:#b06000;font-weight:600}.skip{color:#777}
 .grid{display:flex;flex-wrap:wrap;gap:8px}.grid figure{margin:0;text-align:center;font-size:12px}
 img{image-rendering:auto;border:1px solid #ddd}.muted{color:#777;font-size:13px}
+details.joint{margin:4px 0} details.joint summary{cursor:pointer;font-size:13px}
+details.joint td{max-width:900px;overflow-wrap:anywhere}
 """
 
 
@@ -322,32 +324,92 @@ def _refinement_cells(ref: dict | None) -> dict:
     }
 
 
+AT_A_GLANCE = ("name", "type", "axis", "pivot (m)", "range", "confidence")
+"""The joint table's columns; the rest of a joint is in its details below the table."""
+
+
+def _vec3(v: Any, digits: int = 3) -> str:
+    try:
+        return "[" + ", ".join(f"{float(t):.{digits}f}" for t in v) + "]"
+    except (TypeError, ValueError):
+        return _fmt(v)
+
+
+def _range_cell(j: dict) -> str:
+    lo, hi = j.get("lower"), j.get("upper")
+    if lo is None or hi is None:
+        return "-"
+    if j.get("type") == "prismatic":
+        return f"{1000 * float(lo):.4g} to {1000 * float(hi):.4g} mm"
+    if j.get("type") in ("revolute", "continuous"):
+        return f"{np.degrees(float(lo)):.1f} to {np.degrees(float(hi)):.1f} deg"
+    return f"{float(lo):.4g} to {float(hi):.4g}"
+
+
+def _glance_row(j: dict) -> dict:
+    conf = j.get("confidence") or {}
+    score = conf.get("score")
+    shown = "-" if score is None else f"{float(score):.2f}"
+    if conf.get("doubtful"):
+        shown += " DOUBTFUL"
+    return {
+        "name": j.get("name"),
+        "type": j.get("type"),
+        "axis": _vec3(j.get("axis")) if j.get("axis") is not None else "-",
+        "pivot (m)": "-"  # a prismatic joint has no pivot (its frame sits at the part)
+        if j.get("type") == "prismatic" or j.get("pivot") is None
+        else _vec3(j.get("pivot")),
+        "range": _range_cell(j),
+        "confidence": shown,
+    }
+
+
+def _joint_details(j: dict) -> dict:
+    return {
+        **{
+            k: j.get(k)
+            for k in (
+                "name",
+                "type",
+                "parent",
+                "child",
+                "axis",
+                "pivot",
+                "amount",
+                "lower",
+                "upper",
+                "screw_residual",
+            )
+            if k in j
+        },
+        **_confidence_cells(j.get("confidence")),
+        **_refinement_cells(j.get("refinement")),
+    }
+
+
+def _joints_section(joints: Sequence[dict]) -> str:
+    """Type, axis, pivot, range and confidence of each joint in one narrow table; every other
+    field (parent and child, the raw limits, the motion's amount, confidence terms, the depth
+    refinement) in a <details> per joint, opened on demand."""
+    if not joints:
+        return _table([])
+    parts = [
+        _table([_glance_row(j) for j in joints], AT_A_GLANCE),
+        "<p class='muted'>Ranges relative to state 0 (q = 0); confidence 0-1 "
+        "(DOUBTFUL: check the joint's details). Details per joint:</p>",
+    ]
+    for j in joints:
+        rows = [{"field": k, "value": v} for k, v in _joint_details(j).items()]
+        parts.append(
+            f"<details class='joint'><summary>{_esc(j.get('name', '?'))}</summary>"
+            f"{_table(rows, ('field', 'value'))}</details>"
+        )
+    return "\n".join(parts)
+
+
 def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
     """Write the report; returns its path. Sections that lack inputs say so instead of failing."""
     out_html = Path(out_html)
-    joint_rows = [
-        {
-            **{
-                k: j.get(k)
-                for k in (
-                    "name",
-                    "type",
-                    "parent",
-                    "child",
-                    "axis",
-                    "pivot",
-                    "amount",
-                    "lower",
-                    "upper",
-                    "screw_residual",
-                )
-                if k in j
-            },
-            **_confidence_cells(j.get("confidence")),
-            **_refinement_cells(j.get("refinement")),
-        }
-        for j in inp.joints
-    ]
     losses = (
         "<p class='muted'>No loss curves.</p>"
         if inp.losses_csv is None or not Path(inp.losses_csv).is_file()
@@ -358,7 +420,7 @@ def build_report(inp: ReportInputs, out_html: Path | str) -> Path:
         f"<h1>{_esc(inp.title)}</h1><p class='muted'>structuregs report, "
         f"{time.strftime('%Y-%m-%d %H:%M:%S')}</p>",
         "<h2>Joints</h2>",
-        _table(joint_rows),
+        _joints_section(inp.joints),
         _sfm_section(inp),
         "<h2>Input and rendered views</h2>",
         _views_section(inp),

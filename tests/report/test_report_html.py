@@ -130,16 +130,38 @@ def test_overlay_draws_boxes_over_the_input(report):
 
 
 def test_joints_table_lists_the_joint_and_its_limits(report):
-    _, doc = report
+    text, doc = report
     rows = doc.tables["Joints"]
-    header, body = rows[0], rows[1:]
-    assert header[:4] == ["name", "type", "parent", "child"]
-    assert "lower" in header and "upper" in header
-    assert len(body) == 1
-    row = dict(zip(header, body[0]))
-    assert row["name"] == HINGE and row["type"] == "revolute" and row["child"] == "door"
-    assert float(row["lower"]) == LOWER and float(row["upper"]) == UPPER
-    assert row["axis"] == "[0, 0, 1]"
+    # at a glance: one narrow row per joint
+    header, row = rows[0], rows[1]
+    assert header == ["name", "type", "axis", "pivot (m)", "range", "confidence"]
+    glance = dict(zip(header, row))
+    assert glance["name"] == HINGE and glance["type"] == "revolute"
+    assert (
+        glance["axis"] == "[0.000, 0.000, 1.000]"
+        and glance["pivot (m)"] == "[0.200, -0.100, 0.200]"
+    )
+    lo, hi = glance["range"].removesuffix(" deg").split(" to ")
+    assert float(lo) == pytest.approx(np.degrees(LOWER), abs=0.05)
+    assert float(hi) == pytest.approx(np.degrees(UPPER), abs=0.05)
+    assert glance["confidence"] == "-"  # the fixture's joint has no confidence record
+    # on demand: every field of the joint in its <details>, the raw limits included
+    assert text.count("<details class='joint'>") == 1 and f"<summary>{HINGE}</summary>" in text
+    details = dict(r for r in rows[2:] if len(r) == 2)
+    assert details["child"] == "door" and details["parent"] == "base"
+    assert float(details["lower"]) == LOWER and float(details["upper"]) == UPPER
+    assert details["axis"] == "[0, 0, 1]" and float(details["screw_residual"]) == 0.001
+
+
+def test_joint_rows_of_prismatic_and_doubtful_joints():
+    from structuregs.report.html import _glance_row
+
+    slide = {"name": "drawer", "type": "prismatic", "axis": [1, 0, 0], "pivot": [0.1, 0, 0]}
+    row = _glance_row(
+        {**slide, "lower": 0.0, "upper": 0.25, "confidence": {"score": 0.35, "doubtful": True}}
+    )
+    assert row["range"] == "0 to 250 mm" and row["pivot (m)"] == "-"
+    assert row["confidence"] == "0.35 DOUBTFUL"
 
 
 def test_sim_sweep_moves_the_door(report):
