@@ -75,7 +75,7 @@ class WebViewer:
             frame = srv.scene.add_frame(f"/axes/{j.name}", show_axes=False)
             self._axis_nodes[j.name] = frame
             a = j.axis / max(float(np.linalg.norm(j.axis)), 1e-12)
-            seg = np.stack([-a * radius * 0.8, a * radius * 0.8])[None].astype(np.float32)
+            seg = np.stack([-a * radius, a * radius])[None].astype(np.float32)
             srv.scene.add_line_segments(
                 f"/axes/{j.name}/line",
                 points=seg,
@@ -83,7 +83,7 @@ class WebViewer:
                 thickness=4.0,
                 thickness_units="screen",
             )
-            srv.scene.add_label(f"/axes/{j.name}/label", j.name, position=tuple(a * radius * 0.85))
+            srv.scene.add_label(f"/axes/{j.name}/label", j.name, position=tuple(a * radius * 1.05))
         self._camera_nodes = {
             s: srv.scene.add_frame(f"/cameras/state{s}", show_axes=False)
             for s in sorted({c.state for c in scene.cameras})
@@ -95,12 +95,14 @@ class WebViewer:
                 fov=cam.vertical_fov(),
                 aspect=cam.width / cam.height,
                 scale=radius * 0.12,
+                thickness=1.5,
+                thickness_units="screen",
                 color=STATE_COLORS[cam.state % 2],
                 wxyz=_wxyz(c2w[:3, :3]),
                 position=c2w[:3, 3],
             )
         srv.initial_camera.look_at = tuple(center)
-        srv.initial_camera.position = tuple(center + radius * np.array([2.2, -2.2, 1.6]))
+        srv.initial_camera.position = tuple(center + radius * np.array([1.5, -1.7, 1.0]))
         self._build_gui()
         self.set_configuration(np.zeros(len(scene.joints)))
 
