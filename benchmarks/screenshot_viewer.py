@@ -40,7 +40,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from structuregs.errors import StructureGSError
     from structuregs.viewer.scene import load_scene
-    from structuregs.viewer.server import WebViewer, free_port
+    from structuregs.viewer.server import WebViewer
 
     exe = find_chromium()
     if exe is None:
@@ -51,7 +51,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except StructureGSError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    app = WebViewer(scene, port=free_port())
+    app = WebViewer(scene, port=0)
     try:
         q = np.zeros(len(scene.joints))
         for item in args.joint:

@@ -321,7 +321,9 @@ def view(
         help="web viewer address (0.0.0.0 serves every network interface; the default, this "
         "machine only, is reached from elsewhere through an SSH tunnel: ssh -L PORT:localhost:PORT)",
     ),
-    port: int = typer.Option(8080, help="web viewer port (the next free one if taken)"),
+    port: int = typer.Option(
+        8080, help="web viewer port (the next free one if taken; 0: any free one)"
+    ),
 ) -> None:
     """Look at an asset: MuJoCo's window where there is a display, else (or with --web) a web
     page with a slider per joint, the fitted Gaussians of each part, the joint axes, the
@@ -352,9 +354,9 @@ def _serve_web(path: Path, host: str, port: int) -> None:
     from structuregs.viewer.scene import load_scene
     from structuregs.viewer.server import WebViewer
 
+    if not 0 <= port < 65536:
+        raise StructureGSError(f"--port {port}: choose a TCP port in 0..65535 (0: any free one)")
     scene = load_scene(path)
-    if not 0 < port < 65536:
-        raise StructureGSError(f"--port {port}: choose a TCP port in 1..65535")
     app = WebViewer(scene, host=host, port=port)
     shown = [f"{len(scene.joints)} joints"]
     if scene.gaussians:

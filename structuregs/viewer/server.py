@@ -41,7 +41,8 @@ def _extent(scene: ViewerScene, robot) -> tuple[np.ndarray, float]:
 
 
 class WebViewer:
-    """A running viewer of ``scene`` on ``host:port`` (``port`` taken as is: pick a free one)."""
+    """A running viewer of ``scene`` on ``host:port`` (the next free port from ``port`` up; 0:
+    any free one). ``url`` tells the one taken."""
 
     def __init__(self, scene: ViewerScene, host: str = "127.0.0.1", port: int = 8080) -> None:
         import viser
@@ -186,12 +187,3 @@ class WebViewer:
 
     def stop(self) -> None:
         self.server.stop()
-
-
-def free_port(host: str = "127.0.0.1") -> int:
-    """A TCP port free on ``host`` now (the OS picks it)."""
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind((host, 0))
-        return int(s.getsockname()[1])

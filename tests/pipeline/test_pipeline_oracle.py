@@ -476,10 +476,9 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 @pytest.mark.slow  # ~20 s: the viewer loads the laptop's textured meshes and Gaussians
 def test_view_without_display_serves_the_laptop_run(tmp_path_factory):
     from helpers.viewer_run import view_cli
-    from structuregs.viewer.server import free_port
 
     ref = get_run("laptop", tmp_path_factory)
-    with view_cli(ref.out, _env_headless(), free_port()) as (_, url, lines):
+    with view_cli(ref.out, _env_headless(), 0) as (_, url, lines):
         page = urllib.request.urlopen(url, timeout=30).read()
     assert b"<html" in page.lower()
     out = "".join(lines)

@@ -19,7 +19,7 @@ from websockets.sync.client import connect
 from helpers.viewer_run import HINGE, HINGE_AXIS, LID_RANGE, make_viewer_run
 from structuregs.errors import StructureGSError
 from structuregs.viewer.scene import load_scene
-from structuregs.viewer.server import WebViewer, free_port
+from structuregs.viewer.server import WebViewer
 
 
 class Client:
@@ -61,7 +61,7 @@ class Client:
 @pytest.fixture(scope="module")
 def viewer(tmp_path_factory):
     run = make_viewer_run(tmp_path_factory.mktemp("viewer") / "run")
-    app = WebViewer(load_scene(run), port=free_port())
+    app = WebViewer(load_scene(run), port=0)
     yield app
     app.stop()
 
