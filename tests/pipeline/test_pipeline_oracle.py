@@ -473,7 +473,7 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 # ------------------------------------------------------------------------------------ view
 
 
-@pytest.mark.slow  # ~20 s: the viewer loads the laptop's textured meshes and Gaussians
+@pytest.mark.slow  # 20-40 s on 2 cores: the viewer loads the laptop's textured meshes and Gaussians
 def test_view_without_display_serves_the_laptop_run(tmp_path_factory):
     from helpers.viewer_run import view_cli
 
