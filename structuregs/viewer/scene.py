@@ -24,7 +24,6 @@ from structuregs.run_layout import (
     ASSET_DIR,
     CAPTURE_DIR,
     FIT_DIR,
-    MJCF_FILE,
     PARTS_FILE,
     URDF_FILE,
 )
@@ -117,9 +116,7 @@ def _locate(path: Path) -> tuple[Path, Path | None]:
             raise StructureGSError(
                 f"{p}: no URDF in this asset folder (found {urdf.name}); the web viewer reads URDF"
             )
-    if urdf.name == MJCF_FILE:  # pragma: no cover - find_model_file's names exclude it
-        raise StructureGSError(f"{urdf}: not a URDF")
-    if run is None and (urdf.parent.parent / FIT_DIR / PARTS_FILE).is_file():
+    if run is None and urdf.parent.name == ASSET_DIR and (urdf.parent.parent / FIT_DIR).is_dir():
         run = urdf.parent.parent  # OUT/asset/model.urdf
     return urdf, run
 
