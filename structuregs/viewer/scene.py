@@ -21,9 +21,11 @@ import numpy as np
 from structuregs.errors import StructureGSError
 from structuregs.model.types import PartGaussians
 from structuregs.run_layout import (
+    ARTICULATE_DIR,
     ASSET_DIR,
     CAPTURE_DIR,
     FIT_DIR,
+    JOINTS_FILE,
     PARTS_FILE,
     URDF_FILE,
 )
@@ -68,6 +70,8 @@ class ViewerScene:
     cameras: list[ViewCamera] = field(default_factory=list)
     fit_dir: Path | None = None
     capture_dir: Path | None = None
+    # joint name -> its value at state 1 (joints.json's amount); state 0 is q = 0
+    state1: dict[str, float] = field(default_factory=dict)
 
     @property
     def joint_names(self) -> list[str]:
@@ -198,6 +202,26 @@ def _cameras(capture_dir: Path) -> list[ViewCamera]:
     return cams
 
 
+def _state1_values(urdf: Path, run: Path | None, joints: list[ViewJoint]) -> dict[str, float]:
+    """Each joint's value at state 1 from the ``joints.json`` beside the URDF (``export``
+    writes it into the asset folder) or in the run's ``articulate/``; {} without one."""
+    from structuregs.io_utils import read_json
+
+    names = {j.name for j in joints}
+    for path in (urdf.parent / JOINTS_FILE, *([run / ARTICULATE_DIR / JOINTS_FILE] if run else [])):
+        if path.is_file():
+            recs = read_json(path, what="joints file").get("joints", [])
+            try:
+                return {
+                    str(r["name"]): float(r["amount"])
+                    for r in recs
+                    if r.get("name") in names and r.get("amount") is not None
+                }
+            except (KeyError, TypeError, ValueError) as e:
+                raise StructureGSError(f"{path}: a joint without a numeric amount ({e!r})") from e
+    return {}
+
+
 def load_scene(path: Path | str, with_gaussians: bool = True) -> ViewerScene:
     """The viewer's scene of a run folder, an asset folder or a URDF file."""
     from structuregs.model.io import load_fit
@@ -206,6 +230,7 @@ def load_scene(path: Path | str, with_gaussians: bool = True) -> ViewerScene:
     robot = load_urdf(urdf_path)
     root = robot.base_link
     scene = ViewerScene(urdf=urdf_path, root_link=root, joints=_joints(robot))
+    scene.state1 = _state1_values(urdf_path, run, scene.joints)
     if run is None:
         return scene
     fit_dir = run / FIT_DIR

@@ -124,6 +124,9 @@ class WebViewer:
                 )
                 slider.on_update(lambda _event: self._sliders_changed())
                 self.sliders[j.name] = slider
+            if self.scene.state1:
+                poses = gui.add_button_group("pose", ("state 0", "state 1"))
+                poses.on_click(lambda e: self.show_state(int(e.target.value[-1])))
         with gui.add_folder("Show"):
             self.show_meshes = gui.add_checkbox("meshes", initial_value=True)
             self.show_hulls = gui.add_checkbox("collision hulls", initial_value=False)
@@ -148,6 +151,15 @@ class WebViewer:
             node.visible = bool(self.show_axes.value)  # type: ignore[attr-defined]
         for node in self._camera_nodes.values():
             node.visible = bool(self.show_cameras.value)
+
+    def show_state(self, state: int) -> None:
+        """Set every joint to its value at the captured ``state`` (0: q = 0; 1: joints.json)."""
+        q = np.array(
+            [self.scene.state1.get(j.name, 0.0) if state else 0.0 for j in self.scene.joints]
+        )
+        for j, v in zip(self.scene.joints, q):
+            self.sliders[j.name].value = float(np.clip(v, j.lower, j.upper))
+        self.set_configuration(q)
 
     def _sliders_changed(self) -> None:
         self.set_configuration(

@@ -116,7 +116,8 @@ def make_viewer_run(root: Path, gaussians_per_part: int = 400) -> Path:
             )
         ],
     )
-    write_asset(asset, run / "asset")
+    joints = {"joints": [{"name": "joint_lid", "type": "revolute", "amount": LID_OPEN}]}
+    write_asset(asset, run / "asset", extra_files={"joints.json": joints})
     return run
 
 

@@ -165,3 +165,24 @@ def test_scene_of_an_asset_alone_and_bad_inputs(tmp_path):
     (tmp_path / "alone" / "model.urdf").unlink()
     with pytest.raises(StructureGSError, match="no model.urdf beside"):
         load_scene(tmp_path / "alone" / "model.xml")
+
+
+def test_state_1_pose_puts_the_gaussians_where_the_fit_has_them(viewer):
+    """The Gaussians in their link's frame, posed by the URDF at state 1 (joints.json's amount),
+    are the fit's Gaussians moved by the part's motion T1: the viewer's frames and the
+    exporter's agree."""
+    from structuregs.model.io import load_fit
+    from structuregs.viewer.splats import state_gaussians
+
+    assert viewer.scene.state1 == {"joint_lid": pytest.approx(1.0)}
+    fit = load_fit(viewer.scene.fit_dir)
+    for state in (1, 0):
+        viewer.show_state(state)
+        assert viewer.sliders["joint_lid"].value == pytest.approx(state * 1.0)
+        for part in fit.parts:
+            want = state_gaussians(part, state)
+            local = viewer.scene.gaussians[part.name]
+            T = viewer.link_pose(part.name)
+            assert np.allclose(local.means @ T[:3, :3].T + T[:3, 3], want.means, atol=1e-9)
+            R = T[:3, :3]
+            assert np.allclose(R @ local.covars @ R.T, want.covars, atol=1e-12)
