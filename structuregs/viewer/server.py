@@ -12,6 +12,7 @@ Scene node names (stable, read by tests and scripts): ``/asset`` (viser's URDF t
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import numpy as np
 
@@ -110,7 +111,7 @@ class WebViewer:
     # ------------------------------------------------------------------------------------ GUI
     def _build_gui(self) -> None:
         gui = self.server.gui
-        self.sliders = {}
+        self.sliders: dict[str, Any] = {}  # viser slider handles (their value is settable)
         with gui.add_folder("Joints"):
             for j in self.scene.joints:
                 unit = "m" if j.type == "prismatic" else "rad"
