@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 import time
+import urllib.request
 from pathlib import Path
 
 import numpy as np
@@ -424,7 +425,7 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
     from structuregs.cli import app
 
     ref = get_run("laptop", tmp_path_factory)
-    asset = tmp_path_factory.mktemp("export_cli") / "asset"
+    asset = tmp_path_factory.mktemp("export_cli") / "laptop"  # also laid out as a ROS package
     res = CliRunner().invoke(
         app,
         [
@@ -433,6 +434,8 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
             "--out",
             str(asset),
             "--name",
+            "laptop",
+            "--ros-package",
             "laptop",
             "--device",
             "cpu",
@@ -448,6 +451,9 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
     assert "1 joints" in res.output
     for f in ("model.urdf", "model.xml", "scene.xml", "expected_limits.json", "joints.json"):
         assert (asset / f).is_file(), f
+    assert (asset / "package.xml").is_file() and "package://laptop/meshes/" in (
+        asset / "urdf" / "laptop.urdf"
+    ).read_text()
     (j,) = json.loads((asset / "joints.json").read_text())["joints"]
     assert j == ref.joints()[0]
     # the same fit and settings as the pipeline run: the same model files
@@ -467,31 +473,30 @@ def test_export_cli_on_oracle_fit(tmp_path_factory):
 # ------------------------------------------------------------------------------------ view
 
 
-def test_view_without_display_exits_2(tmp_path_factory):
+@pytest.mark.slow  # 20-40 s on 2 cores: the viewer loads the laptop's textured meshes and Gaussians
+def test_view_without_display_serves_the_laptop_run(tmp_path_factory):
+    from helpers.viewer_run import view_cli
+
     ref = get_run("laptop", tmp_path_factory)
-    view = [sys.executable, "-m", "structuregs.cli", "view"]
-    p = subprocess.run(
-        view + [str(ref.out / "asset")],
-        check=False,
-        capture_output=True,
-        text=True,
-        env=_env_headless(),
-        timeout=120,
-    )
-    assert p.returncode == 2, (p.stdout, p.stderr)
-    assert "no display found" in p.stderr and "scene.xml" in p.stderr
-    assert "report.html" in p.stderr
-    # a folder without a model is reported before the display
+    with view_cli(ref.out, _env_headless(), 0) as (_, url, lines):
+        page = urllib.request.urlopen(url, timeout=30).read()
+    assert b"<html" in page.lower()
+    out = "".join(lines)
+    assert "model.urdf" in out and "Gaussians of" in out and "cameras from" in out
+
+
+def test_view_of_a_folder_without_a_model(tmp_path_factory):
+    """Reported before anything is served (no display here: the web viewer's path)."""
     empty = tmp_path_factory.mktemp("empty_asset")
     p = subprocess.run(
-        view + [str(empty)],
+        [sys.executable, "-m", "structuregs.cli", "view", str(empty)],
         check=False,
         capture_output=True,
         text=True,
         env=_env_headless(),
         timeout=120,
     )
-    assert p.returncode == 2 and "no scene.xml, model.xml or model.urdf" in p.stderr
+    assert p.returncode == 2 and "no model.urdf or mobility.urdf" in p.stderr
 
 
 # ------------------------------------------------------------------------------------ config
