@@ -18,12 +18,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from exporters.asset import ArticulatedAsset
 from exporters.inertia import fmt
 from exporters.meshfiles import write_mesh_files
 from exporters.mjcf import TOUCH_MARGIN, mjcf_text, parent_child_pairs, scene_text, touching_pairs
+from exporters.poses import lowest_point
 from exporters.urdf import urdf_text
 from structuregs.errors import ExportError
 from structuregs.io_utils import atomic_output_dir, write_json
@@ -87,13 +86,9 @@ def _asset_info(asset: ArticulatedAsset) -> dict[str, Any]:
 
 
 def _floor_z(asset: ArticulatedAsset) -> float:
-    poses = asset.link_world_poses()
-    zs = []
-    for link in asset.links:
-        T = poses[link.name]
-        for m in link.collisions or link.visuals:
-            zs.append(float((np.asarray(m.vertices) @ T[:3, :3].T + T[:3, 3])[:, 2].min()))
-    return min(zs) if zs else 0.0
+    """The floor of scene.xml: under the lowest point over the joints' whole range, not only
+    under the rest pose (an opened oven door reaches below its cabinet's bottom)."""
+    return lowest_point(asset)
 
 
 def _verify(path: Path, what: str) -> None:

@@ -77,6 +77,14 @@ def _run_checks(path: Path | str, cfg: CheckConfig) -> CheckReport:
         for r in results:
             r.model = model.name
         report.results += results
+    scene = Path(path) / "scene.xml"
+    if Path(path).is_dir() and scene.is_file() and not cfg.skipped("mujoco.scene_floor"):
+        from sim_checks.mujoco_scene import check_scene_floor
+
+        res = timed_rules([("mujoco.scene_floor", lambda: check_scene_floor(scene, cfg))], cfg)
+        for r in res:
+            r.model = scene.name
+        report.results += res
     both = shared.get("models", {})
     if "urdf" in both and "mjcf" in both and not cfg.skipped("consistency.urdf_mjcf"):
         from sim_checks.consistency import check_consistency
