@@ -29,6 +29,7 @@ from exporters.asset import (
 )
 from exporters.clearance import collision_hulls
 from exporters.collision import CollisionConfig, CollisionReport, check_solid
+from exporters.dynamics import HoldConfig, apply_hold_dynamics
 from exporters.inertia import mass_properties
 from structuregs.errors import ExportError
 
@@ -72,6 +73,21 @@ class BuildConfig:
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     scale_bounds: tuple[float, float] = DEFAULT_SCALE_BOUNDS
     """allowed extent of a part, meters"""
+    hold_friction: bool = True
+    """size each joint's dry friction (and damping) so its part holds still under gravity"""
+    friction_safety: float = 2.0
+    """joint friction = this x the gravity load on the joint at rest"""
+    min_tilt_deg: float = 1.0
+    """the gravity load is taken with the axis tilted at least this much (fit error)"""
+    damping_time_s: float = 1.0
+    """joint damping >= moving inertia / this (s); 0: keep the joint's damping"""
+    urdf_materials: bool = False
+    """also give the URDF's visuals <material> colors (the MTL files always have them)"""
+
+    def hold(self) -> HoldConfig:
+        return HoldConfig(
+            self.hold_friction, self.friction_safety, self.min_tilt_deg, self.damping_time_s
+        )
 
 
 def _to_frame(mesh: trimesh.Trimesh, origin: np.ndarray) -> trimesh.Trimesh:
@@ -175,13 +191,16 @@ def asset_from_parts(
                 inertia=mp.inertia,
             )
         )
-    return ArticulatedAsset(
+    asset = ArticulatedAsset(
         name=cfg.name,
         links=links,
         joints=joints,
         scale_bounds=cfg.scale_bounds,
         metadata={"collision": report, "clearance": clearance_report},
     )
+    asset.metadata["hold"] = apply_hold_dynamics(asset, cfg.hold())
+    asset.metadata["urdf_materials"] = cfg.urdf_materials
+    return asset
 
 
 def collision_report(asset: ArticulatedAsset) -> CollisionReport | None:

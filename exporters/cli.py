@@ -97,6 +97,8 @@ def convert(
         masses=_parse_masses(mass),
         collision=collision,
         scale_bounds=cfg_tree.export.scale_bounds,
+        hold=cfg_tree.export.hold(),
+        urdf_materials=cfg_tree.export.urdf_materials,
     )
     at_a_time = collision.workers or "all cores"
     typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({at_a_time} at a time)")

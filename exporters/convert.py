@@ -28,9 +28,11 @@ from exporters.asset import (
     JointDynamics,
     JointLimits,
     Link,
+    drop_empty_root,
 )
 from exporters.clearance import collision_hulls
 from exporters.collision import CollisionConfig, CollisionReport
+from exporters.dynamics import HoldConfig, apply_hold_dynamics
 from exporters.inertia import mass_properties
 from structuregs.errors import AssetError, ExportError, MissingDependencyError
 from structuregs.geometry import pose, quat_to_matrix
@@ -51,6 +53,12 @@ class ConvertConfig:
     """joint damping when the input has none"""
     armature: float = 0.01
     """joint armature when the input has none"""
+    urdf_materials: bool = False
+    """also give the URDF's visuals <material> colors (the MTL files always have them)"""
+    drop_empty_root: bool = True
+    """weld away a root link with no geometry fixed to one child (exporters.asset.drop_empty_root)"""
+    hold: HoldConfig = field(default_factory=HoldConfig)
+    """friction and damping raised so each part holds still under gravity (exporters.dynamics)"""
     scale_bounds: tuple[float, float] = DEFAULT_SCALE_BOUNDS
     max_collision_faces: int = 10_000
     """a link's mesh with more faces is simplified (quadric decimation) before CoACD and the
@@ -448,7 +456,7 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
         elif dyn.armature < 0:
             dyn = JointDynamics(dyn.damping, dyn.friction, cfg.armature)
         joints.append(Joint(j.name, j.type, j.parent, j.child, j.origin, j.axis, lim, dyn))
-    return ArticulatedAsset(
+    asset = ArticulatedAsset(
         name=src.name,
         links=links,
         joints=joints,
@@ -460,6 +468,11 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
             "info": {"source": Path(src.source).name},
         },
     )
+    if cfg.drop_empty_root:
+        asset = drop_empty_root(asset)
+    asset.metadata["hold"] = apply_hold_dynamics(asset, cfg.hold)
+    asset.metadata["urdf_materials"] = cfg.urdf_materials
+    return asset
 
 
 def convert(

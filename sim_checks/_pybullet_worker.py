@@ -135,8 +135,28 @@ def _run(p, req: dict, out) -> int:
         if idx:
             for i, st in zip(idx, p.getJointStates(body, idx)):
                 lo[i], hi[i] = min(lo[i], st[0]), max(hi[i], st[0])
+    # rest drift: gravity on, each joint's URDF friction applied as PyBullet's documented
+    # joint friction (a velocity motor with target 0 and that force); a part must stay put
+    drift = {i: 0.0 for i in idx}
+    if not big and idx:
+        reset()
+        friction = [max(0.0, float(j["friction"])) for j in movable]
+        p.setJointMotorControlArray(
+            body, idx, p.VELOCITY_CONTROL, targetVelocities=[0.0] * len(idx), forces=friction
+        )
+        for _ in range(int(req.get("drift_seconds", 2.0) / dt)):
+            p.stepSimulation()
+            for i, st in zip(idx, p.getJointStates(body, idx)):
+                drift[i] = max(drift[i], abs(st[0] - rest[i]))
     if not big:
-        emit(out, "passive", {"range_seen": {str(i): [lo[i], hi[i]] for i in idx}})
+        emit(
+            out,
+            "passive",
+            {
+                "range_seen": {str(i): [lo[i], hi[i]] for i in idx},
+                "drift": {str(i): drift[i] for i in idx},
+            },
+        )
 
     # position control toward each limit, gravity off: every joint at once, then the joints
     # that missed alone (a neighbour in the way is not blamed on them)

@@ -48,6 +48,10 @@ class Tolerances:
     """How far past a limit a PyBullet joint may go with motors off (its limits are soft too)."""
     pybullet_reach: float = 0.02
     """Position control must end within max(pybullet_reach * range, reach_abs) of the target."""
+    rest_drift: float = 1e-3
+    """How far (m) a passive slide joint left at rest may move in 2 s under gravity."""
+    rest_drift_angle: float = 0.008726646259971648
+    """How far (rad, 0.5 deg) a passive hinge joint left at rest may turn in 2 s under gravity."""
 
     @classmethod
     def names(cls) -> list[str]:

@@ -23,6 +23,7 @@ RULES = (
     "pybullet.passive_limits",
     "pybullet.position_control",
     "pybullet.damping",
+    "pybullet.rest_drift",
 )
 STAGE_RULE = {
     "load": "pybullet.load",
@@ -159,6 +160,8 @@ def judge(info: ModelInfo, data: dict, cfg: CheckConfig) -> list[CheckResult]:
         out += _judge_damping(data["joints"], cfg.opinion)
     if not (missing("pybullet.passive_limits") or crashed_here("pybullet.passive_limits")):
         out += _judge_passive(info, data, tol)
+        if not cfg.skipped("pybullet.rest_drift"):
+            out += _judge_drift(data, tol, cfg.opinion)
     if not (missing("pybullet.position_control") or crashed_here("pybullet.position_control")):
         out += _judge_position(info, data, tol)
     if stage == "fk":
@@ -382,6 +385,48 @@ def _judge_passive(info: ModelInfo, data: dict, tol) -> list[CheckResult]:
             name,
             PASS,
             f"{n} limited joints stay within their limits with motors off and gravity on",
+        )
+    ]
+
+
+def _judge_drift(data: dict, tol, status: str) -> list[CheckResult]:
+    """Each joint left at rest with gravity on and its URDF friction as PyBullet's joint
+    friction (a velocity motor, target 0, force = friction) moves less than ``rest_drift`` (m)
+    or ``rest_drift_angle`` (rad) in 2 s: a house rule, as in ``mujoco.rest_drift``."""
+    name = "pybullet.rest_drift"
+    passive = data["passive"]
+    if passive.get("skipped"):
+        return [CheckResult(name, SKIP, passive["skipped"])]
+    drift = passive.get("drift", {})
+    if not drift:
+        return [CheckResult(name, SKIP, "no revolute/prismatic joint to judge")]
+    by_index = {str(j["index"]): j for j in data["joints"]["joints"]}
+    bad = []
+    for idx, w in drift.items():
+        pj = by_index[idx]
+        hinge = PB_TYPES.get(pj["type"]) == "revolute"
+        limit = tol.rest_drift_angle if hinge else tol.rest_drift
+        if w <= limit:
+            continue
+        amount = f"{math.degrees(w):.2f} deg" if hinge else f"{w * 1000:.1f} mm"
+        allowed = f"{math.degrees(limit):.2f} deg" if hinge else f"{limit * 1000:.1f} mm"
+        bad.append(
+            CheckResult(
+                name,
+                status,
+                f"joint {pj['name']!r} left at rest moves {amount} in 2 s under gravity "
+                f"(> {allowed}) with its URDF friction {pj['friction']:.3g} as joint friction: "
+                "give it the friction that holds its part",
+                subject=pj["name"],
+                details={"drift": w, "friction": pj["friction"]},
+            )
+        )
+    return bad or [
+        CheckResult(
+            name,
+            PASS,
+            f"{len(drift)} joints stay at rest under gravity for 2 s with their URDF friction "
+            f"(largest drift {max(drift.values()):.2g})",
         )
     ]
 

@@ -33,6 +33,7 @@ ALL_RULES = {
     "mujoco.limit_penetration",
     "mujoco.reachability",
     "mujoco.stability",
+    "mujoco.rest_drift",
     "yourdfpy.validate",
     "yourdfpy.mesh_refs",
     "yourdfpy.fk_agreement",
@@ -41,6 +42,7 @@ ALL_RULES = {
     "pybullet.passive_limits",
     "pybullet.position_control",
     "pybullet.damping",
+    "pybullet.rest_drift",
     "expect.limits",
 }
 
