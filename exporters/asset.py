@@ -387,3 +387,47 @@ def _validate_static_massless(asset: ArticulatedAsset) -> None:
                     "give it geometry or a mass"
                 )
             name = j.parent
+
+
+def drop_empty_root(asset: ArticulatedAsset) -> ArticulatedAsset:
+    """The asset without a root link that has no geometry and no mass and is welded by one fixed
+    joint to its only child (PartNet's ``base``; Isaac Sim 5.1's URDF importer crashed on it,
+    Newton warns about it): the child becomes the root, in the old root's frame, its meshes,
+    center of mass, inertia and child joints moved by the fixed joint's origin, so every part
+    stays where it was in the world. Any other asset is returned unchanged."""
+    root = asset.link(asset.root)
+    kids = asset.child_joints(root.name)
+    if root.mass > 0 or root.visuals or root.collisions or len(kids) != 1:
+        return asset
+    (j,) = kids
+    if j.type != "fixed":
+        return asset
+    T = j.origin
+    R = T[:3, :3]
+    child = asset.link(j.child)
+    moved = Link(
+        child.name,
+        [m.copy().apply_transform(T) for m in child.visuals],
+        [m.copy().apply_transform(T) for m in child.collisions],
+        child.mass,
+        R @ child.com + T[:3, 3],
+        R @ child.inertia @ R.T,
+    )
+    joints = []
+    for k in asset.joints:
+        if k is j:
+            continue
+        if k.parent == child.name:
+            k = Joint(k.name, k.type, k.parent, k.child, T @ k.origin, k.axis, k.limits, k.dynamics)
+        joints.append(k)
+    links = [moved if lk.name == child.name else lk for lk in asset.links if lk is not root]
+    info = dict(asset.metadata.get("info") or {})
+    info["dropped_root"] = {"link": root.name, "joint": j.name}
+    return ArticulatedAsset(
+        asset.name,
+        links,
+        joints,
+        renamed=asset.renamed,
+        metadata={**asset.metadata, "info": info},
+        scale_bounds=asset.scale_bounds,
+    )

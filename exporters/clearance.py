@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from exporters.collision import CollisionConfig, CollisionReport, decompose_links
+from exporters.collision import CollisionConfig, CollisionReport, cap_vertices, decompose_links
 from structuregs.geometry import axis_angle_matrix, pose
 
 # Pieces smaller than this fraction of the link's hull volume are dropped (slivers).
@@ -359,9 +359,11 @@ def collision_hulls(
     ``cfg.clearance >= 0`` and ``carve_parents`` -> (hulls, decomposition report, carving
     report or None when not carved)."""
     hulls, report = decompose_links(shapes, cfg)
-    if not carve_parents or cfg.clearance < 0:
-        return hulls, report, None
-    hulls, carved = carve_clearance(
-        hulls, joints, cfg.clearance, cfg.clearance_chord, max_hulls=4 * cfg.max_convex_hull
-    )
+    carved = None
+    if carve_parents and cfg.clearance >= 0:
+        hulls, carved = carve_clearance(
+            hulls, joints, cfg.clearance, cfg.clearance_chord, max_hulls=4 * cfg.max_convex_hull
+        )
+    # carving and the convex-hull fallback can exceed CoACD's vertex cap
+    hulls = {k: [cap_vertices(h, cfg.max_ch_vertex) for h in v] for k, v in hulls.items()}
     return hulls, report, carved

@@ -196,6 +196,46 @@ def check_solid(mesh: trimesh.Trimesh, name: str) -> trimesh.Trimesh:
     return hull
 
 
+def cap_vertices(hull: trimesh.Trimesh, max_vertices: int) -> trimesh.Trimesh:
+    """``hull`` with at most ``max_vertices`` vertices (GPU PhysX takes 64 per hull; carving
+    and the convex-hull fallback can give more than CoACD's cap): the convex hull of a subset
+    of its vertices, grown greedily from the extreme points along the axes by the vertex
+    farthest outside the current subset's hull, so it stays inside the original. Deterministic."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    v = np.asarray(hull.vertices, float)
+    if max_vertices < 4 or len(v) <= max_vertices:
+        return hull
+    try:
+        v = v[ConvexHull(v).vertices]
+    except (QhullError, ValueError):
+        return hull
+    if len(v) <= max_vertices:
+        return trimesh.convex.convex_hull(v)
+    chosen = list(
+        dict.fromkeys(int(i) for k in range(3) for i in (v[:, k].argmin(), v[:, k].argmax()))
+    )
+    while len(chosen) < 4:  # a degenerate start (a thin sliver): add the farthest points
+        d = np.linalg.norm(v[:, None] - v[chosen][None], axis=2).min(1)
+        chosen.append(int(d.argmax()))
+    while True:
+        try:
+            sub = ConvexHull(v[chosen])
+        except QhullError:
+            d = np.linalg.norm(v[:, None] - v[chosen][None], axis=2).min(1)
+            chosen.append(int(d.argmax()))
+            continue
+        if len(chosen) >= max_vertices:
+            break
+        out = (v @ sub.equations[:, :3].T + sub.equations[:, 3]).max(1)
+        best = int(out.argmax())
+        if out[best] <= 1e-12:
+            break
+        chosen.append(best)
+    keep = v[np.asarray(chosen)[sub.vertices]]
+    return trimesh.convex.convex_hull(keep)
+
+
 def _clean_hulls(parts: list[tuple[np.ndarray, np.ndarray]]) -> list[trimesh.Trimesh]:
     hulls = []
     for v, _ in parts:

@@ -1,8 +1,8 @@
 """Mesh files of an asset: one OBJ per visual mesh and per collision hull under ``meshes/``.
 
-Basenames are unique across the asset (MuJoCo names mesh assets by basename). Visual OBJs keep
-vertex colors (``v x y z r g b``) or UVs with an MTL and a PNG texture (MuJoCo reads PNG, not
-JPG); identical textures are written once. Floats have fixed precision, so the files are
+Basenames are unique across the asset (MuJoCo names mesh assets by basename). Every visual OBJ
+has an MTL with its (mean) diffuse color; OBJs keep vertex colors (``v x y z r g b``) or UVs
+with a PNG texture in the MTL (MuJoCo reads PNG, not JPG); identical textures are written once. Floats have fixed precision, so the files are
 byte-identical for the same asset.
 """
 
@@ -201,6 +201,12 @@ def write_mesh_files(asset: ArticulatedAsset, out_dir: Path) -> dict[str, LinkFi
                 vc = np.asarray(vis.vertex_colors, float)[:, :4]
                 colors = vc[:, :3] / 255.0
                 entry.rgba = _rgba(np.append(vc[:, :3].mean(0), vc[:, 3].mean()))
+            if mtl_text is None:
+                # every loader reads an MTL's diffuse color (SAPIEN and ManiSkill crash on URDF
+                # <material> colors without a render device, MuJoCo ignores vertex colors)
+                entry.mtl = f"{base}.mtl"
+                r, g, b, a = entry.rgba
+                mtl_text = f"newmtl {base}\nKd {fmt(r, 4)} {fmt(g, 4)} {fmt(b, 4)}\nd {fmt(a, 4)}\n"
             if colors is not None:
                 for k, (sub, rgba) in enumerate(_color_parts(mesh, colors)):
                     sub, _, _ = _thicken_if_flat(sub, None, None)
@@ -208,7 +214,7 @@ def write_mesh_files(asset: ArticulatedAsset, out_dir: Path) -> dict[str, LinkFi
                     (mesh_dir / part_file).write_text(obj_text(sub))
                     entry.color_parts.append((part_file, rgba))
             mesh, uv, colors = _thicken_if_flat(mesh, uv, colors)
-            text = obj_text(mesh, colors, uv, entry.mtl, base if entry.mtl else None)
+            text = obj_text(mesh, colors, uv, entry.mtl, base)
             (mesh_dir / entry.file).write_text(text)
             if mtl_text:
                 assert entry.mtl is not None  # set with mtl_text

@@ -23,7 +23,10 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{fmt_vec(T[:3, 3])}" rpy="{fmt_vec(matrix_to_rpy(T[:3, :3]))}"/>'
 
 
-def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
+def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles], materials: bool = False) -> str:
+    """The URDF; ``materials`` adds each untextured visual's color as a ``<material>`` (what
+    MuJoCo's URDF import shows; SAPIEN's parser crashes on it without a render device). The
+    colors are always in the meshes' MTL files, which PyBullet, SAPIEN and trimesh read."""
     out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(asset.name)}>"]
     out += [
         "  <mujoco>",
@@ -55,7 +58,7 @@ def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
                 '      <origin xyz="0 0 0" rpy="0 0 0"/>',
                 f'      <geometry><mesh filename="{MESH_DIR}/{vf.file}"/></geometry>',
             ]
-            if vf.texture is None:
+            if vf.texture is None and materials:
                 out.append(
                     f'      <material name="{stem}"><color rgba="{fmt_vec(vf.rgba, 4)}"/></material>'
                 )

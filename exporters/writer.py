@@ -137,8 +137,11 @@ def write_asset(
     out_dir = Path(out_dir)
     with atomic_output_dir(out_dir, overwrite=overwrite) as tmp:
         files = write_mesh_files(asset, tmp)
-        (tmp / "model.urdf").write_text(urdf_text(asset, files))
-        excludes = parent_child_pairs(asset)
+        materials = bool(asset.metadata.get("urdf_materials", False))
+        (tmp / "model.urdf").write_text(urdf_text(asset, files, materials))
+        # a body without collision geometry has no contact to exclude (Newton warns about it)
+        solid = {lk.name for lk in asset.links if lk.collisions}
+        excludes = [(a, b) for a, b in parent_child_pairs(asset) if a in solid and b in solid]
         mjcf_path = tmp / "model.xml"
         mjcf_path.write_text(mjcf_text(asset, files, excludes))
         touching: list[tuple[str, str]] = []

@@ -405,8 +405,13 @@ def check_model_matches(info: ModelInfo, m, tol: Tolerances) -> list[CheckResult
                 )
         if info.format == "mjcf" and lk.name in moving:
             # a massless frame body (joints, sites or children, no geoms of its own) is how MJCF
-            # builds multi-DoF joints and mounts: what counts is the mass it moves
+            # builds multi-DoF joints and mounts: what counts is the mass it moves. A body
+            # without a joint of its own (a camera or wrist frame, a finger pad) is welded to
+            # its moving parent, which carries its mass: MuJoCo asks mass only of bodies with
+            # degrees of freedom, and so does this rule
             bm, sub = float(m.body_mass[bid]), float(m.body_subtreemass[bid])
+            if not int(m.body_dofnum[bid]):
+                continue
             if not sub > 0:
                 bad.append(
                     CheckResult(
@@ -447,6 +452,7 @@ def _quiet(rule, *args) -> list[CheckResult]:
 
 def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], object | None]:
     from sim_checks.mujoco_contacts import check_limit_penetration, check_rest_penetration
+    from sim_checks.mujoco_drift import check_rest_drift
     from sim_checks.mujoco_reach import check_reachability
     from sim_checks.mujoco_stability import check_stability
     from sim_checks.rules import timed_rules
@@ -461,6 +467,7 @@ def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], ob
         ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg, urdf)),
         ("mujoco.reachability", lambda: _quiet(check_reachability, m, cfg, urdf)),
         ("mujoco.stability", lambda: _quiet(check_stability, m, cfg)),
+        ("mujoco.rest_drift", lambda: _quiet(check_rest_drift, m, cfg)),
     ]
     if m is None:
         results += [
