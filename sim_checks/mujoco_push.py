@@ -123,7 +123,9 @@ def push_budget(m) -> int:
     return max(MIN_PUSHES, int(MAX_PUSHES * min(1.0, (60.0 / max(m.nbody, 1)) ** 2)))
 
 
-def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[dict]:
+def push_all(
+    m, pushes: list[tuple[int, float, float]], q0: np.ndarray, coupled: bool = True
+) -> list[dict]:
     """Each push (joint j, sign -1 lower / +1 upper, gap): j, others at rest, starts `gap`
     short of its limit moving toward it at the push speed, and a constant force of
     PUSH_ACCEL times its inertia (plus friction, damping and spring loads) presses
@@ -136,6 +138,10 @@ def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[
     import mujoco
     from mujoco import rollout
 
+    from sim_checks.mujoco_coupling import coupled_pose, coupling_groups, coupling_load, couplings
+
+    cpl = couplings(m) if coupled else []
+    groups = coupling_groups(m) if cpl else {}
     d = mujoco.MjData(m)
     spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
     nstate = mujoco.mj_stateSize(m, spec)
@@ -150,14 +156,21 @@ def push_all(m, pushes: list[tuple[int, float, float]], q0: np.ndarray) -> list[
         mujoco.mj_resetData(m, d)
         d.qpos[:] = q0
         d.qpos[adr] = target - sign * gap
+        group = groups.get(j, [j])
+        if len(group) > 1:
+            d.qpos[:] = coupled_pose(m, d.qpos, j, cpl)
         mujoco.mj_forward(m, d)
         vcap = PUSH_SPEED[kind]
-        mii = _joint_mass(m, d, dof)
+        dofs = [int(m.jnt_dofadr[k]) for k in group]
+        mii = sum(_joint_mass(m, d, k) for k in dofs)
         # sized from the effective inertia, at most a few times over (the geometric mean
         # with the rigid inertia): a long chain's far links flex away first, so the effective
         # inertia alone stalls it, and the rigid one whips the links beyond
-        rigid = max(_rigid_mass(m, d, dof), mii)
-        fmax = math.sqrt(rigid * mii) * PUSH_ACCEL[kind] + _passive_load(m, j, vcap)
+        rigid = max(sum(_rigid_mass(m, d, k) for k in dofs), mii)
+        load = sum(_passive_load(m, k, vcap) for k in group)
+        if len(group) > 1:
+            load += coupling_load(m, group, cpl, vcap)
+        fmax = math.sqrt(rigid * mii) * PUSH_ACCEL[kind] + load
         d.qvel[dof] = sign * vcap
         mujoco.mj_getState(m, d, init[i], spec)
         ctrl[i, 0, dof] = sign * fmax

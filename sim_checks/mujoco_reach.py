@@ -76,6 +76,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
         motion_pair_status,
         world_weld_reason,
     )
+    from sim_checks.mujoco_coupling import coupling_notes, held_equalities
 
     tol = cfg.tolerances
     name = "mujoco.reachability"
@@ -115,13 +116,14 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                         },
                     )
                 )
-    saved = (m.opt.gravity.copy(), int(m.opt.disableflags))
+    coupled = coupling_notes(m)
+    saved = (m.opt.gravity.copy(), int(m.opt.disableflags), m.eq_active0.copy())
     m.opt.gravity[:] = 0
-    m.opt.disableflags |= (
-        int(mujoco.mjtDisableBit.mjDSBL_ACTUATION)
-        | int(mujoco.mjtDisableBit.mjDSBL_EQUALITY)
-        | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_ACTUATION) | int(
+        mujoco.mjtDisableBit.mjDSBL_CONTACT
     )
+    # couplings (joint and tendon equalities) stay: coupled joints move together, as in MuJoCo
+    m.eq_active0[:] = held_equalities(m)
     summary = []
     try:
         rng = np.array([m.jnt_range[j, 1] - m.jnt_range[j, 0] for j in limited])
@@ -155,7 +157,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
                 tol.overshoot_frac * rng[i],
                 SOFTNESS_MARGIN * soft_limit_dent(m, j, impact, accel),
             )
-            verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name)
+            verdict = _judge_push(m, d, j, side, r, reach_tol[i], over_tol, name, coupled.get(j))
             if verdict is None:
                 summary.append(
                     {
@@ -173,6 +175,7 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     finally:
         m.opt.gravity[:] = saved[0]
         m.opt.disableflags = saved[1]
+        m.eq_active0[:] = saved[2]
     sampled = (
         f" (limits held: {len(summary)} of {2 * len(limited)} pushes, evenly spaced)"
         if 2 * len(limited) > push_budget(m)
@@ -188,7 +191,9 @@ def check_reachability(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckRes
     ]
 
 
-def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | None:
+def _judge_push(
+    m, d, j, side, r, reach_tol, over_tol, name, coupled: str | None = None
+) -> CheckResult | None:
     jn = element_name(m, "joint", j)
     target, q, overshoot = float(r["targets"]), float(r["final"]), float(r["overshoot"])
     det = {
@@ -223,7 +228,13 @@ def _judge_push(m, d, j, side, r, reach_tol, over_tol, name) -> CheckResult | No
             FAIL,
             f"joint {jn!r}: pushed toward its {side} limit {target:g} with contacts off it "
             f"got no closer than {r['closest']:.4g} ({r['short']:.3g} short, tol "
-            f"{reach_tol:.3g}); a tendon, a spring or friction holds it",
+            f"{reach_tol:.3g}); "
+            + (
+                f"it is coupled to {coupled}, which cannot follow it there within the coupled "
+                "joints' ranges"
+                if coupled
+                else "a tendon, a spring or friction holds it"
+            ),
             subject=jn,
             details=det,
         )

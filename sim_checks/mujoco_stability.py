@@ -14,6 +14,7 @@ from sim_checks.report import FAIL, PASS, CheckResult
 PASSIVE_SECONDS = 1.0  # unactuated tail of the stability run, where energy must not grow
 NOISE_HOLD_SECONDS = 0.1  # the random forces change this often (piecewise constant)
 NOISE_GAIN = 3.0  # random forces up to 3x the push force: enough to bang joints into their limits
+CTRL_RAMP_SECONDS = 0.5  # controls ramp linearly from one random target to the next this long
 
 
 def _actuation_plan(m, d):
@@ -97,12 +98,21 @@ def check_stability(m, cfg: CheckConfig) -> list[CheckResult]:
         e_pas0 = None
         bad_state_at = None
         noise = np.zeros(m.nv)
+        # controls move smoothly between random targets within their ranges, as MuJoCo's own
+        # control noise (simulate's filtered noise) does: a step across a position servo's
+        # whole range makes a stiff servo on a light link (an arm without its gripper) spin at
+        # hundreds of rad/s in a model that is perfectly stable
+        ramp = max(1, round(CTRL_RAMP_SECONDS / dt))
+        c_from = np.clip(0.0, ctrl_lo, ctrl_hi)
+        c_to = rng.uniform(ctrl_lo, ctrl_hi) if m.nu else c_from
         for k in range(n_act + n_pas):
             if k < n_act:
                 if k % hold == 0:
                     noise = rng.uniform(-1.0, 1.0, m.nv) * scale
-                    if m.nu:
-                        d.ctrl[:] = rng.uniform(ctrl_lo, ctrl_hi)
+                if m.nu:
+                    if k and k % ramp == 0:
+                        c_from, c_to = c_to, rng.uniform(ctrl_lo, ctrl_hi)
+                    d.ctrl[:] = c_from + (c_to - c_from) * ((k % ramp) / ramp)
                 d.qfrc_applied[:] = noise
             elif k == n_act:
                 d.qfrc_applied[:] = 0

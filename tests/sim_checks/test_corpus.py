@@ -106,3 +106,40 @@ def test_broken_copies_of_good_models_fail_with_the_right_rule(tmp_path):
     rep = run_checks(bad, CheckConfig(**CFG))
     fails = [r for r in rep.failures() if r.name == "static.number_syntax"]
     assert fails and "xacro" in fails[0].message, _failures(rep)
+
+
+# Small models of the three false-alarm kinds robot packages showed, each beside a true defect
+# of the same shape that must still fail (tests/sim_checks/data/false_alarms).
+FALSE_ALARMS = DATA.parent / "false_alarms"
+GOOD_LOOKALIKES = [
+    "massless_frames.xml",  # massless bodies without a joint, welded to a moving link
+    "coupled_fingers.xml",  # joints coupled by a limited, sprung tendon and a joint equality
+    "arm_servos.xml",  # stiff position servos on an arm without its gripper
+]
+TRUE_DEFECTS = [
+    ("massless_jointed.xml", "mujoco.compile", "wrist_frame"),  # MuJoCo refuses it
+    ("coupled_unreachable.xml", "mujoco.reachability", "a_j1"),
+    ("coupled_unreachable.xml", "mujoco.reachability", "b_j1"),
+    ("arm_servos_euler.xml", "mujoco.stability", ""),  # diverges under its own servos
+]
+
+
+@pytest.mark.parametrize("model", GOOD_LOOKALIKES)
+def test_false_alarm_kinds_pass(model):
+    rep = run_checks(FALSE_ALARMS / model, CheckConfig(**CFG))
+    assert rep.exit_code == 0, _failures(rep)
+    assert {"mujoco.model_matches", "mujoco.reachability", "mujoco.stability"} <= {
+        r.name for r in rep.results if r.status == "pass"
+    }
+
+
+@pytest.mark.parametrize("model", sorted({m for m, _, _ in TRUE_DEFECTS}))
+def test_true_defects_of_the_same_shape_fail(model):
+    rep = run_checks(FALSE_ALARMS / model, CheckConfig(**CFG))
+    assert rep.exit_code == 1
+    failed = [(r.name, r.subject, r.message) for r in rep.failures()]
+    for m_, rule, subject in TRUE_DEFECTS:
+        if m_ == model:  # the rule names the joint or body
+            assert any(n == rule and subject in s + msg for n, s, msg in failed), failed
+    # the coupled joints that can reach their limits are not blamed
+    assert not any(s in ("a_j2", "b_j2") for _, s, _ in failed)

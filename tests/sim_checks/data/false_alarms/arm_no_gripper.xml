@@ -1,0 +1,32 @@
+<mujoco model="arm_no_gripper">
+  <!-- A 4-joint arm shipped without its gripper: a heavy shoulder and elbow, a wrist flange
+       of a few grams, no actuators. Falling from its outstretched rest pose under gravity
+       it whips the light flange fast, and MuJoCo's energy balance holds: not a divergence. -->
+  <compiler angle="radian"/>
+  <option integrator="implicitfast"/>
+  <default>
+    <joint type="hinge" axis="0 1 0" damping="0.01" armature="0.001"/>
+    <geom type="capsule" size="0.04" contype="0" conaffinity="0"/>
+  </default>
+  <worldbody>
+    <body name="base" pos="0 0 1">
+      <geom type="cylinder" size="0.08 0.05"/>
+      <body name="upper_arm">
+        <joint name="shoulder" range="-3 3"/>
+        <geom fromto="0 0 0 0.5 0 0" mass="8"/>
+        <body name="forearm" pos="0.5 0 0">
+          <joint name="elbow" range="-3 3"/>
+          <geom fromto="0 0 0 0.45 0 0" mass="4"/>
+          <body name="wrist" pos="0.45 0 0">
+            <joint name="wrist_pitch" range="-3 3"/>
+            <geom fromto="0 0 0 0.08 0 0" size="0.03" mass="0.6"/>
+            <body name="flange" pos="0.08 0 0">
+              <joint name="wrist_roll" axis="1 0 0" range="-3 3" armature="0"/>
+              <geom fromto="0 0 0 0.02 0 0" size="0.01" mass="0.005"/>
+            </body>
+          </body>
+        </body>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>
