@@ -156,6 +156,11 @@ def _color_parts(mesh: trimesh.Trimesh, vertex_colors: np.ndarray, k: int = MJCF
     return parts
 
 
+def _mtl(name: str, rgba) -> str:
+    r, g, b, a = rgba
+    return f"newmtl {name}\nKd {fmt(r, 4)} {fmt(g, 4)} {fmt(b, 4)}\nd {fmt(a, 4)}\n"
+
+
 def write_mesh_files(asset: ArticulatedAsset, out_dir: Path) -> dict[str, LinkFiles]:
     """Write ``out_dir/meshes/*`` for every link; returns the file names per link."""
     mesh_dir = out_dir / MESH_DIR
@@ -201,20 +206,24 @@ def write_mesh_files(asset: ArticulatedAsset, out_dir: Path) -> dict[str, LinkFi
                 vc = np.asarray(vis.vertex_colors, float)[:, :4]
                 colors = vc[:, :3] / 255.0
                 entry.rgba = _rgba(np.append(vc[:, :3].mean(0), vc[:, 3].mean()))
-            if mtl_text is None:
-                # every loader reads an MTL's diffuse color (SAPIEN and ManiSkill crash on URDF
-                # <material> colors without a render device, MuJoCo ignores vertex colors)
-                entry.mtl = f"{base}.mtl"
-                r, g, b, a = entry.rgba
-                mtl_text = f"newmtl {base}\nKd {fmt(r, 4)} {fmt(g, 4)} {fmt(b, 4)}\nd {fmt(a, 4)}\n"
             if colors is not None:
                 for k, (sub, rgba) in enumerate(_color_parts(mesh, colors)):
                     sub, _, _ = _thicken_if_flat(sub, None, None)
-                    part_file = f"{base}_c{k}.obj"
-                    (mesh_dir / part_file).write_text(obj_text(sub))
-                    entry.color_parts.append((part_file, rgba))
+                    part = f"{base}_c{k}"
+                    (mesh_dir / f"{part}.obj").write_text(
+                        obj_text(sub, mtl=f"{part}.mtl", material=part)
+                    )
+                    (mesh_dir / f"{part}.mtl").write_text(_mtl(part, rgba))
+                    entry.color_parts.append((f"{part}.obj", rgba))
+            if mtl_text is None and not entry.color_parts:
+                # every loader reads an MTL's diffuse color (SAPIEN and ManiSkill crash on URDF
+                # <material> colors without a render device, MuJoCo ignores vertex colors). A
+                # mesh of several colors is referenced by its single-color pieces instead, and
+                # keeps its vertex colors without a material (trimesh drops them for one)
+                entry.mtl = f"{base}.mtl"
+                mtl_text = _mtl(base, entry.rgba)
             mesh, uv, colors = _thicken_if_flat(mesh, uv, colors)
-            text = obj_text(mesh, colors, uv, entry.mtl, base)
+            text = obj_text(mesh, colors, uv, entry.mtl, base if entry.mtl else None)
             (mesh_dir / entry.file).write_text(text)
             if mtl_text:
                 assert entry.mtl is not None  # set with mtl_text

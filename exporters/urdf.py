@@ -52,17 +52,19 @@ def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles], materials: b
                 "    </inertial>",
             ]
         for vf in lf.visuals:
-            stem = vf.file[:-4]
-            out += [
-                f'    <visual name="{stem}">',
-                '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-                f'      <geometry><mesh filename="{MESH_DIR}/{vf.file}"/></geometry>',
-            ]
-            if vf.texture is None and materials:
-                out.append(
-                    f'      <material name="{stem}"><color rgba="{fmt_vec(vf.rgba, 4)}"/></material>'
-                )
-            out.append("    </visual>")
+            # a mesh of several colors: its single-color pieces, each with its MTL
+            for file, rgba in vf.color_parts or [(vf.file, vf.rgba)]:
+                stem = file[:-4]
+                out += [
+                    f'    <visual name="{stem}">',
+                    '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+                    f'      <geometry><mesh filename="{MESH_DIR}/{file}"/></geometry>',
+                ]
+                if vf.texture is None and materials:
+                    out.append(
+                        f'      <material name="{stem}"><color rgba="{fmt_vec(rgba, 4)}"/></material>'
+                    )
+                out.append("    </visual>")
         for cf in lf.collisions:
             out += [
                 f'    <collision name="{cf[:-4]}">',

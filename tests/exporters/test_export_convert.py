@@ -59,12 +59,20 @@ def test_kinematics_equal_input(converted, record_property):
     )
     src_robot, src_joints = _urdf_joints(src)
     out_robot, out_joints = _urdf_joints(result.urdf)
-    assert {lk.name for lk in out_robot.links} == {lk.name for lk in src_robot.links}
+    # PartNet's empty root `base`, welded to the body, is dropped: the body is the root, in
+    # base's frame, and the joints on it move by the weld
+    dropped = asset.metadata["info"]["dropped_root"]
+    weld = src_joints.pop(dropped["joint"])
+    assert (weld.type, weld.parent) == ("fixed", dropped["link"])
+    assert {lk.name for lk in out_robot.links} == {lk.name for lk in src_robot.links} - {
+        dropped["link"]
+    }
     assert set(out_joints) == set(src_joints)
     for jn, sj in src_joints.items():
         oj = out_joints[jn]
         assert (oj.type, oj.parent, oj.child) == (sj.type, sj.parent, sj.child), jn
-        np.testing.assert_allclose(oj.origin, sj.origin, atol=TOL, err_msg=jn)
+        want = weld.origin @ sj.origin if sj.parent == weld.child else sj.origin
+        np.testing.assert_allclose(oj.origin, want, atol=TOL, err_msg=jn)
         if sj.type == "fixed":
             continue
         np.testing.assert_allclose(oj.axis, sj.axis / np.linalg.norm(sj.axis), atol=TOL, err_msg=jn)
@@ -152,6 +160,7 @@ def test_pybullet_loads(converted, tmp_path):
     line = next(x for x in proc.stdout.splitlines() if x.startswith("RESULT "))
     joints = json.loads(line[len("RESULT ") :])
     _, src_joints = _urdf_joints(src)
+    src_joints.pop(asset.metadata["info"]["dropped_root"]["joint"])  # the empty root's weld
     assert set(joints) == set(src_joints)
     for jn, sj in src_joints.items():
         pj = joints[jn]

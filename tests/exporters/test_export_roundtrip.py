@@ -91,7 +91,12 @@ def test_files_and_expected_limits(written):
     for name in ("model.urdf", "model.xml", "scene.xml", "expected_limits.json", "asset.json"):
         assert (out / name).is_file(), name
     meshes = sorted(p.name for p in (out / "meshes").iterdir())
-    assert all(n.endswith(".obj") for n in meshes)
+    assert all(n.endswith((".obj", ".mtl")) for n in meshes)
+    # every OBJ a URDF visual references names its MTL, whose Kd is the color (SAPIEN reads it)
+    urdf = res.urdf.read_text()
+    for ref in (p.split('"')[0] for p in urdf.split('<mesh filename="meshes/')[1:]):
+        if "_visual_" in ref:
+            assert f"mtllib {ref[:-4]}.mtl" in (out / "meshes" / ref).read_text(), ref
     assert len(meshes) == len(set(meshes))
     n_hulls = sum(len(link.collisions) for link in asset.links)
     assert sum("_collision_" in n for n in meshes) == n_hulls
@@ -297,6 +302,14 @@ def test_vertex_colors_kept_in_obj_and_split_for_mujoco(written):
         assert np.abs(rgbas - want).max(1).min() < 1e-4
     loaded = trimesh.load(out / "meshes" / "body_visual_0.obj", process=False)
     assert loaded.visual.kind == "vertex"
+    # the URDF shows the single-color pieces, each with its color in an MTL
+    urdf = written[1].urdf.read_text()
+    assert "body_visual_0.obj" not in urdf and "body_visual_0_c0.obj" in urdf
+    kd = [
+        (out / "meshes" / f"body_visual_0_c{k}.mtl").read_text().split("\n")[1]
+        for k in range(len(vis))
+    ]
+    assert "Kd 0.8627 0.1176 0.1176" in kd and "Kd 0.1176 0.1176 0.8627" in kd
 
 
 def test_parent_hulls_clear_children_over_their_range(written):

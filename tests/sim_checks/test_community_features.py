@@ -40,7 +40,7 @@ COMMUNITY_MJCF = """<?xml version="0.0"?>
   </worldbody>
   <contact><exclude body1="cart" body2="arm"/></contact>
   <equality>
-    <joint joint1="yaw" joint2="pitch" polycoef="0 0.05 0 0 0"/>
+    <joint joint1="yaw" joint2="pitch" polycoef="0 0.1 0 0 0"/>
     <weld body1="target" body2="object"/>
   </equality>
   <actuator>
