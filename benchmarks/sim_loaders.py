@@ -7,8 +7,9 @@ passive joint drifts from rest in 2 s under gravity, and the load + simulate tim
 
 Simulators: MuJoCo (model.xml, and model.urdf through MuJoCo's URDF import), PyBullet (URDF
 joint friction as a velocity motor with target 0, PyBullet's documented recipe), yourdfpy
-(read back only), SAPIEN 3 (physics only) and Drake (``pip install 'structuregs[sims]'``); a
-simulator that is not installed is reported as such. The demo drawer is
+(read back only), SAPIEN 3 (physics only) and Drake (``pip install 'structuregs[sims]'``), and
+the OpenUSD file of ``--usd`` (read back only, ``structuregs[usd]``); a simulator that is not
+installed is reported as such. The demo drawer is
 ``exporters.demo_assets.builtin_asset("drawer", axis_tilt_deg=0.26)``, written once with the
 hold friction (``exporters.dynamics``) and once without it; PartNet objects are converted with
 the quick CoACD preset.
@@ -108,6 +109,15 @@ def yourdfpy_run(urdf: Path) -> dict:
     }
 
 
+def usd_run(asset_dir: Path) -> dict:
+    from exporters.usd import joint_limits, write_usd
+
+    t0 = time.perf_counter()
+    usd = write_usd(asset_dir)
+    return {"simulator": "urdf-usd-converter", "joints": joint_limits(usd), "drift": {},
+            "seconds": time.perf_counter() - t0}  # fmt: skip
+
+
 def run_all(asset_dir: Path) -> list[dict]:
     from sim_checks.other_sims import load_drake, load_sapien
 
@@ -119,6 +129,7 @@ def run_all(asset_dir: Path) -> list[dict]:
         ("yourdfpy", lambda: yourdfpy_run(asset_dir / "model.urdf")),
         ("sapien", lambda: load_sapien(asset_dir / "model.urdf")),
         ("drake", lambda: load_drake(asset_dir / "model.urdf")),
+        ("usd", lambda: usd_run(asset_dir)),
     ]
     out = []
     for name, fn in runs:

@@ -62,6 +62,11 @@ def convert(
     seed: int | None = setting_option("collision.seed: CoACD seed (default 0)"),
     no_cache: bool = typer.Option(False, "--no-cache", help="ignore the CoACD cache"),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing output folder"),
+    usd: bool = typer.Option(
+        False,
+        "--usd",
+        help="also write OUT/usd/<name>.usdc (needs urdf-usd-converter: the usd extra)",
+    ),
 ) -> None:
     """Re-export a third-party URDF/MJCF with convex-decomposed collisions and computed inertia.
 
@@ -100,10 +105,18 @@ def convert(
         hold=cfg_tree.export.hold(),
         urdf_materials=cfg_tree.export.urdf_materials,
     )
+    if usd:
+        from exporters.usd import require_converter
+
+        require_converter()  # before minutes of CoACD
     at_a_time = collision.workers or "all cores"
     typer.echo(f"converting {asset}: reading meshes, then CoACD per link ({at_a_time} at a time)")
     asset_obj, result, report = run_convert(asset, out, cfg, overwrite=overwrite)
     write_stage_settings(result.out_dir, cfg_tree)
+    if usd:
+        from exporters.usd import write_usd
+
+        typer.echo(f"wrote {write_usd(result.out_dir)} (OpenUSD, urdf-usd-converter)")
     typer.echo(f"wrote {result.out_dir} (model.urdf, model.xml, scene.xml, meshes/, config.toml)")
     for link, (before, after) in asset_obj.metadata.get("simplified", {}).items():
         typer.echo(

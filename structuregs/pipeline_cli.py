@@ -231,8 +231,17 @@ def export(
     mesh_image_size: int | None = MESH_IMAGE_SIZE_OPTION,
     face_budget: int | None = FACE_BUDGET_OPTION,
     device: str | None = setting_option("auto (default), cpu or cuda (depth renders)"),
+    usd: bool = typer.Option(
+        False,
+        "--usd",
+        help="also write OUT/usd/<name>.usdc (needs urdf-usd-converter: the usd extra)",
+    ),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
+    if usd:
+        from exporters.usd import require_converter
+
+        require_converter()  # before the meshes and CoACD
     import tempfile
 
     from structuregs.capture.io import read_capture
@@ -286,6 +295,10 @@ def export(
             inputs=[fit_dir, cap_path],
         )
     typer.echo(f"wrote {Path(out).resolve()} ({len(joints)} joints)")
+    if usd:
+        from exporters.usd import write_usd
+
+        typer.echo(f"wrote {write_usd(out)} (OpenUSD, urdf-usd-converter)")
     for j in joints:
         typer.echo(
             f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
