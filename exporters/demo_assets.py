@@ -13,6 +13,8 @@ fitted axis is never exactly level: the demo drawer's fit tilts by about 0.26 de
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 import trimesh
 
@@ -67,7 +69,7 @@ def builtin_asset(
                 )
                 visuals.append(vis)
         mp = mass_properties(hulls, spec.name, density=density)
-        visual = trimesh.util.concatenate(visuals)
+        visual = cast(trimesh.Trimesh, trimesh.util.concatenate(visuals))
         links.append(Link(spec.name, [visual], hulls, mp.mass, mp.com, mp.inertia))
     joints = []
     for j in obj.joints:

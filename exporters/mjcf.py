@@ -19,6 +19,13 @@ from exporters.inertia import fmt, fmt_vec, writable_inertia
 from exporters.meshfiles import MESH_DIR, LinkFiles
 from structuregs.geometry import matrix_to_quat
 
+# MuJoCo's friction loss is a soft constraint: under a load below it, a joint creeps at about
+# (1 - d) / (d b) times its free acceleration (d the impedance, b = 2 / (dmax timeconst)):
+# 1.06 ms with the defaults (0.02 1, 0.9 0.95), so a lever held open by friction (a 35 kg
+# PartNet stapler arm) creeps 1.1 deg in 2 s. These make it 50 times stiffer (timeconst = two
+# steps of 2 ms; MuJoCo raises it with a longer step).
+FRICTION_SOLREF = "0.004 1"
+FRICTION_SOLIMP = "0.99 0.99 0.001"
 # Distance (m) under which two bodies count as touching at rest and get an <exclude>.
 TOUCH_MARGIN = 1e-3
 
@@ -97,6 +104,8 @@ def mjcf_text(
                 f' damping="{fmt(d.damping)}" armature="{fmt(d.armature)}"'
                 f' frictionloss="{fmt(d.friction)}"'
             )
+            if d.friction > 0:
+                attrs += f' solreffriction="{FRICTION_SOLREF}" solimpfriction="{FRICTION_SOLIMP}"'
             out.append(f"{pad}  <joint {attrs}/>")
         if link.mass > 0:
             Iw = writable_inertia(link.inertia)

@@ -144,10 +144,16 @@ def _run(p, req: dict, out) -> int:
         p.setJointMotorControlArray(
             body, idx, p.VELOCITY_CONTROL, targetVelocities=[0.0] * len(idx), forces=friction
         )
+        lim_rev, lim_pri = req.get("drift_limits", [math.inf, math.inf])
+        allowed = {
+            j["index"]: lim_rev if j["type"] == p.JOINT_REVOLUTE else lim_pri for j in movable
+        }
         for _ in range(int(req.get("drift_seconds", 2.0) / dt)):
             p.stepSimulation()
             for i, st in zip(idx, p.getJointStates(body, idx)):
                 drift[i] = max(drift[i], abs(st[0] - rest[i]))
+            if all(drift[i] > allowed[i] for i in idx):
+                break  # every joint already fails: the rest of the run decides nothing
     if not big:
         emit(
             out,

@@ -467,7 +467,7 @@ def run_mujoco(info: ModelInfo, cfg: CheckConfig) -> tuple[list[CheckResult], ob
         ("mujoco.limit_penetration", lambda: check_limit_penetration(m, cfg, urdf)),
         ("mujoco.reachability", lambda: _quiet(check_reachability, m, cfg, urdf)),
         ("mujoco.stability", lambda: _quiet(check_stability, m, cfg)),
-        ("mujoco.rest_drift", lambda: _quiet(check_rest_drift, m, cfg)),
+        ("mujoco.rest_drift", lambda: _quiet(check_rest_drift, m, cfg, urdf)),
     ]
     if m is None:
         results += [

@@ -48,9 +48,12 @@ def _below_floating(m, j: int) -> bool:
     return False
 
 
-def rest_drift(m, seconds: float = DRIFT_SECONDS) -> tuple[dict[int, float], list[int]]:
+def rest_drift(
+    m, seconds: float = DRIFT_SECONDS, limits=None
+) -> tuple[dict[int, float], list[int]]:
     """{joint: largest |q - q_rest|} of the judged joints over ``seconds`` at rest under gravity,
-    and the joints left out (actuated, or below a floating joint)."""
+    and the joints left out (actuated, or below a floating joint). ``limits`` (joint -> drift
+    allowed): the run stops early once every judged joint is past its limit."""
     import mujoco
 
     act = actuated_joints(m)
@@ -64,6 +67,7 @@ def rest_drift(m, seconds: float = DRIFT_SECONDS) -> tuple[dict[int, float], lis
     held_q = [(int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j]), _width(m, j)) for j in held]
     adr = np.array([int(m.jnt_qposadr[j]) for j in judged], int)
     worst = np.zeros(len(judged))
+    stop = np.array([limits(j) for j in judged]) if limits is not None else None
     for _ in range(max(1, int(round(seconds / m.opt.timestep)))):
         mujoco.mj_step(m, d)
         for qa, va, (nq, nv) in held_q:
@@ -74,6 +78,8 @@ def rest_drift(m, seconds: float = DRIFT_SECONDS) -> tuple[dict[int, float], lis
         if not np.all(np.isfinite(d.qpos)):
             worst[:] = np.inf
             break
+        if stop is not None and len(adr) and np.all(worst > stop):
+            break  # every judged joint already fails: the rest of the run decides nothing
     return {j: float(w) for j, w in zip(judged, worst)}, [j for j in held if j in act]
 
 
@@ -88,8 +94,26 @@ def _width(m, j: int) -> tuple[int, int]:
     return 1, 1
 
 
-def check_rest_drift(m, cfg: CheckConfig) -> list[CheckResult]:
+# A URDF cannot set how soft MuJoCo makes its joint friction: its import uses MuJoCo's
+# defaults, under which a friction that holds a heavy lever still lets it creep (about 1 ms
+# times its free acceleration). The URDF is judged with the stiffer friction softness our
+# MJCF exports write (exporters.mjcf.FRICTION_SOLREF / FRICTION_SOLIMP): whether its friction
+# holds the part, not how MuJoCo's importer regularizes it.
+URDF_FRICTION_SOLREF = (0.004, 1.0)
+URDF_FRICTION_SOLIMP = (0.99, 0.99)
+
+
+def check_rest_drift(m, cfg: CheckConfig, urdf: bool = False) -> list[CheckResult]:
     import mujoco
+
+    if urdf and m.nv:
+        saved = (m.dof_solref.copy(), m.dof_solimp.copy())
+        try:
+            m.dof_solref[:] = [max(URDF_FRICTION_SOLREF[0], 2 * m.opt.timestep), 1.0]
+            m.dof_solimp[:, :2] = URDF_FRICTION_SOLIMP
+            return check_rest_drift(m, cfg)
+        finally:
+            m.dof_solref[:], m.dof_solimp[:] = saved
 
     if (
         m.opt.gravity is None
@@ -97,26 +121,31 @@ def check_rest_drift(m, cfg: CheckConfig) -> list[CheckResult]:
         or (m.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_GRAVITY))
     ):
         return [CheckResult(NAME, SKIP, "gravity is off in the model")]
-    drift, actuated = rest_drift(m)
+    tol = cfg.tolerances
+
+    def allowed(j: int) -> float:
+        hinge = int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
+        return tol.rest_drift_angle if hinge else tol.rest_drift
+
+    drift, actuated = rest_drift(m, limits=allowed)
     if not drift:
         return [CheckResult(NAME, SKIP, "no passive hinge/slide joint to judge")]
-    tol = cfg.tolerances
     out = []
     for j, w in drift.items():
         hinge = int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_HINGE)
-        limit = tol.rest_drift_angle if hinge else tol.rest_drift
+        limit = allowed(j)
         if w <= limit:
             continue
         jn = element_name(m, "joint", j)
         dof = int(m.jnt_dofadr[j])
         amount = f"{np.degrees(w):.2f} deg" if hinge else f"{w * 1000:.1f} mm"
-        allowed = f"{np.degrees(limit):.2f} deg" if hinge else f"{limit * 1000:.1f} mm"
+        cap = f"{np.degrees(limit):.2f} deg" if hinge else f"{limit * 1000:.1f} mm"
         out.append(
             CheckResult(
                 NAME,
                 cfg.opinion,
-                f"joint {jn!r} left at rest moves {amount} in {DRIFT_SECONDS:g} s under gravity "
-                f"(> {allowed}; frictionloss {float(m.dof_frictionloss[dof]):.3g}): give it the "
+                f"joint {jn!r} left at rest moves {amount} within {DRIFT_SECONDS:g} s under gravity "
+                f"(> {cap}; frictionloss {float(m.dof_frictionloss[dof]):.3g}): give it the "
                 "friction that holds its part (a real drawer or door stays where it is left)",
                 subject=jn,
                 details={"drift": w, "frictionloss": float(m.dof_frictionloss[dof])},

@@ -60,6 +60,7 @@ def run_worker(info: ModelInfo, fk_samples: list[dict[str, float]], cfg: CheckCo
                     "passive_seconds": min(2.0, max(0.5, cfg.duration)),
                     "reach_frac": tol.pybullet_reach,
                     "reach_abs": tol.reach_abs,
+                    "drift_limits": [tol.rest_drift_angle, tol.rest_drift],
                 }
             )
         )

@@ -56,7 +56,7 @@ def test_demo_drawer_holds_still_in_pybullet(drawers):
     ok = run_checks(held.urdf, cfg).by_name("pybullet.rest_drift")
     assert ok and ok[0].status == "pass"
     bad = run_checks(loose.urdf, cfg).by_name("pybullet.rest_drift")
-    assert bad and bad[0].status == "fail" and bad[0].details["drift"] > 0.02
+    assert bad and bad[0].status == "fail" and bad[0].details["drift"] > 1e-3
 
 
 def _door(axis, kind: str = "revolute") -> ArticulatedAsset:

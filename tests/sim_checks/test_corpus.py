@@ -115,6 +115,7 @@ GOOD_LOOKALIKES = [
     "massless_frames.xml",  # massless bodies without a joint, welded to a moving link
     "coupled_fingers.xml",  # joints coupled by a limited, sprung tendon and a joint equality
     "arm_servos.xml",  # stiff position servos on an arm without its gripper
+    "arm_no_gripper.xml",  # the arm unactuated: it falls and swings (rest_drift warns)
 ]
 TRUE_DEFECTS = [
     ("massless_jointed.xml", "mujoco.compile", "wrist_frame"),  # MuJoCo refuses it
@@ -143,3 +144,10 @@ def test_true_defects_of_the_same_shape_fail(model):
             assert any(n == rule and subject in s + msg for n, s, msg in failed), failed
     # the coupled joints that can reach their limits are not blamed
     assert not any(s in ("a_j2", "b_j2") for _, s, _ in failed)
+
+
+def test_passive_arm_warns_on_every_joint_that_swings():
+    rep = run_checks(FALSE_ALARMS / "arm_no_gripper.xml", CheckConfig(**CFG))
+    drift = rep.by_name("mujoco.rest_drift")
+    assert {r.subject for r in drift} == {"shoulder", "elbow", "wrist_pitch"}
+    assert all(r.status == "warn" for r in drift)  # a house rule: a pendulum swings by design
