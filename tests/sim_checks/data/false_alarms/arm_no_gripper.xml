@@ -1,7 +1,7 @@
 <mujoco model="arm_no_gripper">
   <!-- A 4-joint arm shipped without its gripper: a heavy shoulder and elbow, a wrist flange
-       of a few grams, no actuators. Falling from its outstretched rest pose under gravity
-       it whips the light flange fast, and MuJoCo's energy balance holds: not a divergence. -->
+       of a few grams, no actuators. It falls from its outstretched rest pose and swings under
+       gravity (mujoco.rest_drift warns, a house rule) and stays stable. -->
   <compiler angle="radian"/>
   <option integrator="implicitfast"/>
   <default>
