@@ -132,6 +132,10 @@ def test_false_alarm_kinds_pass(model):
     assert {"mujoco.model_matches", "mujoco.reachability", "mujoco.stability"} <= {
         r.name for r in rep.results if r.status == "pass"
     }
+    if model == "arm_no_gripper.xml":  # it swings: a house rule warns on each joint that does
+        drift = rep.by_name("mujoco.rest_drift")
+        assert {r.subject for r in drift} == {"shoulder", "elbow", "wrist_pitch"}
+        assert all(r.status == "warn" for r in drift)
 
 
 @pytest.mark.parametrize("model", sorted({m for m, _, _ in TRUE_DEFECTS}))
@@ -144,10 +148,3 @@ def test_true_defects_of_the_same_shape_fail(model):
             assert any(n == rule and subject in s + msg for n, s, msg in failed), failed
     # the coupled joints that can reach their limits are not blamed
     assert not any(s in ("a_j2", "b_j2") for _, s, _ in failed)
-
-
-def test_passive_arm_warns_on_every_joint_that_swings():
-    rep = run_checks(FALSE_ALARMS / "arm_no_gripper.xml", CheckConfig(**CFG))
-    drift = rep.by_name("mujoco.rest_drift")
-    assert {r.subject for r in drift} == {"shoulder", "elbow", "wrist_pitch"}
-    assert all(r.status == "warn" for r in drift)  # a house rule: a pendulum swings by design
