@@ -23,7 +23,10 @@ def _origin(T: np.ndarray) -> str:
     return f'<origin xyz="{fmt_vec(T[:3, 3])}" rpy="{fmt_vec(matrix_to_rpy(T[:3, :3]))}"/>'
 
 
-def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
+def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles], materials: bool = False) -> str:
+    """The URDF; ``materials`` adds each untextured visual's color as a ``<material>`` (what
+    MuJoCo's URDF import shows; SAPIEN's parser crashes on it without a render device). The
+    colors are always in the meshes' MTL files, which PyBullet, SAPIEN and trimesh read."""
     out = ['<?xml version="1.0"?>', f"<robot name={quoteattr(asset.name)}>"]
     out += [
         "  <mujoco>",
@@ -49,17 +52,19 @@ def urdf_text(asset: ArticulatedAsset, files: dict[str, LinkFiles]) -> str:
                 "    </inertial>",
             ]
         for vf in lf.visuals:
-            stem = vf.file[:-4]
-            out += [
-                f'    <visual name="{stem}">',
-                '      <origin xyz="0 0 0" rpy="0 0 0"/>',
-                f'      <geometry><mesh filename="{MESH_DIR}/{vf.file}"/></geometry>',
-            ]
-            if vf.texture is None:
-                out.append(
-                    f'      <material name="{stem}"><color rgba="{fmt_vec(vf.rgba, 4)}"/></material>'
-                )
-            out.append("    </visual>")
+            # a mesh of several colors: its single-color pieces, each with its MTL
+            for file, rgba in vf.color_parts or [(vf.file, vf.rgba)]:
+                stem = file[:-4]
+                out += [
+                    f'    <visual name="{stem}">',
+                    '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+                    f'      <geometry><mesh filename="{MESH_DIR}/{file}"/></geometry>',
+                ]
+                if vf.texture is None and materials:
+                    out.append(
+                        f'      <material name="{stem}"><color rgba="{fmt_vec(rgba, 4)}"/></material>'
+                    )
+                out.append("    </visual>")
         for cf in lf.collisions:
             out += [
                 f'    <collision name="{cf[:-4]}">',

@@ -241,8 +241,17 @@ def export(
         help="also lay the asset folder out as the ROS package NAME (package.xml, "
         "urdf/NAME.urdf with package://NAME/meshes/...); the folder must be named NAME",
     ),
+    usd: bool = typer.Option(
+        False,
+        "--usd",
+        help="also write OUT/usd/<name>.usdc (needs urdf-usd-converter: the usd extra)",
+    ),
 ) -> None:
     """Fit folder -> joints, TSDF part meshes, CoACD hulls, inertia -> URDF + MJCF."""
+    if usd:
+        from exporters.usd import require_converter
+
+        require_converter()  # before the meshes and CoACD
     import tempfile
 
     from structuregs.capture.io import read_capture
@@ -309,6 +318,10 @@ def export(
 
         urdf = write_ros_package(out, ros_package)
         typer.echo(f"ROS package {ros_package}: package.xml, {urdf.relative_to(Path(out))}")
+    if usd:
+        from exporters.usd import write_usd
+
+        typer.echo(f"wrote {write_usd(out)} (OpenUSD, urdf-usd-converter)")
     for j in joints:
         typer.echo(
             f"  {j.name}: {j.type} axis={[round(float(a), 4) for a in j.axis]} "
