@@ -88,7 +88,8 @@ def _parts(run: Path, workers: list[int]) -> None:
     from structuregs.capture.io import read_capture
     from structuregs.mesh import extract_part_meshes
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import collision_config, from_options, mesh_config
+    from structuregs.pipeline.stages import collision_config, mesh_config
+    from structuregs.settings.resolve import from_options
 
     fit = load_fit(run / "fit")
     capture = read_capture(fit.capture_path)

@@ -57,7 +57,8 @@ def run_one(obj: str, a, root: Path) -> dict:
     from structuregs.capture.io import read_capture
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import from_options, run_pipeline
+    from structuregs.pipeline.run import run_pipeline
+    from structuregs.settings.resolve import from_options
 
     name = Path(obj).name.replace("builtin:", "")
     bed = root / name / "bed"

@@ -133,7 +133,8 @@ def run_one(obj: str, setting: str, args) -> dict:
     """Render + pipeline for one object and setting; never raises (except KeyboardInterrupt):
     a failure is recorded in the returned record."""
     from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.pipeline import from_options, run_pipeline
+    from structuregs.pipeline.run import run_pipeline
+    from structuregs.settings.resolve import from_options
 
     train_views = SETTINGS[setting]
     n_views = views_to_render(train_views, args.holdout_every)

@@ -11,14 +11,14 @@ from pathlib import Path
 
 from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
-from structuregs.pipeline import (
+from structuregs.pipeline.stages import (
     articulate_stage,
     check_stage,
     export_stage,
     fit_stage,
-    from_options,
     mesh_stage,
 )
+from structuregs.settings.resolve import from_options
 
 out = Path("out/example")
 if len(sys.argv) > 1:

@@ -1,6 +1,6 @@
 """`structuregs convert`: a third-party URDF/MJCF asset -> our asset layout.
 
-`structuregs export` lives in `structuregs/pipeline_cli.py`.
+`structuregs export` lives in `structuregs/pipeline/cli.py`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 import typer
 
 from structuregs.errors import StructureGSError
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def _parse_masses(items: list[str]) -> tuple[tuple[str, float], ...]:
@@ -74,7 +74,7 @@ def convert(
     from exporters.collision import PRESETS
     from exporters.convert import ConvertConfig
     from exporters.convert import convert as run_convert
-    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
+    from structuregs.settings.stage import section_flags, stage_config, write_stage_settings
 
     if preset is not None and preset not in PRESETS:
         raise StructureGSError(f"unknown --preset {preset!r}; choose from {sorted(PRESETS)}")

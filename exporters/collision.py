@@ -92,7 +92,7 @@ class CollisionConfig:
 PRESETS = {
     # A lighter search than CoACD's own defaults (resolution 2000, MCTS 20/150/3), which took
     # over 300 s on one PartNet cabinet link on a loaded 2-core machine. Named like the run
-    # preset that uses it (structuregs.config.PRESETS); "default" is the same settings.
+    # preset that uses it (structuregs.settings.tree.PRESETS); "default" is the same settings.
     "paper": CollisionConfig(),
     # CoACD's own search settings and more hulls: slow, for final assets.
     "fine": CollisionConfig(

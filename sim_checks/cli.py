@@ -11,7 +11,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, setting_option
 
 # the name --check-duration had before `run` and `check` shared it; `batch check` takes it too
 OLD_DURATION_OPTION = typer.Option(
@@ -100,7 +100,7 @@ def check(
     from sim_checks.runner import run_checks
     from structuregs.errors import StructureGSError
     from structuregs.safety import check_report_path
-    from structuregs.stage_config import section_flags, stage_config
+    from structuregs.settings.stage import section_flags, stage_config
 
     def bad_option(msg: str) -> None:
         typer.echo(f"error: {msg}", err=True)

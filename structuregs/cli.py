@@ -25,10 +25,10 @@ app = typer.Typer(
 def _register() -> None:
     from exporters import cli as exporters_cli
     from sim_checks import cli as checks_cli
-    from structuregs import pipeline_cli
     from structuregs.articulate import cli as articulate_cli
     from structuregs.capture import cli as capture_cli
     from structuregs.mesh import cli as mesh_cli
+    from structuregs.pipeline import cli as pipeline_cli
     from structuregs.sfm import cli as sfm_cli
     from structuregs.train import cli as train_cli
     from structuregs.viewer import cli as viewer_cli

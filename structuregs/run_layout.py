@@ -3,7 +3,7 @@
 A run folder (``structuregs run``/``demo``, or stage folders gathered under one OUT):
 
     OUT/
-      config.toml          every setting of the run (structuregs.config)
+      config.toml          every setting of the run (structuregs.settings)
       capture/             the capture (demo render, or photos posed by sfm; sfm.json inside)
       fit/                 parts.json, gaussians/, losses.csv, config.json, train_info.json,
                            checkpoint.pt, init.json (and config.toml when `fit` wrote it)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def articulate_cmd(
@@ -64,7 +64,7 @@ def articulate_cmd(
     from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate, read_json
     from structuregs.model.io import load_fit
     from structuregs.run_layout import JOINTS_FILE
-    from structuregs.stage_config import articulate_settings, write_stage_settings
+    from structuregs.settings.stage import articulate_settings, write_stage_settings
 
     settings = articulate_settings(
         fit_dir, config, sets, threshold_deg=threshold_deg, pad_fraction=pad_fraction,

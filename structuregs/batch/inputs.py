@@ -108,7 +108,8 @@ def option_names(kind: str) -> set[str]:
         from sim_checks.config import CheckConfig
 
         return {f.name for f in fields(CheckConfig)} | set(_CHECK_EXTRA)
-    from structuregs.config import SHORTCUTS, all_keys
+    from structuregs.settings.keys import all_keys
+    from structuregs.settings.tree import SHORTCUTS
 
     # run-wide settings, any key of the tree (train.steps) and the flags' short names (steps)
     return (set(all_keys()) - {"progress"}) | set(SHORTCUTS)

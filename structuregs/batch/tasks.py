@@ -215,13 +215,13 @@ def _thumbnail(model: Path, dst: Path) -> bool:
 
 
 def pipeline_config(options: dict[str, Any]):
-    from structuregs.config import from_options
+    from structuregs.settings.resolve import from_options
 
     return from_options(**{k: v for k, v in options.items() if k != "name"}, progress=False)
 
 
 def _run_task(task: Task, out: Path) -> dict[str, Any]:
-    from structuregs.pipeline import run_pipeline
+    from structuregs.pipeline.run import run_pipeline
 
     _limit_torch_threads()
     name = str(task.options.get("name") or task.id)

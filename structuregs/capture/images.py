@@ -15,7 +15,7 @@ def read_image(path: Path) -> np.ndarray:
     """An image file -> uint8 [H, W, 3] (RGB) or [H, W, 4] (RGBA when it has transparency)."""
     from PIL import Image
 
-    from structuregs.photo_checks import to_rgb8
+    from structuregs.capture.photo_checks import to_rgb8
 
     if not path.is_file():
         raise CaptureError(f"image not found: {path}")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, setting_option
 
 
 def mesh_cmd(
@@ -62,8 +62,8 @@ def mesh_cmd(
     from structuregs.mesh.io import write_part_meshes
     from structuregs.mesh.tsdf import extract_part_meshes
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import mesh_config
-    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
+    from structuregs.pipeline.stages import mesh_config
+    from structuregs.settings.stage import section_flags, stage_config, write_stage_settings
 
     flags = {"device": device} | section_flags(
         "mesh", voxel_fraction=voxel_fraction, face_budget=face_budget,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
 def sfm_cmd(
@@ -52,8 +52,8 @@ def sfm_cmd(
     Settings (the sfm section and the seed): the quick preset's; then --config files; then the
     flags and --set (later wins). The settings used are written to OUT/config.toml, where the
     stages run on the capture start from."""
+    from structuregs.settings.stage import section_flags, stage_config, write_stage_settings
     from structuregs.sfm import run_sfm
-    from structuregs.stage_config import section_flags, stage_config, write_stage_settings
 
     flags = {"seed": seed, "progress": False if quiet else None} | section_flags(
         "sfm", marker=marker, object_height=object_height, max_image_size=max_image_size,

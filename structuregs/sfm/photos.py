@@ -142,7 +142,7 @@ def prepare_images(photos: dict[str, list[Photo]], out_dir: Path, max_size: int)
     JPEGs as JPEG (quality 95), PNGs as PNG. Returns the scale applied (<= 1)."""
     from PIL import Image, ImageOps
 
-    from structuregs.photo_checks import to_rgb8
+    from structuregs.capture.photo_checks import to_rgb8
 
     first = next(iter(photos.values()))[0]
     scale = min(1.0, float(max_size) / max(first.width, first.height))

@@ -85,7 +85,7 @@ def run_sfm(
     photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
     decoded once to check it)."""
     from structuregs.capture.io import write_capture
-    from structuregs.photo_checks import check_photos
+    from structuregs.capture.photo_checks import check_photos
     from structuregs.sfm.capture_build import build_capture
     from structuregs.sfm.masks import SHEET_FILE, contact_sheet
     from structuregs.sfm.photos import prepare_images, scan_photos

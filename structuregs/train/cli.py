@@ -9,7 +9,7 @@ import typer
 
 from structuregs.errors import StructureGSError
 from structuregs.run_layout import FitLayout
-from structuregs.stage_config import (
+from structuregs.settings.stage import (
     CONFIG_OPTION,
     SET_OPTION,
     STAGE_PRESET_OPTION,

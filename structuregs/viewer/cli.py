@@ -1,5 +1,5 @@
 """`structuregs splats`: a fit's Gaussians as standard 3DGS .ply files (`view` lives in
-`structuregs/pipeline_cli.py`)."""
+`structuregs/pipeline/cli.py`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from structuregs.stage_config import out_option
+from structuregs.settings.stage import out_option
 
 
 def splats_cmd(

@@ -289,7 +289,7 @@ def test_points_in_our_format(drawer, tmp_path):
         assert (back.states[s].points == cap.states[s].points).all()
         assert (back.states[s].point_colors == cap.states[s].point_colors).all()
     # the pipeline's hold-out split keeps them
-    from structuregs.pipeline import split_holdout
+    from structuregs.pipeline.stages import split_holdout
 
     train, held = split_holdout(back, 4)
     assert len(held) == 4 and (train.states[1].points == back.states[1].points).all()

@@ -12,9 +12,9 @@ import tomllib
 from helpers.safety import run_main
 from helpers.stage_inputs import TINY_FIT_ARGS
 from helpers.synth import drawer_capture
-from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import StructureGSError
+from structuregs.pipeline import run as pipeline_run
 
 TINY = [*TINY_FIT_ARGS, "--set", "progress=false"]  # `run` has no --no-progress
 
@@ -37,7 +37,7 @@ def _stop_at_mesh(monkeypatch):
     def stop(*a, **k):
         raise _StopAfterJoints("stopped before the mesh stage")
 
-    monkeypatch.setattr(pipeline, "mesh_stage", stop)
+    monkeypatch.setattr(pipeline_run, "mesh_stage", stop)
 
 
 def test_run_settings_reach_the_stages_and_the_run_folder(capture_dir, tmp_path, monkeypatch):

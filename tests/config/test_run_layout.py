@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from structuregs.io_utils import mark_output_dir
-from structuregs.pipeline import RUN_LAYOUT, STAGE_OUTPUTS
+from structuregs.pipeline.run import RUN_LAYOUT, STAGE_OUTPUTS
 from structuregs.run_layout import RunLayout, stage_settings_file
 
 

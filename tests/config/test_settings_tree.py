@@ -10,23 +10,13 @@ import pytest
 import tomllib
 
 from exporters.collision import PRESETS as COLLISION_PRESETS
-from structuregs.config import (
-    PRESETS,
-    SHORTCUTS,
-    ConfigError,
-    PipelineConfig,
-    all_keys,
-    from_options,
-    load_config_file,
-    parse_sets,
-    read_run_config,
-    resolve_config,
-    stale_changes,
-    to_toml,
-    write_run_config,
-)
 from structuregs.mesh import MESH_PRESETS
-from structuregs.pipeline import STAGES
+from structuregs.pipeline.run import STAGES
+from structuregs.settings.files import load_config_file, read_run_config, to_toml, write_run_config
+from structuregs.settings.keys import all_keys, parse_sets
+from structuregs.settings.reruns import stale_changes
+from structuregs.settings.resolve import from_options, resolve_config
+from structuregs.settings.tree import PRESETS, SHORTCUTS, ConfigError, PipelineConfig
 from structuregs.train.config import PAPER, QUICK, with_steps
 
 

@@ -18,10 +18,11 @@ from helpers.stage_inputs import TINY_FIT_ARGS, box_fit_and_capture
 from helpers.synth import drawer_capture
 from sim_checks.fixture_asset import write_good_asset
 from structuregs.capture.io import write_capture
-from structuregs.config import resolve_config, write_run_config
 from structuregs.io_utils import mark_output_dir
 from structuregs.model.io import save_fit
 from structuregs.model.types import FitResult, FittedPart, OrientedBox, RigidMotion
+from structuregs.settings.files import write_run_config
+from structuregs.settings.resolve import resolve_config
 
 PARTNET = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "partnet"
 STAPLER = PARTNET / "gensim2_stapler_press_103099" / "mobility.urdf"

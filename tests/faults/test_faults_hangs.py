@@ -81,9 +81,9 @@ def test_fit_refuses_a_huge_image_size_before_any_work(cli, tmp_path, capture_di
 
 
 def test_the_presets_pass_the_bounds():
-    from structuregs.config_keys import flat_tree
-    from structuregs.config_tree import PRESETS, ConfigError
     from structuregs.safety import check_setting_bounds
+    from structuregs.settings.keys import flat_tree
+    from structuregs.settings.tree import PRESETS, ConfigError
 
     for cfg in PRESETS.values():
         check_setting_bounds(flat_tree(cfg.to_dict()), ConfigError)

@@ -11,7 +11,7 @@ from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.model.init import InitConfig, initialize_parts
 from structuregs.model.motion_init import MotionInitConfig
-from structuregs.pipeline import split_holdout
+from structuregs.pipeline.stages import split_holdout
 
 
 def _angle(R):

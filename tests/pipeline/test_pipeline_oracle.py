@@ -36,7 +36,8 @@ from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.eval.metrics import sample_surface
 from structuregs.model.io import load_fit, save_fit
-from structuregs.pipeline import from_options, run_pipeline
+from structuregs.pipeline.run import run_pipeline
+from structuregs.settings.resolve import from_options
 
 REPO = Path(__file__).resolve().parents[2]
 MICROWAVE = (
@@ -507,7 +508,7 @@ def test_stage_settings_follow_the_preset(tmp_path_factory):
     records what the stages actually used."""
     from exporters.collision import PRESETS
     from structuregs.mesh import mesh_preset
-    from structuregs.pipeline import collision_config, mesh_config
+    from structuregs.pipeline.stages import collision_config, mesh_config
 
     q = from_options(device="cpu")
     assert mesh_config(q).voxel_fraction == mesh_preset("quick").voxel_fraction
@@ -538,7 +539,7 @@ def test_export_stage_merges_fixed_parts_into_the_base(tmp_path_factory):
     from structuregs.articulate import JointEstimate
     from structuregs.errors import StructureGSError
     from structuregs.mesh import read_part_meshes
-    from structuregs.pipeline import export_stage
+    from structuregs.pipeline.stages import export_stage
 
     ref = get_run("laptop", tmp_path_factory)
     fit = load_fit(ref.out / "fit")

@@ -27,7 +27,7 @@ def _coacd_cache(tmp_path, monkeypatch):
 
 def test_fail_on_doubt_exit_status_and_warning(tmp_path, _coacd_cache):
     from structuregs.cli import app
-    from structuregs.pipeline_cli import DOUBT_EXIT_CODE
+    from structuregs.pipeline.cli import DOUBT_EXIT_CODE
 
     cap = render_capture(
         "builtin:drawer",

@@ -11,11 +11,14 @@ import pytest
 
 from helpers.safety import run_main
 from helpers.synth import drawer_capture
-from structuregs import pipeline
 from structuregs.capture.io import write_capture
 from structuregs.errors import MissingDependencyError, StructureGSError
 from structuregs.io_utils import atomic_output_dir, ensure_output_dir
-from structuregs.pipeline import PipelineConfig, from_options, run_pipeline
+from structuregs.pipeline import run as pipeline_run
+from structuregs.pipeline.dependencies import check_stage_dependencies
+from structuregs.pipeline.run import run_pipeline
+from structuregs.settings.resolve import from_options
+from structuregs.settings.tree import PipelineConfig
 from structuregs.train.config import QUICK, Schedule
 from structuregs.train.trainer import fit_capture
 
@@ -56,7 +59,7 @@ def test_run_from_a_stage_drops_the_stale_later_stages(fitted_run, monkeypatch, 
     def mesh_fails(*a, **k):
         raise StructureGSError("mesh stage failed")
 
-    monkeypatch.setattr(pipeline, "mesh_stage", mesh_fails)
+    monkeypatch.setattr(pipeline_run, "mesh_stage", mesh_fails)
     cfg = from_options(device="cpu", progress=False, pivot_at="box")
     with pytest.raises(StructureGSError, match="mesh stage failed"):
         run_pipeline(cap_dir, out, cfg, from_stage="articulate")
@@ -98,12 +101,12 @@ def test_missing_library_fails_before_the_first_stage(tmp_path, monkeypatch):
     assert code == 2 and "open3d" in err and "libusb" in err
     assert not (tmp_path / "demo").exists() and time.perf_counter() - t0 < 60
     # a skipped check group does not need its library
-    pipeline.check_stage_dependencies(["check"], skip_checks=("pybullet",))
+    check_stage_dependencies(["check"], skip_checks=("pybullet",))
 
 
 def test_out_assembled_from_stage_folders_is_accepted_anything_else_refused(tmp_path):
     from structuregs.io_utils import is_tool_output
-    from structuregs.pipeline import _adopt_run_folder
+    from structuregs.pipeline.run import _adopt_run_folder
 
     out = tmp_path / "out"
     (out / "fit").mkdir(parents=True)

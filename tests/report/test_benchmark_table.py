@@ -224,7 +224,7 @@ def test_build_markdown_sections_failures_and_notes(tables, results):
 
 
 def test_views_to_render_keeps_training_count(suite):
-    from structuregs.pipeline import split_holdout  # noqa: F401  (the rule mirrored)
+    from structuregs.pipeline.stages import split_holdout  # noqa: F401  (the rule mirrored)
 
     assert suite.views_to_render(10, 0) == 10
     assert suite.views_to_render(10, 8) == 11  # view 4 held out -> 10 left
@@ -264,7 +264,7 @@ def _args(suite, tmp_path, **kw):
 
 def test_run_one_records_stage_failures_and_goes_on(tables, suite, tmp_path, monkeypatch):
     import structuregs.capture.render as render_mod
-    import structuregs.pipeline as pipeline_mod
+    import structuregs.pipeline.run as pipeline_mod
     from structuregs.errors import AssetError, StructureGSError
 
     rendered = []
@@ -306,7 +306,7 @@ def test_run_one_records_stage_failures_and_goes_on(tables, suite, tmp_path, mon
 
 def test_reuse_skips_render_and_fit(suite, tmp_path, monkeypatch):
     import structuregs.capture.render as render_mod
-    import structuregs.pipeline as pipeline_mod
+    import structuregs.pipeline.run as pipeline_mod
 
     calls = {"render": 0, "run": []}
 

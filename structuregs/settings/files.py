@@ -13,8 +13,8 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from structuregs.config_keys import apply_changes, flatten
-from structuregs.config_tree import ConfigError, PipelineConfig, preset_config
+from structuregs.settings.keys import apply_changes, flatten
+from structuregs.settings.tree import ConfigError, PipelineConfig, preset_config
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -9,11 +9,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from structuregs.config_files import load_config_file
-from structuregs.config_keys import apply_changes, coerce, flat_tree, key_type, parse_sets
-from structuregs.config_tree import SHORTCUTS, ConfigError, PipelineConfig, preset_config
 from structuregs.errors import StructureGSError
 from structuregs.safety import check_setting_bounds
+from structuregs.settings.files import load_config_file
+from structuregs.settings.keys import apply_changes, coerce, flat_tree, key_type, parse_sets
+from structuregs.settings.tree import SHORTCUTS, ConfigError, PipelineConfig, preset_config
 from structuregs.train.config import with_steps
 
 

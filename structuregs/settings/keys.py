@@ -20,8 +20,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import fields, replace
 from typing import Any, Literal, Union
 
-from structuregs.config_tree import OWNED, PRESETS, SHORTCUTS, ConfigError, PipelineConfig, join_key
 from structuregs.errors import StructureGSError
+from structuregs.settings.tree import (
+    OWNED,
+    PRESETS,
+    SHORTCUTS,
+    ConfigError,
+    PipelineConfig,
+    join_key,
+)
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from structuregs.config_keys import flat_tree
-from structuregs.config_tree import PipelineConfig
+from structuregs.settings.keys import flat_tree
+from structuregs.settings.tree import PipelineConfig
 
 KEY_STAGE: dict[str, str] = {
     "seed": "fit",

@@ -11,7 +11,7 @@ import typer
 
 from structuregs.errors import StructureGSError
 from structuregs.run_layout import EXPORT_SETTINGS_FILE, JOINTS_FILE, RunLayout
-from structuregs.stage_config import CONFIG_OPTION, SET_OPTION, out_option, setting_option
+from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 # options `run` and `export` share (shortcuts for keys of the settings tree)
 NAME_OPTION = setting_option("export.name: asset name in URDF/MJCF (default: object)")
@@ -31,7 +31,7 @@ def _resolve(
     rescale_steps: bool = True,
     **flags,
 ):
-    from structuregs.config import resolve_config
+    from structuregs.settings.resolve import resolve_config
 
     return resolve_config(
         preset,
@@ -138,8 +138,8 @@ def run(
 
     Settings come from the preset, then --config files, then the flags and --set (later
     wins); a rerun (--from, --resume) starts from OUT/config.toml instead of the preset."""
-    from structuregs.config import read_run_config
-    from structuregs.pipeline import run_pipeline
+    from structuregs.pipeline.run import run_pipeline
+    from structuregs.settings.files import read_run_config
 
     saved = RunLayout(Path(out)).settings
     base = read_run_config(saved) if (from_stage != "fit" or resume) and saved.is_file() else None
@@ -190,7 +190,8 @@ def demo(
     from structuregs.capture.builtins import list_builtins
     from structuregs.capture.render import RenderConfig, render_capture
     from structuregs.io_utils import ensure_output_dir
-    from structuregs.pipeline import STAGES, check_stage_dependencies, run_pipeline
+    from structuregs.pipeline.dependencies import check_stage_dependencies
+    from structuregs.pipeline.run import STAGES, run_pipeline
 
     if obj not in list_builtins():
         raise StructureGSError(f"unknown built-in object {obj!r}; choose one of {list_builtins()}")
@@ -248,7 +249,7 @@ def export(
     from structuregs.capture.io import read_capture
     from structuregs.io_utils import check_replaceable, check_separate
     from structuregs.model.io import load_fit
-    from structuregs.pipeline import articulate_stage, export_stage, mesh_stage
+    from structuregs.pipeline.stages import articulate_stage, export_stage, mesh_stage
     from structuregs.safety import CAPTURE_CAMERA_FILES, check_same_input
 
     cfg = _resolve(
@@ -400,7 +401,8 @@ def config_show(
     """Print every setting, resolved as `run` would (preset < --config < --set)."""
     import json
 
-    from structuregs.config import ConfigError, read_run_config, to_toml
+    from structuregs.settings.files import read_run_config, to_toml
+    from structuregs.settings.tree import ConfigError
 
     if fmt not in ("toml", "json"):
         raise ConfigError(f"--format {fmt!r}: choose toml or json")
@@ -427,7 +429,8 @@ def config_keys(
     preset: str | None = typer.Option(None, help="preset whose values are shown"),
 ) -> None:
     """List every key of the tree with its type and the preset's value."""
-    from structuregs.config import SHORTCUTS, ConfigError, describe_keys
+    from structuregs.settings.keys import describe_keys
+    from structuregs.settings.tree import SHORTCUTS, ConfigError
 
     rows = [
         r

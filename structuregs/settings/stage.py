@@ -4,9 +4,9 @@ A stage resolves the same tree as ``structuregs run``, lowest first: the saved s
 the folder it reads (its own ``config.toml``, or its run folder's: see
 ``structuregs.run_layout.stage_settings_file``), else the preset and the command's own
 defaults; then each ``--config`` file; then its flags and ``--set``. The parsing, the
-precedence and the one-line errors are ``structuregs.config.resolve_config``'s. What the stage
-used is written into its output as ``config.toml`` (atomically), so the next stage run on that
-folder starts from it.
+precedence and the one-line errors are ``structuregs.settings.resolve.resolve_config``'s. What
+the stage used is written into its output as ``config.toml`` (atomically), so the next stage run
+on that folder starts from it.
 
 The typer options these commands (and ``run``, ``export``, ``config``) share are defined here
 too: ``--config``, ``--set``, ``--preset``, one setting's option (``setting_option``) and
@@ -66,7 +66,7 @@ def section_flags(section: str, **values: Any) -> dict[str, Any]:
 class StageSettings:
     """A stage's resolved tree and the saved settings file it started from (None: the preset)."""
 
-    config: Any  # structuregs.config.PipelineConfig
+    config: Any  # structuregs.settings.tree.PipelineConfig
     source: Path | None
 
     def describe(self) -> str:
@@ -91,8 +91,9 @@ def stage_config(
     (``None`` = not given); ``defaults`` apply only without saved settings (a bare folder keeps
     the command's historical defaults, a run's folder keeps the run's). ``base``: a tree to
     start from instead (the command built it)."""
-    from structuregs.config import read_run_config, resolve_config
     from structuregs.run_layout import stage_settings_file
+    from structuregs.settings.files import read_run_config
+    from structuregs.settings.resolve import resolve_config
 
     source = None
     if base is None:
@@ -115,8 +116,8 @@ def stage_config(
 
 def write_stage_settings(folder: Path | str, cfg) -> Path:
     """``folder/config.toml`` with ``cfg`` (the whole tree), written atomically."""
-    from structuregs.config import write_run_config
     from structuregs.run_layout import SETTINGS_FILE
+    from structuregs.settings.files import write_run_config
 
     path = Path(folder) / SETTINGS_FILE
     write_run_config(path, cfg)

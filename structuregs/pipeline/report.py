@@ -9,9 +9,9 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
-from structuregs.config import PipelineConfig
-from structuregs.pipeline_stages import collision_config, mesh_config
+from structuregs.pipeline.stages import collision_config, mesh_config
 from structuregs.run_layout import RunLayout
+from structuregs.settings.tree import PipelineConfig
 
 
 def stage_timer(timings: dict, name: str):

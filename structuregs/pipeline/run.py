@@ -13,12 +13,12 @@ rerun alone (``structuregs run CAPTURE --out OUT --from mesh`` reuses ``OUT/fit`
       nvs/                 held-out views: <view>_pred.png / <view>_gt.png (when held out)
       eval.json            metrics (when the capture has gt.json)
       report.html          self-contained visual report
-      config.toml          every setting of the run (structuregs.config), written first
+      config.toml          every setting of the run (structuregs.settings), written first
       pipeline.json        resolved config, stage timings, paths
 
-The stages themselves are in ``structuregs.pipeline_stages``, the libraries they need in
-``structuregs.pipeline_dependencies``, the progress lines and ``pipeline.json`` in
-``structuregs.pipeline_report``; every name is importable from here too.
+The stages themselves are in ``structuregs.pipeline.stages``, the libraries they need in
+``structuregs.pipeline.dependencies``, the progress lines and ``pipeline.json`` in
+``structuregs.pipeline.report``.
 """
 
 from __future__ import annotations
@@ -27,19 +27,16 @@ import json
 from dataclasses import replace
 from pathlib import Path
 
-from structuregs.config import CONFIG_FILE, PipelineConfig, from_options, resolve_config  # noqa: F401
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import check_separate, ensure_output_dir, write_json
-from structuregs.pipeline_dependencies import STAGE_DEPENDENCIES, check_stage_dependencies  # noqa: F401
-from structuregs.pipeline_report import run_summary, stage_timer
-from structuregs.pipeline_stages import (  # noqa: F401 - the stages, importable from here
+from structuregs.pipeline.dependencies import check_stage_dependencies
+from structuregs.pipeline.report import run_summary, stage_timer
+from structuregs.pipeline.stages import (
     articulate_stage,
     check_stage,
-    collision_config,
     eval_stage,
     export_stage,
     fit_stage,
-    mesh_config,
     mesh_stage,
     nvs_stage,
     report_stage,
@@ -61,6 +58,7 @@ from structuregs.run_layout import (
     RunLayout,
 )
 from structuregs.safety import locks_output
+from structuregs.settings.tree import CONFIG_FILE, PipelineConfig
 
 STAGES = ("fit", "articulate", "mesh", "export", "check", "eval", "report")
 
@@ -135,8 +133,9 @@ def run_pipeline(
     the rerun reuses are reported: ``changed_upstream`` "warn" prints them, "error" (the CLI)
     refuses the run. ``name``: the asset name (default ``cfg.export.name``)."""
     from structuregs.capture.io import read_capture
-    from structuregs.config import read_run_config, stale_changes, write_run_config
     from structuregs.model.io import load_fit
+    from structuregs.settings.files import read_run_config, write_run_config
+    from structuregs.settings.reruns import stale_changes
     from structuregs.threads import set_torch_threads_on_import
 
     set_torch_threads_on_import()  # one unless STRUCTUREGS_THREADS says otherwise (structuregs.threads)

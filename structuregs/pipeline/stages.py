@@ -17,10 +17,10 @@ from typing import cast
 import numpy as np
 
 from structuregs.capture.types import Capture, StateCapture
-from structuregs.config import PipelineConfig
 from structuregs.errors import StructureGSError
 from structuregs.io_utils import atomic_output_dir, check_separate, write_json
 from structuregs.run_layout import CHECK_REPORT_FILE, JOINTS_FILE, JUNIT_FILE, RunLayout
+from structuregs.settings.tree import PipelineConfig
 
 # MuJoCo picks its GL backend when it is first imported (the exporters import it before the
 # report renders the asset): without a display, glfw fails and the report loses its MuJoCo
