@@ -167,7 +167,7 @@ def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
     if cfg.marker:
         if cfg.scene != "room":
             raise CaptureError("--marker needs --scene room (the marker lies on the room's floor)")
-        from structuregs.capture.room import MarkerSpec
+        from structuregs.capture.markers import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
     return file_cams, W, H, marker

@@ -84,7 +84,7 @@ def detect_marker(images: dict[str, np.ndarray], marker) -> dict[str, np.ndarray
     """{image name: corners [4, 2] in pixels} for the photos where ``marker`` is found."""
     import cv2
 
-    from structuregs.capture.room import aruco_dictionary
+    from structuregs.capture.markers import aruco_dictionary
 
     params = cv2.aruco.DetectorParameters()
     # AprilTag's edge refinement: 0.14 px mean corner error on 60 px markers in the room test

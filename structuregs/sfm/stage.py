@@ -95,7 +95,7 @@ def run_sfm(
     cfg = cfg if cfg is not None else SfmConfig()
     marker = None
     if cfg.marker:
-        from structuregs.capture.room import MarkerSpec
+        from structuregs.capture.markers import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
     if cfg.object_height is not None and not (

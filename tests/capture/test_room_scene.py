@@ -7,8 +7,8 @@ import pytest
 from PIL import Image
 
 from structuregs.capture.io import read_capture
+from structuregs.capture.markers import MarkerSpec
 from structuregs.capture.render import RenderConfig, render_capture
-from structuregs.capture.room import MarkerSpec
 from structuregs.errors import CaptureError
 from structuregs.sfm.frame import detect_marker
 from structuregs.sfm.photos import scan_photos

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from structuregs.capture.room import MarkerSpec
+from structuregs.capture.markers import MarkerSpec
 from structuregs.capture.types import Camera
 from structuregs.errors import CaptureError
 from structuregs.geometry import look_at

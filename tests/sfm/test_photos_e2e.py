@@ -153,7 +153,7 @@ def test_a_rerun_reuses_the_capture_and_wrong_marker_is_an_error(photo_run):
     from typer.testing import CliRunner
 
     from structuregs.capture.io import read_capture
-    from structuregs.capture.room import MarkerSpec
+    from structuregs.capture.markers import MarkerSpec
     from structuregs.cli import app
     from structuregs.errors import CaptureError
     from structuregs.sfm.frame import detect_marker, marker_frame
