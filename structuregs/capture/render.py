@@ -20,21 +20,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from structuregs.capture.render_cameras import (  # noqa: F401  (re-exported)
+from structuregs.capture.render_cameras import (
     cameras_from_file,
-    hemisphere_cameras,
     state_cameras,
 )
-from structuregs.capture.render_config import (  # noqa: F401
+from structuregs.capture.render_config import (
     MAX_IMAGE_SIDE,
     MAX_VIEWS,
-    PARIS_FOCAL,
-    PARIS_WIDTH,
     RenderConfig,
 )
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
-from structuregs.geometry import look_at  # noqa: F401  (re-exported)
 from structuregs.io_utils import atomic_output_dir, check_replaceable, write_json
 
 if TYPE_CHECKING:

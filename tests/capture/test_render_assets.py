@@ -11,7 +11,8 @@ from scipy.ndimage import binary_dilation
 from structuregs.capture.assets import resolve_asset
 from structuregs.capture.builtins import list_builtins
 from structuregs.capture.io import read_capture, write_capture
-from structuregs.capture.render import RenderConfig, hemisphere_cameras, render_capture
+from structuregs.capture.render import RenderConfig, render_capture
+from structuregs.capture.render_cameras import hemisphere_cameras
 from tests.conftest import PARTNET, PARTNET_OBJECTS
 
 ASSETS = [f"partnet:{n}" for n in PARTNET_OBJECTS] + [f"builtin:{n}" for n in list_builtins()]
