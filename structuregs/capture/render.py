@@ -20,21 +20,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from structuregs.capture.render_cameras import (  # noqa: F401  (re-exported)
+from structuregs.capture.render_cameras import (
     cameras_from_file,
-    hemisphere_cameras,
     state_cameras,
 )
-from structuregs.capture.render_config import (  # noqa: F401
+from structuregs.capture.render_config import (
     MAX_IMAGE_SIDE,
     MAX_VIEWS,
-    PARIS_FOCAL,
-    PARIS_WIDTH,
     RenderConfig,
 )
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
-from structuregs.geometry import look_at  # noqa: F401  (re-exported)
 from structuregs.io_utils import atomic_output_dir, check_replaceable, write_json
 
 if TYPE_CHECKING:
@@ -167,7 +163,7 @@ def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
     if cfg.marker:
         if cfg.scene != "room":
             raise CaptureError("--marker needs --scene room (the marker lies on the room's floor)")
-        from structuregs.capture.room import MarkerSpec
+        from structuregs.capture.markers import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
     return file_cams, W, H, marker

@@ -85,7 +85,7 @@ def run_sfm(
     photos: the folder's ``scan_photos`` result when the caller has it already (each photo is
     decoded once to check it)."""
     from structuregs.capture.io import write_capture
-    from structuregs.photo_checks import check_photos
+    from structuregs.capture.photo_checks import check_photos
     from structuregs.sfm.capture_build import build_capture
     from structuregs.sfm.masks import SHEET_FILE, contact_sheet
     from structuregs.sfm.photos import prepare_images, scan_photos
@@ -95,7 +95,7 @@ def run_sfm(
     cfg = cfg if cfg is not None else SfmConfig()
     marker = None
     if cfg.marker:
-        from structuregs.capture.room import MarkerSpec
+        from structuregs.capture.markers import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
     if cfg.object_height is not None and not (
