@@ -241,7 +241,7 @@ class Trainer:
 
     def _log_row(self, step: int, total: torch.Tensor, terms: dict[str, torch.Tensor]) -> dict:
         cfg = self.cfg
-        row = {"step": step, "num_gaussians": self.model.num_gaussians}
+        row: dict[str, float] = {"step": step, "num_gaussians": self.model.num_gaussians}
         if step % max(1, cfg.log_every) == 0 or step == cfg.steps - 1:
             # the loss values are read (a wait for the GPU) on logged steps only, so the host can
             # queue the next steps' work while the device runs
