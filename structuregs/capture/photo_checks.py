@@ -19,19 +19,13 @@ aspect ratios above this is another shape (it would be stretched)."""
 
 
 def check_photos(photos: Mapping[str, Sequence[Any]], masks_dir: Path) -> None:
-    """Raise CaptureError for a photo whose name the SfM pairs list cannot hold (white space),
-    a mask in ``masks_dir/<state>/`` that belongs to no photo, or a mask whose shape is not its
-    photo's. ``photos``: ``scan_photos``'s {state: [Photo]} (``path``, ``width``, ``height``)."""
+    """Raise CaptureError for a mask in ``masks_dir/<state>/`` that belongs to no photo, or a
+    mask whose shape is not its photo's. ``photos``: ``scan_photos``'s {state: [Photo]}
+    (``path``, ``width``, ``height``). (Photo names may hold any characters: the SfM gives
+    names with white space to COLMAP as numbered links.)"""
     from PIL import Image
 
     for state, items in photos.items():
-        spaced = [p.path.name for p in items if any(c.isspace() for c in p.path.name)]
-        if spaced:
-            raise CaptureError(
-                f"photo name(s) {spaced[:3]} in {Path(items[0].path).parent} hold white space, "
-                "which the feature matcher's pairs list cannot hold; rename them (e.g. spaces "
-                "to '_') and run again"
-            )
         sdir = masks_dir / state
         if not sdir.is_dir():
             continue

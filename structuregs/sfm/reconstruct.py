@@ -19,7 +19,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,6 +54,30 @@ class Reconstruction:
     observers: list[list[str]]
     keypoints: dict[str, tuple[np.ndarray, np.ndarray]]
     stats: dict = field(default_factory=dict)
+
+
+def _colmap_names(names: list[str]) -> dict[str, str] | None:
+    """{photo name: a name without white space} when some name holds white space, else None.
+    The new names keep the state folder and the photos' order by name (which the photo ids
+    follow), so COLMAP sees the same sequence of photos under either name."""
+    if not any(any(c.isspace() for c in n) for n in names):
+        return None
+    out = {}
+    for i, name in enumerate(sorted(names)):
+        folder, _, base = name.rpartition("/")
+        link = f"{i:05d}{Path(base).suffix.lower()}"
+        out[name] = f"{folder}/{link}" if folder else link
+    return out
+
+
+def _renamed(rec: Reconstruction, names: dict[str, str]) -> Reconstruction:
+    """``rec`` with its image names replaced through ``names`` (COLMAP's name -> the photo's)."""
+    return replace(
+        rec,
+        cams={names[n]: v for n, v in rec.cams.items()},
+        keypoints={names[n]: v for n, v in rec.keypoints.items()},
+        observers=[sorted(names[n] for n in obs) for obs in rec.observers],
+    )
 
 
 def _pairs(names: list[str], overlap: int, cross_stride: int) -> list[tuple[str, str]]:
@@ -115,7 +139,20 @@ def run_colmap(
     timings: dict,
     progress: Callable[[str], None] = print,
 ) -> Reconstruction:
-    """Features, matches and incremental mapping of ``names`` (relative to ``image_dir``)."""
+    """Features, matches and incremental mapping of ``names`` (relative to ``image_dir``).
+
+    Names with white space (which COLMAP's pairs list cannot hold) are given to COLMAP as
+    numbered links in ``work`` and mapped back in the result."""
+    links = _colmap_names(names)
+    if links is not None:
+        link_dir = work / "photo_links"
+        for name, link in links.items():
+            (link_dir / link).parent.mkdir(parents=True, exist_ok=True)
+            (link_dir / link).symlink_to((Path(image_dir) / name).resolve())
+        rec = run_colmap(
+            link_dir, [links[n] for n in names], work, cfg, focal_px, timings, progress
+        )
+        return _renamed(rec, {link: name for name, link in links.items()})
     load_pycolmap()
     import pycolmap
 

@@ -128,17 +128,12 @@ def _huge_png_header(path: Path, w: int, h: int) -> None:
     path.write_bytes(b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IEND", b""))
 
 
-@pytest.mark.parametrize(
-    "case", ["space", "orphan_mask", "mask_shape", "huge", "marker_and_height"]
-)
+@pytest.mark.parametrize("case", ["orphan_mask", "mask_shape", "huge", "marker_and_height"])
 def test_sfm_refuses_unusable_photos_and_masks_up_front(cli, tmp_path, case):
-    names = ("a b.png", "c.png", "d.png") if case == "space" else ("a.png", "b.png", "c.png")
-    photos = _photos(tmp_path / "photos", names)
+    photos = _photos(tmp_path / "photos", ("a.png", "b.png", "c.png"))
     extra: tuple[str, ...] = ()
     words: tuple[str, ...]
-    if case == "space":
-        words = ("'a b.png'", "white space", "rename")
-    elif case == "orphan_mask":
+    if case == "orphan_mask":
         _mask(photos / "masks" / "start" / "zz.png", (24, 16))
         words = ("zz.png", "belongs to no photo")
     elif case == "mask_shape":

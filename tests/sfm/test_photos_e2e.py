@@ -106,29 +106,40 @@ def test_joints_within_bounds(photo_run):
 
 def test_the_same_photos_and_seed_give_the_same_model(photo_run, tmp_path):
     """Two structure-from-motion runs of the same photos, bit for bit: the photo ids follow the
-    names (not the extractor threads' timing), and the matcher's search is single-threaded."""
+    names (not the extractor threads' timing), and the matcher's search is single-threaded.
+    The second run's photos carry names with spaces (which COLMAP's pairs list cannot hold):
+    they reach COLMAP as numbered links, in the same order, and come back under their names."""
+    import shutil
     import sqlite3
 
     from structuregs.sfm.config import SfmConfig
     from structuregs.sfm.reconstruct import run_colmap
 
     truth, _, _ = photo_run
-    photos = truth / "photos"
     names = [f"{s}/{i:04d}.jpg" for s in ("start", "end") for i in range(0, 30, 5)]
+    spaced = {n: n.replace("/", "/IMG ") for n in names}
+    for n, m in spaced.items():
+        (tmp_path / "spaced" / m).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(truth / "photos" / n, tmp_path / "spaced" / m)
     cfg = SfmConfig(progress=False)
     runs = []
-    for k in "ab":
+    for k, photos, given in (
+        ("a", truth / "photos", names),
+        ("b", tmp_path / "spaced", [spaced[n] for n in names]),
+    ):
         (tmp_path / k).mkdir()
-        runs.append(run_colmap(photos, names, tmp_path / k, cfg, None, {}, lambda _: None))
+        runs.append(run_colmap(photos, given, tmp_path / k, cfg, None, {}, lambda _: None))
         con = sqlite3.connect(tmp_path / k / "database.db")
-        ids = con.execute("SELECT name FROM images ORDER BY image_id").fetchall()
+        ids = [n for (n,) in con.execute("SELECT name FROM images ORDER BY image_id")]
         con.close()
-        assert [n for (n,) in ids] == sorted(names)
+        assert len(ids) == len(names) and ids == sorted(ids)  # ids in name order
+        assert (ids == sorted(names)) == (k == "a")  # the spaced names went in as links
     a, b = runs
-    assert sorted(a.cams) == sorted(b.cams) and len(a.cams) >= 10
+    assert sorted(b.cams) == sorted(spaced[n] for n in a.cams) and len(a.cams) >= 10
     for n in a.cams:
-        assert np.array_equal(a.cams[n][2], b.cams[n][2]), n
+        assert np.array_equal(a.cams[n][2], b.cams[spaced[n]][2]), n
     assert np.array_equal(a.points, b.points)
+    assert b.observers == [sorted(spaced[n] for n in obs) for obs in a.observers]
 
 
 def test_eval_compares_in_the_marker_frame(photo_run):
