@@ -36,6 +36,7 @@ from exporters.dynamics import HoldConfig, apply_hold_dynamics
 from exporters.inertia import mass_properties
 from structuregs.errors import AssetError, ExportError, MissingDependencyError
 from structuregs.geometry import pose, quat_to_matrix
+from structuregs.safety import locks_output
 
 
 @dataclass(frozen=True)
@@ -475,6 +476,8 @@ def asset_from_source(src: SourceModel, cfg: ConvertConfig = ConvertConfig()) ->
     return asset
 
 
+# one writer at a time, from the start: a second command into the folder stops before any work
+@locks_output("out_dir")
 def convert(
     in_path: str | Path,
     out_dir: str | Path,

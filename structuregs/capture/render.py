@@ -32,6 +32,7 @@ from structuregs.capture.render_config import (
 from structuregs.capture.types import STATE_NAMES, Camera, GroundTruth, GTJoint, GTPart
 from structuregs.errors import AssetError, CaptureError
 from structuregs.io_utils import atomic_output_dir, check_replaceable, write_json
+from structuregs.safety import locks_output
 
 if TYPE_CHECKING:
     from structuregs.capture.assets import LoadedAsset
@@ -385,6 +386,8 @@ def _capture_meta(cfg: RenderConfig, scene: _PosedScene, marker) -> dict:
 _DEFAULT_CONFIG = RenderConfig()
 
 
+# one writer at a time, from the start: a second command into the folder stops before any work
+@locks_output("out_dir")
 def render_capture(
     asset: str | Path,
     out_dir: str | Path,

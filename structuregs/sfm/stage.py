@@ -34,6 +34,7 @@ from structuregs.capture.types import STATE_NAMES
 from structuregs.errors import CaptureError
 from structuregs.io_utils import atomic_output_dir, check_replaceable, check_separate, write_json
 from structuregs.run_layout import CAPTURE_DIR, SFM_REPORT_FILE
+from structuregs.safety import locks_output
 from structuregs.sfm.config import SfmConfig
 
 __all__ = [
@@ -73,6 +74,8 @@ def input_fingerprint(photos: dict, cfg: SfmConfig, masks_dir: Path) -> str:
     return h.hexdigest()[:16]
 
 
+# one writer at a time, from the start: a second command into the folder stops before any work
+@locks_output("out")
 def run_sfm(
     photos_dir: Path | str,
     out: Path | str,

@@ -128,6 +128,35 @@ def test_a_second_run_into_a_folder_being_written_stops(cli, tmp_path, capture_d
     assert (out / "a").read_text() == "1" and not (tmp_path / ".run.lock").exists()
 
 
+def test_render_sfm_and_convert_into_a_folder_being_written_stop_before_any_work(
+    cli, tmp_path, urdf
+):
+    """The lock is taken when the command starts, not only when it writes: a second render,
+    sfm or convert into a folder another process writes says who holds it at once."""
+    out = tmp_path / "busy"
+    photos = tmp_path / "photos"
+    (photos / "start").mkdir(parents=True)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    holder = subprocess.Popen(
+        [sys.executable, "-c", _HOLD, str(out)], stdout=subprocess.PIPE, text=True, env=env
+    )
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        before = tree_hashes(tmp_path)
+        for args in (
+            ("render", "builtin:drawer", "--out", out),
+            ("sfm", photos, "--out", out),
+            ("convert", urdf, "--out", out),
+        ):
+            code, _, err = cli(*args)
+            line = one_line_error(code, err, str(out), "is being written by")
+            assert f"process {holder.pid}" in line, args
+        assert tree_hashes(tmp_path) == before and not out.exists()
+    finally:
+        holder.kill()
+        holder.wait()
+
+
 @pytest.mark.slow
 def test_two_real_runs_into_one_folder(tmp_path, capture_dir):
     """Two `structuregs run` started together into one --out: one runs, the other stops."""
