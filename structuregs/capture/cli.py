@@ -69,6 +69,12 @@ def render(
         help="room scene: ArUco marker DICT:ID:SIZE_M on "
         "the floor at the world origin, e.g. DICT_4X4_50:0:0.15",
     ),
+    effects: str = typer.Option(
+        "",
+        help="room scene: what a phone does to the photos: phone (all at level 1), "
+        "phone=LEVEL, or a list of exposure, vignette, noise, blur, jpeg, lens, floor "
+        "(NAME or NAME=LEVEL), e.g. exposure,lens=0.5",
+    ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),
 ) -> None:
@@ -90,6 +96,7 @@ def render(
         depth=depth,
         scene=scene,
         marker=marker,
+        effects=effects,
         progress=not quiet,
     )
     path = render_capture(asset, out, cfg, overwrite=overwrite)

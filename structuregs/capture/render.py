@@ -121,6 +121,34 @@ def _save_photo(path: Path, rgb: np.ndarray, K: np.ndarray, quality: int) -> Non
     img.save(path, quality=int(quality), exif=exif)
 
 
+def _padded(cam: Camera, pad: tuple[int, int]) -> Camera:
+    """The pinhole camera of ``cam`` with ``pad`` (x, y) pixels more on each side."""
+    if pad == (0, 0):
+        return cam
+    K = cam.K.copy()
+    K[0, 2] += pad[0]
+    K[1, 2] += pad[1]
+    return Camera(
+        K=K, viewmat=cam.viewmat, width=cam.width + 2 * pad[0], height=cam.height + 2 * pad[1]
+    )
+
+
+def _crop(img: np.ndarray, pad: tuple[int, int]) -> np.ndarray:
+    px, py = pad
+    return img[py : img.shape[0] - py, px : img.shape[1] - px] if pad != (0, 0) else img
+
+
+def phone_photo(big: np.ndarray, draw, K: np.ndarray, pad: tuple[int, int], k1: float, seed):
+    """A padded pinhole render -> (the capture's pinhole image, the phone's photo), both with
+    the photo's blur, exposure, vignetting and noise; the photo through the lens too."""
+    from structuregs.capture.phone import blur_and_expose, distort, sensor, to_linear, to_srgb
+
+    lin = blur_and_expose(to_linear(big), draw)
+    pinhole = to_srgb(sensor(_crop(lin, pad), draw, [*seed, 0]))
+    lens = distort(lin, K, pad, k1) if k1 else _crop(lin, pad)
+    return pinhole, to_srgb(sensor(lens, draw, [*seed, 0]))
+
+
 def _write_obj(path: Path, verts: np.ndarray, faces: np.ndarray) -> None:
     lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in verts]
     lines += [f"f {a} {b} {c}" for a, b, c in (np.asarray(faces) + 1)]
@@ -153,6 +181,10 @@ def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
         from structuregs.capture.room import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
+    from structuregs.capture.phone import PhoneEffects
+
+    if PhoneEffects.parse(cfg.effects) and cfg.scene != "room":
+        raise CaptureError("--effects needs --scene room (they act on the room's photos)")
     return file_cams, W, H, marker
 
 
@@ -182,9 +214,13 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
     center, bradius, zmin = _bounds(la, (d0, d1))
     layout = None
     if cfg.scene == "room":
+        from structuregs.capture.phone import PhoneEffects
         from structuregs.capture.room import room_layout
 
-        layout = room_layout(center, bradius, zmin, marker)
+        effects = PhoneEffects.parse(cfg.effects)
+        layout = room_layout(center, bradius, zmin, marker, effects.level("floor"))
+        if effects.level("lens") > 0:  # the pinhole render is padded for the lens' corners
+            W, H = 2 * W, 2 * H
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
         m = la.model
         d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
@@ -269,9 +305,13 @@ def _render_states(
     from PIL import Image
 
     from structuregs.capture.our_format import save_rgba, view_record
+    from structuregs.capture.phone import PhoneEffects, draw_photo, lens_k1, lens_padding
 
     la, layout = scene.asset, scene.layout
     m = la.model
+    effects = PhoneEffects.parse(cfg.effects if layout is not None else "")
+    k1 = lens_k1(effects, cfg.seed)
+    draws: dict[str, dict] = {}
     renderer = mujoco.Renderer(m, H, W)
     total = sum(len(c) for c in cams)
     bar = None
@@ -280,7 +320,7 @@ def _render_states(
 
         bar = tqdm(total=total, desc=f"render {Path(str(asset)).name}", unit="view")
     try:
-        for state, data, state_cams in zip(STATE_NAMES, scene.data, cams):
+        for si, (state, data, state_cams) in enumerate(zip(STATE_NAMES, scene.data, cams)):
             sdir = tmp / state
             (sdir / "images").mkdir(parents=True)
             if layout is not None:
@@ -292,15 +332,18 @@ def _render_states(
             recs = []
             for i, cam in enumerate(state_cams):
                 stem = f"{i:04d}"
-                if (cam.width, cam.height) != (renderer.width, renderer.height):
+                pad = lens_padding(cam.K, cam.width, cam.height, k1)
+                rcam = _padded(cam, pad)
+                if (rcam.width, rcam.height) != (renderer.width, renderer.height):
                     renderer.close()
-                    renderer = mujoco.Renderer(m, cam.height, cam.width)
-                _set_camera(m, la.camera_id, cam)
+                    renderer = mujoco.Renderer(m, rcam.height, rcam.width)
+                _set_camera(m, la.camera_id, rcam)
                 mujoco.mj_camlight(m, data)
                 renderer.update_scene(data, camera=la.camera_id)
-                rgb = renderer.render().copy()
+                big = renderer.render().copy()
+                rgb = _crop(big, pad)
                 renderer.enable_segmentation_rendering()
-                seg = renderer.render()
+                seg = _crop(renderer.render(), pad)
                 renderer.disable_segmentation_rendering()
                 is_geom = seg[..., 1] == mujoco.mjtObj.mjOBJ_GEOM
                 ids = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0] + 1, 0)
@@ -309,14 +352,20 @@ def _render_states(
                 if layout is None:
                     rgb[~mask] = 0
                 else:  # the photo as a phone takes it; the capture keeps the true mask
-                    _save_photo(
-                        tmp / "photos" / state / f"{stem}.jpg", rgb, cam.K, cfg.jpeg_quality
-                    )
+                    quality = cfg.jpeg_quality
+                    if effects:
+                        draw = draw_photo(effects, cfg.seed, si, i, cam.width)
+                        rgb, photo = phone_photo(big, draw, cam.K, pad, k1, (cfg.seed, si, i))
+                        draws[f"{state}/{stem}"] = draw.to_dict()
+                        quality = draw.jpeg_quality or quality
+                    else:
+                        photo = rgb
+                    _save_photo(tmp / "photos" / state / f"{stem}.jpg", photo, cam.K, quality)
                 save_rgba(sdir / "images" / f"{stem}.png", rgb, mask)
                 depth_file = parts_file = None
                 if cfg.depth:
                     renderer.enable_depth_rendering()
-                    depth = renderer.render().astype(np.float32)
+                    depth = _crop(renderer.render(), pad).astype(np.float32)
                     renderer.disable_depth_rendering()
                     depth[~mask] = 0.0
                     depth_file = f"depth/{stem}.npy"
@@ -328,6 +377,10 @@ def _render_states(
                 if bar is not None:
                     bar.update(1)
             write_json(sdir / "cameras.json", {"views": recs})
+        if effects:
+            write_json(
+                tmp / "photos_effects.json", {"effects": str(effects), "k1": k1, "photos": draws}
+            )
     finally:
         renderer.close()
         if bar is not None:
@@ -360,12 +413,28 @@ def _capture_meta(cfg: RenderConfig, scene: _PosedScene, marker) -> dict:
                     "object_offset": layout.object_offset.tolist(),
                     "marker": str(marker) if marker else None,
                     "photos": "photos",
+                    **_effects_meta(cfg),
                     "floor_z": 0.0,
                 }
             }
             if layout is not None
             else {}
         ),
+    }
+
+
+def _effects_meta(cfg: RenderConfig) -> dict:
+    """The phone effects of a room capture (none: nothing), with the lens' k1: the photos are
+    distorted, the capture's cameras are the pinhole; each photo's draw in photos_effects.json."""
+    from structuregs.capture.phone import PhoneEffects, lens_k1
+
+    effects = PhoneEffects.parse(cfg.effects)
+    if not effects:
+        return {}
+    return {
+        "effects": str(effects),
+        "lens": {"model": "OPENCV", "k1": lens_k1(effects, cfg.seed), "k2": 0.0},
+        "effects_file": "photos_effects.json",
     }
 
 

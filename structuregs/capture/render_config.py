@@ -44,4 +44,7 @@ class RenderConfig:
     """room scene: an ArUco marker DICT:ID:SIZE_M on the floor at the world origin"""
     jpeg_quality: int = 92
     """room scene: quality of the JPEG photos"""
+    effects: str = ""
+    """room scene: what a phone does to the photos, ``phone`` (all at level 1), ``phone=LEVEL``
+    or a list such as ``exposure,noise=2,lens`` (see ``structuregs.capture.phone``)"""
     progress: bool = True

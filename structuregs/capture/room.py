@@ -128,10 +128,15 @@ class RoomLayout:
     object_center: np.ndarray  # [3] object's bounding-box centre in the scene frame
     object_radius: float
     marker: MarkerSpec | None = None
+    plain_floor: float = 0.0  # 0: the confetti rug; 1: a low-contrast one with few marks
 
 
 def room_layout(
-    center: np.ndarray, radius: float, zmin: float, marker: MarkerSpec | None
+    center: np.ndarray,
+    radius: float,
+    zmin: float,
+    marker: MarkerSpec | None,
+    plain_floor: float = 0.0,
 ) -> RoomLayout:
     """Place the object on the floor (z = 0) and the marker beside it at the origin."""
     offset = np.array([-center[0], -center[1], -zmin])
@@ -147,12 +152,15 @@ def room_layout(
         object_center=obj_center,
         object_radius=float(radius),
         marker=marker,
+        plain_floor=float(plain_floor),
     )
 
 
-def room_texture(seed: int, hue, size: int = 1024) -> np.ndarray:
+def room_texture(seed: int, hue, size: int = 1024, plain: float = 0.0) -> np.ndarray:
     """A rug-like texture [size, size, 3] uint8 that never repeats within the room: 1/f noise
-    at high contrast plus random rectangles and strokes (corners for feature detectors)."""
+    at high contrast plus random rectangles and strokes (corners for feature detectors).
+    ``plain`` > 0 makes it plainer, as a real floor is: the contrast falls by 1 + 3 plain, the
+    marks by 1 + 15 plain, and they take the rug's own hue."""
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -162,11 +170,13 @@ def room_texture(seed: int, hue, size: int = 1024) -> np.ndarray:
     spec = fr**-1.2 * np.exp(2j * np.pi * rng.random((size, size)))
     spec[0, 0] = 0.0
     n = np.real(np.fft.ifft2(spec))
-    val = 0.55 + 0.22 * (n - n.mean()) / (n.std() + 1e-12)
+    val = 0.55 + 0.22 / (1 + 3 * plain) * (n - n.mean()) / (n.std() + 1e-12)
     img = np.clip(np.asarray(hue, float)[None, None, :] * val[..., None] * 1.6, 0, 1)
     img = (img * 255).astype(np.uint8)
-    for _ in range(size // 4):
+    for _ in range(int(size // 4 / (1 + 15 * plain))):
         c = tuple(int(v) for v in rng.integers(0, 256, 3))
+        if plain > 0:  # a muted mark: the rug's hue, a little lighter or darker
+            c = tuple(int(min(255, v)) for v in 255 * 1.6 * np.asarray(hue) * rng.uniform(0.4, 0.7))
         x, y = (int(v) for v in rng.integers(0, size, 2))
         w, h = (int(v) for v in rng.integers(size // 200 + 2, size // 25, 2))
         if rng.random() < 0.6:
@@ -184,11 +194,13 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
     L, Hh = layout.half_size, layout.height
     texture_dir.mkdir(parents=True, exist_ok=True)
 
-    def material(name: str, hue, tex_seed: int) -> str:
+    def material(name: str, hue, tex_seed: int, plain: float = 0.0) -> str:
         png = texture_dir / f"room_{name}_{tex_seed}.png"
+        if plain > 0:
+            png = texture_dir / f"room_{name}_{tex_seed}_plain{plain:g}.png"
         if not png.is_file():
             tmp = png.with_suffix(f".tmp-{os.getpid()}.png")
-            Image.fromarray(room_texture(tex_seed, hue)).save(tmp)
+            Image.fromarray(room_texture(tex_seed, hue, plain=plain)).save(tmp)
             tmp.replace(png)
         tex = spec.add_texture()
         tex.name, tex.type, tex.file = (
@@ -202,7 +214,7 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         mat.texrepeat, mat.texuniform = [1.0, 1.0], False
         return mat.name
 
-    floor_mat = material("floor", (0.62, 0.52, 0.40), seed * 10 + 1)
+    floor_mat = material("floor", (0.62, 0.52, 0.40), seed * 10 + 1, layout.plain_floor)
     wall_hues = [(0.45, 0.55, 0.68), (0.68, 0.58, 0.45), (0.50, 0.66, 0.50), (0.62, 0.50, 0.64)]
     wb = spec.worldbody
     g = wb.add_geom()
