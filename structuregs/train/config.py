@@ -28,6 +28,8 @@ class LossWeights:
     """SAT contact between the base box and every movable box (pairs (0, k))."""
     extent: float = 0.01
     """Extent regularizer -sum softmax(beta_k) . log s_k."""
+    exposure: float = 1.0
+    """Pull of each photo's colour transform back to the identity (train.exposure on)."""
 
 
 @dataclass(frozen=True)
@@ -75,6 +77,8 @@ class LearningRates:
     structure_final: float = 1.0
     """T0/T1 learning rates decay exponentially to this fraction over training (1 = constant)."""
     extent_beta: float = 1e-2
+    exposure: float = 1e-3
+    """The photos' colour transforms (train.exposure on)."""
 
 
 @dataclass(frozen=True)
@@ -126,6 +130,13 @@ class TrainConfig:
     """Losses are written to losses.csv every this many steps."""
     backend: str = "auto"
     """Rasterizer backend passed to structuregs.render.rasterization."""
+    exposure: str = "off"
+    """A colour transform per photo, learned with the fit and applied to the render before
+    the image loss (phone photos change exposure and white balance from one to the next):
+    "off", "gain" (gain and bias per channel) or "affine" (3x3 matrix and bias); see
+    structuregs.train.exposure."""
+    exposure_anchor: bool = True
+    """Hold the reference state's first photo at the identity transform."""
     weights: LossWeights = field(default_factory=LossWeights)
     schedule: Schedule = field(default_factory=Schedule)
     lr: LearningRates = field(default_factory=LearningRates)

@@ -31,6 +31,7 @@ class StateData:
     struct_Ks: torch.Tensor | None = None  # [V, 3, 3]
     struct_width: int = 0
     struct_height: int = 0
+    view_names: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return int(self.images.shape[0])
@@ -166,6 +167,7 @@ def prepare_state(
         struct_Ks=sKs.to(device),
         struct_width=sw,
         struct_height=sh,
+        view_names=tuple(v.name for v in st.views),
     )
 
 

@@ -62,6 +62,13 @@ class Trainer:
         self.search_parts: list[int] = list(range(1, model.num_parts))
         """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
         self.losses: list[dict] = []
+        self.exposure = None
+        if cfg.exposure != "off":
+            from structuregs.train.exposure import PhotoExposure
+
+            self.exposure = PhotoExposure(
+                [len(d) for d in self.data], cfg.exposure, device, cfg.exposure_anchor
+            )
         self.optimizers = self._make_optimizers()
 
     # ------------------------------------------------------------------ optimizers
@@ -80,6 +87,7 @@ class Trainer:
             "motion_quat": lr.motion,
             "motion_trans": lr.motion,
             "extent_beta": lr.extent_beta,
+            "exposure": lr.exposure,
         }
 
     def _make_optimizers(self) -> dict[str, torch.optim.Optimizer]:
@@ -88,6 +96,8 @@ class Trainer:
         for k, p in list(self.model.gaussians.items()) + list(self.model.structure.items()):
             if p.requires_grad:  # fused: one kernel per parameter on CUDA, where launches add up
                 opts[k] = torch.optim.Adam([p], lr=lrs[k], eps=1e-15, fused=p.device.type == "cuda")
+        if self.exposure is not None:
+            opts["exposure"] = torch.optim.Adam(self.exposure.params, lr=lrs["exposure"])
         return opts
 
     def _set_lrs(self, step: int) -> None:
@@ -151,6 +161,11 @@ class Trainer:
             self.strategy.step_pre_backward(meta)
         with record_function("sgs/image_loss"):
             for s, colors in zip(states, renders):
+                if self.exposure is not None:  # the photo's exposure and white balance
+                    d = self.data[s]
+                    colors = self.exposure.apply(
+                        colors[..., :3], s, views[s], d.masks[views[s]], self.background
+                    )
                 image = image + image_loss(
                     colors[..., :3], self.data[s].images[views[s]], self.cfg.weights.ssim
                 )
@@ -271,12 +286,18 @@ class Trainer:
             terms["contact"] = self._contact_term(states)
         if plan.extent:
             terms["extent"] = self._extent_term()
+        exposure = torch.zeros((), device=self.device)
+        if self.exposure is not None:  # logged from the first step, learned with the image loss
+            if plan.image:
+                exposure = self.exposure.penalty()
+            terms["exposure"] = exposure
         total = (
             w.image * terms["image"]
             + w.coverage * terms["coverage"]
             + w.margin * terms["margin"]
             + w.contact * terms["contact"]
             + w.extent * terms["extent"]
+            + w.exposure * exposure
         )
         self._apply_gradients(total)
         if infos:
@@ -336,6 +357,7 @@ class Trainer:
             "reference_state": self.reference_state,
             "search_report": self.search_report,
             "search_parts": list(self.search_parts),
+            **({"exposure": self.exposure.state_dict()} if self.exposure is not None else {}),
         }
 
     def save_checkpoint(self, path: Path) -> None:
@@ -361,4 +383,6 @@ class Trainer:
         tr.reference_state = int(ckpt.get("reference_state", 0))
         tr.search_report = list(ckpt.get("search_report", []))
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
+        if tr.exposure is not None and "exposure" in ckpt:
+            tr.exposure.load_state_dict(ckpt["exposure"])
         return tr

@@ -193,9 +193,27 @@ def _write_fit_dir(
                 "torch_threads": torch.get_num_threads(),
                 "reference_state": ref,
                 "motion_search": tr.search_report,
+                **({"exposure": _exposure_report(tr)} if tr.exposure is not None else {}),
             },
         )
     remove_output_dir(work)
+
+
+def _exposure_report(tr: Trainer) -> dict:
+    """Each photo's learned gains (red, green, blue) by state and photo name."""
+    assert tr.exposure is not None
+    return {
+        "mode": tr.exposure.mode,
+        "gains": {
+            d.name: {
+                n: [round(float(g), 4) for g in row]
+                for n, row in zip(
+                    d.view_names or [str(i) for i in range(len(d))], tr.exposure.gains(s).tolist()
+                )
+            }
+            for s, d in enumerate(tr.data)
+        },
+    }
 
 
 def fit_capture(
