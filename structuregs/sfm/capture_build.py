@@ -345,6 +345,9 @@ def build_capture(
             "model": cfg.camera_model,
             "exif_focal_px": focal,
             "focal_px": float(next(iter(rec.cams.values()))[0][0, 0]),
+            # OpenCV's (k1, k2, p1, p2) of the lens, estimated with the poses and removed
+            # from the photos before the masks, depth and the fit
+            "distortion": [float(x) for x in next(iter(rec.cams.values()))[1]],
             "size": list(rec.size),
             "exif_camera": first.camera,
         },
