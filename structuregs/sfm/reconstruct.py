@@ -76,6 +76,8 @@ def _pairs(names: list[str], overlap: int, cross_stride: int) -> list[tuple[str,
 
 
 MATCH_CHUNK = 150  # pairs per pycolmap matching call
+CAMERA_MODELS = ("SIMPLE_RADIAL", "RADIAL", "OPENCV", "PINHOLE", "SIMPLE_PINHOLE")
+"""COLMAP camera models whose distortion the capture removes (OpenCV's k1, k2, p1, p2)"""
 
 
 def progress_bar(total: int, desc: str, unit: str, show: bool):
@@ -130,6 +132,11 @@ def run_colmap(
 
     with Image.open(image_dir / names[0]) as im:
         W, H = im.size
+    if cfg.camera_model not in CAMERA_MODELS:
+        raise CaptureError(
+            f"sfm.camera_model {cfg.camera_model!r} is not supported; choose one of "
+            f"{', '.join(CAMERA_MODELS)}"
+        )
     if focal_px is not None:  # the EXIF prior, as COLMAP's own reader would take it
         extra = {
             "SIMPLE_RADIAL": [0.0],

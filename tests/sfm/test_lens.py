@@ -52,3 +52,16 @@ def test_a_barrel_lens_is_estimated_with_the_poses(tmp_path, effects):
     err = np.linalg.norm((s * got @ R.T + t) - want, axis=1)
     size = np.linalg.norm(want - want.mean(0), axis=1).mean()
     assert np.median(err) < 0.01 * size and err.max() < 0.03 * size, (err.max(), size)
+
+
+def test_an_unsupported_camera_model_is_refused_before_any_work(tmp_path):
+    from PIL import Image
+
+    from structuregs.errors import CaptureError
+
+    (tmp_path / "start").mkdir()
+    Image.fromarray(np.zeros((8, 8, 3), np.uint8)).save(tmp_path / "start" / "a.jpg")
+    cfg = SfmConfig(progress=False, camera_model="FISHEYE")
+    with pytest.raises(CaptureError, match="sfm.camera_model 'FISHEYE' is not supported"):
+        run_colmap(tmp_path, ["start/a.jpg"], tmp_path, cfg, None, {}, lambda _: None)
+    assert not (tmp_path / "database.db").exists()
