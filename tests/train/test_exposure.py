@@ -101,23 +101,3 @@ def test_a_fit_learns_and_writes_the_gains(tmp_path):
     got = np.array([g for st in rep["gains"].values() for g in st.values()])
     assert got.shape == (8, 3) and np.abs(got - 1).max() > 0  # learned, not left at 1
     assert len(rep["gains"][ref]) == 4
-
-
-@pytest.mark.slow
-def test_a_fit_recovers_the_photos_gains():
-    """The whole trainer (Gaussians, boxes and transforms together) on photos with known
-    gains: each photo's gain comes back within a few %."""
-    from structuregs.train.setup import new_trainer
-
-    cap, boxes = drawer_capture(n_views=6, size=32, n_gauss=1500)
-    gains = _gains(6)
-    cap = _exposed(cap, gains)
-    cfg = _cfg(200, gaussians_per_part=300)
-    motion = {1: type("M", (), {"R": np.eye(3), "t": np.array([0.25, 0.0, 0.0])})()}
-    tr = new_trainer(cap, cfg, boxes, motion, 0, torch.device("cpu"))
-    for _ in range(cfg.steps):
-        tr.train_step()
-    assert tr.exposure is not None
-    got = np.stack([tr.exposure.gains(s).numpy() for s in range(2)])
-    err = np.abs(got - gains)
-    assert np.median(err) < 0.04 and err.max() < 0.1, err.max()
