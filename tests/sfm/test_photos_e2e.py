@@ -1,9 +1,13 @@
 """Photos in, asset out: a built-in object rendered as phone photos in a room, with a printed
 marker on the floor, through ``structuregs run PHOTOS`` with no cameras and no masks given.
 
-The photo folder holds JPEGs only; the truth (cameras, masks, joints) stays beside it in the
-rendered capture. Acceptance bounds: every photo registered, joint types right, axis < 2 deg,
-pivot < 2 cm, travel/angle < 5 %, scale within 1 %.
+The photos are a phone's (``--effects``): exposure and white balance per photo, vignetting,
+shot and read noise, motion blur on some, JPEG quality 75-90 and a barrel lens (k1 -0.059) that
+the structure-from-motion estimates; all but the plainer floor, on which the automatic masks
+still fail (the SfM triangulates a tenth of the object's points there). The photo folder holds
+JPEGs only; the truth (cameras, masks, joints) stays beside it in the rendered capture.
+Acceptance bounds: every photo registered, joint types right, axis < 2 deg, pivot < 2 cm,
+travel/angle < 5 %, scale within 1 %, the lens' k1 within 0.01.
 """
 
 import json
@@ -14,6 +18,7 @@ import pytest
 from helpers.joint_eval import estimate_errors, joints_ok
 
 MARKER = "DICT_4X4_50:0:0.2"
+EFFECTS = "phone,floor=0"
 
 
 def _centres(cap) -> dict:
@@ -31,7 +36,15 @@ def photo_run(tmp_path_factory):
     truth = render_capture(
         "builtin:drawer",
         root / "truth",
-        RenderConfig(views=30, width=480, height=360, scene="room", marker=MARKER, progress=False),
+        RenderConfig(
+            views=30,
+            width=480,
+            height=360,
+            scene="room",
+            marker=MARKER,
+            effects=EFFECTS,
+            progress=False,
+        ),
     )
     res = CliRunner().invoke(
         app,
@@ -60,6 +73,9 @@ def test_every_photo_is_registered_in_metric_scale(photo_run):
     rep = json.loads((out / "capture" / "sfm.json").read_text())
     assert rep["registered"] == {"start": [30, 30], "end": [30, 30]}
     assert rep["frame"]["source"] == "marker" and rep["frame"]["metric"]
+    # the phone's barrel lens, estimated with the poses (the capture's cameras are pinhole)
+    k1 = json.loads((truth / "capture.json").read_text())["scene"]["lens"]["k1"]
+    assert abs(rep["camera"]["distortion"][0] - k1) < 0.01, (rep["camera"], k1)
     got, true = _centres(read_capture(out / "capture")), _centres(read_capture(truth))
     keys = sorted(true)
     assert sorted(got) == keys
