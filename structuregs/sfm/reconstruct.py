@@ -151,10 +151,10 @@ def run_colmap(
         for name, link in links.items():
             (link_dir / link).parent.mkdir(parents=True, exist_ok=True)
             (link_dir / link).symlink_to((Path(image_dir) / name).resolve())
-        rec = run_colmap(
+        linked = run_colmap(
             link_dir, [links[n] for n in names], work, cfg, focal_px, timings, progress
         )
-        return _renamed(rec, {link: name for name, link in links.items()})
+        return _renamed(linked, {link: name for name, link in links.items()})
     load_pycolmap()
     import pycolmap
 
