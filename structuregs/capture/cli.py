@@ -55,6 +55,11 @@ def render(
     joint: list[str] = typer.Option(
         [], "--joint", help="NAME=END or NAME=START:END in radians/meters; repeat per joint"
     ),
+    beyond_limits: bool = typer.Option(
+        False,
+        "--beyond-limits",
+        help="accept --joint values outside the joint's limits (refused by default)",
+    ),
     depth: bool = typer.Option(
         False, "--depth", help="also write depth/NNNN.npy (z-depth, meters)"
     ),
@@ -93,6 +98,7 @@ def render(
         cameras_file=str(cameras) if cameras else None,
         end_fraction=end_fraction,
         joint_values=parse_joint_values(joint),
+        beyond_limits=beyond_limits,
         depth=depth,
         scene=scene,
         marker=marker,

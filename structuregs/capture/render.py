@@ -69,9 +69,11 @@ def _joint_values(asset, cfg: RenderConfig) -> tuple[dict[str, float], dict[str,
     for name, s, e in cfg.joint_values:
         j = asset.joint(name)  # AssetError naming the valid joints
         for label, v in (("start", s), ("end", e)):
-            if v is not None and j.limited and not (j.lower - 1e-9 <= v <= j.upper + 1e-9):
+            inside = j.lower - 1e-9 <= v <= j.upper + 1e-9 if v is not None else True
+            if j.limited and not inside and not cfg.beyond_limits:
                 raise AssetError(
-                    f"joint {name!r}: {label} value {v} is outside its range [{j.lower}, {j.upper}]"
+                    f"joint {name!r}: {label} value {v} is outside its range [{j.lower}, "
+                    f"{j.upper}]; pass --beyond-limits to render it anyway"
                 )
         if s is not None:
             start[name] = float(s)

@@ -35,6 +35,9 @@ class RenderConfig:
     """end value of each movable joint = lower + end_fraction * (upper - lower)"""
     joint_values: tuple[tuple[str, float | None, float], ...] = ()
     """(joint name, start value or None for the lower limit, end value) in the asset's units"""
+    beyond_limits: bool = False
+    """accept ``joint_values`` outside a joint's limits (the ground truth then records a pose
+    the asset's own limits forbid)"""
     depth: bool = False
     part_labels: bool = True
     """also write parts/NNNN.png (ground-truth part label per pixel)"""

@@ -34,6 +34,15 @@ def test_render_stays_within_the_joint_range_and_sane_sizes(cli, urdf, tmp_path,
     assert tree_hashes(tmp_path) == before and not (tmp_path / "cap").exists()
 
 
+def test_render_goes_beyond_a_joint_limit_only_when_asked(cli, urdf, tmp_path):
+    code, out, err = cli("render", urdf, "--out", tmp_path / "cap", "--views", "2",
+                         "--width", "16", "--height", "16", "--quiet",
+                         "--joint", "hinge=5", "--beyond-limits")  # fmt: skip
+    assert code == 0, err
+    gt = json.loads((tmp_path / "cap" / "gt.json").read_text())
+    assert gt["joint_values"]["end"]["hinge"] == 5.0
+
+
 # ---- eval: malformed ground truth ------------------------------------------------------------
 def _prediction(run: Path) -> None:
     import trimesh
