@@ -6,9 +6,12 @@ from pathlib import Path
 
 import typer
 
+from structuregs.safety import locks_output
 from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 
+# one writer at a time, from the start: a second command into the folder stops before any work
+@locks_output("out")
 def articulate_cmd(
     fit_dir: Path = typer.Argument(
         ..., help="Fit folder (parts.json) written by `structuregs fit`."

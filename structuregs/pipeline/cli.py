@@ -11,6 +11,7 @@ import typer
 
 from structuregs.errors import StructureGSError
 from structuregs.run_layout import EXPORT_SETTINGS_FILE, JOINTS_FILE, RunLayout
+from structuregs.safety import locks_output
 from structuregs.settings.stage import CONFIG_OPTION, SET_OPTION, out_option, setting_option
 
 # options `run` and `export` share (shortcuts for keys of the settings tree)
@@ -213,6 +214,8 @@ def demo(
         raise typer.Exit(1)
 
 
+# one writer at a time, from the start: a second command into the folder stops before any work
+@locks_output("out")
 def export(
     fit_dir: Path = typer.Argument(..., help="fit folder written by `structuregs fit`"),
     out: Path = out_option("asset folder to write"),

@@ -128,11 +128,10 @@ def test_a_second_run_into_a_folder_being_written_stops(cli, tmp_path, capture_d
     assert (out / "a").read_text() == "1" and not (tmp_path / ".run.lock").exists()
 
 
-def test_render_sfm_and_convert_into_a_folder_being_written_stop_before_any_work(
-    cli, tmp_path, urdf
-):
+def test_every_writer_into_a_folder_being_written_stops_before_any_work(cli, tmp_path, urdf):
     """The lock is taken when the command starts, not only when it writes: a second render,
-    sfm or convert into a folder another process writes says who holds it at once."""
+    sfm, convert, export, articulate or mesh into a folder another process writes says who
+    holds it at once."""
     out = tmp_path / "busy"
     photos = tmp_path / "photos"
     (photos / "start").mkdir(parents=True)
@@ -147,6 +146,9 @@ def test_render_sfm_and_convert_into_a_folder_being_written_stop_before_any_work
             ("render", "builtin:drawer", "--out", out),
             ("sfm", photos, "--out", out),
             ("convert", urdf, "--out", out),
+            ("export", tmp_path / "fit", "--out", out),
+            ("articulate", tmp_path / "fit", "--out", out),
+            ("mesh", tmp_path / "fit", "--capture", tmp_path / "cap", "--out", out),
         ):
             code, _, err = cli(*args)
             line = one_line_error(code, err, str(out), "is being written by")
