@@ -8,20 +8,7 @@ from pathlib import Path
 
 import pytest
 
-
-@pytest.fixture
-def cli():
-    """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...``."""
-    from helpers.safety import run_main
-
-    return run_main
-
-
-@pytest.fixture(scope="session")
-def capture_dir(tmp_path_factory) -> Path:
-    from helpers.safety import tiny_capture
-
-    return tiny_capture(tmp_path_factory.mktemp("capture") / "cap")
+from helpers.safety import capture_dir, cli  # noqa: F401 - fixtures shared with tests/security
 
 
 @pytest.fixture

@@ -9,6 +9,8 @@ import io
 import sys
 from pathlib import Path
 
+import pytest
+
 
 def run_main(*args) -> tuple[int, str, str]:
     """``structuregs ARGS...`` through ``structuregs.cli.main``; returns (exit code, stdout, stderr)."""
@@ -90,3 +92,16 @@ def tiny_fit(folder: Path, capture: Path | None = None) -> Path:
     save_fit(folder, FitResult(parts, capture_path=None if capture is None else str(capture)))
     mark_output_dir(folder, "fit")  # as `structuregs fit` marks its folder
     return folder
+
+
+# ---- fixtures shared by tests/security and tests/faults (their conftests import them) ----------
+@pytest.fixture
+def cli():
+    """``cli(*args) -> (exit code, stdout, stderr)`` of ``structuregs ARGS...``."""
+    return run_main
+
+
+@pytest.fixture(scope="session")
+def capture_dir(tmp_path_factory) -> Path:
+    """A tiny drawer capture (4 views per state, 20 px) written in our format."""
+    return tiny_capture(tmp_path_factory.mktemp("capture") / "cap")
