@@ -116,11 +116,35 @@ def main(argv=None) -> int:
     for densify, ms, n in rows:
         print(f"| {'on' if densify else 'off'} | {ms:.1f} | {1000 / ms:.1f} | {n} |")
 
+    if cuda:  # where the host waits for the device within one step (each wait drains the queue)
+        import collections
+        import warnings
+
+        waits: collections.Counter = collections.Counter()
+        torch.cuda.set_sync_debug_mode("warn")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            tr.train_step()
+            torch.cuda.set_sync_debug_mode("default")
+        for w in caught:
+            waits[f"{'/'.join(w.filename.split('/')[-2:])}:{w.lineno}"] += 1
+        print(f"\nhost waits for the device in one step: {sum(waits.values())}")
+        for where, n in waits.most_common():
+            print(f"- {where}: {n}")
+
     acts = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
     tr.step = start + a.warmup
     with profile(activities=acts) as prof:
         run_steps(tr, a.steps, sync)
     ev = prof.key_averages()
+    if cuda:
+        launches = sum(
+            e.count
+            for e in ev
+            if e.key
+            in ("cudaLaunchKernel", "cuLaunchKernel", "cudaLaunchKernelExC", "cuLaunchKernelEx")
+        )
+        print(f"\nkernel launches per step: {launches / a.steps:.0f}")
 
     def dev_time(e) -> float:
         return float(

@@ -225,7 +225,6 @@ def render_structure(
         if pts.dim() != 2 or pts.shape[-1] != 3:
             raise ValueError(f"part {k}: points must be [N, 3], got {tuple(pts.shape)}")
         N = pts.shape[0]
-        eye = torch.eye(3, dtype=pts.dtype, device=pts.device)
         if point_covars is not None:
             cov = point_covars[k].to(pts)
             cov = cov.expand(N, 3, 3) if cov.dim() == 2 else cov
@@ -234,6 +233,7 @@ def render_structure(
                     f"part {k}: point_covars must be [3, 3] or [{N}, 3, 3], got {tuple(cov.shape)}"
                 )
         else:
+            eye = torch.eye(3, dtype=pts.dtype, device=pts.device)
             cov = (radii[k] ** 2 * eye).expand(N, 3, 3)
         covs_all.append(cov)
         sizes.add(N)
@@ -266,7 +266,8 @@ def render_structure(
 
     if batch_parts and len(sizes) == 1:
         # all K parts in one call (batch dimension K: one launch on gsplat)
-        struct_parts = splat(torch.stack(parts), torch.stack(covs_all), vm, Kc)
+        pts_all = points_per_part if torch.is_tensor(points_per_part) else torch.stack(parts)
+        struct_parts = splat(pts_all, torch.stack(covs_all), vm, Kc)
     else:
         struct_parts = torch.stack(
             [splat(*a) for a in zip(parts, covs_all, vm, Kc)], 0

@@ -22,7 +22,8 @@ two dicts of tensors so that a densification strategy can edit the per-Gaussian 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -139,6 +140,27 @@ class PartModel:
         )
         if len(self.part_names) != K:
             raise ValueError(f"{len(self.part_names)} part names for {K} parts")
+        self._memo: dict[str, tuple] | None = None
+
+    @contextmanager
+    def shared_transforms(self) -> Iterator[None]:
+        """Within the block, :meth:`box_transform` and :meth:`motion` are computed once and
+        shared by every term that asks (the renders of both states, the structure images, the
+        contact loss): one graph node each instead of one per use, so fewer kernels forward and
+        backward. The block must not span a change of the structure parameters."""
+        outer = self._memo
+        self._memo = {} if outer is None else outer
+        try:
+            yield
+        finally:
+            self._memo = outer
+
+    def _memoized(self, key: str, make):
+        if self._memo is None:
+            return make()
+        if key not in self._memo:
+            self._memo[key] = make()
+        return self._memo[key]
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -228,10 +250,16 @@ class PartModel:
     def box_transform(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """T0 per part: half-extents s [K, 3], rotation R0 [K, 3, 3], translation t0 [K, 3]."""
         st = self.structure
-        return st["box_log_scale"].exp(), quat_to_rotmat(st["box_quat"]), st["box_trans"]
+        return self._memoized(
+            "box",
+            lambda: (st["box_log_scale"].exp(), quat_to_rotmat(st["box_quat"]), st["box_trans"]),
+        )
 
     def motion(self) -> tuple[torch.Tensor, torch.Tensor]:
         """T1 per part: R1 [K, 3, 3], t1 [K, 3]; the base row is exactly the identity."""
+        return self._memoized("motion", self._motion)
+
+    def _motion(self) -> tuple[torch.Tensor, torch.Tensor]:
         st = self.structure
         eye = torch.eye(3, device=self.device).unsqueeze(0)
         R1 = torch.cat([eye, quat_to_rotmat(st["motion_quat"])], dim=0)
@@ -256,6 +284,9 @@ class PartModel:
         """Canonical -> world affine map per part at ``state``: A [K, 3, 3], b [K, 3]."""
         if state not in (0, 1):
             raise ValueError(f"state must be 0 or 1, got {state}")
+        return self._memoized(f"affine{state}", lambda: self._part_affine(state))
+
+    def _part_affine(self, state: int) -> tuple[torch.Tensor, torch.Tensor]:
         s, R0, t0 = self.box_transform()
         A = R0 * s.unsqueeze(-2)  # R0 diag(s)
         b = t0

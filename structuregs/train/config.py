@@ -130,6 +130,9 @@ class TrainConfig:
     """Losses are written to losses.csv every this many steps."""
     backend: str = "auto"
     """Rasterizer backend passed to structuregs.render.rasterization."""
+    fuse: str = "auto"
+    """Compile the fixed-size parts of the step (image loss, structure losses) into fused
+    kernels with torch.compile: "auto" (on CUDA), "on" or "off" (structuregs.train.fused)."""
     exposure: str = "off"
     """A colour transform per photo, learned with the fit and applied to the render before
     the image loss (phone photos change exposure and white balance from one to the next):

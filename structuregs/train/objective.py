@@ -6,6 +6,7 @@ Photometric loss, coverage/margin from structure images and SAT contact come fro
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import cast
 
 import torch
@@ -114,16 +115,18 @@ def structure_terms(
     masks: list[torch.Tensor],  # per state [C, H, W]
     cfg: TrainConfig,
     points: torch.Tensor,  # [P, 3] canonical
+    losses_fn: Callable[..., tuple[torch.Tensor, torch.Tensor]] | None = None,
 ) -> dict[str, torch.Tensor]:
     """Coverage and margin (unweighted) summed over ``states``. The K structure images of every
     state are rendered in one batched call (S * K scenes: one launch on gsplat) when the states
-    share the structure image size and camera count; otherwise one call per state."""
-    from structuregs.losses.structure import box_structure_images, coverage_loss, margin_loss
+    share the structure image size and camera count; otherwise one call per state.
+    ``losses_fn``: :func:`structure_losses` or a compiled form of it."""
+    from structuregs.losses.structure import box_structure_images
     from structuregs.render import rasterization
 
     if len(set(sizes)) > 1 or len({v.shape[0] for v in viewmats}) > 1:
         per = [
-            structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points)
+            structure_terms(model, [st], [vm], [Kc], [sz], [m], cfg, points, losses_fn)
             for st, vm, Kc, sz, m in zip(states, viewmats, Ks, sizes, masks)
         ]
         # sum() starts from 0, but over tensors gives a tensor
@@ -149,10 +152,20 @@ def structure_terms(
         rasterize_fn=rasterization,
         backend=cfg.backend,
     )
-    out = {"coverage": torch.zeros((), device=s.device), "margin": torch.zeros((), device=s.device)}
-    for i, m in enumerate(masks):
-        p = parts[i * K : (i + 1) * K]  # [K, C, H, W]
-        union = 1.0 - torch.prod(1.0 - p, dim=0)
-        out["coverage"] = out["coverage"] + coverage_loss(union, m)
-        out["margin"] = out["margin"] + margin_loss(p, m)
-    return out
+    coverage, margin = (losses_fn or structure_losses)(parts, torch.cat(list(masks)), S)
+    return {"coverage": coverage, "margin": margin}
+
+
+def structure_losses(
+    parts: torch.Tensor,  # [S * K, C, H, W]: state-major structure images of K boxes
+    masks: torch.Tensor,  # [S * C, H, W]: the object masks, state-major
+    S: int,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Coverage and margin summed over S states whose images have one size: the sum over the
+    states of per-state means is S times the mean over all of them."""
+    from structuregs.losses.structure import coverage_loss, margin_loss
+
+    K = parts.shape[0] // S
+    p = parts.reshape(S, K, *parts.shape[1:]).transpose(0, 1).flatten(1, 2)  # [K, S * C, H, W]
+    union = 1.0 - torch.prod(1.0 - p, dim=0)
+    return S * coverage_loss(union, masks), S * margin_loss(p, masks)

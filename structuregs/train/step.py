@@ -24,6 +24,7 @@ from structuregs.train.objective import (
     canonical_structure_points,
     render_rgb,
     render_rgb_states,
+    structure_losses,
     structure_terms,
 )
 
@@ -74,6 +75,12 @@ class Trainer:
                 [len(d) for d in self.data], cfg.exposure, device, cfg.exposure_anchor
             )
         self.optimizers = self._make_optimizers()
+        from structuregs.losses.photometric import image_loss
+        from structuregs.train.fused import Fused, fuse_enabled
+
+        fuse = fuse_enabled(cfg.fuse, device)
+        self.fused_image_loss = Fused(image_loss, fuse)
+        self.fused_structure_losses = Fused(structure_losses, fuse)
 
     # ------------------------------------------------------------------ optimizers
     def _base_lrs(self) -> dict[str, float]:
@@ -164,6 +171,14 @@ class Trainer:
         for meta in infos:
             self.strategy.step_pre_backward(meta)
         with record_function("sgs/image_loss"):
+            shapes = {tuple(r.shape) for r in renders}
+            if self.exposure is None and len(renders) > 1 and len(shapes) == 1:
+                # every state's images in one loss: the mean over the states' images times their
+                # count is the sum of the per-state means (equal sizes), with half the kernels
+                gt = torch.cat([self.data[s].images[views[s]] for s in states])
+                pred = torch.cat([c[..., :3] for c in renders])
+                loss = self.fused_image_loss(pred, gt, self.cfg.weights.ssim)
+                return len(states) * loss, infos
             for s, colors in zip(states, renders):
                 if self.exposure is not None:  # the photo's exposure and white balance
                     d = self.data[s]
@@ -202,6 +217,7 @@ class Trainer:
                 struct_masks,
                 cfg,
                 points,
+                self.fused_structure_losses,
             )
 
     def _contact_term(self, states: list[int]) -> torch.Tensor:
@@ -254,6 +270,11 @@ class Trainer:
                 self.generator,
             )
 
+    def _term_names(self) -> list[str]:
+        """The loss columns of every logged row (a term that is off at a step logs 0)."""
+        names = ["image", "coverage", "margin", "contact", "extent"]
+        return names + (["exposure"] if self.exposure is not None else [])
+
     def _log_row(self, step: int, total: torch.Tensor, terms: dict[str, torch.Tensor]) -> dict:
         cfg = self.cfg
         row: dict[str, float] = {"step": step, "num_gaussians": self.model.num_gaussians}
@@ -261,6 +282,7 @@ class Trainer:
             # the loss values are read (a wait for the GPU) on logged steps only, so the host can
             # queue the next steps' work while the device runs
             values = torch.stack([total.detach(), *(v.detach() for v in terms.values())]).tolist()
+            row.update(dict.fromkeys(["total", *self._term_names()], 0.0))
             row.update(zip(("total", *terms), values))
             # read after the values: the wait for the device makes it the steps' true time
             row["seconds"] = round(self.seconds_before + time.perf_counter() - self._clock, 3)
@@ -274,37 +296,35 @@ class Trainer:
         plan = self._plan(step)
         if plan.search_now:
             self._motion_search(plan.sh_degree)
-        terms = {
-            k: torch.zeros((), device=self.device)
-            for k in ("image", "coverage", "margin", "contact", "extent")
-        }
+        terms: dict[str, torch.Tensor] = {}  # the terms on at this step (the others log 0)
         infos: list[dict] = []
-        points = self._upload(canonical_structure_points(cfg.structure_points, self.generator))
-        # the reference state only during the warm-up before the motion search
-        states = [s for s in range(len(self.data)) if not (plan.warmup and s == 1)]
-        views = {s: self._upload(self._sample_views(len(self.data[s]))) for s in states}
-        if plan.image:
-            terms["image"], infos = self._image_term(states, views, plan.sh_degree)
-        if plan.structure:
-            st = self._structure_terms(states, views, points)
-            terms["coverage"], terms["margin"] = st["coverage"], st["margin"]
-        if plan.contact:
-            terms["contact"] = self._contact_term(states)
-        if plan.extent:
-            terms["extent"] = self._extent_term()
-        exposure = torch.zeros((), device=self.device)
-        if self.exposure is not None:  # logged from the first step, learned with the image loss
+        with self.model.shared_transforms():  # T0 and T1 computed once for every term
+            points = self._upload(canonical_structure_points(cfg.structure_points, self.generator))
+            # the reference state only during the warm-up before the motion search
+            states = [s for s in range(len(self.data)) if not (plan.warmup and s == 1)]
+            views = {s: self._upload(self._sample_views(len(self.data[s]))) for s in states}
             if plan.image:
-                exposure = self.exposure.penalty()
-            terms["exposure"] = exposure
-        total = (
-            w.image * terms["image"]
-            + w.coverage * terms["coverage"]
-            + w.margin * terms["margin"]
-            + w.contact * terms["contact"]
-            + w.extent * terms["extent"]
-            + w.exposure * exposure
-        )
+                terms["image"], infos = self._image_term(states, views, plan.sh_degree)
+            if plan.structure:
+                st = self._structure_terms(states, views, points)
+                terms["coverage"], terms["margin"] = st["coverage"], st["margin"]
+            if plan.contact:
+                terms["contact"] = self._contact_term(states)
+            if plan.extent:
+                terms["extent"] = self._extent_term()
+            if self.exposure is not None and plan.image:  # learned with the image loss
+                terms["exposure"] = self.exposure.penalty()
+            weights = {
+                "image": w.image,
+                "coverage": w.coverage,
+                "margin": w.margin,
+                "contact": w.contact,
+                "extent": w.extent,
+                "exposure": w.exposure,
+            }
+            total = sum(
+                (weights[k] * v for k, v in terms.items()), torch.zeros((), device=self.device)
+            )
         self._apply_gradients(total)
         if infos:
             self._densify(step, infos)
