@@ -1,6 +1,7 @@
 """Our exports in SAPIEN 3 (physics only) and Drake, loaded as their users load them: joint types
-and limits read back as written, and the demo drawer left at rest under gravity. Skipped when
-the simulators are not installed (``pip install 'structuregs[sims]'``)."""
+and limits read back as written, and passive parts left at rest under gravity stay there once the
+URDF joint friction is applied the way each simulator can (``sim_checks.other_sims``). Skipped
+when the simulators are not installed (``pip install 'structuregs[sims]'``)."""
 
 from __future__ import annotations
 
@@ -13,9 +14,12 @@ from _export_helpers import TEST_COLLISION
 
 from exporters.demo_assets import builtin_asset
 from exporters.writer import write_asset
+from sim_checks.other_sims import urdf_joint_friction
 
 PARTNET = Path(__file__).resolve().parents[2].parent / "shared" / "assets" / "partnet"
 LIMIT_TOL = 1e-6  # SAPIEN keeps limits in float32
+HELD_M = 1e-3  # a drawer left shut moves less than 1 mm in 2 s
+HELD_RAD = 0.5 * 3.141592653589793 / 180  # a lever or door less than 0.5 deg
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +27,21 @@ def drawer(tmp_path_factory):
     return write_asset(
         builtin_asset("drawer", axis_tilt_deg=0.26), tmp_path_factory.mktemp("d") / "a"
     )
+
+
+@pytest.fixture(scope="module")
+def stapler(tmp_path_factory):
+    """PartNet's stapler converted: a 35 kg arm held open by its joint friction alone (the hull
+    settings of test_export_cli's stapler, so the two share CoACD's cache)."""
+    from exporters.collision import PRESETS
+    from exporters.convert import ConvertConfig, convert
+
+    src = PARTNET / "gensim2_stapler_press_103099" / "mobility.urdf"
+    if not src.is_file():
+        pytest.skip(f"{src} not found")
+    cfg = ConvertConfig(collision=dataclasses.replace(PRESETS["quick"], max_convex_hull=4))
+    _, res, _ = convert(src, tmp_path_factory.mktemp("s") / "stapler", cfg)
+    return res
 
 
 def _expected(asset_dir: Path) -> dict:
@@ -38,49 +57,81 @@ def _same_joints(got: dict, want: dict) -> None:
         assert abs(g["upper"] - w["upper"]) < LIMIT_TOL * max(1.0, abs(w["upper"])), (name, g)
 
 
+def test_urdf_joint_friction_reads_what_the_export_wrote(drawer, tmp_path):
+    got = urdf_joint_friction(drawer.urdf)
+    want = builtin_asset("drawer", axis_tilt_deg=0.26).joint("drawer_slide").dynamics.friction
+    assert set(got) == {"drawer_slide"}
+    assert got["drawer_slide"] == pytest.approx(want, rel=1e-8)
+    bad = tmp_path / "bad.urdf"
+    bad.write_text(
+        '<robot name="r"><joint name="hinge" type="revolute">'
+        '<dynamics friction="lots"/></joint></robot>'
+    )
+    with pytest.raises(ValueError, match=r"bad.urdf: joint 'hinge' .*not a number"):
+        urdf_joint_friction(bad)
+
+
 def test_sapien_loads_the_drawer_and_it_stays_shut(drawer):
     pytest.importorskip("sapien")
     from sim_checks.other_sims import load_sapien
 
     res = load_sapien(drawer.urdf)
     _same_joints(res["joints"], _expected(drawer.out_dir))
-    assert res["drift"]["drawer_slide"] < 1e-3
+    assert res["joint_friction"] == "drive"
+    assert res["drift"]["drawer_slide"] < HELD_M
 
 
-def test_drake_loads_the_drawer(drawer):
+def test_drake_loads_the_drawer_and_it_stays_shut(drawer):
     pytest.importorskip("pydrake")
     from sim_checks.other_sims import load_drake
 
     res = load_drake(drawer.urdf)
     _same_joints(res["joints"], _expected(drawer.out_dir))
+    assert res["drift"]["drawer_slide"] < HELD_M
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="Drake's MultibodyPlant ignores URDF joint friction (it warns so): the damping alone "
-    "slows the drawer (50 mm in 2 s instead of 87 mm) but cannot hold it",
-)
-def test_drake_drawer_stays_shut(drawer):
+def test_drake_alone_ignores_the_urdf_joint_friction(drawer):
+    """Why load_drake adds the friction actuators: MultibodyPlant has no joint friction, and
+    the damping alone lets the drawer slide open."""
     pytest.importorskip("pydrake")
     from sim_checks.other_sims import load_drake
 
-    assert load_drake(drawer.urdf)["drift"]["drawer_slide"] < 1e-3
+    assert load_drake(drawer.urdf, joint_friction=False)["drift"]["drawer_slide"] > 10 * HELD_M
+
+
+def _loads_and_holds(res) -> None:
+    """``res`` (an export) in SAPIEN and Drake: joints as written, every passive joint held."""
+    pytest.importorskip("sapien")
+    pytest.importorskip("pydrake")
+    from sim_checks.other_sims import load_drake, load_sapien
+
+    assert "<material" not in res.urdf.read_text()
+    want = _expected(res.out_dir)
+    for load in (load_sapien, load_drake):
+        got = load(res.urdf)
+        _same_joints(got["joints"], want)
+        for name, drift in got["drift"].items():
+            held = HELD_M if want[name]["type"] == "prismatic" else HELD_RAD
+            assert drift < held, (got["simulator"], name, drift)
+
+
+def test_converted_partnet_stapler_holds_in_sapien_and_drake(stapler):
+    """Joint types and limits read back, and the arm, which falls 18 deg to its limit when the
+    file is loaded as is (SAPIEN and Drake drop URDF joint friction), stays open."""
+    _loads_and_holds(stapler)
+    from sim_checks.other_sims import load_sapien
+
+    assert max(load_sapien(stapler.urdf, joint_friction=False)["drift"].values()) > 10 * HELD_RAD
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("obj", ["gensim2_microwave_7304", "sapien_storage_40147"])
 def test_converted_partnet_loads_in_sapien_and_drake(obj, tmp_path):
-    pytest.importorskip("sapien")
-    pytest.importorskip("pydrake")
     from exporters.convert import ConvertConfig, convert
-    from sim_checks.other_sims import load_drake, load_sapien
 
     src = PARTNET / obj / "mobility.urdf"
     if not src.is_file():
         pytest.skip(f"{src} not found")
     cfg = ConvertConfig(collision=dataclasses.replace(TEST_COLLISION, max_convex_hull=2))
     _, res, _ = convert(src, tmp_path / obj, cfg)
-    assert "<material" not in res.urdf.read_text()
-    want = _expected(res.out_dir)
-    for load in (load_sapien, load_drake):
-        _same_joints(load(res.urdf)["joints"], want)
+    _loads_and_holds(res)
