@@ -309,6 +309,7 @@ def run_all(
     asset_dir: Path, sims_python: list[str] | None = None, timeout: float = 900
 ) -> list[dict]:
     from sim_checks.other_sims import load_drake, load_sapien
+    from structuregs.errors import MissingDependencyError
 
     want = json.loads((asset_dir / "expected_limits.json").read_text())["joints"]
     urdf = asset_dir / "model.urdf"
@@ -333,7 +334,7 @@ def run_all(
     for name, fn in runs:
         try:
             res = fn()
-        except NotInstalled as e:
+        except (NotInstalled, MissingDependencyError) as e:
             out.append({"simulator": name, "skipped": str(e)})
             continue
         except Exception as e:  # noqa: BLE001 - a simulator that cannot load it is a result

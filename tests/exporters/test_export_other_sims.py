@@ -135,3 +135,31 @@ def test_converted_partnet_loads_in_sapien_and_drake(obj, tmp_path):
     cfg = ConvertConfig(collision=dataclasses.replace(TEST_COLLISION, max_convex_hull=2))
     _, res, _ = convert(src, tmp_path / obj, cfg)
     _loads_and_holds(res)
+
+
+def _sim_loaders():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "sim_loaders.py"
+    spec = importlib.util.spec_from_file_location("sim_loaders", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_sim_loaders_reports_a_missing_simulator_in_one_line(drawer):
+    import sys
+
+    bench = _sim_loaders()
+    script = bench._HEAD % "no_such_simulator_module" + "\nraise SystemExit(3)\n"
+    with pytest.raises(bench.NotInstalled, match=r"no_such_simulator_module"):
+        bench.script_run(script, drawer.urdf, [sys.executable], timeout=60)
+
+
+def test_check_urdf_parses_the_drawer(drawer):
+    import shutil
+
+    if shutil.which("check_urdf") is None:
+        pytest.skip("check_urdf (urdfdom) not installed")
+    res = _sim_loaders().check_urdf_run(drawer.urdf)
+    assert res["parsed"] == "parsed, 2 links in the tree"
