@@ -83,7 +83,7 @@ def articulate_cmd(
     check_separate(out, [fit_dir, overrides, capture], what="articulate folder")  # before work
     check_replaceable(out, overwrite, kind="articulate")
     typer.echo(settings.describe())
-    fit = load_fit(fit_dir, with_gaussians=False)
+    fit = load_fit(fit_dir, with_gaussians=capture is not None)
     if capture is None:
         joints = estimate_joints(fit, cfg)
     else:

@@ -49,6 +49,12 @@ from structuregs.articulate.joint_types import (
     joint_motion,
 )
 from structuregs.articulate.refine import Refinement, refine_joint_motion, slide_alternative
+from structuregs.articulate.silhouette import (
+    SilhouetteContext,
+    has_masks,
+    refine_joint_silhouette,
+    silhouette_context,
+)
 from structuregs.geometry import axis_angle_matrix, project_to_rotation, rotation_axis_angle
 from structuregs.io_utils import read_json, write_json
 from structuregs.model.types import FitResult, OrientedBox, RigidMotion
@@ -297,15 +303,22 @@ def refine_joints(
     is refused keeps the fit's parameters. Each returned joint carries its ``refinement``
     record. Without depth in every view, or with ``cfg.refine.mode == "off"``, ``joints`` are
     returned unchanged."""
-    if cfg.refine.mode == "off" or not has_depth(states):
+    depth = cfg.refine.mode != "off" and has_depth(states)
+    sil = cfg.refine.mode != "off" and cfg.refine.silhouette != "off" and has_masks(states)
+    if not (depth or sil):
         return list(joints)
-    clouds = depth_clouds(
-        states,
-        points_per_view=cfg.refine.points_per_view,
-        voxel_fraction=cfg.refine.voxel_fraction,
-        visibility_views=cfg.refine.visibility_views,
-        seed=seed,
+    clouds = (
+        depth_clouds(
+            states,
+            points_per_view=cfg.refine.points_per_view,
+            voxel_fraction=cfg.refine.voxel_fraction,
+            visibility_views=cfg.refine.visibility_views,
+            seed=seed,
+        )
+        if depth
+        else None
     )
+    ctx = silhouette_context(fit, states, cfg.refine) if sil else None
     parts = {p.name: p for p in fit.parts}
     base = fit.base
     out = []
@@ -315,7 +328,11 @@ def refine_joints(
             out.append(j)
             continue
         if clouds is None:
-            out.append(replace(j, refinement=Refinement(used=False, reason="no depth pixels")))
+            reason = "no depth pixels" if depth else "no depth maps"
+            new, rec = j, Refinement(used=False, reason=reason)
+            if ctx is not None:
+                new = _silhouette_step(j, new, rec, part, base, ctx, cfg, views, kind_scores, seed)
+            out.append(replace(new, refinement=rec))
             continue
         motion, rec = refine_joint_motion(
             clouds, j.type, j.axis, j.pivot, j.amount, part.box, cfg.refine
@@ -336,21 +353,13 @@ def refine_joints(
                 rec.retyped_from = j.type
         new = j
         if motion is not None:
-            new = estimate_joint(
-                motion,
-                cfg,
-                name=j.name,
-                parent=j.parent,
-                child=j.child,
-                box=part.box,
-                base_box=base.box,
-                views=views,
-                kind_scores=(kind_scores or {}).get(part.name),
-                depth_margin=rec.inliers / max(cfg.refine.min_inliers, 1e-9),
-            )
+            margin = rec.inliers / max(cfg.refine.min_inliers, 1e-9)
+            new = _rejoint(motion, j, part, base, cfg, views, kind_scores, margin)
             if new.type != j.type and not retyped:
                 rec.used, rec.reason = False, f"the refined motion reads as {new.type}"
                 new = j
+        if ctx is not None:
+            new = _silhouette_step(j, new, rec, part, base, ctx, cfg, views, kind_scores, seed)
         if new.confidence is not None:
             landed = max(rec.inliers, rec.inliers_before)
             if rec.contradicts(cfg.refine):
@@ -370,6 +379,74 @@ def refine_joints(
                 )
         out.append(replace(new, refinement=rec))
     return out
+
+
+def _rejoint(
+    motion: RigidMotion,
+    joint: JointEstimate,
+    part,
+    base,
+    cfg: JointConfig,
+    views: Sequence | None,
+    kind_scores: Mapping[str, dict] | None,
+    depth_margin: float | None,
+) -> JointEstimate:
+    """The joint of ``part`` estimated again from a refined ``motion``, named as ``joint``."""
+    return estimate_joint(
+        motion,
+        cfg,
+        name=joint.name,
+        parent=joint.parent,
+        child=joint.child,
+        box=part.box,
+        base_box=base.box,
+        views=views,
+        kind_scores=(kind_scores or {}).get(part.name),
+        depth_margin=depth_margin,
+    )
+
+
+def _silhouette_step(
+    fitted: JointEstimate,
+    joint: JointEstimate,
+    rec: Refinement,
+    part,
+    base,
+    ctx: SilhouetteContext,
+    cfg: JointConfig,
+    views: Sequence | None,
+    kind_scores: Mapping[str, dict] | None,
+    seed: int,
+) -> JointEstimate:
+    """``joint`` (the fit's ``fitted``, or the depth's when ``rec.used``) refined against the
+    silhouettes of ``ctx``; ``rec`` gets the step's record."""
+    depth_used = rec.used and joint.type == fitted.type
+    start = fitted if joint.type == fitted.type else joint
+    g = part.gaussians
+    points = None if g is None else g.means[g.opacities > 0.5]
+    motion, before, after, what = refine_joint_silhouette(
+        ctx.masks,
+        ctx.hulls,
+        start.type,
+        part.motion,
+        (start.axis, start.pivot, start.amount),
+        part.box,
+        ctx.size,
+        cfg.refine,
+        part_points=points,
+        depth_joint=(joint.axis, joint.pivot, joint.amount) if depth_used else None,
+        seed=seed,
+    )
+    rec.silhouette_before, rec.silhouette_after, rec.silhouette_reason = before, after, what
+    if motion is None:
+        return joint
+    margin = (rec.inliers / max(cfg.refine.min_inliers, 1e-9)) if rec.used else None
+    new = _rejoint(motion, joint, part, base, cfg, views, kind_scores, margin)
+    if new.type != joint.type:
+        rec.silhouette_reason = f"the silhouettes' motion reads as {new.type}; kept"
+        return joint
+    rec.silhouette_used = True
+    return new
 
 
 # ----------------------------------------------------------------------------- files

@@ -68,6 +68,29 @@ class RefineConfig:
     max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
         the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
         (relative) by more than this is refused.
+    silhouette: "auto" refines each joint against the capture's masks too
+        (:mod:`structuregs.articulate.silhouette`), with or without depth; "off" never.
+    silhouette_views / silhouette_hull_resolution: views per state scored, and the voxels along
+        the longest side of the grid the states' visual hulls are carved on.
+    silhouette_cap_px: a carried point's distance to the other state's mask is truncated here.
+    silhouette_points: at most this many points per state carry the part's evidence.
+    silhouette_evals: evaluations of each Nelder-Mead search on the silhouette score.
+    silhouette_min_gain: the silhouettes' joint replaces the one before when it lowers the score
+        by at least this share (and by ``silhouette_min_px``).
+    silhouette_pad_fraction: the part's boxes that select its hulls' points are padded by this
+        fraction of the object's diagonal.
+    silhouette_rounds: the evidence is taken again where the last search put the part, this
+        many times in all.
+    silhouette_axis: the silhouette search moves the axis too (else only the pivot and the
+        amount): the visual hulls are a voxel or more fat where few views carve them, and on the
+        built-in laptop (40 views at 128 px) the axis they gave was 1.2 deg off where the fit's
+        was 0.6 deg.
+    silhouette_margin_px: the carried points are asked to lie this far inside the masks (a
+        point on a mask's edge adds this much to the score): without it every joint that keeps
+        them inside scores 0, and the search stops at the edge of that set nearest its start.
+    silhouette_depth_tolerance: the depth's joint stands when its silhouette score is at most
+        this share (plus ``silhouette_min_px``) above the best the silhouettes find; else the
+        silhouettes contradict it and their joint is taken.
     """
 
     mode: Literal["auto", "off"] = "auto"
@@ -93,8 +116,42 @@ class RefineConfig:
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
+    silhouette: Literal["auto", "off"] = "auto"
+    silhouette_views: int = 40
+    silhouette_hull_resolution: int = 96
+    silhouette_cap_px: float = 4.0
+    silhouette_points: int = 1500
+    silhouette_evals: int = 300
+    silhouette_min_gain: float = 0.1
+    silhouette_min_px: float = 0.02
+    silhouette_depth_tolerance: float = 0.5
+    silhouette_pad_fraction: float = 0.05
+    silhouette_rounds: int = 2
+    silhouette_axis: bool = False
+    silhouette_margin_px: float = 0.5
 
     def __post_init__(self) -> None:
+        if self.silhouette not in ("auto", "off"):
+            raise RefineConfigError(
+                f"joints.refine.silhouette must be 'auto' or 'off', got {self.silhouette!r}"
+            )
+        if self.silhouette_margin_px < 0 or self.silhouette_rounds < 1:
+            raise RefineConfigError(
+                "joints.refine.silhouette_margin_px must be >= 0 and silhouette_rounds >= 1, got "
+                f"{self.silhouette_margin_px} and {self.silhouette_rounds}"
+            )
+        if (
+            self.silhouette_views < 1
+            or self.silhouette_hull_resolution < 8
+            or self.silhouette_points < 10
+            or not self.silhouette_cap_px > 0
+        ):
+            raise RefineConfigError(
+                "joints.refine: silhouette_views >= 1, silhouette_hull_resolution >= 8, "
+                "silhouette_points >= 10 and silhouette_cap_px > 0 are needed (got "
+                f"{self.silhouette_views}, {self.silhouette_hull_resolution}, "
+                f"{self.silhouette_points}, {self.silhouette_cap_px})"
+            )
         if self.mode not in ("auto", "off"):
             raise RefineConfigError(
                 f"joints.refine.mode must be 'auto' or 'off', got {self.mode!r}"
@@ -150,6 +207,9 @@ class Refinement:
     retyped_from: the fit's joint type, when the depth changed it (else empty).
     beyond_bound: the depth showed the joint better elsewhere, farther from the fit's than the
         bounds let the refinement move it (the fit's joint stays, flagged doubtful).
+    silhouette_before / silhouette_after: the silhouette score (pixels) of the joint before the
+        silhouette step (the depth's when used, else the fit's) and of the joint it gave.
+    silhouette_used: the silhouettes' joint was taken. silhouette_reason: what the step did.
     """
 
     used: bool
@@ -166,11 +226,23 @@ class Refinement:
     snapped_deg: float = 0.0
     retyped_from: str = ""
     beyond_bound: bool = False
+    silhouette_before: float = math.nan
+    silhouette_after: float = math.nan
+    silhouette_used: bool = False
+    silhouette_reason: str = ""
 
     def summary(self) -> str:
         """One line for the CLI."""
+        sil = (
+            f"; silhouettes {self.silhouette_before:.3f} -> {self.silhouette_after:.3f} px: "
+            f"{self.silhouette_reason}"
+            if self.silhouette_reason
+            else ""
+        )
+        if not self.used and self.silhouette_used:
+            return f"refined against the silhouettes (depth: {self.reason}){sil}"
         if not self.used:
-            return f"kept the fit's values: {self.reason}"
+            return f"kept the fit's values: {self.reason}{sil}"
         return (
             f"refined against depth: axis {self.axis_change_deg:.2f} deg, shift "
             f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
@@ -181,6 +253,7 @@ class Refinement:
                 if self.retyped_from
                 else ""
             )
+            + sil
         )
 
     def contradicts(self, cfg: RefineConfig) -> bool:
@@ -200,7 +273,7 @@ class Refinement:
     @staticmethod
     def from_dict(d: dict[str, Any]) -> Refinement:
         kw = {k: d[k] for k in Refinement.__dataclass_fields__ if k in d}
-        for k in ("score_before", "score_after"):
+        for k in ("score_before", "score_after", "silhouette_before", "silhouette_after"):
             if kw.get(k) is None:
                 kw[k] = math.nan
         kw["points"] = tuple(int(x) for x in kw.get("points", (0, 0)))

@@ -108,7 +108,8 @@ def test_articulate_refines_against_rendered_depth(asset, tmp_path):
 
 
 def test_articulate_without_depth_keeps_the_fit(tmp_path):
-    """A capture without depth maps: the joints are the fit's, and no refinement is recorded."""
+    """A capture without depth maps and the silhouette step off: the joints are the fit's, and
+    no refinement is recorded."""
     cap_dir = render_capture(
         "builtin:laptop",
         tmp_path / "cap",
@@ -126,6 +127,8 @@ def test_articulate_without_depth_keeps_the_fit(tmp_path):
             str(tmp_path / "j"),
             "--capture",
             str(cap_dir),
+            "--set",
+            "joints.refine.silhouette=off",
         ],
     )
     assert res.exit_code == 0, res.output
