@@ -332,8 +332,12 @@ def refine_joint_silhouette(
     )
     cap = cfg.silhouette_cap_px
     pad = cfg.silhouette_pad_fraction * object_size
-    # the axis stays: the masks' edges place a part, but a hull a voxel fat tilts it
+    # the axis stays: the masks' edges place a part, but a hull a voxel fat tilts it; so does a
+    # hinge's angle where the depth measured it (the depth leaves a plate's slide free, not its
+    # turn)
     free = None if cfg.silhouette_axis else ([2, 3, 4] if jtype == "revolute" else [2])
+    if free is not None and jtype == "revolute" and depth_joint is not None:
+        free = [2, 3]
     # the evidence is taken where the fit's motion puts the part, then again where the first
     # search put it; each start's search goes on from its own result
     xs = [np.asarray(x, float) for x in starts]

@@ -141,3 +141,5 @@ def test_bad_silhouette_options_name_the_key():
         RefineConfig(silhouette="on")  # type: ignore[arg-type]
     with pytest.raises(RefineConfigError, match="silhouette_views"):
         RefineConfig(silhouette_views=0)
+    with pytest.raises(RefineConfigError, match="silhouette_margin_px"):
+        RefineConfig(silhouette_margin_px=-1.0)
