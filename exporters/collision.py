@@ -70,6 +70,14 @@ class CollisionConfig:
     (exporters.clearance); negative turns carving off"""
     clearance_chord: float = 0.02
     """m; a revolute sweep is carved in steps that move the part's far end at most this much"""
+    max_fill: float = 0.2
+    """most of a link's concave space (its convex hull less its mesh: a drawer's inside, the
+    room behind a door) that the hulls may fill; above it CoACD is run again with a finer
+    concavity threshold and more hulls (``refine_steps`` times at most); 1 turns this off"""
+    refine_steps: int = 2
+    """finer CoACD runs at most, each halving the threshold and doubling the hull count"""
+    refine_max_hulls: int = 48
+    """hull count cap of the finer runs"""
 
     def coacd_params(self) -> dict:
         return {
@@ -300,10 +308,74 @@ def _run_subprocess(
         return _load(dst)
 
 
+def concave_fill(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh]) -> float | None:
+    """Share of the concave space of ``mesh`` (its convex hull less its volume) that ``hulls``
+    fill: (sum of hull volumes - mesh volume) / (convex hull volume - mesh volume), clipped to
+    [0, 1]. 0 for hulls that add nothing to the mesh, 1 for one hull around a drawer. None
+    when it cannot be told: a mesh that is not watertight (no volume) or nearly convex (less
+    than 5 % of its convex hull is concave space, so nothing can be filled)."""
+    if not mesh.is_watertight or not hulls:
+        return None
+    v_mesh = abs(float(mesh.volume))
+    v_ch = float(mesh.convex_hull.volume)
+    concave = v_ch - v_mesh
+    if not (v_ch > 0 and concave > 0.05 * v_ch):
+        return None
+    v_hulls = sum(float(h.volume) for h in hulls)
+    return float(np.clip((v_hulls - v_mesh) / concave, 0.0, 1.0))
+
+
+def finer(cfg: CollisionConfig) -> CollisionConfig:
+    """The next finer CoACD run of the refinement: half the threshold, twice the hulls."""
+    from dataclasses import replace
+
+    return replace(
+        cfg,
+        threshold=cfg.threshold / 2,
+        max_convex_hull=min(
+            2 * cfg.max_convex_hull, max(cfg.refine_max_hulls, cfg.max_convex_hull)
+        ),
+    )
+
+
 def decompose(
     mesh: trimesh.Trimesh, name: str, cfg: CollisionConfig = CollisionConfig()
 ) -> LinkHulls:
-    """Convex hulls of one link's mesh (same frame as ``mesh``), with a report."""
+    """Convex hulls of one link's mesh (same frame as ``mesh``), with a report.
+
+    Hulls that fill more than ``cfg.max_fill`` of the mesh's concave space (``concave_fill``:
+    a drawer's inside, which would then hold nothing) are made again with a finer concavity
+    threshold and more hulls, up to ``cfg.refine_steps`` times; the run that fills least is
+    kept and the report says how far it went."""
+    first = _decompose_once(mesh, name, cfg)
+    fill = (
+        concave_fill(mesh, first.hulls) if first.report.method != "convex hull (fallback)" else None
+    )
+    if fill is None or fill <= cfg.max_fill or cfg.refine_steps <= 0:
+        return first
+    best, best_fill, step_cfg = first, fill, cfg
+    t = first.report.seconds
+    for _ in range(cfg.refine_steps):
+        step_cfg = finer(step_cfg)
+        got = _decompose_once(mesh, name, step_cfg)
+        t += got.report.seconds
+        f = concave_fill(mesh, got.hulls)
+        if got.report.method != "convex hull (fallback)" and f is not None and f < best_fill:
+            best, best_fill = got, f
+        if best_fill <= cfg.max_fill:
+            break
+    r = best.report
+    note = (
+        f"hulls filled {fill:.0%} of the concave space at threshold {cfg.threshold:g}; "
+        f"{best_fill:.0%} with {r.hull_count} hulls"
+    )
+    if best_fill > cfg.max_fill:
+        note += f", still above {cfg.max_fill:.0%}"
+    msg = "; ".join(m for m in (r.message, note) if m)
+    return LinkHulls(best.hulls, HullReport(name, r.method, r.hull_count, t, msg))
+
+
+def _decompose_once(mesh: trimesh.Trimesh, name: str, cfg: CollisionConfig) -> LinkHulls:
     fallback_hull = check_solid(mesh, name)
     t0 = time.perf_counter()
     path = cache_dir(cfg) / f"{mesh_key(mesh, cfg)}.npz"

@@ -28,6 +28,10 @@ class MeshConfig:
         narrower than twice this (a morphological closing), where alpha is unreliable.
     max_depth_std_voxels: pixels whose blended Gaussian depths spread more than this many
         voxels (std) are not integrated: their expected depth mixes two surfaces.
+    carve_front: voxels no integrated depth reached are carved where a view sees them more than
+        the truncation in front of a pixel's front depth (the soft minimum of its blended
+        depths), so a cavity seen only through pixels whose depths spread too much (a drawer's
+        inside) is empty instead of solid.
     use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
     max_image_size: render at most this many pixels on the longest image side (K scaled).
     max_views_per_state: use at most this many cameras of each state, evenly spaced in the
@@ -49,6 +53,7 @@ class MeshConfig:
     box_clip_voxels: float = 0.5
     carve_close_px: int = 2
     max_depth_std_voxels: float = 1.5
+    carve_front: bool = True
     use_state1: bool = True
     max_image_size: int = 512
     max_views_per_state: int = 0

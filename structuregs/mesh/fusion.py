@@ -118,6 +118,47 @@ def _integrate(vol, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig)
     return n_fg, n_opaque
 
 
+def _carve_in_front(
+    unseen: np.ndarray, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """Truncated distances, in front of the views' front depths, of the voxels of ``unseen``
+    [R, R, R] that some view sees in front of its first surface -> (mask [R, R, R], values [M]).
+
+    TSDF integration updates the voxels along the rays of the pixels it integrates. A pixel
+    whose blended depths spread too much gives no depth, so a cavity seen only through such
+    pixels (the inside of a drawer, fitted with Gaussians spread in depth) stays unseen, and
+    unseen is solid. The space in front of such a pixel's first surface is still empty: an
+    unseen voxel that projects onto an opaque pixel in front of its front depth
+    (``RenderedView.front_depth``, the soft minimum of the blended depths; the depth itself
+    where a view has none) gets (front - z) / truncation, at most 1, the largest over the
+    views, so the surface closes at the front depth."""
+    idx = np.argwhere(unseen)
+    value = np.full(len(idx), -1.0)
+    if len(idx):
+        world = grid.to_world(grid.origin + (idx + 0.5) * grid.voxel)  # [M, 3]
+    for v in views if len(idx) else ():
+        front = v.front_depth if v.front_depth is not None else v.depth
+        opaque = (v.alpha >= cfg.alpha_threshold) & np.isfinite(front) & (front > 0)
+        if not opaque.any():
+            continue
+        cam = v.camera
+        pc = world @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3]
+        z = pc[:, 2]
+        ok = (z > 1e-6) & (value < 1.0)
+        uv = pc[ok] @ np.asarray(cam.K, float).T
+        u = np.floor(uv[:, 0] / uv[:, 2]).astype(np.int64)
+        w = np.floor(uv[:, 1] / uv[:, 2]).astype(np.int64)
+        inside = (u >= 0) & (u < cam.width) & (w >= 0) & (w < cam.height)
+        rows = np.flatnonzero(ok)[inside]
+        u, w = u[inside], w[inside]
+        d = np.where(opaque[w, u], (front[w, u] - z[rows]) / grid.trunc, -1.0)
+        value[rows] = np.maximum(value[rows], np.minimum(d, 1.0))
+    keep = value > 0
+    mask = np.zeros_like(unseen)
+    mask[tuple(idx[keep].T)] = True
+    return mask, value[keep].astype(np.float32)
+
+
 def _check_integrated(n_fg: int, n_opaque: int, grid: _Grid, cfg: MeshConfig, part: str) -> None:
     if n_fg == 0 and n_opaque > 0:
         raise MeshExtractionError(
@@ -180,6 +221,10 @@ def fuse_views(
     seen = weight > 0
     field = np.where(seen, tw[..., 0], np.float32(-1.0))  # never updated -> solid (see below)
     del tw, weight
+    if cfg.carve_front:  # unseen, but in front of a pixel's first surface: empty
+        free, value = _carve_in_front(~seen, views, grid, cfg)
+        field[free] = value  # same order: np.argwhere and boolean indexing are both C order
+        seen |= free
     colors = (
         np.asarray(vol.extract_volume_color(), dtype=np.float32).reshape(res, res, res, 3) / 255.0
     )

@@ -8,9 +8,11 @@ For one part (docs/post_processing.md):
 2. Fuse into an open3d ``UniformTSDFVolume`` laid in the part's oriented box (padded): pixels
    with alpha >= ``alpha_threshold`` give their expected depth; the others are background and get
    a depth beyond the box, which carves the free space in front of it.
-3. Close the field: voxels that no view ever updated (occluded in every view or never seen, e.g.
-   the underside of an object shot from above) are solid inside the part's box and empty outside
-   it; a one-voxel empty border makes the zero level set closed, so marching cubes (scikit-image,
+3. Close the field: voxels that no integrated pixel reached but that lie in front of a view's
+   front depth (the soft minimum of a pixel's blended depths; ``carve_front``) are empty, so a
+   drawer's inside seen through Gaussians spread in depth is not filled; the other voxels that
+   no view ever updated (occluded in every view or never seen, e.g. the underside of an object
+   shot from above) are solid inside the part's box and empty outside it; a one-voxel empty border makes the zero level set closed, so marching cubes (scikit-image,
    Lewiner) gives a watertight surface.
 4. Cleanup: keep the connected components whose area is at least ``min_component_fraction`` of
    the largest one (floaters go), optional Taubin smoothing, quadric decimation to

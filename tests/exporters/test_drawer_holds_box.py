@@ -1,0 +1,162 @@
+"""A drawer's collision hulls leave its inside empty: a 3 cm, 50 g box dropped into the opened
+drawer comes to rest on the drawer's floor in MuJoCo, for the true panels of the demo drawer and
+for a drawer fused from depth views (TSDF) and decomposed by CoACD the way `structuregs export`
+does it. The control: without the refinement of ``CollisionConfig.max_fill`` the quick preset's
+hulls fill most of the drawer."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+
+from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
+from exporters.collision import PRESETS, concave_fill
+from exporters.demo_assets import builtin_asset
+from exporters.writer import write_asset
+
+BOX = 0.03  # m, edge of the dropped box
+BOX_MASS = 0.05  # kg
+
+
+def drop_box(mjcf, joint: str, interior, at_xy, seconds: float = 2.0):
+    """Open ``joint`` to its upper limit (held there), drop the box from 5 cm above the rim of
+    ``interior`` = (lo, hi), the drawer's inner AABB in its body frame, above ``at_xy`` (body
+    frame), and step ``seconds``. Returns the box's resting center in the body frame and its
+    speed (m/s)."""
+    spec = mujoco.MjSpec.from_file(str(mjcf))
+    m0 = spec.compile()
+    j = m0.joint(joint)
+    body = int(m0.jnt_bodyid[j.id])
+    upper = float(m0.jnt_range[j.id][1])
+    d0 = mujoco.MjData(m0)
+    d0.qpos[m0.jnt_qposadr[j.id]] = upper
+    mujoco.mj_forward(m0, d0)
+    R, p = d0.xmat[body].reshape(3, 3).copy(), d0.xpos[body].copy()
+    top = float(interior[1][2])
+    probe = spec.worldbody.add_body(
+        name="probe", pos=R @ np.array([at_xy[0], at_xy[1], top + 0.05]) + p
+    )
+    probe.add_freejoint()
+    probe.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, size=[BOX / 2] * 3, mass=BOX_MASS)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    qa, da = m.jnt_qposadr[m.joint(joint).id], m.jnt_dofadr[m.joint(joint).id]
+    pb = m.body("probe").id
+    for _ in range(int(seconds / m.opt.timestep)):
+        d.qpos[qa], d.qvel[da] = upper, 0.0  # the drawer held open
+        mujoco.mj_step(m, d)
+    R, p = d.xmat[body].reshape(3, 3), d.xpos[body]
+    return R.T @ (d.xpos[pb] - p), float(np.linalg.norm(d.cvel[pb][3:]))
+
+
+def assert_rests_on_floor(rest, speed, interior, slack: float = 0.012):
+    lo, hi = (np.asarray(a, float) for a in interior)
+    assert speed < 1e-2, f"box still moving at {speed:.3g} m/s"
+    assert np.all(rest[:2] > lo[:2]) and np.all(rest[:2] < hi[:2]), (rest, lo, hi)
+    # on the floor, not on a hull that fills the drawer (the rim is 0.1 m or more above)
+    assert lo[2] + BOX / 2 - 0.003 < rest[2] < lo[2] + BOX / 2 + slack, (rest[2], lo[2])
+
+
+def test_true_drawer_holds_a_box(tmp_path):
+    # the demo drawer, its panels as hulls: inner floor z 0.028, walls x +-0.172, y -0.175..0.14
+    out = write_asset(builtin_asset("drawer"), tmp_path / "drawer")
+    m = mujoco.MjModel.from_xml_path(str(out.mjcf))
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    origin = d.xpos[m.body("drawer").id].copy()  # body frame = world axes at q = 0
+    interior = (np.array([-0.172, -0.175, 0.028]) - origin, np.array([0.172, 0.14, 0.255]) - origin)
+    # the part out of the cabinet at 0.28 m travel: y -0.175..0.105 at q = 0
+    rest, speed = drop_box(out.mjcf, "drawer_slide", interior, np.array([0, -0.035]) - origin[:2])
+    assert_rests_on_floor(rest, speed, interior, slack=0.002)
+
+
+W, D, H, T = 0.30, 0.24, 0.12, 0.015  # drawer box: width, depth, height, wall (m)
+
+
+def _drawer_panels() -> trimesh.Trimesh:
+    panels = [
+        ((-W / 2, -D / 2, 0), (W / 2, D / 2, T)),  # bottom
+        ((-W / 2, -D / 2, T), (-W / 2 + T, D / 2, H)),  # sides
+        ((W / 2 - T, -D / 2, T), (W / 2, D / 2, H)),
+        ((-W / 2 + T, -D / 2, T), (W / 2 - T, -D / 2 + T, H)),  # front, back
+        ((-W / 2 + T, D / 2 - T, T), (W / 2 - T, D / 2, H)),
+    ]
+    boxes = []
+    for lo, hi in panels:
+        b = trimesh.creation.box(extents=np.subtract(hi, lo))
+        b.apply_translation(np.add(lo, hi) / 2)
+        boxes.append(b)
+    return trimesh.util.concatenate(boxes)
+
+
+@pytest.fixture(scope="module")
+def fused_drawer():
+    """The drawer fused from 10 exact depth views at 48 px (~1 cm voxels), as the mesh stage
+    fuses a part's rendered views: watertight, walls one to two voxels thick."""
+    from structuregs.mesh import MeshConfig, hemisphere_cameras, mesh_from_views
+    from structuregs.mesh.synthetic import raycast_views
+    from structuregs.model.types import OrientedBox
+
+    box = OrientedBox(np.array([0, 0, H / 2]), np.eye(3), np.array([W / 2, D / 2, H / 2]) * 1.02)
+    cams = hemisphere_cameras(10, center=box.center, radius=1.0, width=48, height=48, fov_deg=40)
+    views = raycast_views(_drawer_panels(), cams)
+    mesh = mesh_from_views(views, box, MeshConfig(voxel_fraction=1 / 32, face_budget=600))
+    assert mesh.is_watertight
+    return mesh
+
+
+def _export(mesh, tmp_path, **collision):
+    base = trimesh.creation.box(extents=[0.5, 0.5, 0.02])
+    base.apply_translation([0, 0, -0.3])  # a base out of the way: only the drawer's hulls count
+    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"), **collision)
+    slide = JointSpec("prismatic", np.array([0.0, -1.0, 0.0]), np.zeros(3), 0.0, 0.2)
+    asset = asset_from_parts(
+        PartMeshes("base", base),
+        [(PartMeshes("drawer", mesh), slide)],
+        BuildConfig(name="fused", collision=cfg),
+    )
+    return asset, write_asset(asset, tmp_path / f"asset{len(collision)}")
+
+
+def test_fused_drawer_hulls_leave_its_inside_empty(fused_drawer, tmp_path):
+    # control: the quick preset's own CoACD run merges the walls into hulls that fill it
+    coarse, _ = _export(fused_drawer, tmp_path, max_fill=1.0)
+    fill_coarse = concave_fill(fused_drawer, coarse.link("drawer").collisions)
+    assert fill_coarse is not None and fill_coarse > 0.4
+
+    asset, out = _export(fused_drawer, tmp_path)
+    hulls = asset.link("drawer").collisions
+    fill = concave_fill(fused_drawer, hulls)
+    # walls fused one to two voxels thick: their hulls add a fifth of the inside at most
+    assert fill is not None and fill < min(0.25, fill_coarse / 2)
+    assert len(hulls) > len(coarse.link("drawer").collisions)
+    assert "concave space" in asset.metadata["collision"].links["drawer"].message
+    origin = np.asarray(fused_drawer.vertices, float).mean(0)  # prismatic link frame origin
+    interior = (
+        np.array([-W / 2 + T, -D / 2 + T, T]) - origin,
+        np.array([W / 2 - T, D / 2 - T, H]) - origin,
+    )
+    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, -origin[:2])
+    assert_rests_on_floor(rest, speed, interior)
+
+
+def test_concave_fill_measures_the_filled_share():
+    solid = trimesh.creation.box(extents=[0.2, 0.2, 0.2])
+    assert concave_fill(solid, [solid]) is None  # nothing concave to fill
+    tray = _drawer_panels()  # five panels that touch: closed, their volumes add up
+    assert concave_fill(tray, [tray.convex_hull]) == pytest.approx(1.0)
+    assert concave_fill(tray, tray.split(only_watertight=True)) == pytest.approx(0.0, abs=1e-9)
+    open_mesh = tray.copy()
+    open_mesh.update_faces(np.arange(len(open_mesh.faces)) > 0)  # one face missing: no volume
+    assert concave_fill(open_mesh, [tray.convex_hull]) is None
+    cup = trimesh.creation.box(extents=[W, D, H]).difference(
+        trimesh.creation.box(extents=[W - 2 * T, D - 2 * T, H]).apply_translation([0, 0, T])
+    )
+    assert cup.is_watertight
+    assert concave_fill(cup, [cup.convex_hull]) == pytest.approx(1.0)
+    walls = [trimesh.creation.box(extents=[W, D, T]).apply_translation([0, 0, T / 2 - H / 2])]
+    assert concave_fill(cup, walls) == 0.0  # the floor alone adds nothing to the cup
