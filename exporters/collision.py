@@ -72,12 +72,11 @@ class CollisionConfig:
     """m; a revolute sweep is carved in steps that move the part's far end at most this much"""
     max_fill: float = 0.2
     """most of a link's concave space (its convex hull less its mesh: a drawer's inside, the
-    room behind a door) that the hulls may fill; above it CoACD is run again with a finer
-    concavity threshold and more hulls (``refine_steps`` times at most); 1 turns this off"""
+    room behind a door) that the hulls may fill; above it, while fewer than
+    ``max_convex_hull`` hulls came out, CoACD is run again with half the concavity threshold
+    (``refine_steps`` times at most); 1 turns this off"""
     refine_steps: int = 2
-    """finer CoACD runs at most, each halving the threshold and doubling the hull count"""
-    refine_max_hulls: int = 48
-    """hull count cap of the finer runs"""
+    """finer CoACD runs at most"""
 
     def coacd_params(self) -> dict:
         return {
@@ -111,10 +110,11 @@ PRESETS = {
         mcts_max_depth=3,
         timeout_s=1800.0,
     ),
-    # Tests and quick previews: a few hulls per link in seconds.
+    # Tests and quick previews: a few hulls per link in seconds; up to 12 where the concave
+    # space asks for them (a drawer: floor, four walls, front).
     "quick": CollisionConfig(
         threshold=0.1,
-        max_convex_hull=6,
+        max_convex_hull=12,
         max_ch_vertex=32,
         preprocess_resolution=30,
         resolution=500,
@@ -326,16 +326,10 @@ def concave_fill(mesh: trimesh.Trimesh, hulls: list[trimesh.Trimesh]) -> float |
 
 
 def finer(cfg: CollisionConfig) -> CollisionConfig:
-    """The next finer CoACD run of the refinement: half the threshold, twice the hulls."""
+    """The next finer CoACD run of the refinement: half the concavity threshold."""
     from dataclasses import replace
 
-    return replace(
-        cfg,
-        threshold=cfg.threshold / 2,
-        max_convex_hull=min(
-            2 * cfg.max_convex_hull, max(cfg.refine_max_hulls, cfg.max_convex_hull)
-        ),
-    )
+    return replace(cfg, threshold=cfg.threshold / 2)
 
 
 def decompose(
@@ -345,8 +339,9 @@ def decompose(
 
     Hulls that fill more than ``cfg.max_fill`` of the mesh's concave space (``concave_fill``:
     a drawer's inside, which would then hold nothing) are made again with a finer concavity
-    threshold and more hulls, up to ``cfg.refine_steps`` times; the run that fills least is
-    kept and the report says how far it went."""
+    threshold, up to ``cfg.refine_steps`` times, while the hull count stays below
+    ``cfg.max_convex_hull`` (at the cap a finer threshold cannot add hulls); the run that
+    fills least is kept and the report says how far it went."""
     first = _decompose_once(mesh, name, cfg)
     fill = (
         concave_fill(mesh, first.hulls) if first.report.method != "convex hull (fallback)" else None
@@ -356,6 +351,8 @@ def decompose(
     best, best_fill, step_cfg = first, fill, cfg
     t = first.report.seconds
     for _ in range(cfg.refine_steps):
+        if len(best.hulls) >= cfg.max_convex_hull:
+            break
         step_cfg = finer(step_cfg)
         got = _decompose_once(mesh, name, step_cfg)
         t += got.report.seconds
@@ -371,6 +368,8 @@ def decompose(
     )
     if best_fill > cfg.max_fill:
         note += f", still above {cfg.max_fill:.0%}"
+        if r.hull_count >= cfg.max_convex_hull:
+            note += f" at the cap of {cfg.max_convex_hull} hulls"
     msg = "; ".join(m for m in (r.message, note) if m)
     return LinkHulls(best.hulls, HullReport(name, r.method, r.hull_count, t, msg))
 

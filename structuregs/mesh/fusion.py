@@ -132,27 +132,33 @@ def _carve_in_front(
     (``RenderedView.front_depth``, the soft minimum of the blended depths; the depth itself
     where a view has none) gets (front - z) / truncation, at most 1, the largest over the
     views, so the surface closes at the front depth."""
-    idx = np.argwhere(unseen)
+    # beyond the part's (grown) box the field is cut to empty anyway (``_clip_to_box``); the
+    # grid's axes are the box's, so the box is a product of index ranges
+    c = grid.origin[0] + (np.arange(grid.resolution) + 0.5) * grid.voxel
+    h = np.asarray(grid.box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
+    inx, iny, inz = (np.abs(c) <= h[k] for k in range(3))
+    idx = np.argwhere(unseen & inx[:, None, None] & iny[None, :, None] & inz[None, None, :])
+    world = grid.to_world(grid.origin + (idx + 0.5) * grid.voxel)  # [M, 3]
+    active = np.arange(len(idx))  # voxels still below 1
     value = np.full(len(idx), -1.0)
-    if len(idx):
-        world = grid.to_world(grid.origin + (idx + 0.5) * grid.voxel)  # [M, 3]
-    for v in views if len(idx) else ():
+    for v in views:
+        if not len(active):
+            break
         front = v.front_depth if v.front_depth is not None else v.depth
         opaque = (v.alpha >= cfg.alpha_threshold) & np.isfinite(front) & (front > 0)
         if not opaque.any():
             continue
         cam = v.camera
-        pc = world @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3]
+        pc = world[active] @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3]
         z = pc[:, 2]
-        ok = (z > 1e-6) & (value < 1.0)
-        uv = pc[ok] @ np.asarray(cam.K, float).T
-        u = np.floor(uv[:, 0] / uv[:, 2]).astype(np.int64)
-        w = np.floor(uv[:, 1] / uv[:, 2]).astype(np.int64)
-        inside = (u >= 0) & (u < cam.width) & (w >= 0) & (w < cam.height)
-        rows = np.flatnonzero(ok)[inside]
-        u, w = u[inside], w[inside]
-        d = np.where(opaque[w, u], (front[w, u] - z[rows]) / grid.trunc, -1.0)
+        zs = np.where(z > 1e-6, z, 1.0)
+        u = np.floor((pc[:, 0] * cam.K[0, 0] + z * cam.K[0, 2]) / zs).astype(np.int64)
+        w = np.floor((pc[:, 1] * cam.K[1, 1] + z * cam.K[1, 2]) / zs).astype(np.int64)
+        inside = (z > 1e-6) & (u >= 0) & (u < cam.width) & (w >= 0) & (w < cam.height)
+        rows, u, w = active[inside], u[inside], w[inside]
+        d = np.where(opaque[w, u], (front[w, u] - z[inside]) / grid.trunc, -1.0)
         value[rows] = np.maximum(value[rows], np.minimum(d, 1.0))
+        active = active[value[active] < 1.0]
     keep = value > 0
     mask = np.zeros_like(unseen)
     mask[tuple(idx[keep].T)] = True

@@ -74,6 +74,41 @@ def test_true_drawer_holds_a_box(tmp_path):
     assert_rests_on_floor(rest, speed, interior, slack=0.002)
 
 
+def _demo_drawer_meshes() -> dict[str, trimesh.Trimesh]:
+    """The demo drawer's true meshes, one per link: its box panels, concatenated."""
+    from structuregs.capture.builtins import get_builtin
+
+    meshes = {}
+    for link in get_builtin("drawer").links:
+        boxes = []
+        for part in link.parts:
+            for panel in part.panels:
+                lo, hi = np.asarray(panel.lo, float), np.asarray(panel.hi, float)
+                boxes.append(trimesh.creation.box(extents=hi - lo).apply_translation((lo + hi) / 2))
+        meshes[link.name] = trimesh.util.concatenate(boxes)
+    return meshes
+
+
+@pytest.mark.slow
+def test_true_drawer_meshes_through_coacd_hold_a_box(tmp_path):
+    # the true meshes through the exporter (quick CoACD preset, as `structuregs export` runs
+    # it): about 3 min on 2 shared cores
+    meshes = _demo_drawer_meshes()
+    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
+    slide = JointSpec("prismatic", np.array([0.0, -1.0, 0.0]), np.zeros(3), 0.0, 0.28)
+    asset = asset_from_parts(
+        PartMeshes("cabinet", meshes["cabinet"]),
+        [(PartMeshes("drawer", meshes["drawer"]), slide)],
+        BuildConfig(name="drawer", collision=cfg),
+    )
+    out = write_asset(asset, tmp_path / "drawer")
+    origin = np.asarray(meshes["drawer"].vertices, float).mean(0)  # prismatic link frame
+    interior = (np.array([-0.172, -0.175, 0.028]) - origin, np.array([0.172, 0.14, 0.255]) - origin)
+    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, np.array([0, -0.035]) - origin[:2])
+    # CoACD's manifold preprocessing (30 voxels across) thickens the 1 cm floor
+    assert_rests_on_floor(rest, speed, interior, slack=0.02)
+
+
 W, D, H, T = 0.30, 0.24, 0.12, 0.015  # drawer box: width, depth, height, wall (m)
 
 
