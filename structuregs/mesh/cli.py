@@ -83,7 +83,14 @@ def mesh_cmd(
     typer.echo(settings.describe())
     cams0 = [v.camera for v in cap.start.views]
     cams1 = [v.camera for v in cap.end.views]
-    meshes = extract_part_meshes(fit, cams0, cams1, cfg)
+    meshes = extract_part_meshes(
+        fit,
+        cams0,
+        cams1,
+        cfg,
+        depth_state0=[v.depth for v in cap.start.views],
+        depth_state1=[v.depth for v in cap.end.views],
+    )
     with atomic_output_dir(out, overwrite, kind="mesh", inputs=[fit_dir, capture]) as tmp:
         write_part_meshes(meshes, tmp, fmt=fmt, config=cfg.to_dict())
         write_stage_settings(tmp, settings.config)

@@ -165,6 +165,50 @@ def _carve_in_front(
     return mask, value[keep].astype(np.float32)
 
 
+def _carve_observed(
+    field: np.ndarray,
+    seen: np.ndarray,
+    observed: Sequence[tuple[Camera, np.ndarray]],
+    grid: _Grid,
+    cfg: MeshConfig,
+) -> int:
+    """Carve the voxels inside the part's grown box that a measured depth map sees in front of
+    its surface: space seen empty in a state is empty for every part in that state, whatever
+    its Gaussians say (a translucent haze inside a drawer that the photos show empty). A voxel
+    at depth z in front of a measured depth d gets at least (d - voxel - z) / truncation, at most
+    1 (the largest over the maps), so the surface closes within a voxel of the measured one.
+    ``observed``: (camera in the part's state-0 frame, z-depth map in meters, 0 where
+    unknown). Returns the voxels emptied entirely."""
+    c = grid.origin[0] + (np.arange(grid.resolution) + 0.5) * grid.voxel
+    h = np.asarray(grid.box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
+    inx, iny, inz = (np.flatnonzero(np.abs(c) <= h[k]) for k in range(3))
+    if not (len(inx) and len(iny) and len(inz)):
+        return 0
+    ii, jj, kk = np.meshgrid(inx, iny, inz, indexing="ij")
+    idx = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], 1)
+    world = grid.to_world(grid.origin + (idx + 0.5) * grid.voxel)  # [M, 3]
+    value = np.full(len(idx), -1.0)
+    for cam, depth in observed:
+        d_img = np.asarray(depth, float)
+        pc = world @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3]
+        z = pc[:, 2]
+        zs = np.where(z > 1e-6, z, 1.0)
+        sx, sy = d_img.shape[1] / cam.width, d_img.shape[0] / cam.height  # depth at its own size
+        u = np.floor((pc[:, 0] * cam.K[0, 0] + z * cam.K[0, 2]) / zs * sx).astype(np.int64)
+        w = np.floor((pc[:, 1] * cam.K[1, 1] + z * cam.K[1, 2]) / zs * sy).astype(np.int64)
+        ok = (z > 1e-6) & (u >= 0) & (u < d_img.shape[1]) & (w >= 0) & (w < d_img.shape[0])
+        rows = np.flatnonzero(ok)
+        d = d_img[w[rows], u[rows]]
+        known = np.isfinite(d) & (d > 0)
+        rows, d = rows[known], d[known]
+        value[rows] = np.maximum(value[rows], (d - grid.voxel - z[rows]) / grid.trunc)
+    front = value > 0
+    sel = tuple(idx[front].T)
+    field[sel] = np.maximum(field[sel], np.minimum(value[front], 1.0).astype(np.float32))
+    seen[sel] = True
+    return int((value >= 1).sum())
+
+
 def _check_integrated(n_fg: int, n_opaque: int, grid: _Grid, cfg: MeshConfig, part: str) -> None:
     if n_fg == 0 and n_opaque > 0:
         raise MeshExtractionError(
@@ -196,9 +240,16 @@ def _clip_to_box(field: np.ndarray, box: OrientedBox, grid: _Grid, cfg: MeshConf
 
 
 def fuse_views(
-    views: Sequence[RenderedView], box: OrientedBox, cfg: MeshConfig, part: str = "part"
+    views: Sequence[RenderedView],
+    box: OrientedBox,
+    cfg: MeshConfig,
+    part: str = "part",
+    observed: Sequence[tuple[Camera, np.ndarray]] | None = None,
 ):
     """Fuse rendered views into a closed TSDF field; return (field, colors, seen, grid).
+
+    ``observed``: measured depth maps (camera in the part's state-0 frame, z-depth) whose
+    free space is carved out of the field (``_carve_observed``).
 
     field [R, R, R] float (negative inside) with a +1 border, colors [R, R, R, 3] in [0, 1],
     seen [R, R, R] bool (voxels some view updated), all with the one-voxel border.
@@ -231,6 +282,8 @@ def fuse_views(
         free, value = _carve_in_front(~seen, views, grid, cfg)
         field[free] = value  # same order: np.argwhere and boolean indexing are both C order
         seen |= free
+    if observed:
+        _carve_observed(field, seen, observed, grid, cfg)
     colors = (
         np.asarray(vol.extract_volume_color(), dtype=np.float32).reshape(res, res, res, 3) / 255.0
     )

@@ -63,9 +63,12 @@ def mesh_from_views(
     box: OrientedBox,
     cfg: MeshConfig = _DEFAULT_CONFIG,
     part: str = "part",
+    observed: Sequence[tuple[Camera, np.ndarray]] | None = None,
 ):
-    """TSDF-fuse rendered views of one part (any depth source) into a cleaned trimesh."""
-    field, colors, seen, grid = fuse_views(views, box, cfg, part)
+    """TSDF-fuse rendered views of one part (any depth source) into a cleaned trimesh;
+    ``observed`` (camera in the part's state-0 frame, measured z-depth map) carves the space
+    those depth maps see empty."""
+    field, colors, seen, grid = fuse_views(views, box, cfg, part, observed)
     mesh = _surface(field, colors, seen, grid, part)
     mesh, kept, dropped = _keep_main_components(mesh, cfg.min_component_fraction)
     if cfg.smooth_iterations > 0:
@@ -130,13 +133,17 @@ def extract_part_meshes(
     render_fn: RenderFn | None = None,
     parts: Sequence[str] | None = None,
     workers: int | None = None,
+    depth_state0: Sequence[np.ndarray | None] | None = None,
+    depth_state1: Sequence[np.ndarray | None] | None = None,
 ) -> dict:
     """One watertight (where possible), decimated, vertex-colored mesh per part.
 
     Returns part name -> trimesh.Trimesh in the world frame at state 0. ``render_fn`` replaces
     the rasterizer (tests, other depth sources); ``parts`` restricts to some part names;
     ``workers``: parts fused at once (default: the cores given to this run,
-    ``structuregs.batch.cores.cores_given``).
+    ``structuregs.batch.cores.cores_given``). ``depth_state0`` / ``depth_state1``: the
+    capture's measured depth maps, one per camera of that state (None where a view has none):
+    the space they see empty is empty in every part (state-1 maps through each part's T1).
     """
     if not cameras_state0:
         raise MeshExtractionError(
@@ -158,7 +165,17 @@ def extract_part_meshes(
         views = render_fn(
             part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg
         )
-        return mesh_from_views(views, part.box, cfg, part.name)
+        return mesh_from_views(views, part.box, cfg, part.name, observed_depth(part))
+
+    def observed_depth(part: FittedPart) -> list[tuple[Camera, np.ndarray]]:
+        out = [(c, d) for c, d in zip(cameras_state0, depth_state0 or ()) if d is not None]
+        if cameras_state1:
+            out += [
+                (state1_camera_in_state0(c, part.motion), d)
+                for c, d in zip(cameras_state1, depth_state1 or ())
+                if d is not None
+            ]
+        return out
 
     # parts are independent: fuse them side by side, within the cores given to this run
     meshes = parallel_map(one, selected, workers)

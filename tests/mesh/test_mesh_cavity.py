@@ -92,3 +92,22 @@ def test_front_depth_is_the_first_surface_of_a_blend():
     assert z_front + 0.02 < e < z_back  # the blend: most of the weight behind the front plate
     assert abs(f - z_front) < 0.5 * (e - z_front), (f, e)  # the front depth: near the front
     assert np.all(v.front_depth[px] <= v.depth[px] + 1e-6)  # a soft minimum, never behind
+
+
+def test_measured_depth_empties_a_filled_inside():
+    # the part's renders say "solid block" (a haze of Gaussians filling the drawer), the
+    # capture's depth maps see the open box: the space they see empty is carved out
+    src = _open_box()
+    block = trimesh.creation.box(extents=[W, D, H]).apply_translation([0, 0, H / 2])
+    box = OrientedBox(np.array([0, 0, H / 2]), np.eye(3), np.array([W / 2, D / 2, H / 2]) * 1.02)
+    cams = hemisphere_cameras(12, center=box.center, radius=1.0, width=48, height=48, fov_deg=40)
+    views = raycast_views(block, cams)
+    measured = [(v.camera, v.depth) for v in raycast_views(src, cams)]
+    cfg = MeshConfig(voxel_fraction=1 / 48, face_budget=2000)
+    filled = fuse_views(views, box, cfg)
+    carved = fuse_views(views, box, cfg, observed=measured)
+    assert _cavity_solid_share(filled[0], filled[3]) > 0.9
+    assert _cavity_solid_share(carved[0], carved[3]) < 0.05
+    mesh = mesh_from_views(views, box, cfg, observed=measured)
+    assert mesh.is_watertight
+    assert mesh.volume < 1.6 * src.volume < 0.5 * block.volume
