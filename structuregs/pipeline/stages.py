@@ -159,7 +159,14 @@ def mesh_stage(fit, capture: Capture, out_dir: Path, cfg: PipelineConfig):
     mcfg = mesh_config(cfg)
     cams0 = [v.camera for v in capture.start.views]
     cams1 = [v.camera for v in capture.end.views]
-    meshes = extract_part_meshes(fit, cams0, cams1, mcfg)
+    meshes = extract_part_meshes(
+        fit,
+        cams0,
+        cams1,
+        mcfg,
+        depth_state0=[v.depth for v in capture.start.views],  # free space the depth maps see
+        depth_state1=[v.depth for v in capture.end.views],
+    )
     with atomic_output_dir(out_dir, kind="mesh") as tmp:
         write_part_meshes(meshes, tmp, fmt="ply", config=mcfg.to_dict())
     return meshes
