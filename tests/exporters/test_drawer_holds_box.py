@@ -195,3 +195,82 @@ def test_concave_fill_measures_the_filled_share():
     assert concave_fill(cup, [cup.convex_hull]) == pytest.approx(1.0)
     walls = [trimesh.creation.box(extents=[W, D, T]).apply_translation([0, 0, T / 2 - H / 2])]
     assert concave_fill(cup, walls) == 0.0  # the floor alone adds nothing to the cup
+
+
+@pytest.mark.slow
+def test_hazy_drawer_fit_holds_a_box_with_the_captures_depth(tmp_path):
+    # the demo drawer rendered with depth; an oracle fit (Gaussians on the true part meshes,
+    # true motion) plus the haze a fit without depth leaves inside the drawer: 600 translucent
+    # Gaussians (opacity 0.12, 12 mm) in its open part. Meshed from the Gaussians alone the drawer is solid;
+    # with the capture's depth maps its inside is carved, and a box dropped in stays in it.
+    # About 5 min on 2 shared cores.
+    from structuregs.articulate import estimate_joints, joint_motion
+    from structuregs.capture.io import read_capture
+    from structuregs.capture.render import RenderConfig, render_capture
+    from structuregs.eval.io import read_ground_truth
+    from structuregs.mesh import MeshConfig, extract_part_meshes
+    from structuregs.mesh.synthetic import SH_C0, gaussians_on_mesh
+    from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians
+
+    cap_dir = render_capture(
+        "builtin:drawer",
+        tmp_path / "cap",
+        RenderConfig(views=16, width=96, height=96, depth=True, progress=False),
+    )
+    gt, cap = read_ground_truth(cap_dir / "gt.json"), read_capture(cap_dir)
+    lo_in, hi_in = np.array([-0.172, -0.175, 0.028]), np.array([0.172, 0.14, 0.255])  # world
+    rng = np.random.default_rng(0)
+    parts = []
+    for i, p in enumerate(gt.parts):
+        mesh = trimesh.load(p.mesh, force="mesh")
+        to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
+        inv = np.linalg.inv(to_origin)
+        box = OrientedBox(inv[:3, 3], inv[:3, :3], extents / 2 * 1.02)
+        g = gaussians_on_mesh(mesh, 3000, seed=i)
+        if p.movable:
+            n = 600
+            # in the part of the drawer the open state shows (the rest never leaves the cabinet)
+            top = np.array([hi_in[0], lo_in[1] + gt.joint(p.joint).amount, hi_in[2]])
+            haze = rng.uniform(lo_in + 0.02, top - 0.02, size=(n, 3))
+            sh = np.zeros((n, 1, 3))
+            sh[:, 0] = (0.7 - 0.5) / SH_C0
+            g = PartGaussians(
+                means=np.vstack([g.means, haze]),
+                covars=np.vstack([g.covars, np.tile(np.eye(3) * 0.012**2, (n, 1, 1))]),
+                opacities=np.concatenate([g.opacities, np.full(n, 0.12)]),
+                sh=np.vstack([g.sh, sh]),
+            )
+            j = gt.joint(p.joint)
+            motion = joint_motion(j.type, j.axis, j.pivot, j.amount)
+        else:
+            motion = joint_motion("fixed", [0, 0, 1], [0, 0, 0], 0)
+        parts.append(FittedPart(i, p.name, not p.movable, box, motion, g))
+    fit = FitResult(parts)
+    cams0, cams1 = [v.camera for v in cap.start.views], [v.camera for v in cap.end.views]
+    cfg = MeshConfig(voxel_fraction=1 / 64, max_image_size=96, face_budget=3000)
+    depth = {
+        "depth_state0": [v.depth for v in cap.start.views],
+        "depth_state1": [v.depth for v in cap.end.views],
+    }
+    hazy = extract_part_meshes(fit, cams0, cams1, cfg, parts=["drawer"])["drawer"]
+    meshes = extract_part_meshes(fit, cams0, cams1, cfg, **depth)
+    haze_room = np.prod(top - lo_in - 0.02)  # the solid the haze makes
+    assert meshes["drawer"].volume < hazy.volume - 0.7 * haze_room  # carved out
+
+    (joint,) = estimate_joints(fit)
+    slide = JointSpec(
+        "prismatic", np.asarray(joint.axis), np.asarray(joint.pivot), 0.0, joint.upper
+    )
+    col = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
+    asset = asset_from_parts(
+        PartMeshes("base", meshes["base"]),
+        [(PartMeshes("drawer", meshes["drawer"]), slide)],
+        BuildConfig(name="drawer", collision=col),
+    )
+    out = write_asset(asset, tmp_path / "asset")
+    origin = np.asarray(meshes["drawer"].vertices, float).mean(0)  # prismatic link frame
+    interior = (lo_in - origin, hi_in - origin)
+    at = np.array([0.0, -0.175 + joint.upper / 2]) - origin[:2]  # the opened part's middle
+    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, at)
+    # meshed at 64 voxels across (6 mm) and decomposed by CoACD: the floor comes out thicker
+    assert_rests_on_floor(rest, speed, interior, slack=0.03)
