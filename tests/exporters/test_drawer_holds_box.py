@@ -17,6 +17,7 @@ from exporters.build import BuildConfig, JointSpec, PartMeshes, asset_from_parts
 from exporters.collision import PRESETS, concave_fill
 from exporters.demo_assets import builtin_asset
 from exporters.writer import write_asset
+from helpers.oracle import obb_of
 
 BOX = 0.03  # m, edge of the dropped box
 BOX_MASS = 0.05  # kg
@@ -61,6 +62,28 @@ def assert_rests_on_floor(rest, speed, interior, slack: float = 0.012):
     assert lo[2] + BOX / 2 - 0.003 < rest[2] < lo[2] + BOX / 2 + slack, (rest[2], lo[2])
 
 
+# the demo drawer's inside at q = 0, world frame: walls x +-0.172, front y -0.175, back 0.14,
+# floor z 0.028, rim 0.255
+LO_IN, HI_IN = np.array([-0.172, -0.175, 0.028]), np.array([0.172, 0.14, 0.255])
+
+
+def _drop_into_demo_drawer(base, drawer, slide, tmp_path, at_xy):
+    """Export ``base`` + ``drawer`` (world meshes of the demo drawer's links, the drawer on
+    ``slide``) with the quick CoACD preset and drop the box above ``at_xy`` (world, q = 0);
+    returns (rest, speed, interior) in the drawer's link frame."""
+    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
+    asset = asset_from_parts(
+        PartMeshes("cabinet", base),
+        [(PartMeshes("drawer", drawer), slide)],
+        BuildConfig(name="drawer", collision=cfg),
+    )
+    out = write_asset(asset, tmp_path / "drawer")
+    origin = np.asarray(drawer.vertices, float).mean(0)  # prismatic link frame: axes of the world
+    interior = (LO_IN - origin, HI_IN - origin)
+    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, np.asarray(at_xy) - origin[:2])
+    return rest, speed, interior
+
+
 def test_true_drawer_holds_a_box(tmp_path):
     # the demo drawer, its panels as hulls: inner floor z 0.028, walls x +-0.172, y -0.175..0.14
     out = write_asset(builtin_asset("drawer"), tmp_path / "drawer")
@@ -68,7 +91,7 @@ def test_true_drawer_holds_a_box(tmp_path):
     d = mujoco.MjData(m)
     mujoco.mj_forward(m, d)
     origin = d.xpos[m.body("drawer").id].copy()  # body frame = world axes at q = 0
-    interior = (np.array([-0.172, -0.175, 0.028]) - origin, np.array([0.172, 0.14, 0.255]) - origin)
+    interior = (LO_IN - origin, HI_IN - origin)
     # the part out of the cabinet at 0.28 m travel: y -0.175..0.105 at q = 0
     rest, speed = drop_box(out.mjcf, "drawer_slide", interior, np.array([0, -0.035]) - origin[:2])
     assert_rests_on_floor(rest, speed, interior, slack=0.002)
@@ -94,17 +117,10 @@ def test_true_drawer_meshes_through_coacd_hold_a_box(tmp_path):
     # the true meshes through the exporter (quick CoACD preset, as `structuregs export` runs
     # it): about 3 min on 2 shared cores
     meshes = _demo_drawer_meshes()
-    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
     slide = JointSpec("prismatic", np.array([0.0, -1.0, 0.0]), np.zeros(3), 0.0, 0.28)
-    asset = asset_from_parts(
-        PartMeshes("cabinet", meshes["cabinet"]),
-        [(PartMeshes("drawer", meshes["drawer"]), slide)],
-        BuildConfig(name="drawer", collision=cfg),
+    rest, speed, interior = _drop_into_demo_drawer(
+        meshes["cabinet"], meshes["drawer"], slide, tmp_path, [0, -0.035]
     )
-    out = write_asset(asset, tmp_path / "drawer")
-    origin = np.asarray(meshes["drawer"].vertices, float).mean(0)  # prismatic link frame
-    interior = (np.array([-0.172, -0.175, 0.028]) - origin, np.array([0.172, 0.14, 0.255]) - origin)
-    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, np.array([0, -0.035]) - origin[:2])
     # CoACD's manifold preprocessing (30 voxels across) thickens the 1 cm floor
     assert_rests_on_floor(rest, speed, interior, slack=0.02)
 
@@ -210,7 +226,7 @@ def test_hazy_drawer_fit_holds_a_box_with_the_captures_depth(tmp_path):
     from structuregs.eval.io import read_ground_truth
     from structuregs.mesh import MeshConfig, extract_part_meshes
     from structuregs.mesh.synthetic import SH_C0, gaussians_on_mesh
-    from structuregs.model.types import FitResult, FittedPart, OrientedBox, PartGaussians
+    from structuregs.model.types import FitResult, FittedPart, PartGaussians
 
     cap_dir = render_capture(
         "builtin:drawer",
@@ -218,14 +234,13 @@ def test_hazy_drawer_fit_holds_a_box_with_the_captures_depth(tmp_path):
         RenderConfig(views=16, width=96, height=96, depth=True, progress=False),
     )
     gt, cap = read_ground_truth(cap_dir / "gt.json"), read_capture(cap_dir)
-    lo_in, hi_in = np.array([-0.172, -0.175, 0.028]), np.array([0.172, 0.14, 0.255])  # world
+    lo_in, hi_in = LO_IN, HI_IN
     rng = np.random.default_rng(0)
     parts = []
     for i, p in enumerate(gt.parts):
         mesh = trimesh.load(p.mesh, force="mesh")
-        to_origin, extents = trimesh.bounds.oriented_bounds(mesh)
-        inv = np.linalg.inv(to_origin)
-        box = OrientedBox(inv[:3, 3], inv[:3, :3], extents / 2 * 1.02)
+        box = obb_of(mesh)
+        box = dataclasses.replace(box, half_extents=box.half_extents * 1.02)
         g = gaussians_on_mesh(mesh, 3000, seed=i)
         if p.movable:
             n = 600
@@ -261,16 +276,8 @@ def test_hazy_drawer_fit_holds_a_box_with_the_captures_depth(tmp_path):
     slide = JointSpec(
         "prismatic", np.asarray(joint.axis), np.asarray(joint.pivot), 0.0, joint.upper
     )
-    col = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
-    asset = asset_from_parts(
-        PartMeshes("base", meshes["base"]),
-        [(PartMeshes("drawer", meshes["drawer"]), slide)],
-        BuildConfig(name="drawer", collision=col),
+    rest, speed, interior = _drop_into_demo_drawer(
+        meshes["base"], meshes["drawer"], slide, tmp_path, [0.0, -0.175 + joint.upper / 2]
     )
-    out = write_asset(asset, tmp_path / "asset")
-    origin = np.asarray(meshes["drawer"].vertices, float).mean(0)  # prismatic link frame
-    interior = (lo_in - origin, hi_in - origin)
-    at = np.array([0.0, -0.175 + joint.upper / 2]) - origin[:2]  # the opened part's middle
-    rest, speed = drop_box(out.mjcf, "joint_drawer", interior, at)
     # meshed at 64 voxels across (6 mm) and decomposed by CoACD: the floor comes out thicker
     assert_rests_on_floor(rest, speed, interior, slack=0.03)
