@@ -8,9 +8,11 @@ For one part (docs/post_processing.md):
 2. Fuse into an open3d ``UniformTSDFVolume`` laid in the part's oriented box (padded): pixels
    with alpha >= ``alpha_threshold`` give their expected depth; the others are background and get
    a depth beyond the box, which carves the free space in front of it.
-3. Close the field: voxels that no view ever updated (occluded in every view or never seen, e.g.
-   the underside of an object shot from above) are solid inside the part's box and empty outside
-   it; a one-voxel empty border makes the zero level set closed, so marching cubes (scikit-image,
+3. Close the field: voxels that no integrated pixel reached but that lie in front of a view's
+   front depth (the soft minimum of a pixel's blended depths; ``carve_front``) are empty, so a
+   drawer's inside seen through Gaussians spread in depth is not filled; the other voxels that
+   no view ever updated (occluded in every view or never seen, e.g. the underside of an object
+   shot from above) are solid inside the part's box and empty outside it; a one-voxel empty border makes the zero level set closed, so marching cubes (scikit-image,
    Lewiner) gives a watertight surface.
 4. Cleanup: keep the connected components whose area is at least ``min_component_fraction`` of
    the largest one (floaters go), optional Taubin smoothing, quadric decimation to
@@ -61,9 +63,12 @@ def mesh_from_views(
     box: OrientedBox,
     cfg: MeshConfig = _DEFAULT_CONFIG,
     part: str = "part",
+    observed: Sequence[tuple[Camera, np.ndarray]] | None = None,
 ):
-    """TSDF-fuse rendered views of one part (any depth source) into a cleaned trimesh."""
-    field, colors, seen, grid = fuse_views(views, box, cfg, part)
+    """TSDF-fuse rendered views of one part (any depth source) into a cleaned trimesh;
+    ``observed`` (camera in the part's state-0 frame, measured z-depth map) carves the space
+    those depth maps see empty."""
+    field, colors, seen, grid = fuse_views(views, box, cfg, part, observed)
     mesh = _surface(field, colors, seen, grid, part)
     mesh, kept, dropped = _keep_main_components(mesh, cfg.min_component_fraction)
     if cfg.smooth_iterations > 0:
@@ -128,13 +133,17 @@ def extract_part_meshes(
     render_fn: RenderFn | None = None,
     parts: Sequence[str] | None = None,
     workers: int | None = None,
+    depth_state0: Sequence[np.ndarray | None] | None = None,
+    depth_state1: Sequence[np.ndarray | None] | None = None,
 ) -> dict:
     """One watertight (where possible), decimated, vertex-colored mesh per part.
 
     Returns part name -> trimesh.Trimesh in the world frame at state 0. ``render_fn`` replaces
     the rasterizer (tests, other depth sources); ``parts`` restricts to some part names;
     ``workers``: parts fused at once (default: the cores given to this run,
-    ``structuregs.batch.cores.cores_given``).
+    ``structuregs.batch.cores.cores_given``). ``depth_state0`` / ``depth_state1``: the
+    capture's measured depth maps, one per camera of that state (None where a view has none):
+    the space they see empty is empty in every part (state-1 maps through each part's T1).
     """
     if not cameras_state0:
         raise MeshExtractionError(
@@ -156,7 +165,17 @@ def extract_part_meshes(
         views = render_fn(
             part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg
         )
-        return mesh_from_views(views, part.box, cfg, part.name)
+        return mesh_from_views(views, part.box, cfg, part.name, observed_depth(part))
+
+    def observed_depth(part: FittedPart) -> list[tuple[Camera, np.ndarray]]:
+        out = [(c, d) for c, d in zip(cameras_state0, depth_state0 or ()) if d is not None]
+        if cameras_state1:
+            out += [
+                (state1_camera_in_state0(c, part.motion), d)
+                for c, d in zip(cameras_state1, depth_state1 or ())
+                if d is not None
+            ]
+        return out
 
     # parts are independent: fuse them side by side, within the cores given to this run
     meshes = parallel_map(one, selected, workers)
