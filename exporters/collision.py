@@ -110,11 +110,13 @@ PRESETS = {
         mcts_max_depth=3,
         timeout_s=1800.0,
     ),
-    # Tests and quick previews: a few hulls per link in seconds; up to 12 where the concave
-    # space asks for them (a drawer: floor, four walls, front).
+    # Tests and quick previews: a few hulls per link in seconds. No finer runs for concave
+    # links (each costs minutes on 2 cores): `--set collision.max_fill=0.2` and
+    # `collision.max_convex_hull=12` give a drawer its floor, four walls and front.
     "quick": CollisionConfig(
         threshold=0.1,
-        max_convex_hull=12,
+        max_convex_hull=6,
+        max_fill=1.0,
         max_ch_vertex=32,
         preprocess_resolution=30,
         resolution=500,

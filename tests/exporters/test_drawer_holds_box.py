@@ -1,8 +1,8 @@
 """A drawer's collision hulls leave its inside empty: a 3 cm, 50 g box dropped into the opened
 drawer comes to rest on the drawer's floor in MuJoCo, for the true panels of the demo drawer and
 for a drawer fused from depth views (TSDF) and decomposed by CoACD the way `structuregs export`
-does it. The control: without the refinement of ``CollisionConfig.max_fill`` the quick preset's
-hulls fill most of the drawer."""
+does it, with the refinement of ``CollisionConfig.max_fill`` on. The control: without it the
+quick preset's hulls fill most of the drawer."""
 
 from __future__ import annotations
 
@@ -69,9 +69,11 @@ LO_IN, HI_IN = np.array([-0.172, -0.175, 0.028]), np.array([0.172, 0.14, 0.255])
 
 def _drop_into_demo_drawer(base, drawer, slide, tmp_path, at_xy):
     """Export ``base`` + ``drawer`` (world meshes of the demo drawer's links, the drawer on
-    ``slide``) with the quick CoACD preset and drop the box above ``at_xy`` (world, q = 0);
+    ``slide``) with the quick CoACD preset, refinement on, and drop the box above ``at_xy`` (world, q = 0);
     returns (rest, speed, interior) in the drawer's link frame."""
-    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"))
+    cfg = dataclasses.replace(
+        PRESETS["quick"], cache_dir=str(tmp_path / "coacd"), max_fill=0.2, max_convex_hull=12
+    )
     asset = asset_from_parts(
         PartMeshes("cabinet", base),
         [(PartMeshes("drawer", drawer), slide)],
@@ -163,7 +165,9 @@ def fused_drawer():
 def _export(mesh, tmp_path, **collision):
     base = trimesh.creation.box(extents=[0.5, 0.5, 0.02])
     base.apply_translation([0, 0, -0.3])  # a base out of the way: only the drawer's hulls count
-    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"), **collision)
+    # the quick preset's search with the refinement of concave links on (off in that preset)
+    refined = {"max_fill": 0.2, "max_convex_hull": 12, **collision}
+    cfg = dataclasses.replace(PRESETS["quick"], cache_dir=str(tmp_path / "coacd"), **refined)
     slide = JointSpec("prismatic", np.array([0.0, -1.0, 0.0]), np.zeros(3), 0.0, 0.2)
     asset = asset_from_parts(
         PartMeshes("base", base),
