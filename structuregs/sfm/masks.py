@@ -3,6 +3,8 @@ a visual hull vote across the photos of a state, then GrabCut again inside the h
 
 1. The object's points: SfM points above the support plane, near the cameras' common look-at
    point, the DBSCAN cluster nearest it. Their box (upright, on the floor) bounds the object.
+   Points under the floor around the object mean a model folded onto itself (look-alike sides
+   matched to each other): that is an error, not a mask to make (``check_above_floor``).
 2. Per photo, GrabCut (OpenCV) starts from: definite background outside the projected box and
    at the photo's own keypoints of room points (the floor around the object's foot above all);
    definite object at its keypoints of object points; probable object inside the hull of the
@@ -37,6 +39,7 @@ SHORT_EXCESS = 0.2  # uncovered share of the silhouette above the state's median
 UNRELIABLE_SHARE = 0.2  # the set is flagged when more photos than this are unreliable
 GRABCUT_MAX_SIDE = 400  # GrabCut's window is downscaled to this size (masks are upsampled back)
 SHEET_FILE = "sfm/masks.jpg"  # the contact sheet of every photo's mask, in the capture folder
+BELOW_FLOOR_MAX = 0.2  # share of the points around the object's foot that may lie under the floor
 
 
 @dataclass
@@ -127,6 +130,7 @@ def object_region(
     z_min = 0.01 * scene_scale
     foot = np.array([look_at[0], look_at[1]])
     horiz = np.linalg.norm(points[:, :2] - foot, axis=1)
+    check_above_floor(points[horiz < 0.5 * scene_scale], scene_scale)
     cand = np.flatnonzero(
         (points[:, 2] > z_min) & (horiz < 0.8 * scene_scale) & (points[:, 2] < 1.5 * scene_scale)
     )
@@ -179,6 +183,25 @@ def object_region(
     margin = 0.06 * max(w, h, top)
     half = np.array([w / 2 + margin, h / 2 + margin, top / 2 + margin / 2])
     return ObjectRegion(np.array([cx, cy, top / 2]), R, half, idx)
+
+
+def check_above_floor(points: np.ndarray, scene_scale: float) -> None:
+    """The SfM points around the object's foot (world frame, floor at z = 0) stand on the floor,
+    not under it. A model folded onto itself breaks this: when the object's sides look alike
+    (the same texture or print on each) and the floor is too plain to tell the photos apart,
+    photos of one side are matched to photos of another, half the cameras are posed on the wrong
+    side, and the object's points are triangulated under the floor (78 % of them in a test-bed
+    drawer on a plain floor; 0.3 % in a correct model)."""
+    if len(points) < 20:
+        return
+    below = float(np.mean(points[:, 2] < -0.02 * scene_scale))
+    if below > BELOW_FLOOR_MAX:
+        raise CaptureError(
+            f"{100 * below:.0f} % of the SfM points around the object lie under the floor: the "
+            "photos were matched to look-alike views (sides of the object that look the same) "
+            "and the camera poses are wrong; put something textured on the floor around the "
+            "object (newspapers, a patterned rug) so that the photos of each side differ"
+        )
 
 
 def _polygon_mask(shape, pts: np.ndarray) -> np.ndarray:
