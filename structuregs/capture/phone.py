@@ -14,7 +14,9 @@ drawn from the render seed, so the same settings give the same photos:
 - ``lens``: the barrel distortion of a wide lens, one k1 per capture, -0.05 to -0.12 at level 1
   (OpenCV's radial model, k2 = p1 = p2 = 0): the pinhole render is distorted with ``cv2.remap``;
   the capture's cameras stay the undistorted pinhole and ``capture.json`` records k1;
-- ``floor``: a plainer floor, a low-contrast rug with few marks instead of the confetti one.
+- ``floor``: a plainer floor, a low-contrast rug with few marks instead of the confetti one;
+- ``clutter``: static things on the floor around the object, in both states, and ``hand``: the
+  user's forearm and hand holding the moving part in some photos (``structuregs.capture.clutter``).
 
 ``phone`` switches all of them on; ``phone=0.5`` all at half level; ``exposure,noise=2`` two of
 them. Exposure, white balance, vignetting, noise and blur are applied in linear light before
@@ -30,7 +32,7 @@ import numpy as np
 
 from structuregs.errors import CaptureError
 
-EFFECTS = ("exposure", "vignette", "noise", "blur", "jpeg", "lens", "floor")
+EFFECTS = ("exposure", "vignette", "noise", "blur", "jpeg", "lens", "floor", "clutter", "hand")
 PRESET = "phone"
 GAMMA = 2.2  # sRGB <-> linear light, close enough for a test bed
 

@@ -14,7 +14,7 @@ shading of a surface does not depend on the viewpoint or on where the moving par
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -235,6 +235,7 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
 
         effects = PhoneEffects.parse(cfg.effects)
         layout = room_layout(center, bradius, zmin, marker, effects.level("floor"))
+        layout = replace(layout, clutter=effects.level("clutter"), hand=effects.level("hand"))
         if effects.level("lens") > 0:  # the pinhole render is padded for the lens' corners
             W, H = 2 * W, 2 * H
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
@@ -320,6 +321,7 @@ def _render_states(
     import mujoco
     from PIL import Image
 
+    from structuregs.capture.clutter import hand_shown, place_hand
     from structuregs.capture.our_format import save_rgba, view_record
     from structuregs.capture.phone import PhoneEffects, draw_photo, lens_k1, lens_padding
 
@@ -354,6 +356,10 @@ def _render_states(
                     renderer.close()
                     renderer = mujoco.Renderer(m, rcam.height, rcam.width)
                 _set_camera(m, la.camera_id, rcam)
+                if layout is not None and layout.hand > 0:
+                    shown = hand_shown(layout.hand, cfg.seed, si, i)
+                    grip = data.geom_xpos[np.flatnonzero(lut[1:] > 1)] if shown else None
+                    place_hand(m, data, grip, layout.object_center, layout.object_radius)
                 mujoco.mj_camlight(m, data)
                 renderer.update_scene(data, camera=la.camera_id)
                 big = renderer.render().copy()
