@@ -79,7 +79,8 @@ def render(
         help="room scene: what a phone does to the photos: phone (all at level 1), "
         "phone=LEVEL, or a list of exposure, vignette, noise, blur, jpeg, lens, floor, "
         "clutter (things around the object), hand (the user's hand on the moving part in "
-        "some photos) (NAME or NAME=LEVEL), e.g. exposure,lens=0.5 or phone,floor=0,hand=0",
+        "some photos), light (a lamp with shadows, other in each state) (NAME or NAME=LEVEL), "
+        "e.g. exposure,lens=0.5 or phone,floor=0,hand=0",
     ),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace OUT if it exists"),
     quiet: bool = typer.Option(False, "--quiet", help="no progress bar"),

@@ -136,3 +136,54 @@ def place_hand(model, data, points: np.ndarray | None, center, radius: float) ->
             pos, R = poses[k]
             data.geom_xpos[g] = pos
             data.geom_xmat[g] = R.ravel()
+
+
+LAMP = SCENE_PREFIX + "lamp"
+
+
+def add_lamp(spec, radius: float) -> None:
+    """Add the room's lamp: a spotlight that casts shadows (placed per state by ``set_lamp``)."""
+    import mujoco
+
+    spec.visual.quality.shadowsize = 2048
+    spec.worldbody.add_light(
+        name=LAMP,
+        type=mujoco.mjtLightType.mjLIGHT_SPOT,
+        pos=[0.0, 0.0, 4.0 * radius],
+        dir=[0.0, 0.0, -1.0],
+        cutoff=50.0,
+        exponent=2.0,
+        diffuse=[0.0, 0.0, 0.0],
+        specular=[0.0, 0.0, 0.0],
+        ambient=[0.0, 0.0, 0.0],
+        castshadow=True,
+    )
+
+
+def lamp_for_state(level: float, seed: int, state: int, center, radius: float):
+    """The lamp of one state -> (position [3], direction [3], diffuse RGB [3]): a light from a
+    side and above, 2.5-3.5 object radii from the object, with a brightness of 0.35-0.7 x level
+    and a colour from warm to cool, each state its own (the two states are taken at different
+    times of the day, or with another lamp on)."""
+    rng = np.random.default_rng([int(seed), int(state), 0x1A4B])
+    az = rng.uniform(0, 2 * np.pi) + np.pi * state  # the other state's lamp on the other side
+    elev = np.radians(rng.uniform(45, 70))
+    dist = radius * rng.uniform(2.5, 3.5)
+    c = np.asarray(center, float)
+    pos = c + dist * np.array([np.cos(elev) * np.cos(az), np.cos(elev) * np.sin(az), np.sin(elev)])
+    direction = (c - pos) / np.linalg.norm(c - pos)
+    warm = rng.uniform(-1, 1)
+    colour = np.array([1.0 + 0.12 * warm, 1.0, 1.0 - 0.12 * warm])
+    return pos, direction, min(1.0, level) * rng.uniform(0.35, 0.7) * colour
+
+
+def set_lamp(model, data, lamp) -> None:
+    """Put the lamp (``lamp_for_state``'s result) in ``model`` and ``data``."""
+    import mujoco
+
+    k = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, LAMP)
+    if k < 0:
+        return
+    pos, direction, diffuse = lamp
+    data.light_xpos[k], data.light_xdir[k] = pos, direction
+    model.light_diffuse[k] = diffuse

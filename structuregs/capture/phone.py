@@ -16,7 +16,8 @@ drawn from the render seed, so the same settings give the same photos:
   the capture's cameras stay the undistorted pinhole and ``capture.json`` records k1;
 - ``floor``: a plainer floor, a low-contrast rug with few marks instead of the confetti one;
 - ``clutter``: static things on the floor around the object, in both states, and ``hand``: the
-  user's forearm and hand holding the moving part in some photos (``structuregs.capture.clutter``).
+  user's forearm and hand holding the moving part in some photos, and ``light``: a lamp that
+  casts shadows and differs between the two states (``structuregs.capture.clutter``).
 
 ``phone`` switches all of them on; ``phone=0.5`` all at half level; ``exposure,noise=2`` two of
 them. Exposure, white balance, vignetting, noise and blur are applied in linear light before
@@ -32,7 +33,18 @@ import numpy as np
 
 from structuregs.errors import CaptureError
 
-EFFECTS = ("exposure", "vignette", "noise", "blur", "jpeg", "lens", "floor", "clutter", "hand")
+EFFECTS = (
+    "exposure",
+    "vignette",
+    "noise",
+    "blur",
+    "jpeg",
+    "lens",
+    "floor",
+    "clutter",
+    "hand",
+    "light",
+)
 PRESET = "phone"
 GAMMA = 2.2  # sRGB <-> linear light, close enough for a test bed
 

@@ -235,7 +235,10 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
 
         effects = PhoneEffects.parse(cfg.effects)
         layout = room_layout(center, bradius, zmin, marker, effects.level("floor"))
-        layout = replace(layout, clutter=effects.level("clutter"), hand=effects.level("hand"))
+        levels = {k: effects.level(k) for k in ("clutter", "hand", "light")}
+        layout = replace(
+            layout, clutter=levels["clutter"], hand=levels["hand"], light=levels["light"]
+        )
         if effects.level("lens") > 0:  # the pinhole render is padded for the lens' corners
             W, H = 2 * W, 2 * H
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
@@ -321,7 +324,7 @@ def _render_states(
     import mujoco
     from PIL import Image
 
-    from structuregs.capture.clutter import hand_shown, place_hand
+    from structuregs.capture.clutter import hand_shown, lamp_for_state, place_hand, set_lamp
     from structuregs.capture.our_format import save_rgba, view_record
     from structuregs.capture.phone import PhoneEffects, draw_photo, lens_k1, lens_padding
 
@@ -348,6 +351,9 @@ def _render_states(
             if cfg.part_labels:
                 (sdir / "parts").mkdir()
             recs = []
+            if layout is not None and layout.light > 0:
+                c, r = layout.object_center, layout.object_radius
+                set_lamp(m, data, lamp_for_state(layout.light, cfg.seed, si, c, r))
             for i, cam in enumerate(state_cams):
                 stem = f"{i:04d}"
                 pad = lens_padding(cam.K, cam.width, cam.height, k1)

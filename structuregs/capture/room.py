@@ -60,6 +60,7 @@ class RoomLayout:
     plain_floor: float = 0.0  # 0: the confetti rug; 1: a low-contrast one with few marks
     clutter: float = 0.0  # level of the clutter around the object (structuregs.capture.clutter)
     hand: float = 0.0  # level of the hand holding the moving part (0: no hand geoms)
+    light: float = 0.0  # level of the lamp that differs between the states (0: no lamp)
 
 
 def room_layout(
@@ -185,11 +186,13 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         m.name, m.type, m.size = SCENE_PREFIX + "marker", mujoco.mjtGeom.mjGEOM_PLANE, [h, h, 0.01]
         m.pos, m.material = [0.0, 0.0, 5e-4 * layout.object_radius], mat.name
         m.contype = m.conaffinity = 0
-    from structuregs.capture.clutter import add_clutter, add_hand
+    from structuregs.capture.clutter import add_clutter, add_hand, add_lamp
 
     add_clutter(spec, layout.clutter, layout.object_center, layout.object_radius, seed)
     if layout.hand > 0:
         add_hand(spec, layout.object_radius)
+    if layout.light > 0:
+        add_lamp(spec, layout.object_radius)
 
 
 def handheld_cameras(

@@ -4,7 +4,7 @@ photos, and that the capture's true masks leave them out."""
 import numpy as np
 import pytest
 
-from structuregs.capture.clutter import clutter_items, hand_pose, hand_shown
+from structuregs.capture.clutter import clutter_items, hand_pose, hand_shown, lamp_for_state
 
 
 def test_clutter_stands_around_the_object_and_clear_of_the_marker():
@@ -47,7 +47,10 @@ def test_true_masks_leave_out_the_hand_and_the_clutter(tmp_path):
         )
         return render_capture("builtin:drawer", tmp_path / name, cfg)
 
-    bare, busy = read_capture(render("", "bare")), read_capture(render("clutter=2,hand=3", "busy"))
+    bare, busy = (
+        read_capture(render("", "bare")),
+        read_capture(render("clutter=2,hand=3,light", "busy")),
+    )
     covered = 0
     for sb, sh in zip(bare.states, busy.states):
         for vb, vh in zip(sb.views, sh.views):
@@ -61,6 +64,18 @@ def test_clutter_and_hand_are_effects_of_the_phone_preset():
     from structuregs.capture.phone import PhoneEffects
 
     levels = dict(PhoneEffects.parse("phone,hand=0").levels)
-    assert levels["clutter"] == 1.0 and "hand" not in levels
+    assert levels["clutter"] == levels["light"] == 1.0 and "hand" not in levels
     with pytest.raises(Exception, match="clutter, hand"):
         PhoneEffects.parse("hands")
+
+
+def test_the_lamp_differs_between_the_states_and_lights_the_object_from_above():
+    c, r = np.array([0.0, 0.6, 0.15]), 0.36
+    lamps = [lamp_for_state(1.0, 0, s, c, r) for s in (0, 1)]
+    for pos, d, rgb in lamps:
+        assert pos[2] > c[2] + r and np.allclose(np.linalg.norm(d), 1)
+        assert np.allclose((c - pos) / np.linalg.norm(c - pos), d)  # aimed at the object
+        assert 0.3 < rgb[1] < 0.75
+    (p0, _, c0), (p1, _, c1) = lamps
+    assert np.linalg.norm(p0 - p1) > 0.5 * r  # another place, another light
+    assert all(np.array_equal(a, b) for a, b in zip(lamps[0], lamp_for_state(1.0, 0, 0, c, r)))

@@ -19,7 +19,7 @@ import pytest
 from helpers.joint_eval import estimate_errors, joints_ok
 
 MARKER = "DICT_4X4_50:0:0.2"
-EFFECTS = "phone,floor=0,clutter=0,hand=0"
+EFFECTS = "phone,floor=0,clutter=0,hand=0,light=0"
 
 
 def _centres(cap) -> dict:
