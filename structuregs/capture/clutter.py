@@ -142,10 +142,10 @@ LAMP = SCENE_PREFIX + "lamp"
 
 
 def add_lamp(spec, radius: float) -> None:
-    """Add the room's lamp: a spotlight that casts shadows (placed per state by ``set_lamp``)."""
+    """Add the room's lamp: a spotlight that casts shadows (placed per state by ``set_lamp``;
+    ``shadow_map`` gives the compiled model its shadow map)."""
     import mujoco
 
-    spec.visual.quality.shadowsize = 2048
     spec.worldbody.add_light(
         name=LAMP,
         type=mujoco.mjtLightType.mjLIGHT_SPOT,
@@ -158,6 +158,15 @@ def add_lamp(spec, radius: float) -> None:
         ambient=[0.0, 0.0, 0.0],
         castshadow=True,
     )
+
+
+def shadow_map(model, size: int = 8192) -> None:
+    """Give a compiled model with the lamp a shadow map (the render's other lights cast none and
+    leave it at 0); the renderer made after this call draws the lamp's shadows."""
+    import mujoco
+
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_LIGHT, LAMP) >= 0:
+        model.vis.quality.shadowsize = int(size)
 
 
 def lamp_for_state(level: float, seed: int, state: int, center, radius: float):

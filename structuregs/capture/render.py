@@ -324,7 +324,13 @@ def _render_states(
     import mujoco
     from PIL import Image
 
-    from structuregs.capture.clutter import hand_shown, lamp_for_state, place_hand, set_lamp
+    from structuregs.capture.clutter import (
+        hand_shown,
+        lamp_for_state,
+        place_hand,
+        set_lamp,
+        shadow_map,
+    )
     from structuregs.capture.our_format import save_rgba, view_record
     from structuregs.capture.phone import PhoneEffects, draw_photo, lens_k1, lens_padding
 
@@ -333,6 +339,7 @@ def _render_states(
     effects = PhoneEffects.parse(cfg.effects if layout is not None else "")
     k1 = lens_k1(effects, cfg.seed)
     draws: dict[str, dict] = {}
+    shadow_map(m)  # the lamp of --effects light, where there is one
     renderer = mujoco.Renderer(m, H, W)
     total = sum(len(c) for c in cams)
     bar = None
