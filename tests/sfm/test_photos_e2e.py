@@ -5,8 +5,9 @@ The photos are a phone's (``--effects``): exposure and white balance per photo, 
 shot and read noise, motion blur on some, JPEG quality 75-90 and a barrel lens (k1 -0.059) that
 the structure-from-motion estimates; not the plainer floor, on which photos of the drawer's
 look-alike sides are matched to each other and the poses fold (the run stops with an error),
-nor the clutter and the hand, whose photos still leave one mask flagged. The photo folder holds
-JPEGs only; the truth (cameras, masks, joints) stays beside it in the rendered capture.
+nor the clutter, the hand and the lamp (with the clutter and the hand one mask is flagged and
+the drawer comes out revolute). The photo folder holds JPEGs only; the truth (cameras, masks,
+joints) stays beside it in the rendered capture.
 Acceptance bounds: every photo registered, joint types right, axis < 2 deg, pivot < 2 cm,
 travel/angle < 5 %, scale within 1 %, the lens' k1 within 0.01.
 """
