@@ -14,7 +14,7 @@ shading of a surface does not depend on the viewpoint or on where the moving par
 from __future__ import annotations
 
 import os
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -235,6 +235,10 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
 
         effects = PhoneEffects.parse(cfg.effects)
         layout = room_layout(center, bradius, zmin, marker, effects.level("floor"))
+        levels = {k: effects.level(k) for k in ("clutter", "hand", "light")}
+        layout = replace(
+            layout, clutter=levels["clutter"], hand=levels["hand"], light=levels["light"]
+        )
         if effects.level("lens") > 0:  # the pinhole render is padded for the lens' corners
             W, H = 2 * W, 2 * H
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
@@ -320,6 +324,13 @@ def _render_states(
     import mujoco
     from PIL import Image
 
+    from structuregs.capture.clutter import (
+        hand_shown,
+        lamp_for_state,
+        place_hand,
+        set_lamp,
+        shadow_map,
+    )
     from structuregs.capture.our_format import save_rgba, view_record
     from structuregs.capture.phone import PhoneEffects, draw_photo, lens_k1, lens_padding
 
@@ -328,6 +339,7 @@ def _render_states(
     effects = PhoneEffects.parse(cfg.effects if layout is not None else "")
     k1 = lens_k1(effects, cfg.seed)
     draws: dict[str, dict] = {}
+    shadow_map(m)  # the lamp of --effects light, where there is one
     renderer = mujoco.Renderer(m, H, W)
     total = sum(len(c) for c in cams)
     bar = None
@@ -346,6 +358,9 @@ def _render_states(
             if cfg.part_labels:
                 (sdir / "parts").mkdir()
             recs = []
+            if layout is not None and layout.light > 0:
+                c, r = layout.object_center, layout.object_radius
+                set_lamp(m, data, lamp_for_state(layout.light, cfg.seed, si, c, r))
             for i, cam in enumerate(state_cams):
                 stem = f"{i:04d}"
                 pad = lens_padding(cam.K, cam.width, cam.height, k1)
@@ -354,6 +369,10 @@ def _render_states(
                     renderer.close()
                     renderer = mujoco.Renderer(m, rcam.height, rcam.width)
                 _set_camera(m, la.camera_id, rcam)
+                if layout is not None and layout.hand > 0:
+                    shown = hand_shown(layout.hand, cfg.seed, si, i)
+                    grip = data.geom_xpos[np.flatnonzero(lut[1:] > 1)] if shown else None
+                    place_hand(m, data, grip, layout.object_center, layout.object_radius)
                 mujoco.mj_camlight(m, data)
                 renderer.update_scene(data, camera=la.camera_id)
                 big = renderer.render().copy()
