@@ -195,7 +195,7 @@ def load_drake(
 
     builder = DiagramBuilder()
     plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=dt)
-    (model,) = Parser(plant).AddModels(str(urdf))
+    (model,) = Parser(plant).AddModels(Path(urdf))
     root = plant.get_body(plant.GetBodyIndices(model)[0])
     plant.WeldFrames(plant.world_frame(), root.body_frame())
     if joint_friction:
