@@ -19,6 +19,7 @@ import numpy as np
 
 from structuregs.capture.builtin_files import make_texture, write_urdf
 from structuregs.capture.builtin_parts import (
+    DOOR_HANDLE_HUE,
     BuiltinObject,
     DoorShape,
     DrawerShape,
@@ -234,9 +235,59 @@ def _cabinet4() -> BuiltinObject:
     )
 
 
+def _kitchen_unit() -> BuiltinObject:
+    """A kitchen base unit: a drawer over a door, under a worktop; its back goes to a wall."""
+    W, D, H, t, g = 0.50, 0.45, 0.72, 0.018, 0.003
+    zm = 0.54  # the divider between the door compartment (below) and the drawer (above)
+    top = 0.03  # the worktop's thickness; it overhangs the fronts by 3 cm
+    panels = carcass(W, D, H, t) + [
+        box((-W / 2 + t, -D / 2, zm - t / 2), (W / 2 - t, D / 2 - t, zm + t / 2)),  # divider
+        box((-W / 2, -D / 2 - t - 0.03, H), (W / 2, D / 2, H + top)),  # worktop
+    ]
+    hinge = np.array([-W / 2, -D / 2 - t, 0.0])  # the door's outer front corner (left)
+    door_panel = shifted([box((-W / 2 + g, -D / 2 - t, 0.002), (W / 2 - g, -D / 2, zm - g))], hinge)
+    hx = W / 2 - g - 0.05
+    handle = shifted(
+        [box((hx - 0.018, -D / 2 - t - 0.022, zm - 0.20), (hx, -D / 2 - t, zm - 0.06))], hinge
+    )
+    door_link = LinkSpec(
+        "door",
+        [
+            PartSpec("door", door_panel, LEFT_DOOR_HUE, seed=62, stripes=0.5),
+            PartSpec("door_handle", handle, DOOR_HANDLE_HUE, seed=63),
+        ],
+    )
+    door_joint = JointSpec(
+        "door_hinge", "revolute", "cabinet", "door", tuple(hinge), (0, 0, -1), 0.0, 1.6
+    )
+    drawer_link, slide = drawer(
+        DrawerShape(
+            "drawer",
+            x=(-W / 2 + t + g, W / 2 - t - g),
+            z=(zm + t / 2 + g, H - t - 0.03),
+            y=(-D / 2, D / 2 - t - 0.01),
+            front_x=(-W / 2 + 0.002, W / 2 - 0.002),
+            front_z=(zm + 0.002, H - 0.002),
+            front_thickness=t,
+            hue=(0.25, 0.45, 0.70),
+            seed=64,
+            travel=0.36,
+        )
+    )
+    cabinet = LinkSpec("cabinet", [PartSpec("cabinet", panels, (0.80, 0.74, 0.60), 61, 0.6)])
+    return BuiltinObject(
+        "kitchen_unit",
+        "kitchen base unit (0.50 x 0.45 x 0.75 m, worktop) with a prismatic drawer over a "
+        "revolute door; its back goes against a wall (``--scene wall``)",
+        [cabinet, drawer_link, door_link],
+        [slide, door_joint],
+    )
+
+
 BUILTINS: dict[str, Callable[[], BuiltinObject]] = {
     "cabinet4": _cabinet4,
     "drawer": _drawer,
+    "kitchen_unit": _kitchen_unit,
     "laptop": _laptop,
     "lid_box": _lid_box,
     "two_door": _two_door,

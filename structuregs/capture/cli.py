@@ -30,7 +30,8 @@ def parse_joint_values(items: list[str]) -> tuple[tuple[str, float | None, float
 def render(
     asset: str = typer.Argument(
         ...,
-        help="URDF or MJCF file, an asset folder, or builtin:NAME (drawer, laptop, lid_box, two_door)",
+        help="URDF or MJCF file, an asset folder, or builtin:NAME (cabinet4, drawer, "
+        "kitchen_unit, laptop, lid_box, two_door)",
     ),
     out: Path = typer.Option(..., "--out", "-o", help="output capture folder"),
     views: int = typer.Option(100, help="views per state (PARIS protocol: 100)"),
@@ -67,7 +68,9 @@ def render(
         "none",
         help="none: the object alone on black; room: standing in a "
         "textured room, hand-held camera walks, JPEG photos in OUT/photos "
-        "(a test bed for `structuregs sfm` / `run PHOTOS`)",
+        "(a test bed for `structuregs sfm` / `run PHOTOS`); wall: the same room with "
+        "the object's back against a wall (built-in furniture, e.g. builtin:kitchen_unit), "
+        "photos from the front half-space (+-70 deg) only",
     ),
     marker: str | None = typer.Option(
         None,

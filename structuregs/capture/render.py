@@ -96,8 +96,9 @@ def _pose(asset, data, values: dict[str, float]) -> None:
     mujoco.mj_kinematics(m, data)
 
 
-def _bounds(asset, datas) -> tuple[np.ndarray, float, float]:
-    """Center (bbox center), bounding radius and lowest z of the object over the given poses."""
+def _bounds(asset, datas) -> tuple[np.ndarray, float, float, float]:
+    """Center (bbox center), bounding radius, lowest z and largest y (the back of an object
+    that faces -y) of the object over the given poses."""
     from structuregs.capture.assets import part_meshes
 
     pts = []
@@ -108,7 +109,8 @@ def _bounds(asset, datas) -> tuple[np.ndarray, float, float]:
         raise AssetError(f"asset {asset.source} has no visible geometry")
     P = np.vstack(pts)
     center = 0.5 * (P.min(0) + P.max(0))
-    return center, float(np.linalg.norm(P - center, axis=1).max()), float(P[:, 2].min())
+    radius = float(np.linalg.norm(P - center, axis=1).max())
+    return center, radius, float(P[:, 2].min()), float(P[:, 1].max())
 
 
 def _save_photo(path: Path, rgb: np.ndarray, K: np.ndarray, quality: int) -> None:
@@ -188,18 +190,18 @@ def _render_inputs(cfg: RenderConfig, out_dir: str | Path, overwrite: bool):
     for key, side in (("width", W), ("height", H)):
         if side > MAX_IMAGE_SIDE:
             raise CaptureError(f"--{key} {side}: at most {MAX_IMAGE_SIDE} pixels a side")
-    if cfg.scene not in ("none", "room"):
-        raise CaptureError(f"scene must be 'none' or 'room', got {cfg.scene!r}")
+    if cfg.scene not in SCENES:
+        raise CaptureError(f"scene must be one of {', '.join(SCENES)}, got {cfg.scene!r}")
     marker = None
     if cfg.marker:
-        if cfg.scene != "room":
+        if cfg.scene == "none":
             raise CaptureError("--marker needs --scene room (the marker lies on the room's floor)")
         from structuregs.capture.markers import MarkerSpec
 
         marker = MarkerSpec.parse(cfg.marker)
     from structuregs.capture.phone import PhoneEffects
 
-    if PhoneEffects.parse(cfg.effects) and cfg.scene != "room":
+    if PhoneEffects.parse(cfg.effects) and cfg.scene == "none":
         raise CaptureError("--effects needs --scene room (they act on the room's photos)")
     return file_cams, W, H, marker
 
@@ -213,7 +215,7 @@ class _PosedScene:
     joint_values: tuple[dict[str, float], dict[str, float]]  # (start, end) by joint name
     center: np.ndarray  # [3] the object's center (m)
     radius: float  # its bounding radius over both states (m)
-    layout: RoomLayout | None  # with scene="room"
+    layout: RoomLayout | None  # with scene="room" or "wall"
 
 
 def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScene:
@@ -227,14 +229,21 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
     d0, d1 = mujoco.MjData(m), mujoco.MjData(m)
     _pose(la, d0, start_q)
     _pose(la, d1, end_q)
-    center, bradius, zmin = _bounds(la, (d0, d1))
+    center, bradius, zmin, back = _bounds(la, (d0, d1))
     layout = None
-    if cfg.scene == "room":
+    if cfg.scene != "none":
         from structuregs.capture.phone import PhoneEffects
         from structuregs.capture.room import room_layout
 
         effects = PhoneEffects.parse(cfg.effects)
-        layout = room_layout(center, bradius, zmin, marker, effects.level("floor"))
+        layout = room_layout(
+            center,
+            bradius,
+            zmin,
+            marker,
+            effects.level("floor"),
+            back=back if cfg.scene == "wall" else None,
+        )
         if effects.level("lens") > 0:  # the pinhole render is padded for the lens' corners
             W, H = 2 * W, 2 * H
         la = load_asset(asset, width=W, height=H, room=layout, room_seed=cfg.seed)
@@ -422,15 +431,26 @@ def _capture_meta(cfg: RenderConfig, scene: _PosedScene, marker) -> dict:
         "object_radius": scene.radius,
         "part_names": la.part_names,
         **({"floor_z": 0.0} if layout is not None else {}),
+        # the wall behind a built-in object: (nx, ny, nz, d) with n.x + d >= 0 in front of it
+        **(
+            {"wall": [0.0, -1.0, 0.0, float(layout.wall_y)]}
+            if layout is not None and layout.wall_y is not None
+            else {}
+        ),
         **(
             {
                 "scene": {
-                    "kind": "room",
+                    "kind": cfg.scene,
                     "object_offset": layout.object_offset.tolist(),
                     "marker": str(marker) if marker else None,
                     "photos": "photos",
                     **_effects_meta(cfg),
                     "floor_z": 0.0,
+                    **(
+                        {"wall": [0.0, -1.0, 0.0, float(layout.wall_y)]}
+                        if layout.wall_y is not None
+                        else {}
+                    ),
                 }
             }
             if layout is not None
@@ -455,6 +475,7 @@ def _effects_meta(cfg: RenderConfig) -> dict:
 
 
 _DEFAULT_CONFIG = RenderConfig()
+SCENES = ("none", "room", "wall")
 
 
 # one writer at a time, from the start: a second command into the folder stops before any work

@@ -7,6 +7,11 @@ confidently wrong poses), the object standing on the floor, an optional printed 
 on the floor, and camera paths that walk around the object at two heights with varying
 distance, aim and roll.
 
+``--scene wall`` is the built-in furniture test bed: the object's back stands against a wall
+of the room (its carcass flush with it, as a kitchen unit is), and the cameras stay in the
+front half-space, within ``FRONT_HALF_ANGLE_DEG`` of the front normal (-y), where a person
+can stand; the marker lies on the floor in front of it.
+
 World frame of a room scene: z up, the floor at z = 0. With a marker, the origin is the
 marker's centre and x runs along its first edge (the marker's own frame, as
 ``structuregs sfm --marker`` recovers it); without one, the origin is below the object's centre.
@@ -33,6 +38,7 @@ from structuregs.geometry import look_at
 
 SCENE_PREFIX = "structuregs_scene_"  # names of the room's geoms (never part of the object)
 MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side
+FRONT_HALF_ANGLE_DEG = 70.0  # ``--scene wall``: cameras within this angle of the front normal
 
 
 def marker_image(marker: MarkerSpec, pixels: int = 480) -> np.ndarray:
@@ -58,6 +64,12 @@ class RoomLayout:
     object_radius: float
     marker: MarkerSpec | None = None
     plain_floor: float = 0.0  # 0: the confetti rug; 1: a low-contrast one with few marks
+    wall_y: float | None = None  # ``--scene wall``: the wall behind the object, facing -y
+
+    @property
+    def front_only(self) -> bool:
+        """Cameras in the front half-space only (a built-in object against a wall)."""
+        return self.wall_y is not None
 
 
 def room_layout(
@@ -66,8 +78,10 @@ def room_layout(
     zmin: float,
     marker: MarkerSpec | None,
     plain_floor: float = 0.0,
+    back: float | None = None,
 ) -> RoomLayout:
-    """Place the object on the floor (z = 0) and the marker beside it at the origin."""
+    """Place the object on the floor (z = 0) and the marker beside it at the origin.
+    ``back``: the object's largest y (its back, in the asset's frame): a wall goes there."""
     offset = np.array([-center[0], -center[1], -zmin])
     if marker is not None:
         # the marker lies in front of the object (-y side), clear of its footprint
@@ -82,6 +96,7 @@ def room_layout(
         object_radius=float(radius),
         marker=marker,
         plain_floor=float(plain_floor),
+        wall_y=None if back is None else float(back + offset[1] + 1e-3 * radius),
     )
 
 
@@ -161,7 +176,10 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         R = np.stack([x_axis, [0.0, 0.0, 1.0], n], axis=1)  # local x, y(up), z(normal) in world
         q = np.zeros(4)
         mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(-1))
-        w.pos, w.quat = (-n * L + np.array([0, 0, Hh / 2])).tolist(), q.tolist()
+        pos = -n * L + np.array([0, 0, Hh / 2])
+        if layout.wall_y is not None and n[1] < -0.5:  # the wall behind a built-in object
+            pos[1] = layout.wall_y
+        w.pos, w.quat = pos.tolist(), q.tolist()
         w.size, w.material = [L, Hh / 2, 0.1], mat
         w.contype = w.conaffinity = 0
     if layout.marker is not None:
@@ -190,7 +208,9 @@ def handheld_cameras(
 ) -> list[Camera]:
     """n photos of a walk around the object at two heights (first a low loop, then a high
     one), in shooting order, with hand-held jitter: distance 2.2-3.0 radii, height, aim within
-    0.15 radii of the centre, roll within +-8 degrees."""
+    0.15 radii of the centre, roll within +-8 degrees. In front of a wall
+    (``layout.front_only``) the walk is an arc of +-FRONT_HALF_ANGLE_DEG around the front normal
+    (-y), left to right low, right to left high."""
     if n < 2:
         raise CaptureError(f"a hand-held walk needs at least 2 photos per state, got {n}")
     rng = np.random.default_rng(seed)
@@ -198,10 +218,15 @@ def handheld_cameras(
     n_low = (n + 1) // 2
     cams = []
     az0 = rng.uniform(0, 2 * np.pi)
+    half = np.deg2rad(FRONT_HALF_ANGLE_DEG)
     for i in range(n):
         low = i < n_low
         k, m = (i, n_low) if low else (i - n_low, n - n_low)
-        az = az0 + 2 * np.pi * (k + rng.uniform(-0.25, 0.25)) / m + (0.0 if low else np.pi / m)
+        if layout.front_only:
+            f = (k + 0.5 + rng.uniform(-0.25, 0.25)) / m  # in (0, 1) along the arc
+            az = -np.pi / 2 + half * (2 * f - 1) * (1 if low else -1)
+        else:
+            az = az0 + 2 * np.pi * (k + rng.uniform(-0.25, 0.25)) / m + (0.0 if low else np.pi / m)
         elev = np.deg2rad(rng.uniform(12, 22) if low else rng.uniform(35, 48))
         dist = r * rng.uniform(2.2, 3.0)
         eye = c + dist * np.array(
