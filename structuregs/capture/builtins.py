@@ -238,17 +238,20 @@ def _cabinet4() -> BuiltinObject:
 def _kitchen_unit() -> BuiltinObject:
     """A kitchen base unit: a drawer over a door, under a worktop; its back goes to a wall."""
     W, D, H, t, g = 0.50, 0.45, 0.72, 0.018, 0.003
-    zm = 0.54  # the divider between the door compartment (below) and the drawer (above)
+    zm, rail = 0.54, 0.03  # the rail between the door (below) and the drawer (above): 6 cm
     top = 0.03  # the worktop's thickness; it overhangs the fronts by 3 cm
     panels = carcass(W, D, H, t) + [
-        box((-W / 2 + t, -D / 2, zm - t / 2), (W / 2 - t, D / 2 - t, zm + t / 2)),  # divider
+        box((-W / 2 + t, -D / 2, zm - rail), (W / 2 - t, -D / 2 + t, zm + rail)),  # rail
+        box((-W / 2 + t, -D / 2 + t, zm - t / 2), (W / 2 - t, D / 2 - t, zm + t / 2)),  # shelf
         box((-W / 2, -D / 2 - t - 0.03, H), (W / 2, D / 2, H + top)),  # worktop
     ]
     hinge = np.array([-W / 2, -D / 2 - t, 0.0])  # the door's outer front corner (left)
-    door_panel = shifted([box((-W / 2 + g, -D / 2 - t, 0.002), (W / 2 - g, -D / 2, zm - g))], hinge)
+    door_panel = shifted(
+        [box((-W / 2 + g, -D / 2 - t, 0.002), (W / 2 - g, -D / 2, zm - rail - g))], hinge
+    )
     hx = W / 2 - g - 0.05
     handle = shifted(
-        [box((hx - 0.018, -D / 2 - t - 0.022, zm - 0.20), (hx, -D / 2 - t, zm - 0.06))], hinge
+        [box((hx - 0.018, -D / 2 - t - 0.022, zm - 0.22), (hx, -D / 2 - t, zm - 0.08))], hinge
     )
     door_link = LinkSpec(
         "door",
@@ -264,10 +267,10 @@ def _kitchen_unit() -> BuiltinObject:
         DrawerShape(
             "drawer",
             x=(-W / 2 + t + g, W / 2 - t - g),
-            z=(zm + t / 2 + g, H - t - 0.03),
+            z=(zm + rail + g, H - t - 0.03),
             y=(-D / 2, D / 2 - t - 0.01),
             front_x=(-W / 2 + 0.002, W / 2 - 0.002),
-            front_z=(zm + 0.002, H - 0.002),
+            front_z=(zm + rail + g, H - 0.002),
             front_thickness=t,
             hue=(0.25, 0.45, 0.70),
             seed=64,

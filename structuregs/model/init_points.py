@@ -150,7 +150,9 @@ def grid_bounds(capture: Capture, config: InitConfig) -> tuple[np.ndarray, np.nd
     else:
         b = [
             estimate_bounds(
-                st.views, tolerance=_default_tolerance(len(st.views), config.hull_tolerance)
+                st.views,
+                tolerance=_default_tolerance(len(st.views), config.hull_tolerance),
+                halfspace=capture.meta.get("wall"),
             )
             for st in capture.states
         ]
@@ -187,7 +189,8 @@ def state_clouds(
     clouds, refs, hulls, colors, sfm_counts = [], [], [], [], []
     for s, st in enumerate(capture.states):
         tol = _default_tolerance(len(st.views), config.hull_tolerance)
-        hull = carve(st.views, lo, hi, config.resolution, tol)
+        # a built-in object's wall (photos from its front): nothing behind it
+        hull = carve(st.views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
         hulls.append(hull)
         if "hull" in source and len(hull.points) == 0:
             raise FitError(

@@ -185,6 +185,15 @@ def _grid(bounds_min: np.ndarray, bounds_max: np.ndarray, resolution: int):
     return voxel, dims, origin
 
 
+def _in_front(points: np.ndarray, halfspace: Sequence[float], voxel: float) -> np.ndarray:
+    """[N] bool: the voxel centres in front of the plane (n.x + d >= 0), within half a voxel."""
+    h = np.asarray(halfspace, dtype=np.float64).ravel()
+    if h.shape != (4,) or not np.all(np.isfinite(h)) or np.linalg.norm(h[:3]) < 1e-9:
+        raise FitError(f"invalid carving half-space {list(h)}: expected (nx, ny, nz, d)")
+    n = h[:3] / np.linalg.norm(h[:3])
+    return points @ n + h[3] / np.linalg.norm(h[:3]) >= -0.5 * voxel
+
+
 def carve(
     views: Sequence[View],
     bounds_min: np.ndarray,  # [3]
@@ -192,8 +201,12 @@ def carve(
     resolution: int = 64,
     tolerance: int = 0,
     chunk: int = 1 << 18,
+    halfspace: Sequence[float] | None = None,
 ) -> VisualHull:
-    """Carve the visual hull of ``views`` on a grid over [bounds_min, bounds_max]."""
+    """Carve the visual hull of ``views`` on a grid over [bounds_min, bounds_max].
+
+    halfspace: (nx, ny, nz, d), the voxels with n.x + d < 0 (behind the wall of a built-in
+    object, photographed from its front only: no view carves the space behind it) are empty."""
     from scipy import ndimage
 
     views = list(views)
@@ -212,6 +225,8 @@ def carve(
         ijk = np.stack(np.unravel_index(flat, dims), axis=1)
         pts = (origin + voxel * ijk).astype(np.float32)
         alive = np.arange(len(flat))
+        if halfspace is not None:
+            alive = alive[_in_front(pts, halfspace, voxel)]
         misses = np.zeros(len(flat), dtype=np.int32)
         for view in views:
             if len(alive) == 0:
@@ -259,10 +274,13 @@ def estimate_bounds(
     coarse_resolution: int = 32,
     tolerance: int = 0,
     max_grow: int = 4,
+    halfspace: Sequence[float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned bounds (min [3], max [3]) of the object seen by ``views``, from the cameras and
     masks alone (see the module docstring). Raises FitError when the rays through the mask
-    centroids do not meet (e.g. fewer than two views, or all parallel)."""
+    centroids do not meet (e.g. fewer than two views, or all parallel). ``halfspace``: the
+    wall behind a built-in object, see :func:`carve` (views from its front alone leave the
+    hull unbounded behind it)."""
     origins, dirs, radii_pix, cams = _mask_centroid_rays(views)
     if len(origins) < 2:
         raise FitError(
@@ -290,7 +308,7 @@ def estimate_bounds(
     radius *= 1.5
     for _ in range(max_grow):
         lo, hi = center - radius, center + radius
-        hull = carve(views, lo, hi, coarse_resolution, tolerance)
+        hull = carve(views, lo, hi, coarse_resolution, tolerance, halfspace=halfspace)
         if len(hull.points) == 0:
             raise FitError(
                 "visual hull is empty inside the estimated bounds: masks and cameras disagree "

@@ -120,9 +120,17 @@ def _world_frame(rec, images: dict, pinhole: dict, cfg: SfmConfig, marker, say: 
         look = np.median(rec.points, axis=0)
     scene_scale = float(np.median(np.linalg.norm(centers - look, axis=1)))
     up = fr.camera_up(Vs)
-    n_plane, d_plane, on_plane = fr.support_plane(
-        rec.points, up, centers, 0.01 * scene_scale, cfg.seed
-    )
+    try:
+        n_plane, d_plane, on_plane = fr.support_plane(
+            rec.points, up, centers, 0.01 * scene_scale, cfg.seed
+        )
+    except CaptureError:
+        if marker is None:
+            raise
+        # a built-in unit photographed close: little floor in view; the marker gives gravity
+        say("no floor plane among the SfM points: the frame comes from the marker alone")
+        det = fr.detect_marker(images, marker)
+        return fr.marker_frame(det, pinhole, marker, len(pinhole)), look, scene_scale
     plane_details = {
         "plane_inliers": int(on_plane.sum()),
         "plane_angle_to_camera_up_deg": float(np.degrees(np.arccos(np.clip(n_plane @ up, -1, 1)))),
@@ -150,22 +158,35 @@ def _world_frame(rec, images: dict, pinhole: dict, cfg: SfmConfig, marker, say: 
     return world, look, scene_scale
 
 
-def _object_regions(rec, pts_w: np.ndarray, look_w: np.ndarray, scale: float, seed: int):
+def _object_regions(rec, pts_w: np.ndarray, look_w: np.ndarray, scale: float, seed: int, wall=None):
     """The object per state (its shape changes between them: an open drawer sticks out) ->
-    (regions by state, seen_in: [N] bool per state, the points some photo of it observes)."""
+    (regions by state, seen_in: [N] bool per state, the points some photo of it observes).
+    ``wall`` (``structuregs.sfm.frame.Wall``): a built-in object's wall; its points are not
+    the object's, and each region ends at it."""
+    from structuregs.sfm.frame import clip_to_wall, in_front_of_wall
     from structuregs.sfm.masks import object_region
 
     seen_in = {
         s: np.array([any(o.startswith(s + "/") for o in ob) for ob in rec.observers], bool)
         for s in STATE_NAMES
     }
+    front = in_front_of_wall(pts_w, wall, 0.01 * scale)
     regions = {}
     for s in STATE_NAMES:
-        sub = np.flatnonzero(seen_in[s])
+        sub = np.flatnonzero(seen_in[s] & front)
         r = object_region(pts_w[sub], look_w, scale, seed)
         r.point_index = sub[r.point_index]
-        regions[s] = r
+        regions[s] = clip_to_wall(r, wall)
     return regions, seen_in
+
+
+def _wall(pts_w: np.ndarray, cams_w: dict, look_w: np.ndarray, scale: float, seed: int):
+    """The wall behind a built-in object photographed from its front, or None (a free-standing
+    object, photographed all round)."""
+    from structuregs.sfm.frame import wall_plane
+
+    centers = np.array([-V[:3, :3].T @ V[:3, 3] for _, V in cams_w.values()])
+    return wall_plane(pts_w, centers, look_w, 0.01 * scale, scale, seed)
 
 
 def _masks(images, cams_w, regions, pts_w, keypoints, masks_dir: Path, cfg: SfmConfig):
@@ -289,8 +310,16 @@ def build_capture(
     pts_w = world.apply(rec.points)
     cams_w = {n: (K, world.camera(V)) for n, (K, V) in pinhole.items()}
     look_w = world.apply(look[None])[0]
-    regions, seen_in = _object_regions(rec, pts_w, look_w, world.scale * scene_scale, cfg.seed)
+    wall = _wall(pts_w, cams_w, look_w, world.scale * scene_scale, cfg.seed)
+    regions, seen_in = _object_regions(
+        rec, pts_w, look_w, world.scale * scene_scale, cfg.seed, wall
+    )
     timings["frame"] = time.perf_counter() - t
+    if wall is not None:
+        say(
+            f"built-in: photos from the front only, a wall {wall.distance(look_w[None])[0]:.3g} "
+            "behind the object's centre bounds it"
+        )
     say(
         f"world frame from the {world.source}"
         + (f" (scale {world.scale:.4g} m per SfM unit)" if world.metric else " (SfM units)")
@@ -358,6 +387,10 @@ def build_capture(
             "sfm_to_world": world.matrix(),
             **world.details,
         },
+        "setting": "built-in" if wall is not None else "free-standing",
+        "wall": None
+        if wall is None
+        else {"plane": wall.to_list(), "inliers": wall.inliers, "frame": "world"},
         "object_box": {
             s: {"center": regions[s].center, "half_extents": regions[s].half, "axes": regions[s].R}
             for s in STATE_NAMES
@@ -366,5 +399,8 @@ def build_capture(
         "depth": depth_report,
         "config": asdict(cfg),
     }
-    capture = Capture(states=(states[0], states[1]), meta={"source": "photos"})
+    meta: dict = {"source": "photos"}
+    if wall is not None:  # the visual hull ends at it (n.x + d >= 0 in front)
+        meta["wall"] = wall.to_list()
+    capture = Capture(states=(states[0], states[1]), meta=meta)
     return capture, report, images, masks, set(report_masks.unreliable)

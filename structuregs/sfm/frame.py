@@ -17,7 +17,7 @@ In order of preference:
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -224,6 +224,25 @@ def camera_up(viewmats: list[np.ndarray]) -> np.ndarray:
     return up / np.linalg.norm(up)
 
 
+def _largest_plane(
+    points: np.ndarray, threshold: float, centers: np.ndarray
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """(unit normal toward most of the cameras ``centers``, offset, inlier indices) of the
+    largest plane (open3d RANSAC; its seed is set by the caller)."""
+    import open3d as o3d
+
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    (a, b, c, d), inl = pcd.segment_plane(
+        distance_threshold=float(threshold), ransac_n=3, num_iterations=2000
+    )
+    n = np.array([a, b, c], float)
+    scale = float(np.linalg.norm(n))
+    n, d = n / scale, float(d) / scale
+    if np.median(centers @ n + d) < 0:
+        n, d = -n, -d
+    return n, d, np.asarray(inl, dtype=int)
+
+
 def support_plane(
     points: np.ndarray, up: np.ndarray, centers: np.ndarray, threshold: float, seed: int
 ) -> tuple[np.ndarray, float, np.ndarray]:
@@ -236,15 +255,7 @@ def support_plane(
     for _ in range(5):
         if len(remaining) < 30:
             break
-        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points[remaining]))
-        (a, b, c, d), inl = pcd.segment_plane(
-            distance_threshold=float(threshold), ransac_n=3, num_iterations=2000
-        )
-        n = np.array([a, b, c], float)
-        scale = np.linalg.norm(n)
-        n, d = n / scale, d / scale
-        if np.median(centers @ n + d) < 0:
-            n, d = -n, -d
+        n, d, inl = _largest_plane(points[remaining], threshold, centers)
         angle = np.degrees(np.arccos(np.clip(n @ up, -1, 1)))
         if angle <= UP_TOLERANCE_DEG:
             mask = np.zeros(len(points), bool)
@@ -290,3 +301,105 @@ def plane_frame(
         s, source, metric = 1.0, "plane", False
     details = dict(details, object_height_sfm_units=top)
     return WorldFrame(s, R, -s * R @ foot, source, metric, details)
+
+
+# ----------------------------------------------------------------------------------------------
+# built-in furniture: a wall behind the object, photos from its front
+
+
+FRONT_GAP_DEG = 150.0
+"""Photos whose azimuths around the object leave a gap this wide cover its front only."""
+WALL_MAX_TILT_DEG = 20.0  # a wall's normal is within this of horizontal
+WALL_FRONT_SHARE = 0.95  # this share of the cameras stand in front of a wall
+
+
+def azimuth_gap(centers: np.ndarray, look: np.ndarray) -> float:
+    """The widest gap (degrees) between the cameras' azimuths around ``look`` (world, z up):
+    360 minus the arc a walk around the object covered."""
+    d = np.asarray(centers, float)[:, :2] - np.asarray(look, float)[:2]
+    az = np.sort(np.degrees(np.arctan2(d[:, 1], d[:, 0])))
+    if len(az) < 2:
+        return 360.0
+    gaps = np.diff(np.concatenate([az, az[:1] + 360.0]))
+    return float(gaps.max())
+
+
+@dataclass
+class Wall:
+    """The wall behind a built-in object, in the world frame: n.x + d >= 0 in front of it."""
+
+    normal: np.ndarray  # [3] unit, horizontal, toward the cameras
+    d: float
+    inliers: int
+
+    def distance(self, X: np.ndarray) -> np.ndarray:  # [N, 3] -> [N], > 0 in front
+        return np.asarray(X, float) @ self.normal + self.d
+
+    def to_list(self) -> list[float]:
+        return [*(float(v) for v in self.normal), float(self.d)]
+
+
+def wall_plane(
+    points: np.ndarray,
+    centers: np.ndarray,
+    look: np.ndarray,
+    threshold: float,
+    reach: float,
+    seed: int,
+) -> Wall | None:
+    """The wall behind an object photographed from its front (world frame, z up, floor at
+    z = 0): among the large planes of the SfM points (open3d RANSAC, tried in order of size),
+    the first that is vertical, has the cameras (``WALL_FRONT_SHARE`` of them) and the look-at
+    point in front of it and lies within ``reach`` behind that point. The fronts of the object
+    fail the look-at test (the object's centre is behind them), its sides the camera test.
+    None when the photos go round the object (``azimuth_gap`` under ``FRONT_GAP_DEG``) or no
+    plane qualifies."""
+    import open3d as o3d
+
+    if azimuth_gap(centers, look) < FRONT_GAP_DEG:
+        return None
+    o3d.utility.random.seed(int(seed))
+    remaining = np.flatnonzero(points[:, 2] > threshold)  # not the floor
+    for _ in range(8):
+        if len(remaining) < 50:
+            break
+        n, d, inl = _largest_plane(points[remaining], threshold, centers)
+        tilt = float(np.degrees(np.arcsin(np.clip(abs(n[2]), 0, 1))))
+        front = float(np.mean(centers @ n + d > 0))
+        behind = float(look @ n + d)
+        if len(inl) < 50:
+            break
+        if tilt <= WALL_MAX_TILT_DEG and front >= WALL_FRONT_SHARE and 0 < behind < reach:
+            n = np.array([n[0], n[1], 0.0])  # upright: gravity comes from the floor or marker
+            n /= np.linalg.norm(n)
+            d = float(-(points[remaining[inl]] @ n).mean())
+            return Wall(n, d, len(inl))
+        remaining = np.delete(remaining, inl)
+    return None
+
+
+def in_front_of_wall(points: np.ndarray, wall: Wall | None, margin: float) -> np.ndarray:
+    """[N] bool: the points more than ``margin`` in front of the wall (all, without one)."""
+    if wall is None:
+        return np.ones(len(points), bool)
+    return wall.distance(points) > margin
+
+
+def clip_to_wall(region, wall: Wall | None):
+    """The object's box (``structuregs.sfm.masks.ObjectRegion``) cut back to end at the wall,
+    when one of its horizontal axes faces the wall (within 30 degrees); else unchanged."""
+    if wall is None:
+        return region
+    R, half = region.R, region.half.copy()
+    dots = np.array([R[:, a] @ wall.normal for a in (0, 1)])
+    a = int(np.argmax(np.abs(dots)))
+    if abs(dots[a]) < np.cos(np.radians(30.0)):
+        return region
+    u = R[:, a] * np.sign(dots[a])  # the box axis toward the front
+    back = wall.distance((region.center - half[a] * u)[None])[0]
+    if back >= 0:
+        return region
+    cut = -back / abs(dots[a])  # along u, behind the wall
+    cut = min(cut, 1.8 * half[a])
+    half[a] -= cut / 2
+    return replace(region, center=region.center + u * cut / 2, half=half)

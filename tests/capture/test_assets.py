@@ -39,20 +39,29 @@ TINY = dict(views=4, width=48, height=48, progress=False, same_cameras=True)
 
 
 def test_list_builtins_and_resolve():
-    assert list_builtins() == ["cabinet4", "drawer", "laptop", "lid_box", "two_door"]
+    assert list_builtins() == [
+        "cabinet4",
+        "drawer",
+        "kitchen_unit",
+        "laptop",
+        "lid_box",
+        "two_door",
+    ]
     p = resolve_asset("builtin:drawer")
     assert p.name == "model.urdf" and p.is_file()
     assert resolve_asset("builtin:drawer") == p  # cached
     with pytest.raises(
         AssetError,
-        match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'laptop', 'lid_box', 'two_door'\]",
+        match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'kitchen_unit', 'laptop', 'lid_box', 'two_door'\]",
     ):
         resolve_asset("builtin:fridge")
     with pytest.raises(AssetError, match="not found"):
         resolve_asset("/nonexistent/asset.urdf")
 
 
-@pytest.mark.parametrize("name", ["cabinet4", "drawer", "laptop", "lid_box", "two_door"])
+@pytest.mark.parametrize(
+    "name", ["cabinet4", "drawer", "kitchen_unit", "laptop", "lid_box", "two_door"]
+)
 def test_builtin_parts_touch_the_base_without_overlap(name):
     obj = get_builtin(name)
     links = {link.name: link for link in obj.links}
@@ -69,7 +78,7 @@ def test_builtin_parts_touch_the_base_without_overlap(name):
                 gap = min(gap, max(sep.max(), 0.0))
         assert gap < 1e-9, f"{j.child} does not touch the base at q = 0 (gap {gap})"
     sizes = np.ptp(np.array([c for p in base for c in (p.lo, p.hi)]), axis=0)
-    assert 0.25 <= sizes.max() <= 0.65  # furniture-like, small
+    assert 0.25 <= sizes.max() <= 0.8  # furniture-like, small
 
 
 def test_builtin_textures_are_distinct_and_textured():

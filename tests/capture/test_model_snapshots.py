@@ -164,7 +164,9 @@ def snapshot() -> dict:
     return json.loads(SNAPSHOT.read_text())
 
 
-@pytest.mark.parametrize("name", ["cabinet4", "drawer", "laptop", "lid_box", "two_door"])
+@pytest.mark.parametrize(
+    "name", ["cabinet4", "drawer", "kitchen_unit", "laptop", "lid_box", "two_door"]
+)
 def test_builtin_urdf_matches_snapshot(name, snapshot, tmp_path):
     urdf = write_urdf(get_builtin(name), tmp_path / name)
     _assert_same(summarize_urdf(urdf), snapshot["builtin_urdf"][name], name)
