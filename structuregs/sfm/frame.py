@@ -265,7 +265,8 @@ def support_plane(
     raise CaptureError(
         "no floor or table plane was found under the object among the SfM points: photograph "
         "the object standing on a textured floor or table with some of it in view, or pass "
-        "--marker with a printed ArUco marker on the floor"
+        "--marker with a printed ArUco marker on the floor (built-in furniture: on the floor "
+        "in front of it, in view in most photos)"
     )
 
 
