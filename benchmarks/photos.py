@@ -8,6 +8,8 @@ against the truth, mask IoU against the true masks, and the joint errors of both
 
     python benchmarks/photos.py --objects builtin:drawer --views 30 --md out/photos.md
     python benchmarks/photos.py --objects ../shared/assets/partnet/sapien_storage_40147 --num-parts 3
+    python benchmarks/photos.py --objects builtin:kitchen_unit --scene wall --effects phone \
+        --num-parts 3
 """
 
 from __future__ import annotations
@@ -71,8 +73,9 @@ def run_one(obj: str, a, root: Path) -> dict:
                 views=a.views,
                 width=a.width,
                 height=a.height,
-                scene="room",
+                scene=a.scene,
                 marker=a.marker,
+                effects=a.effects,
                 seed=a.seed,
                 progress=False,
             ),
@@ -170,6 +173,8 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=int, default=480)
     ap.add_argument("--height", type=int, default=360)
     ap.add_argument("--marker", default="DICT_4X4_50:0:0.2")
+    ap.add_argument("--scene", default="room", help="room, or wall (built-in furniture)")
+    ap.add_argument("--effects", default="", help="the phone's effects, e.g. phone")
     ap.add_argument("--num-parts", type=int, default=None)
     ap.add_argument("--preset", default="quick")
     ap.add_argument("--seed", type=int, default=0)
@@ -183,7 +188,7 @@ def main(argv=None) -> int:
     head = (
         f"{time.strftime('%Y-%m-%d')}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, load {load:.1f}; {a.views} photos per state at "
-        f"{a.width}x{a.height}, preset {a.preset}"
+        f"{a.width}x{a.height}, preset {a.preset}, scene {a.scene}, effects {a.effects or 'none'}"
     )
     text = head + "\n\n" + table(recs)
     print(text)

@@ -176,8 +176,10 @@ def marker_frame(
 
     plane: the support plane (n, d) in the SfM frame. The marker lies on it, and its normal,
     fitted to thousands of floor points, is steadier than the one of four corners: when the two
-    agree within 10 degrees, z is the plane's normal and the origin the marker's centre
-    dropped onto the plane; the marker still gives x and the scale.
+    agree within 10 degrees and the marker's centre lies on the plane (within a quarter of its
+    side), z is the plane's normal and the origin the marker's centre dropped onto the plane;
+    the marker still gives x and the scale. A plane the marker is not on (a worktop or a
+    table top that has more points than a plain floor) is not used.
     """
     names = [n for n in sorted(detections) if n in cams]
     if len(names) < MIN_MARKER_VIEWS:
@@ -189,12 +191,23 @@ def marker_frame(
     sfm_corners, used = marker_corners_3d(detections, cams)
     s, R, t = similarity(sfm_corners, marker.corners())
     details = {"marker": str(marker), "photos_with_marker": len(names), "photos_used": len(used)}
+    side = float(
+        np.mean([np.linalg.norm(sfm_corners[k] - sfm_corners[(k + 1) % 4]) for k in range(4)])
+    )
     if plane is not None:
         n, d = plane
         zm = R.T @ np.array([0.0, 0.0, 1.0])  # the marker's normal in the SfM frame
         tilt = float(np.degrees(np.arccos(np.clip(abs(zm @ n), -1, 1))))
         details["marker_tilt_to_plane_deg"] = tilt
-        if tilt <= 10.0:
+        off = float(abs(sfm_corners.mean(axis=0) @ n + d)) / side  # in marker sides
+        details["marker_off_plane_sides"] = off
+        if off > 0.25:
+            log.warning(
+                "the support plane lies %.1f marker sides from the marker: not the floor it "
+                "lies on; the frame comes from the marker alone",
+                off,
+            )
+        elif tilt <= 10.0:
             z = n if zm @ n > 0 else -n
             xm = R.T @ np.array([1.0, 0.0, 0.0])
             x = xm - (xm @ z) * z
@@ -208,9 +221,7 @@ def marker_frame(
             log.warning("the marker is tilted %.1f deg to the floor plane: is it lying flat?", tilt)
     world = s * sfm_corners @ R.T + t
     details["corner_residual_m"] = float(np.linalg.norm(world - marker.corners(), axis=1).max())
-    details["marker_side_sfm_units"] = float(
-        np.mean([np.linalg.norm(sfm_corners[k] - sfm_corners[(k + 1) % 4]) for k in range(4)])
-    )
+    details["marker_side_sfm_units"] = side
     return WorldFrame(s, R, t, "marker", True, details)
 
 

@@ -85,3 +85,38 @@ def test_the_hull_of_front_views_ends_at_the_wall():
     hull = carve(views, box_lo, box_hi, resolution=40, halfspace=[0.0, -1.0, 0.0, WALL_Y])
     assert hull.points[:, 1].max() <= WALL_Y + hull.voxel_size
     assert 0.6 < hull.points[:, 1].min() < 0.8 + hull.voxel_size  # the front: carved by the views
+
+
+def test_a_worktop_plane_does_not_lift_the_marker_frame():
+    """A plain floor gives fewer SfM points than the unit's worktop: the largest horizontal
+    plane is then 0.75 m above the marker, and the frame must not take its height."""
+    from scipy.spatial.transform import Rotation
+
+    from structuregs.capture.markers import MarkerSpec
+    from structuregs.sfm.frame import marker_frame
+
+    rng = np.random.default_rng(3)
+    R_true = Rotation.from_euler("xyz", [20, -35, 110], degrees=True).as_matrix()
+    s_true, t_true = 0.37, np.array([0.4, -1.2, 2.0])  # x_world = s R x_sfm + t
+    mk = MarkerSpec.parse("DICT_4X4_50:0:0.2")
+    K = np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]])
+    detections, sfm_cams = {}, {}
+    for i, eye in enumerate(_arc(70, 6) - LOOK + [0, 0.4, 0]):
+        V = look_at(eye, np.zeros(3))
+        pix, _ = Camera(K=K, viewmat=V, width=640, height=480).project(mk.corners())
+        detections[f"start/{i:04d}.jpg"] = pix + rng.normal(0, 0.2, pix.shape)
+        Vs = np.eye(4)
+        Vs[:3, :3] = V[:3, :3] @ R_true
+        Vs[:3, 3] = (V[:3, :3] @ t_true + V[:3, 3]) / s_true
+        sfm_cams[f"start/{i:04d}.jpg"] = (K, Vs)
+
+    def sfm_plane(height):  # the world plane z = height in the SfM frame
+        n_w = np.array([0.0, 0.0, 1.0])
+        return R_true.T @ n_w, float(n_w @ t_true - height) / s_true
+
+    origin_sfm = (np.zeros(3) - t_true) @ R_true / s_true
+    for height, used in ((0.0, True), (0.75, False)):
+        wf = marker_frame(detections, sfm_cams, mk, 6, plane=sfm_plane(height))
+        assert np.allclose(wf.apply(origin_sfm[None])[0], 0.0, atol=5e-3), height
+        assert (wf.details.get("z_from") == "support plane") == used
+        assert (wf.details["marker_off_plane_sides"] > 0.25) == (not used)
