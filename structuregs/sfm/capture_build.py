@@ -183,10 +183,17 @@ def _object_regions(rec, pts_w: np.ndarray, look_w: np.ndarray, scale: float, se
 def _wall(pts_w: np.ndarray, cams_w: dict, look_w: np.ndarray, scale: float, seed: int):
     """The wall behind a built-in object photographed from its front, or None (a free-standing
     object, photographed all round)."""
-    from structuregs.sfm.frame import wall_plane
+    from structuregs.sfm.frame import FRONT_GAP_DEG, azimuth_gap, wall_plane
 
     centers = np.array([-V[:3, :3].T @ V[:3, 3] for _, V in cams_w.values()])
-    return wall_plane(pts_w, centers, look_w, 0.01 * scale, scale, seed)
+    wall = wall_plane(pts_w, centers, look_w, 0.01 * scale, scale, seed)
+    if wall is None and azimuth_gap(centers, look_w) >= FRONT_GAP_DEG:
+        log.warning(
+            "the photos cover the object's front only, but no wall was found behind it: the "
+            "object's region is not bounded behind; keep the wall or counter around a "
+            "built-in unit in view, or walk around a free-standing object"
+        )
+    return wall
 
 
 def _masks(images, cams_w, regions, pts_w, keypoints, masks_dir: Path, cfg: SfmConfig):
