@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from structuregs.asset_folder import RENDER_MODEL_NAMES, find_model_file
-from structuregs.capture.room import SCENE_PREFIX
+from structuregs.capture.scene_names import SCENE_PREFIX
 from structuregs.capture.types import JointType
 from structuregs.capture.urdf_to_mjcf import DOUBLE_SIDED_SUFFIX, urdf_to_mjcf
 from structuregs.errors import AssetError

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from structuregs.capture.room import SCENE_PREFIX
+from structuregs.capture.scene_names import SCENE_PREFIX
 
 CLUTTER_PREFIX = SCENE_PREFIX + "clutter"
 HAND_PREFIX = SCENE_PREFIX + "hand"

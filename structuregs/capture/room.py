@@ -32,11 +32,11 @@ from pathlib import Path
 import numpy as np
 
 from structuregs.capture.markers import MarkerSpec, aruco_dictionary
+from structuregs.capture.scene_names import SCENE_PREFIX
 from structuregs.capture.types import Camera
 from structuregs.errors import CaptureError
 from structuregs.geometry import look_at
 
-SCENE_PREFIX = "structuregs_scene_"  # names of the room's geoms (never part of the object)
 MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side
 FRONT_HALF_ANGLE_DEG = 70.0  # ``--scene wall``: cameras within this angle of the front normal
 
