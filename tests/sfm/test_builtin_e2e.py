@@ -13,45 +13,14 @@ import json
 import pytest
 
 from helpers.joint_eval import estimate_errors, joints_ok
-
-MARKER = "DICT_4X4_50:0:0.2"
+from helpers.photo_bed import render_photo_bed, run_photos
 
 
 def _run(tmp_path, effects: str, views: int):
-    from typer.testing import CliRunner
-
-    from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.cli import app
-
-    truth = render_capture(
-        "builtin:kitchen_unit",
-        tmp_path / "truth",
-        RenderConfig(
-            views=views,
-            width=480,
-            height=360,
-            scene="wall",
-            marker=MARKER,
-            effects=effects,
-            progress=False,
-        ),
+    truth = render_photo_bed(
+        "builtin:kitchen_unit", tmp_path / "truth", views=views, scene="wall", effects=effects
     )
-    res = CliRunner().invoke(
-        app,
-        [
-            "run",
-            str(truth / "photos"),
-            "--out",
-            str(tmp_path / "out"),
-            "--preset",
-            "quick",
-            "--marker",
-            MARKER,
-            "--num-parts",
-            "3",
-        ],
-    )
-    assert res.exit_code == 0, res.output
+    run_photos(truth / "photos", tmp_path / "out", num_parts=3)
     return truth, tmp_path / "out"
 
 

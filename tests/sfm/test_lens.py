@@ -6,13 +6,11 @@ import json
 import numpy as np
 import pytest
 
+from helpers.photo_bed import render_photo_bed
 from structuregs.capture.io import read_capture
-from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.sfm.config import SfmConfig
 from structuregs.sfm.frame import similarity
 from structuregs.sfm.reconstruct import run_colmap
-
-MARKER = "DICT_4X4_50:0:0.2"
 
 
 @pytest.mark.slow
@@ -20,19 +18,7 @@ MARKER = "DICT_4X4_50:0:0.2"
 def test_a_barrel_lens_is_estimated_with_the_poses(tmp_path, effects):
     """12 + 12 photos through a lens of k1 -0.06 (level 1, seed 0) or -0.095 (level 1.6): all
     registered, k1 within 0.01 of the truth, camera centres within 1 % of the walk's size."""
-    truth = render_capture(
-        "builtin:drawer",
-        tmp_path / "truth",
-        RenderConfig(
-            views=12,
-            width=480,
-            height=360,
-            scene="room",
-            marker=MARKER,
-            effects=effects,
-            progress=False,
-        ),
-    )
+    truth = render_photo_bed("builtin:drawer", tmp_path / "truth", views=12, effects=effects)
     k1 = json.loads((truth / "capture.json").read_text())["scene"]["lens"]["k1"]
     photos = truth / "photos"
     names = sorted(f"{s}/{p.name}" for s in ("start", "end") for p in (photos / s).iterdir())

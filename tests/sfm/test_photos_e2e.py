@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 from helpers.joint_eval import estimate_errors, joints_ok
+from helpers.photo_bed import MARKER, render_photo_bed, run_photos
 
-MARKER = "DICT_4X4_50:0:0.2"
 EFFECTS = "phone,floor=0,clutter=0,hand=0,light=0"
 
 
@@ -29,42 +29,10 @@ def _centres(cap) -> dict:
 
 @pytest.fixture(scope="module")
 def photo_run(tmp_path_factory):
-    from typer.testing import CliRunner
-
-    from structuregs.capture.render import RenderConfig, render_capture
-    from structuregs.cli import app
-
     root = tmp_path_factory.mktemp("photos_e2e")
-    truth = render_capture(
-        "builtin:drawer",
-        root / "truth",
-        RenderConfig(
-            views=30,
-            width=480,
-            height=360,
-            scene="room",
-            marker=MARKER,
-            effects=EFFECTS,
-            progress=False,
-        ),
-    )
-    res = CliRunner().invoke(
-        app,
-        [
-            "run",
-            str(truth / "photos"),
-            "--out",
-            str(root / "out"),
-            "--preset",
-            "quick",
-            "--marker",
-            MARKER,
-            "--num-parts",
-            "2",
-        ],
-    )
-    assert res.exit_code == 0, res.output
-    return truth, root / "out", res.output
+    truth = render_photo_bed("builtin:drawer", root / "truth", views=30, effects=EFFECTS)
+    output = run_photos(truth / "photos", root / "out", num_parts=2)
+    return truth, root / "out", output
 
 
 def test_every_photo_is_registered_in_metric_scale(photo_run):
