@@ -114,6 +114,12 @@ def main(argv=None) -> int:
         default=None,
         help="a capture of the same object and states from other cameras: PSNR of the fit there",
     )
+    ap.add_argument(
+        "--keep-measured-motions",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="hold the motions the init measured instead of refining them (default: the preset's)",
+    )
     ap.add_argument("--resume", action="store_true")
     ap.add_argument("--progress", action="store_true")
     a = ap.parse_args(argv)
@@ -133,6 +139,8 @@ def main(argv=None) -> int:
     if a.seed is not None:
         kw["seed"] = a.seed
     cfg = replace(cfg, **kw)
+    if a.keep_measured_motions is not None:
+        cfg = replace(cfg, keep_measured_motions=a.keep_measured_motions)
     if a.max_gaussians is not None:
         cfg = replace(cfg, densify=replace(cfg.densify, max_gaussians=a.max_gaussians))
     if a.motion_search_step is not None:
@@ -178,6 +186,7 @@ def main(argv=None) -> int:
         "rates": step_rates(Path(a.out) / "losses.csv"),
         "init": a.init,
         "motion_search_step": cfg.schedule.motion_search_step,
+        "keep_measured_motions": cfg.keep_measured_motions,
         "motion_search": info.get("motion_search"),
         "joints": [
             {

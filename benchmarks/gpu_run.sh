@@ -4,6 +4,7 @@
 # gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity, batched trainer terms); bench: the
 # rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
 # $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1"),
+#        once per ';'-separated option set in $PROFILE_VARIANTS (e.g. "--gsplat-rasterization;--ssim-blur conv"),
 #        and the same with the code in $PROFILE_BEFORE (a copy of an older tree's structuregs/ and
 #        benchmarks/, for a before/after on one card) when that folder exists;
 # kernels: benchmarks/step_kernels.py (the forms of the part transforms and of SSIM, fwd+bwd).
@@ -11,7 +12,7 @@
 #        motion search at step $MOTION_SEARCH_STEP (default 1000; 0 = the paper's schedule), then
 #        the joint errors, the step rate over the fit and, with $HELDOUT (a capture from other
 #        cameras), the held-out PSNR (benchmarks/fit_joints.py); $MAX_GAUSSIANS overrides the
-#        preset's Gaussian cap; stopped at $DEADLINE seconds after the start
+#        preset's Gaussian cap; $KEEP_MEASURED=1 holds the motions the init measured; stopped at $DEADLINE seconds after the start
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
 # pack:  the finished fit folder, without its checkpoint and with the Gaussians' colours cut to
 #        SH degree 0 (what mesh, export and eval on a CPU machine need), as
@@ -60,11 +61,17 @@ for a in "$@"; do
       BEFORE=${PROFILE_BEFORE:-.gpu_assets/before}
       for tree in "$BEFORE" .; do
         [ -d "$tree/benchmarks" ] || continue
+        # $PROFILE_VARIANTS: ';'-separated extra options of profile_step.py, one run each (this tree only)
+        IFS=';' read -ra variants <<< "${PROFILE_VARIANTS:-}"
+        [ "$tree" = . ] && [ ${#variants[@]} -gt 0 ] || variants=("")
+        for v in "${variants[@]}"; do
         for sd in ${PROFILE_STRUCTURE_DOWNSCALE:-1}; do
-          echo "## code: $tree, structure downscale $sd" | tee -a "$OUT/profile.md"
+          echo "## code: $tree, structure downscale $sd, options: ${v:-none}" | tee -a "$OUT/profile.md"
+          # shellcheck disable=SC2086
           PYTHONPATH=/tmp/site:$tree python3 "$tree/benchmarks/profile_step.py" "$CAPTURE" --init "$INIT" --preset paper --device cuda \
             --gaussians-per-part "${PROFILE_GAUSSIANS_PER_PART:-35000}" --start-step 1600 --structure-downscale "$sd" --steps "${PROFILE_STEPS:-30}" \
-            2>&1 | grep -v '^USDT' | tee -a "$OUT/profile.md"
+            $v 2>&1 | grep -v '^USDT' | tee -a "$OUT/profile.md"
+        done
         done
       done
       ;;
@@ -78,6 +85,7 @@ for a in "$@"; do
       timeout --signal=INT "$left" python3 benchmarks/fit_joints.py "$CAPTURE" --preset paper --device cuda \
         --num-parts 3 --init "$INIT" --motion-search-step "${MOTION_SEARCH_STEP:-1000}" \
         ${HELDOUT:+--heldout "$HELDOUT"} ${MAX_GAUSSIANS:+--max-gaussians "$MAX_GAUSSIANS"} \
+        ${KEEP_MEASURED:+--keep-measured-motions} \
         --out "$FIT_DIR" --json "$OUT/fit_paper.json" --progress $extra 2>&1 \
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/fit.log" | tail -40
       cp "$FIT_DIR/train_info.json" "$FIT_DIR/losses.csv" "$OUT/" 2>/dev/null

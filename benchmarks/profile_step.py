@@ -87,12 +87,38 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=10)
     ap.add_argument("--steps", type=int, default=50)
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument(
+        "--gsplat-rasterization",
+        action="store_true",
+        help="render through gsplat.rasterization itself instead of this package's sequence of "
+        "its kernels (the reference the parity tests compare with)",
+    )
+    ap.add_argument(
+        "--ssim-blur",
+        choices=("trainer", "conv", "shifts"),
+        default="trainer",
+        help="SSIM's blur in the image loss: the trainer's choice, grouped convolutions or "
+        "shifted slices (structuregs.losses.photometric.ssim_map)",
+    )
     a = ap.parse_args(argv)
 
     import torch
     from torch.profiler import ProfilerActivity, profile
 
     tr, device = build_trainer(a)
+    if a.ssim_blur != "trainer":
+        from functools import partial
+
+        from structuregs.losses.photometric import image_loss
+
+        loss = tr.fused_image_loss
+        loss.fn = partial(image_loss, blur=a.ssim_blur)
+    if a.gsplat_rasterization:
+        import gsplat
+
+        import structuregs.render.gsplat_backend as gb
+
+        gb._rasterize = gsplat.rasterization
     cuda = device.type == "cuda"
     sync = torch.cuda.synchronize if cuda else (lambda: None)
     name = torch.cuda.get_device_name(0) if cuda else f"CPU, {torch.get_num_threads()} threads"
@@ -100,6 +126,8 @@ def main(argv=None) -> int:
     d0 = tr.data[0]
     print(
         f"device: {name}; preset {a.preset}; {tr.model.num_gaussians} Gaussians; step {start}; "
+        f"{'gsplat.rasterization' if a.gsplat_rasterization else 'gsplat kernels'}; "
+        f"SSIM blur {a.ssim_blur}; "
         f"train {d0.width}x{d0.height}, structure {d0.struct_width}x{d0.struct_height}"
     )
     run_steps(tr, a.warmup, sync)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import torch
@@ -79,7 +80,9 @@ class Trainer:
         from structuregs.train.fused import Fused, fuse_enabled
 
         fuse = fuse_enabled(cfg.fuse, device)
-        self.fused_image_loss = Fused(image_loss, fuse)
+        # compiled, SSIM's blur as shifted slices fuses into one kernel per pass (cuDNN's
+        # grouped convolutions took 4 of the image loss's 9 ms at 800 px on an H200)
+        self.fused_image_loss = Fused(partial(image_loss, blur="shifts" if fuse else "conv"), fuse)
         self.fused_structure_losses = Fused(structure_losses, fuse)
 
     # ------------------------------------------------------------------ optimizers

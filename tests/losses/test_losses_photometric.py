@@ -70,3 +70,20 @@ def test_image_loss_gradient_and_shape_checks(images):
         image_loss(pred[0, 0], gt[0, 0])
     with pytest.raises(ValueError, match="lambda_ssim"):
         image_loss(pred, gt, 1.5)
+
+
+def test_shifted_slice_blur_gives_the_convolution_ssim_and_gradients(images):
+    """blur="shifts" (the compiled trainer's form) against the grouped convolutions."""
+    pred, gt = images
+    pred = pred.clone().requires_grad_()
+    ref = image_loss(pred, gt, 0.2)
+    (g_ref,) = torch.autograd.grad(ref, pred)
+    got = image_loss(pred, gt, 0.2, blur="shifts")
+    (g_got,) = torch.autograd.grad(got, pred)
+    torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(g_got, g_ref, rtol=1e-4, atol=1e-7)
+    torch.testing.assert_close(
+        ssim_map(pred, gt, blur="shifts"), ssim_map(pred, gt), rtol=1e-4, atol=1e-5
+    )
+    with pytest.raises(ValueError, match="blur"):
+        ssim(pred, gt, blur="fft")

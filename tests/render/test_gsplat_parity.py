@@ -275,3 +275,50 @@ def test_batched_scenes_match_on_gsplat(gs):
         _close(f"batched gsplat rgb {i}", out["gsplat"][0][i, ..., :3], c1[..., :3], **IMG_TOL)
         _close(f"batched gsplat alpha {i}", out["gsplat"][1][i], a1, **IMG_TOL)
         _close(f"batched torch alpha {i}", out["torch"][1][i], a1, rtol=1e-3, atol=1e-3)
+
+
+@pytest.mark.parametrize("sh_degree,mode", [(None, "RGB+ED"), (3, "RGB"), (3, "RGB+D")])
+def test_backend_kernel_sequence_equals_gsplat_rasterization(gs, sh_degree, mode):
+    """This package's sequence of gsplat's kernels (no host waits) against gsplat.rasterization
+    on the same batched scene: the same images, metas and gradients."""
+    from structuregs.render.gsplat_backend import gsplat_call, rasterization_gsplat
+
+    scenes = [_scene(n=1500, n_cam=2, seed=s) for s in (5, 6)]
+    stack = lambda k: torch.stack([s[k] for s in scenes])  # noqa: E731
+    covars = torch.stack([quat_scale_to_covar(s["quats"], s["scales"]) for s in scenes])
+    g = torch.Generator(device="cuda").manual_seed(2)
+    n = covars.shape[1]
+    colors = (
+        torch.rand(2, n, 16, 3, device="cuda", generator=g) * 0.4
+        if sh_degree is not None
+        else stack("colors")
+    )
+    bgs = torch.rand(2, 2, 3, device="cuda", generator=g)
+    results = []
+    for direct in (True, False):
+        leaves = [stack("means"), covars, stack("opacities"), colors]
+        leaves = [t.clone().requires_grad_() for t in leaves]
+        args = (leaves[0], None, None, leaves[2], leaves[3], stack("viewmats"), stack("Ks"))
+        kw = dict(
+            near_plane=0.01, far_plane=1e10, eps2d=0.3, radius_clip=0.0, sh_degree=sh_degree,
+            backgrounds=bgs, render_mode=mode, covars=leaves[1], absgrad=False, tile_size=16,
+            rasterize_mode="classic",
+        )  # fmt: skip
+        size = (scenes[0]["width"], scenes[0]["height"])
+        if direct:
+            c, a, meta = rasterization_gsplat(*args, *size, **kw)
+        else:
+            call_args, call_kwargs = gsplat_call(*args, *size, **kw)
+            c, a, meta = gs.rasterization(*call_args, **call_kwargs)
+        meta["means2d"].retain_grad()
+        w = torch.randn(c.shape, device="cuda", generator=torch.Generator("cuda").manual_seed(3))
+        ((c * w).sum() + a.sum()).backward()
+        results.append((c, a, meta, [t.grad for t in leaves] + [meta["means2d"].grad]))
+    (c1, a1, m1, g1), (c2, a2, m2, g2) = results
+    torch.testing.assert_close(c1, c2, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(a1, a2, rtol=1e-5, atol=1e-5)
+    assert torch.equal(m1["radii"], m2["radii"]) and set(m2) <= set(m1)
+    assert torch.equal(m1["isect_offsets"], m2["isect_offsets"])
+    for name, x, y in zip(["means", "covars", "opacities", "colors", "means2d"], g1, g2):
+        scale = y.abs().max().item()
+        torch.testing.assert_close(x / scale, y / scale, rtol=1e-4, atol=1e-5, msg=name)

@@ -69,3 +69,18 @@ def test_gsplat_backend_call_fits_gsplat_rasterization_signature():
     assert bound.arguments["covars"] is cov
     assert bound.arguments["quats"] is None and bound.arguments["scales"] is None
     assert bound.arguments["width"] == 16 and bound.arguments["render_mode"] == "RGB+ED"
+
+
+def test_covariance_triangle_and_camera_centres_match_gsplat_rasterization_forms():
+    """The gsplat backend's two host-wait-free forms: the upper triangle gsplat.rasterization
+    takes with list indexing, and the camera centres it gets from torch.inverse."""
+    from structuregs.render.gsplat_backend import camera_centres, covariance_triu
+
+    sc = random_scene(50, n_cam=4, seed=5)
+    cov = quat_scale_to_covar(sc["quats"], sc["scales"]).reshape(2, 25, 3, 3)
+    tri = ([0, 0, 0, 1, 1, 2], [0, 1, 2, 1, 2, 2])
+    assert torch.equal(covariance_triu(cov), cov[..., tri[0], tri[1]])
+    vm = sc["viewmats"].reshape(2, 2, 4, 4)
+    torch.testing.assert_close(
+        camera_centres(vm), torch.inverse(vm)[..., :3, 3], rtol=1e-5, atol=1e-5
+    )
