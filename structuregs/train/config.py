@@ -116,11 +116,14 @@ class TrainConfig:
     """Capture state trained as the model's state 0 (T0 boxes there, T1 from it to the other).
     None = the state the initialization took the movable boxes from (usually 1, where the
     opened part is visible); results are always written for the capture's state 0."""
-    keep_measured_motions: bool = False
+    keep_measured_motions: bool = True
     """Keep T1 fixed for the parts whose motion the initialization measured on depth points
-    (structuregs.model.motion_init) instead of refining it by gradient. ``quick`` keeps them: it
-    trains at 80 px (~1.7 cm per pixel on a 1 m cabinet), and refining moved measured hinges by
-    1-3 cm and axes by up to 11 deg (PartNet 40147, 45780); ``paper`` refines them at full size."""
+    (structuregs.model.motion_init) instead of refining it by gradient. Refining them drifted in
+    both presets: at ``quick``'s 80 px (~1.7 cm per pixel on a 1 m cabinet) it moved measured
+    hinges by 1-3 cm and axes by up to 11 deg (PartNet 40147, 45780), and over ``paper``'s
+    10,000 steps at 800 px it took the 40147 door from 0.9 to 7.8 deg of axis error and its
+    hinge 107 mm away (held: 0.9 deg, 5.6 mm). The joints stage refines them afterwards against
+    the capture's depth maps and silhouettes."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -190,7 +193,6 @@ PAPER = TrainConfig(
 
 QUICK = TrainConfig(
     preset="quick",
-    keep_measured_motions=True,
     steps=1000,
     image_size=80,
     crop_margin=0.1,
