@@ -19,7 +19,8 @@ each state's point cloud comes from what a capture has (``InitConfig.point_sourc
   state's views (the rest is background) and one per voxel. SfM points are scattered, not one
   per seen voxel: DBSCAN's radius is at least 1.5 x the median distance to the
   ``dbscan_min_samples``-th neighbour, and the motion estimate's unit is that radius / 2;
-- ``"auto"`` (default) = ``"hull+depth"`` when every view of both states has a depth map, else
+- ``"auto"`` (default) = ``"hull+depth"`` when every view of both states has a depth map (a
+  colour-only capture gets them first from plane-sweep stereo, ``InitConfig.stereo``), else
   ``"hull+sfm"`` when both states have 3D points, else ``"hull"``; a capture made from phone
   photos by ``structuregs sfm`` (``capture.json`` source "photos") has plane-sweep depth maps
   (``structuregs.sfm.mvs``) and takes ``"hull+depth"``; made with ``--no-depth`` it takes
@@ -105,6 +106,7 @@ from structuregs.model.init_points import (
     state_clouds,
     unexplained,
 )
+from structuregs.model.init_stereo import wants_stereo, with_stereo_depth
 from structuregs.model.init_types import POINT_SOURCES, InitConfig, InitResult, PointSource
 from structuregs.model.types import OrientedBox, RigidMotion
 
@@ -419,8 +421,11 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     """
     t_start = time.perf_counter()
     _check_capture(capture, config)
-    source = _resolve_source(capture, config.point_source)
     lo, hi = grid_bounds(capture, config)
+    stereo = None
+    if wants_stereo(capture, config):  # colour only: seen surfaces keep opened parts apart
+        capture, stereo = with_stereo_depth(capture, lo, hi, config)
+    source = _resolve_source(capture, config.point_source)
     pc = state_clouds(capture, source, lo, hi, config)
     clouds = pc.clouds
     mc = _motion_cue(pc, config)  # 1-2
@@ -438,6 +443,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     diagnostics = {
         "motion_estimate": motion_report,
         "point_source": source,
+        "stereo": stereo,
         "bounds": [lo.tolist(), hi.tolist()],
         "voxel_size": pc.voxel,
         "point_spacing": mc.spacing,

@@ -30,6 +30,14 @@ class InitConfig:
     point_source: PointSource = "auto"
     """"hull", "depth", "hull+depth", "sfm", "hull+sfm" or "auto" (hull+depth when all views have
     depth, else hull+sfm when both states have 3D points, else hull)."""
+    stereo: Literal["auto", "on", "off"] = "auto"
+    """Plane-sweep stereo depth maps from the views when no view has one
+    (structuregs.model.init_stereo): "auto" = unless the capture comes from photos (whose
+    stereo the sfm stage ran), its images are smaller than ``stereo_min_size`` or the point
+    source excludes depth."""
+    stereo_min_size: int = 120
+    """Shorter image side (pixels) below which "auto" keeps the visual hull: the sweep's 7-pixel
+    windows span a tenth of a 64 px image, and its depth there split one drawer into two parts."""
     sfm_mask_fraction: float = 0.8
     """SfM points are kept when they project inside the object mask in at least this fraction of
     their state's views (the rest is background: table, walls)."""

@@ -1,0 +1,78 @@
+"""Depth maps for the initialization of a colour-only capture, by plane-sweep stereo.
+
+Without depth the initialization has only the visual hull, and a hull fills concavities: in the
+open state the wedge between an opened door and the cabinet, or the space above a pulled-out
+drawer, is never carved, so neighbouring moving parts become one blob (PartNet 40147's door and
+drawer, a cabinet's two doors). Seen surfaces keep them apart. A rendered or converted capture
+without depth maps still has exact cameras, so each state's views are matched to each other by
+the plane sweep the photo path uses (:mod:`structuregs.sfm.mvs`), within each view's depth range
+over that state's visual hull. The depth maps stay in memory: they feed the initialization's
+``"hull+depth"`` point source only, and the capture on disk is left as it is.
+
+Where the object has too little texture for stereo (under ``min_coverage`` of its pixels get a
+depth in a state), the initialization keeps the visual hull alone.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import replace
+
+import numpy as np
+
+from structuregs.capture.types import Capture
+from structuregs.model.init_points import _default_tolerance
+from structuregs.model.init_types import InitConfig
+from structuregs.model.visual_hull import carve
+
+log = logging.getLogger(__name__)
+
+# the photo path's bar too (structuregs.sfm.capture_build.MIN_DEPTH_COVERAGE)
+MIN_COVERAGE = 0.02
+
+
+def wants_stereo(capture: Capture, config: InitConfig) -> bool:
+    """``init.stereo``: "on", "off", or "auto" = every view lacks a depth map, the point source
+    may use depth ("auto" or one with "depth"), the images are at least ``stereo_min_size`` on
+    their shorter side and the capture is not from photos (``structuregs sfm`` already ran the
+    same stereo on those and kept its depth maps where they were usable)."""
+    if config.stereo not in ("auto", "on", "off"):
+        raise ValueError(f'init.stereo must be "auto", "on" or "off", got {config.stereo!r}')
+    if config.stereo == "off":
+        return False
+    no_depth = all(v.depth is None for st in capture.states for v in st.views)
+    if config.stereo == "on":
+        return no_depth
+    source_ok = config.point_source == "auto" or "depth" in config.point_source
+    small = min(min(v.rgb.shape[:2]) for st in capture.states for v in st.views)
+    large_enough = small >= config.stereo_min_size
+    return no_depth and source_ok and large_enough and capture.meta.get("source") != "photos"
+
+
+def with_stereo_depth(
+    capture: Capture, lo: np.ndarray, hi: np.ndarray, config: InitConfig
+) -> tuple[Capture, dict]:
+    """A copy of ``capture`` whose views hold plane-sweep depth maps (or ``capture`` itself when
+    too few pixels get one) and a summary: the coverage per state and whether it was used."""
+    from structuregs.sfm.mvs import depth_maps
+
+    states, cover = [], {}
+    for st in capture.states:
+        tol = _default_tolerance(len(st.views), config.hull_tolerance)
+        hull = carve(st.views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
+        points = hull.points if len(hull.points) else np.array([lo, hi])
+        maps = depth_maps(st.views, points)
+        states.append(replace(st, views=[replace(v, depth=d) for v, d in zip(st.views, maps)]))
+        cover[st.name] = float(
+            np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, maps)])
+        )
+    used = min(cover.values()) >= MIN_COVERAGE
+    summary = {"coverage": {k: round(c, 4) for k, c in cover.items()}, "used": used}
+    log.info(
+        "stereo depth for the initialization: %s%s",
+        ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items()),
+        "" if used else f" (under {100 * MIN_COVERAGE:.0f}%: the visual hull alone)",
+    )
+    if not used:
+        return capture, summary
+    return replace(capture, states=(states[0], states[1])), summary

@@ -1,0 +1,67 @@
+"""Stereo depth for the initialization of colour-only captures (structuregs.model.init_stereo)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from structuregs.capture.types import Camera, Capture, StateCapture, View
+from structuregs.errors import FitError
+from structuregs.model.init import InitConfig, initialize_parts
+from structuregs.model.init_stereo import wants_stereo
+
+
+def _capture(size: int, depth: bool = False, source: str | None = None) -> Capture:
+    cam = Camera(K=np.array([[size, 0, size / 2], [0, size, size / 2], [0, 0, 1.0]]),
+                 viewmat=np.eye(4), width=size, height=size)  # fmt: skip
+    view = View(
+        "v0",
+        np.zeros((size, size, 3), np.uint8),
+        np.ones((size, size), bool),
+        cam,
+        depth=np.ones((size, size), np.float32) if depth else None,
+    )
+    states = (StateCapture("start", [view]), StateCapture("end", [view]))
+    return Capture(states, meta={} if source is None else {"source": source})
+
+
+def test_stereo_runs_only_for_colour_only_captures_large_enough_and_not_from_photos():
+    cfg = InitConfig()
+    assert wants_stereo(_capture(160), cfg)
+    assert not wants_stereo(_capture(160, depth=True), cfg)  # rendered depth wins
+    assert not wants_stereo(_capture(64), cfg)  # 7 px windows on a 64 px image: the hull
+    assert not wants_stereo(_capture(160, source="photos"), cfg)  # sfm ran its own stereo
+    assert not wants_stereo(_capture(160), replace(cfg, point_source="hull"))
+    assert not wants_stereo(_capture(160), replace(cfg, stereo="off"))
+    assert wants_stereo(_capture(64), replace(cfg, stereo="on"))
+    assert wants_stereo(_capture(160, source="photos"), replace(cfg, stereo="on"))
+    with pytest.raises(ValueError, match="init.stereo"):
+        wants_stereo(_capture(160), replace(cfg, stereo="yes"))
+
+
+@pytest.mark.slow
+def test_two_doors_from_colour_alone_are_apart_with_stereo(tmp_path):
+    """builtin two_door, no depth maps: the visual hull merges the two opened doors into one
+    blob (FitError); stereo depth of the same views keeps them apart, one box per door."""
+    from structuregs.capture import render
+    from structuregs.capture.io import read_capture
+
+    out = tmp_path / "capture"
+    render.render_capture(
+        "builtin:two_door",
+        out,
+        render.RenderConfig(views=24, width=128, height=128, progress=False, part_labels=False),
+    )
+    cap = read_capture(out)
+    with pytest.raises(FitError, match="moving cluster"):
+        initialize_parts(cap, InitConfig(num_parts=3, stereo="off"))
+    res = initialize_parts(cap, InitConfig(num_parts=3))
+    d = res.diagnostics
+    assert d["point_source"] == "hull+depth" and d["stereo"]["used"]
+    assert min(d["stereo"]["coverage"].values()) > 0.2
+    assert all(v.depth is None for st in cap.states for v in st.views)  # the capture is untouched
+    hinges = {j.name: np.asarray(j.pivot) for j in cap.gt.joints}
+    for box in res.boxes[1:]:  # each door box beside its own hinge, on opposite sides
+        near = min(hinges, key=lambda n: abs(hinges[n][0] - box.center[0]))
+        assert abs(hinges[near][0] - box.center[0]) < 0.2
+    assert np.sign(res.boxes[1].center[0]) != np.sign(res.boxes[2].center[0])
