@@ -28,7 +28,10 @@ def _clusters_by_size(labels: np.ndarray) -> list[np.ndarray]:
     return [groups[i] for i in order]
 
 
-SPLIT_MAX_VOLUME_RATIO = 0.7  # a cluster is split only if two boxes need <= 70% of its box's volume
+# a cluster is split only if two boxes need <= 76% of its box's volume: PartNet 40147's opened
+# door beside its pulled-out drawer, seen by stereo from colour alone, needs 74%; builtin
+# cabinet4's two stacked drawers pulled out together (one part to a box cut) need 80%
+SPLIT_MAX_VOLUME_RATIO = 0.76
 
 
 def split_cluster(

@@ -47,7 +47,7 @@ Then (paper, supplementary "OBB initialization"):
    points (``num_parts`` counts the base), or, when ``num_parts`` is None, every cluster with at
    least max(min_cluster_points, min_cluster_fraction * points of that state) points. With
    ``num_parts`` and too few clusters, the largest cluster is cut in two where two boxes fit it
-   best (:func:`split_cluster`), if they need at most 70% of its box's volume (adjacent moving
+   best (:func:`split_cluster`), if they need at most 76% of its box's volume (adjacent moving
    parts, e.g. a door under a drawer, touch and DBSCAN merges them); else FitError.
 5. Fit an oriented box to each kept cluster (trimesh's minimum-volume ``oriented_bounds``, kept
    gravity-aligned unless a tilted box is much tighter, see :func:`fit_box`), and one to the
