@@ -78,8 +78,9 @@ def _drawer() -> BuiltinObject:
     )
 
 
-def _lid_box() -> BuiltinObject:
-    W, D, H, t = 0.35, 0.25, 0.15, 0.012
+def _hinged_box(name: str, W: float, D: float, H: float, t: float, tab: float) -> BuiltinObject:
+    """A W x D x H box of wall thickness t whose lid (with a front tab ``tab`` wide) is hinged
+    at the back top edge and opens up to 1.9 rad."""
     walls = [
         box((-W / 2, -D / 2, 0), (W / 2, D / 2, t)),
         box((-W / 2, -D / 2, t), (-W / 2 + t, D / 2, H)),
@@ -90,11 +91,11 @@ def _lid_box() -> BuiltinObject:
     hinge = np.array([0.0, D / 2, H])  # back top edge
     lid_panels = [
         box((-W / 2, -D / 2, H), (W / 2, D / 2, H + t)),
-        box((-0.04, -D / 2 - 0.02, H), (0.04, -D / 2, H + t)),  # front tab
+        box((-tab / 2, -D / 2 - tab / 4, H), (tab / 2, -D / 2, H + t)),  # front tab
     ]
     return BuiltinObject(
-        "lid_box",
-        "box (0.35 x 0.25 x 0.15 m) with a revolute lid hinged at the back edge",
+        name,
+        f"box ({W:g} x {D:g} x {H:g} m) with a revolute lid hinged at the back edge",
         [
             LinkSpec("box", [PartSpec("box", walls, (0.80, 0.35, 0.25), seed=21, stripes=0.4)]),
             LinkSpec(
@@ -104,6 +105,15 @@ def _lid_box() -> BuiltinObject:
         ],
         [JointSpec("lid_hinge", "revolute", "box", "lid", tuple(hinge), (-1, 0, 0), 0.0, 1.9)],
     )
+
+
+def _lid_box() -> BuiltinObject:
+    return _hinged_box("lid_box", 0.35, 0.25, 0.15, 0.012, 0.08)
+
+
+def _small_box() -> BuiltinObject:
+    """A table-top box (a jewellery or tea box) for ``--scene desk``."""
+    return _hinged_box("small_box", 0.16, 0.11, 0.08, 0.006, 0.04)
 
 
 def _laptop() -> BuiltinObject:
@@ -293,6 +303,7 @@ BUILTINS: dict[str, Callable[[], BuiltinObject]] = {
     "kitchen_unit": _kitchen_unit,
     "laptop": _laptop,
     "lid_box": _lid_box,
+    "small_box": _small_box,
     "two_door": _two_door,
 }
 

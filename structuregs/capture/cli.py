@@ -70,7 +70,8 @@ def render(
         "textured room, hand-held camera walks, JPEG photos in OUT/photos "
         "(a test bed for `structuregs sfm` / `run PHOTOS`); wall: the same room with "
         "the object's back against a wall (built-in furniture, e.g. builtin:kitchen_unit), "
-        "photos from the front half-space (+-70 deg) only",
+        "photos from the front half-space (+-70 deg) only; desk: a table-top object (e.g. "
+        "builtin:small_box) on a wood desk in a room of real size, photographed close",
     ),
     marker: str | None = typer.Option(
         None,

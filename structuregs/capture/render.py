@@ -215,7 +215,7 @@ class _PosedScene:
     joint_values: tuple[dict[str, float], dict[str, float]]  # (start, end) by joint name
     center: np.ndarray  # [3] the object's center (m)
     radius: float  # its bounding radius over both states (m)
-    layout: RoomLayout | None  # with scene="room" or "wall"
+    layout: RoomLayout | None  # with scene="room", "wall" or "desk"
 
 
 def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScene:
@@ -243,6 +243,7 @@ def _posed_scene(asset, cfg: RenderConfig, W: int, H: int, marker) -> _PosedScen
             marker,
             effects.level("floor"),
             back=back if cfg.scene == "wall" else None,
+            desk=cfg.scene == "desk",
         )
         levels = {k: effects.level(k) for k in ("clutter", "hand", "light")}
         layout = replace(
@@ -465,6 +466,12 @@ def _capture_meta(cfg: RenderConfig, scene: _PosedScene, marker) -> dict:
                     "photos": "photos",
                     **_effects_meta(cfg),
                     "floor_z": 0.0,
+                    # the desk of ``--scene desk``: its top is z = 0, the room's floor below
+                    **(
+                        {"desk": list(layout.desk), "room_floor_z": layout.floor_z}
+                        if layout.desk is not None
+                        else {}
+                    ),
                     **(
                         {"wall": [0.0, -1.0, 0.0, float(layout.wall_y)]}
                         if layout.wall_y is not None
@@ -494,7 +501,7 @@ def _effects_meta(cfg: RenderConfig) -> dict:
 
 
 _DEFAULT_CONFIG = RenderConfig()
-SCENES = ("none", "room", "wall")
+SCENES = ("none", "room", "wall", "desk")
 
 
 # one writer at a time, from the start: a second command into the folder stops before any work

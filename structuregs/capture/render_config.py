@@ -45,7 +45,9 @@ class RenderConfig:
     """"none": the object alone on black (exact masks, PARIS-like); "room": the object on the
     floor of a textured room, hand-held camera walks, JPEG photos in ``photos/`` (a test bed
     for ``structuregs sfm``; see ``structuregs.capture.room``); "wall": the same room with the
-    object's back against a wall (built-in furniture) and photos from the front half-space"""
+    object's back against a wall (built-in furniture) and photos from the front half-space;
+    "desk": a table-top object on a desk in a room of real size, photographed close (the
+    desk top is the support plane, z = 0)"""
     marker: str | None = None
     """room scene: an ArUco marker DICT:ID:SIZE_M on the floor at the world origin"""
     jpeg_quality: int = 92

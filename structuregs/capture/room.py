@@ -12,7 +12,13 @@ of the room (its carcass flush with it, as a kitchen unit is), and the cameras s
 front half-space, within ``FRONT_HALF_ANGLE_DEG`` of the front normal (-y), where a person
 can stand; the marker lies on the floor in front of it.
 
-World frame of a room scene: z up, the floor at z = 0. With a marker, the origin is the
+``--scene desk`` is the table-top test bed: a desk (a wood top of at least DESK_MIN_HALF, on
+four legs, DESK_HEIGHT above the floor) in a room of real size (at least ROOM_MIN_HALF on each
+side of the desk), the object and the marker standing on the desk top, the cameras walking
+around at the same 2.2-3.0 object radii (a small object is photographed close). The desk top
+is the support plane: the world's z = 0, the room's floor lies DESK_HEIGHT below it.
+
+World frame of a room scene: z up, the floor (the desk top) at z = 0. With a marker, the origin is the
 marker's centre and x runs along its first edge (the marker's own frame, as
 ``structuregs sfm --marker`` recovers it); without one, the origin is below the object's centre.
 
@@ -39,6 +45,11 @@ from structuregs.geometry import look_at
 
 MARKER_BORDER = 0.25  # white quiet zone around the marker, as a fraction of its side
 FRONT_HALF_ANGLE_DEG = 70.0  # ``--scene wall``: cameras within this angle of the front normal
+DESK_HEIGHT = 0.75  # m, ``--scene desk``: the desk top above the room's floor
+DESK_MIN_HALF = (0.6, 0.4)  # m, the desk top's least half extents (a 1.2 x 0.8 m desk)
+DESK_THICKNESS = 0.03  # m, the desk top's board
+ROOM_MIN_HALF = 2.5  # m, ``--scene desk``: the walls at least this far from the desk's centre
+ROOM_MIN_HEIGHT = 2.6  # m, floor to ceiling
 
 
 def marker_image(marker: MarkerSpec, pixels: int = 480) -> np.ndarray:
@@ -58,7 +69,7 @@ class RoomLayout:
     """Where the room's pieces go, in the scene's world frame (floor at z = 0)."""
 
     half_size: float  # walls at x, y = +-half_size
-    height: float
+    height: float  # floor to ceiling
     object_offset: np.ndarray  # [3] translation applied to the asset (its world -> the scene's)
     object_center: np.ndarray  # [3] object's bounding-box centre in the scene frame
     object_radius: float
@@ -68,6 +79,8 @@ class RoomLayout:
     hand: float = 0.0  # level of the hand holding the moving part (0: no hand geoms)
     light: float = 0.0  # level of the lamp that differs between the states (0: no lamp)
     wall_y: float | None = None  # ``--scene wall``: the wall behind the object, facing -y
+    floor_z: float = 0.0  # the room's floor (below the desk top in ``--scene desk``)
+    desk: tuple[float, float, float, float] | None = None  # desk top (cx, cy, half x, half y)
 
     @property
     def front_only(self) -> bool:
@@ -82,24 +95,37 @@ def room_layout(
     marker: MarkerSpec | None,
     plain_floor: float = 0.0,
     back: float | None = None,
+    desk: bool = False,
 ) -> RoomLayout:
     """Place the object on the floor (z = 0) and the marker beside it at the origin.
-    ``back``: the object's largest y (its back, in the asset's frame): a wall goes there."""
+    ``back``: the object's largest y (its back, in the asset's frame): a wall goes there.
+    ``desk``: z = 0 is the top of a desk in a room of real size (``--scene desk``)."""
     offset = np.array([-center[0], -center[1], -zmin])
     if marker is not None:
         # the marker lies in front of the object (-y side), clear of its footprint
         gap = radius + marker.size * (0.5 + MARKER_BORDER) + 0.1 * radius
         offset[1] += gap
     obj_center = np.asarray(center, float) + offset
+    half_size, height, floor_z, top = 6.0 * radius, 4.0 * radius, 0.0, None
+    if desk:
+        # the desk holds the object, the marker and the clutter (within 1.7 radii of it)
+        hx = max(DESK_MIN_HALF[0], 3.5 * radius)
+        hy = max(DESK_MIN_HALF[1], 2.5 * radius + 0.5 * abs(offset[1]))
+        top = (0.0, float(obj_center[1]) / 2, hx, hy)
+        floor_z = -DESK_HEIGHT
+        half_size = max(6.0 * radius, ROOM_MIN_HALF + max(hx, hy))
+        height = max(4.0 * radius, ROOM_MIN_HEIGHT)
     return RoomLayout(
-        half_size=6.0 * radius,
-        height=4.0 * radius,
+        half_size=half_size,
+        height=height,
         object_offset=offset,
         object_center=obj_center,
         object_radius=float(radius),
         marker=marker,
         plain_floor=float(plain_floor),
         wall_y=None if back is None else float(back + offset[1] + 1e-3 * radius),
+        floor_z=floor_z,
+        desk=top,
     )
 
 
@@ -133,6 +159,42 @@ def room_texture(seed: int, hue, size: int = 1024, plain: float = 0.0) -> np.nda
     return img
 
 
+def desk_texture(seed: int, size: int = 1024, plain: float = 0.0) -> np.ndarray:
+    """A wood-like desk top [size, size, 3] uint8 that never repeats: grain (1/f noise
+    stretched along x, with darker growth lines) and a few marks (scratches, stains, paper
+    scraps) for feature detectors. ``plain`` > 0 lowers the grain's contrast and the marks
+    as ``room_texture`` does."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    fy = np.fft.fftfreq(size)[:, None]
+    fx = np.fft.fftfreq(size)[None, :]
+    fr = np.sqrt((6.0 * fx) ** 2 + fy**2)  # stretched 6x along x: the grain
+    fr[0, 0] = 1.0
+    spec = fr**-1.3 * np.exp(2j * np.pi * rng.random((size, size)))
+    spec[0, 0] = 0.0
+    n = np.real(np.fft.ifft2(spec))
+    n = (n - n.mean()) / (n.std() + 1e-12)
+    rings = np.sin(2 * np.pi * (np.arange(size)[:, None] / 23.0 + 0.8 * n))  # growth lines
+    val = 0.6 + (0.18 * n + 0.08 * rings) / (1 + 3 * plain)
+    hue = np.array([0.78, 0.55, 0.34])
+    img = (np.clip(hue[None, None, :] * val[..., None] * 1.3, 0, 1) * 255).astype(np.uint8)
+    for _ in range(int(size // 6 / (1 + 15 * plain))):
+        x, y = (int(v) for v in rng.integers(0, size, 2))
+        w, h = (int(v) for v in rng.integers(size // 250 + 2, size // 40, 2))
+        kind = rng.random()
+        if kind < 0.4:  # a scratch or a pen stroke
+            c = tuple(int(v) for v in 255 * hue * rng.uniform(0.3, 1.1))
+            cv2.line(img, (x, y), (x + w, y + h // 3), c, max(1, size // 500))
+        elif kind < 0.7:  # a paper scrap or a sticker
+            c = tuple(int(v) for v in rng.integers(60, 256, 3))
+            cv2.rectangle(img, (x, y), (x + w, y + h), c, -1)
+        else:  # a stain
+            c = tuple(int(v) for v in 255 * hue * rng.uniform(0.35, 0.7))
+            cv2.circle(img, (x, y), max(2, w // 2), c, -1)
+    return img
+
+
 def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
     """Add floor, walls, lights and the marker to an MjSpec (the object already in it, moved)."""
     import mujoco
@@ -147,7 +209,11 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
             png = texture_dir / f"room_{name}_{tex_seed}_plain{plain:g}.png"
         if not png.is_file():
             tmp = png.with_suffix(f".tmp-{os.getpid()}.png")
-            Image.fromarray(room_texture(tex_seed, hue, plain=plain)).save(tmp)
+            if name == "desk":
+                img = desk_texture(tex_seed, plain=plain)
+            else:
+                img = room_texture(tex_seed, hue, plain=plain)
+            Image.fromarray(img).save(tmp)
             tmp.replace(png)
         tex = spec.add_texture()
         tex.name, tex.type, tex.file = (
@@ -166,8 +232,10 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
     wb = spec.worldbody
     g = wb.add_geom()
     g.name, g.type, g.size = SCENE_PREFIX + "floor", mujoco.mjtGeom.mjGEOM_PLANE, [L, L, 0.1]
-    g.pos, g.material = [0.0, 0.0, 0.0], floor_mat
+    g.pos, g.material = [0.0, 0.0, layout.floor_z], floor_mat
     g.contype = g.conaffinity = 0
+    if layout.desk is not None:
+        _add_desk(wb, layout, material("desk", None, seed * 10 + 7, layout.plain_floor))
     # four walls, each a plane facing the room's centre (a plane's normal is its local z)
     for k, hue in enumerate(wall_hues):
         ang = k * np.pi / 2
@@ -179,7 +247,7 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         R = np.stack([x_axis, [0.0, 0.0, 1.0], n], axis=1)  # local x, y(up), z(normal) in world
         q = np.zeros(4)
         mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).reshape(-1))
-        pos = -n * L + np.array([0, 0, Hh / 2])
+        pos = -n * L + np.array([0, 0, layout.floor_z + Hh / 2])
         if layout.wall_y is not None and n[1] < -0.5:  # the wall behind a built-in object
             pos[1] = layout.wall_y
         w.pos, w.quat = pos.tolist(), q.tolist()
@@ -211,6 +279,29 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
         add_hand(spec, layout.object_radius)
     if layout.light > 0:
         add_lamp(spec, layout.object_radius)
+
+
+def _add_desk(wb, layout: RoomLayout, top_material: str) -> None:
+    """The desk of ``--scene desk``: its textured top (a plane at z = 0, as the floor of the
+    room scene is), the board's edges below it and four legs down to the room's floor."""
+    import mujoco
+
+    cx, cy, hx, hy = layout.desk or (0.0, 0.0, 0.0, 0.0)
+    top = wb.add_geom()
+    top.name, top.type = SCENE_PREFIX + "desk_top", mujoco.mjtGeom.mjGEOM_PLANE
+    top.size, top.pos, top.material = [hx, hy, 0.1], [cx, cy, 0.0], top_material
+    rgba = [0.45, 0.30, 0.18, 1.0]
+    t = DESK_THICKNESS
+    pieces = [("desk_board", [hx, hy, t / 2], [cx, cy, -t / 2 - 1e-4])]
+    leg_h = (-layout.floor_z - t) / 2
+    for k, (sx, sy) in enumerate(((-1, -1), (1, -1), (-1, 1), (1, 1))):
+        pos = [cx + sx * (hx - 0.05), cy + sy * (hy - 0.05), layout.floor_z + leg_h]
+        pieces.append((f"desk_leg{k}", [0.025, 0.025, leg_h], pos))
+    for name, size, pos in pieces:
+        g = wb.add_geom()
+        g.name, g.type = SCENE_PREFIX + name, mujoco.mjtGeom.mjGEOM_BOX
+        g.size, g.pos, g.rgba = size, pos, rgba
+        g.contype = g.conaffinity = 0
 
 
 def handheld_cameras(

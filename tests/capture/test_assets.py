@@ -45,6 +45,7 @@ def test_list_builtins_and_resolve():
         "kitchen_unit",
         "laptop",
         "lid_box",
+        "small_box",
         "two_door",
     ]
     p = resolve_asset("builtin:drawer")
