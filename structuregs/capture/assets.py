@@ -98,6 +98,7 @@ class LoadedAsset:
 
 
 CAPTURE_CAMERA = "structuregs_capture"
+NEAR_RADII = 0.05  # a room scene's near clipping plane, in object radii from the camera
 
 
 def _add_render_extras(spec, width: int, height: int) -> None:
@@ -158,6 +159,11 @@ def load_asset(
         model = mspec.compile()
     except Exception as e:  # mujoco raises ValueError with the compiler message
         raise AssetError(f"MuJoCo cannot compile {mjcf} (from {src}): {e}") from e
+    if room is not None:
+        # MuJoCo's near plane is a share of the model's extent, which the room (and the hand
+        # waiting 50 m under the floor) makes metres long: it would clip a small object
+        # photographed from 30 cm; the cameras stay over 1.2 object radii from its surface
+        model.vis.map.znear = NEAR_RADII * room.object_radius / max(model.stat.extent, 1e-9)
 
     nbody = model.nbody
     joints: list[MovableJoint] = []

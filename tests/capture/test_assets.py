@@ -53,7 +53,7 @@ def test_list_builtins_and_resolve():
     assert resolve_asset("builtin:drawer") == p  # cached
     with pytest.raises(
         AssetError,
-        match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'kitchen_unit', 'laptop', 'lid_box', 'two_door'\]",
+        match=r"unknown built-in object 'fridge'; choose one of \['cabinet4', 'drawer', 'kitchen_unit', 'laptop', 'lid_box', 'small_box', 'two_door'\]",
     ):
         resolve_asset("builtin:fridge")
     with pytest.raises(AssetError, match="not found"):

@@ -23,6 +23,7 @@ MARKER = "DICT_4X4_50:0:0.05"
 def bed(tmp_path_factory):
     out = tmp_path_factory.mktemp("desk") / "bed"
     args = ["render", "builtin:small_box", "--scene", "desk", "--marker", MARKER]
+    args += ["--effects", "hand"]  # its geoms wait far under the floor: the near plane's test
     args += ["--views", "4", "--width", "160", "--height", "120", "--quiet", "-o", str(out)]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output
@@ -80,6 +81,26 @@ def test_cameras_walk_around_the_object_close(bed):
         az = np.degrees(np.arctan2(rel[:, 1], rel[:, 0]))
         assert np.ptp(np.unwrap(np.radians(az))) > np.radians(90)
     assert len(list((bed / "photos" / "start").glob("*.jpg"))) == 4
+
+
+def test_the_near_plane_does_not_clip_the_close_object(bed):
+    """Every view shows the whole box: none of its silhouette is cut by the near plane."""
+    cap = read_capture(bed)
+    for st in cap.states:
+        for v in st.views:
+            share = v.mask.mean()
+            assert 0.05 < share < 0.6, (v.name, share)
+
+
+def test_near_plane_follows_the_object_not_the_room():
+    from dataclasses import replace
+
+    from structuregs.capture.assets import load_asset
+
+    lay = replace(room_layout(np.array([0.0, 0.0, 0.04]), 0.12, 0.0, None, desk=True), hand=1.0)
+    m = load_asset("builtin:small_box", 64, 48, room=lay).model
+    assert m.stat.extent > 10.0  # the hand's hiding place far under the floor
+    assert m.vis.map.znear * m.stat.extent < 0.1 * 0.12
 
 
 def test_the_room_around_the_desk_has_real_size():

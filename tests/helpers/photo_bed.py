@@ -9,7 +9,13 @@ MARKER = "DICT_4X4_50:0:0.2"
 
 
 def render_photo_bed(
-    obj: str, out: Path, *, views: int, scene: str = "room", effects: str = ""
+    obj: str,
+    out: Path,
+    *,
+    views: int,
+    scene: str = "room",
+    effects: str = "",
+    marker: str = MARKER,
 ) -> Path:
     """Render ``obj`` as ``views`` photos per state at 480 x 360 with the marker; the capture
     folder (photos/, the truth beside them)."""
@@ -20,20 +26,20 @@ def render_photo_bed(
         width=480,
         height=360,
         scene=scene,
-        marker=MARKER,
+        marker=marker,
         effects=effects,
         progress=False,
     )
     return render_capture(obj, out, cfg)
 
 
-def run_photos(photos: Path, out: Path, num_parts: int) -> str:
+def run_photos(photos: Path, out: Path, num_parts: int, marker: str = MARKER) -> str:
     """``structuregs run PHOTOS --preset quick --marker ... --num-parts N``; its output."""
     from typer.testing import CliRunner
 
     from structuregs.cli import app
 
-    args = ["run", str(photos), "--out", str(out), "--preset", "quick", "--marker", MARKER]
+    args = ["run", str(photos), "--out", str(out), "--preset", "quick", "--marker", marker]
     res = CliRunner().invoke(app, [*args, "--num-parts", str(num_parts)])
     assert res.exit_code == 0, res.output
     return res.output
