@@ -50,6 +50,7 @@ DESK_MIN_HALF = (0.6, 0.4)  # m, the desk top's least half extents (a 1.2 x 0.8 
 DESK_THICKNESS = 0.03  # m, the desk top's board
 ROOM_MIN_HALF = 2.5  # m, ``--scene desk``: the walls at least this far from the desk's centre
 ROOM_MIN_HEIGHT = 2.6  # m, floor to ceiling
+DESK_TEXTURE_SIZE = 2048  # texels across the desk top: ~0.6 mm each, a photo's pixel at 30 cm
 
 
 def marker_image(marker: MarkerSpec, pixels: int = 480) -> np.ndarray:
@@ -159,11 +160,12 @@ def room_texture(seed: int, hue, size: int = 1024, plain: float = 0.0) -> np.nda
     return img
 
 
-def desk_texture(seed: int, size: int = 1024, plain: float = 0.0) -> np.ndarray:
+def desk_texture(seed: int, size: int = DESK_TEXTURE_SIZE, plain: float = 0.0) -> np.ndarray:
     """A wood-like desk top [size, size, 3] uint8 that never repeats: grain (1/f noise
     stretched along x, with darker growth lines) and a few marks (scratches, stains, paper
-    scraps) for feature detectors. ``plain`` > 0 lowers the grain's contrast and the marks
-    as ``room_texture`` does."""
+    scraps) for feature detectors. ``plain`` > 0 makes it a plainer desk: the marks fall by
+    1 + 15 plain as ``room_texture``'s do, the grain's contrast only by 1 + plain (a real
+    desk's grain stays in view at 30 cm)."""
     import cv2
 
     rng = np.random.default_rng(seed)
@@ -176,7 +178,7 @@ def desk_texture(seed: int, size: int = 1024, plain: float = 0.0) -> np.ndarray:
     n = np.real(np.fft.ifft2(spec))
     n = (n - n.mean()) / (n.std() + 1e-12)
     rings = np.sin(2 * np.pi * (np.arange(size)[:, None] / 23.0 + 0.8 * n))  # growth lines
-    val = 0.6 + (0.18 * n + 0.08 * rings) / (1 + 3 * plain)
+    val = 0.6 + (0.18 * n + 0.08 * rings) / (1 + plain)
     hue = np.array([0.78, 0.55, 0.34])
     img = (np.clip(hue[None, None, :] * val[..., None] * 1.3, 0, 1) * 255).astype(np.uint8)
     for _ in range(int(size // 6 / (1 + 15 * plain))):
@@ -204,9 +206,8 @@ def add_room(spec, layout: RoomLayout, texture_dir: Path, seed: int) -> None:
     texture_dir.mkdir(parents=True, exist_ok=True)
 
     def material(name: str, hue, tex_seed: int, plain: float = 0.0) -> str:
-        png = texture_dir / f"room_{name}_{tex_seed}.png"
-        if plain > 0:
-            png = texture_dir / f"room_{name}_{tex_seed}_plain{plain:g}.png"
+        stem = f"room_{name}_{tex_seed}" + (f"_{DESK_TEXTURE_SIZE}" if name == "desk" else "")
+        png = texture_dir / (stem + (f"_plain{plain:g}" if plain > 0 else "") + ".png")
         if not png.is_file():
             tmp = png.with_suffix(f".tmp-{os.getpid()}.png")
             if name == "desk":
