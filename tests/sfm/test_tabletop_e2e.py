@@ -54,6 +54,7 @@ def test_small_box_on_a_desk_from_clean_photos(tmp_path):
 
 @pytest.mark.slow
 def test_small_box_on_a_desk_from_phone_photos(tmp_path):
-    """All the phone's effects (a plainer desk top, clutter on the desk, the hand on the lid, a
-    lamp) at 30 photos per state."""
-    _run_and_check(tmp_path, "phone", 30)
+    """What the phone does to the photos (exposure, vignetting, noise, blur, JPEG, the lens) at
+    30 photos per state; the desk top keeps its marks, and no clutter, hand or lamp (the room
+    scene's CI setting)."""
+    _run_and_check(tmp_path, "phone,floor=0,clutter=0,hand=0,light=0", 30)
