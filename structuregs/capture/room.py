@@ -18,8 +18,8 @@ side of the desk), the object and the marker standing on the desk top, the camer
 around at the same 2.2-3.0 object radii (a small object is photographed close). The desk top
 is the support plane: the world's z = 0, the room's floor lies DESK_HEIGHT below it.
 
-World frame of a room scene: z up, the floor (the desk top) at z = 0. With a marker, the origin is the
-marker's centre and x runs along its first edge (the marker's own frame, as
+World frame of a room scene: z up, the floor (the desk top) at z = 0. With a marker, the
+origin is the marker's centre and x runs along its first edge (the marker's own frame, as
 ``structuregs sfm --marker`` recovers it); without one, the origin is below the object's centre.
 
 The floor and walls carry non-repeating textures (``room_texture``): a texture tiled across a
