@@ -28,10 +28,11 @@ def _clusters_by_size(labels: np.ndarray) -> list[np.ndarray]:
     return [groups[i] for i in order]
 
 
-# a cluster is split only if two boxes need <= 76% of its box's volume: PartNet 40147's opened
-# door beside its pulled-out drawer, seen by stereo from colour alone, needs 74%; builtin
+SPLIT_MAX_VOLUME_RATIO = 0.7  # a cluster is split only if two boxes need <= 70% of its box's volume
+# the same for clusters of depth points (surfaces seen, not a hull's volume): PartNet 40147's
+# opened door beside its pulled-out drawer, seen by stereo from colour alone, needs 74%; builtin
 # cabinet4's two stacked drawers pulled out together (one part to a box cut) need 80%
-SPLIT_MAX_VOLUME_RATIO = 0.76
+SPLIT_MAX_VOLUME_RATIO_DEPTH = 0.76
 
 
 def split_cluster(
@@ -72,7 +73,12 @@ def split_cluster(
 
 
 def _split_until(
-    points: np.ndarray, groups: list[np.ndarray], needed: int, min_points: int, log: list
+    points: np.ndarray,
+    groups: list[np.ndarray],
+    needed: int,
+    min_points: int,
+    log: list,
+    max_ratio: float = SPLIT_MAX_VOLUME_RATIO,
 ) -> list[np.ndarray]:
     """Split the largest clusters (see :func:`split_cluster`) until ``needed`` exist, as long as
     each cut is a clear two-box one; ``log`` receives the volume ratio of each accepted cut."""
@@ -85,7 +91,7 @@ def _split_until(
             break
         i = max(candidates, key=lambda j: len(groups[j]))
         cut = split_cluster(points[groups[i]], min_points)
-        if cut is None or cut[2] > SPLIT_MAX_VOLUME_RATIO:
+        if cut is None or cut[2] > max_ratio:
             tried.add(i)
             continue
         a, b, ratio = cut

@@ -47,8 +47,9 @@ Then (paper, supplementary "OBB initialization"):
    points (``num_parts`` counts the base), or, when ``num_parts`` is None, every cluster with at
    least max(min_cluster_points, min_cluster_fraction * points of that state) points. With
    ``num_parts`` and too few clusters, the largest cluster is cut in two where two boxes fit it
-   best (:func:`split_cluster`), if they need at most 76% of its box's volume (adjacent moving
-   parts, e.g. a door under a drawer, touch and DBSCAN merges them); else FitError.
+   best (:func:`split_cluster`), if they need at most 70% of its box's volume (76% for depth
+   points; adjacent moving parts, e.g. a door under a drawer, touch and DBSCAN merges them);
+   else FitError.
 5. Fit an oriented box to each kept cluster (trimesh's minimum-volume ``oriented_bounds``, kept
    gravity-aligned unless a tilted box is much tighter, see :func:`fit_box`), and one to the
    static (not moving) points of state 0: the base, part 0.
@@ -92,6 +93,7 @@ from structuregs.model.box_fit import (
 from structuregs.model.clusters import (
     SFM_EPS_FACTOR,
     SPLIT_MAX_VOLUME_RATIO,
+    SPLIT_MAX_VOLUME_RATIO_DEPTH,
     _clusters_by_size,
     _dbscan,
     _split_until,
@@ -278,7 +280,11 @@ def _split_by_motion(
 
 
 def _kept_clusters(
-    cand: dict, clouds: list[np.ndarray], moving: list[np.ndarray], config: InitConfig
+    cand: dict,
+    clouds: list[np.ndarray],
+    moving: list[np.ndarray],
+    config: InitConfig,
+    source: str = "hull",
 ):
     """Step 4: the moving state and its kept clusters -> (chosen state, clusters, sizes found
     per state, volume ratios of the cuts made per state)."""
@@ -294,6 +300,7 @@ def _kept_clusters(
                 config.num_parts - 1,
                 config.min_cluster_points,
                 splits.setdefault(str(key), []),
+                SPLIT_MAX_VOLUME_RATIO_DEPTH if "depth" in source else SPLIT_MAX_VOLUME_RATIO,
             )
             return groups[: config.num_parts - 1] if len(groups) >= config.num_parts - 1 else []
         n_state = len(clouds[0]) + len(clouds[1]) if key == "both" else len(clouds[key])
@@ -432,7 +439,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     eps = _dbscan_eps(clouds, mc.unit, source, config)
     cand = _moving_clusters(clouds, mc.moving, eps, config)  # 3
     motion_splits = _split_by_motion(capture, pc, mc, cand, source, eps, config)  # 3b
-    chosen, groups, found, splits = _kept_clusters(cand, clouds, mc.moving, config)  # 4
+    chosen, groups, found, splits = _kept_clusters(cand, clouds, mc.moving, config, source)  # 4
     pts, src, _ = cand[chosen]
     boxes, labels, part_states = _part_boxes(
         clouds, mc.moving, pts, src, groups, pc.voxel, config
