@@ -31,14 +31,16 @@ box:
 ``score`` is in [0, 1]: per check ``clip(log(margin) / log(good), 0, 1)`` (0 at the bound, 1 at
 ``GOOD_MARGIN``: four times the bound, twice for "type", 90 % for "seen"), the smallest over
 the checks. ``doubtful`` is true when any margin is below 1; the
-reasons name the failing checks with their numbers.
+reasons name the failing checks with their numbers. A joint found doubtful later (the depth
+maps contradict it, or show it farther away than the refinement may move it:
+``JointConfidence.doubted``) scores 0 too: a doubtful joint never reads as trusted.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -110,6 +112,17 @@ class JointConfidence:
     @staticmethod
     def from_dict(d: dict) -> JointConfidence:
         return JointConfidence(**{k: d[k] for k in JointConfidence.__dataclass_fields__ if k in d})
+
+    def doubted(self, reason: str, **margins: float) -> JointConfidence:
+        """This confidence with one more failed check, named by ``reason`` (``margins``
+        added to the record): doubtful, and scored 0 as any check at or below its bound is."""
+        return replace(
+            self,
+            score=0.0,
+            doubtful=True,
+            reasons=[*self.reasons, reason],
+            margins={**self.margins, **{k: float(min(m, MAX_MARGIN)) for k, m in margins.items()}},
+        )
 
     def summary(self) -> str:
         """One line for the CLI: score and, when doubtful, why."""

@@ -277,16 +277,7 @@ def estimate_joints(
 def _doubt(joint: JointEstimate, reason: str, **margins: float) -> JointEstimate:
     """``joint`` with its confidence marked doubtful for ``reason`` (and ``margins`` added)."""
     assert joint.confidence is not None
-    conf = joint.confidence
-    return replace(
-        joint,
-        confidence=replace(
-            conf,
-            doubtful=True,
-            reasons=[*conf.reasons, reason],
-            margins={**conf.margins, **margins},
-        ),
-    )
+    return replace(joint, confidence=joint.confidence.doubted(reason, **margins))
 
 
 def refine_joints(

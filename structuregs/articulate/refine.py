@@ -32,8 +32,9 @@ keeping the fit's joint type:
    is squared to it when the depth agrees (``front_snap_*``).
 5. The result is used only when it explains the evidence better (the truncated mean distance
    of the moved points to the other state's moved surface drops) and stays near the fit's joint
-   (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``); otherwise the fit's
-   joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
+   (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``; the axis bound is
+   ``unshown_axis_factor`` times wider where the depth does not show the fit's own motion);
+   otherwise the fit's joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
    what happened.
 6. A revolute joint refused there, whose part turns about a line far from it, is tried as a
    slide (``slide_alternative``, ``retype_share``); ``refine_joints`` makes it prismatic when the
@@ -207,8 +208,8 @@ def refine_joint_motion(
             f"only {inliers:.0%} of the moved depth points land on the other state's surface "
             f"(at least {cfg.min_inliers:.0%} needed): the depth does not show this motion"
         )
-    elif own_change > cfg.max_axis_change_deg:
-        rec.reason = f"axis moved {own_change:.2f} deg (bound {cfg.max_axis_change_deg:g})"
+    elif own_change > (axis_bound := _axis_bound(inliers_before, cfg)):
+        rec.reason = f"axis moved {own_change:.2f} deg (bound {axis_bound:g})"
     elif shift > cfg.max_shift_fraction * obj:
         rec.reason = (
             f"moved {shift * 1000:.1f} mm (bound {cfg.max_shift_fraction * obj * 1000:.1f})"
@@ -222,6 +223,15 @@ def refine_joint_motion(
     return None, rec
 
 
+def _axis_bound(inliers_before: float, cfg: RefineConfig) -> float:
+    """How far (deg) the refinement may move the axis: ``max_axis_change_deg``, or
+    ``unshown_axis_factor`` times it where the depth does not show the fit's own motion (the
+    refined one, checked before this, does land ``min_inliers`` of the moved points)."""
+    if inliers_before < cfg.min_inliers:
+        return cfg.unshown_axis_factor * cfg.max_axis_change_deg
+    return cfg.max_axis_change_deg
+
+
 def slide_alternative(
     clouds: DepthClouds, motion: RigidMotion, box: OrientedBox, cfg: RefineConfig = RefineConfig()
 ) -> tuple[RigidMotion | None, Refinement]:
@@ -233,7 +243,7 @@ def slide_alternative(
     travel = float(np.linalg.norm(t))
     if travel < 1e-9:
         return None, Refinement(used=False, reason="the part's center does not move")
-    loose = replace(cfg, max_axis_change_deg=2.0 * cfg.max_axis_change_deg)
+    loose = replace(cfg, max_axis_change_deg=2.0 * cfg.max_axis_change_deg, unshown_axis_factor=1.0)
     return refine_joint_motion(clouds, "prismatic", t / travel, c, travel, box, loose)
 
 

@@ -68,6 +68,13 @@ class RefineConfig:
     max_axis_change_deg / max_shift_fraction / max_amount_change: a result that moves the axis,
         the axis line (or a slide's travel, as a fraction of the diagonal) or the amount
         (relative) by more than this is refused.
+    unshown_axis_factor: where the depth does not show the fit's own motion (fewer than
+        ``min_inliers`` of the moved points land under it) and shows the refined one, the axis
+        may move this many times ``max_axis_change_deg``: staying near a joint the depth
+        contradicts protects nothing, and a fit from few photos can put a slide's axis 6-8 deg
+        off (the built-in kitchen unit, 10 phone photos per state: the drawer 6.3 deg off,
+        77 % of its moved points landing after the refinement against 13 % before, refused at
+        7.7 deg by the 5-deg bound). 1 turns it off.
     silhouette: "auto" refines each joint against the capture's masks too
         (:mod:`structuregs.articulate.silhouette`), with or without depth; "off" never.
     silhouette_views / silhouette_hull_resolution: views per state scored, and the voxels along
@@ -116,6 +123,7 @@ class RefineConfig:
     max_axis_change_deg: float = 5.0
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
+    unshown_axis_factor: float = 2.0
     silhouette: Literal["auto", "off"] = "auto"
     silhouette_views: int = 40
     silhouette_hull_resolution: int = 96
@@ -181,6 +189,10 @@ class RefineConfig:
         if not 0 < self.front_snap_share <= 1:
             raise RefineConfigError(
                 f"joints.refine.front_snap_share must be in (0, 1], got {self.front_snap_share}"
+            )
+        if not self.unshown_axis_factor >= 1:
+            raise RefineConfigError(
+                f"joints.refine.unshown_axis_factor must be >= 1, got {self.unshown_axis_factor}"
             )
         if self.polish_evals < 0:
             raise RefineConfigError(

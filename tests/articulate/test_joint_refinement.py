@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from helpers.surface_points import box_surface as _box_surface
 from structuregs.articulate.refine import (
     RefineConfig,
     RefineConfigError,
@@ -17,17 +18,6 @@ from structuregs.articulate.refine import (
 )
 from structuregs.geometry import axis_angle_matrix
 from structuregs.model.types import OrientedBox, RigidMotion
-
-
-def _box_surface(rng, center, half, n):
-    """n points uniformly on the surface of an axis-aligned box."""
-    half = np.asarray(half, float)
-    areas = np.array([half[1] * half[2], half[0] * half[2], half[0] * half[1]]) * 2
-    face = rng.choice(3, size=n, p=areas / areas.sum())
-    pts = rng.uniform(-1, 1, size=(n, 3)) * half
-    side = rng.choice([-1.0, 1.0], size=n)
-    pts[np.arange(n), face] = side * half[face]
-    return pts + np.asarray(center, float)
 
 
 def _cabinet(rng, n=60000):

@@ -1,0 +1,48 @@
+"""Ten phone photos per state of the built-in kitchen unit against a wall (every phone effect
+on: exposure, white balance, vignetting, noise, blur, JPEG, lens, plain floor, clutter, a
+hand, the lamp), through ``structuregs run PHOTOS`` with no cameras and no masks given.
+
+Acceptance: every photo registered; each joint of the right type within axis 4 deg and pivot
+4 cm; a joint of the wrong type is never reported with high confidence (it must be doubtful,
+its score under 0.5), so the run's warnings tell the user which joints to trust.
+"""
+
+import json
+
+import pytest
+
+from helpers.joint_eval import estimate_errors
+from helpers.photo_bed import render_photo_bed, run_photos
+
+VIEWS = 10
+LOW_CONFIDENCE = 0.5
+
+
+@pytest.mark.slow
+def test_kitchen_unit_from_ten_phone_photos_per_state(tmp_path):
+    from structuregs.articulate import read_joints
+    from structuregs.capture.io import read_capture
+
+    truth = render_photo_bed(
+        "builtin:kitchen_unit", tmp_path / "truth", views=VIEWS, scene="wall", effects="phone"
+    )
+    out = tmp_path / "out"
+    run_photos(truth / "photos", out, num_parts=3)
+    rep = json.loads((out / "capture" / "sfm.json").read_text())
+    assert rep["registered"] == {"start": [VIEWS, VIEWS], "end": [VIEWS, VIEWS]}
+    joints = read_joints(out / "articulate" / "joints.json")
+    conf = {j.child: j.confidence for j in joints}
+    rows = estimate_errors(joints, read_capture(truth).gt)
+    for r in rows:
+        c = conf.get(r.get("part"))
+        r["confidence"] = None if c is None else (c.score, c.doubtful)
+    print(*rows, sep="\n")
+    assert len(rows) == 2 and not any(r.get("missing") for r in rows), rows
+    for r in rows:
+        if r["type_ok"]:
+            assert r["axis_err_deg"] < 4.0, r
+            if r["gt_type"] == "revolute":
+                assert r["pivot_err_m"] < 0.04, r
+        else:
+            c = conf[r["part"]]
+            assert c is not None and c.doubtful and c.score < LOW_CONFIDENCE, r
