@@ -36,11 +36,13 @@ from structuregs.io_utils import atomic_output_dir, check_replaceable, check_sep
 from structuregs.run_layout import CAPTURE_DIR, SFM_REPORT_FILE
 from structuregs.safety import locks_output
 from structuregs.sfm.config import SfmConfig
+from structuregs.sfm.reconstruct import ADVICE
 
 __all__ = [
     "REPORT_FILE",
     "SfmConfig",
     "SfmResult",
+    "check_registered",
     "input_fingerprint",
     "is_photo_folder",
     "run_sfm",
@@ -72,6 +74,34 @@ def input_fingerprint(photos: dict, cfg: SfmConfig, masks_dir: Path) -> str:
     opts = {k: v for k, v in asdict(cfg).items() if k not in ("progress", "num_threads")}
     h.update(json.dumps(opts, sort_keys=True).encode())
     return h.hexdigest()[:16]
+
+
+MIN_REGISTERED_FRACTION = 0.5
+"""Share of each state's photos that structure-from-motion must pose. Below it the model holds
+a fragment of the walk (ten photos around a room-scene object, 36 deg apart: 3 of 10 posed per
+state): the marker, the masks' hull and the stereo would each fail on it for a reason that
+hides the real one."""
+
+
+def check_registered(registered: dict[str, list[str]], photos: dict[str, list[str]]) -> None:
+    """Refuse a model that posed fewer than ``MIN_REGISTERED_FRACTION`` of a state's photos.
+    registered / photos: per state, the names posed / given ("start/0001.jpg")."""
+    short = [
+        s
+        for s in STATE_NAMES
+        if photos[s] and len(registered[s]) < MIN_REGISTERED_FRACTION * len(photos[s])
+    ]
+    if not short:
+        return
+    counts = ", ".join(f"{len(registered[s])} of {len(photos[s])} '{s}' photos" for s in short)
+    given = {n for s in short for n in photos[s]}
+    missed = sorted(given - {n for s in short for n in registered[s]})
+    shown = ", ".join(missed[:4]) + (f" and {len(missed) - 4} more" if len(missed) > 4 else "")
+    raise CaptureError(
+        f"structure-from-motion posed only {counts} (at least "
+        f"{MIN_REGISTERED_FRACTION:.0%} of each state needed; not posed: {shown}): the photos "
+        f"overlap too little; {ADVICE}"
+    )
 
 
 # one writer at a time, from the start: a second command into the folder stops before any work
@@ -134,6 +164,7 @@ def run_sfm(
                     f"state's photos: photograph both states from the same places, keep the "
                     f"static parts and a textured background in view"
                 )
+        check_registered(registered, {s: [p.name for p in photos[s]] for s in STATE_NAMES})
         capture, report, images, masks, unreliable = build_capture(
             rec, img_dir, photos_dir, photos, cfg, marker, focal, fingerprint, timings, first, _say
         )
