@@ -34,8 +34,8 @@ keeping the fit's joint type:
    of the moved points to the other state's moved surface drops) and stays near the fit's joint
    (``max_axis_change_deg``, ``max_shift_fraction``, ``max_amount_change``; the axis bound is
    ``unshown_axis_factor`` times wider where the depth does not show the fit's own motion);
-   otherwise the fit's joint is kept and the reason recorded. Each joint's ``refinement`` record in joints.json says
-   what happened.
+   otherwise the fit's joint is kept and the reason recorded. Each joint's ``refinement``
+   record in joints.json says what happened.
 6. A revolute joint refused there, whose part turns about a line far from it, is tried as a
    slide (``slide_alternative``, ``retype_share``); ``refine_joints`` makes it prismatic when the
    slide is accepted and explains the depth better.
