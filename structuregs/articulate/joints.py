@@ -360,6 +360,14 @@ def refine_joints(
                     "part's moved depth points land on the other state's surface)",
                     depth=landed / cfg.refine.min_inliers,
                 )
+            elif _silhouettes_elsewhere(rec, cfg):
+                new = _doubt(
+                    new,
+                    f"the silhouettes show this joint elsewhere ({rec.silhouette_reason}; "
+                    f"{rec.silhouette_before:.2f} -> {rec.silhouette_after:.2f} px there): "
+                    "photograph the part from more sides, or raise joints.refine.max_shift_fraction, "
+                    "max_axis_change_deg or max_amount_change",
+                )
             elif rec.beyond_bound and not rec.used:
                 new = _doubt(
                     new,
@@ -370,6 +378,16 @@ def refine_joints(
                 )
         out.append(replace(new, refinement=rec))
     return out
+
+
+def _silhouettes_elsewhere(rec: Refinement, cfg: JointConfig) -> bool:
+    """The silhouette step found a joint that fits the masks clearly better (its own gain
+    bounds) but did not take it (beyond its bounds, or of the other type)."""
+    if rec.silhouette_used or not math.isfinite(rec.silhouette_before):
+        return False
+    gain = rec.silhouette_before - rec.silhouette_after
+    r = cfg.refine
+    return gain >= r.silhouette_min_gain * rec.silhouette_before and gain >= r.silhouette_min_px
 
 
 def _rejoint(

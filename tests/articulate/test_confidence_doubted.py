@@ -32,3 +32,20 @@ def test_a_joint_doubted_later_scores_zero_and_keeps_its_checks(tmp_path):
     write_joints(tmp_path / "joints.json", [d])
     back = read_joints(tmp_path / "joints.json")[0].confidence
     assert back.doubtful and back.score == 0.0 and back.reasons == c.reasons
+
+
+def test_silhouettes_that_fit_clearly_better_elsewhere_make_a_joint_doubtful():
+    from structuregs.articulate.joints import _silhouettes_elsewhere
+    from structuregs.articulate.refine_types import Refinement
+
+    cfg = JointConfig()  # silhouette_min_gain 10 %, silhouette_min_px 0.02
+    far = Refinement(used=True, reason="", silhouette_before=0.32, silhouette_after=0.14)
+    assert _silhouettes_elsewhere(far, cfg)  # 0.32 -> 0.14 px, not taken (beyond a bound)
+    taken = Refinement(used=True, reason="", silhouette_before=0.32, silhouette_after=0.14)
+    taken.silhouette_used = True
+    assert not _silhouettes_elsewhere(taken, cfg)
+    agree = Refinement(used=True, reason="", silhouette_before=0.24, silhouette_after=0.24)
+    assert not _silhouettes_elsewhere(agree, cfg)
+    small = Refinement(used=True, reason="", silhouette_before=0.10, silhouette_after=0.095)
+    assert not _silhouettes_elsewhere(small, cfg)  # 5 %: under the step's own gain bound
+    assert not _silhouettes_elsewhere(Refinement(used=False, reason="x"), cfg)  # never run

@@ -2,9 +2,10 @@
 on: exposure, white balance, vignetting, noise, blur, JPEG, lens, plain floor, clutter, a
 hand, the lamp), through ``structuregs run PHOTOS`` with no cameras and no masks given.
 
-Acceptance: every photo registered; each joint of the right type within axis 4 deg and pivot
-4 cm; a joint of the wrong type is never reported with high confidence (it must be doubtful,
-its score under 0.5), so the run's warnings tell the user which joints to trust.
+Acceptance: every photo registered; a joint of the wrong type, or outside axis 4 deg / pivot
+4 cm, is never reported with high confidence (it must be doubtful, its score under 0.5), so the
+run's warnings tell the user which joints to trust; and every joint is of the right type and
+within those bounds.
 """
 
 import json
@@ -38,11 +39,15 @@ def test_kitchen_unit_from_ten_phone_photos_per_state(tmp_path):
         r["confidence"] = None if c is None else (c.score, c.doubtful)
     print(*rows, sep="\n")
     assert len(rows) == 2 and not any(r.get("missing") for r in rows), rows
-    for r in rows:
-        if r["type_ok"]:
-            assert r["axis_err_deg"] < 4.0, r
-            if r["gt_type"] == "revolute":
-                assert r["pivot_err_m"] < 0.04, r
-        else:
-            c = conf[r["part"]]
-            assert c is not None and c.doubtful and c.score < LOW_CONFIDENCE, r
+    outside = [r for r in rows if not _within(r)]
+    for r in outside:  # a joint the user should not trust must say so
+        c = conf[r["part"]]
+        assert c is not None and c.doubtful and c.score < LOW_CONFIDENCE, r
+    assert not outside, outside  # and at ten photos per state, none should be outside
+
+
+def _within(r: dict) -> bool:
+    """Right type, axis within 4 deg and, for a hinge, pivot within 4 cm."""
+    if not r["type_ok"] or r["axis_err_deg"] >= 4.0:
+        return False
+    return r["gt_type"] != "revolute" or r["pivot_err_m"] < 0.04
