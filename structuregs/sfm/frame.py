@@ -244,7 +244,7 @@ def _largest_plane(
     import open3d as o3d
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    (a, b, c, d), _ = pcd.segment_plane(
+    (a, b, c, d), inl = pcd.segment_plane(
         distance_threshold=float(threshold), ransac_n=3, num_iterations=2000
     )
     n = np.array([a, b, c], float)
