@@ -239,8 +239,7 @@ def _largest_plane(
     points: np.ndarray, threshold: float, centers: np.ndarray
 ) -> tuple[np.ndarray, float, np.ndarray]:
     """(unit normal toward most of the cameras ``centers``, offset, inlier indices) of the
-    largest plane: open3d's RANSAC finds it (its seed is set by the caller), least squares
-    then refits it to its inliers (``refit_plane``)."""
+    largest plane (open3d RANSAC; its seed is set by the caller)."""
     import open3d as o3d
 
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
@@ -249,37 +248,10 @@ def _largest_plane(
     )
     n = np.array([a, b, c], float)
     scale = float(np.linalg.norm(n))
-    n, d, inl = refit_plane(points, n / scale, float(d) / scale, threshold)
+    n, d = n / scale, float(d) / scale
     if np.median(centers @ n + d) < 0:
         n, d = -n, -d
-    return n, d, inl
-
-
-def refit_plane(
-    points: np.ndarray, n: np.ndarray, d: float, threshold: float, rounds: int = 30
-) -> tuple[np.ndarray, float, np.ndarray]:
-    """A RANSAC plane (n, d) refitted by weighted least squares -> (n, d, indices of the points
-    within ``threshold``). open3d's RANSAC returns the plane of its best three-point sample,
-    and which of the samples that tie wins changes from call to call even with the seed set (a
-    wall's normal 0.005 deg apart between two runs on the same points, and every mask and
-    depth map after it). Tukey weights (zero beyond twice the threshold) vary smoothly with
-    the plane, so the reweighted fit reaches the same plane from any of those samples (where
-    a hard inlier set would flip its border points), and a steadier one than any sample."""
-    cut = 2.0 * float(threshold)
-    for _ in range(rounds):
-        r = points @ n + d
-        w = np.clip(1.0 - (r / cut) ** 2, 0.0, None) ** 2
-        if np.count_nonzero(w) < 3:
-            break
-        c = (w[:, None] * points).sum(axis=0) / w.sum()
-        q = (points - c) * np.sqrt(w)[:, None]
-        m = np.linalg.svd(q, full_matrices=False)[2][2]
-        m = m if m @ n >= 0 else -m
-        step = float(np.linalg.norm(m - n))
-        n, d = m, float(-m @ c)
-        if step < 1e-12:
-            break
-    return n, d, np.flatnonzero(np.abs(points @ n + d) < threshold)
+    return n, d, np.asarray(inl, dtype=int)
 
 
 def support_plane(
