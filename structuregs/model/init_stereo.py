@@ -54,18 +54,28 @@ def with_stereo_depth(
 ) -> tuple[Capture, dict]:
     """A copy of ``capture`` whose views hold plane-sweep depth maps (or ``capture`` itself when
     too few pixels get one) and a summary: the coverage per state and whether it was used."""
+    from tqdm import tqdm
+
     from structuregs.sfm.mvs import depth_maps
 
     states, cover = [], {}
+    # rate and ETA on a terminal (disable=None: silent where stderr is not one, as in logs)
+    bar = tqdm(
+        total=sum(len(st.views) for st in capture.states),
+        desc="stereo depth",
+        unit="view",
+        disable=None,
+    )
     for st in capture.states:
         tol = _default_tolerance(len(st.views), config.hull_tolerance)
         hull = carve(st.views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
         points = hull.points if len(hull.points) else np.array([lo, hi])
-        maps = depth_maps(st.views, points)
+        maps = depth_maps(st.views, points, tick=lambda done, total: bar.update(1))
         states.append(replace(st, views=[replace(v, depth=d) for v, d in zip(st.views, maps)]))
         cover[st.name] = float(
             np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, maps)])
         )
+    bar.close()
     used = min(cover.values()) >= MIN_COVERAGE
     summary = {"coverage": {k: round(c, 4) for k, c in cover.items()}, "used": used}
     log.info(
