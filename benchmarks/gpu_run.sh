@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # One GPU session in one command (see benchmarks/README.md, "GPU machine"):
-#   bash benchmarks/gpu_run.sh [tests] [kernels] [profile] [fit] [resume] [pack] [bench]   (in the order given)
+#   bash benchmarks/gpu_run.sh [tests] [kernels] [profile] [fit] [resume] [run] [pack] [bench]   (in the order given)
 # gsplat's CUDA code is built first; tests: the `gpu` tests (gsplat parity, batched trainer terms); bench: the
 # rasterizer benchmark on CUDA; profile: benchmarks/profile_step.py on $CAPTURE at step 1600 with
 # $PROFILE_GAUSSIANS_PER_PART (35,000) Gaussians per part, for each $PROFILE_STRUCTURE_DOWNSCALE ("1"),
@@ -14,7 +14,11 @@
 #        cameras), the held-out PSNR (benchmarks/fit_joints.py); $MAX_GAUSSIANS overrides the
 #        preset's Gaussian cap; $KEEP_MEASURED=1 holds the motions the init measured; stopped at $DEADLINE seconds after the start
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
-# pack:  the finished fit folder, without its checkpoint and with the Gaussians' colours cut to
+# run:   the whole job as a user runs it, `structuregs run $CAPTURE --preset paper --device cuda
+#        --to articulate` (its own initialization, with stereo depth where the capture has none)
+#        into $RUN_DIR (default .gpu_out/run_paper), with $NUM_PARTS (3) parts; `pack` then packs
+#        that run folder, to finish on a CPU machine with `structuregs run $CAPTURE --out RUN --from mesh`.
+# pack:  the finished fit folder (or the run folder after `run`), without its checkpoint and with the Gaussians' colours cut to
 #        SH degree 0 (what mesh, export and eval on a CPU machine need), as
 #        $OUT/<fit folder>.tgz.aa, .ab, ... (15 MB pieces).
 # Wheels for what the machine lacks are installed from .whl/ into /tmp/site; results go to $OUT (with the built
@@ -91,10 +95,21 @@ for a in "$@"; do
       cp "$FIT_DIR/train_info.json" "$FIT_DIR/losses.csv" "$OUT/" 2>/dev/null
       tail -2 "$FIT_DIR.partial/losses.csv" 2>/dev/null
       ;;
+    run)
+      left=$(( DEADLINE - ($(date +%s) - T0) ))
+      RUN_DIR=${RUN_DIR:-.gpu_out/run_paper}
+      echo "run: $left s left"
+      timeout --signal=INT "$left" python3 -m structuregs.cli run "$CAPTURE" --out "$RUN_DIR" \
+        --preset paper --device cuda --num-parts "${NUM_PARTS:-3}" --to articulate 2>&1 \
+        | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/run.log" | tail -40
+      FIT_DIR=$RUN_DIR  # what `pack` packs
+      ;;
     pack)
-      # the finished fit folder, for mesh/export/check/eval on a CPU machine (15 MB pieces:
-      # cat "$NAME".tgz.* | tar xz -C FIT)
-      if [ -f "$FIT_DIR/parts.json" ]; then
+      # the finished fit folder (or run folder), for mesh/export/check/eval on a CPU machine
+      # (15 MB pieces: cat "$NAME".tgz.* | tar xz -C FIT)
+      SRC=$FIT_DIR
+      [ -f "$FIT_DIR/fit/parts.json" ] && SRC=$FIT_DIR/fit
+      if [ -f "$SRC/parts.json" ]; then
         NAME=$(basename "$FIT_DIR")
         rm -rf "/tmp/$NAME" && python3 - "$FIT_DIR" "/tmp/$NAME" <<'PY' || exit 1
 import shutil, sys
@@ -102,6 +117,9 @@ from dataclasses import replace
 from pathlib import Path
 from structuregs.model.io import load_fit, save_fit
 src, dst = Path(sys.argv[1]), Path(sys.argv[2])
+if (src / "fit" / "parts.json").is_file():  # a run folder: its other stages as they are
+    shutil.copytree(src, dst, ignore=shutil.ignore_patterns("fit", "fit.partial"))
+    src, dst = src / "fit", dst / "fit"
 fit = load_fit(src)
 parts = [replace(p, gaussians=replace(p.gaussians, sh=p.gaussians.sh[:, :1])) for p in fit.parts]
 save_fit(dst, replace(fit, parts=parts))

@@ -374,9 +374,13 @@ def _part_motions(
     unit: float,
     eps: float,
     config: InitConfig,
+    free_from_depth: bool = True,
 ) -> tuple[list[RigidMotion], list]:
     """Step 6: T1 per part, measured on the point clouds where the source allows it (else the
-    identity) -> (motions, the motion estimate's report per part)."""
+    identity) -> (motions, the motion estimate's report per part). ``free_from_depth``: the
+    free-space test also counts points in front of the views' depth (exact depth); off, it uses
+    the masks alone (stereo depth, whose outliers beyond the surface would call true surface
+    points empty space)."""
     motions = [RigidMotion.identity() for _ in boxes]
     motion_report: list = []
     use_motion = config.motion_estimate == "on" or (
@@ -388,8 +392,9 @@ def _part_motions(
         from structuregs.model.motion_init import estimate_motions
         from structuregs.model.visual_hull import FreeSpace
 
+        other = capture.states[1 - chosen].views
         free = FreeSpace(
-            capture.states[1 - chosen].views,
+            other if free_from_depth else [replace(v, depth=None) for v in other],
             config.motion.inlier_units * unit,
             config.motion.free_space_pixels,
         )
@@ -444,8 +449,9 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     boxes, labels, part_states = _part_boxes(
         clouds, mc.moving, pts, src, groups, pc.voxel, config
     )  # 5
+    from_stereo = bool(stereo and stereo["used"])
     motions, motion_report = _part_motions(
-        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config
+        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config, not from_stereo
     )  # 6
     diagnostics = {
         "motion_estimate": motion_report,

@@ -20,7 +20,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from structuregs.capture.types import Capture
+from structuregs.capture.types import Camera, Capture, View
 from structuregs.model.init_points import _default_tolerance
 from structuregs.model.init_types import InitConfig
 from structuregs.model.visual_hull import carve
@@ -40,6 +40,10 @@ def wants_stereo(capture: Capture, config: InitConfig) -> bool:
         raise ValueError(f'init.stereo must be "auto", "on" or "off", got {config.stereo!r}')
     if config.stereo == "off":
         return False
+    if config.stereo_max_size < 32:
+        raise ValueError(
+            f"init.stereo_max_size must be at least 32 pixels, got {config.stereo_max_size}"
+        )
     no_depth = all(v.depth is None for st in capture.states for v in st.views)
     if config.stereo == "on":
         return no_depth
@@ -49,11 +53,34 @@ def wants_stereo(capture: Capture, config: InitConfig) -> bool:
     return no_depth and source_ok and large_enough and capture.meta.get("source") != "photos"
 
 
+def downscaled_view(view: View, max_size: int) -> View:
+    """``view`` with its longest side at most ``max_size`` pixels: colour by area averaging,
+    the mask where most of a pixel's area was object, K mapped so that pixel centres stay on the
+    same rays (x' = (x + 0.5) s - 0.5). Depth and part labels are dropped (the stereo makes its
+    own). The view itself when it is small enough."""
+    import cv2
+
+    s = max_size / max(view.width, view.height)
+    if s >= 1.0:
+        return view
+    w, h = max(1, round(view.width * s)), max(1, round(view.height * s))
+    sx, sy = w / view.width, h / view.height
+    K = view.camera.K.copy()
+    K[0, 0], K[0, 1], K[0, 2] = K[0, 0] * sx, K[0, 1] * sx, (K[0, 2] + 0.5) * sx - 0.5
+    K[1, 1], K[1, 2] = K[1, 1] * sy, (K[1, 2] + 0.5) * sy - 0.5
+    rgb = cv2.resize(np.ascontiguousarray(view.rgb), (w, h), interpolation=cv2.INTER_AREA)
+    mask = cv2.resize(view.mask.astype(np.float32), (w, h), interpolation=cv2.INTER_AREA) > 0.5
+    cam = Camera(K=K, viewmat=view.camera.viewmat, width=w, height=h)
+    return replace(view, rgb=rgb, mask=mask, camera=cam, depth=None, part_labels=None)
+
+
 def with_stereo_depth(
     capture: Capture, lo: np.ndarray, hi: np.ndarray, config: InitConfig
 ) -> tuple[Capture, dict]:
     """A copy of ``capture`` whose views hold plane-sweep depth maps (or ``capture`` itself when
-    too few pixels get one) and a summary: the coverage per state and whether it was used."""
+    too few pixels get one) and a summary: the coverage per state, the image size swept and
+    whether it was used. Views larger than ``config.stereo_max_size`` are downscaled first, and
+    the copy keeps them so (the initialization then runs at that size)."""
     from tqdm import tqdm
 
     from structuregs.sfm.mvs import depth_maps
@@ -67,17 +94,19 @@ def with_stereo_depth(
         disable=None,
     )
     for st in capture.states:
-        tol = _default_tolerance(len(st.views), config.hull_tolerance)
-        hull = carve(st.views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
+        views = [downscaled_view(v, config.stereo_max_size) for v in st.views]
+        tol = _default_tolerance(len(views), config.hull_tolerance)
+        hull = carve(views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
         points = hull.points if len(hull.points) else np.array([lo, hi])
-        maps = depth_maps(st.views, points, tick=lambda done, total: bar.update(1))
-        states.append(replace(st, views=[replace(v, depth=d) for v, d in zip(st.views, maps)]))
+        maps = depth_maps(views, points, tick=lambda done, total: bar.update(1))
+        states.append(replace(st, views=[replace(v, depth=d) for v, d in zip(views, maps)]))
         cover[st.name] = float(
-            np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(st.views, maps)])
+            np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(views, maps)])
         )
     bar.close()
     used = min(cover.values()) >= MIN_COVERAGE
-    summary = {"coverage": {k: round(c, 4) for k, c in cover.items()}, "used": used}
+    size = max(max(v.width, v.height) for st in states for v in st.views)
+    summary = {"coverage": {k: round(c, 4) for k, c in cover.items()}, "size": size, "used": used}
     log.info(
         "stereo depth for the initialization: %s%s",
         ", ".join(f"{100 * c:.0f}% of the object's pixels in {s}" for s, c in cover.items()),

@@ -38,6 +38,10 @@ class InitConfig:
     stereo_min_size: int = 120
     """Shorter image side (pixels) below which "auto" keeps the visual hull: the sweep's 7-pixel
     windows span a tenth of a 64 px image, and its depth there split one drawer into two parts."""
+    stereo_max_size: int = 320
+    """Longest image side (pixels) of the stereo and of the initialization that uses its depth:
+    larger views are downscaled first (K scaled). The init's 64-voxel grid needs no more, and an
+    800 px capture (the paper's) sweeps in a sixth of the time."""
     sfm_mask_fraction: float = 0.8
     """SfM points are kept when they project inside the object mask in at least this fraction of
     their state's views (the rest is background: table, walls)."""

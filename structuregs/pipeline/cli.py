@@ -48,9 +48,11 @@ def _resolve(
 def _print_summary(summary: dict) -> None:
     status = summary.get("check")
     typer.echo("")
-    typer.echo(f"URDF:   {summary['urdf']}")
-    typer.echo(f"MJCF:   {summary['mjcf']}")
-    typer.echo(f"report: {summary['report']}")
+    if summary.get("stopped_after"):
+        typer.echo(f"stopped after {summary['stopped_after']}; finish with: {summary['finish']}")
+    for label, key in (("URDF:  ", "urdf"), ("MJCF:  ", "mjcf"), ("report:", "report")):
+        if summary.get(key):
+            typer.echo(f"{label} {summary[key]}")
     if status is not None:
         color = typer.colors.GREEN if status == "pass" else typer.colors.RED
         typer.secho(f"sim check: {status}", fg=color)
@@ -111,6 +113,12 @@ def run(
         "check, eval, report (earlier stages are read from OUT, "
         "settings from OUT/config.toml)",
     ),
+    to_stage: str = typer.Option(
+        "report",
+        "--to",
+        help="last stage to run (e.g. articulate on a GPU machine without the mesh "
+        "libraries; finish elsewhere with --from mesh)",
+    ),
     resume: bool = typer.Option(False, help="resume training from OUT/fit.partial"),
     holdout_every: int | None = setting_option(
         "hold out every k-th view for PSNR/SSIM (default 0: none)"
@@ -164,7 +172,13 @@ def run(
         object_height=object_height,
     )
     summary = run_pipeline(
-        capture, out, cfg, from_stage=from_stage, resume=resume, changed_upstream="error"
+        capture,
+        out,
+        cfg,
+        from_stage=from_stage,
+        resume=resume,
+        changed_upstream="error",
+        to_stage=to_stage,
     )
     _print_summary(summary)
     if summary.get("check") == "fail":

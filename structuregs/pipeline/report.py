@@ -34,7 +34,7 @@ def run_summary(
     config_file: Path,
     timings: dict,
     run: RunLayout,
-    report_path: Path,
+    report_path: Path | None,
     check_status: str | None,
     joints,
 ) -> dict:
@@ -48,9 +48,10 @@ def run_summary(
             "collision": asdict(collision_config(cfg)),
         },
         "timings": timings,
-        "urdf": str(run.asset.urdf.resolve()),
-        "mjcf": str(run.asset.mjcf.resolve()),
-        "report": str(report_path.resolve()),
+        # None until the stages that write them have run (``run --to``)
+        "urdf": str(run.asset.urdf.resolve()) if run.asset.urdf.is_file() else None,
+        "mjcf": str(run.asset.mjcf.resolve()) if run.asset.mjcf.is_file() else None,
+        "report": str(report_path.resolve()) if report_path is not None else None,
         "check": check_status,
         "joints": [
             {

@@ -125,8 +125,14 @@ def run_pipeline(
     resume: bool = False,
     name: str | None = None,
     changed_upstream: str = "warn",
+    to_stage: str = "report",
 ) -> dict:
-    """Run the stages from ``from_stage`` on; returns a summary (paths, timings, check status).
+    """Run the stages from ``from_stage`` to ``to_stage``; returns a summary (paths, timings,
+    check status).
+
+    A run that stops before the report (``to_stage``, e.g. "articulate" on a GPU machine that
+    lacks the mesh libraries) writes its summary with ``stopped_after`` and the command that
+    finishes it (``--from`` the next stage), and no HTML report.
 
     ``cfg`` is written to ``OUT/config.toml`` before the first stage. On a rerun (``from_stage``
     after fit, or ``resume``), settings that differ from that file's and would change a stage
@@ -140,13 +146,19 @@ def run_pipeline(
 
     set_torch_threads_on_import()  # one unless STRUCTUREGS_THREADS says otherwise (structuregs.threads)
     cfg = cfg or PipelineConfig()
-    if from_stage not in STAGES:
-        raise StructureGSError(f"unknown stage {from_stage!r}; choose one of {list(STAGES)}")
+    for given in (from_stage, to_stage):
+        if given not in STAGES:
+            raise StructureGSError(f"unknown stage {given!r}; choose one of {list(STAGES)}")
+    if STAGES.index(to_stage) < STAGES.index(from_stage):
+        raise StructureGSError(
+            f"--to {to_stage} comes before --from {from_stage}; the stages run in the order "
+            f"{', '.join(STAGES)}"
+        )
     from structuregs.sfm import is_photo_folder
 
     out = Path(out).resolve()
     capture_dir = Path(capture_path).resolve()
-    first = STAGES.index(from_stage)
+    first, last = STAGES.index(from_stage), STAGES.index(to_stage)
     photos = is_photo_folder(capture_path)
     # OUT may hold the capture (the demo renders it into OUT/capture, sfm writes it there) but no
     # stage may write over the input, and OUT may not be the input or lie inside it
@@ -158,7 +170,7 @@ def run_pipeline(
         [CAPTURE_DIR] if photos else []
     ):
         check_separate(out / output, [capture_dir], what=f"stage output {output}")
-    check_stage_dependencies(("sfm",) * photos + STAGES[first:], cfg.check.skip)
+    check_stage_dependencies(("sfm",) * photos + STAGES[first : last + 1], cfg.check.skip)
     if not photos and (cfg.sfm.marker or cfg.sfm.object_height):
         raise StructureGSError(
             f"--marker and --object-height apply to a folder of photos "
@@ -197,7 +209,7 @@ def run_pipeline(
     timings.update(timings_sfm)
 
     def todo(stage: str) -> bool:
-        return STAGES.index(stage) >= first
+        return first <= STAGES.index(stage) <= last
 
     # a rerun from a later stage needs the earlier stages' folders: say which one is missing
     for prev_stage, need in (
@@ -249,7 +261,7 @@ def run_pipeline(
         with stage_timer(timings, "mesh"):
             meshes = mesh_stage(fit, capture, RunLayout(out).mesh_dir, cfg)
         replaced("mesh")
-    else:
+    elif last >= STAGES.index("export"):
         from structuregs.mesh import read_part_meshes
 
         meshes = read_part_meshes(RunLayout(out).mesh_dir)
@@ -275,8 +287,10 @@ def run_pipeline(
                 nvs_stage(fit, capture_full, held, RunLayout(out).nvs_dir)
             eval_stage(out, capture_full)
         replaced("eval")
-    with stage_timer(timings, "report"):
-        report_path = report_stage(out, capture_full, timings, title=f"structuregs: {name}")
+    report_path = None
+    if todo("report"):
+        with stage_timer(timings, "report"):
+            report_path = report_stage(out, capture_full, timings, title=f"structuregs: {name}")
     summary = run_summary(
         capture_path,
         cfg,
@@ -287,5 +301,8 @@ def run_pipeline(
         check_status,
         joints,
     )
+    if last < STAGES.index("report"):
+        summary["stopped_after"] = to_stage
+        summary["finish"] = f"structuregs run {capture_path} --out {out} --from {STAGES[last + 1]}"
     write_json(RunLayout(out).summary, summary)
     return summary

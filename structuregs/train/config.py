@@ -177,8 +177,10 @@ class TrainConfig:
 
 
 # The paper sets no Gaussian budget; uncapped, a fit of PartNet 40147 at 800 px grew to 1.2M
-# Gaussians by step 8,600 and kept growing. 500k bounds memory and the step time (reached
-# about step 4,600 there; BENCHMARKS.md, GPU).
+# Gaussians by step 8,600 and kept growing. Capped at 150k, 300k and 500k on an H100 (BENCHMARKS.md,
+# "GPU: the Gaussian budget"), the held-out PSNR was 27.44, 27.81 and 27.91 dB, the joints the
+# same to 0.1 deg, and CD-w no better with more (6.9 at 150k, 8.3 at 500k); 300k keeps the PSNR
+# within 0.1 dB of 500k at a fifth more steps per second.
 PAPER = TrainConfig(
     preset="paper",
     steps=10_000,
@@ -187,7 +189,7 @@ PAPER = TrainConfig(
         refine_stop_iter=15_000,
         refine_every=100,
         reset_every=3000,
-        max_gaussians=500_000,
+        max_gaussians=300_000,
     ),
 )
 

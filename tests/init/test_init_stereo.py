@@ -8,7 +8,7 @@ import pytest
 from structuregs.capture.types import Camera, Capture, StateCapture, View
 from structuregs.errors import FitError
 from structuregs.model.init import InitConfig, initialize_parts
-from structuregs.model.init_stereo import wants_stereo
+from structuregs.model.init_stereo import downscaled_view, wants_stereo
 
 
 def _capture(size: int, depth: bool = False, source: str | None = None) -> Capture:
@@ -37,6 +37,36 @@ def test_stereo_runs_only_for_colour_only_captures_large_enough_and_not_from_pho
     assert wants_stereo(_capture(160, source="photos"), replace(cfg, stereo="on"))
     with pytest.raises(ValueError, match="init.stereo"):
         wants_stereo(_capture(160), replace(cfg, stereo="yes"))
+
+
+def test_downscaled_view_keeps_every_pixel_on_its_ray():
+    """An 800 x 600 view at most 320 px: a bright 5 x 5 px patch lands where the scaled camera
+    projects its world point, the mask is the area-majority one, depth is dropped."""
+    from scipy.spatial.transform import Rotation
+
+    K = np.array([[700.0, 0, 410.3], [0, 690.0, 290.7], [0, 0, 1]])
+    V = np.eye(4)
+    V[:3, :3] = Rotation.from_euler("xyz", [0.1, -0.2, 0.05]).as_matrix()
+    V[:3, 3] = [0.1, -0.05, 2.0]
+    cam = Camera(K=K, viewmat=V, width=800, height=600)
+    X = np.array([[0.3, 0.2, 0.4]])
+    u, v = cam.project(X)[0][0]
+    rgb = np.zeros((600, 800, 3), np.uint8)
+    iu, iv = int(round(u)), int(round(v))
+    rgb[iv - 2 : iv + 3, iu - 2 : iu + 3] = 255
+    mask = np.zeros((600, 800), bool)
+    mask[100:400, 200:500] = True
+    view = View("v", rgb, mask, cam, depth=np.ones((600, 800), np.float32))
+    small = downscaled_view(view, 320)
+    assert (small.width, small.height) == (320, 240) and small.depth is None
+    u2, v2 = small.camera.project(X)[0][0]
+    ys, xs = np.nonzero(small.rgb[..., 0] > 0)
+    w = small.rgb[ys, xs, 0].astype(float)
+    # the patch's intensity centroid, at pixel centres, is the projection (<0.05 px)
+    assert abs(np.average(xs, weights=w) - (u2 + (iu - u) * 0.4)) < 0.05
+    assert abs(np.average(ys, weights=w) - (v2 + (iv - v) * 0.4)) < 0.05
+    assert small.mask[40:160, 80:200].all() and small.mask.sum() == 120 * 120
+    assert downscaled_view(view, 800) is view
 
 
 @pytest.mark.slow

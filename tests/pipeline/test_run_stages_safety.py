@@ -120,3 +120,48 @@ def test_out_assembled_from_stage_folders_is_accepted_anything_else_refused(tmp_
     assert not is_tool_output(other)
     with pytest.raises(StructureGSError, match="not written by structuregs"):
         ensure_output_dir(other, kind="pipeline run")
+
+
+def test_run_to_articulate_without_the_mesh_libraries_then_from_mesh(fitted_run, monkeypatch):
+    """A GPU machine without open3d/CoACD/MuJoCo runs the fit and the joints (``--to
+    articulate``); the summary says how to finish, and ``--from mesh`` elsewhere picks it up."""
+    import importlib
+    import json
+
+    cap_dir, out = fitted_run
+    real = importlib.import_module
+
+    def gpu_machine(name, *a, **k):
+        if name in ("open3d", "skimage", "coacd", "mujoco", "yourdfpy"):
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(importlib, "import_module", gpu_machine)
+    code, said, err = run_main(
+        "run", cap_dir, "--out", out, "--from", "articulate", "--to", "articulate",
+        "--device", "cpu", "--set", "joints.pivot_at=box",
+    )  # fmt: skip
+    assert code == 0, err
+    summary = json.loads((out / "pipeline.json").read_text())
+    assert summary["stopped_after"] == "articulate"
+    assert summary["finish"].endswith(f"--out {out} --from mesh")
+    assert summary["urdf"] is None and summary["report"] is None
+    assert "finish with: structuregs run" in said and "URDF" not in said
+    assert (out / "articulate" / "joints.json").is_file()
+    assert not (out / "mesh").exists() and not (out / "report.html").exists()
+    monkeypatch.setattr(importlib, "import_module", real)
+
+    # the finishing run starts at the mesh stage from the joints written above, and keeps the
+    # earlier stages' timings
+    reached = {}
+
+    def mesh_here(fit, capture, out_dir, cfg):
+        reached["timings"] = json.loads((out / "pipeline.json").read_text())["timings"]
+        raise StructureGSError("mesh stage reached")
+
+    monkeypatch.setattr(pipeline_run, "mesh_stage", mesh_here)
+    with pytest.raises(StructureGSError, match="mesh stage reached"):
+        run_pipeline(cap_dir, out, from_options(device="cpu", progress=False), from_stage="mesh")
+    assert "articulate" in reached["timings"]
+    with pytest.raises(StructureGSError, match="--to fit comes before --from mesh"):
+        run_pipeline(cap_dir, out, from_options(device="cpu"), from_stage="mesh", to_stage="fit")
