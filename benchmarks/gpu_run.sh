@@ -37,7 +37,7 @@ fi
 export PYTHONPATH=/tmp/site:$PWD TORCH_CUDA_ARCH_LIST=${TORCH_CUDA_ARCH_LIST:-9.0} MAX_JOBS=${MAX_JOBS:-16}
 export TORCH_EXTENSIONS_DIR=$PWD/.gsplat_build PYTHONUNBUFFERED=1 TQDM_MININTERVAL=20 MUJOCO_GL=egl
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader
-python3 -c "import torch, gsplat, sklearn, trimesh; print('torch', torch.__version__, 'cuda', torch.version.cuda, 'gsplat', gsplat.__version__)" || exit 1
+python3 -c "import torch, gsplat, sklearn, trimesh, typer, pydantic; print('torch', torch.__version__, 'cuda', torch.version.cuda, 'gsplat', gsplat.__version__)" || exit 1
 # A gsplat extension built on an earlier machine with the same torch (.gpu_assets/gsplat_cuda-TORCH.so.gz, saved
 # from $OUT below) is imported as gsplat.csrc, which gsplat tries before its JIT build; any import error falls back.
 TV=$(python3 -c "import torch; print(torch.__version__.replace('+', '_'))")
@@ -99,7 +99,9 @@ for a in "$@"; do
       left=$(( DEADLINE - ($(date +%s) - T0) ))
       RUN_DIR=${RUN_DIR:-.gpu_out/run_paper}
       echo "run: $left s left"
-      timeout --signal=INT "$left" python3 -m structuregs.cli run "$CAPTURE" --out "$RUN_DIR" \
+      # the CLI sets torch's CPU threads to 1 (the 2-core machines); this host has more
+      STRUCTUREGS_THREADS=${STRUCTUREGS_THREADS:-$(nproc)} \
+        timeout --signal=INT "$left" python3 -m structuregs.cli run "$CAPTURE" --out "$RUN_DIR" \
         --preset paper --device cuda --num-parts "${NUM_PARTS:-3}" --to articulate 2>&1 \
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/run.log" | tail -40
       FIT_DIR=$RUN_DIR  # what `pack` packs

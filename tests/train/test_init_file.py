@@ -173,3 +173,37 @@ def test_given_motions_are_kept_or_refined(tmp_path, keep):
         assert moved < 1e-6  # and no render search replaced it (motion_search_step=2 is skipped)
     else:
         assert moved > 1e-4
+
+
+@pytest.mark.parametrize("keep_stereo", [True, False])
+def test_motions_measured_on_stereo_points_are_refined_unless_held(
+    tmp_path, monkeypatch, keep_stereo
+):
+    """The fit's own initialization measured the motion on stereo depth (a colour-only
+    capture): ``quick`` refines it by gradient, ``keep_stereo_motions`` (``paper``) holds it."""
+    from dataclasses import replace
+
+    from structuregs.train import trainer as trainer_mod
+    from structuregs.train.config import QUICK, Schedule
+    from structuregs.train.trainer import fit_capture
+
+    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
+    t = np.array([0.03, -0.02, 0.01])
+    measured = {1: RigidMotion(R=np.eye(3), t=t)}
+    monkeypatch.setattr(
+        trainer_mod, "initial_boxes", lambda *a, **k: (list(boxes), 0, dict(measured), True)
+    )
+    cfg = replace(
+        QUICK,
+        steps=4,
+        image_size=None,
+        views_per_step=2,
+        gaussians_per_part=40,
+        structure_points=128,
+        device="cpu",
+        keep_stereo_motions=keep_stereo,
+        schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2),
+    )
+    fit = fit_capture(cap, cfg, tmp_path / "fit")
+    moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
+    assert (moved < 1e-6) if keep_stereo else (moved > 1e-4)
