@@ -144,16 +144,13 @@ def test_cli_init_then_fit_from_an_edited_init(tmp_path):
     assert not out2.exists()
 
 
-@pytest.mark.parametrize("keep", [True, False])
-def test_given_motions_are_kept_or_refined(tmp_path, keep):
+def _tiny_config(**kw):
+    """Four steps of a few Gaussians, a render search at step 2 (skipped for given motions)."""
     from dataclasses import replace
 
     from structuregs.train.config import QUICK, Schedule
-    from structuregs.train.trainer import fit_capture
 
-    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
-    t = np.array([0.03, -0.02, 0.01])
-    cfg = replace(
+    return replace(
         QUICK,
         steps=4,
         image_size=None,
@@ -161,10 +158,19 @@ def test_given_motions_are_kept_or_refined(tmp_path, keep):
         gaussians_per_part=40,
         structure_points=128,
         device="cpu",
-        reference_state=0,
-        keep_measured_motions=keep,
         schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2),
+        **kw,
     )
+
+
+@pytest.mark.parametrize("keep", [True, False])
+def test_given_motions_are_kept_or_refined(tmp_path, keep):
+
+    from structuregs.train.trainer import fit_capture
+
+    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
+    t = np.array([0.03, -0.02, 0.01])
+    cfg = _tiny_config(reference_state=0, keep_measured_motions=keep)
     fit = fit_capture(
         cap, cfg, tmp_path / "fit", boxes=boxes, motions={1: RigidMotion(R=np.eye(3), t=t)}
     )
@@ -181,10 +187,8 @@ def test_motions_measured_on_stereo_points_are_refined_unless_held(
 ):
     """The fit's own initialization measured the motion on stereo depth (a colour-only
     capture): ``quick`` refines it by gradient, ``keep_stereo_motions`` (``paper``) holds it."""
-    from dataclasses import replace
 
     from structuregs.train import trainer as trainer_mod
-    from structuregs.train.config import QUICK, Schedule
     from structuregs.train.trainer import fit_capture
 
     cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
@@ -193,17 +197,7 @@ def test_motions_measured_on_stereo_points_are_refined_unless_held(
     monkeypatch.setattr(
         trainer_mod, "initial_boxes", lambda *a, **k: (list(boxes), 0, dict(measured), True)
     )
-    cfg = replace(
-        QUICK,
-        steps=4,
-        image_size=None,
-        views_per_step=2,
-        gaussians_per_part=40,
-        structure_points=128,
-        device="cpu",
-        keep_stereo_motions=keep_stereo,
-        schedule=Schedule(image_start=0, contact_stop=4, extent_stop=4, motion_search_step=2),
-    )
+    cfg = _tiny_config(keep_stereo_motions=keep_stereo)
     fit = fit_capture(cap, cfg, tmp_path / "fit")
     moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
     assert (moved < 1e-6) if keep_stereo else (moved > 1e-4)
