@@ -45,7 +45,7 @@ def build_trainer(a):
         f = load_init(a.init)
         boxes, motions, ref = f.boxes, f.motions, f.moving_state
     else:
-        boxes, ref, motions, _ = initial_boxes(cap, cfg)
+        boxes, ref, motions = initial_boxes(cap, cfg)
     device = resolve_device(cfg.device)
     tr = new_trainer(cap, cfg, boxes, motions, ref if ref in (0, 1) else 0, device)
     tr.search_parts = []  # no motion search: its one-off cost is not a step's

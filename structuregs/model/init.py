@@ -378,9 +378,8 @@ def _part_motions(
 ) -> tuple[list[RigidMotion], list]:
     """Step 6: T1 per part, measured on the point clouds where the source allows it (else the
     identity) -> (motions, the motion estimate's report per part). ``free_from_depth``: the
-    free-space test also counts points in front of the views' depth (exact depth); off, it uses
-    the masks alone (stereo depth, whose outliers beyond the surface would call true surface
-    points empty space)."""
+    free-space test also counts points in front of the views' depth; off, it uses the masks
+    alone (``InitConfig.stereo_free_space``)."""
     motions = [RigidMotion.identity() for _ in boxes]
     motion_report: list = []
     use_motion = config.motion_estimate == "on" or (
@@ -449,9 +448,9 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     boxes, labels, part_states = _part_boxes(
         clouds, mc.moving, pts, src, groups, pc.voxel, config
     )  # 5
-    from_stereo = bool(stereo and stereo["used"])
+    masks_only = bool(stereo and stereo["used"]) and config.stereo_free_space == "masks"
     motions, motion_report = _part_motions(
-        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config, not from_stereo
+        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config, not masks_only
     )  # 6
     diagnostics = {
         "motion_estimate": motion_report,

@@ -38,6 +38,10 @@ def wants_stereo(capture: Capture, config: InitConfig) -> bool:
     same stereo on those and kept its depth maps where they were usable)."""
     if config.stereo not in ("auto", "on", "off"):
         raise ValueError(f'init.stereo must be "auto", "on" or "off", got {config.stereo!r}')
+    if config.stereo_free_space not in ("depth", "masks"):
+        raise ValueError(
+            f'init.stereo_free_space must be "depth" or "masks", got {config.stereo_free_space!r}'
+        )
     if config.stereo == "off":
         return False
     if config.stereo_max_size < 32:

@@ -41,7 +41,16 @@ class InitConfig:
     stereo_max_size: int = 320
     """Longest image side (pixels) of the stereo and of the initialization that uses its depth:
     larger views are downscaled first (K scaled). The init's 64-voxel grid needs no more, and an
-    800 px capture (the paper's) sweeps in a sixth of the time."""
+    800 px capture (the paper's) has 6.25 times the pixels to sweep: its 100 + 100 views take
+    2-3 min at 320 px on 2 cores."""
+    stereo_free_space: Literal["depth", "masks"] = "depth"
+    """What the motion estimate's seen-empty test uses when the depth comes from the stereo:
+    the other state's masks and depth ("depth", as with exact depth) or its masks alone
+    ("masks": a stereo outlier beyond the true surface calls the surface in front of it empty).
+    PartNet 40147 at 800 px (stereo at 320 px): "depth" refuses both true motions, "masks"
+    accepts the door at 45.6 deg (true 45) and the drawer turned 3.3 deg. At 160 px "masks"
+    accepts motions the render search and the gradient then beat (BENCHMARKS.md, "Colour only:
+    stereo depth in the initialization"), so "depth" is the default."""
     sfm_mask_fraction: float = 0.8
     """SfM points are kept when they project inside the object mask in at least this fraction of
     their state's views (the rest is background: table, walls)."""

@@ -118,18 +118,12 @@ class TrainConfig:
     opened part is visible); results are always written for the capture's state 0."""
     keep_measured_motions: bool = True
     """Keep T1 fixed for the parts whose motion the initialization measured on depth points
-    (structuregs.model.motion_init) instead of refining it by gradient (on the initialization's
-    own stereo depth: ``keep_stereo_motions``). Refining them drifted in both presets: at ``quick``'s 80 px (~1.7 cm per pixel on a 1 m cabinet) it moved measured
+    (structuregs.model.motion_init) instead of refining it by gradient. Refining them drifted in
+    both presets: at ``quick``'s 80 px (~1.7 cm per pixel on a 1 m cabinet) it moved measured
     hinges by 1-3 cm and axes by up to 11 deg (PartNet 40147, 45780), and over ``paper``'s
     10,000 steps at 800 px it took the 40147 door from 0.9 to 7.8 deg of axis error and its
     hinge 107 mm away (held: 0.9 deg, 5.6 mm). The joints stage refines them afterwards against
     the capture's depth maps and silhouettes."""
-    keep_stereo_motions: bool = False
-    """With ``keep_measured_motions``, also hold the motions measured on the stereo depth the
-    initialization makes for a colour-only capture (structuregs.model.init_stereo). Off, they
-    are the gradient's start: at ``quick``'s 160 px, held, PartNet 40147's drawer ended 3 deg
-    and 28 mm off and builtin two_door's doors 0.76 deg / 7 mm (BENCHMARKS.md). ``paper`` holds
-    them, as it holds motions measured on exact depth."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -197,7 +191,6 @@ PAPER = TrainConfig(
         reset_every=3000,
         max_gaussians=300_000,
     ),
-    keep_stereo_motions=True,
 )
 
 QUICK = TrainConfig(

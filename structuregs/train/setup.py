@@ -32,11 +32,10 @@ def resolve_device(name: str) -> torch.device:
 
 def initial_boxes(
     capture: Capture, cfg: TrainConfig, save_to: Path | None = None, init=None
-) -> tuple[list[OrientedBox], int, dict[int, RigidMotion], bool]:
+) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
-    OBB), the capture state they describe (the init's ``moving_state``; 0 for "both"), the
-    motions measured on the point clouds ({part: T1}, only where accepted) and whether those
-    points came from stereo depth (structuregs.model.init_stereo).
+    OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
+    motions measured on the point clouds ({part: T1}, only where accepted).
     ``save_to``: also write them, with the init's diagnostics, as an init file there (the format
     of ``structuregs init``, reusable with ``fit --init``).
     ``init``: the ``InitConfig`` (default: its defaults); ``cfg.num_parts`` always applies.
@@ -57,7 +56,7 @@ def initial_boxes(
         from structuregs.model.init_io import save_init
 
         save_init(save_to, boxes, state, diagnostics=res.diagnostics, motions=motions)
-    return boxes, state, motions, bool((res.diagnostics.get("stereo") or {}).get("used"))
+    return boxes, state, motions
 
 
 @torch.no_grad()

@@ -64,9 +64,6 @@ class Trainer:
         self.search_report: list[dict] = []
         self.search_parts: list[int] = list(range(1, model.num_parts))
         """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
-        self.refined_parts: list[int] = []
-        """Parts given a T1 that the gradient refines even under ``keep_measured_motions``: motions
-        measured on stereo depth points (a few pixels of error at the init's image size)."""
         self.losses: list[dict] = []
         self.seconds_before = 0.0
         """Training seconds of the steps before this process (a resumed run's earlier part)."""
@@ -251,8 +248,7 @@ class Trainer:
         if (
             self.cfg.keep_measured_motions
         ):  # T1 measured on depth points: not refined (see TrainConfig)
-            free = set(self.search_parts) | set(self.refined_parts)
-            held = [k - 1 for k in range(1, model.num_parts) if k not in free]
+            held = [k - 1 for k in range(1, model.num_parts) if k not in self.search_parts]
             for key in ("motion_quat", "motion_trans"):
                 g = model.structure[key].grad
                 if held and g is not None:
@@ -390,7 +386,6 @@ class Trainer:
             "reference_state": self.reference_state,
             "search_report": self.search_report,
             "search_parts": list(self.search_parts),
-            "refined_parts": list(self.refined_parts),
             **({"exposure": self.exposure.state_dict()} if self.exposure is not None else {}),
         }
 
@@ -418,7 +413,6 @@ class Trainer:
         tr.reference_state = int(ckpt.get("reference_state", 0))
         tr.search_report = list(ckpt.get("search_report", []))
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
-        tr.refined_parts = list(ckpt.get("refined_parts", []))
         if tr.exposure is not None and "exposure" in ckpt:
             tr.exposure.load_state_dict(ckpt["exposure"])
         return tr

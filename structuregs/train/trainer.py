@@ -84,18 +84,15 @@ def _train(
 ) -> tuple[Trainer, int, float]:
     """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
     state and the start time."""
-    refine: list[int] = []
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state, init_motions, stereo = initial_boxes(
+        boxes, init_state, init_motions = initial_boxes(
             capture, cfg, work / INIT if work is not None else None, init
         )
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
         if motions is None and ref == init_state:
             motions = init_motions
-            # measured on stereo points: a start for the gradient unless the preset holds them
-            refine = sorted(init_motions) if stereo and not cfg.keep_stereo_motions else []
     else:
         ref = cfg.reference_state if cfg.reference_state is not None else 0
     if ref not in (0, 1):
@@ -106,7 +103,6 @@ def _train(
         tr = Trainer.from_checkpoint(ckpt, data, cfg, device)
     else:
         tr = new_trainer(capture, cfg, boxes, motions, ref, device)
-        tr.refined_parts = refine
     tr.reference_state = ref
     t0 = time.time()
     run_loop(tr, progress, work / CHECKPOINT if work is not None else None)

@@ -37,6 +37,10 @@ def test_stereo_runs_only_for_colour_only_captures_large_enough_and_not_from_pho
     assert wants_stereo(_capture(160, source="photos"), replace(cfg, stereo="on"))
     with pytest.raises(ValueError, match="init.stereo"):
         wants_stereo(_capture(160), replace(cfg, stereo="yes"))
+    with pytest.raises(ValueError, match="init.stereo_free_space"):
+        wants_stereo(_capture(160), replace(cfg, stereo_free_space="hull"))
+    with pytest.raises(ValueError, match="init.stereo_max_size"):
+        wants_stereo(_capture(160), replace(cfg, stereo_max_size=8))
 
 
 def test_downscaled_view_keeps_every_pixel_on_its_ray():

@@ -179,25 +179,3 @@ def test_given_motions_are_kept_or_refined(tmp_path, keep):
         assert moved < 1e-6  # and no render search replaced it (motion_search_step=2 is skipped)
     else:
         assert moved > 1e-4
-
-
-@pytest.mark.parametrize("keep_stereo", [True, False])
-def test_motions_measured_on_stereo_points_are_refined_unless_held(
-    tmp_path, monkeypatch, keep_stereo
-):
-    """The fit's own initialization measured the motion on stereo depth (a colour-only
-    capture): ``quick`` refines it by gradient, ``keep_stereo_motions`` (``paper``) holds it."""
-
-    from structuregs.train import trainer as trainer_mod
-    from structuregs.train.trainer import fit_capture
-
-    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
-    t = np.array([0.03, -0.02, 0.01])
-    measured = {1: RigidMotion(R=np.eye(3), t=t)}
-    monkeypatch.setattr(
-        trainer_mod, "initial_boxes", lambda *a, **k: (list(boxes), 0, dict(measured), True)
-    )
-    cfg = _tiny_config(keep_stereo_motions=keep_stereo)
-    fit = fit_capture(cap, cfg, tmp_path / "fit")
-    moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
-    assert (moved < 1e-6) if keep_stereo else (moved > 1e-4)
