@@ -27,7 +27,18 @@ class DepthClouds:
     voxel: float
     # per state, (K, world-to-camera, depth map) of the views the visibility test uses
     depth_views: tuple[list, list] | None = None
+    # the normals face the cameras that saw their points (a thin plate's two faces have
+    # opposite normals); else their signs are arbitrary
+    oriented: bool = False
     _moved: tuple | None = None
+
+    def normals_of(self, points: np.ndarray, state: int) -> np.ndarray:
+        """[N, 3] the normals of the cloud points of ``state`` nearest ``points`` (the points
+        themselves, for points taken from the cloud)."""
+        if len(points) == 0:
+            return np.zeros((0, 3))
+        _, idx = self.trees[state].query(np.asarray(points, float), k=1)
+        return self.normals[state][idx]
 
     def moved_surface(
         self, state: int, moved_voxels: float
@@ -87,14 +98,17 @@ def has_depth(states: Sequence[Sequence]) -> bool:
     return all(len(views) > 0 and all(v.depth is not None for v in views) for views in states)
 
 
-def _voxel_thin(points: np.ndarray, voxel: float) -> np.ndarray:
-    """One point (the mean) per occupied voxel."""
+def _voxel_thin(points: np.ndarray, voxel: float, extra: np.ndarray | None = None):
+    """One point (the mean) per occupied voxel; with ``extra`` [N, C] (per point values), the
+    points and the voxels' mean of ``extra``."""
     keys = np.floor(points / voxel).astype(np.int64)
     _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    sums = np.zeros((counts.size, 3))
-    np.add.at(sums, inverse, points)
-    return sums / counts[:, None]
+    values = points if extra is None else np.concatenate([points, extra], axis=1)
+    sums = np.zeros((counts.size, values.shape[1]))
+    np.add.at(sums, inverse, values)
+    mean = sums / counts[:, None]
+    return mean if extra is None else (mean[:, :3], mean[:, 3:])
 
 
 def _pca_normals(points: np.ndarray, tree: cKDTree, k: int = 12) -> np.ndarray:
@@ -122,19 +136,23 @@ def depth_clouds(
     from structuregs.model.visual_hull import backproject_depth
 
     rng = np.random.default_rng(seed)
-    raw = []
+    raw, toward = [], []
     for views in states:
-        chunks = []
+        chunks, dirs = [], []
         for v in views:
             p = backproject_depth(v)
             if len(p) > points_per_view:
                 p = p[rng.choice(len(p), points_per_view, replace=False)]
+            R, t = v.camera.viewmat[:3, :3], v.camera.viewmat[:3, 3]
+            d = -R.T @ t - p  # towards the camera's center
             chunks.append(p)
+            dirs.append(d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-12))
         pts = np.concatenate(chunks) if chunks else np.zeros((0, 3))
         if len(pts) < 3:
             return None
         raw.append(pts)
-    clouds = clouds_from_points(raw[0], raw[1], voxel_fraction)
+        toward.append(np.concatenate(dirs))
+    clouds = clouds_from_points(raw[0], raw[1], voxel_fraction, viewing=(toward[0], toward[1]))
     clouds.depth_views = tuple(  # type: ignore[assignment]
         [
             (v.camera.K, v.camera.viewmat, np.where(v.mask, v.depth, 0.0).astype(np.float32))
@@ -152,16 +170,42 @@ def _spread(items: Sequence, n: int) -> list:
     return [items[i] for i in np.linspace(0, len(items) - 1, n).round().astype(int)]
 
 
+def _facing(normals: np.ndarray, toward: np.ndarray) -> np.ndarray:
+    """``normals`` [N, 3] with their signs turned towards ``toward`` [N, 3]."""
+    return normals * np.where(np.einsum("ij,ij->i", normals, toward) < 0, -1.0, 1.0)[:, None]
+
+
 def clouds_from_points(
-    points0: np.ndarray, points1: np.ndarray, voxel_fraction: float = VOXEL_FRACTION
+    points0: np.ndarray,
+    points1: np.ndarray,
+    voxel_fraction: float = VOXEL_FRACTION,
+    viewing: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> DepthClouds:
     """``DepthClouds`` of two states' raw points [N, 3] (voxel size: ``voxel_fraction`` of
-    their joint extent's diagonal)."""
+    their joint extent's diagonal). ``viewing``: per state, each point's unit direction
+    towards the camera that saw it [N, 3]; the normals are then turned to face it (on a voxel,
+    the mean direction of its points), else their signs are arbitrary."""
     raw = (np.asarray(points0, float).reshape(-1, 3), np.asarray(points1, float).reshape(-1, 3))
     both = np.concatenate(raw)
     lo, hi = np.percentile(both, 1, axis=0), np.percentile(both, 99, axis=0)
     voxel = float(np.linalg.norm(hi - lo)) * voxel_fraction
-    pts = tuple(_voxel_thin(p, voxel) for p in raw)
-    trees = tuple(cKDTree(p) for p in pts)
-    normals = tuple(_pca_normals(p, t) for p, t in zip(pts, trees, strict=True))
-    return DepthClouds(points=pts, normals=normals, trees=trees, voxel=voxel)  # type: ignore[arg-type]
+    if viewing is None:
+        pts = (_voxel_thin(raw[0], voxel), _voxel_thin(raw[1], voxel))
+    else:
+        thinned = [
+            _voxel_thin(p, voxel, np.asarray(d, float).reshape(-1, 3))
+            for p, d in zip(raw, viewing, strict=True)
+        ]
+        pts = (thinned[0][0], thinned[1][0])
+    trees = (cKDTree(pts[0]), cKDTree(pts[1]))
+    normals = (_pca_normals(pts[0], trees[0]), _pca_normals(pts[1], trees[1]))
+    if viewing is not None:
+        # each normal turned to the side its points were seen from
+        normals = (_facing(normals[0], thinned[0][1]), _facing(normals[1], thinned[1][1]))
+    return DepthClouds(
+        points=pts,
+        normals=normals,
+        trees=trees,
+        voxel=voxel,
+        oriented=viewing is not None,
+    )

@@ -445,6 +445,7 @@ def _silhouette_step(
         part_points=points,
         depth_joint=(joint.axis, joint.pivot, joint.amount) if depth_used else None,
         seed=seed,
+        depth_free=rec.unobserved if depth_used else None,
     )
     rec.silhouette_before, rec.silhouette_after, rec.silhouette_reason = before, after, what
     if motion is None:

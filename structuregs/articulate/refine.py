@@ -44,6 +44,7 @@ keeping the fit's joint type:
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -60,10 +61,12 @@ from structuregs.articulate.refine_search import (
     _JointParams,
     _moved_box,
     _moved_points,
+    _param_steps,
     _polish,
     _score,
     _search_travel,
     _snap_to_front,
+    _unobserved,
 )
 from structuregs.articulate.refine_types import RefineConfig, RefineConfigError, Refinement
 from structuregs.model.types import OrientedBox, RigidMotion
@@ -111,16 +114,7 @@ def refine_joint_motion(
     for it in range(cfg.iterations):
         frac = it / max(cfg.iterations - 1, 1)
         gate = voxel * cfg.gate_voxels * (1.0 - frac * 2.0 / 3.0)
-        m = start.motion(x)
-        inv = _inverse(m)
-        pairs = []
-        for s, (pts, mm) in enumerate(((src[0], m), (src[1], inv))):
-            moved = mm.apply(pts)
-            tgt_pts, tgt_nrm, tgt_tree = clouds.moved_surface(1 - s, cfg.moved_voxels)
-            d, idx = tgt_tree.query(moved, k=1, distance_upper_bound=gate)
-            ok = np.isfinite(d)
-            ok[ok] = clouds.seen(moved[ok], 1 - s, gate)
-            pairs.append((pts[ok], tgt_pts[idx[ok]], tgt_nrm[idx[ok]]))
+        pairs = _pairs(clouds, src, start.motion(x), gate, cfg)
         if sum(len(p[0]) for p in pairs) < cfg.min_points:
             break
 
@@ -149,15 +143,10 @@ def refine_joint_motion(
         if it > 3 and step.max() < 1e-4:
             break
     cap = 2.0 * voxel
+    ext = float(np.linalg.norm(box.half_extents))
     if cfg.polish_evals > 0:
         # simplex steps of about a voxel at the part's extent
-        ext = max(float(np.linalg.norm(box.half_extents)), voxel)
-        steps = np.array(
-            [voxel / ext, voxel / ext, voxel, voxel, voxel / ext]
-            if jtype == "revolute"
-            else [voxel / ext, voxel / ext, voxel]
-        )
-        x = _polish(clouds, src, start, x, steps, cap, cfg)
+        x = _polish(clouds, src, start, x, _param_steps(start, voxel, ext), cap, cfg)
     snapped = 0.0
     # the search's own move from the fit's axis: what max_axis_change_deg bounds (a snap onto
     # the front's normal is bounded by front_snap_deg on top of it)
@@ -169,11 +158,27 @@ def refine_joint_motion(
         if cfg.front_snap_deg > 0:
             x, snapped = _snap_to_front(clouds, src, start, x, cap, cfg, box=box)
     m1 = start.motion(x)
+    # what the point-to-plane residual leaves free at the result (a flat part's in-plane
+    # slide): the silhouettes decide those directions where the capture has masks
+    final = _pairs(clouds, src, m1, voxel * cfg.gate_voxels / 3.0, cfg)
+    dirs, seen, along = _unobserved(start, x, final, voxel, ext, cfg.unobserved_share, move=x)
+    u1, p1, q1 = start.unpack(x)
+    unobserved = [
+        {
+            "axis": [float(v) for v in u1],
+            "turn": [float(v) for v in d[0] * start.e1 + d[1] * start.e2],
+            "pivot": [float(v) for v in d[2] * start.e1 + d[3] * start.e2]
+            if jtype == "revolute"
+            else [0.0, 0.0, 0.0],
+            "amount": float(d[-1]),
+            "seen": float(sh),
+        }
+        for d, sh in zip(dirs, seen, strict=True)
+    ]
     (before, inliers_before), (after, inliers) = (
         _score(clouds, src, m0, cap, cfg),
         _score(clouds, src, m1, cap, cfg),
     )
-    u1, p1, q1 = start.unpack(x)
     axis_change = math.degrees(math.acos(min(1.0, abs(float(u1 @ start.u0)))))
     if jtype == "revolute":
         c = np.asarray(box.center, float)
@@ -200,6 +205,8 @@ def refine_joint_motion(
         shift_m=shift,
         amount_change=float(amount_change),
         snapped_deg=snapped,
+        unobserved=unobserved,
+        unobserved_move_m=along,
     )
     if not after < before:
         rec.reason = f"no better fit to the depth ({after * 1000:.2f} mm vs {before * 1000:.2f} mm)"
@@ -221,6 +228,29 @@ def refine_joint_motion(
         return m1, rec
     rec.beyond_bound = after < before and inliers >= cfg.min_inliers
     return None, rec
+
+
+def _pairs(
+    clouds: DepthClouds, src: Sequence[np.ndarray], m: RigidMotion, gate: float, cfg: RefineConfig
+) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """The ICP's correspondences under ``m``: per state, the moved points carried into the
+    other state (forward for state 0's, backward for state 1's) that land within ``gate`` of its
+    moved surface where its cameras see them, their nearest points there and those normals.
+    With oriented normals, a point whose carried normal faces away from its match's is no
+    match: a plate's face carried onto the plate's other face (a hinge pivot off by the lid's
+    thickness) would otherwise fit as well as the right one."""
+    pairs = []
+    for s, (pts, mm) in enumerate(((src[0], m), (src[1], _inverse(m)))):
+        moved = mm.apply(pts)
+        tgt_pts, tgt_nrm, tgt_tree = clouds.moved_surface(1 - s, cfg.moved_voxels)
+        d, idx = tgt_tree.query(moved, k=1, distance_upper_bound=gate)
+        ok = np.isfinite(d)
+        if clouds.oriented and ok.any():
+            carried = clouds.normals_of(pts[ok], s) @ mm.R.T
+            ok[ok] = np.einsum("ij,ij->i", carried, tgt_nrm[idx[ok]]) > 0
+        ok[ok] = clouds.seen(moved[ok], 1 - s, gate)
+        pairs.append((pts[ok], tgt_pts[idx[ok]], tgt_nrm[idx[ok]]))
+    return pairs
 
 
 def _axis_bound(inliers_before: float, cfg: RefineConfig) -> float:

@@ -9,6 +9,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+import scipy.linalg
 from scipy.optimize import minimize, minimize_scalar
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
@@ -59,6 +60,70 @@ def _inverse(m: RigidMotion) -> RigidMotion:
     return RigidMotion(m.R.T, -m.R.T @ m.t)
 
 
+def _param_steps(start: _JointParams, voxel: float, extent: float) -> np.ndarray:
+    """Per parameter of ``start``, the change that moves the part's points by about one voxel
+    (an angle: a voxel at ``extent``, the part's half-diagonal; a position: a voxel)."""
+    turn = voxel / max(extent, voxel)
+    if start.jtype == "revolute":
+        return np.array([turn, turn, voxel, voxel, turn])
+    return np.array([turn, turn, voxel])
+
+
+def _carried(
+    start: _JointParams, x: np.ndarray, pairs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
+) -> np.ndarray:
+    """[N, 3] the source points of the ICP's ``pairs`` (per direction: source points, their
+    matches and the matches' normals; state 0's carried forward, state 1's backward) under
+    ``x``."""
+    m = start.motion(x)
+    out = [(m if s == 0 else _inverse(m)).apply(p[0]) for s, p in enumerate(pairs)]
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def _unobserved(
+    start: _JointParams,
+    x: np.ndarray,
+    pairs: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    voxel: float,
+    extent: float,
+    share: float,
+    move: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The directions of the parameters of ``start`` at ``x`` that the point-to-plane residual
+    of ``pairs`` barely observes, and the share of each one's point motion that it sees.
+
+    A direction v moves the matched points by J v (J: [N, 3, size], the points' Jacobian); the
+    residual sees n . J v of it (n: the matches' normals). The share seen, |n . J v|^2 / |J v|^2,
+    is lowest along the eigenvectors of the generalized problem A v = s B v (A = the
+    point-to-plane normal equations, B = the point-to-point ones); the directions whose share is
+    below ``share`` are returned, as rows [k, size] scaled to move the points by one voxel
+    (RMS). A flat part's in-plane motion is one: a lid turned about a hinge that moved along the
+    bisector of the lid's two planes slides within both of them, and only the lid's edges (a
+    few per cent of its points) see it; ``voxel`` and ``extent`` (the part's half-diagonal)
+    set the finite differences. The third value: the RMS point motion (m) of the parameter
+    change ``move`` along those directions (0 without it)."""
+    nrm = np.concatenate([p[2] for p in pairs]) if pairs else np.zeros((0, 3))
+    if len(nrm) < start.size or share <= 0:
+        return np.zeros((0, start.size)), np.zeros(0), 0.0
+    steps = _param_steps(start, voxel, extent)
+    n = len(nrm)
+    J = np.empty((n, 3, start.size))
+    for i in range(start.size):
+        dx = np.zeros(start.size)
+        dx[i] = 0.5 * steps[i]
+        J[:, :, i] = (_carried(start, x + dx, pairs) - _carried(start, x - dx, pairs)) / steps[i]
+    plane = np.einsum("nk,nki->ni", nrm, J)
+    A = plane.T @ plane / n
+    B = np.einsum("nki,nkj->ij", J, J) / n
+    B += 1e-12 * np.trace(B) * np.eye(start.size)
+    seen, V = scipy.linalg.eigh(A, B)  # V^T B V = I: unit RMS point motion (m) per column
+    low = seen < share
+    along = 0.0
+    if move is not None and low.any():
+        along = float(np.linalg.norm(V[:, low].T @ B @ np.asarray(move, float)))
+    return (V[:, low] * voxel).T, seen[low], along
+
+
 def _moved_points(
     clouds: DepthClouds, state: int, box: OrientedBox, pad: float, cfg: RefineConfig
 ) -> np.ndarray:
@@ -84,11 +149,13 @@ def _surface_distance(
     cap: float,
     radius: float,
     k: int = 4,
+    facing: np.ndarray | None = None,
 ) -> np.ndarray:
     """[N] distance of each ``query`` point to the nearest of the discs of ``radius`` centred
     on ``surface``'s points (points, normals, tree) in their tangent planes, capped at ``cap``:
     the gap along the normal, plus what lies beyond the disc's rim in the plane. Among the
-    ``k`` nearest surface points."""
+    ``k`` nearest surface points; with ``facing`` ([N, 3], the query points' oriented normals)
+    only those whose normal faces the same side."""
     pts, nrm, tree = surface
     if len(query) == 0:
         return np.zeros(0)
@@ -97,6 +164,8 @@ def _surface_distance(
     d, idx = d.reshape(len(query), k), idx.reshape(len(query), k)
     near = np.isfinite(d)
     idx = np.where(near, idx, 0)
+    if facing is not None:
+        near &= np.einsum("ijk,ik->ij", nrm[idx], facing) > 0
     diff = query[:, None, :] - pts[idx]
     normal = np.einsum("ijk,ijk->ij", diff, nrm[idx])
     tangent = np.sqrt(np.maximum(np.einsum("ijk,ijk->ij", diff, diff) - normal**2, 0.0))
@@ -120,9 +189,10 @@ def _score(
     radius = cfg.surfel_voxels * clouds.voxel
     for s, mm in ((0, m), (1, _inverse(m))):
         carried = mm.apply(src[s])
-        carried = carried[clouds.exposed(carried, 1 - s, tol)]
+        shown = clouds.exposed(carried, 1 - s, tol)
+        facing = clouds.normals_of(src[s][shown], s) @ mm.R.T if clouds.oriented else None
         surface = clouds.moved_surface(1 - s, cfg.moved_voxels)
-        dist.append(_surface_distance(surface, carried, cap, radius))
+        dist.append(_surface_distance(surface, carried[shown], cap, radius, facing=facing))
     d = np.concatenate(dist)
     if len(d) == 0:
         return math.inf, 0.0
@@ -146,21 +216,26 @@ def _polish(
     m = start.motion(x)
     tol = cfg.exposure_voxels * clouds.voxel
     radius = cfg.surfel_voxels * clouds.voxel
-    pts, surfaces = [], []
+    pts, normals, surfaces = [], [], []
     for s, mm in ((0, m), (1, _inverse(m))):
         p = src[s][clouds.exposed(mm.apply(src[s]), 1 - s, tol)]
         if len(p) > 4000:
             p = p[rng.choice(len(p), 4000, replace=False)]
         pts.append(p)
+        normals.append(clouds.normals_of(p, s) if clouds.oriented else None)
         surfaces.append(clouds.moved_surface(1 - s, cfg.moved_voxels))
     if min(len(p) for p in pts) < 3:
         return x
 
     def score(xv: np.ndarray) -> float:
-        mv = start.motion(xv)
-        d0 = _surface_distance(surfaces[0], mv.apply(pts[0]), cap, radius)
-        d1 = _surface_distance(surfaces[1], _inverse(mv).apply(pts[1]), cap, radius)
-        return float(np.mean(np.concatenate([d0, d1])))
+        dist = []
+        for s, mm in ((0, start.motion(xv)), (1, _inverse(start.motion(xv)))):
+            n = normals[s]
+            facing = None if n is None else n @ mm.R.T
+            dist.append(
+                _surface_distance(surfaces[s], mm.apply(pts[s]), cap, radius, facing=facing)
+            )
+        return float(np.mean(np.concatenate(dist)))
 
     sol = minimize(
         score,

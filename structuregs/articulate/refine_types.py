@@ -5,7 +5,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
 from structuregs.articulate.depth_clouds import VOXEL_FRACTION
@@ -75,6 +75,12 @@ class RefineConfig:
         off (the built-in kitchen unit, 10 phone photos per state: the drawer 6.3 deg off,
         77 % of its moved points landing after the refinement against 13 % before, refused at
         7.7 deg by the 5-deg bound). 1 turns it off.
+    unobserved_share: a direction of the joint's parameters counts as one the depth does not
+        observe when the point-to-plane residual sees less than this share of the point motion
+        it causes (:func:`structuregs.articulate.refine_search._unobserved`): a flat part's
+        in-plane slide and spin (the laptop's lid: 4 % seen). Where the capture has masks, the
+        silhouette step searches the depth's joint along those directions, and takes the
+        silhouettes' choice there when they contradict the depth's; 0 turns it off.
     silhouette: "auto" refines each joint against the capture's masks too
         (:mod:`structuregs.articulate.silhouette`), with or without depth; "off" never.
     silhouette_views / silhouette_hull_resolution: views per state scored, and the voxels along
@@ -124,6 +130,7 @@ class RefineConfig:
     max_shift_fraction: float = 0.05
     max_amount_change: float = 0.25
     unshown_axis_factor: float = 2.0
+    unobserved_share: float = 0.1
     silhouette: Literal["auto", "off"] = "auto"
     silhouette_views: int = 40
     silhouette_hull_resolution: int = 96
@@ -194,6 +201,10 @@ class RefineConfig:
             raise RefineConfigError(
                 f"joints.refine.unshown_axis_factor must be >= 1, got {self.unshown_axis_factor}"
             )
+        if not 0 <= self.unobserved_share < 1:
+            raise RefineConfigError(
+                f"joints.refine.unobserved_share must be in [0, 1), got {self.unobserved_share}"
+            )
         if self.polish_evals < 0:
             raise RefineConfigError(
                 f"joints.refine.polish_evals must be >= 0, got {self.polish_evals}"
@@ -222,6 +233,13 @@ class Refinement:
     silhouette_before / silhouette_after: the silhouette score (pixels) of the joint before the
         silhouette step (the depth's when used, else the fit's) and of the joint it gave.
     silhouette_used: the silhouettes' joint was taken. silhouette_reason: what the step did.
+    unobserved: the directions of the refined joint that the depth's point-to-plane residual
+        does not observe (``RefineConfig.unobserved_share``), each a change of the joint that
+        moves the part's points by one voxel (RMS): "turn" (rotation vector of the axis, rad),
+        "pivot" (m), "amount" (rad or m, along "axis", the refined axis), "seen" (the share of
+        the motion the depth sees).
+    unobserved_move_m: how far (RMS point motion, m) the depth refinement moved the joint from
+        the fit's along those directions, on the depth score alone.
     """
 
     used: bool
@@ -242,6 +260,8 @@ class Refinement:
     silhouette_after: float = math.nan
     silhouette_used: bool = False
     silhouette_reason: str = ""
+    unobserved: list[dict[str, Any]] = field(default_factory=list)
+    unobserved_move_m: float = 0.0
 
     def summary(self) -> str:
         """One line for the CLI."""
@@ -263,6 +283,12 @@ class Refinement:
             + (
                 f", a {self.retyped_from} in the fit, a slide in the depth"
                 if self.retyped_from
+                else ""
+            )
+            + (
+                f", {len(self.unobserved)} direction(s) it does not observe (moved "
+                f"{self.unobserved_move_m * 1000:.1f} mm along them)"
+                if self.unobserved
                 else ""
             )
             + sil

@@ -29,7 +29,7 @@ of ``RefineConfig``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -227,27 +227,35 @@ def silhouette_search(
     cap: float,
     evals: int,
     free: Sequence[int] | None = None,
+    basis: np.ndarray | None = None,
 ) -> SilhouetteResult:
     """The parameters among Nelder-Mead searches from each of ``starts`` (parameter vectors of
     ``start``; the first is the reference whose score is ``before``) that give the lowest
     silhouette score. ``steps``: the initial simplex's size per parameter; ``free``: the indices
-    of the parameters searched (all by default), the others stay at each start's."""
+    of the parameters searched (all by default), the others stay at each start's. ``basis``
+    [k, size]: the search runs along its rows only; ``starts``, ``steps`` and the result's
+    ``x`` are then coefficients t of the rows (the parameters ``t @ basis``)."""
 
-    idx = np.arange(start.size) if free is None else np.asarray(free, dtype=np.int64)
+    idx = np.arange(start.size if basis is None else len(basis))
+    if free is not None and basis is None:
+        idx = np.asarray(free, dtype=np.int64)
 
     def full(x: np.ndarray, xv: np.ndarray) -> np.ndarray:
         out = np.array(x, float)
         out[idx] = xv
         return out
 
+    def params(x: np.ndarray) -> np.ndarray:
+        return x if basis is None else x @ basis
+
     x0 = np.asarray(starts[0], float)
-    before = silhouette_score(masks, src, start.motion(x0), cap)
+    before = silhouette_score(masks, src, start.motion(params(x0)), cap)
     best_x, best = x0, before
     for x in starts:
         x = np.asarray(x, float)
 
         def score(xv: np.ndarray, x=x) -> float:
-            return silhouette_score(masks, src, start.motion(full(x, xv)), cap)
+            return silhouette_score(masks, src, start.motion(params(full(x, xv))), cap)
 
         sub = x[idx]
         sol = minimize(
@@ -313,12 +321,15 @@ def refine_joint_silhouette(
     part_points: np.ndarray | None = None,
     depth_joint: tuple[np.ndarray, np.ndarray, float] | None = None,
     seed: int = 0,
+    depth_free: Sequence[dict] | None = None,
 ) -> tuple[RigidMotion | None, float, float, str]:
     """The joint of type ``jtype`` (``joint`` = (axis, pivot, amount), the fit's) of the part
     whose state-0 box is ``box`` and fitted motion ``fit_motion``, refined against the masks.
-    ``depth_joint``: the depth refinement's joint, when it was used. ``cfg``: the
-    ``RefineConfig``. Returns (the motion to use, None to keep the joint as it stands; the
-    score before, the score after, what happened)."""
+    ``depth_joint``: the depth refinement's joint, when it was used; ``depth_free``: the
+    directions of it that the depth does not observe (``Refinement.unobserved``), which the
+    silhouettes then decide (:func:`_decide_unobserved`). ``cfg``: the ``RefineConfig``.
+    Returns (the motion to use, None to keep the joint as it stands; the score before, the
+    score after, what happened)."""
     start = _JointParams(jtype, *joint)
     starts = [np.zeros(start.size)]
     if depth_joint is not None:
@@ -340,20 +351,23 @@ def refine_joint_silhouette(
         free = [2, 3]
     # the evidence is taken where the fit's motion puts the part, then again where the first
     # search put it; each start's search goes on from its own result
-    xs = [np.asarray(x, float) for x in starts]
-    motion = fit_motion
-    src: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3)))
-    results: list[SilhouetteResult] = []
-    for _ in range(max(cfg.silhouette_rounds, 1)):
-        src = part_evidence(hulls, box, motion, part_points, cfg.silhouette_points, seed, pad)
-        if min(len(src[0]), len(src[1])) < 10 and len(src[0]) + len(src[1]) < 20:
-            return None, math.nan, math.nan, "no points of the part to carry"
-        results = [
-            silhouette_search(masks, src, start, [x], steps, cap, cfg.silhouette_evals, free)
-            for x in xs
-        ]
-        xs = [r.x for r in results]
-        motion = start.motion(min(results, key=lambda r: r.after).x)
+    rounds = _rounds(
+        hulls,
+        box,
+        fit_motion,
+        part_points,
+        cfg,
+        seed,
+        pad,
+        [np.asarray(x, float) for x in starts],
+        lambda src, x: silhouette_search(
+            masks, src, start, [x], steps, cap, cfg.silhouette_evals, free
+        ),
+        start.motion,
+    )
+    if rounds is None:
+        return None, math.nan, math.nan, "no points of the part to carry"
+    src, results = rounds
     # the scores of the starts on the last evidence
     for r, x in zip(results, starts, strict=True):
         r.before = silhouette_score(masks, src, start.motion(np.asarray(x, float)), cap)
@@ -361,11 +375,25 @@ def refine_joint_silhouette(
     chosen = best
     reference = results[-1]  # the depth's joint when there is one, else the fit's
     if depth_joint is not None:
-        ok = (
-            reference.before
-            <= best.after * (1 + cfg.silhouette_depth_tolerance) + cfg.silhouette_min_px
-        )
-        if ok:
+        bar = best.after * (1 + cfg.silhouette_depth_tolerance) + cfg.silhouette_min_px
+        if depth_free:
+            # the silhouettes decide the directions the depth does not observe first; the
+            # depth's joint so moved stands unless they contradict it still
+            moved = _decide_unobserved(
+                masks,
+                hulls,
+                start,
+                depth_joint,
+                depth_free,
+                box,
+                object_size,
+                cfg,
+                part_points,
+                seed,
+            )
+            if (moved[2] if moved[0] is not None else moved[1]) <= bar:
+                return moved
+        if reference.before <= bar:
             return (
                 None,
                 reference.before,
@@ -376,47 +404,194 @@ def refine_joint_silhouette(
     gain = before - chosen.after
     if not (gain >= cfg.silhouette_min_gain * before and gain >= cfg.silhouette_min_px):
         return None, before, chosen.after, "no better fit to the silhouettes"
-    u0, p0, q0 = start.unpack(np.zeros(start.size))
-    u1, p1, q1 = start.unpack(chosen.x)
-    axis_change = math.degrees(math.acos(min(1.0, abs(float(u1 @ u0)))))
-    c = np.asarray(box.center, float)
-    if jtype == "revolute":
-        f0 = p0 + u0 * float(u0 @ (c - p0))
-        f1 = p1 + u1 * float(u1 @ (c - p1))
-        shift = float(np.linalg.norm(f1 - f0))
-        amount_bound = cfg.max_amount_change * abs(q0) + math.radians(2.0)
-    else:
-        shift = float(np.linalg.norm(q1 * u1 - q0 * u0))
-        amount_bound = cfg.max_amount_change * abs(q0) + 0.01 * object_size
-    if axis_change > cfg.max_axis_change_deg:
-        return (
-            None,
-            before,
-            chosen.after,
-            f"axis moved {axis_change:.2f} deg (bound {cfg.max_axis_change_deg:g})",
-        )
-    if shift > cfg.max_shift_fraction * object_size:
-        return (
-            None,
-            before,
-            chosen.after,
-            (
-                f"moved {shift * 1000:.1f} mm (bound {cfg.max_shift_fraction * object_size * 1000:.1f})"
-            ),
-        )
-    if abs(q1 - q0) > amount_bound:
-        return (
-            None,
-            before,
-            chosen.after,
-            f"amount changed by {q1 - q0:.4g} (bound {amount_bound:.4g})",
-        )
+    fitted, found = start.unpack(np.zeros(start.size)), start.unpack(chosen.x)
+    refused = _beyond_bounds(jtype, fitted, found, box, object_size, cfg)
+    if refused:
+        return None, before, chosen.after, refused
     what = (
         "the silhouettes contradict the depth's joint"
         if depth_joint is not None
-        else f"refined: axis {axis_change:.2f} deg, shift {shift * 1000:.1f} mm"
+        else f"refined: axis {_angle_deg(fitted[0], found[0]):.2f} deg, shift "
+        f"{_shift(jtype, fitted, found, box) * 1000:.1f} mm"
     )
     return start.motion(chosen.x), before, chosen.after, what
+
+
+def _rounds(
+    hulls: StateHulls | None,
+    box: OrientedBox,
+    motion: RigidMotion,
+    part_points: np.ndarray | None,
+    cfg,
+    seed: int,
+    pad: float,
+    xs: list[np.ndarray],
+    search: Callable[[tuple[np.ndarray, np.ndarray], np.ndarray], SilhouetteResult],
+    motion_of: Callable[[np.ndarray], RigidMotion],
+) -> tuple[tuple[np.ndarray, np.ndarray], list[SilhouetteResult]] | None:
+    """``silhouette_rounds`` rounds of ``search`` (evidence, start -> result) from each of
+    ``xs``: the evidence is taken where ``motion`` puts the part, then again where the last
+    round's best result (``motion_of`` its ``x``) put it, and each start's search goes on from
+    its own result. Returns the last evidence and results; None without points to carry."""
+    src: tuple[np.ndarray, np.ndarray] = (np.zeros((0, 3)), np.zeros((0, 3)))
+    results: list[SilhouetteResult] = []
+    for _ in range(max(cfg.silhouette_rounds, 1)):
+        src = part_evidence(hulls, box, motion, part_points, cfg.silhouette_points, seed, pad)
+        if min(len(src[0]), len(src[1])) < 10 and len(src[0]) + len(src[1]) < 20:
+            return None
+        results = [search(src, x) for x in xs]
+        xs = [r.x for r in results]
+        motion = motion_of(min(results, key=lambda r: r.after).x)
+    return src, results
+
+
+def _angle_deg(u0: np.ndarray, u1: np.ndarray) -> float:
+    return math.degrees(math.acos(min(1.0, abs(float(u1 @ u0)))))
+
+
+def _aligned(fitted: tuple, found: tuple) -> tuple:
+    """``found`` (axis, pivot, amount) with its axis on the side of ``fitted``'s."""
+    u1, p1, q1 = found
+    return (-u1, p1, -q1) if u1 @ fitted[0] < 0 else found
+
+
+def _shift(jtype: str, fitted: tuple, found: tuple, box: OrientedBox) -> float:
+    """How far the joint ``found`` (axis, pivot, amount) is from ``fitted``: the distance
+    between the axis lines at the part's box center, or the change of a slide's travel vector."""
+    (u0, p0, q0), (u1, p1, q1) = fitted, _aligned(fitted, found)
+    if jtype != "revolute":
+        return float(np.linalg.norm(q1 * u1 - q0 * u0))
+    c = np.asarray(box.center, float)
+    return float(np.linalg.norm(p1 + u1 * float(u1 @ (c - p1)) - p0 - u0 * float(u0 @ (c - p0))))
+
+
+def _beyond_bounds(
+    jtype: str, fitted: tuple, found: tuple, box: OrientedBox, object_size: float, cfg
+) -> str:
+    """Why the joint ``found`` (axis, pivot, amount) of type ``jtype`` is too far from the fit's
+    ``fitted`` for the silhouettes to take it (``RefineConfig``'s bounds); empty when within
+    them."""
+    q0, q1 = fitted[2], _aligned(fitted, found)[2]
+    pad = math.radians(2.0) if jtype == "revolute" else 0.01 * object_size
+    amount_bound = cfg.max_amount_change * abs(q0) + pad
+    axis_change = _angle_deg(fitted[0], found[0])
+    shift = _shift(jtype, fitted, found, box)
+    if axis_change > cfg.max_axis_change_deg:
+        return f"axis moved {axis_change:.2f} deg (bound {cfg.max_axis_change_deg:g})"
+    if shift > cfg.max_shift_fraction * object_size:
+        return (
+            f"moved {shift * 1000:.1f} mm (bound {cfg.max_shift_fraction * object_size * 1000:.1f})"
+        )
+    if abs(q1 - q0) > amount_bound:
+        return f"amount changed by {q1 - q0:.4g} (bound {amount_bound:.4g})"
+    return ""
+
+
+def _decide_unobserved(
+    masks: MaskViews,
+    hulls: StateHulls | None,
+    fitted: _JointParams,
+    depth_joint: tuple[np.ndarray, np.ndarray, float],
+    free: Sequence[dict],
+    box: OrientedBox,
+    object_size: float,
+    cfg,
+    part_points: np.ndarray | None,
+    seed: int,
+) -> tuple[RigidMotion | None, float, float, str]:
+    """The depth's joint ``depth_joint``, which the silhouettes do not contradict as a whole,
+    moved along the directions ``free`` that the depth does not observe
+    (``Refinement.unobserved``), and only along them, to where the silhouettes put it, when that
+    lowers their score by ``silhouette_min_gain`` (and ``silhouette_min_px``). The directions
+    the depth measures stay as it measured them: a flat lid's angle and its pivot across the
+    lid come from the depth, its slide along the lid from the silhouettes where the depth's
+    view of the lid's edges leaves it loose. ``fitted``: the fit's joint (the bounds). Returns
+    what :func:`refine_joint_silhouette` returns."""
+    jtype = fitted.jtype
+    depth = _JointParams(jtype, *depth_joint)
+    basis = np.array([_direction_params(depth, d) for d in free])  # [k, size]
+    if not cfg.silhouette_axis:
+        # the axis stays where the depth put it (see refine_joint_silhouette): of each direction
+        # its pivot and amount, and none that is mostly a turn of the axis (a lid's spin in its
+        # own plane)
+        ext = float(np.linalg.norm(box.half_extents))
+        turned = np.array([np.linalg.norm(d["turn"]) * ext for d in free])  # m at the part
+        if jtype == "revolute":
+            lever = 2.0 * abs(math.sin(depth.q0 / 2.0))
+            rest = np.linalg.norm(basis[:, 2:4], axis=1) * lever + np.abs(basis[:, 4]) * ext
+        else:
+            rest = np.abs(basis[:, 2])
+        basis = basis[rest >= turned]
+        basis[:, :2] = 0.0
+        if len(basis) == 0:
+            return None, math.nan, math.nan, "the depth leaves only turns of the axis free"
+    cap = cfg.silhouette_cap_px
+    pad = cfg.silhouette_pad_fraction * object_size
+    # from the depth's joint, and from it put back where the fit had it along those directions
+    back = np.linalg.lstsq(basis.T, _params_of(depth, fitted.unpack(np.zeros(fitted.size))))[0]
+    ts = [np.zeros(len(basis)), back]
+    step = 3.0  # voxels of motion (each basis row moves the part by one)
+    rounds = _rounds(
+        hulls,
+        box,
+        depth.motion(np.zeros(depth.size)),
+        part_points,
+        cfg,
+        seed,
+        pad,
+        ts,
+        lambda src, t: silhouette_search(
+            masks,
+            src,
+            depth,
+            [t],
+            np.full(len(basis), step),
+            cap,
+            cfg.silhouette_evals,
+            basis=basis,
+        ),
+        lambda t: depth.motion(t @ basis),
+    )
+    if rounds is None:
+        return None, math.nan, math.nan, "no points of the part to carry"
+    src, results = rounds
+    before = silhouette_score(masks, src, depth.motion(np.zeros(depth.size)), cap)
+    best = min(results, key=lambda r: r.after)
+    n = len(basis)
+    gain = before - best.after
+    if not (gain >= cfg.silhouette_min_gain * before and gain >= cfg.silhouette_min_px):
+        return (
+            None,
+            before,
+            before,
+            "the depth's joint agrees with the silhouettes, also along the "
+            f"{n} direction(s) the depth does not observe",
+        )
+    found = depth.unpack(best.x @ basis)
+    refused = _beyond_bounds(
+        jtype, fitted.unpack(np.zeros(fitted.size)), found, box, object_size, cfg
+    )
+    if refused:
+        return None, before, best.after, refused
+    moved = _shift(jtype, depth.unpack(np.zeros(depth.size)), found, box)
+    return (
+        depth.motion(best.x @ basis),
+        before,
+        best.after,
+        f"the silhouettes move the depth's joint along the {n} direction(s) the depth does not "
+        f"observe, by {moved * 1000:.1f} mm at the part",
+    )
+
+
+def _direction_params(start: _JointParams, d: dict) -> np.ndarray:
+    """A direction of ``Refinement.unobserved`` (turn, pivot, amount along its axis) as a change
+    of the parameters of ``start``."""
+    w = np.asarray(d["turn"], float)
+    dq = float(d["amount"]) * (1.0 if np.asarray(d["axis"], float) @ start.u0 >= 0 else -1.0)
+    if start.jtype == "revolute":
+        p = np.asarray(d["pivot"], float)
+        return np.array([w @ start.e1, w @ start.e2, p @ start.e1, p @ start.e2, dq])
+    return np.array([w @ start.e1, w @ start.e2, dq])
 
 
 def _params_of(start: _JointParams, joint: tuple[np.ndarray, np.ndarray, float]) -> np.ndarray:

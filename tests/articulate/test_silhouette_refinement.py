@@ -143,3 +143,44 @@ def test_bad_silhouette_options_name_the_key():
         RefineConfig(silhouette_views=0)
     with pytest.raises(RefineConfigError, match="silhouette_margin_px"):
         RefineConfig(silhouette_margin_px=-1.0)
+
+
+def _at_part(motion: RigidMotion, point: np.ndarray) -> float:
+    """Distance (m) of ``point`` (on the true hinge, at the lid's middle) from the axis line of
+    the revolute ``motion``."""
+    from structuregs.geometry import rotation_axis_angle
+
+    u, _ = rotation_axis_angle(motion.R)
+    p = np.linalg.lstsq(motion.R - np.eye(3), -motion.t, rcond=None)[0]
+    w = point - p
+    return float(np.linalg.norm(w - (w @ u) * u))
+
+
+def test_the_silhouettes_decide_the_slide_the_depth_does_not_observe(laptop_capture):
+    """A depth joint whose angle and axis are right but whose pivot slid 15 mm along the
+    bisector of the lid's two planes (the direction the depth leaves free): searched along that
+    direction only, it comes back to the hinge; the angle stays the depth's."""
+    from structuregs.articulate.silhouette import _decide_unobserved
+
+    _, masks, hulls, box, truth = laptop_capture
+    n0, n1 = np.array([0.0, 0.0, 1.0]), truth.R @ np.array([0.0, 0.0, 1.0])
+    slide = (n0 + n1) / np.linalg.norm(n0 + n1)
+    depth = (AXIS, HINGE + 0.015 * slide, ANGLE)
+    free = [{"axis": list(AXIS), "turn": [0.0] * 3, "pivot": list(0.002 * slide), "amount": 0.0}]
+    cfg = RefineConfig(silhouette_points=800, silhouette_evals=80, silhouette_rounds=1)
+    fitted = _JointParams("revolute", *depth)
+    motion, before, after, what = _decide_unobserved(
+        masks, hulls, fitted, depth, free, box, 0.45, cfg, None, 0
+    )
+    assert motion is not None, what
+    assert after < 0.5 * before, (before, after)
+    assert _at_part(_hinge(pivot=depth[1]), HINGE) > 0.014
+    assert _at_part(motion, HINGE) < 0.003, what
+    from structuregs.geometry import rotation_axis_angle
+
+    assert rotation_axis_angle(motion.R)[1] == pytest.approx(ANGLE, abs=1e-9)
+    # the truth itself: the silhouettes agree, nothing moves
+    motion, *_, what = _decide_unobserved(
+        masks, hulls, fitted, (AXIS, HINGE, ANGLE), free, box, 0.45, cfg, None, 0
+    )
+    assert motion is None and "agrees" in what, what
