@@ -9,7 +9,10 @@ keeping the fit's joint type:
 
 1. Each state's depth maps are back-projected (a bounded number of pixels per view), merged
    into one cloud, thinned on a voxel grid (``voxel_fraction`` of the object's diagonal) and
-   given PCA normals.
+   given PCA normals that face the cameras the points were seen from. A carried point matches
+   a surface point only where their normals face the same side: a plate's face carried onto
+   the plate's other face (a hinge pivot off by a lid's thickness) fits no better than any
+   other miss.
 2. The part's evidence is what moved: the state-0 points inside the part's box that are no
    longer there in state 1 (farther than ``moved_voxels`` from the state-1 cloud), and the
    state-1 points inside the box carried by the fit's motion that were not there in state 0.
@@ -39,6 +42,10 @@ keeping the fit's joint type:
 6. A revolute joint refused there, whose part turns about a line far from it, is tried as a
    slide (``slide_alternative``, ``retype_share``); ``refine_joints`` makes it prismatic when the
    slide is accepted and explains the depth better.
+7. The directions of the result that the point-to-plane residual barely observes
+   (``unobserved_share``: a flat lid's slide along itself and its spin in its own plane) are
+   recorded with how far the refinement moved along them; the silhouette step
+   (:mod:`structuregs.articulate.silhouette`) decides them.
 """
 
 from __future__ import annotations

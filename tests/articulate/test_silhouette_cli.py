@@ -1,6 +1,8 @@
 """`structuregs articulate FIT --capture CAPTURE` on the built-in laptop (a flat lid on a hinge at
 the back edge of the base), rendered with and without depth maps: a fit whose hinge pivot slid
-2 cm along the lid comes out with the pivot the silhouettes show."""
+2 cm along the lid comes out with the pivot the silhouettes show, within 3 mm; with depth, the
+depth gives the lid's angle and its pivot across the lid and the silhouettes its slide along
+the lid, the one direction the depth does not observe."""
 
 from __future__ import annotations
 
@@ -67,7 +69,16 @@ def test_the_silhouettes_put_the_laptop_hinge_back(depth, tmp_path):
     print(out, j.refinement, sep="\n")
     assert out["on"]["type_ok"]
     assert out["on"]["pivot_err_m"] < 0.003, out
+    # at the hinge's middle too (the built-in's ground-truth pivot), not only where the skew
+    # lines pass closest
+    assert out["on"]["pivot_at_gt_m"] < 0.003, out
     assert out["on"]["axis_err_deg"] < (0.3 if depth else 0.61), out
+    assert j.refinement.silhouette_used
     if not depth:  # without depth nothing else moves the fit's hinge
         assert out["off"]["pivot_err_m"] > 0.015, out
-        assert j.refinement.silhouette_used
+        return
+    # the depth step measures the lid's angle and its pivot across the lid, and says that it
+    # does not observe the lid's slide along itself; the silhouettes decide that one
+    assert j.refinement.used and j.refinement.unobserved
+    assert "direction(s) the depth does not observe" in j.refinement.silhouette_reason
+    assert out["on"]["pivot_at_gt_m"] < 0.002 and out["on"]["axis_err_deg"] < 0.05, out

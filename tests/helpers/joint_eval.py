@@ -73,6 +73,11 @@ def estimate_errors(est: list, gt: GroundTruth) -> list[dict]:
                 row["pivot_err_m"] = _line_line_distance(
                     np.asarray(j.pivot, float), a_gt, np.asarray(e.pivot, float), a
                 )
+                # the skew lines' distance vanishes for axes a hundredth of a degree apart that
+                # cross far from the part: the distance at the true pivot does not
+                row["pivot_at_gt_m"] = _line_distance(
+                    np.asarray(e.pivot, float), a, np.asarray(j.pivot, float)
+                )
             score = axis_err + 100 * rel + (0 if row["type_ok"] else 1000)
             if best is None or score < best[0]:
                 best = (score, i, row)
