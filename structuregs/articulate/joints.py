@@ -51,6 +51,7 @@ from structuregs.articulate.joint_types import (
 from structuregs.articulate.refine import Refinement, refine_joint_motion, slide_alternative
 from structuregs.articulate.silhouette import (
     SilhouetteContext,
+    fit_bounds,
     has_masks,
     refine_joint_silhouette,
     silhouette_context,
@@ -296,11 +297,14 @@ def refine_joints(
     returned unchanged."""
     depth = cfg.refine.mode != "off" and has_depth(states)
     sil = cfg.refine.mode != "off" and cfg.refine.silhouette != "off" and has_masks(states)
+    depth_states = _stereo_states(fit, states, cfg.refine) if not depth else None
+    if depth_states is not None:
+        depth = True
     if not (depth or sil):
         return list(joints)
     clouds = (
         depth_clouds(
-            states,
+            depth_states or states,
             points_per_view=cfg.refine.points_per_view,
             voxel_fraction=cfg.refine.voxel_fraction,
             visibility_views=cfg.refine.visibility_views,
@@ -376,7 +380,32 @@ def refine_joints(
                     "raise joints.refine.max_axis_change_deg, max_shift_fraction or "
                     "max_amount_change",
                 )
+        rec.depth_from = "stereo" if depth_states is not None else ""
         out.append(replace(new, refinement=rec))
+    return out
+
+
+def _stereo_states(fit: FitResult, states: Sequence[Sequence], cfg) -> list[list] | None:
+    """Per state, the views with plane-sweep stereo depth maps for the refinement
+    (``RefineConfig.stereo``), or None: stereo off, a view with a depth map of its own, images
+    under ``stereo_min_size``, or too few object pixels with a stereo depth."""
+    from structuregs.model.init_stereo import MIN_COVERAGE, stereo_views
+    from structuregs.model.init_types import InitConfig
+
+    views = [v for st in states for v in st]
+    if cfg.mode == "off" or cfg.stereo != "auto" or not views:
+        return None
+    if any(v.depth is not None for v in views):
+        return None
+    if min(min(v.rgb.shape[:2]) for v in views) < cfg.stereo_min_size:
+        return None
+    lo, hi, _ = fit_bounds(fit)
+    out = []
+    for st in states:
+        sv, cover = stereo_views(list(st), lo, hi, InitConfig())
+        if cover < MIN_COVERAGE:
+            return None
+        out.append(sv)
     return out
 
 

@@ -75,6 +75,14 @@ class RefineConfig:
         off (the built-in kitchen unit, 10 phone photos per state: the drawer 6.3 deg off,
         77 % of its moved points landing after the refinement against 13 % before, refused at
         7.7 deg by the 5-deg bound). 1 turns it off.
+    stereo: "auto" refines a colour-only capture's joints (no view has a depth map, images at
+        least ``stereo_min_size`` pixels on their shorter side) against plane-sweep stereo depth
+        from its views (:func:`structuregs.model.init_stereo.stereo_views`, the
+        initialization's stereo); "off" (the default) leaves such joints to the silhouettes.
+        On the built-in laptop (100 views per state at 160 px, a colour-only fit) it took the
+        hinge from 3.5 to 2.0 mm at the hinge's middle and the axis from 0.20 to 0.04 deg, for
+        about a minute of stereo on two CPU cores.
+    stereo_min_size: see ``stereo``.
     unobserved_share: a direction of the joint's parameters counts as one the depth does not
         observe when the point-to-plane residual sees less than this share of the point motion
         it causes (:func:`structuregs.articulate.refine_search._unobserved`): a flat part's
@@ -131,6 +139,8 @@ class RefineConfig:
     max_amount_change: float = 0.25
     unshown_axis_factor: float = 2.0
     unobserved_share: float = 0.1
+    stereo: Literal["auto", "off"] = "off"
+    stereo_min_size: int = 120
     silhouette: Literal["auto", "off"] = "auto"
     silhouette_views: int = 40
     silhouette_hull_resolution: int = 96
@@ -201,6 +211,10 @@ class RefineConfig:
             raise RefineConfigError(
                 f"joints.refine.unshown_axis_factor must be >= 1, got {self.unshown_axis_factor}"
             )
+        if self.stereo not in ("auto", "off"):
+            raise RefineConfigError(
+                f"joints.refine.stereo must be 'auto' or 'off', got {self.stereo!r}"
+            )
         if not 0 <= self.unobserved_share < 1:
             raise RefineConfigError(
                 f"joints.refine.unobserved_share must be in [0, 1), got {self.unobserved_share}"
@@ -240,6 +254,8 @@ class Refinement:
         the motion the depth sees).
     unobserved_move_m: how far (RMS point motion, m) the depth refinement moved the joint from
         the fit's along those directions, on the depth score alone.
+    depth_from: "stereo" where the depth was the plane-sweep stereo of a colour-only capture
+        (``RefineConfig.stereo``), else empty (the capture's depth maps, or none).
     """
 
     used: bool
@@ -262,6 +278,7 @@ class Refinement:
     silhouette_reason: str = ""
     unobserved: list[dict[str, Any]] = field(default_factory=list)
     unobserved_move_m: float = 0.0
+    depth_from: str = ""
 
     def summary(self) -> str:
         """One line for the CLI."""
@@ -276,7 +293,8 @@ class Refinement:
         if not self.used:
             return f"kept the fit's values: {self.reason}{sil}"
         return (
-            f"refined against depth: axis {self.axis_change_deg:.2f} deg, shift "
+            f"refined against {'stereo ' if self.depth_from == 'stereo' else ''}depth: axis "
+            f"{self.axis_change_deg:.2f} deg, shift "
             f"{self.shift_m * 1000:.1f} mm, residual {self.score_before * 1000:.2f} -> "
             f"{self.score_after * 1000:.2f} mm over {sum(self.points)} points"
             + (f", squared to its front ({self.snapped_deg:.2f} deg)" if self.snapped_deg else "")

@@ -289,12 +289,9 @@ def has_masks(states: Sequence[Sequence]) -> bool:
     return all(any(v.mask is not None and v.mask.any() for v in views) for views in states)
 
 
-def silhouette_context(fit, states: Sequence[Sequence], cfg) -> SilhouetteContext | None:
-    """The ``SilhouetteContext`` of ``fit`` (a ``FitResult``) and the capture's ``states`` (per
-    state, its views) under the ``RefineConfig`` ``cfg``; None without masks."""
-    masks = mask_views(states, cfg.silhouette_views, cfg.silhouette_margin_px)
-    if masks is None:
-        return None
+def fit_bounds(fit, pad: float = 0.1) -> tuple[np.ndarray, np.ndarray, float]:
+    """The box around ``fit``'s part boxes (a ``FitResult``) in both states, padded by ``pad``
+    of its diagonal on each side: its corners and the unpadded diagonal (m)."""
     corners = []
     for p in fit.parts:
         c = p.box.corners()
@@ -302,7 +299,16 @@ def silhouette_context(fit, states: Sequence[Sequence], cfg) -> SilhouetteContex
     pts = np.concatenate(corners)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     size = float(np.linalg.norm(hi - lo))
-    lo, hi = lo - 0.1 * size, hi + 0.1 * size
+    return lo - pad * size, hi + pad * size, size
+
+
+def silhouette_context(fit, states: Sequence[Sequence], cfg) -> SilhouetteContext | None:
+    """The ``SilhouetteContext`` of ``fit`` (a ``FitResult``) and the capture's ``states`` (per
+    state, its views) under the ``RefineConfig`` ``cfg``; None without masks."""
+    masks = mask_views(states, cfg.silhouette_views, cfg.silhouette_margin_px)
+    if masks is None:
+        return None
+    lo, hi, size = fit_bounds(fit)
     hulls = state_hulls(states, lo, hi, cfg.silhouette_hull_resolution, 2 * cfg.silhouette_views)
     if not (hulls.occupancy[0].any() and hulls.occupancy[1].any()):
         hulls = None  # type: ignore[assignment]
@@ -612,6 +618,7 @@ def _params_of(start: _JointParams, joint: tuple[np.ndarray, np.ndarray, float])
 
 __all__ = [
     "SilhouetteContext",
+    "fit_bounds",
     "has_masks",
     "refine_joint_silhouette",
     "silhouette_context",

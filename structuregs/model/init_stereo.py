@@ -16,6 +16,7 @@ depth in a state), the initialization keeps the visual hull alone.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -74,6 +75,29 @@ def downscaled_view(view: View, max_size: int) -> View:
     return replace(view, rgb=rgb, mask=mask, camera=cam, depth=None, part_labels=None)
 
 
+def stereo_views(
+    views: Sequence[View],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    config: InitConfig,
+    wall=None,
+    tick: Callable[[int, int], None] | None = None,
+) -> tuple[list[View], float]:
+    """The views of one state, downscaled to ``config.stereo_max_size``, holding plane-sweep
+    depth maps within each view's depth range over the state's visual hull in [lo, hi] (``wall``:
+    the capture's wall half-space, if any), and the mean share of their object pixels that got a
+    depth. ``tick(done, total)``: called after each view (progress)."""
+    from structuregs.sfm.mvs import depth_maps
+
+    small = [downscaled_view(v, config.stereo_max_size) for v in views]
+    tol = _default_tolerance(len(small), config.hull_tolerance)
+    hull = carve(small, lo, hi, config.resolution, tol, halfspace=wall)
+    points = hull.points if len(hull.points) else np.array([lo, hi])
+    maps = depth_maps(small, points, tick=tick)
+    cover = float(np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(small, maps)]))
+    return [replace(v, depth=d) for v, d in zip(small, maps)], cover
+
+
 def with_stereo_depth(
     capture: Capture, lo: np.ndarray, hi: np.ndarray, config: InitConfig
 ) -> tuple[Capture, dict]:
@@ -82,8 +106,6 @@ def with_stereo_depth(
     whether it was used. Views larger than ``config.stereo_max_size`` are downscaled first, and
     the copy keeps them so (the initialization then runs at that size)."""
     from tqdm import tqdm
-
-    from structuregs.sfm.mvs import depth_maps
 
     states, cover = [], {}
     # rate and ETA on a terminal (disable=None: silent where stderr is not one, as in logs)
@@ -94,15 +116,15 @@ def with_stereo_depth(
         disable=None,
     )
     for st in capture.states:
-        views = [downscaled_view(v, config.stereo_max_size) for v in st.views]
-        tol = _default_tolerance(len(views), config.hull_tolerance)
-        hull = carve(views, lo, hi, config.resolution, tol, halfspace=capture.meta.get("wall"))
-        points = hull.points if len(hull.points) else np.array([lo, hi])
-        maps = depth_maps(views, points, tick=lambda done, total: bar.update(1))
-        states.append(replace(st, views=[replace(v, depth=d) for v, d in zip(views, maps)]))
-        cover[st.name] = float(
-            np.mean([(d > 0).sum() / max(int(v.mask.sum()), 1) for v, d in zip(views, maps)])
+        views, cover[st.name] = stereo_views(
+            st.views,
+            lo,
+            hi,
+            config,
+            wall=capture.meta.get("wall"),
+            tick=lambda done, total: bar.update(1),
         )
+        states.append(replace(st, views=views))
     bar.close()
     used = min(cover.values()) >= MIN_COVERAGE
     size = max(max(v.width, v.height) for st in states for v in st.views)

@@ -6,8 +6,14 @@ right joint."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
-from structuregs.articulate.refine import RefineConfig, _pairs, clouds_from_points
+from structuregs.articulate.refine import (
+    RefineConfig,
+    RefineConfigError,
+    _pairs,
+    clouds_from_points,
+)
 from structuregs.model.types import RigidMotion
 
 THICK = 0.012
@@ -60,3 +66,23 @@ def test_a_face_carried_onto_the_other_face_is_no_match():
     # unoriented, half the plate lands on a face under the wrong joint; oriented, none of it
     assert matched[False, "wrong"] > 0.3 * matched[False, "right"]
     assert matched[True, "wrong"] < 0.02 * matched[True, "right"], matched
+
+
+def test_stereo_depth_only_where_asked_and_none_is_there():
+    """``joints.refine.stereo``: off by default; "auto" skips a capture with depth maps of its
+    own and one whose images are under ``stereo_min_size``."""
+    from structuregs.articulate.joints import _stereo_states
+    from structuregs.capture.types import Camera, View
+
+    K = np.array([[100.0, 0, 8], [0, 100.0, 8], [0, 0, 1]])
+    cam = Camera(K=K, viewmat=np.eye(4), width=16, height=16)
+    rgb, mask = np.zeros((16, 16, 3), np.uint8), np.ones((16, 16), bool)
+    plain = [[View(name="a", rgb=rgb, mask=mask, camera=cam)]] * 2
+    deep = [[View(name="a", rgb=rgb, mask=mask, camera=cam, depth=np.ones((16, 16)))]] * 2
+    fit = None  # not reached: each case is turned down before the fit's bounds are needed
+    assert _stereo_states(fit, plain, RefineConfig()) is None  # off by default
+    auto = RefineConfig(stereo="auto")
+    assert _stereo_states(fit, deep, auto) is None
+    assert _stereo_states(fit, plain, auto) is None  # 16 px < stereo_min_size
+    with pytest.raises(RefineConfigError, match="joints.refine.stereo"):
+        RefineConfig(stereo="on")  # type: ignore[arg-type]

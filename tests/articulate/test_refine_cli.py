@@ -13,32 +13,15 @@ from typer.testing import CliRunner
 
 from helpers.joint_eval import estimate_errors
 from helpers.oracle import oracle_fit
+from helpers.perturb import perturbed as _perturbed
 from structuregs.articulate import joint_motion, read_joints
 from structuregs.capture.io import read_capture
 from structuregs.capture.render import RenderConfig, render_capture
 from structuregs.cli import app
-from structuregs.geometry import axis_angle_matrix
 from structuregs.model.io import save_fit
 from structuregs.model.types import RigidMotion
 
 VIEWS, SIZE = 16, 128
-
-
-def _perturbed(fit, gt):
-    """The oracle fit with each movable part's joint moved off the truth."""
-    for p in fit.movable:
-        part = next(g for g in gt.parts if g.name == p.name)
-        j = gt.joint(part.joint)
-        axis = np.asarray(j.axis, float)
-        across = np.cross(axis, [0.3, 0.5, 0.8])
-        axis = axis_angle_matrix(across / np.linalg.norm(across), math.radians(1.5)) @ axis
-        if j.type == "revolute":
-            pivot = np.asarray(j.pivot, float) + [0.006, -0.007, 0.004]
-            m = joint_motion("revolute", axis, pivot, j.amount + math.radians(2))
-        else:
-            m = joint_motion("prismatic", axis, np.asarray(j.pivot, float), j.amount + 0.01)
-        p.motion = RigidMotion(m.R, m.t)
-    return fit
 
 
 @pytest.mark.parametrize("asset", ["builtin:laptop", "builtin:drawer"])
