@@ -156,6 +156,7 @@ def run_pipeline(
         )
     from structuregs.sfm import is_photo_folder
 
+    given = capture_path  # the photos or capture as given (the command that finishes a run)
     out = Path(out).resolve()
     capture_dir = Path(capture_path).resolve()
     first, last = STAGES.index(from_stage), STAGES.index(to_stage)
@@ -253,10 +254,12 @@ def run_pipeline(
                 fit_dir=RunLayout(out).fit_dir,
             )
         replaced("articulate")
-    else:
+    elif last > STAGES.index("articulate") or RunLayout(out).joints.is_file():
         from structuregs.articulate import read_joints
 
         joints = read_joints(RunLayout(out).joints)
+    else:  # `--to fit`: no joints yet
+        joints = []
     if todo("mesh"):
         with stage_timer(timings, "mesh"):
             meshes = mesh_stage(fit, capture, RunLayout(out).mesh_dir, cfg)
@@ -303,6 +306,6 @@ def run_pipeline(
     )
     if last < STAGES.index("report"):
         summary["stopped_after"] = to_stage
-        summary["finish"] = f"structuregs run {capture_path} --out {out} --from {STAGES[last + 1]}"
+        summary["finish"] = f"structuregs run {given} --out {out} --from {STAGES[last + 1]}"
     write_json(RunLayout(out).summary, summary)
     return summary

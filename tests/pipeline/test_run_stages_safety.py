@@ -165,3 +165,20 @@ def test_run_to_articulate_without_the_mesh_libraries_then_from_mesh(fitted_run,
     assert "articulate" in reached["timings"]
     with pytest.raises(StructureGSError, match="--to fit comes before --from mesh"):
         run_pipeline(cap_dir, out, from_options(device="cpu"), from_stage="mesh", to_stage="fit")
+
+
+def test_run_to_fit_stops_before_the_joints(fitted_run, monkeypatch):
+    """``--to fit``: no joints file yet, the summary lists none and says to go on from
+    articulate (the fit stage here returns the fixture's fit instead of training again)."""
+    import json
+
+    from structuregs.model.io import load_fit
+
+    cap_dir, out = fitted_run
+    fit = load_fit(out / "fit")
+    monkeypatch.setattr(pipeline_run, "fit_stage", lambda *a, **k: fit)
+    summary = run_pipeline(cap_dir, out, from_options(device="cpu"), to_stage="fit")
+    assert summary["joints"] == [] and summary["stopped_after"] == "fit"
+    assert summary["finish"] == f"structuregs run {cap_dir} --out {out} --from articulate"
+    assert json.loads((out / "pipeline.json").read_text())["stopped_after"] == "fit"
+    assert not (out / "articulate").exists()
