@@ -156,7 +156,7 @@ def run_pipeline(
         )
     from structuregs.sfm import is_photo_folder
 
-    given = capture_path  # the photos or capture as given (the command that finishes a run)
+    given_input = capture_path  # the photos or capture as given (the command that finishes a run)
     out = Path(out).resolve()
     capture_dir = Path(capture_path).resolve()
     first, last = STAGES.index(from_stage), STAGES.index(to_stage)
@@ -306,6 +306,6 @@ def run_pipeline(
     )
     if last < STAGES.index("report"):
         summary["stopped_after"] = to_stage
-        summary["finish"] = f"structuregs run {given} --out {out} --from {STAGES[last + 1]}"
+        summary["finish"] = f"structuregs run {given_input} --out {out} --from {STAGES[last + 1]}"
     write_json(RunLayout(out).summary, summary)
     return summary
