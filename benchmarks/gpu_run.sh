@@ -17,7 +17,8 @@
 # run:   the whole job as a user runs it, `structuregs run $CAPTURE --preset paper --device cuda
 #        --to articulate` (its own initialization, with stereo depth where the capture has none)
 #        into $RUN_DIR (default .gpu_out/run_paper), with $NUM_PARTS (3) parts; `pack` then packs
-#        that run folder, to finish on a CPU machine with `structuregs run $CAPTURE --out RUN --from mesh`.
+#        that run folder, to finish on a CPU machine with `structuregs run $CAPTURE --out RUN --from mesh`;
+#        the fit's step rate (and with $HELDOUT its held-out PSNR) goes to $OUT/run_fit.json.
 # pack:  the finished fit folder (or the run folder after `run`), without its checkpoint and with the Gaussians' colours cut to
 #        SH degree 0 (what mesh, export and eval on a CPU machine need), as
 #        $OUT/<fit folder>.tgz.aa, .ab, ... (15 MB pieces).
@@ -105,6 +106,24 @@ for a in "$@"; do
         --preset paper --device cuda --num-parts "${NUM_PARTS:-3}" --to articulate 2>&1 \
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/run.log" | tail -40
       FIT_DIR=$RUN_DIR  # what `pack` packs
+      # the fit's step rate over its thirds, and with $HELDOUT the held-out PSNR at full SH degree
+      if [ -f "$RUN_DIR/fit/parts.json" ]; then
+        python3 - "$RUN_DIR/fit" "${HELDOUT:-}" <<'PY' 2>&1 | tee "$OUT/run_fit.json"
+import json, sys
+from pathlib import Path
+sys.path.insert(0, "benchmarks")
+from fit_joints import device_name, heldout_psnr, step_rates
+from structuregs.model.io import load_fit
+fit_dir, held = Path(sys.argv[1]), sys.argv[2]
+info = json.loads((fit_dir / "train_info.json").read_text()) if (fit_dir / "train_info.json").is_file() else {}
+res = {"device": device_name("cuda"), "step_rates": step_rates(fit_dir / "losses.csv"),
+       "wall_seconds": info.get("wall_seconds"), "steps": info.get("steps"),
+       "num_gaussians": info.get("num_gaussians")}
+if held:
+    res["heldout"] = heldout_psnr(load_fit(fit_dir), held)
+print(json.dumps(res, indent=1))
+PY
+      fi
       ;;
     pack)
       # the finished fit folder (or run folder), for mesh/export/check/eval on a CPU machine
