@@ -16,7 +16,8 @@
 #        (checkpoints every 1,000 steps; `resume` continues it on the same machine).
 # run:   the whole job as a user runs it, `structuregs run $CAPTURE --preset paper --device cuda
 #        --to articulate` (its own initialization, with stereo depth where the capture has none)
-#        into $RUN_DIR (default .gpu_out/run_paper), with $NUM_PARTS (3) parts; `pack` then packs
+#        into $RUN_DIR (default .gpu_out/run_paper), with $NUM_PARTS (3) parts and the render search of
+#        the motions the init did not measure at step $MOTION_SEARCH_STEP (1000, as `fit`); `pack` then packs
 #        that run folder, to finish on a CPU machine with `structuregs run $CAPTURE --out RUN --from mesh`;
 #        the fit's step rate (and with $HELDOUT its held-out PSNR) goes to $OUT/run_fit.json.
 # pack:  the finished fit folder (or the run folder after `run`), without its checkpoint and with the Gaussians' colours cut to
@@ -103,7 +104,8 @@ for a in "$@"; do
       # the CLI sets torch's CPU threads to 1 (the 2-core machines); this host has more
       STRUCTUREGS_THREADS=${STRUCTUREGS_THREADS:-$(nproc)} \
         timeout --signal=INT "$left" python3 -m structuregs.cli run "$CAPTURE" --out "$RUN_DIR" \
-        --preset paper --device cuda --num-parts "${NUM_PARTS:-3}" --to articulate 2>&1 \
+        --preset paper --device cuda --num-parts "${NUM_PARTS:-3}" --to articulate \
+        --set train.schedule.motion_search_step="${MOTION_SEARCH_STEP:-1000}" 2>&1 \
         | stdbuf -oL tr '\r' '\n' | grep --line-buffered -v '^\s*$' | tee "$OUT/run.log" | tail -40
       FIT_DIR=$RUN_DIR  # what `pack` packs
       # the fit's step rate over its thirds, and with $HELDOUT the held-out PSNR at full SH degree
