@@ -176,6 +176,37 @@ def _motion_cue(pc: StateClouds, config: InitConfig) -> _MotionCue:
     return _MotionCue((cue0, cue1), spacing, unit, tau, moving)
 
 
+def _check_base(capture: Capture, pc: StateClouds, config: InitConfig) -> dict | None:
+    """Step 0: the states must share an unmoved base (structuregs.model.same_base)."""
+    from scipy.spatial import cKDTree
+
+    from structuregs.model.same_base import measure_base
+
+    if not config.check_base or min(len(c) for c in pc.clouds) < 10:
+        return None
+    spacing = max(float(np.median(cKDTree(c).query(c, k=2)[0][:, 1])) for c in pc.clouds)
+    r = measure_base(pc.clouds, 2.0 * max(pc.voxel, spacing))
+    where = f"{capture.root}: " if capture.root is not None else ""
+    a, b = (st.name for st in capture.states)
+    if r.moved:
+        raise FitError(
+            f"{where}the object itself moved between {a!r} and {b!r}: only "
+            f"{100 * r.identity_share:.0f} % of its surface stays in place, while one rigid "
+            f"motion of the whole object lands {100 * r.moved_share:.0f} % of it on the other "
+            "state's; "
+            "photograph both states without moving the object (hold its body while opening "
+            "a part), or set init.check_base=false if its base did stay in place"
+        )
+    if r.unrelated:
+        raise FitError(
+            f"{where}{a!r} and {b!r} do not show one object: only "
+            f"{100 * r.identity_share:.0f} % of the surface stays in place between them and no "
+            f"rigid motion lands more than {100 * r.moved_share:.0f} %; check that both photo "
+            "sessions are of the same object, or set init.check_base=false"
+        )
+    return r.to_dict()
+
+
 def _dbscan_eps(clouds: list[np.ndarray], unit: float, source: str, config: InitConfig) -> float:
     from scipy.spatial import cKDTree
 
@@ -439,6 +470,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     source = _resolve_source(capture, config.point_source)
     pc = state_clouds(capture, source, lo, hi, config)
     clouds = pc.clouds
+    base = _check_base(capture, pc, config)
     mc = _motion_cue(pc, config)  # 1-2
     eps = _dbscan_eps(clouds, mc.unit, source, config)
     cand = _moving_clusters(clouds, mc.moving, eps, config)  # 3
@@ -454,6 +486,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     )  # 6
     diagnostics = {
         "motion_estimate": motion_report,
+        "same_base": base,
         "point_source": source,
         "stereo": stereo,
         "bounds": [lo.tolist(), hi.tolist()],

@@ -76,6 +76,10 @@ class InitConfig:
     motion_split: MotionSplitConfig = field(default_factory=MotionSplitConfig)
     """Settings of the split of a moving cluster that several rigid motions explain (touching
     doors and drawers; structuregs.model.motion_split), with depth points only."""
+    check_base: bool = True
+    """Refuse a capture whose object moved as a whole between the states, or whose states show
+    different objects (structuregs.model.same_base): the split into a base and moving parts
+    needs a base that stayed in place."""
     motion_estimate: Literal["auto", "on", "off"] = "auto"
     """Estimate each part's motion T1 from the two point clouds (structuregs.model.motion_init):
     "auto" = when the points are depth surfaces or "hull+sfm" (hull points fill concavities and
