@@ -375,11 +375,13 @@ def _part_motions(
     eps: float,
     config: InitConfig,
     free_from_depth: bool = True,
+    noisy_depth: bool = False,
 ) -> tuple[list[RigidMotion], list]:
     """Step 6: T1 per part, measured on the point clouds where the source allows it (else the
     identity) -> (motions, the motion estimate's report per part). ``free_from_depth``: the
     free-space test also counts points in front of the views' depth; off, it uses the masks
-    alone (``InitConfig.stereo_free_space``)."""
+    alone; ``noisy_depth``: the depth's votes as for stereo depth (``InitConfig.stereo_free_space``,
+    ``FreeSpace``)."""
     motions = [RigidMotion.identity() for _ in boxes]
     motion_report: list = []
     use_motion = config.motion_estimate == "on" or (
@@ -396,6 +398,7 @@ def _part_motions(
             other if free_from_depth else [replace(v, depth=None) for v in other],
             config.motion.inlier_units * unit,
             config.motion.free_space_pixels,
+            noisy_depth=noisy_depth,
         )
 
         def seen_empty(points: np.ndarray) -> np.ndarray:
@@ -448,10 +451,12 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     boxes, labels, part_states = _part_boxes(
         clouds, mc.moving, pts, src, groups, pc.voxel, config
     )  # 5
-    masks_only = bool(stereo and stereo["used"]) and config.stereo_free_space == "masks"
+    from_stereo = bool(stereo and stereo["used"])
     motions, motion_report = _part_motions(
-        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config, not masks_only
-    )  # 6
+        capture, pc, labels, boxes, chosen, source, mc.unit, eps, config,
+        free_from_depth=not (from_stereo and config.stereo_free_space == "masks"),
+        noisy_depth=from_stereo and config.stereo_free_space == "votes",
+    )  # 6  # fmt: skip
     diagnostics = {
         "motion_estimate": motion_report,
         "point_source": source,

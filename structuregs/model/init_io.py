@@ -13,7 +13,10 @@ Layout::
      "parts": [{"name": "base", "center": [3], "rotation": [[3x3]] (columns = box axes),
                 "half_extents": [3],
                 "motion": {"R": [[3x3]], "t": [3]}},   # optional: T1 from moving_state to the
-               ...],                                   # other state (the base has none)
+               ...],                                   # other state (the base has none);
+                                                       # "refine_after_search": true: measured on
+                                                       # stereo points, held until the fit's
+                                                       # motion search, then refined
      "diagnostics": {...}}           # what the initialization reported (informative only)
 """
 
@@ -44,6 +47,9 @@ class InitFile:
     moving_state: int
     motions: dict[int, RigidMotion] = field(default_factory=dict)
     """{movable part k >= 1: T1 from moving_state to the other state}, where the file has one"""
+    released: list[int] = field(default_factory=list)
+    """parts of ``motions`` the fit refines from its motion-search step on (measured on stereo
+    points) instead of holding them"""
 
 
 def save_init(
@@ -53,8 +59,10 @@ def save_init(
     diagnostics: dict | None = None,
     names: Sequence[str] | None = None,
     motions: dict[int, RigidMotion] | None = None,
+    released: Sequence[int] = (),
 ) -> Path:
-    """Write ``init.json`` atomically (a temporary file beside it, then a rename)."""
+    """Write ``init.json`` atomically (a temporary file beside it, then a rename). ``released``:
+    the parts of ``motions`` marked ``refine_after_search`` (see ``InitFile.released``)."""
     path = Path(path)
     if moving_state not in (0, 1):
         raise FitError(f"moving_state must be 0 or 1, got {moving_state!r}")
@@ -80,6 +88,7 @@ def save_init(
         data["parts"][k]["motion"] = {
             "R": np.round(np.asarray(m.R, float), 9),
             "t": np.round(np.asarray(m.t, float), 9),
+            **({"refine_after_search": True} if k in released else {}),
         }
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
@@ -120,6 +129,7 @@ def load_init(path: Path | str) -> InitFile:
         )
     boxes: list[OrientedBox] = []
     motions: dict[int, RigidMotion] = {}
+    released: list[int] = []
     for i, p in enumerate(parts):
         name = p.get("name", f"#{i}") if isinstance(p, dict) else f"#{i}"
         try:
@@ -150,7 +160,9 @@ def load_init(path: Path | str) -> InitFile:
             if not (np.isfinite(Rm).all() and np.isfinite(tm).all()):
                 raise FitError(f"{path}: part {name!r} motion has a non-finite number")
             motions[i] = RigidMotion(R=_rotation(path, name, "motion R", Rm), t=tm)
-    return InitFile(boxes=boxes, moving_state=int(state), motions=motions)
+            if p["motion"].get("refine_after_search", False) is True:
+                released.append(i)
+    return InitFile(boxes=boxes, moving_state=int(state), motions=motions, released=released)
 
 
 __all__ = ["INIT_FORMAT", "InitFile", "load_init", "save_init"]

@@ -39,9 +39,10 @@ def wants_stereo(capture: Capture, config: InitConfig) -> bool:
     same stereo on those and kept its depth maps where they were usable)."""
     if config.stereo not in ("auto", "on", "off"):
         raise ValueError(f'init.stereo must be "auto", "on" or "off", got {config.stereo!r}')
-    if config.stereo_free_space not in ("depth", "masks"):
+    if config.stereo_free_space not in ("votes", "depth", "masks"):
         raise ValueError(
-            f'init.stereo_free_space must be "depth" or "masks", got {config.stereo_free_space!r}'
+            'init.stereo_free_space must be "votes", "depth" or "masks", '
+            f"got {config.stereo_free_space!r}"
         )
     if config.stereo == "off":
         return False

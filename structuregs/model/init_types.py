@@ -43,14 +43,17 @@ class InitConfig:
     larger views are downscaled first (K scaled). The init's 64-voxel grid needs no more, and an
     800 px capture (the paper's) has 6.25 times the pixels to sweep: its 100 + 100 views take
     2-3 min at 320 px on 2 cores."""
-    stereo_free_space: Literal["depth", "masks"] = "depth"
+    stereo_free_space: Literal["votes", "depth", "masks"] = "votes"
     """What the motion estimate's seen-empty test uses when the depth comes from the stereo:
-    the other state's masks and depth ("depth", as with exact depth) or its masks alone
-    ("masks": a stereo outlier beyond the true surface calls the surface in front of it empty).
-    PartNet 40147 at 800 px (stereo at 320 px): "depth" refuses both true motions, "masks"
-    accepts the door at 45.6 deg (true 45) and the drawer turned 3.3 deg. At 160 px "masks"
-    accepts motions the render search and the gradient then beat (BENCHMARKS.md, "Colour only:
-    stereo depth in the initialization"), so "depth" is the default."""
+    the other state's masks and its depth read as noisy ("votes", see
+    ``structuregs.model.visual_hull.FreeSpace``: a view's depth counts only at pixels that have
+    one, and only where such views outnumber the ones that put a surface at the point), its
+    masks and depth as exact depth is read ("depth": a stereo outlier beyond the true surface,
+    or a neighbouring pixel's depth on a sparse map, calls the surface in front of it empty), or
+    its masks alone ("masks"). PartNet 45780 at 160 px (stereo on 21-23 % of the pixels): the
+    right door turns put 77-84 % of the door in seen-empty space with "depth", 4-7 % with
+    "votes". PartNet 40147 at 800 px (stereo at 320 px): "depth" refuses both true motions,
+    "masks" accepts the door at 45.6 deg (true 45) and the drawer turned 3.3 deg."""
     sfm_mask_fraction: float = 0.8
     """SfM points are kept when they project inside the object mask in at least this fraction of
     their state's views (the rest is background: table, walls)."""
@@ -104,6 +107,13 @@ class InitResult:
     @property
     def num_parts(self) -> int:
         return len(self.boxes)
+
+    @property
+    def motions_from_stereo(self) -> bool:
+        """Whether the measured motions come from plane-sweep stereo points (a colour-only
+        capture), not from the capture's depth maps or 3D points."""
+        stereo = self.diagnostics.get("stereo") or {}
+        return bool(stereo.get("used")) and "depth" in str(self.diagnostics.get("point_source"))
 
     @property
     def estimated_parts(self) -> list[int]:

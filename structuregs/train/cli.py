@@ -96,11 +96,12 @@ def fit(
         resume_steps = cfg.steps
     out_p = Path(out)
     boxes = motions = None
+    released: list[int] = []
     if init is not None:
         from structuregs.model.init_io import load_init
 
         f = load_init(init)
-        boxes, motions = f.boxes, f.motions
+        boxes, motions, released = f.boxes, f.motions, f.released
         if cfg.num_parts is not None and cfg.num_parts > len(boxes):
             raise StructureGSError(
                 f"--num-parts {cfg.num_parts} asked for, but {init} holds {len(boxes)} boxes"
@@ -115,6 +116,7 @@ def fit(
             out_p,
             boxes=boxes,
             motions=motions,
+            released=released,
             resume=resume,
             resume_steps=resume_steps,
             overwrite=overwrite,
@@ -208,6 +210,7 @@ def init_cmd(
             state if state in (0, 1) else 0,
             diagnostics=d,
             motions={k: res.motions[k] for k in res.estimated_parts},
+            released=sorted(res.estimated_parts) if res.motions_from_stereo else (),
         )
     except OSError as e:
         raise StructureGSError(

@@ -124,6 +124,16 @@ class TrainConfig:
     10,000 steps at 800 px it took the 40147 door from 0.9 to 7.8 deg of axis error and its
     hinge 107 mm away (held: 0.9 deg, 5.6 mm). The joints stage refines them afterwards against
     the capture's depth maps and silhouettes."""
+    keep_stereo_motions: bool = False
+    """Hold the motions the initialization measured on plane-sweep stereo points (a colour-only
+    capture) for the whole fit, as measured depth ones are. Off (default): they are held until
+    the motion-search step (the schedule's warm-up on the reference state runs for them too),
+    not searched, then refined by the gradient like searched motions. Stereo points choose the
+    right turn where the render search does not (PartNet 45780 at 160 px: the second door
+    measured at 47.8 deg, true 47, where the search takes the door flipped over, 138 deg), but
+    they are coarser than the fit: held, builtin two_door's doors came out 0.76 deg off, found
+    by the search and refined 0.43 deg. With no search step (``motion_search_step = 0``) they
+    stay held."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -32,10 +32,11 @@ def resolve_device(name: str) -> torch.device:
 
 def initial_boxes(
     capture: Capture, cfg: TrainConfig, save_to: Path | None = None, init=None
-) -> tuple[list[OrientedBox], int, dict[int, RigidMotion]]:
+) -> tuple[list[OrientedBox], int, dict[int, RigidMotion], list[int]]:
     """Part boxes (base first) from ``structuregs.model.init`` (visual hull, motion cue, DBSCAN,
-    OBB), the capture state they describe (the init's ``moving_state``; 0 for "both") and the
-    motions measured on the point clouds ({part: T1}, only where accepted).
+    OBB), the capture state they describe (the init's ``moving_state``; 0 for "both"), the
+    motions measured on the point clouds ({part: T1}, only where accepted) and the parts among
+    them measured on stereo points (see ``TrainConfig.keep_stereo_motions``).
     ``save_to``: also write them, with the init's diagnostics, as an init file there (the format
     of ``structuregs init``, reusable with ``fit --init``).
     ``init``: the ``InitConfig`` (default: its defaults); ``cfg.num_parts`` always applies.
@@ -52,11 +53,14 @@ def initial_boxes(
     state = res.diagnostics.get("moving_state", 0)
     state = state if state in (0, 1) else 0
     motions = {k: res.motions[k] for k in res.estimated_parts}
+    released = sorted(motions) if res.motions_from_stereo else []
     if save_to is not None:
         from structuregs.model.init_io import save_init
 
-        save_init(save_to, boxes, state, diagnostics=res.diagnostics, motions=motions)
-    return boxes, state, motions
+        save_init(
+            save_to, boxes, state, diagnostics=res.diagnostics, motions=motions, released=released
+        )
+    return boxes, state, motions, released
 
 
 @torch.no_grad()
@@ -114,9 +118,12 @@ def new_trainer(
     motions: dict[int, RigidMotion] | None,
     ref: int,
     device: torch.device,
+    released: Sequence[int] = (),
 ) -> Trainer:
     """A fresh Trainer: Gaussians in ``boxes`` (at the capture's state ``ref``), the given T1 set
-    (those parts skip the motion search), colors from the reference views when configured."""
+    (those parts skip the motion search), colors from the reference views when configured.
+    ``released``: parts of ``motions`` held only until the motion-search step (stereo points,
+    ``TrainConfig.keep_stereo_motions``)."""
     data = prepare_data(capture, cfg, ref, device)
     boxes = list(boxes)
     if cfg.num_parts is not None and len(boxes) < cfg.num_parts:
@@ -142,5 +149,7 @@ def new_trainer(
         init_colors_from_views(model, data[0])
     tr = Trainer(model, data, cfg, scene_scale(capture), device)
     tr.search_parts = [k for k in range(1, len(boxes)) if k not in motions]
+    if not cfg.keep_stereo_motions and cfg.schedule.motion_search_step > 0:
+        tr.release_parts = sorted(k for k in released if k in motions)
     tr.reference_state = ref
     return tr

@@ -64,6 +64,11 @@ class Trainer:
         self.search_report: list[dict] = []
         self.search_parts: list[int] = list(range(1, model.num_parts))
         """Movable parts whose T1 the render-based motion search sets (the others were given one)."""
+        self.release_parts: list[int] = []
+        """Parts given a T1 (measured on stereo points) that is held until the motion-search step
+        and refined by the gradient from then on (``TrainConfig.keep_stereo_motions``)."""
+        self.released: list[int] = []
+        """The parts released so at the search step."""
         self.losses: list[dict] = []
         self.seconds_before = 0.0
         """Training seconds of the steps before this process (a resumed run's earlier part)."""
@@ -141,7 +146,7 @@ class Trainer:
 
     def _plan(self, step: int) -> _StepPlan:
         cfg, w, sch, model = self.cfg, self.cfg.weights, self.cfg.schedule, self.model
-        search = sch.motion_search_step > 0 and bool(self._parts_to_search())
+        search = sch.motion_search_step > 0 and bool(self._parts_to_search() or self.release_parts)
         return _StepPlan(
             image=step >= sch.image_start and w.image > 0,
             structure=(sch.structure_stop <= 0 or step < sch.structure_stop)
@@ -352,14 +357,23 @@ class Trainer:
             return colors, alphas
 
         steps = self.cfg.steps
-        self.search_report = search_motions(
-            self.model,
-            self.data[1],
-            render,
-            parts=self._parts_to_search(),
-            max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
-            refine_steps=min(20, steps // 50),
+        parts = self._parts_to_search()
+        self.search_report = (
+            search_motions(
+                self.model,
+                self.data[1],
+                render,
+                parts=parts,
+                max_candidates=max(1, int(self.cfg.schedule.motion_search_per_step * steps)),
+                refine_steps=min(20, steps // 50),
+            )
+            if parts
+            else []
         )
+        # motions measured on stereo points: not searched, refined by the gradient from now on
+        self.released += [k for k in self.release_parts if k not in self.search_parts]
+        self.search_parts += [k for k in self.release_parts if k not in self.search_parts]
+        self.release_parts = []
         for rep in self.search_report:  # a measured motion that lost to a candidate is now free
             if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
                 rep["replaced_measured_motion"] = True
@@ -386,6 +400,8 @@ class Trainer:
             "reference_state": self.reference_state,
             "search_report": self.search_report,
             "search_parts": list(self.search_parts),
+            "release_parts": list(self.release_parts),
+            "released": list(self.released),
             **({"exposure": self.exposure.state_dict()} if self.exposure is not None else {}),
         }
 
@@ -413,6 +429,8 @@ class Trainer:
         tr.reference_state = int(ckpt.get("reference_state", 0))
         tr.search_report = list(ckpt.get("search_report", []))
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
+        tr.release_parts = list(ckpt.get("release_parts", []))
+        tr.released = list(ckpt.get("released", []))
         if tr.exposure is not None and "exposure" in ckpt:
             tr.exposure.load_state_dict(ckpt["exposure"])
         return tr

@@ -81,18 +81,19 @@ def _train(
     motions,
     progress: bool,
     init=None,
+    released: Sequence[int] = (),
 ) -> tuple[Trainer, int, float]:
     """Build the trainer (fresh or from ``ckpt``) and run the loop; returns it, the reference
     state and the start time."""
     if ckpt is not None:
         ref = int(ckpt.get("reference_state", 0))
     elif boxes is None:
-        boxes, init_state, init_motions = initial_boxes(
+        boxes, init_state, init_motions, init_released = initial_boxes(
             capture, cfg, work / INIT if work is not None else None, init
         )
         ref = cfg.reference_state if cfg.reference_state is not None else init_state
         if motions is None and ref == init_state:
-            motions = init_motions
+            motions, released = init_motions, init_released
     else:
         ref = cfg.reference_state if cfg.reference_state is not None else 0
     if ref not in (0, 1):
@@ -102,7 +103,7 @@ def _train(
         data = prepare_data(capture, cfg, ref, device)
         tr = Trainer.from_checkpoint(ckpt, data, cfg, device)
     else:
-        tr = new_trainer(capture, cfg, boxes, motions, ref, device)
+        tr = new_trainer(capture, cfg, boxes, motions, ref, device, released)
     tr.reference_state = ref
     t0 = time.time()
     run_loop(tr, progress, work / CHECKPOINT if work is not None else None)
@@ -196,6 +197,7 @@ def _write_fit_dir(
                 "torch_threads": torch.get_num_threads(),
                 "reference_state": ref,
                 "motion_search": tr.search_report,
+                **({"released_motions": tr.released} if tr.released else {}),
                 **({"exposure": _exposure_report(tr)} if tr.exposure is not None else {}),
             },
         )
@@ -227,6 +229,7 @@ def fit_capture(
     *,
     boxes: Sequence[OrientedBox] | None = None,
     motions: dict[int, RigidMotion] | None = None,
+    released: Sequence[int] = (),
     resume: bool = False,
     resume_steps: int | None = None,
     overwrite: bool = False,
@@ -239,6 +242,8 @@ def fit_capture(
     boxes: initial part boxes at state 0 (base first); default from ``structuregs.model.init``.
     motions: {movable part index k >= 1: initial T1} (e.g. measured on depth points by the
     init); those parts skip the render-based motion search. Default: the init's, when it ran.
+    released: the parts of ``motions`` measured on stereo points (``InitFile.released``), held
+    only until the motion-search step (``TrainConfig.keep_stereo_motions``).
     init: the ``InitConfig`` of that initialization (default: its defaults).
     out: fit folder to write (atomically); its ``.partial`` sibling holds checkpoints. It may
     replace only a fit folder structuregs wrote (``overwrite``), never the capture or a folder
@@ -267,7 +272,9 @@ def fit_capture(
             capture, cfg, out_p, work, inputs, resume, resume_steps, overwrite
         )
     try:
-        tr, ref, t0 = _train(capture, cfg, device, work, ckpt, boxes, motions, progress, init)
+        tr, ref, t0 = _train(
+            capture, cfg, device, work, ckpt, boxes, motions, progress, init, released
+        )
     except BaseException:
         # a work folder without a checkpoint holds nothing worth resuming
         if work is not None and not (work / CHECKPOINT).is_file():

@@ -135,6 +135,37 @@ def test_free_space_counts_points_seen_through():
     assert FreeSpace([view], 0.05, pixel_tol=0)(pts[5:6]).tolist() == [1]
 
 
+def test_free_space_with_noisy_depth_takes_the_views_majority():
+    """Five views of a wall 2 m away (one camera), two of them with a stereo outlier at 3 m
+    where the point is: read as exact depth the point on the wall is seen through twice, with
+    ``noisy_depth`` the three views that put the wall there win. A point in front of the wall
+    is seen through by all five either way. On a sparse map, a depth beside the point's pixel
+    (none at it) empties the point only when read as exact depth."""
+    from structuregs.capture.types import Camera, View
+    from structuregs.model.visual_hull import FreeSpace
+
+    K = np.array([[50.0, 0, 32], [0, 50.0, 32], [0, 0, 1]])
+    cam = Camera(K=K, viewmat=np.eye(4), width=64, height=64)
+    mask = np.ones((64, 64), bool)
+    x = -0.4  # pixel (22, 32)
+
+    def view(depth):
+        return View(name="v", rgb=np.zeros((64, 64, 3), np.uint8), mask=mask, camera=cam,
+                    depth=depth.astype(np.float32))  # fmt: skip
+
+    wall = np.full((64, 64), 2.0)
+    outlier = wall.copy()
+    outlier[30:35, 20:25] = 3.0
+    views = [view(wall)] * 3 + [view(outlier)] * 2
+    pts = np.array([[x, 0, 2.0], [x, 0, 1.0]])
+    assert FreeSpace(views, 0.05, 2)(pts).tolist() == [2, 5]
+    assert FreeSpace(views, 0.05, 2, noisy_depth=True)(pts).tolist() == [0, 5]
+    sparse = np.zeros((64, 64))
+    sparse[32, 23] = 3.0  # one pixel right of the point's, nothing at it
+    assert FreeSpace([view(sparse)], 0.05, 2)(pts[:1]).tolist() == [1]
+    assert FreeSpace([view(sparse)], 0.05, 2, noisy_depth=True)(pts[:1]).tolist() == [0]
+
+
 def test_motion_into_seen_empty_space_is_refused():
     """The door's closing motion is right by the points, but the other state's views saw empty
     space where it would put the door: refused (and ranked after any consistent motion)."""

@@ -179,3 +179,38 @@ def test_given_motions_are_kept_or_refined(tmp_path, keep):
         assert moved < 1e-6  # and no render search replaced it (motion_search_step=2 is skipped)
     else:
         assert moved > 1e-4
+
+
+@pytest.mark.parametrize(
+    "steps,keep,refined", [(4, False, True), (2, False, False), (4, True, False)]
+)
+def test_stereo_motions_are_held_until_the_search_step(tmp_path, steps, keep, refined):
+    """A motion measured on stereo points (``released``) is held through the warm-up and
+    refined by the gradient from the search step on (step 2 of 4; a 2-step fit never gets
+    there), not searched; ``keep_stereo_motions`` holds it for the whole fit."""
+    from dataclasses import replace
+
+    from structuregs.train.trainer import fit_capture
+
+    cap, boxes = drawer_capture(n_views=4, size=20, n_gauss=400)
+    t = np.array([0.03, -0.02, 0.01])
+    cfg = replace(_tiny_config(reference_state=0, keep_stereo_motions=keep), steps=steps)
+    out = tmp_path / "fit"
+    fit = fit_capture(
+        cap, cfg, out, boxes=boxes, motions={1: RigidMotion(R=np.eye(3), t=t)}, released=[1]
+    )
+    moved = float(np.abs(np.asarray(fit.movable[0].motion.t) - t).max())
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["motion_search"] == []  # not searched
+    assert info.get("released_motions", []) == ([1] if refined else [])
+    assert (moved > 1e-4) if refined else (moved < 1e-6)
+
+
+def test_released_motions_round_trip(tmp_path):
+    boxes = [_box([0, 0, 0]), _box([0.5, -0.2, 0.1]), _box([-0.5, 0.2, 0.1])]
+    m = RigidMotion(R=np.eye(3), t=np.array([0.1, 0.0, 0.0]))
+    p = save_init(tmp_path / "init.json", boxes, 1, motions={1: m, 2: m}, released=[2])
+    d = json.loads(p.read_text())
+    assert "refine_after_search" not in d["parts"][1]["motion"]
+    assert d["parts"][2]["motion"]["refine_after_search"] is True
+    assert load_init(p).released == [2]
