@@ -129,11 +129,12 @@ class TrainConfig:
     capture) for the whole fit, as measured depth ones are. Off (default): they are held until
     the motion-search step (the schedule's warm-up on the reference state runs for them too),
     not searched, then refined by the gradient like searched motions. Stereo points choose the
-    right turn where the render search does not (PartNet 45780 at 160 px: the second door
-    measured at 47.8 deg, true 47, where the search takes the door flipped over, 138 deg), but
-    they are coarser than the fit: held, builtin two_door's doors came out 0.76 deg off, found
-    by the search and refined 0.43 deg. With no search step (``motion_search_step = 0``) they
-    stay held."""
+    right turn where the render search does not (PartNet 45780 at 160 px, quick: the second
+    door measured at 47.8 deg, true 47, where the search takes the door flipped over, 138 deg;
+    released, 49.9 deg about a hinge 1 mm from the true one), but they are coarser than the
+    fit: builtin two_door's doors end 0.76 deg off held (mean axis), 0.39 deg released (0.43
+    found by the search); refined from step 0, without the warm-up, 13.2 deg. With no search
+    step (``motion_search_step = 0``) they stay held."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)

@@ -68,7 +68,7 @@ class Trainer:
         """Parts given a T1 (measured on stereo points) that is held until the motion-search step
         and refined by the gradient from then on (``TrainConfig.keep_stereo_motions``)."""
         self.released: list[int] = []
-        """The parts released so at the search step."""
+        """The parts so released at the search step (train_info.json, ``released_motions``)."""
         self.losses: list[dict] = []
         self.seconds_before = 0.0
         """Training seconds of the steps before this process (a resumed run's earlier part)."""
