@@ -99,3 +99,36 @@ def test_two_doors_from_colour_alone_are_apart_with_stereo(tmp_path):
         near = min(hinges, key=lambda n: abs(hinges[n][0] - box.center[0]))
         assert abs(hinges[near][0] - box.center[0]) < 0.2
     assert np.sign(res.boxes[1].center[0]) != np.sign(res.boxes[2].center[0])
+
+
+@pytest.mark.slow
+def test_cli_init_accepts_stereo_door_turns_and_marks_them_for_refinement(tmp_path):
+    """`structuregs init` on a colour-only builtin two_door (40 views per state, 160 px): the
+    stereo points' seen-empty votes let both door turns through (read as exact depth, stereo
+    outliers put 40-50 % of each door in seen-empty space and both were refused), and init.json
+    marks them to be refined after the fit's motion search."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from structuregs.capture import render
+    from structuregs.capture.io import read_capture
+    from structuregs.cli import app
+
+    cap_dir = tmp_path / "capture"
+    render.render_capture(
+        "builtin:two_door",
+        cap_dir,
+        render.RenderConfig(views=40, width=160, height=160, progress=False, part_labels=False),
+    )
+    out = tmp_path / "init.json"
+    r = CliRunner().invoke(app, ["init", str(cap_dir), "--num-parts", "3", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    assert d["diagnostics"]["stereo"]["used"]
+    gt = read_capture(cap_dir).gt
+    true_deg = {round(float(np.degrees(abs(j.amount))), 1) for j in gt.joints}
+    for part, est in zip(d["parts"][1:], d["diagnostics"]["motion_estimate"]):
+        assert est["accepted"] and est["free"] <= 0.1, est
+        assert part["motion"]["refine_after_search"] is True
+        assert min(abs(est["rotation_deg"] - t) for t in true_deg) < 5.0, (est, true_deg)
