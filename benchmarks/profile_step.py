@@ -45,10 +45,10 @@ def build_trainer(a):
         f = load_init(a.init)
         boxes, motions, ref = f.boxes, f.motions, f.moving_state
     else:
-        boxes, ref, motions = initial_boxes(cap, cfg)
+        boxes, ref, motions, _ = initial_boxes(cap, cfg)
     device = resolve_device(cfg.device)
     tr = new_trainer(cap, cfg, boxes, motions, ref if ref in (0, 1) else 0, device)
-    tr.search_parts = []  # no motion search: its one-off cost is not a step's
+    tr.search_parts = tr.release_parts = []  # no motion search: its one-off cost is not a step's
     tr.step = a.start_step
     return tr, device
 
