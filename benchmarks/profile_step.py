@@ -48,7 +48,8 @@ def build_trainer(a):
         boxes, ref, motions, _ = initial_boxes(cap, cfg)
     device = resolve_device(cfg.device)
     tr = new_trainer(cap, cfg, boxes, motions, ref if ref in (0, 1) else 0, device)
-    tr.search_parts = tr.release_parts = []  # no motion search: its one-off cost is not a step's
+    tr.search_parts = []  # no motion search: its one-off cost is not a step's
+    tr.release_parts = []
     tr.step = a.start_step
     return tr, device
 
