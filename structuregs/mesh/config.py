@@ -24,6 +24,9 @@ class MeshConfig:
         side (room for Gaussians' footprints beyond the box) plus the truncation distance.
     box_clip_voxels: the fused solid is intersected with the part's box grown by this many
         voxels (Gaussians live in their box; this closes the unseen underside at the box face).
+    measured_clip_voxels / shell_voxels: where the capture has depth maps, voxels that a view
+        updated at most ``shell_voxels`` behind a surface are clipped to the box grown by
+        ``measured_clip_voxels`` instead (a thin part's box may sit behind its measured surface).
     carve_close_px: background pixels carve free space, except gaps inside the silhouette
         narrower than twice this (a morphological closing), where alpha is unreliable.
     max_depth_std_voxels: pixels whose blended Gaussian depths spread more than this many
@@ -32,6 +35,13 @@ class MeshConfig:
         the truncation in front of a pixel's front depth (the soft minimum of its blended
         depths), so a cavity seen only through pixels whose depths spread too much (a drawer's
         inside) is empty instead of solid.
+    use_measured_depth: where the capture has depth maps, a pixel at which the part renders
+        opaque within ``measured_tol_voxels`` of the measured depth integrates the measured
+        depth instead of the rendered one (``fusion._with_measured``).
+    measured_tol_voxels: how far (voxels) the measured depth may lie outside the part's
+        rendered depths (front to expected) and still be taken as this part's surface.
+    carve_behind_measured: a pixel where the part is transparent carves beyond the grid even
+        where a surface was measured (off: the space behind a measured surface is unknown).
     use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
     max_image_size: render at most this many pixels on the longest image side (K scaled).
     max_views_per_state: use at most this many cameras of each state, evenly spaced in the
@@ -51,9 +61,14 @@ class MeshConfig:
     alpha_threshold: float = 0.5
     box_pad: float = 0.05
     box_clip_voxels: float = 0.5
+    measured_clip_voxels: float = 5.0
+    shell_voxels: float = 1.5
     carve_close_px: int = 2
     max_depth_std_voxels: float = 1.5
     carve_front: bool = True
+    use_measured_depth: bool = True
+    measured_tol_voxels: float = 3.0
+    carve_behind_measured: bool = False
     use_state1: bool = True
     max_image_size: int = 512
     max_views_per_state: int = 0

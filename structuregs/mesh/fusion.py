@@ -79,6 +79,53 @@ def _background(fg: np.ndarray, close_px: int) -> np.ndarray:
     return ~(closed | fg)
 
 
+def _agrees(v: RenderedView, voxel: float, cfg: MeshConfig, floating: bool = False):
+    """Pixels of ``v`` where the part renders opaque and the measured depth lies within
+    ``measured_tol_voxels`` of its rendered depths (front to expected): [H, W] bool; with
+    ``floating``, also those where the part renders in front of the measured surface."""
+    dm = np.asarray(v.measured_depth, dtype=np.float64)
+    known = np.isfinite(dm) & (dm > 0)
+    opaque = (v.alpha >= cfg.alpha_threshold) & np.isfinite(v.depth) & (v.depth > 0)
+    front = v.front_depth if v.front_depth is not None else v.depth
+    front = np.where(np.isfinite(front), front, v.depth)
+    tol = cfg.measured_tol_voxels * voxel
+    with np.errstate(invalid="ignore"):
+        lo = np.minimum(front, v.depth) - tol
+        hi = np.maximum(front, v.depth) + tol
+        agree = opaque & known & (dm >= lo) & (dm <= hi)
+        if not floating:
+            return agree
+        return agree, opaque & known & (dm > hi)
+
+
+def _with_measured(
+    v: RenderedView, fg: np.ndarray, carve: np.ndarray, grid: _Grid, cfg: MeshConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The pixels of view ``v`` that integrate a depth, those that carve, and the depth, where
+    the capture measured a depth (``RenderedView.measured_depth`` > 0).
+
+    A pixel where the part is opaque and the measured depth lies within
+    ``measured_tol_voxels`` of the part's rendered depths (between its front depth and its
+    expected depth) sees this part's surface: it integrates the measured depth, whatever the
+    spread of the blended Gaussian depths (a door seen at a grazing angle through large
+    Gaussians). Where the part renders in front of the measured surface it floats in space seen
+    empty: no depth (``_carve_observed`` empties it). Where the part renders behind it, it is
+    occluded and keeps its rendered depth. A pixel where the part is transparent but a surface
+    was measured does not carve behind that surface (a translucent patch of the part's own
+    surface, or another part in front): the space in front of it is carved by
+    ``_carve_observed``, the space behind it is unknown."""
+    dm = np.asarray(v.measured_depth, dtype=np.float64)
+    known = np.isfinite(dm) & (dm > 0)
+    if not known.any():
+        return fg, carve, v.depth
+    agree, floating = _agrees(v, grid.voxel, cfg, floating=True)
+    fg = (fg & ~agree & ~floating) | agree
+    depth = np.where(agree, dm, v.depth)
+    if not cfg.carve_behind_measured:
+        carve = carve & ~known
+    return fg, carve, depth
+
+
 def _integrate(vol, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig) -> tuple[int, int]:
     """Integrate every view into the open3d volume ``vol`` -> (pixels that gave a depth,
     opaque pixels); background pixels carve with a depth beyond the grid."""
@@ -93,10 +140,11 @@ def _integrate(vol, views: Sequence[RenderedView], grid: _Grid, cfg: MeshConfig)
         n_opaque += int(fg.sum())
         if v.depth_std is not None:  # blends of a front and a back surface: no depth there
             fg &= v.depth_std <= cfg.max_depth_std_voxels * grid.voxel
+        depth = v.depth
+        if v.measured_depth is not None:
+            fg, carve, depth = _with_measured(v, fg, carve, grid, cfg)
         n_fg += int(fg.sum())
-        depth = np.where(fg, v.depth, np.where(carve, _far_depth(cam, grid), 0.0)).astype(
-            np.float32
-        )
+        depth = np.where(fg, depth, np.where(carve, _far_depth(cam, grid), 0.0)).astype(np.float32)
         color = (np.clip(v.rgb, 0, 1) * 255 + 0.5).astype(np.uint8)
         # open3d's stub takes a Buffer, which numpy's stubs declare for ndarray only on 3.12+
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
@@ -224,19 +272,39 @@ def _check_integrated(n_fg: int, n_opaque: int, grid: _Grid, cfg: MeshConfig, pa
         )
 
 
-def _clip_to_box(field: np.ndarray, box: OrientedBox, grid: _Grid, cfg: MeshConfig) -> np.ndarray:
-    """Intersect with the part's box dilated by ``box_clip_voxels``: a part's Gaussians live in
-    its box, so solid beyond it is only the unseen band behind observed surfaces (e.g. the
-    underside of an object shot from above) and never-seen space; exact box SDF, broadcast."""
-    res = grid.resolution
-    idx = ((np.arange(res) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
-    h = np.asarray(box.half_extents, float) + cfg.box_clip_voxels * grid.voxel
+def _box_sdf(box: OrientedBox, grid: _Grid, grow: float) -> np.ndarray:
+    """Exact signed distance [R, R, R] (m, negative inside) of the voxel centers to the part's
+    box grown by ``grow`` m on every side (the grid's axes are the box's: broadcast)."""
+    idx = ((np.arange(grid.resolution) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
+    h = np.asarray(box.half_extents, float) + grow
     qx = (np.abs(idx) - h[0])[:, None, None]
     qy = (np.abs(idx) - h[1])[None, :, None]
     qz = (np.abs(idx) - h[2])[None, None, :]
     outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
-    box_sdf = outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
-    return np.maximum(field, np.clip(box_sdf / grid.trunc, -1.0, 1.0).astype(np.float32))
+    return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
+
+
+def _clip_to_box(
+    field: np.ndarray,
+    box: OrientedBox,
+    grid: _Grid,
+    cfg: MeshConfig,
+    near_surface: np.ndarray | None = None,
+) -> np.ndarray:
+    """Intersect with the part's box dilated by ``box_clip_voxels``: a part's Gaussians live in
+    its box, so solid beyond it is only the unseen band behind observed surfaces (e.g. the
+    underside of an object shot from above) and never-seen space.
+
+    ``near_surface`` [R, R, R] (given where the capture measured depth): voxels that a view
+    updated at most ``shell_voxels`` behind a surface, which are clipped to the box dilated by
+    ``measured_clip_voxels`` instead. A fitted box is only as good as the Gaussians that shaped
+    it: a thin part's (a door's) may sit a centimetre or two behind the surface the depth maps
+    measured on it, which the tight box would cut off."""
+    clip = _box_sdf(box, grid, cfg.box_clip_voxels * grid.voxel)
+    if near_surface is not None and cfg.measured_clip_voxels > cfg.box_clip_voxels:
+        loose = _box_sdf(box, grid, cfg.measured_clip_voxels * grid.voxel)
+        clip = np.where(near_surface, loose, clip)
+    return np.maximum(field, np.clip(clip / grid.trunc, -1.0, 1.0).astype(np.float32))
 
 
 def fuse_views(
@@ -288,7 +356,9 @@ def fuse_views(
         np.asarray(vol.extract_volume_color(), dtype=np.float32).reshape(res, res, res, 3) / 255.0
     )
     del vol
-    field = _clip_to_box(field, box, grid, cfg)
+    measured = any(v.measured_depth is not None for v in views)
+    near = seen & (field > -cfg.shell_voxels / cfg.sdf_trunc_voxels) if measured else None
+    field = _clip_to_box(field, box, grid, cfg, near)
     field = np.pad(field, 1, constant_values=np.float32(1.0))
     colors = np.pad(colors, ((1, 1), (1, 1), (1, 1), (0, 0)), mode="edge")
     seen = np.pad(seen, 1, constant_values=False)

@@ -26,6 +26,7 @@ class RenderedView:
     alpha: np.ndarray  # [H, W]
     depth_std: np.ndarray | None = None  # [H, W] spread of the blended depths, if known
     front_depth: np.ndarray | None = None  # [H, W] soft minimum of the blended depths, if known
+    measured_depth: np.ndarray | None = None  # [H, W] the capture's z-depth there, 0 = unknown
 
 
 # softness of the front depth, as a fraction of the part's size: small enough that a surface

@@ -101,6 +101,24 @@ def mesh_from_views(
     return mesh
 
 
+def _picked(n_cams: int, cfg: MeshConfig) -> list[int]:
+    """Indices of the cameras of one state that fusion uses: at most ``max_views_per_state``,
+    evenly spaced in the capture's order."""
+    n = cfg.max_views_per_state
+    if n <= 0 or n_cams <= n:
+        return list(range(n_cams))
+    return [int(i) for i in np.linspace(0, n_cams - 1, n).round().astype(int)]
+
+
+def _view_sources(
+    n0: int, n1: int, cfg: MeshConfig
+) -> list[tuple[int, int]]:  # (state, camera index) per fused view
+    out = [(0, i) for i in _picked(n0, cfg)]
+    if cfg.use_state1 and n1:
+        out += [(1, i) for i in _picked(n1, cfg)]
+    return out
+
+
 def part_cameras(
     part: FittedPart,
     cameras_state0: Sequence[Camera],
@@ -108,20 +126,24 @@ def part_cameras(
     cfg: MeshConfig,
 ) -> list[Camera]:
     """The cameras that see ``part`` in its state-0 frame (state-1 ones mapped through T1)."""
+    cams1 = cameras_state1 or ()
+    out = []
+    for state, i in _view_sources(len(cameras_state0), len(cams1), cfg):
+        c = cameras_state0[i] if state == 0 else state1_camera_in_state0(cams1[i], part.motion)
+        out.append(scaled_camera(c, cfg.max_image_size))
+    return out
 
-    def pick(cams: Sequence[Camera]) -> list[Camera]:
-        n = cfg.max_views_per_state
-        if n <= 0 or len(cams) <= n:
-            return list(cams)
-        return [cams[int(i)] for i in np.linspace(0, len(cams) - 1, n).round().astype(int)]
 
-    cams = [scaled_camera(c, cfg.max_image_size) for c in pick(cameras_state0)]
-    if cfg.use_state1 and cameras_state1:
-        cams += [
-            scaled_camera(state1_camera_in_state0(c, part.motion), cfg.max_image_size)
-            for c in pick(cameras_state1)
-        ]
-    return cams
+def resample_depth(depth: np.ndarray, width: int, height: int) -> np.ndarray:
+    """A z-depth map at another resolution of the same camera (nearest pixel center; unknown
+    pixels, 0 or non-finite, stay 0): [h, w] -> [height, width]."""
+    d = np.asarray(depth, dtype=np.float64)
+    d = np.where(np.isfinite(d) & (d > 0), d, 0.0)
+    if d.shape == (height, width):
+        return d
+    rows = np.minimum(((np.arange(height) + 0.5) * d.shape[0] / height).astype(int), d.shape[0] - 1)
+    cols = np.minimum(((np.arange(width) + 0.5) * d.shape[1] / width).astype(int), d.shape[1] - 1)
+    return d[rows[:, None], cols[None, :]]
 
 
 def extract_part_meshes(
@@ -160,11 +182,19 @@ def extract_part_meshes(
                 f"part {part.name!r} has no Gaussians; load the fit with its gaussians/part_{part.id}.ply"
             )
 
+    sources = _view_sources(len(cameras_state0), len(cameras_state1 or ()), cfg)
+
     def one(part: FittedPart):
         assert part.gaussians is not None  # checked above
         views = render_fn(
             part.gaussians, part_cameras(part, cameras_state0, cameras_state1, cfg), cfg
         )
+        if cfg.use_measured_depth:
+            maps = (depth_state0 or (), depth_state1 or ())
+            for v, (state, i) in zip(views, sources):
+                d = maps[state][i] if i < len(maps[state]) else None
+                if d is not None:
+                    v.measured_depth = resample_depth(d, v.camera.width, v.camera.height)
         return mesh_from_views(views, part.box, cfg, part.name, observed_depth(part))
 
     def observed_depth(part: FittedPart) -> list[tuple[Camera, np.ndarray]]:
