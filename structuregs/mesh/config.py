@@ -42,6 +42,12 @@ class MeshConfig:
         rendered depths (front to expected) and still be taken as this part's surface.
     carve_behind_measured: a pixel where the part is transparent carves beyond the grid even
         where a surface was measured (off: the space behind a measured surface is unknown).
+    clip_to_measured: with measured depth, the field is also cut where the part's box reaches
+        beyond the surface measured on the part (``fusion.measured_extent``): never-seen space
+        there (below a cabinet shot from above) is closed at the lowest measured surface, not
+        at the fitted box's face.
+    extent_percentile / min_extent_points: the measured extent runs between this percentile
+        and 100 minus it of the measured points, per box axis; with fewer points, no cut.
     use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
     max_image_size: render at most this many pixels on the longest image side (K scaled).
     max_views_per_state: use at most this many cameras of each state, evenly spaced in the
@@ -69,6 +75,9 @@ class MeshConfig:
     use_measured_depth: bool = True
     measured_tol_voxels: float = 3.0
     carve_behind_measured: bool = False
+    clip_to_measured: bool = True
+    extent_percentile: float = 0.1
+    min_extent_points: int = 200
     use_state1: bool = True
     max_image_size: int = 512
     max_views_per_state: int = 0

@@ -273,15 +273,70 @@ def _check_integrated(n_fg: int, n_opaque: int, grid: _Grid, cfg: MeshConfig, pa
 
 
 def _box_sdf(box: OrientedBox, grid: _Grid, grow: float) -> np.ndarray:
-    """Exact signed distance [R, R, R] (m, negative inside) of the voxel centers to the part's
-    box grown by ``grow`` m on every side (the grid's axes are the box's: broadcast)."""
+    """Exact signed distance [R, R, R] (m, negative inside) of the voxel centers to ``box``
+    grown by ``grow`` m on every side; ``box`` has the axes of the grid's box (broadcast)."""
     idx = ((np.arange(grid.resolution) + 0.5) * grid.voxel + grid.origin[0]).astype(np.float32)
+    off = np.asarray(grid.box.rotation, float).T @ (
+        np.asarray(box.center, float) - np.asarray(grid.box.center, float)
+    )
     h = np.asarray(box.half_extents, float) + grow
-    qx = (np.abs(idx) - h[0])[:, None, None]
-    qy = (np.abs(idx) - h[1])[None, :, None]
-    qz = (np.abs(idx) - h[2])[None, None, :]
+    qx = (np.abs(idx - off[0]) - h[0])[:, None, None]
+    qy = (np.abs(idx - off[1]) - h[1])[None, :, None]
+    qz = (np.abs(idx - off[2]) - h[2])[None, None, :]
     outside = np.sqrt(np.maximum(qx, 0) ** 2 + np.maximum(qy, 0) ** 2 + np.maximum(qz, 0) ** 2)
     return outside + np.minimum(np.maximum(np.maximum(qx, qy), qz), 0)
+
+
+def _measured_points(views: Sequence[RenderedView], voxel: float, cfg: MeshConfig) -> np.ndarray:
+    """World points [N, 3] of the measured depths that the views see on this part (the pixels
+    where ``_with_measured`` integrates the measured depth)."""
+    out = []
+    for v in views:
+        if v.measured_depth is None:
+            continue
+        w, u = np.nonzero(_agrees(v, voxel, cfg))
+        if not len(w):
+            continue
+        cam = v.camera
+        z = np.asarray(v.measured_depth, float)[w, u]
+        pc = np.stack(
+            [
+                (u + 0.5 - cam.K[0, 2]) / cam.K[0, 0] * z,
+                (w + 0.5 - cam.K[1, 2]) / cam.K[1, 1] * z,
+                z,
+            ],
+            1,
+        )
+        out.append((pc - cam.viewmat[:3, 3]) @ cam.viewmat[:3, :3])  # camera -> world
+    return np.concatenate(out) if out else np.zeros((0, 3))
+
+
+def measured_extent(
+    views: Sequence[RenderedView], box: OrientedBox, grid: _Grid, cfg: MeshConfig
+) -> OrientedBox | None:
+    """The part's box with each face moved in to the surface measured on the part, where that
+    surface stops short of it (the box of a cabinet shot from above reaches below the lowest
+    surface its depth maps show; what lies below is never seen): faces move to the
+    ``extent_percentile`` / (100 - it) percentile of the measured points' box coordinates
+    (``_clip_to_box`` cuts ``box_clip_voxels`` beyond it, ``measured_clip_voxels`` for the
+    voxels near a surface, so a surface's last few measured points stay); None without enough measured points (fewer than
+    ``min_extent_points``)."""
+    pts = _measured_points(views, grid.voxel, cfg)
+    if len(pts) < cfg.min_extent_points:
+        return None
+    R = np.asarray(box.rotation, float)
+    local = (pts - np.asarray(box.center, float)) @ R
+    h = np.asarray(box.half_extents, float)
+    inside = np.all(np.abs(local) <= h + cfg.measured_clip_voxels * grid.voxel, axis=1)
+    if inside.sum() < cfg.min_extent_points:
+        return None
+    q = cfg.extent_percentile
+    lo = np.maximum(np.percentile(local[inside], q, axis=0), -h)
+    hi = np.minimum(np.percentile(local[inside], 100 - q, axis=0), h)
+    if np.any(hi - lo <= 0):
+        return None
+    center = np.asarray(box.center, float) + R @ ((lo + hi) / 2)
+    return OrientedBox(center=center, rotation=R, half_extents=(hi - lo) / 2)
 
 
 def _clip_to_box(
@@ -359,6 +414,9 @@ def fuse_views(
     measured = any(v.measured_depth is not None for v in views)
     near = seen & (field > -cfg.shell_voxels / cfg.sdf_trunc_voxels) if measured else None
     field = _clip_to_box(field, box, grid, cfg, near)
+    extent = measured_extent(views, box, grid, cfg) if measured and cfg.clip_to_measured else None
+    if extent is not None:
+        field = _clip_to_box(field, extent, grid, cfg, near)
     field = np.pad(field, 1, constant_values=np.float32(1.0))
     colors = np.pad(colors, ((1, 1), (1, 1), (1, 1), (0, 0)), mode="edge")
     seen = np.pad(seen, 1, constant_values=False)

@@ -75,3 +75,22 @@ def test_thin_part_surface_outside_its_box_is_kept():
     assert np.mean(dist) < voxel
     cut = mesh_from_views(views, box, dataclasses.replace(cfg, measured_clip_voxels=0.5))
     assert cut.bounds[0][1] > 0.01 - voxel  # the tight box cuts the front face off
+
+
+def test_never_seen_underside_closes_at_the_lowest_measured_surface():
+    # a block shot from above, in a fitted box that reaches 5 cm below it: the underside is
+    # never seen; with depth maps it closes at the lowest measured surface, not the box face
+    src = trimesh.creation.box(extents=[0.3, 0.3, 0.2]).apply_translation([0, 0, 0.1])
+    box = OrientedBox(np.array([0, 0, 0.075]), np.eye(3), np.array([0.15, 0.15, 0.125]))
+    cams = hemisphere_cameras(16, center=(0, 0, 0.1), radius=1.2, width=48, height=48)
+    cams = [c for c in cams if c.center[2] > 0.45]  # high views: the block's foot hides
+    views = raycast_views(src, cams)
+    for v in views:
+        v.measured_depth = v.depth.copy()
+    cfg = MeshConfig(voxel_fraction=1 / 48, face_budget=0)
+    mesh = mesh_from_views(views, box, cfg)
+    voxel = mesh.metadata["structuregs"]["voxel_size"]
+    # the band behind the lowest measured side-wall pixels reaches a few voxels lower
+    assert -4 * voxel < mesh.bounds[0][2] < voxel
+    boxed = mesh_from_views(views, box, dataclasses.replace(cfg, clip_to_measured=False))
+    assert boxed.bounds[0][2] < -0.05 + voxel  # 8 voxels below
