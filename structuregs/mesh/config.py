@@ -48,6 +48,8 @@ class MeshConfig:
         at the fitted box's face.
     extent_percentile / min_extent_points: the measured extent runs between this percentile
         and 100 minus it of the measured points, per box axis; with fewer points, no cut.
+    observed_margin_voxels: a measured depth map carves the voxels more than this many voxels
+        in front of its surface (along the ray) out of every part (``_carve_observed``).
     use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
     max_image_size: render at most this many pixels on the longest image side (K scaled).
     max_views_per_state: use at most this many cameras of each state, evenly spaced in the
@@ -78,6 +80,7 @@ class MeshConfig:
     clip_to_measured: bool = True
     extent_percentile: float = 0.1
     min_extent_points: int = 200
+    observed_margin_voxels: float = 3.0
     use_state1: bool = True
     max_image_size: int = 512
     max_views_per_state: int = 0

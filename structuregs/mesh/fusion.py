@@ -236,6 +236,7 @@ def _carve_observed(
     idx = np.stack([ii.ravel(), jj.ravel(), kk.ravel()], 1)
     world = grid.to_world(grid.origin + (idx + 0.5) * grid.voxel)  # [M, 3]
     value = np.full(len(idx), -1.0)
+    margin = cfg.observed_margin_voxels * grid.voxel
     for cam, depth in observed:
         d_img = np.asarray(depth, float)
         pc = world @ cam.viewmat[:3, :3].T + cam.viewmat[:3, 3]
@@ -249,7 +250,7 @@ def _carve_observed(
         d = d_img[w[rows], u[rows]]
         known = np.isfinite(d) & (d > 0)
         rows, d = rows[known], d[known]
-        value[rows] = np.maximum(value[rows], (d - grid.voxel - z[rows]) / grid.trunc)
+        value[rows] = np.maximum(value[rows], (d - margin - z[rows]) / grid.trunc)
     front = value > 0
     sel = tuple(idx[front].T)
     field[sel] = np.maximum(field[sel], np.minimum(value[front], 1.0).astype(np.float32))

@@ -94,3 +94,25 @@ def test_never_seen_underside_closes_at_the_lowest_measured_surface():
     assert -4 * voxel < mesh.bounds[0][2] < voxel
     boxed = mesh_from_views(views, box, dataclasses.replace(cfg, clip_to_measured=False))
     assert boxed.bounds[0][2] < -0.05 + voxel  # 8 voxels below
+
+
+def test_thin_wall_seen_from_both_sides_survives_the_measured_carving():
+    # a panel thinner than a voxel, seen from both sides: oblique rays pass within a voxel of it
+    # in front of the measured surface; carving those would dissolve it
+    wall = trimesh.creation.box(extents=[0.6, 0.01, 0.4]).apply_translation([0, 0, 0.2])
+    box = OrientedBox(np.array([0, 0, 0.2]), np.eye(3), np.array([0.3, 0.005, 0.2]))
+    cams = hemisphere_cameras(24, center=(0, 0, 0.2), radius=1.2, width=48, height=48)
+    views = raycast_views(wall, cams)
+    measured = [(v.camera, v.depth) for v in views]
+    for v in views:
+        v.measured_depth = v.depth.copy()
+    cfg = MeshConfig(voxel_fraction=1 / 40, face_budget=0)
+    pts = trimesh.sample.sample_surface(wall, 2000, seed=0)[0]
+
+    def coverage(c: MeshConfig) -> float:
+        mesh = mesh_from_views(views, box, c, observed=measured)
+        _, dist, _ = trimesh.proximity.closest_point(mesh, pts)
+        return float(np.mean(dist < mesh.metadata["structuregs"]["voxel_size"]))
+
+    assert coverage(cfg) > 0.9
+    assert coverage(dataclasses.replace(cfg, observed_margin_voxels=1.0)) < 0.8
