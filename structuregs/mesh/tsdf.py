@@ -7,7 +7,9 @@ For one part (docs/post_processing.md):
    which fills what state 0 hides (the inside of an opened drawer, the back of a door).
 2. Fuse into an open3d ``UniformTSDFVolume`` laid in the part's oriented box (padded): pixels
    with alpha >= ``alpha_threshold`` give their expected depth; the others are background and get
-   a depth beyond the box, which carves the free space in front of it.
+   a depth beyond the box, which carves the free space in front of it. Where the capture has
+   depth maps, pixels whose measured depth agrees with the part's render integrate the
+   measured depth instead.
 3. Close the field: voxels that no integrated pixel reached but that lie in front of a view's
    front depth (the soft minimum of a pixel's blended depths; ``carve_front``) are empty, so a
    drawer's inside seen through Gaussians spread in depth is not filled; the other voxels that
@@ -165,7 +167,9 @@ def extract_part_meshes(
     ``workers``: parts fused at once (default: the cores given to this run,
     ``structuregs.batch.cores.cores_given``). ``depth_state0`` / ``depth_state1``: the
     capture's measured depth maps, one per camera of that state (None where a view has none):
-    the space they see empty is empty in every part (state-1 maps through each part's T1).
+    the space they see empty is empty in every part (state-1 maps through each part's T1), and
+    with ``cfg.use_measured_depth`` a fused view's pixels that see the part's own surface
+    integrate the measured depth (``fusion._with_measured``).
     """
     if not cameras_state0:
         raise MeshExtractionError(
