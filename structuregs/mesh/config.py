@@ -102,6 +102,11 @@ class MeshConfig:
             raise ValueError(f"max_resolution must be >= 8, got {self.max_resolution}")
         if self.face_budget < 0:
             raise ValueError(f"face_budget must be >= 0, got {self.face_budget}")
+        if not (0 <= self.extent_percentile < 50):
+            raise ValueError(f"extent_percentile must be in [0, 50), got {self.extent_percentile}")
+        for name in ("measured_tol_voxels", "observed_margin_voxels", "shell_voxels"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -5,6 +5,7 @@ behind a measured surface, and a thin part's surface a little outside its fitted
 import dataclasses
 
 import numpy as np
+import pytest
 import trimesh
 
 from structuregs.capture.types import Camera
@@ -116,3 +117,10 @@ def test_thin_wall_seen_from_both_sides_survives_the_measured_carving():
 
     assert coverage(cfg) > 0.9
     assert coverage(dataclasses.replace(cfg, observed_margin_voxels=1.0)) < 0.8
+
+
+def test_measured_depth_settings_are_checked():
+    with pytest.raises(ValueError, match="extent_percentile"):
+        MeshConfig(extent_percentile=50)
+    with pytest.raises(ValueError, match="observed_margin_voxels"):
+        MeshConfig(observed_margin_voxels=-1)
