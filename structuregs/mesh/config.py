@@ -24,6 +24,9 @@ class MeshConfig:
         side (room for Gaussians' footprints beyond the box) plus the truncation distance.
     box_clip_voxels: the fused solid is intersected with the part's box grown by this many
         voxels (Gaussians live in their box; this closes the unseen underside at the box face).
+    measured_clip_voxels / shell_voxels: where the capture has depth maps, voxels that a view
+        updated at most ``shell_voxels`` behind a surface are clipped to the box grown by
+        ``measured_clip_voxels`` instead (a thin part's box may sit behind its measured surface).
     carve_close_px: background pixels carve free space, except gaps inside the silhouette
         narrower than twice this (a morphological closing), where alpha is unreliable.
     max_depth_std_voxels: pixels whose blended Gaussian depths spread more than this many
@@ -32,6 +35,21 @@ class MeshConfig:
         the truncation in front of a pixel's front depth (the soft minimum of its blended
         depths), so a cavity seen only through pixels whose depths spread too much (a drawer's
         inside) is empty instead of solid.
+    use_measured_depth: where the capture has depth maps, a pixel at which the part renders
+        opaque within ``measured_tol_voxels`` of the measured depth integrates the measured
+        depth instead of the rendered one (``fusion._with_measured``).
+    measured_tol_voxels: how far (voxels) the measured depth may lie outside the part's
+        rendered depths (front to expected) and still be taken as this part's surface.
+    carve_behind_measured: a pixel where the part is transparent carves beyond the grid even
+        where a surface was measured (off: the space behind a measured surface is unknown).
+    clip_to_measured: with measured depth, the field is also cut where the part's box reaches
+        beyond the surface measured on the part (``fusion.measured_extent``): never-seen space
+        there (below a cabinet shot from above) is closed at the lowest measured surface, not
+        at the fitted box's face.
+    extent_percentile / min_extent_points: the measured extent runs between this percentile
+        and 100 minus it of the measured points, per box axis; with fewer points, no cut.
+    observed_margin_voxels: a measured depth map carves the voxels more than this many voxels
+        in front of its surface (along the ray) out of every part (``_carve_observed``).
     use_state1: also fuse the state-1 cameras mapped into the part's state-0 frame.
     max_image_size: render at most this many pixels on the longest image side (K scaled).
     max_views_per_state: use at most this many cameras of each state, evenly spaced in the
@@ -51,9 +69,18 @@ class MeshConfig:
     alpha_threshold: float = 0.5
     box_pad: float = 0.05
     box_clip_voxels: float = 0.5
+    measured_clip_voxels: float = 5.0
+    shell_voxels: float = 1.5
     carve_close_px: int = 2
     max_depth_std_voxels: float = 1.5
     carve_front: bool = True
+    use_measured_depth: bool = True
+    measured_tol_voxels: float = 3.0
+    carve_behind_measured: bool = False
+    clip_to_measured: bool = True
+    extent_percentile: float = 0.1
+    min_extent_points: int = 200
+    observed_margin_voxels: float = 3.0
     use_state1: bool = True
     max_image_size: int = 512
     max_views_per_state: int = 0
@@ -75,6 +102,11 @@ class MeshConfig:
             raise ValueError(f"max_resolution must be >= 8, got {self.max_resolution}")
         if self.face_budget < 0:
             raise ValueError(f"face_budget must be >= 0, got {self.face_budget}")
+        if not (0 <= self.extent_percentile < 50):
+            raise ValueError(f"extent_percentile must be in [0, 50), got {self.extent_percentile}")
+        for name in ("measured_tol_voxels", "observed_margin_voxels", "shell_voxels"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     def to_dict(self) -> dict:
         return asdict(self)
