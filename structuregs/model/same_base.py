@@ -2,7 +2,7 @@
 
 The initialization compares the two states point by point: what stays in place is the base,
 what moved are the parts. That needs the object's base to stay where it was between the
-photo sessions. Two ways a capture breaks it, both ending today in a wrong asset rather than
+photo sessions. Two ways a capture breaks it, both of which would end in a wrong asset rather than
 an error:
 
 - **the object itself moved** (it was pushed while the door was opened, or the user
