@@ -2,8 +2,8 @@
 
 The initialization compares the two states point by point: what stays in place is the base,
 what moved are the parts. That needs the object's base to stay where it was between the
-photo sessions. Two ways a capture breaks it, both of which would end in a wrong asset rather than
-an error:
+photo sessions. Two ways a capture breaks it, both of which would end in a wrong asset
+rather than an error:
 
 - **the object itself moved** (it was pushed while the door was opened, or the user
   turned it to reach the back): then one rigid motion of the whole object explains most of its
