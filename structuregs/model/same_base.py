@@ -30,7 +30,7 @@ IDENTITY_MIN = 0.3
 """Below this share staying in place the states do not share an unmoved base. Articulated
 objects (the suite's captures at 160 px, 100 and 10 views per state, with depth, stereo depth
 or hull points only; photo captures of the room test bed): 0.38 (a microwave whose door is
-most of its surface, colour only) to 0.96. The built-in drawer moved by a 25 deg turn and
+most of its surface, colour only) to 0.97. The built-in drawer moved by a 25 deg turn and
 0.27 m: 0.19."""
 MOVED_MIN_SHARE = 0.5
 """Then the object moved when one rigid motion lands at least this share (the moved drawer:
