@@ -176,16 +176,14 @@ def _motion_cue(pc: StateClouds, config: InitConfig) -> _MotionCue:
     return _MotionCue((cue0, cue1), spacing, unit, tau, moving)
 
 
-def _check_base(capture: Capture, pc: StateClouds, config: InitConfig) -> dict | None:
-    """Step 0: the states must share an unmoved base (structuregs.model.same_base)."""
-    from scipy.spatial import cKDTree
-
+def _check_base(capture: Capture, pc: StateClouds, unit: float, config: InitConfig) -> dict | None:
+    """Step 2b: the states must share an unmoved base (structuregs.model.same_base), judged
+    within two working units (``_MotionCue.unit``)."""
     from structuregs.model.same_base import measure_base
 
     if not config.check_base or min(len(c) for c in pc.clouds) < 10:
         return None
-    spacing = max(float(np.median(cKDTree(c).query(c, k=2)[0][:, 1])) for c in pc.clouds)
-    r = measure_base(pc.clouds, 2.0 * max(pc.voxel, spacing))
+    r = measure_base(pc.clouds, 2.0 * unit)
     where = f"{capture.root}: " if capture.root is not None else ""
     a, b = (st.name for st in capture.states)
     if r.moved:
@@ -473,8 +471,8 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
     source = _resolve_source(capture, config.point_source)
     pc = state_clouds(capture, source, lo, hi, config)
     clouds = pc.clouds
-    base = _check_base(capture, pc, config)
     mc = _motion_cue(pc, config)  # 1-2
+    base = _check_base(capture, pc, mc.unit, config)  # 2b
     eps = _dbscan_eps(clouds, mc.unit, source, config)
     cand = _moving_clusters(clouds, mc.moving, eps, config)  # 3
     motion_splits = _split_by_motion(capture, pc, mc, cand, source, eps, config)  # 3b

@@ -17,7 +17,8 @@ directions) for the identity, and for the best other rigid motion, found by ICP 
 turns about the vertical axis (a moved object stays on its floor: a turn about z and a slide).
 The identity's share is what decides: an articulated object keeps its base in place, so a
 good share of it lands where it was even when a door is most of its surface. The best motion
-only tells a moved object from another object, and names the motion in the error.
+only tells a moved object from another object (a near-symmetric body can make its turn the
+wrong one, so the error gives shares, not the motion).
 """
 
 from __future__ import annotations
@@ -94,21 +95,17 @@ def measure_base(clouds: list[np.ndarray], d: float, seed: int = 0) -> BaseCheck
 
     a, b = sub(full[0]), sub(full[1])
     tree_a, tree_b = cKDTree(full[0]), cKDTree(full[1])
-    eye, zero = np.eye(3), np.zeros(3)
     sc = _Scorer(a, full[1], np.zeros((0, 3)), d, treeY=tree_b)
     ca, cb = a.mean(0), b.mean(0)
-    best = (0.0, eye, zero)
+    best = (0.0, 0.0, 0.0)  # (share, turn in degrees, shift of the object's centre)
     for yaw in np.arange(0.0, 360.0, YAW_STEP_DEG):
         R0 = Rotation.from_euler("z", yaw, degrees=True).as_matrix()
         R, t = sc.icp(R0, cb - R0 @ ca, ICP_ITERS)
         angle = float(np.degrees(Rotation.from_matrix(R).magnitude()))
-        if angle < MIN_TURN_DEG and np.linalg.norm(R @ ca + t - ca) < MIN_SHIFT_UNITS * d:
+        shift = float(np.linalg.norm(R @ ca + t - ca))  # of the centre, not the frame's origin
+        if angle < MIN_TURN_DEG and shift < MIN_SHIFT_UNITS * d:
             continue  # the identity again: the other motion is what is asked for
         s = _landed(a, tree_a, b, tree_b, R, t, d)
         if s > best[0]:
-            best = (s, R, t)
-    s, R, t = best
-    angle = float(np.degrees(Rotation.from_matrix(R).magnitude()))
-    # the translation of the object's centre, not of the frame's origin
-    shift = float(np.linalg.norm(R @ ca + t - ca))
-    return BaseCheck(_landed(a, tree_a, b, tree_b, eye, zero, d), s, angle, shift)
+            best = (s, angle, shift)
+    return BaseCheck(_landed(a, tree_a, b, tree_b, np.eye(3), np.zeros(3), d), *best)
