@@ -405,12 +405,14 @@ def _part_motions(
     config: InitConfig,
     free_from_depth: bool = True,
     noisy_depth: bool = False,
+    center: np.ndarray | None = None,
 ) -> tuple[list[RigidMotion], list]:
     """Step 6: T1 per part, measured on the point clouds where the source allows it (else the
     identity) -> (motions, the motion estimate's report per part). ``free_from_depth``: the
     free-space test also counts points in front of the views' depth; off, it uses the masks
     alone; ``noisy_depth``: the depth's votes as for stereo depth (``InitConfig.stereo_free_space``,
-    ``FreeSpace``)."""
+    ``FreeSpace``); ``center``: the object's centre, where the test's slack in metres is taken
+    to pixels."""
     motions = [RigidMotion.identity() for _ in boxes]
     motion_report: list = []
     use_motion = config.motion_estimate == "on" or (
@@ -428,6 +430,8 @@ def _part_motions(
             config.motion.inlier_units * unit,
             config.motion.free_space_pixels,
             noisy_depth=noisy_depth,
+            slack_m=config.motion.free_space_slack_units * unit,
+            center=center,
         )
 
         def seen_empty(points: np.ndarray) -> np.ndarray:
@@ -486,6 +490,7 @@ def initialize_parts(capture: Capture, config: InitConfig = _DEFAULT_CONFIG) -> 
         capture, pc, labels, boxes, chosen, source, mc.unit, eps, config,
         free_from_depth=not (from_stereo and config.stereo_free_space == "masks"),
         noisy_depth=from_stereo and config.stereo_free_space == "votes",
+        center=(lo + hi) / 2,
     )  # 6  # fmt: skip
     diagnostics = {
         "motion_estimate": motion_report,

@@ -86,7 +86,14 @@ class MotionInitConfig:
     inner face where the outer one was: on 40147 with 10 views 134 deg at landing 0.798 and
     colour 0.16 against 44 deg at 0.792 and 0.027."""
     free_space_pixels: int = 2
-    """Slack of the seen-empty test in pixels (silhouette edges, grazing surfaces)."""
+    """Slack of the seen-empty test in pixels (silhouette edges, grazing surfaces): the least."""
+    free_space_slack_units: float = 1.0
+    """The seen-empty test's slack is also at least this many point spacings, in pixels at the
+    object's distance from each camera, so that it asks the same accuracy of a moved point at
+    every image size (0: pixels only). At 160 px a point spacing is about 1.5 px, so the slack
+    stays at ``free_space_pixels``; at 800 px it is about 5.5 px, and with two pixels the
+    built-in two door's doors, measured 1 deg from their true axes, were refused with 15-19 %
+    of them on seen-empty pixels."""
     free_space_views: int = 2
     """A moved point is in seen-empty space when at least this many views of the other state see
     past it (background, or a surface more than d behind it)."""

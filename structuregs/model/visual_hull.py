@@ -150,7 +150,11 @@ class FreeSpace:
     the surface. The masks' votes count as without it. On the stereo points of a state seen by
     that state's own views (PartNet 45780, 100 views at 160 px, stereo on 21-23 % of the
     object's pixels), 61-66 % of the points are seen through at least twice by depth as exact
-    depth is read, 4-7 % with this."""
+    depth is read, 4-7 % with this.
+
+    ``slack_m`` with ``center``: the slack is at least ``slack_m`` metres at the distance of
+    ``center`` from each camera (in pixels, ``fx * slack_m / z``), so that the test asks the
+    same accuracy of a moved point at any image size; ``pixel_tol`` stays the minimum."""
 
     def __init__(
         self,
@@ -158,21 +162,30 @@ class FreeSpace:
         depth_tol: float,
         pixel_tol: int = 2,
         noisy_depth: bool = False,
+        slack_m: float = 0.0,
+        center: np.ndarray | None = None,
     ) -> None:
         from scipy.ndimage import binary_dilation, minimum_filter
 
         self.depth_tol = float(depth_tol)
         self.noisy_depth = bool(noisy_depth)
-        size = 2 * int(pixel_tol) + 1
+        self.pixel_tols: list[int] = []
         self.views = []
         for view in views:
+            tol = int(pixel_tol)
+            if slack_m > 0 and center is not None:
+                _, z = view.camera.project(np.asarray(center, dtype=np.float64).reshape(1, 3))
+                if np.isfinite(z[0]) and z[0] > NEAR:
+                    tol = max(tol, int(np.ceil(view.camera.K[0, 0] * slack_m / z[0] - 1e-9)))
+            self.pixel_tols.append(tol)
+            size = 2 * tol + 1
             mask = np.asarray(view.mask, dtype=bool)
-            near = binary_dilation(mask, np.ones((size, size), bool)) if pixel_tol > 0 else mask
+            near = binary_dilation(mask, np.ones((size, size), bool)) if tol > 0 else mask
             far = own = None
             if view.depth is not None:
                 dep = np.asarray(view.depth, dtype=np.float64)
                 dep = np.where(np.isfinite(dep) & (dep > 0) & mask, dep, np.inf)
-                far = minimum_filter(dep, size=size) if pixel_tol > 0 else dep
+                far = minimum_filter(dep, size=size) if tol > 0 else dep
                 own = dep if noisy_depth else None
             self.views.append((view.camera, near, far, own))
 

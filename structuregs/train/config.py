@@ -134,7 +134,11 @@ class TrainConfig:
     released, 49.9 deg about a hinge 1 mm from the true one), but they are coarser than the
     fit: builtin two_door's doors end 0.76 deg off held (mean axis), 0.39 deg released (0.43
     found by the search); refined from step 0, without the warm-up, 13.2 deg. With no search
-    step (``motion_search_step = 0``) they stay held."""
+    step (``motion_search_step = 0``) they stay held. On in ``paper``: over its 10,000 steps at
+    800 px (T1's learning rate stays at 1e-2) the released motions drifted on an H100, the
+    built-in two door's doors from 1.03 and 1.05 deg (hinges 7 and 4 mm off, as measured) to
+    6.4 and 8.2 deg (109 and 144 mm), PartNet 40147's door from 0.27 deg (14 mm) to 4.3 deg
+    (73 mm)."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -195,6 +199,7 @@ class TrainConfig:
 PAPER = TrainConfig(
     preset="paper",
     steps=10_000,
+    keep_stereo_motions=True,
     densify=DensifyStrategy(
         refine_start_iter=500,
         refine_stop_iter=15_000,

@@ -135,6 +135,32 @@ def test_free_space_counts_points_seen_through():
     assert FreeSpace([view], 0.05, pixel_tol=0)(pts[5:6]).tolist() == [1]
 
 
+def test_free_space_slack_in_metres_scales_with_the_image():
+    """The same scene photographed at 64 and at 320 px: a point 1.2 cm beside the silhouette
+    (2 m away) is 0.3 px out at 64 px and 1.5 px at 320 px, inside the 2 px slack at both; at
+    5 cm it is 6.25 px out at 320 px, seen empty with the pixel slack alone and not with a
+    slack of 6 cm at the object's distance (8 px at 320 px; at 64 px that is 2 px, so
+    the 2 px minimum stays)."""
+    from structuregs.capture.types import Camera, View
+    from structuregs.model.visual_hull import FreeSpace
+
+    def view(n):
+        f = 50.0 * n / 64
+        K = np.array([[f, 0, n / 2], [0, f, n / 2], [0, 0, 1]])
+        mask = np.zeros((n, n), bool)
+        mask[:, : n // 2] = True
+        cam = Camera(K=K, viewmat=np.eye(4), width=n, height=n)
+        return View(name="v", rgb=np.zeros((n, n, 3), np.uint8), mask=mask, camera=cam)
+
+    center = np.array([0.0, 0.0, 2.0])
+    pts = np.array([[0.012, 0, 2.0], [0.05, 0, 2.0]])
+    small, large = view(64), view(320)
+    assert FreeSpace([large], 0.05, 2)(pts).tolist() == [0, 1]
+    wide = FreeSpace([large], 0.05, 2, slack_m=0.06, center=center)
+    assert wide.pixel_tols == [8] and wide(pts).tolist() == [0, 0]
+    assert FreeSpace([small], 0.05, 2, slack_m=0.06, center=center).pixel_tols == [2]
+
+
 def test_free_space_with_noisy_depth_takes_the_views_majority():
     """Five views of a wall 2 m away (one camera), two of them with a stereo outlier at 3 m
     where the point is: read as exact depth the point on the wall is seen through twice, with
