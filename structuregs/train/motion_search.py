@@ -6,7 +6,8 @@ should swing shut slides down into its box, where coverage and margin are zero t
 descent from the identity does not leave that basin. So, after a warm-up in which only the
 reference state is fitted (the part's Gaussians learn its look and shape), every movable part
 tries a fixed set of rigid motions and keeps the one whose render of the other state best
-matches its photos (L1 of colors + L1 of alpha against the masks):
+matches its photos (L1 of colors, plus the silhouette: alpha outside the masks and mask pixels
+left uncovered, see ``coverage_alpha``):
 
 - the identity;
 - prismatic: +-each box axis, by 1/8, 2/8, ..., 8/8 x the box's full extent along it, and
@@ -18,9 +19,26 @@ matches its photos (L1 of colors + L1 of alpha against the masks):
   stops short of the hinge (PartNet 40147: the door's box edge is 12 cm from the hinge line);
   15-degree steps because a thin door's render differs little between neighbouring angles.
 
-The ``top_k`` best are refined briefly (Adam on that part's T1 alone) and re-scored; the best
-refined one wins. Parts are searched one after the other (greedy, others at their current
-motion). Gradient training then refines the chosen motion.
+Two checks guard the comparison against renders that are still poor after the warm-up:
+
+- Coverage saturates (``coverage_alpha``). After 250 steps the renders are semi-transparent (a
+  black microwave: mean alpha 0.72 inside its masks), so a plain L1 of alpha rewards a part
+  stacked behind or inside the base for the opacity it adds, not for the silhouette it explains:
+  GenSim2 microwave 7304 (colour-only) ranked a 90-degree turn that lays its door over the
+  base's render first, the true 45-degree one 9th (alpha 0.092 vs 0.108, colour 0.015 vs 0.006).
+  A mask pixel counts as covered once the render's alpha there reaches ``coverage_alpha``; alpha
+  outside the masks still counts in full.
+- Parts do not interpenetrate (``max_inside``). Where a candidate puts more of the moved part
+  deep inside another part's box than the reference state has there (``inside_share``), it ranks
+  after every candidate that does not. "Deep": a turning part closes onto a face, so it may sit
+  inside another box only as deep as its own box is thin (an inset door, a lid in a recess); a
+  sliding part may enter one as deep as its box is long along the slide (a drawer in its slot).
+  The microwave's door turned 75 degrees into its base puts 36 % of itself deeper than that, the
+  right turn 0.4 %.
+
+The ``top_k`` best are refined briefly (Adam on that part's T1 alone), re-scored and checked
+again; the best refined one wins. Parts are searched one after the other (greedy, others at
+their current motion). Gradient training then refines the chosen motion.
 
 Cost. The trainer ties the search to the run's length (``Schedule.motion_search_per_step``): a
 short run scores fewer candidates, spread over the whole set, and refines them less, so that
@@ -64,6 +82,62 @@ def _refine(model: PartModel, k: int, loss_fn, steps: int, lr: float) -> float:
         return float(loss_fn())
 
 
+def silhouette_error(
+    alphas: torch.Tensor, masks: torch.Tensor, coverage_alpha: float
+) -> torch.Tensor:
+    """Mean over the pixels of the alpha outside the masks plus the share of each mask pixel
+    left uncovered, where alpha ``coverage_alpha`` or more covers it fully (at 1 or more: the
+    plain L1 of alpha against the masks). alphas, masks: [C, H, W]."""
+    if coverage_alpha >= 1.0:
+        return (alphas - masks).abs().mean()
+    covered = (alphas / coverage_alpha).clamp(max=1.0)
+    return (alphas * (1 - masks)).mean() + ((1 - covered) * masks).mean()
+
+
+def allowed_depth(
+    half: torch.Tensor, axes: torch.Tensor, R: torch.Tensor, t: torch.Tensor
+) -> float:
+    """How deep inside another part's box a part with box (``half`` [3], ``axes`` [3, 3], columns)
+    may sit after the motion (``R``, ``t``): a slide (R the identity) as deep as the box is long
+    along the slide; a turn (or no motion) as deep as the box is thin (2 x its smallest
+    half-extent)."""
+    R, t = R.double().cpu(), t.double().cpu()
+    thin = 2.0 * float(half.min())
+    if not torch.allclose(R, torch.eye(3, dtype=R.dtype), atol=1e-4) or float(t.norm()) < 1e-9:
+        return thin
+    u = t / t.norm()
+    return float(2.0 * (half.double().cpu() * (axes.double().cpu().T @ u).abs()).sum())
+
+
+def inside_share(model: PartModel, k: int, state: int, depth: float) -> float:
+    """Opacity-weighted share of part k's Gaussians that lie, at ``state``, deeper than ``depth``
+    inside the box of some other part (depth: the distance to the box's nearest face)."""
+    with torch.no_grad():
+        x = model.world(state)[0][model.part_ids == k]
+        w = model.opacities()[model.part_ids == k]
+        if len(x) == 0 or float(w.sum()) <= 0:
+            return 0.0
+        c, Rb, h = model.boxes(state)
+        deep = torch.zeros(len(x), dtype=torch.bool, device=x.device)
+        for j in range(model.num_parts):
+            if j != k:
+                u = (x - c[j]) @ Rb[j]  # coordinates along the box's axes
+                deep |= (h[j] - u.abs()).min(-1).values > depth
+        return float((w * deep).sum() / w.sum())
+
+
+def _excess_inside(
+    model: PartModel, k: int, half: torch.Tensor, axes: torch.Tensor, ref: dict[float, float]
+) -> float:
+    """Part k's share deep inside other parts' boxes at its current T1, beyond the reference
+    state's share at the same allowed depth (cached in ``ref``, keyed by that depth)."""
+    R1, t1 = (x[k].detach() for x in model.motion())
+    depth = round(allowed_depth(half, axes, R1, t1), 9)
+    if depth not in ref:
+        ref[depth] = inside_share(model, k, 0, depth)
+    return max(0.0, inside_share(model, k, 1, depth) - ref[depth])
+
+
 def budget_candidates(cands: list[T], max_candidates: int | None) -> list[tuple[int, T]]:
     """(index, candidate) pairs to score: all of them, or ``max_candidates`` spread evenly over
     the list (it is ordered by kind, axis and amount, so a stride keeps every kind in)."""
@@ -105,6 +179,8 @@ def search_motions(
     refine_lr: float = 5e-3,
     parts=None,
     max_candidates: int | None = None,
+    coverage_alpha: float = 0.3,
+    max_inside: float | None = 0.1,
 ) -> list[dict]:
     """Set each movable part's T1 to the best candidate for the other state; returns a report.
 
@@ -112,6 +188,11 @@ def search_motions(
     Adam steps on that part's T1 alone and re-scored, and the best refined one is kept (a
     90-degree flip of a box-like part can outscore the right slide before refinement, not after).
     max_candidates: most candidates scored per part (None: all), see ``budget_candidates``.
+    coverage_alpha: the render's alpha at which a mask pixel counts as covered (1: the plain L1
+    of alpha against the masks); alpha outside the masks counts in full.
+    max_inside: most share of the moved part that may lie deeper inside other parts' boxes than
+    in the reference state (see ``inside_share``, ``allowed_depth``); a candidate above it ranks
+    after every one within it, before and after refinement (None: no such check).
     parts: the movable parts to search (default all). data: the other state's StateData (images, masks, cameras). render_fn(model, state, viewmats,
     Ks, width, height) -> (colors [C, H, W, 3], alphas [C, H, W, 1]).
     """
@@ -121,7 +202,9 @@ def search_motions(
 
     def loss_fn() -> torch.Tensor:
         colors, alphas = render_fn(model, 1, vm, Ks, data.width, data.height)
-        return (colors[..., :3] - gt).abs().mean() + (alphas[..., 0] - masks).abs().mean()
+        return (colors[..., :3] - gt).abs().mean() + silhouette_error(
+            alphas[..., 0], masks, coverage_alpha
+        )
 
     import time
 
@@ -134,17 +217,22 @@ def search_motions(
         for k in range(1, model.num_parts) if parts is None else parts:
             t_start = time.perf_counter()
             c, R0, h = (x[k].detach() for x in model.boxes(0))
+            inside_ref: dict[float, float] = {}  # the reference state's share, by allowed depth
+            check = max_inside is not None
+
             with torch.no_grad():
                 start = float(loss_fn())
                 cands = [
                     (start, st["motion_quat"][k - 1].clone(), st["motion_trans"][k - 1].clone(), -1)
                 ]
+                inside = {-1: (_excess_inside(model, k, h, R0, inside_ref) if check else 0.0)}
                 every = candidate_motions(c, R0, h)
                 for n, (R, t) in budget_candidates(every, max_candidates):
                     st["motion_quat"][k - 1] = (
                         rotmat_to_quat(R).float().to(st["motion_quat"].device)
                     )
                     st["motion_trans"][k - 1] = t.float().to(st["motion_trans"].device)
+                    inside[n] = _excess_inside(model, k, h, R0, inside_ref) if check else 0.0
                     cands.append(
                         (
                             float(loss_fn()),
@@ -153,8 +241,13 @@ def search_motions(
                             n,
                         )
                     )
+
+            def over(share: float) -> bool:
+                return max_inside is not None and share > max_inside
+
             kind_best = _best_per_kind(cands, every)
-            cands.sort(key=lambda c_: c_[0])
+            # candidates that put the part inside another rank after all the others
+            cands.sort(key=lambda c_: (over(inside[c_[3]]), c_[0]))
             best = None
             for score0, q, t, n in cands[: max(1, top_k)]:
                 with torch.no_grad():
@@ -164,13 +257,19 @@ def search_motions(
                     if refine_steps > 0
                     else score0
                 )
-                if best is None or score < best[0]:
+                share = (
+                    (_excess_inside(model, k, h, R0, inside_ref) if check else 0.0)
+                    if refine_steps > 0
+                    else inside[n]
+                )
+                if best is None or (over(share), score) < (over(best[5]), best[0]):
                     best = (
                         score,
                         st["motion_quat"][k - 1].clone(),
                         st["motion_trans"][k - 1].clone(),
                         n,
                         score0,
+                        share,
                     )
             assert best is not None  # cands holds at least the start
             with torch.no_grad():
@@ -189,6 +288,8 @@ def search_motions(
                     "top": [(int(c_[3]), round(c_[0], 5)) for c_ in cands[: max(1, top_k)]],
                     "chosen_kind": _kind(every, best[3]),
                     "best_score_per_kind": kind_best,
+                    "inside": round(best[5], 4),
+                    "inside_over_limit": sum(over(v) for v in inside.values()),
                 }
             )
     finally:
