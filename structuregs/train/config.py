@@ -135,6 +135,19 @@ class TrainConfig:
     fit: builtin two_door's doors end 0.76 deg off held (mean axis), 0.39 deg released (0.43
     found by the search); refined from step 0, without the warm-up, 13.2 deg. With no search
     step (``motion_search_step = 0``) they stay held."""
+    slide_max_deg: float | None = 5.0
+    """A slide stays a slide: a movable part whose T1 the gradient takes over (at the
+    motion-search step: searched, released or replaced motions; at step 0: given motions not
+    held) with a rotation below this angle, and moving, becomes a pure translation, and from
+    then on the gradient refines only its travel along a fixed axis (``slide_snap_deg``;
+    train_info.json ``slides``). The default is the joints' prismatic threshold
+    (``joints.threshold_deg``). None = off: the gradient refines all of T1. Free, the search's
+    own refinement and then the gradient turned PartNet 20453's searched slide by 2.2 deg and
+    tilted its axis 3 deg (held: 0.46 deg; colour-only, quick); docs/training.md."""
+    slide_snap_deg: float = 10.0
+    """The axis of such a slide: the part's box axis nearest to the box centre's displacement
+    when within this angle of it (the search's slides run along the box axes), else that
+    displacement's own direction. 0 = always the displacement's."""
     num_parts: int | None = None
     """Total number of parts including the base (None: from the clusters the init finds)."""
     background: tuple[float, float, float] = (0.0, 0.0, 0.0)

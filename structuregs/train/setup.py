@@ -151,5 +151,7 @@ def new_trainer(
     tr.search_parts = [k for k in range(1, len(boxes)) if k not in motions]
     if not cfg.keep_stereo_motions and cfg.schedule.motion_search_step > 0:
         tr.release_parts = sorted(k for k in released if k in motions)
+    if not cfg.keep_measured_motions:  # given motions the gradient refines from step 0
+        tr.hold_slides(sorted(motions))
     tr.reference_state = ref
     return tr

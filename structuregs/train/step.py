@@ -8,12 +8,14 @@ loss between the base box and every movable box and the extent regularizer (unti
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch.profiler import record_function
 
@@ -28,6 +30,11 @@ from structuregs.train.objective import (
     structure_losses,
     structure_terms,
 )
+
+SLIDE_MIN_MOTION = 0.05
+"""Box-centre displacement, as a fraction of the part's box diagonal, below which a motion is
+no slide for ``Trainer.hold_slides`` (the part barely moves: the joints' confidence reads
+such a part as "barely moves" at the same fraction, ``confidence.min_motion_fraction``)."""
 
 
 @dataclass(frozen=True)
@@ -69,6 +76,12 @@ class Trainer:
         and refined by the gradient from then on (``TrainConfig.keep_stereo_motions``)."""
         self.released: list[int] = []
         """The parts so released at the search step (train_info.json, ``released_motions``)."""
+        self.slide_axes: dict[int, list[float]] = {}
+        """{movable part: unit axis}: parts held a pure slide, T1 = (I, travel x axis), the
+        travel refined by the gradient (``TrainConfig.slide_max_deg``, :meth:`hold_slides`)."""
+        self.slides: list[dict] = []
+        """How each slide was made one (train_info.json, ``slides``)."""
+        self._slide_tensors: tuple | None = None  # slide_axes on the device (key, rows, axes)
         self.losses: list[dict] = []
         self.seconds_before = 0.0
         """Training seconds of the steps before this process (a resumed run's earlier part)."""
@@ -258,9 +271,11 @@ class Trainer:
                 g = model.structure[key].grad
                 if held and g is not None:
                     g[held] = 0
+        self._hold_slide_motions(after_step=False)  # a slide stays one (TrainConfig.slide_max_deg)
         with record_function("sgs/optimizer"):
             for opt in self.optimizers.values():
                 opt.step()
+        self._hold_slide_motions(after_step=True)
         with torch.no_grad():  # keep quaternions unit length so Adam steps stay comparable
             for k in ("box_quat", "motion_quat"):
                 q = model.structure[k]
@@ -378,9 +393,90 @@ class Trainer:
             if rep["part"] not in self.search_parts and rep["candidate"] >= 0:
                 rep["replaced_measured_motion"] = True
                 self.search_parts.append(rep["part"])
+        for rep in self.search_report:  # a searched part is a slide only if its pick is one
+            self.slide_axes.pop(rep["part"], None)
+        self.hold_slides(self.refined_parts())
         for k in ("motion_quat", "motion_trans"):  # fresh Adam moments for the new motion
             opt = self.optimizers[k]
             opt.state.clear()
+
+    def refined_parts(self) -> list[int]:
+        """The movable parts whose T1 the gradient refines (the others are held as given)."""
+        if not self.cfg.keep_measured_motions:
+            return list(range(1, self.model.num_parts))
+        return [k for k in range(1, self.model.num_parts) if k in self.search_parts]
+
+    @torch.no_grad()
+    def hold_slides(self, parts: Sequence[int]) -> list[int]:
+        """Make each of ``parts`` whose T1 reads as a slide a pure one, held so: a rotation
+        below ``TrainConfig.slide_max_deg`` and the box centre moved by at least
+        ``SLIDE_MIN_MOTION`` of the box diagonal (a part left at rest has no slide direction and
+        stays free). Its T1 becomes (I, the box centre's displacement), the displacement turned
+        onto the part's box axis nearest to it when within ``TrainConfig.slide_snap_deg``, and
+        from then on ``_apply_gradients`` refines its travel along that axis only. Returns the
+        parts marked (``slide_axes``; ``slides`` records each)."""
+        limit = self.cfg.slide_max_deg
+        if limit is None:
+            return []
+        from structuregs.geometry import rotation_angle
+
+        model = self.model
+        R1, t1 = (x.detach().double().cpu() for x in model.motion())
+        centers, axes, half = (x.detach().double().cpu() for x in model.boxes(0))
+        marked = []
+        for k in parts:
+            if k in self.slide_axes or not 1 <= k < model.num_parts:
+                continue
+            turn = math.degrees(rotation_angle(R1[k].numpy()))
+            d = R1[k] @ centers[k] + t1[k] - centers[k]
+            travel = float(d.norm())
+            if turn >= limit or travel < SLIDE_MIN_MOTION * 2.0 * float(half[k].norm()):
+                continue
+            axis = d / travel
+            cosines = axes[k].T @ axis  # the box axes, against the displacement
+            i = int(cosines.abs().argmax())
+            off = math.degrees(math.acos(min(1.0, float(cosines[i].abs()))))
+            if off <= self.cfg.slide_snap_deg:
+                axis = axes[k][:, i] * float(torch.sign(cosines[i]))
+            model.set_motion(k, np.eye(3), (axis * float(axis @ d)).numpy())
+            self.slide_axes[k] = axis.tolist()
+            self.slides.append(
+                {
+                    "part": k,
+                    "step": self.step,
+                    "turn_removed_deg": round(turn, 4),
+                    "axis_turned_deg": round(off, 4) if off <= self.cfg.slide_snap_deg else 0.0,
+                    "box_axis": i if off <= self.cfg.slide_snap_deg else None,
+                    "travel": round(float(axis @ d), 6),
+                }
+            )
+            marked.append(k)
+        return marked
+
+    def _hold_slide_motions(self, after_step: bool) -> None:
+        """Before the Adam step: no rotation gradient for the slides, and only the part of the
+        translation's gradient along each slide's axis. After it: each slide's translation
+        back onto its axis (Adam scales the coordinates one by one)."""
+        if not self.slide_axes:
+            return
+        st = self.model.structure
+        t = st["motion_trans"]
+        key = tuple((k, *a) for k, a in self.slide_axes.items())
+        if self._slide_tensors is None or self._slide_tensors[0] != key:
+            # on the device once, not a blocking copy from pageable memory every step
+            rows = torch.tensor([k - 1 for k in self.slide_axes], device=t.device)
+            axes = torch.tensor(list(self.slide_axes.values()), dtype=t.dtype, device=t.device)
+            self._slide_tensors = (key, rows, axes)
+        _, rows, a = self._slide_tensors
+        if after_step:
+            with torch.no_grad():
+                t[rows] = a * (t[rows] * a).sum(-1, keepdim=True)
+            return
+        gq, gt = st["motion_quat"].grad, t.grad
+        if gq is not None:
+            gq[rows] = 0
+        if gt is not None:
+            gt[rows] = a * (gt[rows] * a).sum(-1, keepdim=True)
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint(self) -> dict:
@@ -402,6 +498,8 @@ class Trainer:
             "search_parts": list(self.search_parts),
             "release_parts": list(self.release_parts),
             "released": list(self.released),
+            "slide_axes": {k: list(v) for k, v in self.slide_axes.items()},
+            "slides": list(self.slides),
             **({"exposure": self.exposure.state_dict()} if self.exposure is not None else {}),
         }
 
@@ -431,6 +529,8 @@ class Trainer:
         tr.search_parts = list(ckpt.get("search_parts", range(1, model.num_parts)))
         tr.release_parts = list(ckpt.get("release_parts", []))
         tr.released = list(ckpt.get("released", []))
+        tr.slide_axes = {int(k): list(v) for k, v in ckpt.get("slide_axes", {}).items()}
+        tr.slides = list(ckpt.get("slides", []))
         if tr.exposure is not None and "exposure" in ckpt:
             tr.exposure.load_state_dict(ckpt["exposure"])
         return tr

@@ -198,6 +198,8 @@ def _write_fit_dir(
                 "reference_state": ref,
                 "motion_search": tr.search_report,
                 **({"released_motions": tr.released} if tr.released else {}),
+                "slide_max_deg": cfg.slide_max_deg,
+                "slides": tr.slides,
                 **({"exposure": _exposure_report(tr)} if tr.exposure is not None else {}),
             },
         )
