@@ -436,7 +436,8 @@ class Trainer:
             cosines = axes[k].T @ axis  # the box axes, against the displacement
             i = int(cosines.abs().argmax())
             off = math.degrees(math.acos(min(1.0, float(cosines[i].abs()))))
-            if off <= self.cfg.slide_snap_deg:
+            snapped = off <= self.cfg.slide_snap_deg
+            if snapped:
                 axis = axes[k][:, i] * float(torch.sign(cosines[i]))
             model.set_motion(k, np.eye(3), (axis * float(axis @ d)).numpy())
             self.slide_axes[k] = axis.tolist()
@@ -445,8 +446,8 @@ class Trainer:
                     "part": k,
                     "step": self.step,
                     "turn_removed_deg": round(turn, 4),
-                    "axis_turned_deg": round(off, 4) if off <= self.cfg.slide_snap_deg else 0.0,
-                    "box_axis": i if off <= self.cfg.slide_snap_deg else None,
+                    "axis_turned_deg": round(off, 4) if snapped else 0.0,
+                    "box_axis": i if snapped else None,
                     "travel": round(float(axis @ d), 6),
                 }
             )
